@@ -314,7 +314,7 @@ def _single(
     if extra.get("columns"):
         table.update(extra["columns"])
     limits = C.corridor_limits(cfg, scn.altitude_m) if scn.kind == "transition" else None
-    row = C.run_metrics(spec, scn, result, 0, index, limits)
+    row = C.run_metrics(spec, result, 0, index, limits)
     row.update(extra.get("metrics", {}))
     path = out or default_run_dir("gust")
     rd = RunDir(path)

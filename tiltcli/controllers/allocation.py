@@ -21,10 +21,11 @@ moment; if no such thrust exists, each group is clipped on its own.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+
+from tiltcli.jit import hot
 
 
-@njit(cache=True)
+@hot
 def allocate(
     thrust_n: float, moment_nm: float, g_m: float, h_m: float, f1_max_n: float, f2_max_n: float
 ) -> tuple[float, float, int]:

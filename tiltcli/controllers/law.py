@@ -34,12 +34,12 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
 from tiltcli.controllers.allocation import allocate
 from tiltcli.controllers.pid import filter_rate, pid_update
+from tiltcli.jit import hot
 from tiltcli.physics import params as P
-from tiltcli.physics.aero import aero_forces
+from tiltcli.physics.aero import aero_forces_rho
 from tiltcli.physics.atmosphere import density_scalar
 from tiltcli.physics.dynamics import tilt_acceleration
 from tiltcli.physics.propulsion import lever_arms
@@ -70,7 +70,7 @@ D_TAU_DES, D_THETA_CMD, D_LAMBDA, D_SATURATED, D_MODE = range(5)
 N_DIAG = 5
 
 
-@njit(cache=True)
+@hot
 def interp_clamped(x: float, xs: np.ndarray, ys: np.ndarray) -> float:
     """Piecewise-linear interpolation, held constant outside ``xs`` (ascending)."""
     n = xs.shape[0]
@@ -85,7 +85,7 @@ def interp_clamped(x: float, xs: np.ndarray, ys: np.ndarray) -> float:
     return ys[i - 1] + f * (ys[i] - ys[i - 1])
 
 
-@njit(cache=True)
+@hot
 def scheduled_gains(
     tau: float, knot_tilt: np.ndarray, knot_gains: np.ndarray, out: np.ndarray
 ) -> None:
@@ -105,7 +105,7 @@ def scheduled_gains(
         out[g] = knot_gains[i - 1, g] + f * (knot_gains[i, g] - knot_gains[i - 1, g])
 
 
-@njit(cache=True)
+@hot
 def handover_weight(tau: float, p: np.ndarray) -> float:
     """lambda(tau): 0 = altitude on thrust (helicopter), 1 = speed on thrust (aeroplane)."""
     s = (p[P.HANDOVER_START] - tau) / (p[P.HANDOVER_START] - p[P.HANDOVER_END])
@@ -113,7 +113,7 @@ def handover_weight(tau: float, p: np.ndarray) -> float:
     return s * s * (3.0 - 2.0 * s)
 
 
-@njit(cache=True)
+@hot
 def back_handover_weight(airspeed: float, p: np.ndarray) -> float:
     """lambda of the back-conversion: 1 above back_handover_start_speed_m_s, 0 below
     back_handover_end_speed_m_s (smoothstep between)."""
@@ -122,7 +122,7 @@ def back_handover_weight(airspeed: float, p: np.ndarray) -> float:
     return s * s * (3.0 - 2.0 * s)
 
 
-@njit(cache=True)
+@hot
 def mode_of(tau: float, previous: float, direction: float, p: np.ndarray) -> float:
     """Flight mode from the measured tilt (7.3); it only advances in the direction of the
     conversion (forward: helicopter -> transition -> aeroplane), so servo ripple at a
@@ -140,7 +140,7 @@ def mode_of(tau: float, previous: float, direction: float, p: np.ndarray) -> flo
     return float(m)
 
 
-@njit(cache=True)
+@hot
 def mean_tilt_acceleration(
     tau: float, tau_dot: float, tau_cmd: float, p: np.ndarray, dt: float
 ) -> float:
@@ -157,7 +157,7 @@ def mean_tilt_acceleration(
     return (k1v + 2.0 * k2v + 2.0 * k3v + k4v) / 6.0
 
 
-@njit(cache=True)
+@hot
 def lift_slope(qbar_s: float, p: np.ndarray) -> float:
     """d(lift)/d(alpha) [N/rad] of wing plus tail in attached flow."""
     return qbar_s * (
@@ -165,7 +165,7 @@ def lift_slope(qbar_s: float, p: np.ndarray) -> float:
     )
 
 
-@njit(cache=True)
+@hot
 def control_step(
     meas: np.ndarray,
     airspeed: float,
@@ -271,7 +271,8 @@ def control_step(
     a_x += accel_ff
 
     # model terms of Eq. 9 at the measured state (no wind knowledge)
-    fxa, fza, ma, _, _ = aero_forces(theta, q, u, meas[P.W], h, p)
+    rho = density_scalar(h)
+    fxa, fza, ma, _, _ = aero_forces_rho(theta, q, u, meas[P.W], rho, p)
     m = p[P.MASS]
     weight = m * p[P.GRAV]
     phi = theta + tau
@@ -298,9 +299,8 @@ def control_step(
     if altitude_hold > 0.5 and lam > 0.0:
         # lift of level flight at this pitch: the flight-path part of alpha (gamma) is
         # left out so the natural damping of the flight path, dL/dalpha gamma, stays
-        _, fza_level, _, _, _ = aero_forces(theta, q, u, 0.0, h, p)
+        _, fza_level, _, _, _ = aero_forces_rho(theta, q, u, 0.0, rho, p)
         lift_missing = weight + m * a_h + fza_level - thrust * math.sin(phi)
-        rho = density_scalar(h)
         slope = lift_slope(0.5 * rho * (u * u + meas[P.W] * meas[P.W]), p)
         if slope > 1.0:
             d_alpha = lift_missing / slope

@@ -13,16 +13,16 @@ clipped and the error would drive it further into the limit; it is also clamped.
 
 from __future__ import annotations
 
-from numba import njit
+from tiltcli.jit import hot
 
 
-@njit(cache=True)
+@hot
 def filter_rate(rate_filtered: float, rate: float, dt: float, time_constant: float) -> float:
     """One step of the first-order low-pass rate filter (backward Euler)."""
     return rate_filtered + (rate - rate_filtered) * dt / (time_constant + dt)
 
 
-@njit(cache=True)
+@hot
 def pid_update(
     integral: float,
     kp: float,

@@ -19,19 +19,19 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
+from tiltcli.jit import hot
 from tiltcli.physics import params as P
 from tiltcli.physics.atmosphere import density_scalar
 
 
-@njit(cache=True)
+@hot
 def stall_blend(alpha: float, alpha_stall: float, sharpness: float) -> float:
     """sigma(alpha): 0 in attached flow, 1 past stall (Beard & McLain Eq. 4.10)."""
     return _stall_blend(alpha, sharpness, math.exp(min(sharpness * alpha_stall, 300.0)))
 
 
-@njit(cache=True)
+@hot
 def _stall_blend(alpha: float, sharpness: float, exp_stall: float) -> float:
     """sigma with e^{-M(a - a0)} = C / E and e^{M(a + a0)} = C E, E = e^{M a},
     C = e^{M a0} given: one exponential per call."""
@@ -40,7 +40,7 @@ def _stall_blend(alpha: float, sharpness: float, exp_stall: float) -> float:
     return (1.0 + ea + eb) / ((1.0 + ea) * (1.0 + eb))
 
 
-@njit(cache=True)
+@hot
 def lift_drag_coefficients(
     alpha: float,
     cl0: float,
@@ -57,7 +57,7 @@ def lift_drag_coefficients(
     return _coefficients(alpha, cl0, cla, exp_stall, sharpness, cd0, oswald, aspect_ratio)
 
 
-@njit(cache=True)
+@hot
 def _coefficients(
     alpha: float,
     cl0: float,
@@ -85,7 +85,7 @@ def _coefficients(
     return cl, cd
 
 
-@njit(cache=True)
+@hot(inline=True)
 def aero_forces(
     theta: float, q_rate: float, u_air: float, w_air: float, altitude_m: float, p: np.ndarray
 ) -> tuple[float, float, float, float, float]:
@@ -101,7 +101,15 @@ def aero_forces(
     -------
     (F_LX [N], F_LZ [N], M_L [N m], lift [N], alpha_wing [rad])
     """
-    rho = density_scalar(altitude_m)
+    return aero_forces_rho(theta, q_rate, u_air, w_air, density_scalar(altitude_m), p)
+
+
+@hot(inline=True)
+def aero_forces_rho(
+    theta: float, q_rate: float, u_air: float, w_air: float, rho: float, p: np.ndarray
+) -> tuple[float, float, float, float, float]:
+    """:func:`aero_forces` at a given air density ``rho`` [kg/m^3] (the controller
+    evaluates the model twice per sample at one altitude)."""
     if p[P.PAPER_AOA] > 0.5:
         v2 = u_air * u_air  # gamma = 0: only the horizontal airspeed counts
         gamma = 0.0

@@ -18,21 +18,21 @@ without fixing the sign of tau; here tau grows towards helicopter mode.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 
+from tiltcli.jit import hot
 from tiltcli.physics import params as P
 from tiltcli.physics.aero import aero_forces
 from tiltcli.physics.propulsion import thrust_forces
 
 
-@njit(cache=True)
+@hot
 def tilt_acceleration(tau: float, tau_dot: float, tau_cmd: float, p: np.ndarray) -> float:
     """Second-order tilt-servo acceleration tau_ddot [rad/s^2]."""
     wn = p[P.WN_TAU]
     return wn * wn * (tau_cmd - tau) - 2.0 * p[P.ZETA_TAU] * wn * tau_dot
 
 
-@njit(cache=True)
+@hot(inline=True)
 def derivatives_into(state: np.ndarray, inputs: np.ndarray, p: np.ndarray, out: np.ndarray) -> None:
     """Write d(state)/dt of one run into ``out`` (Eq. 4)."""
     theta, q, tau, tau_dot = state[P.THETA], state[P.Q], state[P.TAU], state[P.TAU_DOT]
@@ -52,7 +52,7 @@ def derivatives_into(state: np.ndarray, inputs: np.ndarray, p: np.ndarray, out: 
     out[P.TAU_DOT] = tau_dd
 
 
-@njit(cache=True)
+@hot
 def rk4_step(
     state: np.ndarray, inputs: np.ndarray, p: np.ndarray, dt: float, work: np.ndarray
 ) -> None:
@@ -75,7 +75,7 @@ def rk4_step(
         state[i] += dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
 
 
-@njit(cache=True)
+@hot
 def _derivatives_batch(
     states: np.ndarray, inputs: np.ndarray, params: np.ndarray, out: np.ndarray
 ) -> None:

@@ -20,12 +20,12 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
+from tiltcli.jit import hot
 from tiltcli.physics import params as P
 
 
-@njit(cache=True)
+@hot
 def lever_arms(tau: float, p: np.ndarray) -> tuple[float, float]:
     """g(tau), h(tau) [m] of the wing and tail thrust groups (Eq. 2)."""
     if p[P.LINEAR_ARMS] > 0.5:
@@ -37,7 +37,7 @@ def lever_arms(tau: float, p: np.ndarray) -> tuple[float, float]:
     return p[P.X1] * s + p[P.Z1] * c, -p[P.X2] * s - p[P.Z2] * c
 
 
-@njit(cache=True)
+@hot
 def thrust_forces(
     f1: float, f2: float, theta: float, tau: float, p: np.ndarray
 ) -> tuple[float, float, float]:

@@ -139,7 +139,9 @@ def corridor_limits(config: Config, altitude_m: float) -> tuple[np.ndarray, np.n
 
 def left_corridor(table: M.Table, limits: tuple[np.ndarray, np.ndarray, np.ndarray]) -> bool:
     """Whether the flown (airspeed, tilt) leaves the safe corridor while converting
-    (tilt strictly between 0.5 and 89.5 deg)."""
+    (tilt strictly between 0.5 and 89.5 deg), from a run's table. The engine checks the
+    same at every sample (:func:`tiltcli.sim.engine.outside_corridor`); tests hold the two
+    equal."""
     speed, lo, hi = limits
     tilt, v = table["tilt_deg"], table["airspeed_m_s"]
     converting = (tilt > 0.5) & (tilt < 89.5)
@@ -156,9 +158,13 @@ def left_corridor(table: M.Table, limits: tuple[np.ndarray, np.ndarray, np.ndarr
 
 
 def fly_indices(
-    spec: CampaignSpec, indices: Sequence[int], buffer: np.ndarray | None = None
+    spec: CampaignSpec,
+    indices: Sequence[int],
+    buffer: np.ndarray | None = None,
+    record: bool = True,
 ) -> tuple[S.SimResult, Config, Scenario]:
-    """Fly the given runs of the campaign in one engine call (full-rate records)."""
+    """Fly the given runs of the campaign in one engine call: full-rate records, or
+    (``record=False``) only the per-run summary the campaign's metrics need."""
     config = Config.model_validate(spec.config)
     scenario = Scenario.model_validate(spec.scenario)
     idx = np.asarray(indices, dtype=np.int64)
@@ -181,30 +187,77 @@ def fly_indices(
         )
     batch.wind = _wind(spec, batch, config, idx)
     batch.labels = [f"run {i}" for i in idx]
-    return S.run(config, batch, buffer=buffer), config, scenario
+    limits = _limits(spec, config, scenario)
+    every = 1 if record else batch.n_steps + 1
+    result = S.run(config, batch, record_every=every, buffer=buffer, corridor=limits)
+    return result, config, scenario
+
+
+def summary_metrics(result: S.SimResult, k: int, scenario: Scenario) -> dict[str, Any]:
+    """Run ``k``'s metrics from the engine's per-run summary: the same numbers
+    :func:`tiltcli.sim.metrics.transition_metrics` (or the step metrics) give from its
+    full-rate table, without recording it."""
+    if result.summary is None:
+        raise ValueError("this result has no engine summary")
+    sm = result.summary[k]
+    f1m, f2m = result.f1_max_n, result.f2_max_n
+    d1, d2 = float(sm[E.S_MAX_DF1]), float(sm[E.S_MAX_DF2])
+    steps = (0.0 if d1 == -np.inf else d1 / f1m, 0.0 if d2 == -np.inf else d2 / f2m)
+    thrust = {
+        "peak_f1_ratio": float(sm[E.S_PEAK_F1] / f1m),
+        "peak_f2_ratio": float(sm[E.S_PEAK_F2] / f2m),
+        "max_thrust_step_ratio": float(max(steps)),
+    }
+    if scenario.kind != "transition":
+        return {
+            "max_altitude_deviation_m": float(sm[E.S_MAX_ALT_REF_DEV]),
+            "max_pitch_deviation_deg": float(sm[E.S_MAX_PITCH_DEV_DEG]),
+            **thrust,
+        }
+    t_left, t_reached = float(sm[E.S_T_LEFT]), float(sm[E.S_T_REACHED])
+    return {
+        "transition_time_s": None if math.isnan(t_reached) else t_reached - t_left,
+        "max_altitude_deviation_m": float(sm[E.S_MAX_ALT_DEV]),
+        "max_pitch_deviation_deg": float(sm[E.S_MAX_PITCH_DEV_DEG]),
+        **thrust,
+        "final_airspeed_m_s": float(sm[E.S_FINAL_AIRSPEED]),
+    }
+
+
+def table_metrics(result: S.SimResult, k: int, scenario: Scenario) -> dict[str, Any]:
+    """Run ``k``'s metrics from its recorded table (results without an engine summary,
+    e.g. a run with an estimator in the loop)."""
+    table = result.table(k, with_mode=False)
+    if scenario.kind == "transition":
+        return dict(M.transition_metrics(table, scenario.direction))
+    return {
+        "max_altitude_deviation_m": float(
+            np.max(np.abs(table["altitude_m"] - table["altitude_ref_m"]))
+        ),
+        "max_pitch_deviation_deg": float(
+            np.max(np.abs(table["pitch_deg"] - table["pitch_deg"][0]))
+        ),
+        **M.thrust_metrics(table),
+    }
 
 
 def run_metrics(
     spec: CampaignSpec,
-    scenario: Scenario,
     result: S.SimResult,
     k: int,
     index: int,
-    limits: tuple[np.ndarray, np.ndarray, np.ndarray] | None,
+    limits: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
 ) -> dict[str, Any]:
-    table = result.table(k, with_mode=False)
-    if scenario.kind == "transition":
-        m: dict[str, Any] = dict(M.transition_metrics(table, scenario.direction))
-    else:
-        m = {
-            "max_altitude_deviation_m": float(
-                np.max(np.abs(table["altitude_m"] - table["altitude_ref_m"]))
-            ),
-            "max_pitch_deviation_deg": float(
-                np.max(np.abs(table["pitch_deg"] - table["pitch_deg"][0]))
-            ),
-            **M.thrust_metrics(table),
-        }
+    """The campaign row of run ``index`` (flown as run ``k`` of ``result``): from the
+    engine's summary when the result has one, else from the table (``limits``: the
+    corridor to check it against)."""
+    scenario = Scenario.model_validate(spec.scenario)
+    sm = result.summary[k] if result.summary is not None else None
+    m = (
+        summary_metrics(result, k, scenario)
+        if sm is not None
+        else table_metrics(result, k, scenario)
+    )
     row: dict[str, Any] = {"run": int(index), "seed": run_seed(spec, index)}
     if spec.is_grid:
         a, h, t = spec.grid()[index]
@@ -215,30 +268,39 @@ def run_metrics(
     row["exceeds_altitude_limit"] = bool(
         m["max_altitude_deviation_m"] > ALTITUDE_LIMIT_M or not result.ok(k)
     )
-    row["left_corridor"] = bool(left_corridor(table, limits)) if limits is not None else None
-    row["max_gust_m_s"] = float(
-        np.max(np.abs(table["gust_w_m_s"]))
-        if np.any(table["gust_w_m_s"])
-        else np.max(np.abs(table["gust_u_m_s"]))
-    )
+    if sm is not None:
+        left = float(sm[E.S_LEFT_CORRIDOR])
+        row["left_corridor"] = None if math.isnan(left) else bool(left)
+        gust_w, gust_u = float(sm[E.S_MAX_WIND_W]), float(sm[E.S_MAX_WIND_U])
+    else:
+        table = result.table(k, with_mode=False)
+        row["left_corridor"] = bool(left_corridor(table, limits)) if limits is not None else None
+        gust_w = float(np.max(np.abs(table["gust_w_m_s"])))
+        gust_u = float(np.max(np.abs(table["gust_u_m_s"])))
+    row["max_gust_m_s"] = gust_w if gust_w != 0.0 else gust_u
     return row
 
 
 _LIMITS_CACHE: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
 
 
-def fly_chunk(
-    spec: CampaignSpec, indices: Sequence[int], buffer: np.ndarray | None = None
-) -> list[dict[str, Any]]:
-    """Metrics rows of the given runs (the unit of work shipped to a worker)."""
-    result, config, scenario = fly_indices(spec, indices, buffer)
-    limits = None
-    if scenario.kind == "transition":
-        key = repr(sorted(spec.config.items())) + str(scenario.altitude_m)
-        if key not in _LIMITS_CACHE:
-            _LIMITS_CACHE[key] = corridor_limits(config, scenario.altitude_m)
-        limits = _LIMITS_CACHE[key]
-    return [run_metrics(spec, scenario, result, k, int(i), limits) for k, i in enumerate(indices)]
+def _limits(
+    spec: CampaignSpec, config: Config, scenario: Scenario
+) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """The corridor a transition campaign is checked against (computed once per config)."""
+    if scenario.kind != "transition":
+        return None
+    key = repr(sorted(spec.config.items())) + str(scenario.altitude_m)
+    if key not in _LIMITS_CACHE:
+        _LIMITS_CACHE[key] = corridor_limits(config, scenario.altitude_m)
+    return _LIMITS_CACHE[key]
+
+
+def fly_chunk(spec: CampaignSpec, indices: Sequence[int]) -> list[dict[str, Any]]:
+    """Metrics rows of the given runs (the unit of work shipped to a worker): one engine
+    call that records nothing but the per-run summary."""
+    result, _, _ = fly_indices(spec, indices, record=False)
+    return [run_metrics(spec, result, k, int(i)) for k, i in enumerate(indices)]
 
 
 def chunks(n_runs: int, chunk_size: int) -> list[list[int]]:
@@ -257,13 +319,8 @@ def run_local(
     numba.set_num_threads(max(1, min(workers, max_threads)))
     rows: list[dict[str, Any]] = []
     try:
-        buffer: np.ndarray | None = None
         for chunk in chunks(spec.total_runs, chunk_size):
-            if buffer is None:
-                config = Config.model_validate(spec.config)
-                n_rec = round(float(spec.scenario["duration_s"]) * config.control.rate_hz) + 1
-                buffer = np.empty(chunk_size * n_rec * E.N_REC)
-            rows.extend(fly_chunk(spec, chunk, buffer))
+            rows.extend(fly_chunk(spec, chunk))
             if progress is not None:
                 progress(len(chunk))
     finally:

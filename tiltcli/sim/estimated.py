@@ -264,7 +264,9 @@ def run_with_estimator(
                     else ref_speed[rs, step]
                 )
                 E.record(
-                    out[k, step // record_every],
+                    out,
+                    k,
+                    step // record_every,
                     t,
                     state,
                     inputs,

@@ -48,6 +48,7 @@ class SimResult:
     labels: list[str]
     f1_max_n: float
     f2_max_n: float
+    summary: np.ndarray | None = None  # [run, engine.S_*]: folded in at every sample
 
     def ok(self, run: int) -> bool:
         return int(self.status[run]) == E.OK
@@ -180,13 +181,20 @@ def build_batch(config: Config, scenario: Scenario) -> Batch:
 
 
 def run(
-    config: Config, batch: Batch, record_every: int = 1, buffer: np.ndarray | None = None
+    config: Config,
+    batch: Batch,
+    record_every: int = 1,
+    buffer: np.ndarray | None = None,
+    corridor: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
 ) -> SimResult:
     """Fly a batch through the compiled engine.
 
-    ``buffer`` (optional) is a reusable float64 array of at least the recorded size; a
-    campaign passes the same one for every chunk, so the memory is touched once. The
-    result then views into it: take what is needed before the next call."""
+    ``record_every`` samples per recorded row (larger than the run: row 0 only; the
+    summary is folded in at every sample whatever is recorded). ``buffer`` (optional) is
+    a reusable float64 array of at least the recorded size; the result then views into
+    it: take what is needed before the next call. ``corridor`` (speed [m/s], lowest and
+    highest safe tilt [deg], NaN where none) lets the engine check every sample against the
+    conversion corridor (summary column ``S_LEFT_CORRIDOR``)."""
     knot_tilt, knot_gains = P.gain_table(config)
     back = bool(np.any(np.asarray(batch.conversion_dir) < 0))
     sched_speed, sched_tilt = P.schedule_table(config, "back" if back else "forward")
@@ -199,6 +207,13 @@ def run(
         out = np.empty((n_runs, n_rec, E.N_REC))
     status = np.zeros(n_runs, dtype=np.int64)
     t_stop = np.zeros(n_runs)
+    summary = np.empty((n_runs, E.N_SUM))
+    if corridor is None:
+        corr_speed, corr_lo, corr_hi = np.zeros(0), np.zeros(0), np.zeros(0)
+    else:
+        corr_speed = np.ascontiguousarray(corridor[0], float)
+        corr_lo = np.where(np.isfinite(corridor[1]), corridor[1], np.inf).astype(float)
+        corr_hi = np.where(np.isfinite(corridor[2]), corridor[2], -np.inf).astype(float)
     E.run_batch(
         np.ascontiguousarray(batch.x0, dtype=float),
         np.ascontiguousarray(batch.params, dtype=float),
@@ -219,6 +234,10 @@ def run(
         out,
         status,
         t_stop,
+        corr_speed,
+        corr_lo,
+        corr_hi,
+        summary,
     )
     a = config.aircraft
-    return SimResult(out, status, t_stop, batch.labels, a.f1_max_n, a.f2_max_n)
+    return SimResult(out, status, t_stop, batch.labels, a.f1_max_n, a.f2_max_n, summary)
