@@ -61,7 +61,7 @@ def _feasible_thrust_interval(moment: float, g: float, h: float) -> tuple[float,
     f1_hi = min(F1MAX, (F2MAX * h + moment) / g)
     if f1_lo > f1_hi:
         return None
-    return tuple(f * (g + h) / h - moment / h for f in (f1_lo, f1_hi))
+    return f1_lo * (g + h) / h - moment / h, f1_hi * (g + h) / h - moment / h
 
 
 @settings(max_examples=1500, deadline=None)

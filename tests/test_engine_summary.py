@@ -84,9 +84,9 @@ def test_unrecorded_campaign_rows_equal_recorded_ones():
     assert C.fly_chunk(spec, [0, 1, 2, 3]) == recorded
 
 
-knots = st.lists(
-    st.floats(-100, 100, allow_nan=False), min_size=2, max_size=12, unique=True
-).map(sorted)
+knots = st.lists(st.floats(-100, 100, allow_nan=False), min_size=2, max_size=12, unique=True).map(
+    sorted
+)
 values = st.one_of(
     st.floats(-1e3, 1e3, allow_nan=False), st.sampled_from([np.inf, -np.inf, np.nan])
 )
@@ -98,7 +98,7 @@ def test_interp_equals_numpy(xp, data):
     fp = data.draw(st.lists(values, min_size=len(xp), max_size=len(xp)))
     xs = data.draw(
         st.lists(
-            st.one_of(st.floats(-150, 150, allow_nan=False), st.sampled_from(xp + [np.nan])),
+            st.one_of(st.floats(-150, 150, allow_nan=False), st.sampled_from([*xp, np.nan])),
             min_size=1,
             max_size=10,
         )

@@ -39,6 +39,7 @@ STEP_PEAKS = {"helicopter": (1.0, 1.0), "fixed-wing": (0.1602, 0.2172)}  # peak 
 
 def _fly(name: str, overrides: list[str] | None = None):
     config, scenario = load(scenario=name, overrides=overrides or [])
+    assert scenario is not None
     return scenario, scenarios.run(config, scenarios.build_batch(config, scenario))
 
 
