@@ -611,35 +611,41 @@ _SQRT3 = math.sqrt(3.0)
 
 
 @njit(cache=True)
-def _dryden_recursion(noise, phi_u, b_u, phi_w, l11, l21, l22, pa_w):
-    """Exact-discretisation recursion of the Dryden states over the samples (compiled).
+def _dryden_wind_into(noise, phi_u, b_u, phi_w, l11, l21, l22, pa_w, sigma_u, sigma_w, wind):
+    """Exact-discretisation recursion of the Dryden states over the samples, and the wind
+    they make (compiled).
 
-    noise[k, r, 0:3] unit normals; coefficient arrays [rows 1 | n_runs, cols 1 | n_samples]
-    for the interval ending at sample k (column j = k - 1). States: z (u, unit variance),
-    x1 (variance 1/2), x2 (variance 1/4, covariance with x1 1/4)."""
-    n_samples, n_runs = noise.shape[0], noise.shape[1]
-    z = np.empty((n_samples, n_runs))
-    x1 = np.empty((n_samples, n_runs))
-    x2 = np.empty((n_samples, n_runs))
+    noise[r, k, 0:3] unit normals of run r; coefficient arrays [rows 1 | n_runs, cols 1 |
+    n_samples] for the interval ending at sample k (column j = k - 1); sigma_u, sigma_w
+    [rows 1 | n_runs, cols 1 | n_samples] at sample k. States: z (u, unit variance),
+    x1 (variance 1/2), x2 (variance 1/4, covariance with x1 1/4). Writes
+    wind[r, k] = (-sigma_u z, -sigma_w (sqrt(3) x1 + (1 - sqrt(3)) x2))."""
+    n_runs, n_samples = noise.shape[0], noise.shape[1]
     for r in range(n_runs):
-        z[0, r] = noise[0, r, 0]
-        x1[0, r] = noise[0, r, 1] / _SQRT2
-        x2[0, r] = noise[0, r, 1] * (_SQRT2 / 4.0) + noise[0, r, 2] / (2.0 * _SQRT2)
-    for k in range(1, n_samples):
-        j = k - 1
-        for r in range(n_runs):
-            ru = r if phi_u.shape[0] > 1 else 0
-            rw = r if phi_w.shape[0] > 1 else 0
-            ju = j if phi_u.shape[1] > 1 else 0
-            jw = j if phi_w.shape[1] > 1 else 0
-            z[k, r] = phi_u[ru, ju] * z[j, r] + b_u[ru, ju] * noise[k, r, 0]
-            x1[k, r] = phi_w[rw, jw] * x1[j, r] + l11[rw, jw] * noise[k, r, 1]
-            x2[k, r] = (
-                phi_w[rw, jw] * x2[j, r]
-                + pa_w[rw, jw] * x1[j, r]
-                + (l21[rw, jw] * noise[k, r, 1] + l22[rw, jw] * noise[k, r, 2])
-            )
-    return z, x1, x2
+        ru = r if phi_u.shape[0] > 1 else 0
+        rw = r if phi_w.shape[0] > 1 else 0
+        su = r if sigma_u.shape[0] > 1 else 0
+        sw = r if sigma_w.shape[0] > 1 else 0
+        z = noise[r, 0, 0]
+        x1 = noise[r, 0, 1] / _SQRT2
+        x2 = noise[r, 0, 1] * (_SQRT2 / 4.0) + noise[r, 0, 2] / (2.0 * _SQRT2)
+        for k in range(n_samples):
+            if k > 0:
+                j = k - 1
+                ju = j if phi_u.shape[1] > 1 else 0
+                jw = j if phi_w.shape[1] > 1 else 0
+                z_new = phi_u[ru, ju] * z + b_u[ru, ju] * noise[r, k, 0]
+                x1_new = phi_w[rw, jw] * x1 + l11[rw, jw] * noise[r, k, 1]
+                x2 = (
+                    phi_w[rw, jw] * x2
+                    + pa_w[rw, jw] * x1
+                    + (l21[rw, jw] * noise[r, k, 1] + l22[rw, jw] * noise[r, k, 2])
+                )
+                z, x1 = z_new, x1_new
+            ku = k if sigma_u.shape[1] > 1 else 0
+            kw = k if sigma_w.shape[1] > 1 else 0
+            wind[r, k, 0] = 0.0 - sigma_u[su, ku] * z
+            wind[r, k, 1] = 0.0 - sigma_w[sw, kw] * (_SQRT3 * x1 + (1.0 - _SQRT3) * x2)
 
 
 def dryden_wind(
@@ -741,20 +747,16 @@ def dryden_wind(
     l22 = np.sqrt(np.maximum(g2 - g1 * g1 / g0, 0.0))
     pa_w = phi_w * a_w
 
-    noise = np.stack([_rng(s).standard_normal((n_samples, 3)) for s in seeds], axis=1)
-    # noise[k, r, :]; states: z (u, unit variance), x1 (var 1/2), x2 (var 1/4, cov 1/4)
-    z, x1, x2 = _dryden_recursion(
-        np.ascontiguousarray(noise),
-        *(
-            np.ascontiguousarray(np.atleast_2d(c), dtype=float)
-            for c in (phi_u, b_u, phi_w, l11, l21, l22, pa_w)
-        ),
-    )
-    sigma_u = np.broadcast_to(par.sigma_u_m_s, (par.sigma_u_m_s.shape[0], n_samples)).T
-    sigma_w = np.broadcast_to(par.sigma_w_m_s, (par.sigma_w_m_s.shape[0], n_samples)).T
-    u_g = sigma_u * z
-    w_g = sigma_w * (_SQRT3 * x1 + (1.0 - _SQRT3) * x2)
+    # noise[r, k, :]: run r's own stream, drawn straight into place
+    noise = np.empty((n_runs, n_samples, 3))
+    for r, seed in enumerate(seeds):
+        _rng(seed).standard_normal((n_samples, 3), out=noise[r])
     wind = np.empty((n_runs, n_samples, 2))
-    wind[..., 0] = 0.0 - u_g.T
-    wind[..., 1] = 0.0 - w_g.T
+    c2 = [np.ascontiguousarray(np.atleast_2d(c), dtype=float) for c in (phi_u, b_u, phi_w)]
+    c2 += [np.ascontiguousarray(np.atleast_2d(c), dtype=float) for c in (l11, l21, l22, pa_w)]
+    sig = [
+        np.ascontiguousarray(np.atleast_2d(c), dtype=float)
+        for c in (par.sigma_u_m_s, par.sigma_w_m_s)
+    ]
+    _dryden_wind_into(noise, c2[0], c2[1], c2[2], c2[3], c2[4], c2[5], c2[6], sig[0], sig[1], wind)
     return wind

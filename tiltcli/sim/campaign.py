@@ -13,7 +13,9 @@ plain data, so it can be shipped to a Dask worker as it is.
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
+import json
 import math
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import asdict, dataclass, field
@@ -165,26 +167,13 @@ def fly_indices(
 ) -> tuple[S.SimResult, Config, Scenario]:
     """Fly the given runs of the campaign in one engine call: full-rate records, or
     (``record=False``) only the per-run summary the campaign's metrics need."""
-    config = Config.model_validate(spec.config)
-    scenario = Scenario.model_validate(spec.scenario)
+    config, scenario, base = _base(spec)
     idx = np.asarray(indices, dtype=np.int64)
-    if scenario.kind == "transition":
-        batch = S.transition_batch(config, scenario, n_runs=len(idx))
-    else:
-        base = S.step_batch(config, scenario)
-        # a step scenario under gusts flies its altitude-step run (run 0) for every case
-        batch = S.Batch(
-            x0=np.repeat(base.x0[:1], len(idx), axis=0),
-            params=base.params,
-            ref_alt=base.ref_alt[:1],
-            ref_theta=base.ref_theta[:1],
-            ref_speed=base.ref_speed,
-            conversion_dir=base.conversion_dir,
-            conversion_start_s=base.conversion_start_s,
-            altitude_hold=base.altitude_hold[:1],
-            labels=[base.labels[0]] * len(idx),
-            n_steps=base.n_steps,
-        )
+    # every run of a campaign starts from the same trim with the same references: the
+    # trim is solved once per process (it costs more than flying a chunk of runs)
+    batch = dataclasses.replace(
+        base, x0=np.repeat(base.x0[:1], len(idx), axis=0), labels=[base.labels[0]] * len(idx)
+    )
     batch.wind = _wind(spec, batch, config, idx)
     batch.labels = [f"run {i}" for i in idx]
     limits = _limits(spec, config, scenario)
@@ -251,7 +240,7 @@ def run_metrics(
     """The campaign row of run ``index`` (flown as run ``k`` of ``result``): from the
     engine's summary when the result has one, else from the table (``limits``: the
     corridor to check it against)."""
-    scenario = Scenario.model_validate(spec.scenario)
+    scenario = _base(spec)[1]
     sm = result.summary[k] if result.summary is not None else None
     m = (
         summary_metrics(result, k, scenario)
@@ -282,6 +271,40 @@ def run_metrics(
 
 
 _LIMITS_CACHE: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+_BASE_CACHE: dict[str, Any] = {}
+
+
+def _base(spec: CampaignSpec) -> tuple[Config, Scenario, S.Batch]:
+    """The validated config and scenario and the one-run batch every run starts from
+    (computed once per process and spec)."""
+    last = _BASE_CACHE.get("last")
+    if last is not None and last[0] is spec:  # the same spec object: no need to hash it
+        return last[1]
+    key = json.dumps([spec.config, spec.scenario], sort_keys=True)
+    if key not in _BASE_CACHE:
+        config = Config.model_validate(spec.config)
+        scenario = Scenario.model_validate(spec.scenario)
+        if scenario.kind == "transition":
+            base = S.transition_batch(config, scenario, n_runs=1)
+        else:
+            step = S.step_batch(config, scenario)
+            # a step scenario under gusts flies its altitude-step run (run 0) for every case
+            base = S.Batch(
+                x0=step.x0[:1],
+                params=step.params,
+                ref_alt=step.ref_alt[:1],
+                ref_theta=step.ref_theta[:1],
+                ref_speed=step.ref_speed,
+                conversion_dir=step.conversion_dir,
+                conversion_start_s=step.conversion_start_s,
+                altitude_hold=step.altitude_hold[:1],
+                labels=step.labels[:1],
+                n_steps=step.n_steps,
+            )
+        _BASE_CACHE.clear()  # one campaign at a time: keep memory flat
+        _BASE_CACHE[key] = (config, scenario, base)
+    _BASE_CACHE["last"] = (spec, _BASE_CACHE[key])
+    return _BASE_CACHE[key]
 
 
 def _limits(
