@@ -40,6 +40,14 @@ def test_version_and_help():
         assert "Usage" in res.stdout
 
 
+def test_units_in_brackets_survive_help_and_tables():
+    # help texts and table headers write units as [m/s]; rich markup would eat them
+    res = invoke("gust", "--help")
+    assert "[m/s]" in res.stdout and "[s]" in res.stdout
+    res = invoke("tune-check")
+    assert "slowest tau [s]" in " ".join(res.stdout.split())
+
+
 def test_transition_writes_run_directory(tmp_path: Path):
     out = tmp_path / "run"
     res = invoke("simulate", "transition", "--out", str(out))

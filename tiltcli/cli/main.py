@@ -15,7 +15,7 @@ app = typer.Typer(
     "reports.",
     no_args_is_help=True,
     add_completion=False,
-    rich_markup_mode="rich",
+    rich_markup_mode=None,  # plain help: the texts hold units in brackets ([m/s]), not markup
 )
 
 

@@ -134,6 +134,7 @@ def tilt_rate(
         typer.echo(str(path))
         return
     from rich.console import Console
+    from rich.markup import escape  # "[s]" in a header is rich markup (strike)
     from rich.table import Table
 
     table = Table(title=f"{cfg.aircraft.name}: tilt-rate study")
@@ -146,7 +147,7 @@ def tilt_rate(
         "pitch dev [deg]",
         "within",
     ):
-        table.add_column(c, justify="right")
+        table.add_column(escape(c), justify="right")
     for r in result.rows:
         t = r["transition_time_s"]
         table.add_row(

@@ -180,12 +180,13 @@ def _verdict(e: dict[str, Any]) -> str:
 
 def _print_tables(entries: list[dict[str, Any]], aircraft: str) -> None:
     from rich.console import Console
+    from rich.markup import escape  # "[s]" in a header is rich markup (strike)
     from rich.table import Table
 
     console = Console()
     ideal = Table(title=f"{aircraft}: ideal error dynamics (Eq. 10)")
     for col in ("gain set", "loop", "Routh condition", "verdict", "min zeta", "slowest tau [s]"):
-        ideal.add_column(col)
+        ideal.add_column(escape(col))
     for e in (e for e in entries if e["kind"] == "ideal"):
         name = e["design_point"]["name"]
         if not e["active"]:
@@ -215,7 +216,7 @@ def _print_tables(entries: list[dict[str, Any]], aircraft: str) -> None:
         "min zeta",
         "slowest tau [s]",
     ):
-        cl.add_column(col)
+        cl.add_column(escape(col))
     for e in closed:
         dp = e["design_point"]
         cl.add_row(
