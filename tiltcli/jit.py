@@ -6,13 +6,18 @@ with :func:`hot`. They never allocate, so they are compiled without numba's refe
 counting (``_nrt=False``): with it on, numba increments and decrements an atomic counter
 for each array argument of each call (about a hundred per control sample here), and with
 two threads flying runs that share the parameter and gain tables, the counter's cache
-line moves between the cores on every one of them. Measured on this project's 2-core
-machine (``benchmarks/bench_engine.py``): 5.1 -> 3.9 ms per 60 s run on one core and
-2.8 -> 2.0 ms per run on two. ``inline=True`` (numba IR inlining) is used only where a
-function is called several times per sample from one place (``aero_forces``,
-``derivatives_into``): it removes the call and lets LLVM share work, at the price of a
-longer first compilation, so it is not used everywhere (inlining the whole law into the
-engine took the first compile from 15 s to over 2 minutes for another 10 %).
+line moves between the cores on every one of them. ``inline=True`` (numba IR inlining)
+is used only where a function is called several times per sample (``aero_forces``,
+``derivatives_into``): it removes the calls' argument passing, at the price of a longer
+first compilation, so it is not used everywhere. Measured on this project's 2-core
+machine, one 60 s conversion per run, compile excluded:
+
+    compiled as                           1 core     2 cores    first compile
+                                          [ms/run]   [ms/run]   [s]
+    njit with reference counting (before) 5.1-5.6    2.6-2.8    15
+    no reference counting                 3.9        2.0-2.1    16
+    + aero_forces, derivatives inlined    3.5-3.7    1.8-1.9    16-20  (shipped)
+    everything inlined into the engine    3.1-3.2    1.6        140
 
 numba's on-disk cache does not notice edits in the functions a cached function calls or
 inlines: after editing physics or controllers, delete ``__pycache__/*.nbi`` and ``*.nbc``.
