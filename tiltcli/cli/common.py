@@ -118,3 +118,10 @@ def command_line() -> str:
 def run(fn: Callable[..., Any], *args: Any, **kwargs: Any) -> Any:
     with user_errors():
         return fn(*args, **kwargs)
+
+
+def utc_now() -> str:
+    """Creation time of a run directory (ISO 8601, UTC, seconds)."""
+    from datetime import UTC, datetime
+
+    return datetime.now(UTC).strftime("%Y-%m-%dT%H:%M:%SZ")

@@ -13,7 +13,15 @@ from typing import TYPE_CHECKING, Annotated, Any
 import typer
 
 from tiltcli import __version__
-from tiltcli.cli.common import ConfigOpt, OutOpt, SetOpt, UsageError, command_line, user_errors
+from tiltcli.cli.common import (
+    ConfigOpt,
+    OutOpt,
+    SetOpt,
+    UsageError,
+    command_line,
+    user_errors,
+    utc_now,
+)
 
 if TYPE_CHECKING:  # pragma: no cover
     from tiltcli.config.schema import Config
@@ -109,7 +117,7 @@ def corridor(
                 "mode": None,
                 "config_hash": config_hash(cfg),
                 "tiltcli_version": __version__,
-                "created_utc": _now(),
+                "created_utc": utc_now(),
                 "aircraft_name": cfg.aircraft.name,
                 "runs": [],
             },
@@ -146,12 +154,6 @@ def _violation_text(violations: list[ScheduleViolation]) -> str:
             "prints one inside)"
         )
     return text
-
-
-def _now() -> str:
-    from datetime import UTC, datetime
-
-    return datetime.now(UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
 
 
 def corridor_json(

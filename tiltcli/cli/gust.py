@@ -20,6 +20,7 @@ from tiltcli.cli.common import (
     command_line,
     stream_to_rerun,
     user_errors,
+    utc_now,
 )
 
 
@@ -49,12 +50,6 @@ def _floats(text: str | None, name: str) -> tuple[float, ...]:
 def _bad(message: str) -> None:
     typer.echo(f"error: {message}", err=True)
     raise typer.Exit(2)
-
-
-def _now() -> str:
-    from datetime import UTC, datetime
-
-    return datetime.now(UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
 
 
 def gust(
@@ -261,7 +256,7 @@ def gust(
         "direction": scn.direction,
         "config_hash": config_hash(cfg, scn),
         "tiltcli_version": __version__,
-        "created_utc": _now(),
+        "created_utc": utc_now(),
         "aircraft_name": cfg.aircraft.name,
         "disturbance": spec.disturbance,
         "seed": seed,

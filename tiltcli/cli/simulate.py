@@ -18,6 +18,7 @@ from tiltcli.cli.common import (
     command_line,
     stream_to_rerun,
     user_errors,
+    utc_now,
 )
 
 app = typer.Typer(
@@ -125,7 +126,7 @@ def _execute(
                 "direction": scenario.direction,
                 "config_hash": config_hash(config, scenario),
                 "tiltcli_version": __version__,
-                "created_utc": _now(),
+                "created_utc": utc_now(),
                 "aircraft_name": config.aircraft.name,
                 "runs": [{"run": k, "label": lab} for k, lab in enumerate(flight.labels)],
             },
@@ -149,12 +150,6 @@ def _execute(
     if not flight.ok:
         typer.echo(f"diverged: {flight.metrics['diverged_reason']}", err=True)
         raise typer.Exit(3)
-
-
-def _now() -> str:
-    from datetime import UTC, datetime
-
-    return datetime.now(UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
 
 
 def _rerun(run_dir: Path, flight: Any, mode: RerunMode, url: str | None, name: str) -> None:

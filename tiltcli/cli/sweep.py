@@ -7,7 +7,15 @@ from typing import Annotated
 import typer
 
 from tiltcli import __version__
-from tiltcli.cli.common import ConfigOpt, OutOpt, SetOpt, command_line, stream_to_rerun, user_errors
+from tiltcli.cli.common import (
+    ConfigOpt,
+    OutOpt,
+    SetOpt,
+    command_line,
+    stream_to_rerun,
+    user_errors,
+    utc_now,
+)
 
 app = typer.Typer(help="Parameter studies flown as one batched engine call.", no_args_is_help=True)
 
@@ -95,7 +103,7 @@ def tilt_rate(
                 "mode": None,
                 "config_hash": config_hash(cfg, scenario),
                 "tiltcli_version": __version__,
-                "created_utc": _now(),
+                "created_utc": utc_now(),
                 "aircraft_name": cfg.aircraft.name,
                 "runs": [],
             },
@@ -171,9 +179,3 @@ def tilt_rate(
             f"F2 {best['peak_f2_ratio']:.3f} of max)"
         )
     console.print(f"run directory: {path}")
-
-
-def _now() -> str:
-    from datetime import UTC, datetime
-
-    return datetime.now(UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
