@@ -89,6 +89,39 @@ def test_paper_model_aeroplane_point_is_flagged_unstable():
     assert not closed["aeroplane"]["stable"] and closed["aeroplane"]["sign_changes"] >= 1
 
 
+def test_run_directory_and_report(tmp_path: Path):
+    out = tmp_path / "tc"
+    res = invoke("--out", str(out), "--report")
+    assert res.exit_code == 0, res.stderr
+    for name in ("run.json", "config.toml", "tune-check.json", "metrics.json", "poles.png"):
+        assert (out / name).is_file(), name
+    assert json.loads((out / "run.json").read_text())["kind"] == "tune-check"
+    metrics = json.loads((out / "metrics.json").read_text())
+    entries = json.loads((out / "tune-check.json").read_text())
+    closed = [e for e in entries if e["kind"] == "closed-loop"]
+    assert metrics["all_stable"] is True and metrics["ideal_loops_stable"] == "11 of 11"
+    assert set(metrics["closed_loop"]) == {e["design_point"]["name"] for e in closed}
+    worst = min(closed, key=lambda e: e["min_damping"])
+    assert metrics["least_damped_design_point"] == worst["design_point"]["name"]
+    html = (out / "report.html").read_text()
+    assert "tune-check" in html and "poles-figure" in html and "data:image/png;base64" in html
+
+
+def test_unstable_schedule_still_writes_its_run_directory(tmp_path: Path):
+    out = tmp_path / "paper"
+    res = invoke("--set", 'model.angle_of_attack="zero-flight-path"', "--out", str(out))
+    assert res.exit_code == 1
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["all_stable"] is False
+    assert metrics["closed_loop"]["aeroplane"]["rhp_poles"] >= 1
+
+
+def test_out_with_poly_is_refused(tmp_path: Path):
+    res = invoke("--poly", "1,2,3", "--out", str(tmp_path / "x"))
+    assert res.exit_code == 2 and "--poly" in res.stderr
+    assert not (tmp_path / "x").exists()
+
+
 @pytest.mark.parametrize(
     ("args", "needle"),
     [

@@ -11,7 +11,8 @@ from typing import Annotated, Any
 
 import typer
 
-from tiltcli.cli.common import ConfigOpt, SetOpt, user_errors
+from tiltcli import __version__
+from tiltcli.cli.common import ConfigOpt, OutOpt, SetOpt, command_line, user_errors, utc_now
 
 
 class Format(str, enum.Enum):
@@ -108,6 +109,15 @@ def tune_check(
     ideal_only: Annotated[
         bool, typer.Option("--ideal-only", help="Skip the linearised closed loop.")
     ] = False,
+    out: OutOpt = None,
+    report: Annotated[
+        bool,
+        typer.Option(
+            "--report",
+            help="Also write a run directory (tune-check.json, metrics.json, poles.png/.svg) "
+            "and build report.html in it.",
+        ),
+    ] = False,
 ) -> None:
     """Routh-Hurwitz stability (paper 5.10) of the ideal error dynamics of Eq. 10 for every
     loop and gain set, and of the nonlinear model's sampled closed loop linearised about trim
@@ -116,6 +126,9 @@ def tune_check(
     from tiltcli.controllers.routh import RouthError
     from tiltcli.sim import tunecheck as T
 
+    if poly is not None and (out is not None or report):
+        typer.echo("error: --out/--report apply to the gain schedule, not to --poly", err=True)
+        raise typer.Exit(2)
     if poly is not None:
         coeffs = _parse_poly(poly)
         try:
@@ -156,13 +169,89 @@ def tune_check(
             typer.echo(f"error: cannot linearise: {exc}", err=True)
             raise typer.Exit(2) from None
     ok = T.all_stable(entries)
+    path = _write_run_dir(entries, cfg, out, report) if (out is not None or report) else None
     if format_ is Format.json:
         from tiltcli.outputs.writers import dumps_json
 
         typer.echo(dumps_json(entries), nl=False)
         raise typer.Exit(0 if ok else 1)
     _print_tables(entries, cfg.aircraft.name)
+    if path is not None:
+        typer.echo(f"run directory: {path}")
     raise typer.Exit(0 if ok else 1)
+
+
+def summary(entries: list[dict[str, Any]]) -> dict[str, Any]:
+    """metrics.json of a tune-check run: the verdicts at a glance (tune-check.json has
+    every polynomial, Routh array and pole)."""
+    from tiltcli.sim.tunecheck import all_stable
+
+    ideal = [e for e in entries if e["kind"] == "ideal" and e["active"]]
+    closed = [e for e in entries if e["kind"] == "closed-loop"]
+    out: dict[str, Any] = {"all_stable": bool(all_stable(entries))}
+    if ideal:
+        worst = min(ideal, key=lambda e: e["min_damping"])
+        slowest = max(ideal, key=lambda e: e["slowest_time_constant_s"])
+        out["ideal_loops_stable"] = f"{sum(e['stable'] for e in ideal)} of {len(ideal)}"
+        out["least_damped_ideal_loop"] = (
+            f"{worst['design_point']['name']} {worst['loop']} (zeta {worst['min_damping']:.3g})"
+        )
+        out["slowest_ideal_loop"] = (
+            f"{slowest['design_point']['name']} {slowest['loop']} "
+            f"(tau {slowest['slowest_time_constant_s']:.3g} s)"
+        )
+    out["closed_loop"] = {
+        e["design_point"]["name"]: {
+            "rhp_poles": e["sign_changes"],
+            "min_damping": e["min_damping"],
+            "slowest_time_constant_s": e["slowest_time_constant_s"],
+        }
+        for e in closed
+    }
+    if closed:
+        worst_cl = min(closed, key=lambda e: e["min_damping"])
+        out["least_damped_design_point"] = worst_cl["design_point"]["name"]
+    return out
+
+
+def _write_run_dir(entries: list[dict[str, Any]], cfg: Any, out: Path | None, report: bool) -> Path:
+    from tiltcli.config import config_hash, to_toml
+    from tiltcli.outputs.poles_plot import plot_poles
+    from tiltcli.outputs.writers import RunDir, default_run_dir
+
+    rd = RunDir(out or default_run_dir("tune-check"))
+    try:
+        rd.write_json(
+            "run.json",
+            {
+                "command": command_line(),
+                "kind": "tune-check",
+                "mode": None,
+                "config_hash": config_hash(cfg, None),
+                "tiltcli_version": __version__,
+                "created_utc": utc_now(),
+                "aircraft_name": cfg.aircraft.name,
+                "runs": [],
+            },
+        )
+        rd.write_text("config.toml", to_toml(cfg, None))
+        rd.write_json("tune-check.json", entries)
+        rd.write_json("metrics.json", summary(entries))
+        plot_poles(
+            entries,
+            f"{cfg.aircraft.name}: tune-check poles",
+            rd.tmp / "poles.png",
+            rd.tmp / "poles.svg",
+        )
+    except BaseException:
+        rd.abort()
+        raise
+    path = rd.commit()
+    if report:
+        from tiltcli.outputs.report import build_report
+
+        build_report([path])
+    return path
 
 
 def _short_condition(e: dict[str, Any]) -> str:

@@ -582,6 +582,7 @@ FIGURE_FILES = (
     ("corridor.png", "Conversion corridor (written by tiltcli corridor)"),
     ("sweep.png", "Tilt-rate study (written by tiltcli sweep tilt-rate)"),
     ("campaign.png", "Gust campaign: distribution of the deviations (written by tiltcli gust)"),
+    ("poles.png", "Closed-loop poles of every gain set and design point (tiltcli tune-check)"),
 )
 
 
