@@ -194,7 +194,8 @@ def test_cli_single_gust_has_gust_columns(tmp_path: Path):
         (["--workers", "0"], "--workers"),
         (["--runs", "3", "--run-index", "7"], "--run-index"),
         (["--onset", "500"], "--onset"),
-        (["--estimator", "ukf", "--runs", "3"], "--estimator"),
+        (["--estimator", "ukf", "--max-gust"], "--estimator"),
+        (["--estimator", "ukf", "--runs", "3", "--rerun", "save"], "--run-index"),
     ],
 )
 def test_bad_campaign_arguments_exit_2(tmp_path: Path, args: list[str], needle: str):
@@ -289,3 +290,31 @@ def test_report_of_campaign_sweep_and_corridor_inlines_their_figures(tmp_path: P
         assert f'id="{key}-figure"' in html or f"{key}-figure" in html
         assert "data:image/png;base64," in html
         assert not re.search(r'(src|href)\s*=\s*["\']https?://', html)  # nothing fetched
+
+
+def test_estimator_campaign_on_processes_matches_one_process_and_refly():
+    spec, _, _ = _spec(seed=4, n_runs=3, estimator="ukf")
+    here = C.run_local(spec, chunk_size=3, workers=1)
+    pool = C.run_local(spec, chunk_size=1, workers=2)  # spawned worker processes
+    assert here == pool
+    assert len({r["sensor_seed"] for r in here}) == 3 and len({r["seed"] for r in here}) == 3
+    assert C.estimated_row(spec, 1) == here[1]
+    # the filter beats the raw altimeter in every run
+    assert all(r["rmse_altitude_m"] < r["meas_rmse_altitude_m"] for r in here)
+    summary = C.summarise(here, spec)
+    assert "rmse_altitude_m" in summary["metrics"] and summary["runs"] == 3
+
+
+def test_cli_estimator_campaign(tmp_path: Path):
+    out = tmp_path / "ekf"
+    res = runner.invoke(
+        app,
+        [
+            *("gust", "--turbulence", "light", "--runs", "2", "--estimator", "ekf", "--quiet"),
+            *("--workers", "1", "--set", "scenario.duration_s=20", "--out", str(out)),
+        ],
+        env=ENV,
+    )
+    assert res.exit_code == 0, res.stderr
+    header = (out / "runs.csv").read_text().splitlines()[0].split(",")
+    assert "rmse_pitch_deg" in header and "sensor_seed" in header

@@ -206,11 +206,10 @@ def gust(
             "--max-gust searches a discrete gust alone: "
             "drop --turbulence, --runs and the grid options"
         )
-    if estimator is not EstimatorChoice.none and (runs > 1 or any(grid) or max_gust):
-        _bad(
-            "--estimator flies single runs (the filter runs in Python): "
-            "drop --runs, the grid and --max-gust"
-        )
+    if estimator is not EstimatorChoice.none and max_gust:
+        _bad("--max-gust searches with the true state: drop --estimator")
+    if estimator is not EstimatorChoice.none and rerun is not None and (runs > 1 or any(grid)):
+        _bad("--rerun with --estimator streams single runs: add --run-index K")
 
     from tiltcli.config import config_hash, load, to_toml
 
@@ -244,6 +243,7 @@ def gust(
         amplitudes_m_s=grid[0],
         gradients_m=grid[1],
         onsets_s=grid[2],
+        estimator=None if estimator is EstimatorChoice.none else estimator.value,
     )
     if run_index is not None and not 0 <= run_index < spec.total_runs:
         _bad(
@@ -310,6 +310,8 @@ def _single(
         table.update(extra["columns"])
     limits = C.corridor_limits(cfg, scn.altitude_m) if scn.kind == "transition" else None
     row = C.run_metrics(spec, result, 0, index, limits)
+    if estimator is not EstimatorChoice.none:
+        row["sensor_seed"] = C.sensor_seed(spec, index)  # as in the campaign's row
     row.update(extra.get("metrics", {}))
     path = out or default_run_dir("gust")
     rd = RunDir(path)
@@ -352,7 +354,7 @@ def _single(
 def _with_estimator(spec: Any, index: int, cfg: Any, kind: str) -> tuple[Any, dict[str, Any]]:
     from tiltcli.sim import campaign as C
 
-    return C.fly_with_estimator(spec, index, kind, sensor_seed=spec.seed)
+    return C.fly_with_estimator(spec, index, kind, sensor_seed=C.sensor_seed(spec, index))
 
 
 def _print_row(row: dict[str, Any], aircraft: str, path: Path) -> None:

@@ -58,6 +58,7 @@ class CampaignSpec:
     gradients_m: tuple[float, ...] = ()
     onsets_s: tuple[float, ...] = ()
     signs: tuple[float, ...] = field(default_factory=lambda: (1.0,))
+    estimator: str | None = None  # "ekf" / "ukf": every run flies on noisy measured states
 
     @property
     def is_grid(self) -> bool:
@@ -125,6 +126,13 @@ def run_seed(spec: CampaignSpec, index: int) -> int | None:
     if spec.disturbance["kind"] != "dryden":
         return None
     return int(G.run_seeds(spec.seed, 1, start_index=index)[0])
+
+
+def sensor_seed(spec: CampaignSpec, index: int) -> int:
+    """Seed of run ``index``'s sensor noise: its own stream, derived like the wind seed
+    from the campaign seed and the run index alone (``spawn_key=(index, 1)``)."""
+    ss = np.random.SeedSequence(int(spec.seed), spawn_key=(int(index), 1))
+    return int(ss.generate_state(1, dtype=np.uint64)[0])
 
 
 def corridor_limits(config: Config, altitude_m: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -321,9 +329,24 @@ def _limits(
 
 def fly_chunk(spec: CampaignSpec, indices: Sequence[int]) -> list[dict[str, Any]]:
     """Metrics rows of the given runs (the unit of work shipped to a worker): one engine
-    call that records nothing but the per-run summary."""
+    call that records nothing but the per-run summary; with an estimator, the runs one by
+    one through the filter, each row with the estimation RMSE."""
+    if spec.estimator is not None:
+        return [estimated_row(spec, int(i)) for i in indices]
     result, _, _ = fly_indices(spec, indices, record=False)
     return [run_metrics(spec, result, k, int(i)) for k, i in enumerate(indices)]
+
+
+def estimated_row(spec: CampaignSpec, index: int) -> dict[str, Any]:
+    """The campaign row of run ``index`` flown with ``spec.estimator`` in the loop."""
+    assert spec.estimator is not None
+    config, scenario, _ = _base(spec)
+    seed = sensor_seed(spec, index)
+    result, extra = fly_with_estimator(spec, index, spec.estimator, sensor_seed=seed)
+    row = run_metrics(spec, result, 0, index, _limits(spec, config, scenario))
+    row["sensor_seed"] = seed
+    row.update(extra["metrics"])
+    return row
 
 
 def chunks(n_runs: int, chunk_size: int) -> list[list[int]]:
@@ -335,6 +358,8 @@ def run_local(
 ) -> list[dict[str, Any]]:
     """Fly the campaign here: chunks in sequence, the runs of a chunk on ``workers``
     threads (the engine's numba prange). The result is sorted by run."""
+    if spec.estimator is not None and workers > 1:
+        return _run_processes(spec, chunk_size, workers, progress)
     import numba
 
     previous = numba.get_num_threads()
@@ -348,6 +373,29 @@ def run_local(
                 progress(len(chunk))
     finally:
         numba.set_num_threads(previous)
+    return sorted(rows, key=lambda r: r["run"])
+
+
+def _run_processes(
+    spec: CampaignSpec, chunk_size: int, workers: int, progress: Callable[[int], None] | None
+) -> list[dict[str, Any]]:
+    """Chunks on a pool of worker processes: the filter runs in Python (filterpy), which
+    threads cannot run in parallel. Processes are spawned, not forked (numba's threads)."""
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+
+    rows: list[dict[str, Any]] = []
+    # a run takes ~1 s here: small chunks keep every worker busy and the progress moving
+    per_chunk = max(1, min(chunk_size, math.ceil(spec.total_runs / (4 * workers))))
+    parts = chunks(spec.total_runs, per_chunk)
+    context = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(max_workers=min(workers, len(parts)), mp_context=context) as pool:
+        futures = [pool.submit(fly_chunk, spec, part) for part in parts]
+        for fut in as_completed(futures):
+            part_rows = fut.result()
+            rows.extend(part_rows)
+            if progress is not None:
+                progress(len(part_rows))
     return sorted(rows, key=lambda r: r["run"])
 
 
@@ -428,7 +476,8 @@ def summarise(
         "disturbance": spec.disturbance,
         "metrics": {},
     }
-    for key in SUMMARY_METRICS:
+    rmse_keys = sorted({k for r in rows for k in r if k.startswith(("rmse_", "meas_rmse_"))})
+    for key in (*SUMMARY_METRICS, *rmse_keys):
         vals = np.array([r[key] for r in rows if r.get(key) is not None], float)
         if len(vals) == 0:
             continue
