@@ -320,7 +320,11 @@ def test_conversion_with_estimator_meets_the_paper_claims(kind, estimated_transi
 @pytest.mark.parametrize("kind", KINDS)
 def test_perfect_sensors_reproduce_truth_feedback(kind, transition):
     config, batch, truth = transition
-    result, (est,) = run_with_estimator(config, batch, kind, perfect_suite(), SEED)
+    # the loop's plumbing: without the wind states (which perfect sensors pin down only
+    # once the pitot is fused, above airspeed_min_m_s) the filter is the truth
+    result, (est,) = run_with_estimator(
+        config, batch, kind, perfect_suite(), SEED, estimate_wind=False
+    )
     m, m0 = transition_metrics(result.table(0)), transition_metrics(truth.table(0))
     assert abs(m["transition_time_s"] - m0["transition_time_s"]) <= 0.05
     assert abs(m["max_altitude_deviation_m"] - m0["max_altitude_deviation_m"]) <= 0.05
@@ -414,10 +418,36 @@ def test_wind_states_track_a_gust(transition):
         ref_speed=batch.ref_speed[:, : n + 1],
         wind=wind,
     )
-    plain, (e_plain,) = run_with_estimator(config, gust, "ekf", default_suite(), SEED)
+    plain, (e_plain,) = run_with_estimator(
+        config, gust, "ekf", default_suite(), SEED, estimate_wind=False
+    )
     windy, (e_wind,) = run_with_estimator(
         config, gust, "ekf", default_suite(), SEED, estimate_wind=True
     )
     assert plain.ok(0) and windy.ok(0)
     assert e_wind.rmse["rmse_airspeed_m_s"] < 0.5 * e_plain.rmse["rmse_airspeed_m_s"]
     assert e_wind.rmse["rmse_altitude_m"] < 0.25
+
+
+def test_wind_states_give_the_airspeed_in_turbulence():
+    """Without wind states the filter's airspeed is its ground speed; in moderate Dryden
+    turbulence the wind states bring the airspeed error down to a fraction and track the
+    forward gust itself."""
+    from tiltcli.sim import campaign as C
+
+    config, scenario = load(scenario="transition", overrides=["scenario.duration_s=40.0"])
+    spec = C.make_spec(config, scenario, C.Disturbance(kind="dryden", severity="moderate"))
+    _, _, base = C._base(spec)
+    batch = replace(base, wind=C._wind(spec, base, config, np.array([0])))
+    gust_u = batch.wind[0, :, 0]
+    rmse = {}
+    for estimate_wind in (False, True):
+        result, (est,) = run_with_estimator(
+            config, batch, "ukf", default_suite(), SEED, estimate_wind=estimate_wind
+        )
+        assert result.ok(0)
+        rmse[estimate_wind] = est.rmse
+    assert rmse[False]["rmse_airspeed_m_s"] > 0.5 * float(np.std(gust_u))  # blind to it
+    assert rmse[True]["rmse_airspeed_m_s"] < 0.5 * rmse[False]["rmse_airspeed_m_s"]
+    assert rmse[True]["rmse_wind_u_m_s"] < 0.5 * float(np.std(gust_u))
+    assert "rmse_wind_u_m_s" not in rmse[False]

@@ -157,6 +157,7 @@ def run_with_estimator(
     """
     if record_every < 1:
         raise ValueError(f"record_every must be >= 1 (got {record_every})")
+    estimator_options.setdefault("estimate_wind", config.estimation.estimate_wind)
     knot_tilt, knot_gains = P.gain_table(config)
     back = bool(np.any(np.asarray(batch.conversion_dir) < 0))
     sched_speed, sched_tilt = P.schedule_table(config, "back" if back else "forward")
@@ -212,6 +213,7 @@ def run_with_estimator(
         truth_log = np.full((n_steps + 1, P.N_STATE), np.nan)
         est_log = np.full((n_steps + 1, P.N_STATE), np.nan)
         air_log = np.full((n_steps + 1, 2), np.nan)  # true, estimated
+        wind_log = np.full((n_steps + 1, 4), np.nan)  # true (forward, down), estimated
         z_log = np.full((n_steps + 1, SN.N_MEAS), np.nan)
         fresh_log = np.zeros((n_steps + 1, SN.N_MEAS), dtype=bool)
         last = n_steps
@@ -232,6 +234,8 @@ def run_with_estimator(
             est.update(z, sensors.fresh)
             x_hat = est.state
             air_hat = est.airspeed
+            wind_log[step, 0], wind_log[step, 1] = inputs[P.WIND_U], inputs[P.WIND_W]
+            wind_log[step, 2:] = est.wind
             # controller on the estimate
             conv = cdir if (cdir != 0.0 and t >= cstart) else 0.0
             law.control_step(
@@ -297,6 +301,7 @@ def run_with_estimator(
                 z_log[: last + 1],
                 fresh_log[: last + 1],
                 record_every,
+                wind_log[: last + 1] if est.estimate_wind else None,
             )
         )
     a = config.aircraft
@@ -311,6 +316,7 @@ def _summarise(
     z: np.ndarray,
     fresh: np.ndarray,
     record_every: int,
+    wind: np.ndarray | None = None,
 ) -> RunEstimates:
     q_true = _quantities(truth, air[:, 0])
     q_est = _quantities(est, air[:, 1])
@@ -319,6 +325,10 @@ def _summarise(
     columns = {f"est_{name}": q_est[name][rec].copy() for name in QUANTITIES}
     measurements = {f"meas_{name}": q_meas[name][rec].copy() for name in q_meas}
     rmse = {f"rmse_{name}": _rms(q_est[name] - q_true[name]) for name in QUANTITIES}
+    if wind is not None:  # the filter's wind states against the wind flown through
+        for j, name in enumerate(("wind_u_m_s", "wind_w_m_s")):
+            columns[f"est_{name}"] = wind[rec, 2 + j].copy()
+            rmse[f"rmse_{name}"] = _rms(wind[:, 2 + j] - wind[:, j])
     meas_rmse = {}
     for name, channel in QUANTITIES.items():
         if channel is None:
