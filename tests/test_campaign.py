@@ -192,7 +192,8 @@ def test_cli_single_gust_has_gust_columns(tmp_path: Path):
         (["--max-gust", "--runs", "5"], "--max-gust"),
         (["--seed", "-1"], "--seed"),
         (["--workers", "0"], "--workers"),
-        (["--runs", "3", "--run-index", "7"], "--run-index"),
+        (["--amplitudes", "1,2", "--run-index", "7"], "--run-index"),
+        (["--run-index", "-1"], "--run-index"),
         (["--onset", "500"], "--onset"),
         (["--estimator", "ukf", "--max-gust"], "--estimator"),
         (["--estimator", "ukf", "--runs", "3", "--rerun", "save"], "--run-index"),
@@ -318,3 +319,25 @@ def test_cli_estimator_campaign(tmp_path: Path):
     assert res.exit_code == 0, res.stderr
     header = (out / "runs.csv").read_text().splitlines()[0].split(",")
     assert "rmse_pitch_deg" in header and "sensor_seed" in header
+
+
+def test_printed_refly_command_reproduces_the_campaign_row(tmp_path: Path):
+    """summary.json names each worst run with a command; that command, run as printed
+    (no --runs), must re-fly exactly that run."""
+    import shlex
+    import subprocess
+    import sys
+
+    out = tmp_path / "camp"
+    cmd = [sys.executable, "-m", "tiltcli", "gust", "--turbulence", "moderate", "--runs", "6"]
+    cmd += ["--seed", "9", "--quiet", "--set", "scenario.duration_s=30", "--out", str(out)]
+    subprocess.run(cmd, check=True, capture_output=True, cwd=tmp_path)
+    worst = json.loads((out / "summary.json").read_text())["worst_runs"][0]
+    args = shlex.split(worst["refly"])
+    assert args[:2] == ["tiltcli", "gust"] and "--runs" not in args
+    again = tmp_path / "again"
+    res = invoke(*args[2:], "--out", str(again))
+    assert res.exit_code == 0, res.stderr
+    metrics = json.loads((again / "metrics.json").read_text())
+    assert metrics["max_altitude_deviation_m"] == worst["max_altitude_deviation_m"]
+    assert metrics["max_pitch_deviation_deg"] == worst["max_pitch_deviation_deg"]

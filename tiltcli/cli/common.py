@@ -108,9 +108,13 @@ def stream_to_rerun(
 
 
 def command_line() -> str:
+    """The command as typed (shell-quoted), for run.json and re-fly commands: from the
+    ``tiltcli`` script or ``python -m tiltcli``; just ``tiltcli`` when called otherwise."""
+    import shlex
+
     return (
-        " ".join(["tiltcli", *sys.argv[1:]])
-        if sys.argv and "tiltcli" in Path(sys.argv[0]).name
+        shlex.join(["tiltcli", *sys.argv[1:]])
+        if sys.argv and "tiltcli" in str(Path(sys.argv[0]))
         else "tiltcli"
     )
 

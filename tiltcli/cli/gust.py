@@ -5,6 +5,7 @@ from __future__ import annotations
 import enum
 import math
 import os
+import shlex
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -245,11 +246,12 @@ def gust(
         onsets_s=grid[2],
         estimator=None if estimator is EstimatorChoice.none else estimator.value,
     )
-    if run_index is not None and not 0 <= run_index < spec.total_runs:
-        _bad(
-            f"--run-index must be within 0-{spec.total_runs - 1} for this campaign "
-            f"(got {run_index})"
-        )
+    # a grid has its runs; Dryden run K exists for any K (its seed derives from the
+    # campaign seed and K), so the re-fly commands need no --runs
+    if run_index is not None and run_index < 0:
+        _bad(f"--run-index must be >= 0 (got {run_index})")
+    if run_index is not None and spec.is_grid and run_index >= spec.total_runs:
+        _bad(f"--run-index must be within 0-{spec.total_runs - 1} for this grid (got {run_index})")
     ident = {
         "command": command_line(),
         "mode": scn.mode,
@@ -440,21 +442,23 @@ def _campaign(
 
 
 def _refly_prefix(command: str) -> str:
-    """The campaign's own command line without the campaign-only options."""
-    toks = command.split()
+    """The campaign's own command line without the campaign-only options (shell-quoted,
+    so it can be pasted back)."""
+    toks = shlex.split(command)
     out: list[str] = []
     skip = {"--runs", "-n", "--workers", "--scheduler", "--chunk-size", "--out", "-o"}
     i = 0
     while i < len(toks):
-        if toks[i] in skip:
-            i += 2
+        name = toks[i].split("=", 1)[0]
+        if name in skip:
+            i += 1 if "=" in toks[i] else 2
             continue
         if toks[i] in ("--quiet", "-q"):
             i += 1
             continue
         out.append(toks[i])
         i += 1
-    return " ".join(out) if out and out[0] == "tiltcli" else "tiltcli gust"
+    return shlex.join(out) if out and out[0] == "tiltcli" else "tiltcli gust"
 
 
 class _Progress:
