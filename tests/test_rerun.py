@@ -297,3 +297,13 @@ def test_serve_keeps_server_until_closed() -> None:
         with pytest.raises(sink.RerunUnavailable, match="already in use"):
             sink.log_run(one, mode="serve", url=url)
     assert not result.streams
+
+
+def test_gust_panel_only_when_a_gust_was_met():
+    from tiltcli.outputs.rerun_sink import panel_columns
+
+    calm = {"altitude_m": np.ones(3), "gust_u_m_s": np.zeros(3), "gust_w_m_s": np.zeros(3)}
+    gusty = {**calm, "gust_w_m_s": np.array([0.0, 2.0, 0.0])}
+    names = list(calm)
+    assert panel_columns([("calm", calm)], names) == ["altitude_m"]
+    assert panel_columns([("calm", calm), ("gust", gusty)], names) == ["altitude_m", "gust_w_m_s"]

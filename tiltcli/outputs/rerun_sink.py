@@ -405,6 +405,19 @@ _SERIES_STYLE: dict[str, tuple[str, tuple[int, int, int]]] = {
 }
 
 
+def panel_columns(
+    runs: Sequence[tuple[str, Mapping[str, np.ndarray]]], column_names: Sequence[str]
+) -> list[str]:
+    """The columns the layout should make panels for: a gust column only if some run met
+    a gust (tables always carry them, zero in calm air)."""
+    return [
+        c
+        for c in column_names
+        if not c.startswith("gust_")
+        or any(np.any(np.asarray(cols.get(c, 0.0), float) != 0.0) for _, cols in runs)
+    ]
+
+
 def default_blueprint(columns: Sequence[str] = ()) -> Any:
     """The default rerun layout: time series on the left, side views and mode log right.
 
@@ -899,7 +912,7 @@ def _log_runs(
         raise ValueError("time series holds no run")
     paths = _save_paths(len(runs), save_path, run_dir) if mode == "save" else []
     geometry = geometry or AircraftGeometry()
-    blueprint = default_blueprint(column_names)
+    blueprint = default_blueprint(panel_columns(runs, column_names))
 
     result = RerunResult(mode=mode, recording_ids=[], paths=paths, url=target)
     streams: list[Any] = []
