@@ -451,3 +451,27 @@ def test_wind_states_give_the_airspeed_in_turbulence():
     assert rmse[True]["rmse_airspeed_m_s"] < 0.5 * rmse[False]["rmse_airspeed_m_s"]
     assert rmse[True]["rmse_wind_u_m_s"] < 0.5 * float(np.std(gust_u))
     assert "rmse_wind_u_m_s" not in rmse[False]
+
+
+def test_wind_estimate_stays_on_the_attached_flow_branch():
+    """Run 36 of the seed-2026 moderate-Dryden campaign: with random-walk wind states the
+    UKF drifted to a -33 m/s vertical wind on the post-stall branch of the lift curve (it
+    explains the pitot as well as calm air); the Gauss-Markov states keep it near the truth."""
+    from tiltcli.sim import campaign as C
+
+    config, scenario = load(scenario="transition", overrides=["scenario.duration_s=60.0"])
+    spec = C.make_spec(
+        config, scenario, C.Disturbance(kind="dryden", severity="moderate"), seed=2026
+    )
+    _, (est,) = _fly_campaign_run(spec, 36)
+    assert est.rmse["rmse_wind_w_m_s"] < 2.0 and est.rmse["rmse_wind_u_m_s"] < 1.0
+
+
+def _fly_campaign_run(spec, index):
+    from tiltcli.estimation.sensors import SensorSuite
+    from tiltcli.sim import campaign as C
+
+    config, _, base = C._base(spec)
+    batch = replace(base, wind=C._wind(spec, base, config, np.array([index])))
+    suite = SensorSuite.from_mapping(config.estimation.sensors)
+    return run_with_estimator(config, batch, "ukf", suite, C.sensor_seed(spec, index))

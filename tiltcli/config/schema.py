@@ -278,7 +278,7 @@ class Estimation(_Model):
     """Sensors for ``--estimator ekf|ukf``: ``sensors.<channel>`` with ``noise_std_<unit>``
     (1 sigma), ``bias_<unit>`` and ``rate_hz``; channels or keys left out keep the
     defaults of :func:`tiltcli.estimation.sensors.default_suite`. ``estimate_wind``: the
-    filter carries the wind (forward, down) as two random-walk states, so the airspeed it
+    filter carries the wind (forward, down) as two Gauss-Markov states, so the airspeed it
     hands the tilt schedule includes the gust (without them it is the ground speed)."""
 
     estimate_wind: bool = True

@@ -4,7 +4,10 @@
 Filter state
     ``s = (z, u, w, theta, q, tau, tau_dot)``, the tiltcli state without the forward
     position x (nothing measures x and nothing in the model depends on it); with
-    ``estimate_wind=True`` two random-walk wind states (forward, down) [m/s] follow.
+    ``estimate_wind=True`` two wind states (forward, down) [m/s] follow, each a first-order
+    Gauss-Markov process (mean-reverting to calm air with the time constant and spread of
+    :class:`ProcessNoise`: a random walk let a wind estimate drift onto the post-stall branch
+    of the lift curve, where a 30 m/s vertical wind explains the pitot as well as calm air).
     :attr:`Estimator.state` returns the full tiltcli state [8]: x is dead-reckoned from
     the estimated ground speed (trapezoidal), it passes through and is never corrected.
 
@@ -63,15 +66,24 @@ class ProcessNoise:
         Unmodelled pitch acceleration [rad^2/s^3] (gust moments, delta_theta).
     tilt_accel : float
         Unmodelled tilt-servo acceleration [rad^2/s^3].
-    wind : float
-        Random walk of the wind states [m^2/s^3] (only with ``estimate_wind``).
+    wind_std_m_s : float
+        Stationary spread of each wind state [m/s] (only with ``estimate_wind``): about
+        twice MIL-F-8785C moderate turbulence's sigma at low altitude.
+    wind_time_s : float
+        Correlation time of the wind states [s]: the Dryden scale length over the
+        conversion's airspeeds (L_u / V, about 5-10 s).
     """
 
     accel_x: float = 0.02
     accel_z: float = 0.1
     pitch_accel: float = 2e-4
     tilt_accel: float = 1e-3
-    wind: float = 0.5
+    wind_std_m_s: float = 3.0
+    wind_time_s: float = 10.0
+
+    def wind_decay(self, dt: float) -> float:
+        """phi = exp(-dt / wind_time_s): the wind states' mean over one sample."""
+        return math.exp(-dt / self.wind_time_s)
 
     def matrix(self, dt: float, n: int) -> np.ndarray:
         """Discrete process-noise covariance Q [n, n] for one control sample ``dt``."""
@@ -86,18 +98,26 @@ class ProcessNoise:
             q[b, a] += s * dt**2 / 2.0
             q[b, b] += s * dt
         q[FU, FU] += self.accel_x * dt
-        if n > N_BASE:
-            q[FWIND_U, FWIND_U] += self.wind * dt
-            q[FWIND_W, FWIND_W] += self.wind * dt
+        if n > N_BASE:  # Gauss-Markov: variance sigma^2 (1 - phi^2) per sample
+            q_wind = self.wind_std_m_s**2 * (1.0 - self.wind_decay(dt) ** 2)
+            q[FWIND_U, FWIND_U] += q_wind
+            q[FWIND_W, FWIND_W] += q_wind
         return q
 
 
 # --- numba kernels: process and measurement models -----------------------------------
 @njit(cache=True)
 def _propagate(
-    s: np.ndarray, controls: np.ndarray, p: np.ndarray, dt: float, n_sub: int, out: np.ndarray
+    s: np.ndarray,
+    controls: np.ndarray,
+    p: np.ndarray,
+    dt: float,
+    n_sub: int,
+    out: np.ndarray,
+    wind_decay: float = 1.0,
 ) -> None:
-    """f(s, c): filter state over one control sample, controls held, into ``out``."""
+    """f(s, c): filter state over one control sample, controls held, into ``out``; the
+    wind states decay by ``wind_decay`` towards calm air."""
     full = np.zeros(P.N_STATE)
     inputs = np.zeros(P.N_INPUT)
     work = np.empty((5, P.N_STATE))
@@ -115,21 +135,33 @@ def _propagate(
     for i in range(N_BASE):
         out[i] = full[i + 1]
     for i in range(N_BASE, s.shape[0]):
-        out[i] = s[i]  # wind: random walk, mean held
+        out[i] = wind_decay * s[i]
 
 
 @njit(cache=True)
 def _propagate_all(
-    sigmas: np.ndarray, controls: np.ndarray, p: np.ndarray, dt: float, n_sub: int, out: np.ndarray
+    sigmas: np.ndarray,
+    controls: np.ndarray,
+    p: np.ndarray,
+    dt: float,
+    n_sub: int,
+    out: np.ndarray,
+    wind_decay: float = 1.0,
 ) -> None:
     """f of every row of ``sigmas`` [2n + 1, n] into ``out`` (one RK4 map per sigma point)."""
     for i in range(sigmas.shape[0]):
-        _propagate(sigmas[i], controls, p, dt, n_sub, out[i])
+        _propagate(sigmas[i], controls, p, dt, n_sub, out[i], wind_decay)
 
 
 @njit(cache=True)
 def _transition_jacobian(
-    s: np.ndarray, controls: np.ndarray, p: np.ndarray, dt: float, n_sub: int, F: np.ndarray
+    s: np.ndarray,
+    controls: np.ndarray,
+    p: np.ndarray,
+    dt: float,
+    n_sub: int,
+    F: np.ndarray,
+    wind_decay: float = 1.0,
 ) -> None:
     """F = df/ds by central differences of the RK4 map, into ``F`` [n, n]."""
     n = s.shape[0]
@@ -141,8 +173,8 @@ def _transition_jacobian(
         h = 1e-6 * max(1.0, abs(s[j]))
         sp[j] = s[j] + h
         sm[j] = s[j] - h
-        _propagate(sp, controls, p, dt, n_sub, fp)
-        _propagate(sm, controls, p, dt, n_sub, fm)
+        _propagate(sp, controls, p, dt, n_sub, fp, wind_decay)
+        _propagate(sm, controls, p, dt, n_sub, fm, wind_decay)
         for i in range(n):
             F[i, j] = (fp[i] - fm[i]) / (2.0 * h)
         sp[j] = s[j]
@@ -245,6 +277,7 @@ class Estimator:
         self.process_noise = process_noise
         self.R_full = np.diag(np.maximum(suite.noise_std, 1e-9) ** 2)
         self.Q = process_noise.matrix(self.dt, self.n)
+        self.wind_decay = process_noise.wind_decay(self.dt)
         s0 = np.zeros(self.n)
         s0[:N_BASE] = x0[1:]
         if p0_std is None:
@@ -377,8 +410,8 @@ def _ukf_classes() -> tuple[type, type]:
         def compute_process_sigmas(self, dt: float, fx: Any = None, **fx_args: Any) -> None:
             # Y_i = f(X_i, c) for every sigma point of the posterior (x, P)
             sigmas = self.points_fn.sigma_points(self.x, self.P)
-            p, n_sub = self.propagate_args
-            _propagate_all(sigmas, fx_args["controls"], p, dt, n_sub, self.sigmas_f)
+            p, n_sub, decay = self.propagate_args
+            _propagate_all(sigmas, fx_args["controls"], p, dt, n_sub, self.sigmas_f, decay)
 
         def cross_variance(
             self, x: np.ndarray, z: np.ndarray, sigmas_f: np.ndarray, sigmas_h: np.ndarray
@@ -400,11 +433,11 @@ class UKFEstimator(Estimator):
     ):
         super().__init__(*args, **kwargs)
         points_cls, ukf_cls = _ukf_classes()
-        p, dt, n_sub = self.p, self.dt, self.n_sub
+        p, dt, n_sub, decay = self.p, self.dt, self.n_sub, self.wind_decay
 
         def fx(s: np.ndarray, dt: float, controls: np.ndarray) -> np.ndarray:
             out = np.empty(s.shape[0])
-            _propagate(np.ascontiguousarray(s), controls, p, dt, n_sub, out)
+            _propagate(np.ascontiguousarray(s), controls, p, dt, n_sub, out, decay)
             return out
 
         def hx(s: np.ndarray, idx: np.ndarray) -> np.ndarray:
@@ -412,7 +445,7 @@ class UKFEstimator(Estimator):
 
         self.points = points_cls(self.n, alpha=alpha, beta=beta, kappa=kappa)
         ukf = ukf_cls(dim_x=self.n, dim_z=S.N_MEAS, dt=dt, hx=hx, fx=fx, points=self.points)
-        ukf.propagate_args = (p, n_sub)
+        ukf.propagate_args = (p, n_sub, decay)
         ukf.x = self._s0.copy()
         ukf.P = self._P0.copy()
         ukf.Q = self.Q
@@ -460,11 +493,11 @@ class EKFEstimator(Estimator):
 
     def __init__(self, *args: Any, **kwargs: Any):
         super().__init__(*args, **kwargs)
-        p, dt, n_sub = self.p, self.dt, self.n_sub
+        p, dt, n_sub, decay = self.p, self.dt, self.n_sub, self.wind_decay
 
         def fx(s: np.ndarray, controls: np.ndarray) -> np.ndarray:
             out = np.empty(s.shape[0])
-            _propagate(np.ascontiguousarray(s, dtype=float), controls, p, dt, n_sub, out)
+            _propagate(np.ascontiguousarray(s, dtype=float), controls, p, dt, n_sub, out, decay)
             return out
 
         ekf = _ekf_class()(dim_x=self.n, dim_z=S.N_MEAS)
@@ -480,7 +513,13 @@ class EKFEstimator(Estimator):
         f = self.filter
         # F = df/dx at the posterior mean (central differences of the RK4 map)
         _transition_jacobian(
-            np.ascontiguousarray(f.x, dtype=float), controls, self.p, self.dt, self.n_sub, self._F
+            np.ascontiguousarray(f.x, dtype=float),
+            controls,
+            self.p,
+            self.dt,
+            self.n_sub,
+            self._F,
+            self.wind_decay,
         )
         f.F = self._F
         # x- = f(x, c)   (predict_x)
@@ -535,8 +574,8 @@ def make_estimator(
         Initial 1-sigma of the filter states; the sensor noise (tilt rate 1 deg/s, wind
         2 m/s) when None.
     estimate_wind : bool
-        Add forward and vertical wind as random-walk states (seen through the pitot and
-        the aerodynamics); off by default: the wind is process noise.
+        Add forward and vertical wind as Gauss-Markov states (seen through the pitot and
+        the aerodynamics); off here, on in run_with_estimator (estimation.estimate_wind).
     airspeed_min_m_s : float
         The pitot is fused only above this estimated airspeed.
     substeps : int, optional
