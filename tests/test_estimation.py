@@ -475,3 +475,16 @@ def _fly_campaign_run(spec, index):
     batch = replace(base, wind=C._wind(spec, base, config, np.array([index])))
     suite = SensorSuite.from_mapping(config.estimation.sensors)
     return run_with_estimator(config, batch, "ukf", suite, C.sensor_seed(spec, index))
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_estimated_speed_is_not_differenced_into_thrust_chatter(kind, estimated_transition):
+    """In aeroplane mode the speed loop's derivative term takes the filter's model
+    acceleration; differencing the estimated speed at 100 Hz made the thrust jump by about
+    2 % of its maximum every sample (RMS 2270 N with the UKF)."""
+    result, _ = estimated_transition[kind]
+    table = result.table(0)
+    thrust = table["f1_n"] + table["f2_n"]
+    cruise = table["time_s"][1:] > 20.0
+    step_rms = float(np.sqrt(np.mean(np.diff(thrust)[cruise] ** 2)))
+    assert step_rms < 0.005 * (table["f1_max_n"][0] + table["f2_max_n"][0])

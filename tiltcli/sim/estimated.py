@@ -6,6 +6,9 @@ control sample
 1. samples the sensors on the true state (with the batch's wind: the pitot reads airspeed),
 2. fuses the new samples in the estimator (``update``),
 3. runs :func:`tiltcli.controllers.law.control_step` on the ESTIMATED state and airspeed,
+   the speed loop's acceleration taken from the filter's model at the estimate (the
+   truth-fed engine differences the true speed; differencing an estimate amplifies its
+   noise a hundredfold),
 4. records and checks divergence on the TRUE state (codes and reasons of the engine),
 5. propagates the estimator with the applied controls (``predict``) and the plant with
    the same controls plus the batch's wind and disturbance forces (``rk4_step``,
@@ -31,7 +34,7 @@ from tiltcli.controllers import law
 from tiltcli.estimation import sensors as SN
 from tiltcli.estimation.filters import make_estimator
 from tiltcli.physics import params as P
-from tiltcli.physics.dynamics import rk4_step
+from tiltcli.physics.dynamics import derivatives_into, rk4_step
 from tiltcli.sim import engine as E
 from tiltcli.sim.scenarios import Batch, SimResult
 
@@ -180,6 +183,8 @@ def run_with_estimator(
     estimates = []
 
     inputs = np.zeros(P.N_INPUT)
+    model_inputs = np.zeros(P.N_INPUT)
+    deriv = np.zeros(P.N_STATE)
     work = np.empty((5, P.N_STATE))
     cs = np.zeros(law.N_CS)
     gains = np.empty(P.N_GAIN)
@@ -236,6 +241,18 @@ def run_with_estimator(
             air_hat = est.airspeed
             wind_log[step, 0], wind_log[step, 1] = inputs[P.WIND_U], inputs[P.WIND_W]
             wind_log[step, 2:] = est.wind
+            # the speed loop's acceleration from the filter's model at the estimate (wind as
+            # estimated, the controls held over the last sample), not by differencing the
+            # estimated speed at 100 Hz (that made the aeroplane-mode thrust chatter: step
+            # RMS 1300-2300 N, now 150-300 N as on the truth); the law forms it as
+            # (u - u_prev) / dt, so u_prev is set to give it
+            if step > 0:
+                model_inputs[:] = inputs
+                model_inputs[P.WIND_U], model_inputs[P.WIND_W] = est.wind
+                model_inputs[P.DELTA_X] = model_inputs[P.DELTA_Z] = 0.0
+                model_inputs[P.DELTA_THETA] = 0.0
+                derivatives_into(x_hat, model_inputs, p, deriv)
+                cs[law.CS_U_PREV] = x_hat[P.U] - deriv[P.U] * dt
             # controller on the estimate
             conv = cdir if (cdir != 0.0 and t >= cstart) else 0.0
             law.control_step(
