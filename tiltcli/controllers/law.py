@@ -278,7 +278,14 @@ def control_step(
     phi = theta + tau
     sphi = max(math.sin(phi), 0.05)
     cphi = max(math.cos(phi), 0.05)
-    thrust_z = (weight + m * a_h + fza) / sphi  # vertical row: -T sin(phi) + F_LZ + W = -m a_h
+    fza_z = fza
+    if lam < 1.0:
+        # the vertical row with the filtered climb rate the altitude loop uses: late in the
+        # handover it is divided by sin(theta + tau) ~ 0.1, and the lift's dependence on
+        # the flight path would pass noise on w ten times over into the thrust (with an
+        # estimator in the loop the largest thrust step fell from 6-10 % to 2 % of max)
+        _, fza_z, _, _, _ = aero_forces_rho(theta, q, u, -cs[CS_HDOT_F], rho, p)
+    thrust_z = (weight + m * a_h + fza_z) / sphi  # vertical row: -T sin(phi) + F_LZ + W = -m a_h
     thrust_x = (m * a_x - fxa) / cphi  # horizontal row: T cos(phi) + F_LX = m a_x
     thrust = (1.0 - lam) * thrust_z + lam * thrust_x
     thrust = max(thrust, 0.0)
