@@ -421,7 +421,7 @@ def _campaign(
         plot_campaign(
             rows,
             summary,
-            f"{cfg.aircraft.name}: {total} runs",
+            f"{cfg.aircraft.name}: {total} runs, {_describe(spec)}",
             rd.tmp / "campaign.png",
             rd.tmp / "campaign.svg",
         )
@@ -439,6 +439,25 @@ def _campaign(
         typer.echo(str(final))
         return
     _print_summary(summary, cfg.aircraft.name, final)
+
+
+def _describe(spec: Any) -> str:
+    """What a campaign flew through, for titles."""
+    d = spec.disturbance
+    if d["kind"] == "dryden":
+        what = (
+            f"{d['severity']} Dryden turbulence"
+            if d.get("severity")
+            else f"Dryden turbulence, W20 = {d['w20_m_s']:g} m/s"
+        )
+    elif spec.is_grid:
+        what = f"1-cosine {d['direction']} gust grid"
+    else:
+        what = (
+            f"1-cosine {d['direction']} gust {d['amplitude_m_s']:g} m/s, H = {d['gradient_m']:g} m"
+        )
+    estimator = spec.estimator.upper() + " in the loop" if spec.estimator else "true state fed back"
+    return f"{what}, {estimator}"
 
 
 def _refly_prefix(command: str) -> str:
