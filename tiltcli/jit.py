@@ -20,7 +20,7 @@ machine, one 60 s conversion per run, compile excluded:
     everything inlined into the engine    3.1-3.2    1.6        140
 
 numba's on-disk cache does not notice edits in the functions a cached function calls or
-inlines: after editing physics or controllers, delete ``__pycache__/*.nbi`` and ``*.nbc``.
+inlines; :mod:`tiltcli._numba_cache` keys the cache directory by a hash of all sources.
 """
 
 from __future__ import annotations

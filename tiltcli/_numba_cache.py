@@ -1,0 +1,67 @@
+"""Where numba keeps tiltcli's compiled code: one directory per version of the sources.
+
+numba's on-disk cache checks only the file that defines a function: a compiled engine
+that calls (or inlines) the aerodynamics stays in use after ``aero.py`` is edited, and
+silently flies the old physics. So the cache lives under a directory named by a hash of
+the sources compiled code is made of (:data:`COMPILED`: every module with numba code or
+constants that numba freezes into it): any edit there starts a fresh cache, and a fresh
+clone compiles once (about 20 s) and reuses it afterwards; edits to the CLI, the outputs
+or the config schema do not. The four most recently used directories are kept.
+``NUMBA_CACHE_DIR`` set by the user wins.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import shutil
+import sys
+from pathlib import Path
+
+KEEP = 4
+COMPILED = ("physics", "controllers", "sim", "estimation", "jit.py", "_numba_cache.py")
+
+
+def source_hash(package_dir: Path) -> str:
+    """SHA-256 over the relative paths and contents of the :data:`COMPILED` ``*.py``
+    files of the package."""
+    h = hashlib.sha256()
+    files = [
+        p for p in package_dir.rglob("*.py") if p.relative_to(package_dir).parts[0] in COMPILED
+    ]
+    for path in sorted(files):
+        h.update(path.relative_to(package_dir).as_posix().encode())
+        h.update(b"\0")
+        h.update(path.read_bytes())
+    return h.hexdigest()[:16]
+
+
+def cache_base() -> Path:
+    xdg = os.environ.get("XDG_CACHE_HOME")
+    return (Path(xdg) if xdg else Path.home() / ".cache") / "tiltcli"
+
+
+def configure(package_dir: Path) -> Path | None:
+    """Point numba at this source version's cache directory (before anything compiles).
+    Returns the directory, or None when the user chose one or none can be created."""
+    if os.environ.get("NUMBA_CACHE_DIR"):
+        return None
+    try:
+        base = cache_base()
+        target = base / f"numba-{source_hash(package_dir)}"
+        target.mkdir(parents=True, exist_ok=True)
+        os.utime(target)  # most recently used
+        old = sorted(
+            (d for d in base.glob("numba-*") if d.is_dir() and d != target),
+            key=lambda d: d.stat().st_mtime,
+            reverse=True,
+        )
+        for stale in old[KEEP - 1 :]:
+            shutil.rmtree(stale, ignore_errors=True)
+    except OSError:
+        return None  # read-only home: numba's own default (next to the sources)
+    os.environ["NUMBA_CACHE_DIR"] = str(target)
+    config = sys.modules.get("numba.core.config")
+    if config is not None:  # numba imported before tiltcli: its config is already read
+        config.CACHE_DIR = str(target)  # type: ignore[attr-defined]
+    return target
