@@ -72,6 +72,25 @@ def test_dask_local_cluster_matches_local_summary():
     assert json.dumps(local, sort_keys=True) == json.dumps(remote, sort_keys=True)
 
 
+def test_dask_estimator_campaign_matches_local_rows():
+    distributed = pytest.importorskip("distributed")
+    config, scenario = load(scenario="transition", overrides=["scenario.duration_s=15.0"])
+    spec = C.make_spec(
+        config,
+        scenario,
+        C.Disturbance(kind="dryden", severity="light"),
+        seed=6,
+        n_runs=2,
+        estimator="ekf",
+    )
+    local = C.run_local(spec, chunk_size=2, workers=1)
+    with distributed.LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+    ) as cluster:
+        remote = C.run_dask(spec, chunk_size=1, address=cluster.scheduler_address)
+    assert remote == local and "rmse_altitude_m" in remote[0]
+
+
 def test_unreachable_scheduler_is_a_clear_error():
     spec, _, _ = _spec(n_runs=2)
     with pytest.raises(C.CampaignError, match="cannot reach the Dask scheduler"):
