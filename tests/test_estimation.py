@@ -488,3 +488,22 @@ def test_estimated_speed_is_not_differenced_into_thrust_chatter(kind, estimated_
     cruise = table["time_s"][1:] > 20.0
     step_rms = float(np.sqrt(np.mean(np.diff(thrust)[cruise] ** 2)))
     assert step_rms < 0.005 * (table["f1_max_n"][0] + table["f2_max_n"][0])
+
+
+def test_wind_state_spread_is_a_config_key():
+    """estimation.wind_std_m_s reaches the filter: wind states pinned near calm air
+    (0.01 m/s) cannot follow the gust, and the airspeed error grows back towards the
+    no-wind-state figure; a non-physical value is refused."""
+    from tiltcli.config.loader import ConfigError
+    from tiltcli.sim import campaign as C
+
+    rmse = {}
+    for std in (3.0, 0.01):
+        overrides = ["scenario.duration_s=40.0", f"estimation.wind_std_m_s={std}"]
+        config, scenario = load(scenario="transition", overrides=overrides)
+        spec = C.make_spec(config, scenario, C.Disturbance(kind="dryden", severity="moderate"))
+        _, (est,) = _fly_campaign_run(spec, 0)
+        rmse[std] = est.rmse["rmse_airspeed_m_s"]
+    assert rmse[0.01] > 2.0 * rmse[3.0]
+    with pytest.raises(ConfigError, match=r"estimation\.wind_time_s"):
+        load(overrides=["estimation.wind_time_s=0"])

@@ -279,9 +279,13 @@ class Estimation(_Model):
     (1 sigma), ``bias_<unit>`` and ``rate_hz``; channels or keys left out keep the
     defaults of :func:`tiltcli.estimation.sensors.default_suite`. ``estimate_wind``: the
     filter carries the wind (forward, down) as two Gauss-Markov states, so the airspeed it
-    hands the tilt schedule includes the gust (without them it is the ground speed)."""
+    hands the tilt schedule includes the gust (without them it is the ground speed);
+    ``wind_std_m_s`` and ``wind_time_s`` are their stationary spread and correlation time
+    (first-order Gauss-Markov)."""
 
     estimate_wind: bool = True
+    wind_std_m_s: Annotated[float, Field(gt=0, le=50)] = 3.0
+    wind_time_s: Annotated[float, Field(gt=0, le=1000)] = 10.0
     sensors: dict[str, dict[str, float]] = {}
 
     @model_validator(mode="after")

@@ -32,7 +32,7 @@ import numpy as np
 from tiltcli.config.schema import Config
 from tiltcli.controllers import law
 from tiltcli.estimation import sensors as SN
-from tiltcli.estimation.filters import make_estimator
+from tiltcli.estimation.filters import ProcessNoise, make_estimator
 from tiltcli.physics import params as P
 from tiltcli.physics.dynamics import derivatives_into, rk4_step
 from tiltcli.sim import engine as E
@@ -160,7 +160,12 @@ def run_with_estimator(
     """
     if record_every < 1:
         raise ValueError(f"record_every must be >= 1 (got {record_every})")
-    estimator_options.setdefault("estimate_wind", config.estimation.estimate_wind)
+    est_cfg = config.estimation
+    estimator_options.setdefault("estimate_wind", est_cfg.estimate_wind)
+    estimator_options.setdefault(
+        "process_noise",
+        ProcessNoise(wind_std_m_s=est_cfg.wind_std_m_s, wind_time_s=est_cfg.wind_time_s),
+    )
     knot_tilt, knot_gains = P.gain_table(config)
     back = bool(np.any(np.asarray(batch.conversion_dir) < 0))
     sched_speed, sched_tilt = P.schedule_table(config, "back" if back else "forward")
