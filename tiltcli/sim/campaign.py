@@ -279,15 +279,15 @@ def run_metrics(
 
 
 _LIMITS_CACHE: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
-_BASE_CACHE: dict[str, Any] = {}
+_BASE_CACHE: dict[str, tuple[Config, Scenario, S.Batch]] = {}
+_BASE_LAST: list[Any] = [None, None]  # (spec object, its entry): skips hashing the same spec
 
 
 def _base(spec: CampaignSpec) -> tuple[Config, Scenario, S.Batch]:
     """The validated config and scenario and the one-run batch every run starts from
-    (computed once per process and spec)."""
-    last = _BASE_CACHE.get("last")
-    if last is not None and last[0] is spec:  # the same spec object: no need to hash it
-        return last[1]
+    (computed once per process and spec; never mutate it: copy with dataclasses.replace)."""
+    if _BASE_LAST[0] is spec:
+        return _BASE_LAST[1]
     key = json.dumps([spec.config, spec.scenario], sort_keys=True)
     if key not in _BASE_CACHE:
         config = Config.model_validate(spec.config)
@@ -311,7 +311,7 @@ def _base(spec: CampaignSpec) -> tuple[Config, Scenario, S.Batch]:
             )
         _BASE_CACHE.clear()  # one campaign at a time: keep memory flat
         _BASE_CACHE[key] = (config, scenario, base)
-    _BASE_CACHE["last"] = (spec, _BASE_CACHE[key])
+    _BASE_LAST[:] = [spec, _BASE_CACHE[key]]
     return _BASE_CACHE[key]
 
 
@@ -610,28 +610,9 @@ def fly_with_estimator(
     from tiltcli.estimation.sensors import SensorSuite
     from tiltcli.sim.estimated import run_with_estimator
 
-    config = Config.model_validate(spec.config)
-    scenario = Scenario.model_validate(spec.scenario)
-    idx = np.array([index])
-    batch = (
-        S.transition_batch(config, scenario)
-        if scenario.kind == "transition"
-        else S.step_batch(config, scenario)
-    )
-    if scenario.kind != "transition":
-        batch = S.Batch(
-            x0=batch.x0[:1],
-            params=batch.params,
-            ref_alt=batch.ref_alt[:1],
-            ref_theta=batch.ref_theta[:1],
-            ref_speed=batch.ref_speed,
-            conversion_dir=batch.conversion_dir,
-            conversion_start_s=batch.conversion_start_s,
-            altitude_hold=batch.altitude_hold[:1],
-            labels=batch.labels[:1],
-            n_steps=batch.n_steps,
-        )
-    batch.wind = _wind(spec, batch, config, idx)
+    config, _, base = _base(spec)
+    batch = dataclasses.replace(base)
+    batch.wind = _wind(spec, batch, config, np.array([index]))
     result, estimates = run_with_estimator(
         config, batch, kind, SensorSuite.from_mapping(config.estimation.sensors), sensor_seed
     )
