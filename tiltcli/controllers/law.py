@@ -166,6 +166,25 @@ def lift_slope(qbar_s: float, p: np.ndarray) -> float:
 
 
 @hot
+def init_controller(cs: np.ndarray, state: np.ndarray, p: np.ndarray) -> None:
+    """Controller state at the start of a run: integrators and filters at zero, the tilt
+    command at the tilt flown, the mode (7.3) from it."""
+    for i in range(N_CS):
+        cs[i] = 0.0
+    tau0 = state[P.TAU]
+    cs[CS_TAU_C] = tau0
+    cs[CS_U_PREV] = state[P.U]
+    cs[CS_MODE] = mode_of(tau0, 0.0 if tau0 >= p[P.TAU_HELI] else 2.0, 0.0, p)
+
+
+@hot
+def tracked_speed(cs: np.ndarray, diag: np.ndarray, conversion: float, speed_ref: float) -> float:
+    """The speed reference the loop tracks (recorded as speed_ref_m_s): the reference
+    model's during the forward conversion once the handover has begun."""
+    return cs[CS_VREF] if conversion > 0.0 and diag[D_LAMBDA] > 0.0 else speed_ref
+
+
+@hot
 def control_step(
     meas: np.ndarray,
     airspeed: float,
@@ -183,6 +202,7 @@ def control_step(
     gains: np.ndarray,
     controls: np.ndarray,
     diag: np.ndarray,
+    accel_meas: float,
 ) -> None:
     """One controller sample: writes F1, F2 and the tilt command into ``controls``.
 
@@ -193,6 +213,8 @@ def control_step(
     conversion : 0 tilt held, +1 forward conversion active, -1 back conversion active
     altitude_hold : 1 normally; 0 flies pitch attitude in aeroplane mode (pitch step)
     cs : controller state [N_CS], updated in place
+    accel_meas : forward acceleration [m/s^2] from elsewhere (an estimator's model), or NaN:
+        differenced from the measured speed over the last sample
     """
     dt = p[P.DT_CTRL]
     theta, q, tau, tau_dot = meas[P.THETA], meas[P.Q], meas[P.TAU], meas[P.TAU_DOT]
@@ -217,7 +239,7 @@ def control_step(
     # measured rates, filtered (derivative on measurement)
     cs[CS_HDOT_F] = filter_rate(cs[CS_HDOT_F], hdot, dt, p[P.DFILT])
     cs[CS_Q_F] = filter_rate(cs[CS_Q_F], q, dt, p[P.DFILT])
-    accel = (u - cs[CS_U_PREV]) / dt
+    accel = (u - cs[CS_U_PREV]) / dt if math.isnan(accel_meas) else accel_meas
     cs[CS_U_PREV] = u
     cs[CS_ACC_F] = filter_rate(cs[CS_ACC_F], accel, dt, max(p[P.DFILT], 2.0 * dt))
 

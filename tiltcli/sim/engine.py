@@ -91,6 +91,22 @@ def _row(idx: int, n: int) -> np.int64:
 
 
 @hot
+def load_disturbance(
+    inputs: np.ndarray, wind: np.ndarray, delta: np.ndarray, k: int, step: int
+) -> None:
+    """Wind and Eq. 4 disturbance of run ``k`` at sample ``step`` into ``inputs`` (arrays
+    with one row or one sample are shared by every run or held over the run)."""
+    wk, dk = _row(k, wind.shape[0]), _row(k, delta.shape[0])
+    wi = step if wind.shape[1] > 1 else 0
+    di = step if delta.shape[1] > 1 else 0
+    inputs[P.WIND_U] = wind[wk, wi, 0]
+    inputs[P.WIND_W] = wind[wk, wi, 1]
+    inputs[P.DELTA_X] = delta[dk, di, 0]
+    inputs[P.DELTA_Z] = delta[dk, di, 1]
+    inputs[P.DELTA_THETA] = delta[dk, di, 2]
+
+
+@hot
 def record(
     out: np.ndarray,
     k: int,
@@ -304,11 +320,7 @@ def _fly_run(
     h_sub = dt / n_sub
     for i in range(P.N_STATE):
         state[i] = x0[k, i]
-    cs[:] = 0.0
-    cs[law.CS_TAU_C] = state[P.TAU]
-    cs[law.CS_U_PREV] = state[P.U]
-    tau0 = state[P.TAU]
-    cs[law.CS_MODE] = law.mode_of(tau0, 0.0 if tau0 >= p[P.TAU_HELI] else 2.0, 0.0, p)
+    law.init_controller(cs, state, p)
     ra, rt, rs = (
         _row(k, ref_alt.shape[0]),
         _row(k, ref_theta.shape[0]),
@@ -317,20 +329,12 @@ def _fly_run(
     cdir = conversion_dir[_row(k, conversion_dir.shape[0])]
     cstart = conversion_start_s[_row(k, conversion_start_s.shape[0])]
     ahold = altitude_hold[_row(k, altitude_hold.shape[0])]
-    wk = _row(k, wind.shape[0])
-    dk = _row(k, delta.shape[0])
     tilt_start, tilt_end = (0.0, 90.0) if cdir < 0.0 else (90.0, 0.0)
     status[k] = OK
     t_stop[k] = n_steps * dt
     for step in range(n_steps + 1):
         t = step * dt
-        wi = step if wind.shape[1] > 1 else 0
-        di = step if delta.shape[1] > 1 else 0
-        inputs[P.WIND_U] = wind[wk, wi, 0]
-        inputs[P.WIND_W] = wind[wk, wi, 1]
-        inputs[P.DELTA_X] = delta[dk, di, 0]
-        inputs[P.DELTA_Z] = delta[dk, di, 1]
-        inputs[P.DELTA_THETA] = delta[dk, di, 2]
+        load_disturbance(inputs, wind, delta, k, step)
         airspeed = math.sqrt(
             (state[P.U] - inputs[P.WIND_U]) ** 2 + (state[P.W] - inputs[P.WIND_W]) ** 2
         )
@@ -352,11 +356,10 @@ def _fly_run(
             gains,
             inputs,
             diag,
+            np.nan,
         )
         if step % record_every == 0:
-            speed_out = (
-                cs[law.CS_VREF] if conv > 0.0 and diag[law.D_LAMBDA] > 0.0 else ref_speed[rs, step]
-            )
+            speed_out = law.tracked_speed(cs, diag, conv, ref_speed[rs, step])
             record(
                 out,
                 k,

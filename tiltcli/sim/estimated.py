@@ -200,11 +200,7 @@ def run_with_estimator(
         n_sub = int(p[P.SUBSTEPS])
         h_sub = dt / n_sub
         state = x0[k].copy()
-        cs[:] = 0.0
-        cs[law.CS_TAU_C] = state[P.TAU]
-        cs[law.CS_U_PREV] = state[P.U]
-        tau0 = state[P.TAU]
-        cs[law.CS_MODE] = law.mode_of(tau0, 0.0 if tau0 >= p[P.TAU_HELI] else 2.0, 0.0, p)
+        law.init_controller(cs, state, p)
         ra, rt, rs = (
             _row(k, ref_alt.shape[0]),
             _row(k, ref_theta.shape[0]),
@@ -213,7 +209,6 @@ def run_with_estimator(
         cdir = float(conversion_dir[_row(k, conversion_dir.shape[0])])
         cstart = float(conversion_start_s[_row(k, conversion_start_s.shape[0])])
         ahold = float(altitude_hold[_row(k, altitude_hold.shape[0])])
-        wk, dk = _row(k, wind.shape[0]), _row(k, delta.shape[0])
         status[k] = E.OK
         t_stop[k] = n_steps * dt
 
@@ -229,13 +224,7 @@ def run_with_estimator(
         last = n_steps
         for step in range(n_steps + 1):
             t = step * dt
-            wi = step if wind.shape[1] > 1 else 0
-            di = step if delta.shape[1] > 1 else 0
-            inputs[P.WIND_U] = wind[wk, wi, 0]
-            inputs[P.WIND_W] = wind[wk, wi, 1]
-            inputs[P.DELTA_X] = delta[dk, di, 0]
-            inputs[P.DELTA_Z] = delta[dk, di, 1]
-            inputs[P.DELTA_THETA] = delta[dk, di, 2]
+            E.load_disturbance(inputs, wind, delta, k, step)
             airspeed = math.sqrt(
                 (state[P.U] - inputs[P.WIND_U]) ** 2 + (state[P.W] - inputs[P.WIND_W]) ** 2
             )
@@ -249,15 +238,15 @@ def run_with_estimator(
             # the speed loop's acceleration from the filter's model at the estimate (wind as
             # estimated, the controls held over the last sample), not by differencing the
             # estimated speed at 100 Hz (that made the aeroplane-mode thrust chatter: step
-            # RMS 1300-2300 N, now 150-300 N as on the truth); the law forms it as
-            # (u - u_prev) / dt, so u_prev is set to give it
+            # RMS 1300-2300 N, now 150-300 N as on the truth)
+            accel = math.nan
             if step > 0:
                 model_inputs[:] = inputs
                 model_inputs[P.WIND_U], model_inputs[P.WIND_W] = est.wind
                 model_inputs[P.DELTA_X] = model_inputs[P.DELTA_Z] = 0.0
                 model_inputs[P.DELTA_THETA] = 0.0
                 derivatives_into(x_hat, model_inputs, p, deriv)
-                cs[law.CS_U_PREV] = x_hat[P.U] - deriv[P.U] * dt
+                accel = float(deriv[P.U])
             # controller on the estimate
             conv = cdir if (cdir != 0.0 and t >= cstart) else 0.0
             law.control_step(
@@ -277,6 +266,7 @@ def run_with_estimator(
                 gains,
                 inputs,
                 diag,
+                accel,
             )
             truth_log[step] = state
             est_log[step] = x_hat
@@ -284,11 +274,7 @@ def run_with_estimator(
             z_log[step] = z
             fresh_log[step] = sensors.fresh
             if step % record_every == 0:
-                speed_out = (
-                    cs[law.CS_VREF]
-                    if conv > 0.0 and diag[law.D_LAMBDA] > 0.0
-                    else ref_speed[rs, step]
-                )
+                speed_out = law.tracked_speed(cs, diag, conv, ref_speed[rs, step])
                 E.record(
                     out,
                     k,

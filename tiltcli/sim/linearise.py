@@ -151,9 +151,7 @@ def closed_loop_map(config: Config, pt: DesignPoint):
     dt = float(p[P.DT_CTRL])
     n_sub = int(p[P.SUBSTEPS])
     cs0 = np.zeros(law.N_CS)
-    cs0[law.CS_TAU_C] = tau0
-    cs0[law.CS_U_PREV] = tr.state[P.U]
-    cs0[law.CS_MODE] = law.mode_of(tau0, 0.0 if tau0 >= p[P.TAU_HELI] else 2.0, 0.0, p)
+    law.init_controller(cs0, tr.state, p)
     cs0[law.CS_VREF] = tr.state[P.U]
     h_ref, v_ref, th_ref = -tr.state[P.Z], tr.state[P.U], tr.state[P.THETA]
     names = list(PLANT_NAMES) + list(CTRL_NAMES)
@@ -189,6 +187,7 @@ def closed_loop_map(config: Config, pt: DesignPoint):
             gains,
             inputs,
             diag,
+            math.nan,
         )
         for _ in range(n_sub):
             rk4_step(state, inputs, p, dt / n_sub, work)
