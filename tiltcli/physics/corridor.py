@@ -263,6 +263,18 @@ def tail_cl_increment(config: Config, alpha_wing_rad: float) -> float:
     return float(t.efficiency * t.area_m2 * cl_t / w.area_m2)
 
 
+def _level_aero(
+    speed_m_s: np.ndarray, altitude_m: float, pitch_deg: float, p: np.ndarray, which: int
+) -> np.ndarray:
+    """Output ``which`` of :func:`aero_forces` in level flight at each speed."""
+    theta = math.radians(pitch_deg)
+    v = np.asarray(speed_m_s, float)
+    out = np.array(
+        [aero_forces(theta, 0.0, float(s), 0.0, altitude_m, p)[which] for s in v.ravel()]
+    )
+    return out.reshape(v.shape)
+
+
 def drag_n(
     config: Config,
     speed_m_s: np.ndarray,
@@ -272,10 +284,7 @@ def drag_n(
 ) -> np.ndarray:
     """Aircraft drag D [N] in level flight at the given pitch (paper Eq. 1, F_LX = -D)."""
     p = params.pack(config) if packed is None else packed
-    theta = math.radians(pitch_deg)
-    v = np.asarray(speed_m_s, float)
-    out = np.array([-aero_forces(theta, 0.0, float(s), 0.0, altitude_m, p)[0] for s in v.ravel()])
-    return out.reshape(v.shape)
+    return -_level_aero(speed_m_s, altitude_m, pitch_deg, p, 0)
 
 
 def lift_n(
@@ -287,10 +296,7 @@ def lift_n(
 ) -> np.ndarray:
     """Wing + tail lift [N] in level flight at the given pitch (paper Eq. 1)."""
     p = params.pack(config) if packed is None else packed
-    theta = math.radians(pitch_deg)
-    v = np.asarray(speed_m_s, float)
-    out = np.array([aero_forces(theta, 0.0, float(s), 0.0, altitude_m, p)[3] for s in v.ravel()])
-    return out.reshape(v.shape)
+    return _level_aero(speed_m_s, altitude_m, pitch_deg, p, 3)
 
 
 # --------------------------------------------------------------------------------------
