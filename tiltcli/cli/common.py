@@ -129,3 +129,28 @@ def utc_now() -> str:
     from datetime import UTC, datetime
 
     return datetime.now(UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
+
+
+def run_identity(kind: str, config: Any, scenario: Any = None, **extra: Any) -> dict[str, Any]:
+    """The identity block of a run.json: command, kind, mode (and direction) of the
+    scenario, config hash, tiltcli version, creation time, aircraft name, then ``extra``."""
+    from tiltcli import __version__
+    from tiltcli.config import config_hash
+
+    ident: dict[str, Any] = {
+        "command": command_line(),
+        "kind": kind,
+        "mode": scenario.mode if scenario is not None else None,
+    }
+    if scenario is not None:
+        ident["direction"] = scenario.direction
+    ident.update(
+        {
+            "config_hash": config_hash(config, scenario),
+            "tiltcli_version": __version__,
+            "created_utc": utc_now(),
+            "aircraft_name": config.aircraft.name,
+        }
+    )
+    ident.update(extra)
+    return ident

@@ -12,15 +12,13 @@ from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 
-from tiltcli import __version__
 from tiltcli.cli.common import (
     ConfigOpt,
     OutOpt,
     SetOpt,
     UsageError,
-    command_line,
+    run_identity,
     user_errors,
-    utc_now,
 )
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -76,7 +74,7 @@ def corridor(
     Writes corridor.json, corridor.png, corridor.svg, run.json and config.toml to the run
     directory. Exit 2 on bad input, an empty corridor, or a schedule leaving the corridor.
     """
-    from tiltcli.config import config_hash, load, to_toml
+    from tiltcli.config import load, to_toml
     from tiltcli.outputs.writers import RunDir, default_run_dir, dumps_json
     from tiltcli.physics import corridor as phys
 
@@ -111,16 +109,7 @@ def corridor(
         rd.write_json("corridor.json", data)
         rd.write_json(
             "run.json",
-            {
-                "command": command_line(),
-                "kind": "corridor",
-                "mode": None,
-                "config_hash": config_hash(cfg),
-                "tiltcli_version": __version__,
-                "created_utc": utc_now(),
-                "aircraft_name": cfg.aircraft.name,
-                "runs": [],
-            },
+            run_identity("corridor", cfg, runs=[]),
         )
         rd.write_text("config.toml", to_toml(cfg))
         draw_corridor(cor, cfg, rd.tmp / "corridor.png", rd.tmp / "corridor.svg", derived)

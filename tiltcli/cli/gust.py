@@ -11,17 +11,15 @@ from typing import Annotated, Any
 
 import typer
 
-from tiltcli import __version__
 from tiltcli.cli.common import (
     ConfigOpt,
     EstimatorChoice,
     OutOpt,
     RerunMode,
     SetOpt,
-    command_line,
+    run_identity,
     stream_to_rerun,
     user_errors,
-    utc_now,
 )
 
 
@@ -212,7 +210,7 @@ def gust(
     if estimator is not EstimatorChoice.none and rerun is not None and (runs > 1 or any(grid)):
         _bad("--rerun with --estimator streams single runs: add --run-index K")
 
-    from tiltcli.config import config_hash, load, to_toml
+    from tiltcli.config import load, to_toml
 
     with user_errors():
         cfg, scn = load(config, scenario, set_)
@@ -252,17 +250,7 @@ def gust(
         _bad(f"--run-index must be >= 0 (got {run_index})")
     if run_index is not None and spec.is_grid and run_index >= spec.total_runs:
         _bad(f"--run-index must be within 0-{spec.total_runs - 1} for this grid (got {run_index})")
-    ident = {
-        "command": command_line(),
-        "mode": scn.mode,
-        "direction": scn.direction,
-        "config_hash": config_hash(cfg, scn),
-        "tiltcli_version": __version__,
-        "created_utc": utc_now(),
-        "aircraft_name": cfg.aircraft.name,
-        "disturbance": spec.disturbance,
-        "seed": seed,
-    }
+    ident = run_identity("gust", cfg, scn, disturbance=spec.disturbance, seed=seed)
 
     sink = (rerun.value, rerun_url) if rerun is not None else None
     if max_gust:

@@ -8,17 +8,15 @@ from typing import Annotated, Any
 
 import typer
 
-from tiltcli import __version__
 from tiltcli.cli.common import (
     ConfigOpt,
     EstimatorChoice,
     OutOpt,
     RerunMode,
     SetOpt,
-    command_line,
+    run_identity,
     stream_to_rerun,
     user_errors,
-    utc_now,
 )
 
 app = typer.Typer(
@@ -92,7 +90,7 @@ def _execute(
     sensor_seed: int = 0,
     extra_sets: tuple[str, ...] = (),
 ) -> None:
-    from tiltcli.config import config_hash, load, to_toml
+    from tiltcli.config import load, to_toml
     from tiltcli.outputs.writers import RunDir, default_run_dir, timeseries_csv
     from tiltcli.sim.flight import PAPER_MODEL, fly
 
@@ -119,17 +117,12 @@ def _execute(
     try:
         rd.write_json(
             "run.json",
-            {
-                "command": command_line(),
-                "kind": scenario.kind,
-                "mode": scenario.mode,
-                "direction": scenario.direction,
-                "config_hash": config_hash(config, scenario),
-                "tiltcli_version": __version__,
-                "created_utc": utc_now(),
-                "aircraft_name": config.aircraft.name,
-                "runs": [{"run": k, "label": lab} for k, lab in enumerate(flight.labels)],
-            },
+            run_identity(
+                scenario.kind,
+                config,
+                scenario,
+                runs=[{"run": k, "label": lab} for k, lab in enumerate(flight.labels)],
+            ),
         )
         rd.write_text("config.toml", to_toml(config, scenario))
         extra = sorted(c for c in flight.tables[0] if c.startswith("est_"))

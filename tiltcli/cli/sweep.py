@@ -6,15 +6,13 @@ from typing import Annotated
 
 import typer
 
-from tiltcli import __version__
 from tiltcli.cli.common import (
     ConfigOpt,
     OutOpt,
     SetOpt,
-    command_line,
+    run_identity,
     stream_to_rerun,
     user_errors,
-    utc_now,
 )
 
 app = typer.Typer(help="Parameter studies flown as one batched engine call.", no_args_is_help=True)
@@ -97,16 +95,7 @@ def tilt_rate(
     try:
         rd.write_json(
             "run.json",
-            {
-                "command": command_line(),
-                "kind": "sweep",
-                "mode": None,
-                "config_hash": config_hash(cfg, scenario),
-                "tiltcli_version": __version__,
-                "created_utc": utc_now(),
-                "aircraft_name": cfg.aircraft.name,
-                "runs": [],
-            },
+            {**run_identity("sweep", cfg, runs=[]), "config_hash": config_hash(cfg, scenario)},
         )
         rd.write_text("config.toml", to_toml(cfg, scenario))
         rd.write_text("sweep.csv", "\n".join(lines) + "\n")

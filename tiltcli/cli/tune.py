@@ -11,8 +11,13 @@ from typing import Annotated, Any
 
 import typer
 
-from tiltcli import __version__
-from tiltcli.cli.common import ConfigOpt, OutOpt, SetOpt, command_line, user_errors, utc_now
+from tiltcli.cli.common import (
+    ConfigOpt,
+    OutOpt,
+    SetOpt,
+    run_identity,
+    user_errors,
+)
 
 
 class Format(str, enum.Enum):
@@ -215,7 +220,7 @@ def summary(entries: list[dict[str, Any]]) -> dict[str, Any]:
 
 
 def _write_run_dir(entries: list[dict[str, Any]], cfg: Any, out: Path | None, report: bool) -> Path:
-    from tiltcli.config import config_hash, to_toml
+    from tiltcli.config import to_toml
     from tiltcli.outputs.poles_plot import plot_poles
     from tiltcli.outputs.writers import RunDir, default_run_dir
 
@@ -223,16 +228,7 @@ def _write_run_dir(entries: list[dict[str, Any]], cfg: Any, out: Path | None, re
     try:
         rd.write_json(
             "run.json",
-            {
-                "command": command_line(),
-                "kind": "tune-check",
-                "mode": None,
-                "config_hash": config_hash(cfg, None),
-                "tiltcli_version": __version__,
-                "created_utc": utc_now(),
-                "aircraft_name": cfg.aircraft.name,
-                "runs": [],
-            },
+            run_identity("tune-check", cfg, runs=[]),
         )
         rd.write_text("config.toml", to_toml(cfg, None))
         rd.write_json("tune-check.json", entries)
