@@ -481,33 +481,37 @@ def ukf_update(fw: FilterWork, model: FilterModel, m: int) -> None:
             pxz[a, b] = acc
     # gain   K = Pxz S^-1
     spd_inverse(s, m, fw.low, si)
-    _gain(pxz, si, n, m, K)
+    _mul(pxz, si, K, n, m, m)
     # posterior   x = x- + K (z - zp),   P = P- - K S K'
     _correct(fw, m, zp)
-    for a in range(n):
-        for b in range(m):
-            acc = 0.0
-            for r in range(m):
-                acc += s[b, r] * K[a, r]  # (S K')[b, a]
-            pxz[a, b] = acc  # holds (S K')' = K S'
+    _mul_t(K, s, pxz, n, m, m)  # K S'
+    _mul_t(K, pxz, fw.a, n, m, n)  # K (K S')' = K S K'
     for a in range(n):
         for b in range(n):
-            acc = 0.0
-            for r in range(m):
-                acc += K[a, r] * pxz[b, r]
-            cov[a, b] -= acc
+            cov[a, b] -= fw.a[a, b]
     symmetrise(cov, n)
 
 
 @hot
-def _gain(pht: np.ndarray, si: np.ndarray, n: int, m: int, K: np.ndarray) -> None:
-    """K = Pxz S^-1 (n x m)."""
-    for a in range(n):
-        for b in range(m):
+def _mul(a: np.ndarray, b: np.ndarray, out: np.ndarray, rows: int, inner: int, cols: int) -> None:
+    """``out[:rows, :cols] = a[:rows, :inner] @ b[:inner, :cols]`` (sums in index order)."""
+    for i in range(rows):
+        for j in range(cols):
             acc = 0.0
-            for r in range(m):
-                acc += pht[a, r] * si[r, b]
-            K[a, b] = acc
+            for r in range(inner):
+                acc += a[i, r] * b[r, j]
+            out[i, j] = acc
+
+
+@hot
+def _mul_t(a: np.ndarray, b: np.ndarray, out: np.ndarray, rows: int, inner: int, cols: int) -> None:
+    """``out[:rows, :cols] = a[:rows, :inner] @ b[:cols, :inner]'`` (sums in index order)."""
+    for i in range(rows):
+        for j in range(cols):
+            acc = 0.0
+            for r in range(inner):
+                acc += a[i, r] * b[j, r]
+            out[i, j] = acc
 
 
 @hot
@@ -563,18 +567,11 @@ def ekf_predict(
     for i in range(n):
         x[i] = fx[i]
     # P- = F P F' + Q
+    _mul(F, cov, FP, n, n, n)
+    _mul_t(FP, F, cov, n, n, n)
     for a in range(n):
         for b in range(n):
-            acc = 0.0
-            for r in range(n):
-                acc += F[a, r] * cov[r, b]
-            FP[a, b] = acc
-    for a in range(n):
-        for b in range(n):
-            acc = 0.0
-            for r in range(n):
-                acc += FP[a, r] * F[b, r]
-            cov[a, b] = acc + q[a, b]
+            cov[a, b] += q[a, b]
 
 
 @hot
@@ -586,54 +583,33 @@ def ekf_update(fw: FilterWork, model: FilterModel, m: int) -> None:
     # H = dh/dx at x-   (linear rows; pitot row (u_a, w_a) / V)
     measure_jacobian(x, idx, m, H)
     # S = H P- H' + R,   K = P- H' S^-1
-    for a in range(n):
-        for b in range(m):
-            acc = 0.0
-            for r in range(n):
-                acc += cov[a, r] * H[b, r]
-            pht[a, b] = acc
+    _mul_t(cov, H, pht, n, n, m)
+    _mul(H, pht, s, m, n, m)
     for a in range(m):
         for b in range(m):
-            acc = 0.0
-            for r in range(n):
-                acc += H[a, r] * pht[r, b]
-            s[a, b] = acc + r_[idx[a], idx[b]]
+            s[a, b] += r_[idx[a], idx[b]]
     spd_inverse(s, m, fw.low, si)
-    _gain(pht, si, n, m, K)
+    _mul(pht, si, K, n, m, m)
     # x = x- + K (z - h(x-))
     measure_model(x, idx, m, fw.zp)
     _correct(fw, m, fw.zp)
     # P = (I - K H) P- (I - K H)' + K R K'
+    _mul(K, H, ikh, n, m, n)
     for a in range(n):
         for b in range(n):
-            acc = 0.0
-            for r in range(m):
-                acc += K[a, r] * H[r, b]
-            ikh[a, b] = (1.0 if a == b else 0.0) - acc
-    for a in range(n):
-        for b in range(n):
-            acc = 0.0
-            for r in range(n):
-                acc += ikh[a, r] * cov[r, b]
-            tmp[a, b] = acc
+            ikh[a, b] = (1.0 if a == b else 0.0) - ikh[a, b]
+    _mul(ikh, cov, tmp, n, n, n)
     for a in range(n):
         for b in range(m):
             acc = 0.0
             for r in range(m):
                 acc += K[a, r] * r_[idx[r], idx[b]]
             pht[a, b] = acc  # K R
+    _mul_t(tmp, ikh, fw.c, n, n, n)
+    _mul_t(pht, K, cov, n, m, n)  # P- is spent: cov holds K R K'
     for a in range(n):
         for b in range(n):
-            acc = 0.0
-            for r in range(n):
-                acc += tmp[a, r] * ikh[b, r]
-            acc2 = 0.0
-            for r in range(m):
-                acc2 += pht[a, r] * K[b, r]
-            fw.c[a, b] = acc + acc2
-    for a in range(n):
-        for b in range(n):
-            cov[a, b] = fw.c[a, b]
+            cov[a, b] = fw.c[a, b] + cov[a, b]
     symmetrise(cov, n)
 
 
