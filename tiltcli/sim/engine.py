@@ -41,37 +41,14 @@ def _fly_run(
 
 
 @njit(cache=True, parallel=True)
-def run_batch(run: BatchInputs, sched: law.Schedule, corr: SM.Corridor, rec: Recording) -> None:
+def run_batch(run: BatchInputs, schedule: law.Schedule, corr: SM.Corridor, rec: Recording) -> None:
     """Fly ``run.x0.shape[0]`` runs for ``rec.n_steps`` control samples into ``rec``
     (shapes: :class:`tiltcli.sim.step.BatchInputs`, :class:`tiltcli.sim.step.Recording`).
 
-    numba's parallel loop cannot take tuples of arrays into its body (parfor lowering
-    fails on them), so the fields are unpacked here and the tuples rebuilt per run."""
-    x0, params, ref_alt, ref_theta, ref_speed, cdir, cstart, hold, wind, delta = run[:10]
-    fault, gust, turbulence, noise = run[10:]
-    knot_tilt, knot_gains, sched_speed, sched_tilt = sched
-    corr_speed, corr_lo, corr_hi = corr
-    out, status, t_stop, summary, n_steps, record_every = rec
-    for k in prange(x0.shape[0]):  # runs are independent: one thread each
-        _fly_run(
-            k,
-            BatchInputs(
-                x0,
-                params,
-                ref_alt,
-                ref_theta,
-                ref_speed,
-                cdir,
-                cstart,
-                hold,
-                wind,
-                delta,
-                fault,
-                gust,
-                turbulence,
-                noise,
-            ),
-            law.Schedule(knot_tilt, knot_gains, sched_speed, sched_tilt),
-            SM.Corridor(corr_speed, corr_lo, corr_hi),
-            Recording(out, status, t_stop, summary, n_steps, record_every),
-        )
+    The schedule's parameter must not be called ``sched``: numba's parfor lowering names
+    its own chunk bounds ``sched`` in the code it generates for the loop body, and a
+    captured variable of that name breaks it (``range(array, array)`` typing errors,
+    numba 0.68). That collision, not the tuples, was why earlier versions unpacked every
+    named tuple here and rebuilt it per run."""
+    for k in prange(run.x0.shape[0]):  # runs are independent: one thread each
+        _fly_run(k, run, schedule, corr, rec)

@@ -20,10 +20,10 @@ The logs (:class:`EstimatorLogs`) hold every sample's true and estimated state, 
 and wind and the measurements handed to the filter: the same arrays the filterpy loop
 keeps, summarised by the same Python code.
 
-numba's parallel loop cannot take tuples of arrays into its body, so the driver unpacks
-the named tuples and rebuilds them per run (as :func:`tiltcli.sim.engine.run_batch`);
-the loop over samples is compiled without reference counting with the step inlined (a
-caller that counts references would count them on every array the step touches).
+The parallel driver hands the named tuples straight to each run (its schedule parameter
+is not called ``sched``: see :func:`tiltcli.sim.engine.run_batch`); the loop over
+samples is compiled without reference counting with the step inlined (a caller that
+counts references would count them on every array the step touches).
 """
 
 from __future__ import annotations
@@ -229,7 +229,7 @@ def _fly_one(
 @njit(cache=True, parallel=True)
 def run_estimated_batch(
     run: BatchInputs,
-    sched: law.Schedule,
+    schedule: law.Schedule,
     corr: SM.Corridor,
     rec: Recording,
     model: EC.FilterModel,
@@ -237,39 +237,6 @@ def run_estimated_batch(
     logs: EstimatorLogs,
 ) -> None:
     """Fly every run of the batch with its filter into ``rec`` and ``logs`` (one thread
-    per run; the named tuples are unpacked here and rebuilt per run: numba's parallel
-    loop cannot take tuples of arrays into its body)."""
-    x0, params, ref_alt, ref_theta, ref_speed, cdir, cstart, hold, wind, delta = run[:10]
-    fault, gust, turbulence, turb_noise = run[10:]
-    knot_tilt, knot_gains, sched_speed, sched_tilt = sched
-    corr_speed, corr_lo, corr_hi = corr
-    out, status, t_stop, summary, n_steps, record_every = rec
-    kind, q, r, p0, wm, wc, scalars, airspeed_min, sigma_scale = model
-    noise, fresh, bias, noise_std = sens
-    truth, est, air, wind_log, z, last = logs
-    for k in prange(x0.shape[0]):  # runs are independent: one thread each
-        _fly_one(
-            k,
-            BatchInputs(
-                x0,
-                params,
-                ref_alt,
-                ref_theta,
-                ref_speed,
-                cdir,
-                cstart,
-                hold,
-                wind,
-                delta,
-                fault,
-                gust,
-                turbulence,
-                turb_noise,
-            ),
-            law.Schedule(knot_tilt, knot_gains, sched_speed, sched_tilt),
-            SM.Corridor(corr_speed, corr_lo, corr_hi),
-            Recording(out, status, t_stop, summary, n_steps, record_every),
-            EC.FilterModel(kind, q, r, p0, wm, wc, scalars, airspeed_min, sigma_scale),
-            SensorInputs(noise, fresh, bias, noise_std),
-            EstimatorLogs(truth, est, air, wind_log, z, last),
-        )
+    per run; ``schedule``, not ``sched``: see :func:`tiltcli.sim.engine.run_batch`)."""
+    for k in prange(run.x0.shape[0]):  # runs are independent: one thread each
+        _fly_one(k, run, schedule, corr, rec, model, sens, logs)
