@@ -6,7 +6,7 @@ mathematics), or with filterpy's (:mod:`tiltcli.estimation.filters`, the referen
 filterpy is imported only when a filterpy filter is built (:func:`make_estimator`).
 """
 
-from tiltcli.estimation.filters import Estimator, ProcessNoise, make_estimator
+from tiltcli.estimation.filters import Estimator, FilterOptions, ProcessNoise, make_estimator
 from tiltcli.estimation.sensors import (
     CHANNELS,
     SensorSpec,
@@ -19,6 +19,7 @@ from tiltcli.estimation.sensors import (
 __all__ = [
     "CHANNELS",
     "Estimator",
+    "FilterOptions",
     "ProcessNoise",
     "SensorSpec",
     "SensorSuite",

@@ -158,39 +158,19 @@ def filter_model(
     kind: str,
     params: np.ndarray,
     suite: S.SensorSuite,
-    *,
-    process_noise: FL.ProcessNoise | None = None,
-    p0_std: np.ndarray | None = None,
-    estimate_wind: bool = False,
-    airspeed_min_m_s: float = 5.0,
-    substeps: int | None = None,
-    ukf_alpha: float = 0.1,
-    ukf_beta: float = 2.0,
-    ukf_kappa: float = 0.0,
+    options: FL.FilterOptions | None = None,
+    **overrides: Any,
 ) -> FilterModel:
     """The :class:`FilterModel` of a batch whose runs fly parameter rows ``params``
-    [N|1, N_PARAM]: the options of :func:`tiltcli.estimation.make_estimator`, and the
-    same Q, R and P0 (built by the filterpy path's :class:`~filters.Estimator`)."""
+    [N|1, N_PARAM]: the options and overrides of :func:`tiltcli.estimation.make_estimator`,
+    and the same Q, R and P0 (built by the filterpy path's :class:`~filters.Estimator`)."""
     if kind not in KIND_CODES:
         raise ValueError(f"unknown estimator kind {kind!r} (expected one of {', '.join(FL.KINDS)})")
-    noise = process_noise or FL.ProcessNoise()
-    base = []
-    for p in np.atleast_2d(params):
-        base.append(
-            FL.Estimator(
-                p,
-                float(p[P.DT_CTRL]),
-                suite,
-                np.zeros(P.N_STATE),
-                noise,
-                p0_std,
-                estimate_wind,
-                airspeed_min_m_s,
-                substeps,
-            )
-        )
+    opts = FL.filter_options(options, **overrides)
+    zero = np.zeros(P.N_STATE)
+    base = [FL.Estimator(p, float(p[P.DT_CTRL]), suite, zero, opts) for p in np.atleast_2d(params)]
     n = base[0].n
-    wm, wc, scale = merwe_weights(n, ukf_alpha, ukf_beta, ukf_kappa)
+    wm, wc, scale = merwe_weights(n, opts.ukf_alpha, opts.ukf_beta, opts.ukf_kappa)
     return FilterModel(
         KIND_CODES[kind],
         np.ascontiguousarray(np.array([e.Q for e in base])),
@@ -199,7 +179,7 @@ def filter_model(
         wm,
         wc,
         np.array([[e.dt, float(e.n_sub), e.wind_decay] for e in base]),
-        float(airspeed_min_m_s),
+        float(opts.airspeed_min_m_s),
         scale,
     )
 

@@ -36,7 +36,7 @@ The rest of tiltcli sees flat numpy vectors only; filterpy's shapes stay in here
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -106,6 +106,48 @@ class ProcessNoise:
             q[FWIND_U, FWIND_U] += q_wind
             q[FWIND_W, FWIND_W] += q_wind
         return q
+
+
+@dataclass(frozen=True)
+class FilterOptions:
+    """The tuning both filter back-ends share: filterpy's (:func:`make_estimator`) and
+    the compiled one (:func:`tiltcli.estimation.compiled.filter_model`).
+
+    Attributes
+    ----------
+    process_noise : ProcessNoise
+        Q tuning.
+    p0_std : np.ndarray, optional
+        Initial 1-sigma of the filter states; the sensor noise (tilt rate 1 deg/s, wind
+        2 m/s) when None.
+    estimate_wind : bool
+        Add forward and vertical wind as Gauss-Markov states (seen through the pitot and
+        the aerodynamics); off here, on in run_with_estimator (estimation.estimate_wind).
+    airspeed_min_m_s : float
+        The pitot is fused only above this estimated airspeed.
+    substeps : int, optional
+        RK4 steps per sample in the process model; ``plant_substeps`` of the parameter
+        vector when None.
+    ukf_alpha, ukf_beta, ukf_kappa : float
+        Merwe sigma-point parameters (UKF only).
+    """
+
+    process_noise: ProcessNoise = field(default_factory=ProcessNoise)
+    p0_std: np.ndarray | None = None
+    estimate_wind: bool = False
+    airspeed_min_m_s: float = 5.0
+    substeps: int | None = None
+    ukf_alpha: float = 0.1
+    ukf_beta: float = 2.0
+    ukf_kappa: float = 0.0
+
+
+def filter_options(options: FilterOptions | None = None, **overrides: Any) -> FilterOptions:
+    """``options`` (the defaults when None) with the named fields of
+    :class:`FilterOptions` replaced; a None leaves its field as it is, an unknown name
+    is a TypeError."""
+    given = {key: value for key, value in overrides.items() if value is not None}
+    return replace(options or FilterOptions(), **given)
 
 
 # --- numba kernels: process and measurement models -----------------------------------
@@ -260,12 +302,11 @@ class Estimator:
         dt: float,
         suite: S.SensorSuite,
         x0: np.ndarray,
-        process_noise: ProcessNoise,
-        p0_std: np.ndarray | None,
-        estimate_wind: bool,
-        airspeed_min_m_s: float,
-        substeps: int | None,
+        options: FilterOptions,
     ):
+        process_noise, p0_std = options.process_noise, options.p0_std
+        estimate_wind, substeps = options.estimate_wind, options.substeps
+        airspeed_min_m_s = options.airspeed_min_m_s
         x0 = np.asarray(x0, dtype=float)
         if x0.shape != (P.N_STATE,) or not np.all(np.isfinite(x0)):
             raise ValueError(f"x0 must be a finite state vector of length {P.N_STATE}")
@@ -277,6 +318,7 @@ class Estimator:
         self.n = N_BASE + (2 if estimate_wind else 0)
         self.estimate_wind = estimate_wind
         self.airspeed_min_m_s = float(airspeed_min_m_s)
+        self.options = options
         self.process_noise = process_noise
         self.R_full = np.diag(np.maximum(suite.noise_std, 1e-9) ** 2)
         self.Q = process_noise.matrix(self.dt, self.n)
@@ -431,10 +473,10 @@ class UKFEstimator(Estimator):
 
     kind = "ukf"
 
-    def __init__(
-        self, *args: Any, alpha: float = 0.1, beta: float = 2.0, kappa: float = 0.0, **kwargs: Any
-    ):
+    def __init__(self, *args: Any, **kwargs: Any):
         super().__init__(*args, **kwargs)
+        opts = self.options
+        alpha, beta, kappa = opts.ukf_alpha, opts.ukf_beta, opts.ukf_kappa
         points_cls, ukf_cls = _ukf_classes()
         p, dt, n_sub, decay = self.p, self.dt, self.n_sub, self.wind_decay
 
@@ -547,15 +589,8 @@ def make_estimator(
     dt: float,
     suite: S.SensorSuite,
     x0: np.ndarray,
-    *,
-    process_noise: ProcessNoise | None = None,
-    p0_std: np.ndarray | None = None,
-    estimate_wind: bool = False,
-    airspeed_min_m_s: float = 5.0,
-    substeps: int | None = None,
-    ukf_alpha: float = 0.1,
-    ukf_beta: float = 2.0,
-    ukf_kappa: float = 0.0,
+    options: FilterOptions | None = None,
+    **overrides: Any,
 ) -> Estimator:
     """Build a state estimator for the control loop.
 
@@ -571,40 +606,19 @@ def make_estimator(
         Gives R (its noise_std); the filter does not model the biases.
     x0 : np.ndarray
         Initial estimate, tiltcli state [8].
-    process_noise : ProcessNoise, optional
-        Q tuning; the defaults of :class:`ProcessNoise` when None.
-    p0_std : np.ndarray, optional
-        Initial 1-sigma of the filter states; the sensor noise (tilt rate 1 deg/s, wind
-        2 m/s) when None.
-    estimate_wind : bool
-        Add forward and vertical wind as Gauss-Markov states (seen through the pitot and
-        the aerodynamics); off here, on in run_with_estimator (estimation.estimate_wind).
-    airspeed_min_m_s : float
-        The pitot is fused only above this estimated airspeed.
-    substeps : int, optional
-        RK4 steps per sample in the process model; ``plant_substeps`` of ``p_params`` when
-        None.
-    ukf_alpha, ukf_beta, ukf_kappa : float
-        Merwe sigma-point parameters (UKF only).
+    options : FilterOptions, optional
+        The filter's tuning; the defaults of :class:`FilterOptions` when None.
+    **overrides
+        Fields of :class:`FilterOptions` to replace (``estimate_wind=True``, ...).
 
     Returns
     -------
     Estimator
         With ``predict(controls[8])``, ``update(z[7], fresh)`` and ``state`` [8].
     """
-    args = (
-        p_params,
-        dt,
-        suite,
-        x0,
-        process_noise or ProcessNoise(),
-        p0_std,
-        estimate_wind,
-        airspeed_min_m_s,
-        substeps,
-    )
+    args = (p_params, dt, suite, x0, filter_options(options, **overrides))
     if kind == "ukf":
-        return UKFEstimator(*args, alpha=ukf_alpha, beta=ukf_beta, kappa=ukf_kappa)
+        return UKFEstimator(*args)
     if kind == "ekf":
         return EKFEstimator(*args)
     raise ValueError(f"unknown estimator kind {kind!r} (expected one of {', '.join(KINDS)})")
