@@ -464,8 +464,8 @@ def ukf_update(fw: FilterWork, model: FilterModel, m: int) -> None:
     _mul(pxz, si, K, n, m, m)
     # posterior   x = x- + K (z - zp),   P = P- - K S K'
     _correct(fw, m, zp)
-    _mul_t(K, s, pxz, n, m, m)  # K S'
-    _mul_t(K, pxz, fw.a, n, m, n)  # K (K S')' = K S K'
+    _mul(K, s.T, pxz, n, m, m)  # K S'
+    _mul(K, pxz.T, fw.a, n, m, n)  # K (K S')' = K S K'
     for a in range(n):
         for b in range(n):
             cov[a, b] -= fw.a[a, b]
@@ -474,23 +474,13 @@ def ukf_update(fw: FilterWork, model: FilterModel, m: int) -> None:
 
 @hot
 def _mul(a: np.ndarray, b: np.ndarray, out: np.ndarray, rows: int, inner: int, cols: int) -> None:
-    """``out[:rows, :cols] = a[:rows, :inner] @ b[:inner, :cols]`` (sums in index order)."""
+    """``out[:rows, :cols] = a[:rows, :inner] @ b[:inner, :cols]`` (sums in index order;
+    ``b`` may be a transposed view, ``x.T``)."""
     for i in range(rows):
         for j in range(cols):
             acc = 0.0
             for r in range(inner):
                 acc += a[i, r] * b[r, j]
-            out[i, j] = acc
-
-
-@hot
-def _mul_t(a: np.ndarray, b: np.ndarray, out: np.ndarray, rows: int, inner: int, cols: int) -> None:
-    """``out[:rows, :cols] = a[:rows, :inner] @ b[:cols, :inner]'`` (sums in index order)."""
-    for i in range(rows):
-        for j in range(cols):
-            acc = 0.0
-            for r in range(inner):
-                acc += a[i, r] * b[j, r]
             out[i, j] = acc
 
 
@@ -548,7 +538,7 @@ def ekf_predict(
         x[i] = fx[i]
     # P- = F P F' + Q
     _mul(F, cov, FP, n, n, n)
-    _mul_t(FP, F, cov, n, n, n)
+    _mul(FP, F.T, cov, n, n, n)
     for a in range(n):
         for b in range(n):
             cov[a, b] += q[a, b]
@@ -563,7 +553,7 @@ def ekf_update(fw: FilterWork, model: FilterModel, m: int) -> None:
     # H = dh/dx at x-   (linear rows; pitot row (u_a, w_a) / V)
     measure_jacobian(x, idx, m, H)
     # S = H P- H' + R,   K = P- H' S^-1
-    _mul_t(cov, H, pht, n, n, m)
+    _mul(cov, H.T, pht, n, n, m)
     _mul(H, pht, s, m, n, m)
     for a in range(m):
         for b in range(m):
@@ -585,8 +575,8 @@ def ekf_update(fw: FilterWork, model: FilterModel, m: int) -> None:
             for r in range(m):
                 acc += K[a, r] * r_[idx[r], idx[b]]
             pht[a, b] = acc  # K R
-    _mul_t(tmp, ikh, fw.c, n, n, n)
-    _mul_t(pht, K, cov, n, m, n)  # P- is spent: cov holds K R K'
+    _mul(tmp, ikh.T, fw.c, n, n, n)
+    _mul(pht, K.T, cov, n, m, n)  # P- is spent: cov holds K R K'
     for a in range(n):
         for b in range(n):
             cov[a, b] = fw.c[a, b] + cov[a, b]
