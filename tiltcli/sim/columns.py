@@ -33,9 +33,12 @@ from tiltcli.physics import params as P
 
 DEG = 180.0 / math.pi  # numpy.degrees multiplies by exactly this
 
-# per-sample values of the step (the ``aux`` source)
+# per-sample values of the step (the ``aux`` source); the last two are the fault's
+# latched state (:mod:`tiltcli.sim.step`: reaction decided at detection, frozen airspeed),
+# not recorded
 AUX_TIME, AUX_AIRSPEED, AUX_ALT_REF, AUX_SPEED_REF, AUX_F1_MAX, AUX_F2_MAX = range(6)
-N_AUX = 6
+AUX_REACTION, AUX_FROZEN_AIRSPEED = 6, 7
+N_AUX = 8
 
 SOURCES = ("state", "input", "law", "aux", "const")
 SRC_STATE, SRC_INPUT, SRC_LAW, SRC_AUX, SRC_CONST = range(5)

@@ -84,6 +84,25 @@ class BatchInputs(NamedTuple):
 #: the fault row of a run without a failure
 NO_FAULT = (math.inf, 1.0, 1.0, 0.0)
 FAULT_TIME, FAULT_F1_LEFT, FAULT_F2_LEFT, FAULT_DELAY = range(4)
+# optional further columns of a fault row (a row of 4 columns: their defaults), written by
+# :func:`tiltcli.sim.faults.fault_row`: the failed engine's thrust decay time constant
+# [s] (0: at once); the fraction of the tilt actuator's rate left (1 healthy, 0 jammed);
+# the reaction: abort when the airspeed at detection is below this [m/s] (-inf: always
+# continue, +inf: always abort); frozen pitot (1: the law's airspeed held from the failure);
+# altimeter error from the failure [m]; then the abort's tilt schedule: its knot count n,
+# n speeds [m/s], n tilts [rad]
+(
+    FAULT_DECAY_S,
+    FAULT_TILT_RATE_LEFT,
+    FAULT_ABORT_BELOW,
+    FAULT_PITOT_FROZEN,
+    FAULT_ALT_STEP,
+    FAULT_BACK_N,
+) = range(4, 10)
+FAULT_BACK_KNOTS = 10
+FAULT_DEFAULTS = (0.0, 1.0, -math.inf, 0.0, 0.0, 0.0)
+#: the reaction latched at detection (``rs.aux[AUX_REACTION]``)
+UNDECIDED, CONTINUE, ABORT = 0.0, 1.0, 2.0
 
 
 class Recording(NamedTuple):
@@ -207,14 +226,119 @@ def divergence(state: np.ndarray, cs: np.ndarray, p: np.ndarray) -> int:
 
 
 @hot(inline=True)
+def fault_value(f: np.ndarray, j: int) -> float:
+    """Column ``j`` of fault row ``f``, or its default when the row is shorter."""
+    return f[j] if f.shape[0] > j else FAULT_DEFAULTS[j - FAULT_DECAY_S]
+
+
+@hot(inline=True)
+def _left(fraction: float, since_s: float, decay_s: float) -> float:
+    """Fraction of a group left ``since_s`` after the failure: the failed engines' share
+    decays first-order with time constant ``decay_s`` (0: at once)."""
+    if decay_s <= 0.0 or fraction >= 1.0:
+        return fraction
+    return fraction + (1.0 - fraction) * math.exp(-since_s / decay_s)
+
+
+@hot(inline=True)
 def group_limits(run: BatchInputs, k: int, t: float, p: np.ndarray, known: bool) -> tuple:
-    """(F1, F2) the groups can give at time ``t`` [N] (``known``: as the allocation knows
-    them, after the failure's detection delay)."""
+    """(F1, F2) the groups can give at time ``t`` [N]. ``known``: as the allocation knows
+    them, the whole loss from the failure's detection on (it learns that the engine is
+    out, not how far its thrust has decayed); otherwise what the plant gets, the failed
+    engines' share decaying first-order (:data:`FAULT_DECAY_S`)."""
     f = run.fault[_row(k, run.fault.shape[0])]
     since = f[FAULT_TIME] + (f[FAULT_DELAY] if known else 0.0)
-    if t >= since:
+    if t < since:
+        return p[P.F1_MAX], p[P.F2_MAX]
+    if known:
         return p[P.F1_MAX] * f[FAULT_F1_LEFT], p[P.F2_MAX] * f[FAULT_F2_LEFT]
-    return p[P.F1_MAX], p[P.F2_MAX]
+    decay = fault_value(f, FAULT_DECAY_S)
+    dt = t - since
+    return (
+        p[P.F1_MAX] * _left(f[FAULT_F1_LEFT], dt, decay),
+        p[P.F2_MAX] * _left(f[FAULT_F2_LEFT], dt, decay),
+    )
+
+
+@hot(inline=True)
+def react(run: BatchInputs, k: int, t: float, airspeed: float, aux: np.ndarray) -> bool:
+    """Whether run ``k`` aborts at time ``t``: at the first sample after the failure's
+    detection the reaction is latched in ``aux[AUX_REACTION]`` (abort when the airspeed
+    is below :data:`FAULT_ABORT_BELOW`), and kept to the end of the run."""
+    if aux[COL.AUX_REACTION] == UNDECIDED:
+        f = run.fault[_row(k, run.fault.shape[0])]
+        if t >= f[FAULT_TIME] + f[FAULT_DELAY]:
+            below = airspeed < fault_value(f, FAULT_ABORT_BELOW)
+            aux[COL.AUX_REACTION] = ABORT if below else CONTINUE
+    return aux[COL.AUX_REACTION] == ABORT
+
+
+@hot(inline=True)
+def abort_schedule(run: BatchInputs, k: int, sched: law.Schedule) -> law.Schedule:
+    """The tilt schedule an aborting run flies: the back-conversion's, carried in its
+    fault row (the batch's own when the row has none)."""
+    f = run.fault[_row(k, run.fault.shape[0])]
+    n = int(fault_value(f, FAULT_BACK_N))
+    if n < 2:
+        return sched
+    a = FAULT_BACK_KNOTS
+    return law.Schedule(sched.knot_tilt, sched.knot_gains, f[a : a + n], f[a + n : a + 2 * n])
+
+
+@hot(inline=True)
+def aborted(cmd: law.Command) -> law.Command:
+    """``cmd`` turned into the abort's: back-conversion to hover (speed reference 0)."""
+    return law.Command(
+        cmd.altitude_m,
+        cmd.pitch_rad,
+        0.0,
+        -1.0,
+        cmd.altitude_hold,
+        cmd.f1_max_n,
+        cmd.f2_max_n,
+        cmd.broken_loop,
+        cmd.broken_value,
+    )
+
+
+@hot(inline=True)
+def sensed(
+    run: BatchInputs, k: int, t: float, feedback: np.ndarray, airspeed: float, rs: RunState
+) -> tuple:
+    """(state, airspeed) the law sees under a sensor failure of run ``k``: the pitot
+    frozen at its reading at the failure, the altimeter off by :data:`FAULT_ALT_STEP`
+    (the state copied into the RK4 scratch row ``rs.work[4]``, free until the plant
+    step). Unchanged before the failure or without one."""
+    f = run.fault[_row(k, run.fault.shape[0])]
+    if t < f[FAULT_TIME]:
+        return feedback, airspeed
+    if fault_value(f, FAULT_PITOT_FROZEN) > 0.5:
+        if math.isnan(rs.aux[COL.AUX_FROZEN_AIRSPEED]):
+            rs.aux[COL.AUX_FROZEN_AIRSPEED] = airspeed
+        airspeed = rs.aux[COL.AUX_FROZEN_AIRSPEED]
+    step_m = fault_value(f, FAULT_ALT_STEP)
+    if step_m != 0.0:
+        out = rs.work[4]
+        for i in range(P.N_STATE):
+            out[i] = feedback[i]
+        out[P.Z] = feedback[P.Z] - step_m  # z down: the altimeter reads step_m high
+        return out, airspeed
+    return feedback, airspeed
+
+
+@hot(inline=True)
+def tilt_actuator(run: BatchInputs, k: int, t: float, before: float, rs: RunState, h: float):
+    """A failed tilt actuator of run ``k`` after one plant step of ``h`` [s] from tilt
+    ``before``: the nacelles move at most the fraction :data:`FAULT_TILT_RATE_LEFT` of
+    ``tilt.rate_max_deg_s`` (0: jammed where they are)."""
+    f = run.fault[_row(k, run.fault.shape[0])]
+    left = fault_value(f, FAULT_TILT_RATE_LEFT)
+    if left >= 1.0 or t < f[FAULT_TIME]:
+        return
+    p = run.params[_row(k, run.params.shape[0])]
+    rate = left * p[P.TAU_RATE_MAX]
+    rs.state[P.TAU] = before + min(max(rs.state[P.TAU] - before, -rate * h), rate * h)
+    rs.state[P.TAU_DOT] = min(max(rs.state[P.TAU_DOT], -rate), rate)
 
 
 @hot(inline=True)
@@ -246,6 +370,8 @@ def start_run(k: int, run: BatchInputs, rs: RunState) -> None:
     for i in range(P.N_INPUT):
         rs.inputs[i] = 0.0
     law.init_controller(rs.cs, rs.state, run.params[_row(k, run.params.shape[0])])
+    rs.aux[COL.AUX_REACTION] = UNDECIDED
+    rs.aux[COL.AUX_FROZEN_AIRSPEED] = math.nan
     rs.env[G.ENV_GUST_S] = 0.0
     G.dryden_start(rs.env, _noise(run, k, 0, 0), _noise(run, k, 0, 1), _noise(run, k, 0, 2))
 
@@ -277,9 +403,25 @@ def sample_step(
     feedback = rs.state if truth_feedback else meas
     air_feedback = airspeed if truth_feedback else meas_airspeed
     accel = math.nan if truth_feedback else accel_meas
-    law.control_step(
-        feedback, air_feedback, accel, cmd, sched, rs.cs, p, rs.gains, rs.inputs, rs.diag
-    )
+    feedback, air_feedback = sensed(run, k, t, feedback, air_feedback, rs)
+    if react(run, k, t, air_feedback, rs.aux):
+        cmd = aborted(cmd)
+        law.control_step(
+            feedback,
+            air_feedback,
+            accel,
+            cmd,
+            abort_schedule(run, k, sched),
+            rs.cs,
+            p,
+            rs.gains,
+            rs.inputs,
+            rs.diag,
+        )
+    else:
+        law.control_step(
+            feedback, air_feedback, accel, cmd, sched, rs.cs, p, rs.gains, rs.inputs, rs.diag
+        )
     # a failed engine gives nothing: the group delivers at most what is left of it
     f1_left, f2_left = group_limits(run, k, t, p, False)
     rs.inputs[P.F1] = min(rs.inputs[P.F1], f1_left)
@@ -317,7 +459,9 @@ def sample_step(
     n_sub = int(p[P.SUBSTEPS])
     h_sub = p[P.DT_CTRL] / n_sub
     for _ in range(n_sub):
+        before = rs.state[P.TAU]
         rk4_step(rs.state, rs.inputs, p, h_sub, rs.work)
+        tilt_actuator(run, k, t, before, rs, h_sub)
     return OK
 
 

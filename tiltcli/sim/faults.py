@@ -1,0 +1,464 @@
+"""Single failures in the conversion: what is left, how the aircraft reacts, what survives.
+
+A failure enters the one sample step (:mod:`tiltcli.sim.step`) as a *fault row* of the
+batch (:func:`fault_row`); one batch flies every case of a map (:func:`fly_cases`).
+
+Units that can fail (:data:`UNITS`):
+
+``wing-engine`` / ``tail-engine``
+    One engine of the wing (F1) or tail (F2) group out. Its share of the group's limit
+    decays first-order with ``decay_time_s`` (rotor and engine run-down); the allocation
+    learns of the loss after ``detection_delay_s`` and works within the reduced limit.
+    The 3-DOF model cannot see roll, so the lateral asymmetry is a documented policy
+    (:data:`LATERAL`): ``asymmetric`` keeps the n - 1 remaining engines of the group at
+    full thrust (roll trimmed by means outside the model: an upper bound), ``shed-partner``
+    shuts the failed engine's mirror partner down too (n - 2 left: roll balanced by
+    symmetry, a lower bound). ``cross_shaft``: the remaining engines' power drives every
+    rotor; with the rotor's thrust limited by the power it gets, momentum theory in hover
+    (ideal induced power P = T^(3/2) / sqrt(2 rho A), Leishman 2006, Eq. 2.14) gives
+    T ∝ P^(2/3) at a fixed disk area, so every rotor of both groups keeps
+    ((N - 1) / N)^(2/3) of its maximum (N engines in all) and the roll asymmetry vanishes.
+``tilt-actuator``
+    The conversion actuator jammed where it is (``tilt_rate_fraction`` 0) or slowed to
+    that fraction of ``tilt.rate_max_deg_s``.
+``pitot`` / ``altimeter``
+    The airspeed the law sees frozen at its value at the failure (the tilt schedule runs
+    on it), or the altitude it sees off by ``altimeter_step_m``.
+
+Reaction after detection (:data:`POLICIES`): ``continue`` (finish the conversion),
+``abort`` (back to hover: the run's conversion turns to the back-conversion law, its
+tilt schedule and a hover speed reference, from the detection on), ``auto`` (abort when
+the airspeed at detection is below the decision speed, else continue).
+
+Outcome of a case (:func:`outcome`): **held** when flown to the end with the
+:data:`FAULT_CLAIMS` kept (altitude within the paper's 10 m, pitch excursion within
+10 deg, the destination reached: aeroplane mode for continue, hover for abort);
+**degraded** when flown to the end but a claim fails (reason: which); **lost** when the
+run diverged (ground, pitch past its limit, thrust held at a limit too long, NaN).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+from typing import Any
+
+import numpy as np
+
+from tiltcli.config.schema import Config, Scenario
+from tiltcli.physics import params as P
+from tiltcli.sim import claims as CL
+from tiltcli.sim import columns as COL
+from tiltcli.sim import scenarios as S
+from tiltcli.sim import step as ST
+from tiltcli.sim import summary as SM
+
+UNITS = ("wing-engine", "tail-engine", "tilt-actuator", "pitot", "altimeter")
+ENGINE_UNITS = ("wing-engine", "tail-engine")
+LATERAL = ("asymmetric", "shed-partner")
+POLICIES = ("continue", "abort", "auto")
+OUTCOMES = ("held", "degraded", "lost")
+PITCH_EXCURSION_LIMIT_DEG = 10.0
+HOVER_TILT_DEG = 89.5
+AEROPLANE_TILT_DEG = 0.5
+
+FAULT_CLAIMS: tuple[CL.Claim, ...] = (
+    CL.Claim(
+        "max_altitude_deviation_m",
+        "<=",
+        CL.ALTITUDE_LIMIT_M,
+        "paper 7.4 bound: altitude within 10 m of the start",
+    ),
+    CL.Claim(
+        "max_pitch_deviation_deg",
+        "<=",
+        PITCH_EXCURSION_LIMIT_DEG,
+        "pitch excursion within 10 deg (as the back-conversion)",
+    ),
+    CL.Claim("destination_reached", "exists", 0.0, "aeroplane mode (continue) or hover (abort)"),
+)
+
+
+class FaultError(ValueError):
+    """A failure that cannot be flown as asked (bad unit, time before the run, ...)."""
+
+
+@dataclass(frozen=True)
+class Fault:
+    """One failure: ``unit`` (:data:`UNITS`) at ``time_s`` and its parameters."""
+
+    unit: str
+    time_s: float
+    detection_delay_s: float = 0.5
+    decay_time_s: float = 0.5
+    lateral: str = "asymmetric"
+    cross_shaft: bool = False
+    tilt_rate_fraction: float = 0.0
+    altimeter_step_m: float = 20.0
+
+    def check(self, duration_s: float) -> None:
+        """Refuse what cannot be flown (one-line :class:`FaultError`)."""
+        if self.unit not in UNITS:
+            raise FaultError(f"unknown unit {self.unit!r} (expected one of {', '.join(UNITS)})")
+        if self.lateral not in LATERAL:
+            raise FaultError(
+                f"unknown lateral policy {self.lateral!r} (expected {' or '.join(LATERAL)})"
+            )
+        finite = (self.time_s, self.detection_delay_s, self.decay_time_s, self.altimeter_step_m)
+        if not all(math.isfinite(v) for v in finite):
+            raise FaultError("fault time, delay, decay and altimeter step must be finite")
+        if self.time_s <= 0.0:
+            raise FaultError(
+                f"the failure must come after the run starts (time > 0 s, got {self.time_s:g})"
+            )
+        if self.time_s >= duration_s:
+            raise FaultError(
+                f"the failure at {self.time_s:g} s comes after the run ends ({duration_s:g} s)"
+            )
+        if self.detection_delay_s < 0.0 or self.decay_time_s < 0.0:
+            raise FaultError("detection delay and decay time must be >= 0 s")
+        if not 0.0 <= self.tilt_rate_fraction < 1.0:
+            raise FaultError(
+                f"tilt rate fraction must be in [0, 1) (got {self.tilt_rate_fraction:g})"
+            )
+
+
+def fault_from_scenario(item: Any) -> Fault:
+    """A :class:`Fault` from one ``[[scenario.faults]]`` entry (the schema's model)."""
+    return Fault(
+        unit=item.unit,
+        time_s=item.time_s,
+        detection_delay_s=item.detection_delay_s,
+        decay_time_s=item.decay_time_s,
+        lateral=item.lateral,
+        cross_shaft=item.cross_shaft,
+        tilt_rate_fraction=item.tilt_rate_fraction,
+        altimeter_step_m=item.altimeter_step_m,
+    )
+
+
+def group_fractions(config: Config, fault: Fault) -> tuple[float, float]:
+    """(F1, F2) fractions of the group maxima left after ``fault`` (see the module
+    docstring: lateral policy, cross-shafting by momentum theory)."""
+    if fault.unit not in ENGINE_UNITS:
+        return 1.0, 1.0
+    pr = config.aircraft.propulsion
+    n_w, n_t = pr.wing_engines, pr.tail_engines
+    if fault.cross_shaft:
+        left = ((n_w + n_t - 1) / (n_w + n_t)) ** (2.0 / 3.0)
+        return left, left
+    lost = 1 if fault.lateral == "asymmetric" else 2
+    if fault.unit == "wing-engine":
+        return max(n_w - lost, 0) / n_w, 1.0
+    return 1.0, max(n_t - lost, 0) / n_t
+
+
+def threshold(policy: str, decision_speed_m_s: float | None) -> float:
+    """The row's abort-below airspeed [m/s] of a reaction policy."""
+    if policy == "continue":
+        return -math.inf
+    if policy == "abort":
+        return math.inf
+    if policy == "auto":
+        if decision_speed_m_s is None or not math.isfinite(decision_speed_m_s):
+            raise FaultError("policy auto needs a finite decision speed")
+        return float(decision_speed_m_s)
+    raise FaultError(f"unknown policy {policy!r} (expected one of {', '.join(POLICIES)})")
+
+
+def fault_row(
+    config: Config, fault: Fault | None, policy: str = "continue", decision_m_s: float | None = None
+) -> np.ndarray:
+    """The fault row of one run (layout: :data:`tiltcli.sim.step.FAULT_TIME` ..): no
+    failure for ``fault`` None."""
+    speed, tilt = P.schedule_table(config, "back")
+    n = speed.shape[0]
+    row = np.zeros(ST.FAULT_BACK_KNOTS + 2 * n)
+    row[: ST.FAULT_DECAY_S] = ST.NO_FAULT
+    row[ST.FAULT_DECAY_S : ST.FAULT_BACK_KNOTS] = ST.FAULT_DEFAULTS
+    row[ST.FAULT_BACK_N] = n
+    row[ST.FAULT_BACK_KNOTS : ST.FAULT_BACK_KNOTS + n] = speed
+    row[ST.FAULT_BACK_KNOTS + n :] = tilt
+    if fault is None:
+        return row
+    f1, f2 = group_fractions(config, fault)
+    row[ST.FAULT_TIME] = fault.time_s
+    row[ST.FAULT_F1_LEFT], row[ST.FAULT_F2_LEFT] = f1, f2
+    row[ST.FAULT_DELAY] = fault.detection_delay_s
+    row[ST.FAULT_DECAY_S] = fault.decay_time_s
+    if fault.unit == "tilt-actuator":
+        row[ST.FAULT_TILT_RATE_LEFT] = fault.tilt_rate_fraction
+    row[ST.FAULT_PITOT_FROZEN] = 1.0 if fault.unit == "pitot" else 0.0
+    row[ST.FAULT_ALT_STEP] = fault.altimeter_step_m if fault.unit == "altimeter" else 0.0
+    row[ST.FAULT_ABORT_BELOW] = threshold(policy, decision_m_s)
+    return row
+
+
+@dataclass(frozen=True)
+class Case:
+    """One run of a fault batch: the failure (None: the unfailed reference), the policy."""
+
+    fault: Fault | None
+    policy: str = "continue"
+    decision_m_s: float | None = None
+
+    @property
+    def label(self) -> str:
+        if self.fault is None:
+            return "no failure"
+        return f"{self.fault.unit} at {self.fault.time_s:g} s, {self.policy}"
+
+
+def check_scenario(scenario: Scenario) -> None:
+    """Faults are analysed in the forward conversion (hover to aeroplane)."""
+    if scenario.kind != "transition" or scenario.direction != "forward":
+        raise FaultError(
+            "tiltcli fault flies the forward conversion: use a transition scenario with "
+            f"direction forward (got kind {scenario.kind}, direction {scenario.direction})"
+        )
+
+
+def fault_batch(config: Config, scenario: Scenario, cases: list[Case]) -> S.Batch:
+    """One batch flying every case from the conversion's start (trimmed hover)."""
+    check_scenario(scenario)
+    for c in cases:
+        if c.fault is not None:
+            c.fault.check(scenario.duration_s)
+    batch = S.transition_batch(config, scenario, n_runs=len(cases))
+    batch.fault = np.array([fault_row(config, c.fault, c.policy, c.decision_m_s) for c in cases])
+    batch.labels = [c.label for c in cases]
+    return batch
+
+
+@dataclass
+class Flown:
+    """A flown fault batch: the engine's result, the cases and their rows (metrics)."""
+
+    result: S.SimResult
+    cases: list[Case]
+    rows: list[dict[str, Any]]
+    record_every: int
+
+
+def fly_cases(
+    config: Config, scenario: Scenario, cases: list[Case], record_every: int = 25
+) -> Flown:
+    """Fly ``cases`` as ONE batch through the compiled engine (numba threads over runs)."""
+    batch = fault_batch(config, scenario, cases)
+    result = S.run(config, batch, record_every=record_every)
+    rows = [case_metrics(config, result, k, c, record_every) for k, c in enumerate(cases)]
+    return Flown(result, cases, rows, record_every)
+
+
+def _at(rows: np.ndarray, t: float, dt_row: float, slot: int) -> float:
+    i = min(max(round(t / dt_row), 0), rows.shape[0] - 1)
+    return float(rows[i, slot])
+
+
+def case_metrics(
+    config: Config, result: S.SimResult, k: int, case: Case, record_every: int
+) -> dict[str, Any]:
+    """One case's row: altitude loss, pitch excursion, time at the thrust limit, the
+    reaction taken, the outcome and its reason."""
+    assert result.summary is not None
+    sm = result.summary[k]
+    rows = result.rows(k)
+    dt_row = record_every / config.control.rate_hz
+    h0 = float(sm[SM.S_ALT0])
+    alt = -rows[:, COL.SLOT["altitude_m"]]  # recorded as z (down)
+    f = case.fault
+    t_det = f.time_s + f.detection_delay_s if f is not None else math.nan
+    air = COL.SLOT["airspeed_m_s"]
+    row: dict[str, Any] = {
+        "unit": f.unit if f is not None else "none",
+        "failure_time_s": f.time_s if f is not None else None,
+        "policy": case.policy,
+        "airspeed_at_detection_m_s": (
+            _at(rows, t_det, dt_row, air) if f is not None and rows.shape[0] else None
+        ),
+        "status": "ok" if result.ok(k) else "diverged",
+        "diverged_reason": result.reason(k),
+        "altitude_loss_m": float(max(h0 - np.min(alt), 0.0)) if alt.size else None,
+        "max_altitude_deviation_m": float(sm[SM.S_MAX_ALT_DEV]),
+        "max_pitch_deviation_deg": float(sm[SM.S_MAX_PITCH_DEV_DEG]),
+        "f1_at_limit_s": float(sm[SM.S_F1_SAT_S]),
+        "f2_at_limit_s": float(sm[SM.S_F2_SAT_S]),
+        "time_at_thrust_limit_s": float(max(sm[SM.S_F1_SAT_S], sm[SM.S_F2_SAT_S])),
+    }
+    final_tilt = float(rows[-1, COL.SLOT["tilt_deg"]]) * COL.DEG if rows.shape[0] else math.nan
+    final_air = float(rows[-1, air]) if rows.shape[0] else math.nan
+    aborting = f is not None and _aborted(case, row["airspeed_at_detection_m_s"])
+    row["reaction"] = "abort" if aborting else "continue"
+    if aborting:
+        reached = final_air < CL.HOVER_SPEED_M_S and final_tilt > HOVER_TILT_DEG
+    else:
+        reached = final_tilt < AEROPLANE_TILT_DEG
+    row["final_tilt_deg"] = final_tilt
+    row["final_airspeed_m_s"] = final_air
+    row["destination_reached"] = 1.0 if (reached and result.ok(k)) else None
+    row["outcome"], row["reason"] = outcome(row)
+    return row
+
+
+def _aborted(case: Case, v_detect: float | None) -> bool:
+    """The reaction the step latched (the same rule: abort below the threshold)."""
+    limit = threshold(case.policy, case.decision_m_s)
+    return v_detect is not None and v_detect < limit
+
+
+def outcome(row: dict[str, Any]) -> tuple[str, str]:
+    """(held | degraded | lost, reason) of a case row (see the module docstring)."""
+    if row["status"] != "ok":
+        return "lost", str(row["diverged_reason"])
+    failed = [r["claim"] for r in CL.check_claims(row, FAULT_CLAIMS) if not r["pass"]]
+    if failed:
+        return "degraded", "; ".join(str(c) for c in failed) + " failed"
+    return "held", "claims kept"
+
+
+def failure_times(start_s: float, end_s: float, every_s: float, after_s: float) -> np.ndarray:
+    """Failure times from the conversion's start to ``after_s`` past its end."""
+    n = math.floor((end_s + after_s - start_s) / every_s + 1e-9)
+    return start_s + every_s * np.arange(n + 1)
+
+
+def nominal(config: Config, scenario: Scenario) -> dict[str, Any]:
+    """The unfailed conversion: its start and end times [s] and airspeed history."""
+    flown = fly_cases(config, scenario, [Case(None)], record_every=1)
+    res = flown.result
+    assert res.summary is not None
+    sm = res.summary[0]
+    t_left, t_end = float(sm[SM.S_T_LEFT]), float(sm[SM.S_T_REACHED])
+    table = res.table(0)
+    return {
+        "start_s": float(scenario.transition_start_s),
+        "tilt_left_s": t_left,
+        "end_s": t_end,
+        "time_s": table["time_s"],
+        "airspeed_m_s": table["airspeed_m_s"],
+        "ok": bool(res.ok(0)) and math.isfinite(t_end),
+    }
+
+
+def map_cases(times: np.ndarray, units: list[str], template: Fault) -> list[Case]:
+    """Every unit x failure time x {continue, abort}."""
+    return [
+        Case(replace(template, unit=u, time_s=float(t)), policy)
+        for u in units
+        for t in times
+        for policy in ("continue", "abort")
+    ]
+
+
+def decision(rows: list[dict[str, Any]]) -> dict[str, Any]:
+    """The conversion decision point of one unit's map rows (continue and abort per
+    failure time): the threshold on the airspeed at detection that keeps the most cases
+    held with "abort below, continue above", and how far it covers the map."""
+    by_time: dict[float, dict[str, dict[str, Any]]] = {}
+    for r in rows:
+        by_time.setdefault(r["failure_time_s"], {})[r["policy"]] = r
+    times = sorted(by_time)
+    v = [by_time[t]["continue"]["airspeed_at_detection_m_s"] or 0.0 for t in times]
+    cont = [by_time[t]["continue"]["outcome"] == "held" for t in times]
+    abort = [by_time[t]["abort"]["outcome"] == "held" for t in times]
+    n = len(times)
+    best, best_s = -1, 0
+    for s in range(n + 1):  # abort for cells before s, continue from s on
+        held = sum(abort[:s]) + sum(cont[s:])
+        if held > best:
+            best, best_s = held, s
+    if best_s == 0:
+        speed = 0.0
+    elif best_s == n:
+        speed = math.inf
+    else:
+        speed = 0.5 * (v[best_s - 1] + v[best_s])
+    either = [a or c for a, c in zip(abort, cont, strict=True)]
+    clean = best == n
+    return {
+        "decision_speed_m_s": speed,
+        "abort_below_m_s": speed,
+        "cells": n,
+        "held_with_rule": best,
+        "held_with_best_policy": int(sum(either)),
+        "clean": clean,
+        "neither_holds_at_s": [t for t, e in zip(times, either, strict=True) if not e],
+    }
+
+
+def fraction_survivable(
+    rows: list[dict[str, Any]], start_s: float, end_s: float, outcomes: tuple[str, ...]
+) -> float | None:
+    """Fraction of the conversion's failure times (start to end) at which the better of
+    continue and abort ends in one of ``outcomes``."""
+    by_time: dict[float, bool] = {}
+    for r in rows:
+        t = r["failure_time_s"]
+        if start_s - 1e-9 <= t <= end_s + 1e-9:
+            by_time[t] = by_time.get(t, False) or r["outcome"] in outcomes
+    return (sum(by_time.values()) / len(by_time)) if by_time else None
+
+
+def trim_table(
+    config: Config, altitude_m: float, lateral: str = "asymmetric", cross_shaft: bool = False
+) -> list[dict[str, Any]]:
+    """Trim with a failed engine at hover, each design point and the aeroplane trim: the
+    thrusts level flight needs (the 3-DOF trim does not see which engine gives them)
+    against what the group has left. ``margin``: min over groups of left / needed - 1
+    (trimmable when >= 0)."""
+    from tiltcli.physics import trim as T
+
+    points = [("hover", 90.0, 0.0)]
+    points += [
+        (f"design point {dp.tilt_deg:g} deg", dp.tilt_deg, dp.speed_m_s)
+        for dp in sorted(config.control.design_points, key=lambda d: -d.tilt_deg)
+    ]
+    v_aero = T.zero_pitch_trim_speed(config, altitude_m)
+    points.append(("aeroplane", 0.0, v_aero))
+    a = config.aircraft
+    out = []
+    for name, tilt, speed in points:
+        tr = (
+            T.trim_hover(config, altitude_m)
+            if speed == 0.0
+            else T.trim_level(config, speed, altitude_m, tilt)
+        )
+        for unit in ENGINE_UNITS:
+            f1, f2 = group_fractions(config, Fault(unit, 1.0, lateral=lateral, cross_shaft=cross_shaft))
+            r1, r2 = f1 * a.f1_max_n / tr.f1_n, f2 * a.f2_max_n / max(tr.f2_n, 1e-9)
+            margin = min(r1, r2) - 1.0
+            out.append(
+                {
+                    "point": name,
+                    "tilt_deg": tilt,
+                    "speed_m_s": speed,
+                    "pitch_deg": tr.theta_deg,
+                    "unit": unit,
+                    "f1_need_w": tr.f1_n / a.weight_n,
+                    "f2_need_w": tr.f2_n / a.weight_n,
+                    "f1_left_w": f1 * a.f1_max_n / a.weight_n,
+                    "f2_left_w": f2 * a.f2_max_n / a.weight_n,
+                    "trimmable": margin >= 0.0,
+                    "margin": margin,
+                }
+            )
+    return out
+
+
+__all__ = [
+    "FAULT_CLAIMS",
+    "LATERAL",
+    "OUTCOMES",
+    "POLICIES",
+    "UNITS",
+    "Case",
+    "Fault",
+    "FaultError",
+    "decision",
+    "fault_batch",
+    "fault_row",
+    "fly_cases",
+    "group_fractions",
+    "map_cases",
+    "trim_table",
+]
