@@ -325,6 +325,27 @@ class Config(_Model):
     estimation: Estimation = Estimation()
 
 
+class FaultSpec(_Model):
+    """One failure of a scenario (``[[scenario.faults]]``, :mod:`tiltcli.sim.faults`):
+    ``unit`` fails at ``time_s``; the controller learns of it ``detection_delay_s`` later;
+    an engine's thrust decays with ``decay_time_s``; ``lateral`` and ``cross_shaft`` set
+    what its group keeps; ``tilt_rate_fraction`` (tilt-actuator: 0 jammed) and
+    ``altimeter_step_m`` (altimeter) parameterise the others; ``policy`` is the reaction
+    after detection (``auto``: abort below ``decision_speed_m_s`` at detection, else
+    continue; the default 0 never aborts)."""
+
+    unit: Literal["wing-engine", "tail-engine", "tilt-actuator", "pitot", "altimeter"]
+    time_s: Pos
+    detection_delay_s: NonNeg = 0.5
+    decay_time_s: NonNeg = 0.5
+    lateral: Literal["asymmetric", "shed-partner"] = "asymmetric"
+    cross_shaft: bool = False
+    tilt_rate_fraction: Annotated[float, Field(ge=0, lt=1)] = 0.0
+    altimeter_step_m: Annotated[float, Field(ge=-1000, le=1000)] = 20.0
+    policy: Literal["continue", "abort", "auto"] = "continue"
+    decision_speed_m_s: Annotated[float, Field(ge=0, le=500)] = 0.0
+
+
 class Scenario(_Model):
     """A simulation scenario (configs/scenarios/*.toml)."""
 
@@ -341,6 +362,17 @@ class Scenario(_Model):
     transition_start_s: NonNeg = 2.0
     accel_ref_m_s2: Pos = 2.0
     final_speed_m_s: Annotated[float, Field(ge=0)] = 0.0
+    faults: Annotated[list[FaultSpec], Field(max_length=1)] = []
+
+    @model_validator(mode="after")
+    def _faults(self) -> Scenario:
+        for f in self.faults:
+            if f.time_s >= self.duration_s:
+                raise ValueError(
+                    f"faults: the failure at {f.time_s:g} s comes after the run ends "
+                    f"({self.duration_s:g} s)"
+                )
+        return self
 
 
 def _check_table(xs: list[float], ys: list[float], xname: str, yname: str) -> None:

@@ -123,8 +123,13 @@ class Fault:
             )
 
 
-def fault_from_scenario(item: Any) -> Fault:
-    """A :class:`Fault` from one ``[[scenario.faults]]`` entry (the schema's model)."""
+def case_from_scenario(item: Any) -> Case:
+    """The :class:`Case` of one ``[[scenario.faults]]`` entry (the schema's model)."""
+    decision = item.decision_speed_m_s if item.policy == "auto" else None
+    return Case(_fault_of(item), item.policy, decision)
+
+
+def _fault_of(item: Any) -> Fault:
     return Fault(
         unit=item.unit,
         time_s=item.time_s,
@@ -404,7 +409,9 @@ def trim_table(
 ) -> list[dict[str, Any]]:
     """Trim with a failed engine at hover, each design point and the aeroplane trim: the
     thrusts level flight needs (the 3-DOF trim does not see which engine gives them)
-    against what the group has left. ``margin``: min over groups of left / needed - 1
+    against what the group has left. At a design point the trim is steady level flight at
+    its speed with pitch 0 (the conversion's design pitch) and the tilt solved
+    (:func:`tiltcli.physics.trim.trim_free_tilt`); ``tilt_deg`` is that tilt. ``margin``: min over groups of left / needed - 1
     (trimmable when >= 0)."""
     from tiltcli.physics import trim as T
 
@@ -421,16 +428,19 @@ def trim_table(
         tr = (
             T.trim_hover(config, altitude_m)
             if speed == 0.0
-            else T.trim_level(config, speed, altitude_m, tilt)
+            else T.trim_level(config, speed, altitude_m, 0.0)
+            if tilt == 0.0
+            else T.trim_free_tilt(config, speed, altitude_m, 0.0)
         )
         for unit in ENGINE_UNITS:
-            f1, f2 = group_fractions(config, Fault(unit, 1.0, lateral=lateral, cross_shaft=cross_shaft))
+            failed = Fault(unit, 1.0, lateral=lateral, cross_shaft=cross_shaft)
+            f1, f2 = group_fractions(config, failed)
             r1, r2 = f1 * a.f1_max_n / tr.f1_n, f2 * a.f2_max_n / max(tr.f2_n, 1e-9)
             margin = min(r1, r2) - 1.0
             out.append(
                 {
                     "point": name,
-                    "tilt_deg": tilt,
+                    "tilt_deg": tr.tilt_deg,
                     "speed_m_s": speed,
                     "pitch_deg": tr.theta_deg,
                     "unit": unit,
@@ -462,3 +472,92 @@ __all__ = [
     "map_cases",
     "trim_table",
 ]
+
+
+def run_map(
+    config: Config,
+    scenario: Scenario,
+    template: Fault,
+    units: list[str],
+    every_s: float = 0.5,
+    after_s: float = 5.0,
+    verify_auto: bool = True,
+) -> tuple[list[dict[str, Any]], dict[str, Any]]:
+    """The fault map: every unit x failure time x {continue, abort} as ONE batch, each
+    unit's decision point from it, then (``verify_auto``) the auto rule flown as a second
+    batch. Returns the case rows and the summary (``summary.json``)."""
+    import time
+
+    for u in units:
+        if u not in UNITS:
+            raise FaultError(f"unknown unit {u!r} (expected one of {', '.join(UNITS)})")
+    nom = nominal(config, scenario)
+    if not nom["ok"]:
+        raise FaultError("the unfailed conversion does not complete: no fault map to draw")
+    times = failure_times(nom["start_s"], nom["end_s"], every_s, after_s)
+    replace(template, time_s=float(times[-1])).check(scenario.duration_s)
+    t0 = time.perf_counter()
+    flown = fly_cases(config, scenario, map_cases(times, units, template))
+    rows = flown.rows
+    units_out: dict[str, Any] = {}
+    for u in units:
+        mine = [r for r in rows if r["unit"] == u]
+        dec = decision(mine)
+        dec["airspeed_at_detection_m_s"] = [
+            r["airspeed_at_detection_m_s"] for r in mine if r["policy"] == "continue"
+        ]
+        units_out[u] = dec
+    if verify_auto:
+        auto = [
+            Case(replace(template, unit=u, time_s=float(t)), "auto", _finite(units_out[u]))
+            for u in units
+            for t in times
+        ]
+        rows = rows + fly_cases(config, scenario, auto).rows
+    flight_s = time.perf_counter() - t0
+    for u in units:
+        _unit_summary(units_out[u], [r for r in rows if r["unit"] == u], nom)
+    summary = {
+        "runs": len(rows),
+        "flight_time_s": flight_s,
+        "failure_times_s": [float(t) for t in times],
+        "conversion": {
+            "start_s": nom["start_s"],
+            "end_s": nom["end_s"],
+            "time_s": [float(t) for t in nom["time_s"][::10]],
+            "v_m_s": [float(v) for v in nom["airspeed_m_s"][::10]],
+        },
+        "fault": {k: v for k, v in template.__dict__.items() if k not in ("unit", "time_s")},
+        "duration_s": scenario.duration_s,
+        "claims": [c.source for c in FAULT_CLAIMS],
+        "units": units_out,
+    }
+    return rows, summary
+
+
+def _finite(dec: dict[str, Any]) -> float:
+    """The decision speed as the auto rule's threshold (always abort: a huge speed)."""
+    v = dec["decision_speed_m_s"]
+    return 1e9 if not math.isfinite(v) else float(v)
+
+
+def _unit_summary(dec: dict[str, Any], rows: list[dict[str, Any]], nom: dict[str, Any]) -> None:
+    """Survivable fractions of the conversion and the auto rule's record into ``dec``."""
+    best = [r for r in rows if r["policy"] in ("continue", "abort")]
+    start, end = nom["start_s"], nom["end_s"]
+    dec["fraction_held_best_policy"] = fraction_survivable(best, start, end, ("held",))
+    dec["fraction_not_lost_best_policy"] = fraction_survivable(
+        best, start, end, ("held", "degraded")
+    )
+    auto = [r for r in rows if r["policy"] == "auto"]
+    if auto:
+        dec["auto_held"] = sum(r["outcome"] == "held" for r in auto)
+        dec["auto_cells"] = len(auto)
+        dec["fraction_held_auto"] = fraction_survivable(auto, start, end, ("held",))
+    if dec["decision_speed_m_s"] == math.inf:
+        dec["decision_speed_m_s"] = None
+        dec["rule"] = "always abort"
+    elif dec["decision_speed_m_s"] == 0.0:
+        dec["rule"] = "always continue"
+    else:
+        dec["rule"] = f"abort below {dec['decision_speed_m_s']:.1f} m/s at detection, else continue"

@@ -1,0 +1,356 @@
+"""``tiltcli fault``: one failure in the conversion, or the map of every failure."""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+from typing import Annotated, Any
+
+import typer
+
+from tiltcli.cli import common
+from tiltcli.cli.common import QuietOpt, ReportOpt, RunOptions, UsageError
+
+ScenarioOpt = Annotated[
+    str,
+    typer.Option(
+        "--scenario",
+        help="transition (default) or a scenario TOML file (its [[scenario.faults]] entry is "
+        "flown when --unit is not given).",
+    ),
+]
+UnitOpt = Annotated[
+    str | None,
+    typer.Option(
+        "--unit",
+        help="wing-engine, tail-engine, tilt-actuator (jammed or slowed), pitot (frozen), "
+        "altimeter (stepped).",
+    ),
+]
+AtOpt = Annotated[float | None, typer.Option("--at", help="Failure time [s].")]
+DelayOpt = Annotated[
+    float, typer.Option("--delay", help="Detection delay [s]: the controller learns then.")
+]
+DecayOpt = Annotated[
+    float, typer.Option("--decay", help="Time constant of the failed engine's thrust [s].")
+]
+LateralOpt = Annotated[
+    str,
+    typer.Option(
+        "--lateral",
+        help="asymmetric: the group keeps n-1 engines (roll trimmed outside the 3-DOF "
+        "model); shed-partner: the mirror engine is shut down too (n-2).",
+    ),
+]
+CrossShaftOpt = Annotated[
+    bool,
+    typer.Option(
+        "--cross-shaft",
+        help="Cross-shafted rotors: the remaining power drives every rotor, each keeping "
+        "((N-1)/N)^(2/3) of its thrust (momentum theory).",
+    ),
+]
+TiltRateOpt = Annotated[
+    float,
+    typer.Option(
+        "--tilt-rate-fraction", help="tilt-actuator: fraction of the tilt rate left (0: jammed)."
+    ),
+]
+AltStepOpt = Annotated[float, typer.Option("--altimeter-step", help="altimeter: error [m].")]
+PolicyOpt = Annotated[
+    str,
+    typer.Option(
+        "--policy",
+        help="Reaction after detection: continue, abort (back to hover), auto (abort below "
+        "the decision speed; derived from a map of the unit unless --decision-speed).",
+    ),
+]
+DecisionOpt = Annotated[
+    float | None, typer.Option("--decision-speed", help="auto: abort below this [m/s].")
+]
+MapOpt = Annotated[
+    bool,
+    typer.Option(
+        "--map",
+        help="Every unit x failure time x policy as one batched campaign: faults.csv, "
+        "summary.json, decision chart.",
+    ),
+]
+UnitsOpt = Annotated[
+    str | None, typer.Option("--units", help="--map: comma-separated units (default: all).")
+]
+EveryOpt = Annotated[float, typer.Option("--every", help="--map: failure-time step [s].")]
+AfterOpt = Annotated[
+    float, typer.Option("--after", help="--map: failures up to this long after the conversion [s].")
+]
+DurationOpt = Annotated[
+    float,
+    typer.Option("--duration", help="Run length [s] (long enough for an abort to reach hover)."),
+]
+WorkersOpt = Annotated[
+    int | None, typer.Option("--workers", help="Engine threads (default: all numba threads).")
+]
+
+
+@common.run_command
+@common.library_checked("at", "delay", "decay", "decision_speed", "every", "after", "duration")
+def fault(
+    run: RunOptions,
+    scenario: ScenarioOpt = "transition",
+    unit: UnitOpt = None,
+    at: AtOpt = None,
+    delay: DelayOpt = 0.5,
+    decay: DecayOpt = 0.5,
+    lateral: LateralOpt = "asymmetric",
+    cross_shaft: CrossShaftOpt = False,
+    tilt_rate_fraction: TiltRateOpt = 0.0,
+    altimeter_step: AltStepOpt = 20.0,
+    policy: PolicyOpt = "continue",
+    decision_speed: DecisionOpt = None,
+    map_: MapOpt = False,
+    units: UnitsOpt = None,
+    every: EveryOpt = 0.5,
+    after: AfterOpt = 5.0,
+    duration: DurationOpt = 150.0,
+    workers: WorkersOpt = None,
+    quiet: QuietOpt = False,
+    report: ReportOpt = False,
+) -> None:
+    """One failure in the conversion (--unit wing-engine --at 6.0), or --map: every unit x
+    failure time x reaction, flown as one batch, with the conversion decision point (the
+    airspeed below which aborting and above which continuing keeps the claims) and the
+    trim with the failed unit.
+
+    Outcome of a case: held (flown to the end, altitude within 10 m, pitch excursion within
+    10 deg, aeroplane mode or hover reached), degraded (flown, a claim fails), lost
+    (diverged). Exit codes: 0 held (--map: the auto rule holds in every cell), 1 degraded
+    (--map: some cell not held), 2 bad input, 3 lost (single failure only)."""
+    from tiltcli.config import load
+    from tiltcli.sim import faults as F
+
+    common.check_out(run)
+    if duration <= 0 or not math.isfinite(duration):
+        raise UsageError(f"--duration must be a positive number of seconds (got {duration:g})")
+    sets = [*run.sets, f"scenario.duration_s={duration!r}"]
+    cfg, scn = load(run.config, scenario, sets)
+    assert scn is not None
+    _threads(workers)
+    template = F.Fault(
+        unit or "wing-engine",
+        at if at is not None else 1.0,
+        detection_delay_s=delay,
+        decay_time_s=decay,
+        lateral=lateral,
+        cross_shaft=cross_shaft,
+        tilt_rate_fraction=tilt_rate_fraction,
+        altimeter_step_m=altimeter_step,
+    )
+    try:
+        F.check_scenario(scn)
+        if map_:
+            names = _units(units, unit)
+            _map(cfg, scn, template, names, every, after, run, quiet, report)
+            return
+        case = _single_case(cfg, scn, template, unit, at, policy, decision_speed)
+    except F.FaultError as exc:
+        raise UsageError(str(exc)) from None
+    _single(cfg, scn, case, run, quiet, report)
+
+
+def _threads(workers: int | None) -> None:
+    if workers is None:
+        return
+    import numba
+
+    if workers < 1:
+        raise UsageError(f"--workers must be at least 1 (got {workers})")
+    numba.set_num_threads(min(workers, numba.config.NUMBA_NUM_THREADS))
+
+
+def _units(units: str | None, unit: str | None) -> list[str]:
+    from tiltcli.sim import faults as F
+
+    if units is None:
+        return [unit] if unit else list(F.UNITS)
+    names = [u.strip() for u in units.split(",") if u.strip()]
+    if not names:
+        raise UsageError("--units: give at least one unit")
+    for u in names:
+        if u not in F.UNITS:
+            raise UsageError(f"--units: unknown unit {u!r} (expected one of {', '.join(F.UNITS)})")
+    return names
+
+
+def _single_case(
+    cfg: Any,
+    scn: Any,
+    template: Any,
+    unit: str | None,
+    at: float | None,
+    policy: str,
+    decision_speed: float | None,
+) -> Any:
+    """The case flown alone: from the options, or the scenario's [[scenario.faults]]."""
+    from dataclasses import replace
+
+    from tiltcli.sim import faults as F
+
+    if unit is None and at is None:
+        if not scn.faults:
+            raise F.FaultError(
+                "give --unit and --at, --map, or a scenario with a [[scenario.faults]] entry"
+            )
+        case = F.case_from_scenario(scn.faults[0])
+        case.fault.check(scn.duration_s)
+        return case
+    if unit is None or at is None:
+        raise F.FaultError("a single failure needs both --unit and --at")
+    if policy not in F.POLICIES:
+        raise F.FaultError(f"--policy must be one of {', '.join(F.POLICIES)} (got {policy!r})")
+    fault = replace(template, unit=unit, time_s=at)
+    fault.check(scn.duration_s)
+    if policy == "auto" and decision_speed is None:
+        _, summary = F.run_map(cfg, scn, fault, [unit], verify_auto=False)
+        v = summary["units"][unit]["decision_speed_m_s"]
+        decision_speed = 1e9 if v is None else v
+    return F.Case(fault, policy, decision_speed if policy == "auto" else None)
+
+
+def _single(cfg: Any, scn: Any, case: Any, run: RunOptions, quiet: bool, report: bool) -> None:
+    from tiltcli.config import to_toml
+    from tiltcli.outputs.formats import timeseries_csv
+    from tiltcli.sim import faults as F
+
+    flown = F.fly_cases(cfg, scn, [case], record_every=1)
+    row = flown.rows[0]
+    ident = common.run_identity(
+        "fault", cfg, scn, fault=case.fault.__dict__, policy=case.policy, runs=[]
+    )
+    table = flown.result.table(0)
+    with common.open_run_dir(run, "fault") as rd:
+        ident["runs"] = [{"run": 0, "label": case.label}]
+        common.write_identity(rd, ident, to_toml(cfg, scn))
+        rd.write_text("timeseries.csv", timeseries_csv([table]))
+        rd.write_json("metrics.json", _jsonable(row))
+    common.finish(rd.path, report, quiet)
+    if not quiet:
+        typer.echo(
+            f"{case.label}: {row['outcome']} ({row['reason']}); reaction {row['reaction']}, "
+            f"altitude loss {row['altitude_loss_m']:.2f} m, pitch excursion "
+            f"{row['max_pitch_deviation_deg']:.2f} deg, at thrust limit "
+            f"{row['time_at_thrust_limit_s']:.2f} s"
+        )
+        typer.echo(f"run directory: {rd.path}")
+    if row["outcome"] == "lost":
+        raise typer.Exit(3)
+    if row["outcome"] == "degraded":
+        raise typer.Exit(1)
+
+
+COLUMNS = (
+    "unit",
+    "failure_time_s",
+    "policy",
+    "reaction",
+    "airspeed_at_detection_m_s",
+    "outcome",
+    "reason",
+    "altitude_loss_m",
+    "max_altitude_deviation_m",
+    "max_pitch_deviation_deg",
+    "time_at_thrust_limit_s",
+    "f1_at_limit_s",
+    "f2_at_limit_s",
+    "final_tilt_deg",
+    "final_airspeed_m_s",
+    "status",
+)
+
+
+def faults_csv(rows: list[dict[str, Any]]) -> str:
+    """``faults.csv``: one row per case (floats to 6 significant digits)."""
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(COLUMNS)
+    for r in rows:
+        w.writerow(
+            ["" if r.get(c) is None else (f"{r[c]:.6g}" if isinstance(r[c], float) else r[c])]
+            for c in COLUMNS
+        )
+    return buf.getvalue()
+
+
+def _jsonable(data: Any) -> Any:
+    """Non-finite floats as None (strict JSON)."""
+    if isinstance(data, dict):
+        return {k: _jsonable(v) for k, v in data.items()}
+    if isinstance(data, list | tuple):
+        return [_jsonable(v) for v in data]
+    if isinstance(data, float) and not math.isfinite(data):
+        return None
+    return data
+
+
+def _map(
+    cfg: Any,
+    scn: Any,
+    template: Any,
+    units: list[str],
+    every: float,
+    after: float,
+    run: RunOptions,
+    quiet: bool,
+    report: bool,
+) -> None:
+    from tiltcli.config import to_toml
+    from tiltcli.outputs.fault_plot import plot_decision
+    from tiltcli.sim import faults as F
+
+    if not (every > 0 and math.isfinite(every)) or not (after >= 0 and math.isfinite(after)):
+        raise UsageError("--every must be > 0 s and --after >= 0 s")
+    rows, summary = F.run_map(cfg, scn, template, units, every, after)
+    summary["trim"] = F.trim_table(cfg, scn.altitude_m, template.lateral, template.cross_shaft)
+    summary = _jsonable(summary)
+    ident = common.run_identity("fault", cfg, scn, fault=summary["fault"], runs=[])
+    with common.open_run_dir(run, "fault-map") as rd:
+        common.write_identity(rd, ident, to_toml(cfg, scn))
+        rd.write_text("faults.csv", faults_csv(rows))
+        rd.write_json("summary.json", summary)
+        rd.write_json("metrics.json", {k: v for k, v in summary.items() if k != "conversion"})
+        lat = "cross-shafted" if template.cross_shaft else template.lateral
+        title = (
+            f"{cfg.aircraft.name}: single failures in the conversion ({lat}, detection "
+            f"{template.detection_delay_s:g} s, decay {template.decay_time_s:g} s)"
+        )
+        plot_decision(rows, summary, title, rd.file("decision.png"), rd.file("decision.svg"))
+    common.finish(rd.path, report, quiet)
+    if not quiet:
+        _print_map(summary, rd.path)
+    auto = [r for r in rows if r["policy"] == "auto"]
+    if any(r["outcome"] != "held" for r in auto):
+        if not quiet:
+            typer.echo("verdict: the auto rule does not hold every cell of the map", err=True)
+        raise typer.Exit(1)
+
+
+def _print_map(summary: dict[str, Any], path: Any) -> None:
+    typer.echo(
+        f"{summary['runs']} runs flown in {summary['flight_time_s']:.2f} s; conversion "
+        f"{summary['conversion']['start_s']:.2f}-{summary['conversion']['end_s']:.2f} s"
+    )
+    for unit, u in summary["units"].items():
+        frac = u["fraction_held_best_policy"]
+        typer.echo(
+            f"  {unit:14s} {u['rule']}; best policy holds {u['held_with_best_policy']}/"
+            f"{u['cells']} cells ({'-' if frac is None else f'{100 * frac:.0f}'} % of the "
+            f"conversion); auto holds {u.get('auto_held', '-')}/{u.get('auto_cells', '-')}"
+        )
+    typer.echo("trim with one engine out (need / left, in W):")
+    for r in summary["trim"]:
+        typer.echo(
+            f"  {r['point']:22s} {r['unit']:12s} F1 {r['f1_need_w']:.3f}/{r['f1_left_w']:.3f}  "
+            f"F2 {r['f2_need_w']:.3f}/{r['f2_left_w']:.3f}  "
+            f"{'trimmable' if r['trimmable'] else 'NOT trimmable'} (margin {100 * r['margin']:+.1f} %)"
+        )
+    typer.echo(f"run directory: {path}")

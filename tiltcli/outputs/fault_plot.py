@@ -1,0 +1,116 @@
+"""The decision chart of a fault map (``tiltcli fault --map``).
+
+Failure time across (the airspeed at the failure along the top), one band per failed unit
+down; each band holds one strip per reaction policy (continue, abort and, when flown,
+auto), every cell coloured by its outcome: held, degraded, lost. The conversion's start
+and end are dashed; each unit's decision point (the airspeed below which aborting and
+above which continuing keeps the claims) is a black tick on its band.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+COLOURS = {"held": "#2e9e4f", "degraded": "#f0a30a", "lost": "#c8102e"}
+POLICY_ORDER = ("continue", "abort", "auto")
+
+
+def _strips(rows: Sequence[Mapping[str, Any]], unit: str) -> list[str]:
+    present = {r["policy"] for r in rows if r["unit"] == unit}
+    return [p for p in POLICY_ORDER if p in present]
+
+
+def plot_decision(
+    rows: Sequence[Mapping[str, Any]],
+    summary: Mapping[str, Any],
+    title: str,
+    png: Path,
+    svg: Path | None = None,
+) -> None:
+    """Draw the chart of ``rows`` (faults.csv records) into ``png`` (and ``svg``)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.patches import Patch, Rectangle
+
+    units = list(summary["units"])
+    times = np.array(summary["failure_times_s"], float)
+    step = float(times[1] - times[0]) if times.size > 1 else 0.5
+    bands = [(u, _strips(rows, u)) for u in units]
+    height = sum(len(s) for _, s in bands) + 0.6 * len(bands)
+    fig, ax = plt.subplots(figsize=(12, 1.2 + 0.42 * height))
+    y, yticks, ylabels = 0.0, [], []
+    cells = {(r["unit"], r["policy"], r["failure_time_s"]): r for r in rows}
+    for unit, strips in reversed(bands):
+        for policy in reversed(strips):
+            for t in times:
+                r = cells.get((unit, policy, float(t)))
+                if r is None:
+                    continue
+                ax.add_patch(
+                    Rectangle(
+                        (t - 0.5 * step, y),
+                        step,
+                        0.9,
+                        facecolor=COLOURS[r["outcome"]],
+                        edgecolor="white",
+                        linewidth=0.5,
+                    )
+                )
+            yticks.append(y + 0.45)
+            ylabels.append(f"{unit}: {policy}")
+            y += 1.0
+        _decision_tick(ax, summary["units"][unit], times, summary, y - len(strips), y)
+        y += 0.6
+    conv = summary["conversion"]
+    for t in (conv["start_s"], conv["end_s"]):
+        ax.axvline(t, color="0.3", linestyle="--", linewidth=1.0)
+    ax.set_xlim(times[0] - step, times[-1] + step)
+    ax.set_ylim(-0.3, y - 0.3)
+    ax.set_yticks(yticks, ylabels)
+    ax.set_xlabel("failure time [s] (dashed: conversion start and end)")
+    top = ax.secondary_xaxis("top")
+    ticks = times[:: max(1, len(times) // 12)]
+    top.set_xticks(ticks, [f"{v:.0f}" for v in np.interp(ticks, conv["time_s"], conv["v_m_s"])])
+    top.set_xlabel("airspeed at failure [m/s]")
+    handles = [Patch(color=c, label=k) for k, c in COLOURS.items()]
+    handles.append(Patch(facecolor="none", edgecolor="black", label="| decision point"))
+    ax.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.18), ncol=4)
+    ax.set_title(title, fontsize=10)
+    fig.tight_layout()
+    fig.savefig(png, dpi=110)
+    if svg is not None:
+        fig.savefig(svg)
+    plt.close(fig)
+
+
+def _decision_tick(
+    ax: Any,
+    unit_summary: Mapping[str, Any],
+    times: np.ndarray,
+    summary: Mapping[str, Any],
+    y0: float,
+    y1: float,
+) -> None:
+    """A black tick where the unit's decision speed is met (at detection) on its band."""
+    speed = unit_summary["decision_speed_m_s"]
+    if speed is None or not math.isfinite(speed) or speed <= 0.0:
+        return
+    v_det = np.array(unit_summary["airspeed_at_detection_m_s"], float)
+    order = np.argsort(v_det)
+    t_cross = float(np.interp(speed, v_det[order], times[order]))
+    ax.plot([t_cross, t_cross], [y0 - 0.1, y1 - 0.1], color="black", linewidth=2.5)
+    ax.annotate(
+        f"{speed:.1f} m/s",
+        (t_cross, y1 - 0.1),
+        xytext=(3, 0),
+        textcoords="offset points",
+        fontsize=8,
+        va="bottom",
+    )
