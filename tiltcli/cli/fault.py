@@ -165,7 +165,7 @@ def _threads(workers: int | None) -> None:
 
     if workers < 1:
         raise UsageError(f"--workers must be at least 1 (got {workers})")
-    numba.set_num_threads(min(workers, numba.config.NUMBA_NUM_THREADS))
+    numba.set_num_threads(min(workers, int(numba.config.NUMBA_NUM_THREADS)))  # type: ignore[attr-defined]
 
 
 def _units(units: str | None, unit: str | None) -> list[str]:
@@ -202,6 +202,7 @@ def _single_case(
                 "give --unit and --at, --map, or a scenario with a [[scenario.faults]] entry"
             )
         case = F.case_from_scenario(scn.faults[0])
+        assert case.fault is not None
         case.fault.check(scn.duration_s)
         return case
     if unit is None or at is None:
@@ -211,7 +212,7 @@ def _single_case(
     fault = replace(template, unit=unit, time_s=at)
     fault.check(scn.duration_s)
     if policy == "auto" and decision_speed is None:
-        _, summary = F.run_map(cfg, scn, fault, [unit], verify_auto=False)
+        _, summary = F.run_map(cfg, scn, fault, [unit])
         v = summary["units"][unit]["decision_speed_m_s"]
         decision_speed = 1e9 if v is None else v
     return F.Case(fault, policy, decision_speed if policy == "auto" else None)
@@ -341,8 +342,13 @@ def _print_map(summary: dict[str, Any], path: Any) -> None:
     )
     for unit, u in summary["units"].items():
         frac = u["fraction_held_best_policy"]
+        up, down = u["abort_holds_up_to_m_s"], u["continue_holds_from_m_s"]
         typer.echo(
-            f"  {unit:14s} {u['rule']}; best policy holds {u['held_with_best_policy']}/"
+            f"  {unit:14s} abort holds up to {'-' if up is None else f'{up:.1f}'} m/s, "
+            f"continue from {'-' if down is None else f'{down:.1f}'} m/s (at detection)"
+        )
+        typer.echo(
+            f"  {'':14s} {u['rule']}; best policy holds {u['held_with_best_policy']}/"
             f"{u['cells']} cells ({'-' if frac is None else f'{100 * frac:.0f}'} % of the "
             f"conversion); auto holds {u.get('auto_held', '-')}/{u.get('auto_cells', '-')}"
         )
@@ -351,6 +357,7 @@ def _print_map(summary: dict[str, Any], path: Any) -> None:
         typer.echo(
             f"  {r['point']:22s} {r['unit']:12s} F1 {r['f1_need_w']:.3f}/{r['f1_left_w']:.3f}  "
             f"F2 {r['f2_need_w']:.3f}/{r['f2_left_w']:.3f}  "
-            f"{'trimmable' if r['trimmable'] else 'NOT trimmable'} (margin {100 * r['margin']:+.1f} %)"
+            f"{'trimmable' if r['trimmable'] else 'NOT trimmable'} "
+            f"(margin {100 * r['margin']:+.1f} %)"
         )
     typer.echo(f"run directory: {path}")

@@ -74,14 +74,14 @@ def plot_decision(
     ax.set_xlim(times[0] - step, times[-1] + step)
     ax.set_ylim(-0.3, y - 0.3)
     ax.set_yticks(yticks, ylabels)
-    ax.set_xlabel("failure time [s] (dashed: conversion start and end)")
+    ax.set_xlabel("failure time [s] (dashed: conversion start and end)", labelpad=2)
     top = ax.secondary_xaxis("top")
     ticks = times[:: max(1, len(times) // 12)]
     top.set_xticks(ticks, [f"{v:.0f}" for v in np.interp(ticks, conv["time_s"], conv["v_m_s"])])
     top.set_xlabel("airspeed at failure [m/s]")
     handles = [Patch(color=c, label=k) for k, c in COLOURS.items()]
     handles.append(Patch(facecolor="none", edgecolor="black", label="| decision point"))
-    ax.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.18), ncol=4)
+    ax.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.07), ncol=4)
     ax.set_title(title, fontsize=10)
     fig.tight_layout()
     fig.savefig(png, dpi=110)

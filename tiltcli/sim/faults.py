@@ -380,9 +380,12 @@ def decision(rows: list[dict[str, Any]]) -> dict[str, Any]:
         speed = 0.5 * (v[best_s - 1] + v[best_s])
     either = [a or c for a, c in zip(abort, cont, strict=True)]
     clean = best == n
+    k_abort = next((i for i, a in enumerate(abort) if not a), n)  # abort holds before it
+    k_cont = n - next((i for i, c in enumerate(reversed(cont)) if not c), n)  # and from it
     return {
         "decision_speed_m_s": speed,
-        "abort_below_m_s": speed,
+        "abort_holds_up_to_m_s": v[k_abort - 1] if k_abort > 0 else None,
+        "continue_holds_from_m_s": v[k_cont] if k_cont < n else None,
         "cells": n,
         "held_with_rule": best,
         "held_with_best_policy": int(sum(either)),
@@ -411,8 +414,8 @@ def trim_table(
     thrusts level flight needs (the 3-DOF trim does not see which engine gives them)
     against what the group has left. At a design point the trim is steady level flight at
     its speed with pitch 0 (the conversion's design pitch) and the tilt solved
-    (:func:`tiltcli.physics.trim.trim_free_tilt`); ``tilt_deg`` is that tilt. ``margin``: min over groups of left / needed - 1
-    (trimmable when >= 0)."""
+    (:func:`tiltcli.physics.trim.trim_free_tilt`); ``tilt_deg`` is that tilt. ``margin``:
+    min over groups of left / needed - 1 (trimmable when >= 0)."""
     from tiltcli.physics import trim as T
 
     points = [("hover", 90.0, 0.0)]
@@ -481,11 +484,12 @@ def run_map(
     units: list[str],
     every_s: float = 0.5,
     after_s: float = 5.0,
-    verify_auto: bool = True,
+    fly_auto: bool = False,
 ) -> tuple[list[dict[str, Any]], dict[str, Any]]:
     """The fault map: every unit x failure time x {continue, abort} as ONE batch, each
-    unit's decision point from it, then (``verify_auto``) the auto rule flown as a second
-    batch. Returns the case rows and the summary (``summary.json``)."""
+    unit's decision point from it, and the auto rule's rows: taken from the map
+    (:func:`derived_auto`), or with ``fly_auto`` flown as a second batch. Returns the case
+    rows and the summary (``summary.json``)."""
     import time
 
     for u in units:
@@ -507,13 +511,15 @@ def run_map(
             r["airspeed_at_detection_m_s"] for r in mine if r["policy"] == "continue"
         ]
         units_out[u] = dec
-    if verify_auto:
+    if fly_auto:
         auto = [
             Case(replace(template, unit=u, time_s=float(t)), "auto", _finite(units_out[u]))
             for u in units
             for t in times
         ]
         rows = rows + fly_cases(config, scenario, auto).rows
+    else:
+        rows = rows + derived_auto(rows, {u: _finite(units_out[u]) for u in units})
     flight_s = time.perf_counter() - t0
     for u in units:
         _unit_summary(units_out[u], [r for r in rows if r["unit"] == u], nom)
@@ -533,6 +539,23 @@ def run_map(
         "units": units_out,
     }
     return rows, summary
+
+
+def derived_auto(rows: list[dict[str, Any]], speeds: dict[str, float]) -> list[dict[str, Any]]:
+    """The auto rule's rows without flying them: a run is deterministic and identical to
+    its continue and abort twins up to the detection, where the step latches the reaction
+    from the airspeed it sees then (the recorded ``airspeed_at_detection_m_s``); so an auto
+    case is its abort twin below the decision speed and its continue twin above
+    (tests/test_faults.py flies both and compares)."""
+    twins = {(r["unit"], r["failure_time_s"], r["policy"]): r for r in rows}
+    out = []
+    for (unit, t, policy), r in twins.items():
+        if policy != "continue":
+            continue
+        v = r["airspeed_at_detection_m_s"]
+        twin = twins[(unit, t, "abort" if v is not None and v < speeds[unit] else "continue")]
+        out.append({**twin, "policy": "auto"})
+    return out
 
 
 def _finite(dec: dict[str, Any]) -> float:

@@ -327,6 +327,21 @@ def sensed(
 
 
 @hot(inline=True)
+def tilt_known(run: BatchInputs, k: int, t: float, tau: float, rs: RunState, p: np.ndarray):
+    """A failed tilt actuator as the law knows it, from the failure's detection: its tilt
+    command is kept within what the actuator can reach from the measured tilt ``tau`` in
+    one sample (jammed: the measured tilt itself), so the tilt loop asks no more than the
+    actuator gives and the reaction-torque term of Eq. 9 (J_r tau_ddot, predicted from
+    the command) does not act on a servo that cannot follow."""
+    f = run.fault[_row(k, run.fault.shape[0])]
+    left = fault_value(f, FAULT_TILT_RATE_LEFT)
+    if left >= 1.0 or t < f[FAULT_TIME] + f[FAULT_DELAY]:
+        return
+    reach = left * p[P.TAU_RATE_MAX] * p[P.DT_CTRL]
+    rs.cs[law.CS_TAU_C] = min(max(rs.cs[law.CS_TAU_C], tau - reach), tau + reach)
+
+
+@hot(inline=True)
 def tilt_actuator(run: BatchInputs, k: int, t: float, before: float, rs: RunState, h: float):
     """A failed tilt actuator of run ``k`` after one plant step of ``h`` [s] from tilt
     ``before``: the nacelles move at most the fraction :data:`FAULT_TILT_RATE_LEFT` of
@@ -404,6 +419,7 @@ def sample_step(
     air_feedback = airspeed if truth_feedback else meas_airspeed
     accel = math.nan if truth_feedback else accel_meas
     feedback, air_feedback = sensed(run, k, t, feedback, air_feedback, rs)
+    tilt_known(run, k, t, feedback[P.TAU], rs, p)
     if react(run, k, t, air_feedback, rs.aux):
         cmd = aborted(cmd)
         law.control_step(

@@ -1,0 +1,207 @@
+"""Single failures in the conversion (tiltcli.sim.faults, the fault columns of the step,
+``tiltcli fault``).
+
+Checked against things the failure model does not compute itself: the unfailed run (a
+failure that leaves ample thrust changes nothing but the group's limit), the hover-hold
+run (a tilt actuator jammed at 90 deg is helicopter flight), the first-order decay's
+closed form, the engine counts of the config, and the thread count (outcomes of a small
+map are the same on one thread and two).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from tiltcli.cli.main import app
+from tiltcli.config import load
+from tiltcli.sim import faults as F
+from tiltcli.sim import scenarios as S
+
+CONFIG, SCENARIO = load(scenario="transition", overrides=["scenario.duration_s=30.0"])
+runner = CliRunner()
+
+
+def _table(config, fault: F.Fault | None, policy: str = "continue", scenario=SCENARIO):
+    flown = F.fly_cases(config, scenario, [F.Case(fault, policy)], record_every=1)
+    return flown.result.table(0), flown.rows[0]
+
+
+def test_ample_thrust_engine_failure_changes_only_the_group_limit():
+    # thrust_safety_factor 3: three wing engines give 1.5 W, above the conversion's peak
+    cfg, _ = load(overrides=["aircraft.propulsion.thrust_safety_factor=3.0"])
+    t_fail = 6.0
+    failed, row = _table(
+        cfg, F.Fault("wing-engine", t_fail, detection_delay_s=0.0, decay_time_s=0.0)
+    )
+    clean, _ = _table(cfg, None)
+    for name in failed:
+        if name == "f1_max_n":
+            continue
+        np.testing.assert_array_equal(failed[name], clean[name], err_msg=name)
+    after = failed["time_s"] >= t_fail
+    f1_max = cfg.aircraft.f1_max_n
+    assert np.all(failed["f1_max_n"][after] == 0.75 * f1_max)
+    assert np.all(failed["f1_max_n"][~after] == f1_max)
+    assert np.max(failed["f1_n"]) < 0.75 * f1_max  # never near the reduced limit
+    assert row["outcome"] == "held" and row["time_at_thrust_limit_s"] == 0.0
+
+
+def test_thrust_decays_first_order_with_its_time_constant():
+    tau_s, t_fail = 0.8, 6.0
+    table, _ = _table(CONFIG, F.Fault("tail-engine", t_fail, decay_time_s=tau_s))
+    f2_max = CONFIG.aircraft.f2_max_n
+    t = table["time_s"]
+    after = t >= t_fail
+    expected = f2_max * (0.5 + 0.5 * np.exp(-(t[after] - t_fail) / tau_s))
+    np.testing.assert_allclose(table["f2_max_n"][after], expected, rtol=1e-12)
+    assert np.all(table["f2_n"][after] <= table["f2_max_n"][after])
+
+
+def test_group_fractions_follow_the_engine_counts_and_momentum_theory():
+    pr = CONFIG.aircraft.propulsion
+    n_w, n_t = pr.wing_engines, pr.tail_engines
+    assert F.group_fractions(CONFIG, F.Fault("wing-engine", 1.0)) == ((n_w - 1) / n_w, 1.0)
+    assert F.group_fractions(CONFIG, F.Fault("tail-engine", 1.0, lateral="shed-partner")) == (
+        1.0,
+        (n_t - 2) / n_t,
+    )
+    # cross-shafted: ideal hover power P = T^1.5 / sqrt(2 rho A) inverted at 5/6 of it
+    f1, f2 = F.group_fractions(CONFIG, F.Fault("tail-engine", 1.0, cross_shaft=True))
+    n = n_w + n_t
+    t_ratio = ((n - 1) / n) ** (1 / 1.5)
+    assert f1 == pytest.approx(t_ratio, rel=1e-12) and f2 == f1
+    assert F.group_fractions(CONFIG, F.Fault("pitot", 1.0)) == (1.0, 1.0)
+
+
+def test_tilt_jammed_at_90_deg_flies_as_the_hover_hold():
+    # jammed before the conversion starts (2 s): the aircraft stays a helicopter
+    jammed, _ = _table(CONFIG, F.Fault("tilt-actuator", 1.0, tilt_rate_fraction=0.0))
+    batch = S.transition_batch(CONFIG, SCENARIO)
+    batch.conversion_dir = np.zeros(1)  # tilt held: hover
+    hover = S.run(CONFIG, batch).table(0)
+    assert np.all(jammed["tilt_deg"] == 90.0)
+    assert set(jammed["mode"]) == {"helicopter"}
+    assert np.max(np.abs(jammed["altitude_m"] - hover["altitude_m"])) < 1e-3
+    assert np.max(np.abs(jammed["pitch_deg"] - hover["pitch_deg"])) < 1e-3
+    assert np.max(jammed["airspeed_m_s"]) < 0.01
+    weight = CONFIG.aircraft.weight_n
+    assert np.max(np.abs(jammed["f1_n"] - hover["f1_n"])) < 1e-2 * weight
+
+
+def test_slowed_tilt_actuator_moves_at_the_fraction_of_its_rate():
+    table, _ = _table(CONFIG, F.Fault("tilt-actuator", 3.0, tilt_rate_fraction=0.25))
+    after = table["time_s"] > 3.0
+    limit = 0.25 * CONFIG.aircraft.tilt.rate_max_deg_s
+    assert np.max(np.abs(table["tilt_rate_deg_s"][after])) <= limit * (1 + 1e-9)
+
+
+def test_abort_turns_back_to_hover():
+    scn = SCENARIO.model_copy(update={"duration_s": 80.0})
+    table, row = _table(CONFIG, F.Fault("wing-engine", 6.0), "abort", scn)
+    assert row["reaction"] == "abort" and row["outcome"] == "held", row["reason"]
+    assert table["tilt_deg"][-1] > 89.5 and table["airspeed_m_s"][-1] < 1.0
+    assert table["mode"][-1] == "helicopter"
+
+
+def _small_map(threads: int, fly_auto: bool = False):
+    import numba
+
+    before = numba.get_num_threads()
+    numba.set_num_threads(threads)
+    try:
+        scn = SCENARIO.model_copy(update={"duration_s": 60.0})
+        return F.run_map(
+            CONFIG,
+            scn,
+            F.Fault("wing-engine", 1.0),
+            ["wing-engine", "tail-engine"],
+            every_s=3.0,
+            after_s=2.0,
+            fly_auto=fly_auto,
+        )
+    finally:
+        numba.set_num_threads(before)
+
+
+@pytest.mark.skipif(
+    __import__("numba").config.NUMBA_NUM_THREADS < 2, reason="needs two numba threads"
+)
+def test_small_map_outcomes_do_not_depend_on_the_thread_count():
+    rows1, sum1 = _small_map(1)
+    rows2, sum2 = _small_map(2)
+    assert rows1 == rows2
+    assert sum1["units"] == sum2["units"]
+
+
+def test_auto_rows_taken_from_the_map_are_the_flown_ones():
+    rows, _ = _small_map(1, fly_auto=False)
+    flown, _ = _small_map(1, fly_auto=True)
+    key = lambda r: (r["unit"], r["failure_time_s"])  # noqa: E731
+    derived = sorted((r for r in rows if r["policy"] == "auto"), key=key)
+    real = sorted((r for r in flown if r["policy"] == "auto"), key=key)
+    assert len(derived) == len(real) > 0
+    for d, f in zip(derived, real, strict=True):
+        assert d["outcome"] == f["outcome"] and d["reaction"] == f["reaction"]
+        assert d["max_altitude_deviation_m"] == f["max_altitude_deviation_m"]
+
+
+def test_trim_table_hover_against_the_moment_balance():
+    rows = {(r["point"], r["unit"]): r for r in F.trim_table(CONFIG, 300.0)}
+    pr = CONFIG.aircraft.propulsion
+    g, h = pr.wing_pivot_x_m, -pr.tail_pivot_x_m  # lever arms at tilt 90 deg
+    wing, tail = rows[("hover", "wing-engine")], rows[("hover", "tail-engine")]
+    assert wing["f1_need_w"] == pytest.approx(h / (g + h)) and tail["f2_need_w"] == pytest.approx(
+        g / (g + h)
+    )
+    share = pr.thrust_safety_factor / (pr.wing_engines + pr.tail_engines)  # per engine, in W
+    assert wing["f1_left_w"] == pytest.approx((pr.wing_engines - 1) * share)
+    assert wing["trimmable"] and not tail["trimmable"]
+    assert tail["margin"] == pytest.approx((pr.tail_engines - 1) * share / (g / (g + h)) - 1)
+
+
+def _invoke(*args: str):
+    return runner.invoke(app, ["fault", *args], prog_name="tiltcli", env={"COLUMNS": "200"})
+
+
+@pytest.mark.parametrize("at", ["0", "-1.0"])
+def test_failure_before_the_run_starts_is_refused(tmp_path: Path, at: str):
+    out = tmp_path / "run"
+    res = _invoke("--unit", "wing-engine", "--at", at, "--out", str(out))
+    assert res.exit_code == 2, res.output
+    assert "after the run starts" in res.stderr and len(res.stderr.strip().splitlines()) == 1
+    assert not out.exists()
+
+
+def test_bad_unit_name_is_refused(tmp_path: Path):
+    out = tmp_path / "run"
+    res = _invoke("--unit", "rotor-blade", "--at", "6", "--out", str(out))
+    assert res.exit_code == 2 and "unknown unit 'rotor-blade'" in res.stderr
+    res = _invoke("--map", "--units", "wing-engine,bogus", "--out", str(out))
+    assert res.exit_code == 2 and "bogus" in res.stderr
+    assert not out.exists()
+
+
+def test_scenario_fault_after_the_run_ends_is_refused(tmp_path: Path):
+    scn = tmp_path / "scn.toml"
+    scn.write_text(
+        '[scenario]\nname = "x"\nkind = "transition"\nmode = "helicopter"\n'
+        "duration_s = 20.0\naltitude_m = 300.0\n"
+        '[[scenario.faults]]\nunit = "wing-engine"\ntime_s = 25.0\n'
+    )
+    res = _invoke("--scenario", str(scn), "--duration", "20", "--out", str(tmp_path / "r"))
+    assert res.exit_code == 2 and "after the run ends" in res.stderr
+
+
+def test_single_failure_writes_its_run_directory(tmp_path: Path):
+    out = tmp_path / "run"
+    res = _invoke("--unit", "wing-engine", "--at", "6", "--duration", "30", "--out", str(out))
+    assert res.exit_code == 0, res.output
+    for name in ("run.json", "config.toml", "timeseries.csv", "metrics.json"):
+        assert (out / name).is_file()
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["outcome"] == "held" and metrics["unit"] == "wing-engine"
