@@ -205,3 +205,17 @@ def test_single_failure_writes_its_run_directory(tmp_path: Path):
         assert (out / name).is_file()
     metrics = json.loads((out / "metrics.json").read_text())
     assert metrics["outcome"] == "held" and metrics["unit"] == "wing-engine"
+
+
+def test_faults_csv_has_one_plain_cell_per_column():
+    import csv
+    import io
+
+    from tiltcli.cli.fault import COLUMNS, faults_csv
+
+    rows, _ = _small_map(1)
+    parsed = list(csv.DictReader(io.StringIO(faults_csv(rows))))
+    assert len(parsed) == len(rows) and list(parsed[0]) == list(COLUMNS)
+    for got, row in zip(parsed, rows, strict=True):
+        assert float(got["failure_time_s"]) == row["failure_time_s"]
+        assert got["outcome"] in F.OUTCOMES and got["reason"] == row["reason"]

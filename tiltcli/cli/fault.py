@@ -275,11 +275,15 @@ def faults_csv(rows: list[dict[str, Any]]) -> str:
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(COLUMNS)
     for r in rows:
-        w.writerow(
-            ["" if r.get(c) is None else (f"{r[c]:.6g}" if isinstance(r[c], float) else r[c])]
-            for c in COLUMNS
-        )
+        w.writerow([_cell(r.get(c)) for c in COLUMNS])
     return buf.getvalue()
+
+
+def _cell(value: Any) -> Any:
+    """A CSV cell: None empty, floats to 6 significant digits."""
+    if value is None:
+        return ""
+    return f"{value:.6g}" if isinstance(value, float) else value
 
 
 def _jsonable(data: Any) -> Any:
@@ -306,6 +310,7 @@ def _map(
 ) -> None:
     from tiltcli.config import to_toml
     from tiltcli.outputs.fault_plot import plot_decision
+    from tiltcli.outputs.formats import timeseries_csv
     from tiltcli.sim import faults as F
 
     if not (every > 0 and math.isfinite(every)) or not (after >= 0 and math.isfinite(after)):
@@ -314,7 +319,11 @@ def _map(
     summary["trim"] = F.trim_table(cfg, scn.altitude_m, template.lateral, template.cross_shaft)
     summary = _jsonable(summary)
     ident = common.run_identity("fault", cfg, scn, fault=summary["fault"], runs=[])
+    worst = _worst_cases(cfg, scn, rows, summary) if report else None
     with common.open_run_dir(run, "fault-map") as rd:
+        if worst is not None:
+            ident["runs"] = [{"run": k, "label": lab} for k, lab in enumerate(worst[1])]
+            rd.write_text("timeseries.csv", timeseries_csv(worst[0]))
         common.write_identity(rd, ident, to_toml(cfg, scn))
         rd.write_text("faults.csv", faults_csv(rows))
         rd.write_json("summary.json", summary)
@@ -333,6 +342,32 @@ def _map(
         if not quiet:
             typer.echo("verdict: the auto rule does not hold every cell of the map", err=True)
         raise typer.Exit(1)
+
+
+def _worst_cases(
+    cfg: Any, scn: Any, rows: list[dict[str, Any]], summary: dict[str, Any]
+) -> tuple[list[Any], list[str]]:
+    """The worst case of each unit under the auto rule (largest altitude deviation),
+    re-flown with every sample recorded, for the report's time series."""
+    from dataclasses import replace
+
+    from tiltcli.sim import faults as F
+
+    cases = []
+    fault = F.Fault(**{"unit": "wing-engine", "time_s": 1.0, **summary["fault"]})
+    for unit, u in summary["units"].items():
+        auto = [r for r in rows if r["unit"] == unit and r["policy"] == "auto"]
+        if not auto:
+            continue
+        w = max(auto, key=lambda r: r["max_altitude_deviation_m"])
+        speed = u["decision_speed_m_s"]
+        decision = 1e9 if speed is None else speed
+        cases.append(
+            F.Case(replace(fault, unit=unit, time_s=w["failure_time_s"]), "auto", decision)
+        )
+    flown = F.fly_cases(cfg, scn, cases, record_every=1)
+    tables = [flown.result.table(k) for k in range(len(cases))]
+    return tables, [f"worst {c.label}" for c in cases]
 
 
 def _print_map(summary: dict[str, Any], path: Any) -> None:

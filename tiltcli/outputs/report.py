@@ -368,6 +368,7 @@ FIGURE_FILES = (
     ("sweep.png", "Tilt-rate study (written by tiltcli sweep tilt-rate)"),
     ("campaign.png", "Gust campaign: distribution of the deviations (written by tiltcli gust)"),
     ("poles.png", "Closed-loop poles of every gain set and design point (tiltcli tune-check)"),
+    ("decision.png", "Single failures: outcome of continue and abort (tiltcli fault --map)"),
 )
 
 
