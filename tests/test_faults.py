@@ -219,3 +219,18 @@ def test_faults_csv_has_one_plain_cell_per_column():
     for got, row in zip(parsed, rows, strict=True):
         assert float(got["failure_time_s"]) == row["failure_time_s"]
         assert got["outcome"] in F.OUTCOMES and got["reason"] == row["reason"]
+
+
+def test_scenario_faults_fly_in_simulate_batches(tmp_path: Path):
+    scn_file = tmp_path / "scn.toml"
+    scn_file.write_text(
+        '[scenario]\nname = "x"\nkind = "transition"\nmode = "helicopter"\n'
+        "duration_s = 30.0\naltitude_m = 300.0\ntransition_start_s = 2.0\n"
+        "accel_ref_m_s2 = 8.0\n"
+        '[[scenario.faults]]\nunit = "wing-engine"\ntime_s = 5.0\ndecay_time_s = 0.0\n'
+    )
+    cfg, scn = load(scenario=scn_file)
+    table = S.run(cfg, S.build_batch(cfg, scn)).table(0)
+    after = table["time_s"] >= 5.0
+    assert np.all(table["f1_max_n"][after] == 0.75 * cfg.aircraft.f1_max_n)
+    assert np.all(table["f1_max_n"][~after] == cfg.aircraft.f1_max_n)

@@ -88,13 +88,25 @@ DurationOpt = Annotated[
     float,
     typer.Option("--duration", help="Run length [s] (long enough for an abort to reach hover)."),
 ]
+TurbulenceOpt = Annotated[
+    str | None,
+    typer.Option(
+        "--turbulence",
+        help="--map: also fly every cell in Dryden turbulence (light, moderate, severe) "
+        "--runs times: probabilities.csv, P(held) chart.",
+    ),
+]
+RunsOpt = Annotated[int, typer.Option("--runs", "-n", help="--turbulence: runs per cell.")]
+SeedOpt = Annotated[int, typer.Option("--seed", help="--turbulence: campaign seed.")]
 WorkersOpt = Annotated[
     int | None, typer.Option("--workers", help="Engine threads (default: all numba threads).")
 ]
 
 
 @common.run_command
-@common.library_checked("at", "delay", "decay", "decision_speed", "every", "after", "duration")
+@common.library_checked(
+    "at", "delay", "decay", "decision_speed", "every", "after", "duration", "runs", "seed"
+)
 def fault(
     run: RunOptions,
     scenario: ScenarioOpt = "transition",
@@ -113,6 +125,9 @@ def fault(
     every: EveryOpt = 0.5,
     after: AfterOpt = 5.0,
     duration: DurationOpt = 150.0,
+    turbulence: TurbulenceOpt = None,
+    runs: RunsOpt = 10,
+    seed: SeedOpt = 0,
     workers: WorkersOpt = None,
     quiet: QuietOpt = False,
     report: ReportOpt = False,
@@ -148,9 +163,14 @@ def fault(
     )
     try:
         F.check_scenario(scn)
+        if turbulence is not None and not map_:
+            raise UsageError("--turbulence needs --map (the probability of each outcome per cell)")
+        if turbulence not in (None, "light", "moderate", "severe"):
+            raise UsageError(f"--turbulence must be light, moderate or severe (got {turbulence!r})")
         if map_:
             names = _units(units, unit)
-            _map(cfg, scn, template, names, every, after, run, quiet, report)
+            turb = (turbulence, runs, seed) if turbulence is not None else None
+            _map(cfg, scn, template, names, (every, after), run, quiet, report, turb)
             return
         case = _single_case(cfg, scn, template, unit, at, policy, decision_speed)
     except F.FaultError as exc:
@@ -302,20 +322,27 @@ def _map(
     scn: Any,
     template: Any,
     units: list[str],
-    every: float,
-    after: float,
+    grid: tuple[float, float],
     run: RunOptions,
     quiet: bool,
     report: bool,
+    turbulence: tuple[str, int, int] | None = None,
 ) -> None:
     from tiltcli.config import to_toml
-    from tiltcli.outputs.fault_plot import plot_decision
+    from tiltcli.outputs.fault_plot import plot_decision, plot_probability
     from tiltcli.outputs.formats import timeseries_csv
     from tiltcli.sim import faults as F
 
+    every, after = grid
     if not (every > 0 and math.isfinite(every)) or not (after >= 0 and math.isfinite(after)):
         raise UsageError("--every must be > 0 s and --after >= 0 s")
     rows, summary = F.run_map(cfg, scn, template, units, every, after)
+    probs = None
+    if turbulence is not None:
+        severity, n_runs, seed = turbulence
+        times = summary["failure_times_s"]
+        probs = F.turbulence_map(cfg, scn, template, units, times, severity, n_runs, seed)
+        summary["turbulence"] = _turbulence_summary(probs, summary, severity, n_runs, seed)
     summary["trim"] = F.trim_table(cfg, scn.altitude_m, template.lateral, template.cross_shaft)
     summary = _jsonable(summary)
     ident = common.run_identity("fault", cfg, scn, fault=summary["fault"], runs=[])
@@ -334,6 +361,16 @@ def _map(
             f"{template.detection_delay_s:g} s, decay {template.decay_time_s:g} s)"
         )
         plot_decision(rows, summary, title, rd.file("decision.png"), rd.file("decision.svg"))
+        if probs is not None:
+            rd.write_text("probabilities.csv", _probs_csv(probs))
+            cells = [p for p in probs if p["unit"] != "none"]
+            sev, n = summary["turbulence"]["severity"], summary["turbulence"]["runs"]
+            plot_probability(
+                cells,
+                summary["failure_times_s"],
+                f"{cfg.aircraft.name}: P(held) per cell, {sev} Dryden turbulence, {n} runs",
+                rd.file("decision_turbulence.png"),
+            )
     common.finish(rd.path, report, quiet)
     if not quiet:
         _print_map(summary, rd.path)
@@ -342,6 +379,45 @@ def _map(
         if not quiet:
             typer.echo("verdict: the auto rule does not hold every cell of the map", err=True)
         raise typer.Exit(1)
+
+
+def _probs_csv(probs: list[dict[str, Any]]) -> str:
+    cols = ["unit", "failure_time_s", "policy", "runs", "p_held", "p_degraded", "p_lost"]
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(cols)
+    for p in probs:
+        w.writerow([_cell(p[c]) for c in cols])
+    return buf.getvalue()
+
+
+def _turbulence_summary(
+    probs: list[dict[str, Any]], summary: dict[str, Any], severity: str, runs: int, seed: int
+) -> dict[str, Any]:
+    """Per unit: the fraction of the conversion's failure times at which the better policy
+    is held in every turbulent run, and the lowest P(held) of the better policy there."""
+    conv = summary["conversion"]
+    ref = next((p for p in probs if p["unit"] == "none"), None)
+    out: dict[str, Any] = {
+        "severity": severity,
+        "runs": runs,
+        "seed": seed,
+        "p_held_without_failure": ref["p_held"] if ref else None,
+        "units": {},
+    }
+    for unit in summary["units"]:
+        best: dict[float, float] = {}
+        for p in probs:
+            t = p["failure_time_s"]
+            if p["unit"] == unit and conv["start_s"] - 1e-9 <= t <= conv["end_s"] + 1e-9:
+                best[t] = max(best.get(t, 0.0), p["p_held"])
+        out["units"][unit] = {
+            "fraction_always_held_best_policy": (
+                sum(v == 1.0 for v in best.values()) / len(best) if best else None
+            ),
+            "min_p_held_best_policy": min(best.values()) if best else None,
+        }
+    return out
 
 
 def _worst_cases(
@@ -387,6 +463,20 @@ def _print_map(summary: dict[str, Any], path: Any) -> None:
             f"{u['cells']} cells ({'-' if frac is None else f'{100 * frac:.0f}'} % of the "
             f"conversion); auto holds {u.get('auto_held', '-')}/{u.get('auto_cells', '-')}"
         )
+    turb = summary.get("turbulence")
+    if turb:
+        ref = turb["p_held_without_failure"]
+        typer.echo(
+            f"{turb['severity']} Dryden turbulence, {turb['runs']} runs per cell (without a "
+            f"failure the conversion is held in {100 * ref:.0f} % of them):"
+        )
+        for unit, u in turb["units"].items():
+            f, low = u["fraction_always_held_best_policy"], u["min_p_held_best_policy"]
+            typer.echo(
+                f"  {unit:14s} better policy held in every run at "
+                f"{'-' if f is None else f'{100 * f:.0f}'} % of the conversion's failure times; "
+                f"lowest P(held) {'-' if low is None else f'{low:.2f}'}"
+            )
     typer.echo("trim with one engine out (need / left, in W):")
     for r in summary["trim"]:
         typer.echo(

@@ -114,3 +114,37 @@ def _decision_tick(
         fontsize=8,
         va="bottom",
     )
+
+
+def plot_probability(
+    cells: Sequence[Mapping[str, Any]],
+    times: Sequence[float],
+    title: str,
+    png: Path,
+) -> None:
+    """P(held) per cell of a turbulence fault map (``probabilities.csv`` rows): failure
+    time across, unit and policy down, red (0) to green (1), the value printed."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    strips = list(dict.fromkeys((c["unit"], c["policy"]) for c in cells))
+    t = np.asarray(times, float)
+    grid = np.full((len(strips), t.size), np.nan)
+    index = {float(v): j for j, v in enumerate(t)}
+    for c in cells:
+        grid[strips.index((c["unit"], c["policy"])), index[float(c["failure_time_s"])]] = c[
+            "p_held"
+        ]
+    fig, ax = plt.subplots(figsize=(12, 1.2 + 0.42 * len(strips)))
+    step = float(t[1] - t[0]) if t.size > 1 else 0.5
+    extent = (t[0] - 0.5 * step, t[-1] + 0.5 * step, len(strips) - 0.5, -0.5)
+    im = ax.imshow(grid, aspect="auto", cmap="RdYlGn", vmin=0.0, vmax=1.0, extent=extent)
+    ax.set_yticks(range(len(strips)), [f"{u}: {p}" for u, p in strips])
+    ax.set_xlabel("failure time [s]")
+    fig.colorbar(im, ax=ax, label="P(held)", pad=0.01)
+    ax.set_title(title, fontsize=10)
+    fig.tight_layout()
+    fig.savefig(png, dpi=110)
+    plt.close(fig)

@@ -46,21 +46,29 @@ from typing import Any
 import numpy as np
 
 from tiltcli.config.schema import Config, Scenario
-from tiltcli.physics import params as P
 from tiltcli.sim import claims as CL
 from tiltcli.sim import columns as COL
 from tiltcli.sim import scenarios as S
-from tiltcli.sim import step as ST
 from tiltcli.sim import summary as SM
+from tiltcli.sim.fault_rows import (  # noqa: F401  (the failure model, re-exported)
+    ENGINE_UNITS,
+    LATERAL,
+    POLICIES,
+    UNITS,
+    Fault,
+    FaultError,
+    _fault_of,
+    fault_row,
+    group_fractions,
+    scenario_fault_rows,
+    threshold,
+)
 
-UNITS = ("wing-engine", "tail-engine", "tilt-actuator", "pitot", "altimeter")
-ENGINE_UNITS = ("wing-engine", "tail-engine")
-LATERAL = ("asymmetric", "shed-partner")
-POLICIES = ("continue", "abort", "auto")
 OUTCOMES = ("held", "degraded", "lost")
 PITCH_EXCURSION_LIMIT_DEG = 10.0
 HOVER_TILT_DEG = 89.5
 AEROPLANE_TILT_DEG = 0.5
+HOVER_HOLD_S = 10.0
 
 FAULT_CLAIMS: tuple[CL.Claim, ...] = (
     CL.Claim(
@@ -75,128 +83,20 @@ FAULT_CLAIMS: tuple[CL.Claim, ...] = (
         PITCH_EXCURSION_LIMIT_DEG,
         "pitch excursion within 10 deg (as the back-conversion)",
     ),
-    CL.Claim("destination_reached", "exists", 0.0, "aeroplane mode (continue) or hover (abort)"),
+    CL.Claim(
+        "destination_reached",
+        "exists",
+        0.0,
+        "aeroplane mode (continue: tilt under 0.5 deg at the end) or hover (abort: tilt "
+        "above 89.5 deg, mean ground speed under 1 m/s over the last 10 s)",
+    ),
 )
-
-
-class FaultError(ValueError):
-    """A failure that cannot be flown as asked (bad unit, time before the run, ...)."""
-
-
-@dataclass(frozen=True)
-class Fault:
-    """One failure: ``unit`` (:data:`UNITS`) at ``time_s`` and its parameters."""
-
-    unit: str
-    time_s: float
-    detection_delay_s: float = 0.5
-    decay_time_s: float = 0.5
-    lateral: str = "asymmetric"
-    cross_shaft: bool = False
-    tilt_rate_fraction: float = 0.0
-    altimeter_step_m: float = 20.0
-
-    def check(self, duration_s: float) -> None:
-        """Refuse what cannot be flown (one-line :class:`FaultError`)."""
-        if self.unit not in UNITS:
-            raise FaultError(f"unknown unit {self.unit!r} (expected one of {', '.join(UNITS)})")
-        if self.lateral not in LATERAL:
-            raise FaultError(
-                f"unknown lateral policy {self.lateral!r} (expected {' or '.join(LATERAL)})"
-            )
-        finite = (self.time_s, self.detection_delay_s, self.decay_time_s, self.altimeter_step_m)
-        if not all(math.isfinite(v) for v in finite):
-            raise FaultError("fault time, delay, decay and altimeter step must be finite")
-        if self.time_s <= 0.0:
-            raise FaultError(
-                f"the failure must come after the run starts (time > 0 s, got {self.time_s:g})"
-            )
-        if self.time_s >= duration_s:
-            raise FaultError(
-                f"the failure at {self.time_s:g} s comes after the run ends ({duration_s:g} s)"
-            )
-        if self.detection_delay_s < 0.0 or self.decay_time_s < 0.0:
-            raise FaultError("detection delay and decay time must be >= 0 s")
-        if not 0.0 <= self.tilt_rate_fraction < 1.0:
-            raise FaultError(
-                f"tilt rate fraction must be in [0, 1) (got {self.tilt_rate_fraction:g})"
-            )
 
 
 def case_from_scenario(item: Any) -> Case:
     """The :class:`Case` of one ``[[scenario.faults]]`` entry (the schema's model)."""
     decision = item.decision_speed_m_s if item.policy == "auto" else None
     return Case(_fault_of(item), item.policy, decision)
-
-
-def _fault_of(item: Any) -> Fault:
-    return Fault(
-        unit=item.unit,
-        time_s=item.time_s,
-        detection_delay_s=item.detection_delay_s,
-        decay_time_s=item.decay_time_s,
-        lateral=item.lateral,
-        cross_shaft=item.cross_shaft,
-        tilt_rate_fraction=item.tilt_rate_fraction,
-        altimeter_step_m=item.altimeter_step_m,
-    )
-
-
-def group_fractions(config: Config, fault: Fault) -> tuple[float, float]:
-    """(F1, F2) fractions of the group maxima left after ``fault`` (see the module
-    docstring: lateral policy, cross-shafting by momentum theory)."""
-    if fault.unit not in ENGINE_UNITS:
-        return 1.0, 1.0
-    pr = config.aircraft.propulsion
-    n_w, n_t = pr.wing_engines, pr.tail_engines
-    if fault.cross_shaft:
-        left = ((n_w + n_t - 1) / (n_w + n_t)) ** (2.0 / 3.0)
-        return left, left
-    lost = 1 if fault.lateral == "asymmetric" else 2
-    if fault.unit == "wing-engine":
-        return max(n_w - lost, 0) / n_w, 1.0
-    return 1.0, max(n_t - lost, 0) / n_t
-
-
-def threshold(policy: str, decision_speed_m_s: float | None) -> float:
-    """The row's abort-below airspeed [m/s] of a reaction policy."""
-    if policy == "continue":
-        return -math.inf
-    if policy == "abort":
-        return math.inf
-    if policy == "auto":
-        if decision_speed_m_s is None or not math.isfinite(decision_speed_m_s):
-            raise FaultError("policy auto needs a finite decision speed")
-        return float(decision_speed_m_s)
-    raise FaultError(f"unknown policy {policy!r} (expected one of {', '.join(POLICIES)})")
-
-
-def fault_row(
-    config: Config, fault: Fault | None, policy: str = "continue", decision_m_s: float | None = None
-) -> np.ndarray:
-    """The fault row of one run (layout: :data:`tiltcli.sim.step.FAULT_TIME` ..): no
-    failure for ``fault`` None."""
-    speed, tilt = P.schedule_table(config, "back")
-    n = speed.shape[0]
-    row = np.zeros(ST.FAULT_BACK_KNOTS + 2 * n)
-    row[: ST.FAULT_DECAY_S] = ST.NO_FAULT
-    row[ST.FAULT_DECAY_S : ST.FAULT_BACK_KNOTS] = ST.FAULT_DEFAULTS
-    row[ST.FAULT_BACK_N] = n
-    row[ST.FAULT_BACK_KNOTS : ST.FAULT_BACK_KNOTS + n] = speed
-    row[ST.FAULT_BACK_KNOTS + n :] = tilt
-    if fault is None:
-        return row
-    f1, f2 = group_fractions(config, fault)
-    row[ST.FAULT_TIME] = fault.time_s
-    row[ST.FAULT_F1_LEFT], row[ST.FAULT_F2_LEFT] = f1, f2
-    row[ST.FAULT_DELAY] = fault.detection_delay_s
-    row[ST.FAULT_DECAY_S] = fault.decay_time_s
-    if fault.unit == "tilt-actuator":
-        row[ST.FAULT_TILT_RATE_LEFT] = fault.tilt_rate_fraction
-    row[ST.FAULT_PITOT_FROZEN] = 1.0 if fault.unit == "pitot" else 0.0
-    row[ST.FAULT_ALT_STEP] = fault.altimeter_step_m if fault.unit == "altimeter" else 0.0
-    row[ST.FAULT_ABORT_BELOW] = threshold(policy, decision_m_s)
-    return row
 
 
 @dataclass(frozen=True)
@@ -223,7 +123,18 @@ def check_scenario(scenario: Scenario) -> None:
         )
 
 
-def fault_batch(config: Config, scenario: Scenario, cases: list[Case]) -> S.Batch:
+@dataclass(frozen=True)
+class Turbulence:
+    """Dryden turbulence (MIL-F-8785C) over a fault batch: ``severity`` light, moderate
+    or severe; run k draws its noise from ``seeds[k]``."""
+
+    severity: str
+    seeds: tuple[int, ...]
+
+
+def fault_batch(
+    config: Config, scenario: Scenario, cases: list[Case], turbulence: Turbulence | None = None
+) -> S.Batch:
     """One batch flying every case from the conversion's start (trimmed hover)."""
     check_scenario(scenario)
     for c in cases:
@@ -232,6 +143,18 @@ def fault_batch(config: Config, scenario: Scenario, cases: list[Case]) -> S.Batc
     batch = S.transition_batch(config, scenario, n_runs=len(cases))
     batch.fault = np.array([fault_row(config, c.fault, c.policy, c.decision_m_s) for c in cases])
     batch.labels = [c.label for c in cases]
+    if turbulence is not None:
+        from tiltcli.physics import gusts as G
+
+        par = G.dryden_parameters(scenario.altitude_m, turbulence.severity)
+        floor = config.model.gust_airspeed_floor_m_s
+        batch.turbulence = np.array(
+            [[par.sigma_u_m_s, par.sigma_w_m_s, par.length_u_m, par.length_w_m, floor]]
+        )
+        noise = np.empty((len(cases), batch.n_steps + 1, 3))
+        for k, seed in enumerate(turbulence.seeds):
+            G.gust_noise(seed, noise[k])
+        batch.noise = noise
     return batch
 
 
@@ -246,10 +169,14 @@ class Flown:
 
 
 def fly_cases(
-    config: Config, scenario: Scenario, cases: list[Case], record_every: int = 25
+    config: Config,
+    scenario: Scenario,
+    cases: list[Case],
+    record_every: int = 25,
+    turbulence: Turbulence | None = None,
 ) -> Flown:
     """Fly ``cases`` as ONE batch through the compiled engine (numba threads over runs)."""
-    batch = fault_batch(config, scenario, cases)
+    batch = fault_batch(config, scenario, cases, turbulence)
     result = S.run(config, batch, record_every=record_every)
     rows = [case_metrics(config, result, k, c, record_every) for k, c in enumerate(cases)]
     return Flown(result, cases, rows, record_every)
@@ -295,7 +222,11 @@ def case_metrics(
     aborting = f is not None and _aborted(case, row["airspeed_at_detection_m_s"])
     row["reaction"] = "abort" if aborting else "continue"
     if aborting:
-        reached = final_air < CL.HOVER_SPEED_M_S and final_tilt > HOVER_TILT_DEG
+        # hover: the nacelles up and the ground speed under 1 m/s over the last 10 s (the
+        # airspeed in hover carries the turbulence's own gusts)
+        last = rows[-max(1, round(HOVER_HOLD_S / dt_row)) :, COL.SLOT["u_m_s"]]
+        hovering = last.size > 0 and float(np.mean(np.abs(last))) < CL.HOVER_SPEED_M_S
+        reached = hovering and final_tilt > HOVER_TILT_DEG
     else:
         reached = final_tilt < AEROPLANE_TILT_DEG
     row["final_tilt_deg"] = final_tilt
@@ -556,6 +487,51 @@ def derived_auto(rows: list[dict[str, Any]], speeds: dict[str, float]) -> list[d
         twin = twins[(unit, t, "abort" if v is not None and v < speeds[unit] else "continue")]
         out.append({**twin, "policy": "auto"})
     return out
+
+
+def turbulence_map(
+    config: Config,
+    scenario: Scenario,
+    template: Fault,
+    units: list[str],
+    times: list[float],
+    severity: str,
+    runs: int,
+    seed: int = 0,
+) -> list[dict[str, Any]]:
+    """The probability of each outcome per cell (unit x failure time x continue/abort)
+    in Dryden turbulence of ``severity``: ``runs`` replicates, each ONE batch of every
+    case; the continue and abort twins of a cell share the replicate's noise (common
+    random numbers), and one unfailed run per replicate (unit "none": the reference).
+    Returns one row per cell with p_held, p_degraded, p_lost."""
+    if runs < 1:
+        raise FaultError(f"--runs must be at least 1 (got {runs})")
+    cases = [*map_cases(np.asarray(times), units, template), Case(None)]
+    counts: dict[tuple[str, float, str], dict[str, int]] = {}
+    for j in range(runs):
+        seeds = tuple(
+            int(
+                np.random.SeedSequence(int(seed), spawn_key=(j, i // 2)).generate_state(
+                    1, dtype=np.uint64
+                )[0]
+            )
+            for i in range(len(cases))
+        )
+        flown = fly_cases(config, scenario, cases, turbulence=Turbulence(severity, seeds))
+        for r in flown.rows:
+            key = (r["unit"], r["failure_time_s"] or 0.0, r["policy"])
+            c = counts.setdefault(key, dict.fromkeys(OUTCOMES, 0))
+            c[r["outcome"]] += 1
+    return [
+        {
+            "unit": u,
+            "failure_time_s": t,
+            "policy": pol,
+            "runs": runs,
+            **{f"p_{o}": c[o] / runs for o in OUTCOMES},
+        }
+        for (u, t, pol), c in counts.items()
+    ]
 
 
 def _finite(dec: dict[str, Any]) -> float:

@@ -185,11 +185,16 @@ def transition_batch(config: Config, scenario: Scenario, n_runs: int = 1) -> Bat
 
 
 def build_batch(config: Config, scenario: Scenario) -> Batch:
-    return (
+    batch = (
         step_batch(config, scenario)
         if scenario.kind == "step"
         else transition_batch(config, scenario)
     )
+    if scenario.faults:  # [[scenario.faults]]: the failure flies in every run of the batch
+        from tiltcli.sim.fault_rows import scenario_fault_rows
+
+        batch.fault = scenario_fault_rows(config, scenario)
+    return batch
 
 
 def run(
