@@ -81,9 +81,10 @@ def plot_decision(
     top.set_xlabel("airspeed at failure [m/s]")
     handles = [Patch(color=c, label=k) for k, c in COLOURS.items()]
     handles.append(Patch(facecolor="none", edgecolor="black", label="| decision point"))
-    ax.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.07), ncol=4)
+    fig_h = fig.get_size_inches()[1]
+    fig.legend(handles=handles, loc="lower center", ncol=4, frameon=False)
     ax.set_title(title, fontsize=10)
-    fig.tight_layout()
+    fig.tight_layout(rect=(0.0, 0.45 / fig_h, 1.0, 1.0))
     fig.savefig(png, dpi=110)
     if svg is not None:
         fig.savefig(svg)
