@@ -234,3 +234,18 @@ def test_scenario_faults_fly_in_simulate_batches(tmp_path: Path):
     after = table["time_s"] >= 5.0
     assert np.all(table["f1_max_n"][after] == 0.75 * cfg.aircraft.f1_max_n)
     assert np.all(table["f1_max_n"][~after] == cfg.aircraft.f1_max_n)
+
+
+def test_turbulence_map_probabilities_are_repeatable_and_complete():
+    scn = SCENARIO.model_copy(update={"duration_s": 40.0})
+    args = (CONFIG, scn, F.Fault("wing-engine", 1.0), ["wing-engine"], [4.0, 12.0])
+    first = F.turbulence_map(*args, "moderate", 2, seed=7)
+    again = F.turbulence_map(*args, "moderate", 2, seed=7)
+    assert first == again  # seeded: the same numbers
+    assert {(c["unit"], c["policy"]) for c in first} >= {
+        ("wing-engine", "continue"),
+        ("none", "continue"),
+    }
+    for c in first:
+        assert c["runs"] == 2
+        assert c["p_held"] + c["p_degraded"] + c["p_lost"] == pytest.approx(1.0)
