@@ -1,0 +1,488 @@
+"""``tiltcli fault``: one failure in the conversion, or the map of every failure."""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+from typing import Annotated, Any
+
+import typer
+
+from tiltcli.cli import common
+from tiltcli.cli.common import QuietOpt, ReportOpt, RunOptions, UsageError
+
+ScenarioOpt = Annotated[
+    str,
+    typer.Option(
+        "--scenario",
+        help="transition (default) or a scenario TOML file (its [[scenario.faults]] entry is "
+        "flown when --unit is not given).",
+    ),
+]
+UnitOpt = Annotated[
+    str | None,
+    typer.Option(
+        "--unit",
+        help="wing-engine, tail-engine, tilt-actuator (jammed or slowed), pitot (frozen), "
+        "altimeter (stepped).",
+    ),
+]
+AtOpt = Annotated[float | None, typer.Option("--at", help="Failure time [s].")]
+DelayOpt = Annotated[
+    float, typer.Option("--delay", help="Detection delay [s]: the controller learns then.")
+]
+DecayOpt = Annotated[
+    float, typer.Option("--decay", help="Time constant of the failed engine's thrust [s].")
+]
+LateralOpt = Annotated[
+    str,
+    typer.Option(
+        "--lateral",
+        help="asymmetric: the group keeps n-1 engines (roll trimmed outside the 3-DOF "
+        "model); shed-partner: the mirror engine is shut down too (n-2).",
+    ),
+]
+CrossShaftOpt = Annotated[
+    bool,
+    typer.Option(
+        "--cross-shaft",
+        help="Cross-shafted rotors: the remaining power drives every rotor, each keeping "
+        "((N-1)/N)^(2/3) of its thrust (momentum theory).",
+    ),
+]
+TiltRateOpt = Annotated[
+    float,
+    typer.Option(
+        "--tilt-rate-fraction", help="tilt-actuator: fraction of the tilt rate left (0: jammed)."
+    ),
+]
+AltStepOpt = Annotated[float, typer.Option("--altimeter-step", help="altimeter: error [m].")]
+PolicyOpt = Annotated[
+    str,
+    typer.Option(
+        "--policy",
+        help="Reaction after detection: continue, abort (back to hover), auto (abort below "
+        "the decision speed; derived from a map of the unit unless --decision-speed).",
+    ),
+]
+DecisionOpt = Annotated[
+    float | None, typer.Option("--decision-speed", help="auto: abort below this [m/s].")
+]
+MapOpt = Annotated[
+    bool,
+    typer.Option(
+        "--map",
+        help="Every unit x failure time x policy as one batched campaign: faults.csv, "
+        "summary.json, decision chart.",
+    ),
+]
+UnitsOpt = Annotated[
+    str | None, typer.Option("--units", help="--map: comma-separated units (default: all).")
+]
+EveryOpt = Annotated[float, typer.Option("--every", help="--map: failure-time step [s].")]
+AfterOpt = Annotated[
+    float, typer.Option("--after", help="--map: failures up to this long after the conversion [s].")
+]
+DurationOpt = Annotated[
+    float,
+    typer.Option("--duration", help="Run length [s] (long enough for an abort to reach hover)."),
+]
+TurbulenceOpt = Annotated[
+    str | None,
+    typer.Option(
+        "--turbulence",
+        help="--map: also fly every cell in Dryden turbulence (light, moderate, severe) "
+        "--runs times: probabilities.csv, P(held) chart.",
+    ),
+]
+RunsOpt = Annotated[int, typer.Option("--runs", "-n", help="--turbulence: runs per cell.")]
+SeedOpt = Annotated[int, typer.Option("--seed", help="--turbulence: campaign seed.")]
+WorkersOpt = Annotated[
+    int | None, typer.Option("--workers", help="Engine threads (default: all numba threads).")
+]
+
+
+@common.run_command
+@common.library_checked(
+    "at", "delay", "decay", "decision_speed", "every", "after", "duration", "runs", "seed"
+)
+def fault(
+    run: RunOptions,
+    scenario: ScenarioOpt = "transition",
+    unit: UnitOpt = None,
+    at: AtOpt = None,
+    delay: DelayOpt = 0.5,
+    decay: DecayOpt = 0.5,
+    lateral: LateralOpt = "asymmetric",
+    cross_shaft: CrossShaftOpt = False,
+    tilt_rate_fraction: TiltRateOpt = 0.0,
+    altimeter_step: AltStepOpt = 20.0,
+    policy: PolicyOpt = "continue",
+    decision_speed: DecisionOpt = None,
+    map_: MapOpt = False,
+    units: UnitsOpt = None,
+    every: EveryOpt = 0.5,
+    after: AfterOpt = 5.0,
+    duration: DurationOpt = 150.0,
+    turbulence: TurbulenceOpt = None,
+    runs: RunsOpt = 10,
+    seed: SeedOpt = 0,
+    workers: WorkersOpt = None,
+    quiet: QuietOpt = False,
+    report: ReportOpt = False,
+) -> None:
+    """One failure in the conversion (--unit wing-engine --at 6.0), or --map: every unit x
+    failure time x reaction, flown as one batch, with the conversion decision point (the
+    airspeed below which aborting and above which continuing keeps the claims) and the
+    trim with the failed unit.
+
+    Outcome of a case: held (flown to the end, altitude within 10 m, pitch excursion within
+    10 deg, aeroplane mode or hover reached), degraded (flown, a claim fails), lost
+    (diverged). Exit codes: 0 held (--map: the auto rule holds in every cell), 1 degraded
+    (--map: some cell not held), 2 bad input, 3 lost (single failure only)."""
+    from tiltcli.config import load
+    from tiltcli.sim import faults as F
+
+    common.check_out(run)
+    if duration <= 0 or not math.isfinite(duration):
+        raise UsageError(f"--duration must be a positive number of seconds (got {duration:g})")
+    sets = [*run.sets, f"scenario.duration_s={duration!r}"]
+    cfg, scn = load(run.config, scenario, sets)
+    assert scn is not None
+    _threads(workers)
+    template = F.Fault(
+        unit or "wing-engine",
+        at if at is not None else 1.0,
+        detection_delay_s=delay,
+        decay_time_s=decay,
+        lateral=lateral,
+        cross_shaft=cross_shaft,
+        tilt_rate_fraction=tilt_rate_fraction,
+        altimeter_step_m=altimeter_step,
+    )
+    try:
+        F.check_scenario(scn)
+        if turbulence is not None and not map_:
+            raise UsageError("--turbulence needs --map (the probability of each outcome per cell)")
+        if turbulence not in (None, "light", "moderate", "severe"):
+            raise UsageError(f"--turbulence must be light, moderate or severe (got {turbulence!r})")
+        if map_:
+            names = _units(units, unit)
+            turb = (turbulence, runs, seed) if turbulence is not None else None
+            _map(cfg, scn, template, names, (every, after), run, quiet, report, turb)
+            return
+        case = _single_case(cfg, scn, template, unit, at, policy, decision_speed)
+    except F.FaultError as exc:
+        raise UsageError(str(exc)) from None
+    _single(cfg, scn, case, run, quiet, report)
+
+
+def _threads(workers: int | None) -> None:
+    if workers is None:
+        return
+    import numba
+
+    if workers < 1:
+        raise UsageError(f"--workers must be at least 1 (got {workers})")
+    numba.set_num_threads(min(workers, int(numba.config.NUMBA_NUM_THREADS)))  # type: ignore[attr-defined]
+
+
+def _units(units: str | None, unit: str | None) -> list[str]:
+    from tiltcli.sim import faults as F
+
+    if units is None:
+        return [unit] if unit else list(F.UNITS)
+    names = [u.strip() for u in units.split(",") if u.strip()]
+    if not names:
+        raise UsageError("--units: give at least one unit")
+    for u in names:
+        if u not in F.UNITS:
+            raise UsageError(f"--units: unknown unit {u!r} (expected one of {', '.join(F.UNITS)})")
+    return names
+
+
+def _single_case(
+    cfg: Any,
+    scn: Any,
+    template: Any,
+    unit: str | None,
+    at: float | None,
+    policy: str,
+    decision_speed: float | None,
+) -> Any:
+    """The case flown alone: from the options, or the scenario's [[scenario.faults]]."""
+    from dataclasses import replace
+
+    from tiltcli.sim import faults as F
+
+    if unit is None and at is None:
+        if not scn.faults:
+            raise F.FaultError(
+                "give --unit and --at, --map, or a scenario with a [[scenario.faults]] entry"
+            )
+        case = F.case_from_scenario(scn.faults[0])
+        assert case.fault is not None
+        case.fault.check(scn.duration_s)
+        return case
+    if unit is None or at is None:
+        raise F.FaultError("a single failure needs both --unit and --at")
+    if policy not in F.POLICIES:
+        raise F.FaultError(f"--policy must be one of {', '.join(F.POLICIES)} (got {policy!r})")
+    fault = replace(template, unit=unit, time_s=at)
+    fault.check(scn.duration_s)
+    if policy == "auto" and decision_speed is None:
+        _, summary = F.run_map(cfg, scn, fault, [unit])
+        v = summary["units"][unit]["decision_speed_m_s"]
+        decision_speed = 1e9 if v is None else v
+    return F.Case(fault, policy, decision_speed if policy == "auto" else None)
+
+
+def _single(cfg: Any, scn: Any, case: Any, run: RunOptions, quiet: bool, report: bool) -> None:
+    from tiltcli.config import to_toml
+    from tiltcli.outputs.formats import timeseries_csv
+    from tiltcli.sim import faults as F
+
+    flown = F.fly_cases(cfg, scn, [case], record_every=1)
+    row = flown.rows[0]
+    ident = common.run_identity(
+        "fault", cfg, scn, fault=case.fault.__dict__, policy=case.policy, runs=[]
+    )
+    table = flown.result.table(0)
+    with common.open_run_dir(run, "fault") as rd:
+        ident["runs"] = [{"run": 0, "label": case.label}]
+        common.write_identity(rd, ident, to_toml(cfg, scn))
+        rd.write_text("timeseries.csv", timeseries_csv([table]))
+        rd.write_json("metrics.json", _jsonable(row))
+    common.finish(rd.path, report, quiet)
+    if not quiet:
+        typer.echo(
+            f"{case.label}: {row['outcome']} ({row['reason']}); reaction {row['reaction']}, "
+            f"altitude loss {row['altitude_loss_m']:.2f} m, pitch excursion "
+            f"{row['max_pitch_deviation_deg']:.2f} deg, at thrust limit "
+            f"{row['time_at_thrust_limit_s']:.2f} s"
+        )
+        typer.echo(f"run directory: {rd.path}")
+    if row["outcome"] == "lost":
+        raise typer.Exit(3)
+    if row["outcome"] == "degraded":
+        raise typer.Exit(1)
+
+
+COLUMNS = (
+    "unit",
+    "failure_time_s",
+    "policy",
+    "reaction",
+    "airspeed_at_detection_m_s",
+    "outcome",
+    "reason",
+    "altitude_loss_m",
+    "max_altitude_deviation_m",
+    "max_pitch_deviation_deg",
+    "time_at_thrust_limit_s",
+    "f1_at_limit_s",
+    "f2_at_limit_s",
+    "final_tilt_deg",
+    "final_airspeed_m_s",
+    "status",
+)
+
+
+def faults_csv(rows: list[dict[str, Any]]) -> str:
+    """``faults.csv``: one row per case (floats to 6 significant digits)."""
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(COLUMNS)
+    for r in rows:
+        w.writerow([_cell(r.get(c)) for c in COLUMNS])
+    return buf.getvalue()
+
+
+def _cell(value: Any) -> Any:
+    """A CSV cell: None empty, floats to 6 significant digits."""
+    if value is None:
+        return ""
+    return f"{value:.6g}" if isinstance(value, float) else value
+
+
+def _jsonable(data: Any) -> Any:
+    """Non-finite floats as None (strict JSON)."""
+    if isinstance(data, dict):
+        return {k: _jsonable(v) for k, v in data.items()}
+    if isinstance(data, list | tuple):
+        return [_jsonable(v) for v in data]
+    if isinstance(data, float) and not math.isfinite(data):
+        return None
+    return data
+
+
+def _map(
+    cfg: Any,
+    scn: Any,
+    template: Any,
+    units: list[str],
+    grid: tuple[float, float],
+    run: RunOptions,
+    quiet: bool,
+    report: bool,
+    turbulence: tuple[str, int, int] | None = None,
+) -> None:
+    from tiltcli.config import to_toml
+    from tiltcli.outputs.fault_plot import plot_decision, plot_probability
+    from tiltcli.outputs.formats import timeseries_csv
+    from tiltcli.sim import faults as F
+
+    every, after = grid
+    if not (every > 0 and math.isfinite(every)) or not (after >= 0 and math.isfinite(after)):
+        raise UsageError("--every must be > 0 s and --after >= 0 s")
+    rows, summary = F.run_map(cfg, scn, template, units, every, after)
+    probs = None
+    if turbulence is not None:
+        severity, n_runs, seed = turbulence
+        times = summary["failure_times_s"]
+        probs = F.turbulence_map(cfg, scn, template, units, times, severity, n_runs, seed)
+        summary["turbulence"] = _turbulence_summary(probs, summary, severity, n_runs, seed)
+    summary["trim"] = F.trim_table(cfg, scn.altitude_m, template.lateral, template.cross_shaft)
+    summary = _jsonable(summary)
+    ident = common.run_identity("fault", cfg, scn, fault=summary["fault"], runs=[])
+    worst = _worst_cases(cfg, scn, rows, summary) if report else None
+    with common.open_run_dir(run, "fault-map") as rd:
+        if worst is not None:
+            ident["runs"] = [{"run": k, "label": lab} for k, lab in enumerate(worst[1])]
+            rd.write_text("timeseries.csv", timeseries_csv(worst[0]))
+        common.write_identity(rd, ident, to_toml(cfg, scn))
+        rd.write_text("faults.csv", faults_csv(rows))
+        rd.write_json("summary.json", summary)
+        rd.write_json("metrics.json", {k: v for k, v in summary.items() if k != "conversion"})
+        lat = "cross-shafted" if template.cross_shaft else template.lateral
+        title = (
+            f"{cfg.aircraft.name}: single failures in the conversion ({lat}, detection "
+            f"{template.detection_delay_s:g} s, decay {template.decay_time_s:g} s)"
+        )
+        plot_decision(rows, summary, title, rd.file("decision.png"), rd.file("decision.svg"))
+        if probs is not None:
+            rd.write_text("probabilities.csv", _probs_csv(probs))
+            cells = [p for p in probs if p["unit"] != "none"]
+            sev, n = summary["turbulence"]["severity"], summary["turbulence"]["runs"]
+            plot_probability(
+                cells,
+                summary["failure_times_s"],
+                f"{cfg.aircraft.name}: P(held) per cell, {sev} Dryden turbulence, {n} runs",
+                rd.file("decision_turbulence.png"),
+            )
+    common.finish(rd.path, report, quiet)
+    if not quiet:
+        _print_map(summary, rd.path)
+    auto = [r for r in rows if r["policy"] == "auto"]
+    if any(r["outcome"] != "held" for r in auto):
+        if not quiet:
+            typer.echo("verdict: the auto rule does not hold every cell of the map", err=True)
+        raise typer.Exit(1)
+
+
+def _probs_csv(probs: list[dict[str, Any]]) -> str:
+    cols = ["unit", "failure_time_s", "policy", "runs", "p_held", "p_degraded", "p_lost"]
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(cols)
+    for p in probs:
+        w.writerow([_cell(p[c]) for c in cols])
+    return buf.getvalue()
+
+
+def _turbulence_summary(
+    probs: list[dict[str, Any]], summary: dict[str, Any], severity: str, runs: int, seed: int
+) -> dict[str, Any]:
+    """Per unit: the fraction of the conversion's failure times at which the better policy
+    is held in every turbulent run, and the lowest P(held) of the better policy there."""
+    conv = summary["conversion"]
+    ref = next((p for p in probs if p["unit"] == "none"), None)
+    out: dict[str, Any] = {
+        "severity": severity,
+        "runs": runs,
+        "seed": seed,
+        "p_held_without_failure": ref["p_held"] if ref else None,
+        "units": {},
+    }
+    for unit in summary["units"]:
+        best: dict[float, float] = {}
+        for p in probs:
+            t = p["failure_time_s"]
+            if p["unit"] == unit and conv["start_s"] - 1e-9 <= t <= conv["end_s"] + 1e-9:
+                best[t] = max(best.get(t, 0.0), p["p_held"])
+        out["units"][unit] = {
+            "fraction_always_held_best_policy": (
+                sum(v == 1.0 for v in best.values()) / len(best) if best else None
+            ),
+            "min_p_held_best_policy": min(best.values()) if best else None,
+        }
+    return out
+
+
+def _worst_cases(
+    cfg: Any, scn: Any, rows: list[dict[str, Any]], summary: dict[str, Any]
+) -> tuple[list[Any], list[str]]:
+    """The worst case of each unit under the auto rule (largest altitude deviation),
+    re-flown with every sample recorded, for the report's time series."""
+    from dataclasses import replace
+
+    from tiltcli.sim import faults as F
+
+    cases = []
+    fault = F.Fault(**{"unit": "wing-engine", "time_s": 1.0, **summary["fault"]})
+    for unit, u in summary["units"].items():
+        auto = [r for r in rows if r["unit"] == unit and r["policy"] == "auto"]
+        if not auto:
+            continue
+        w = max(auto, key=lambda r: r["max_altitude_deviation_m"])
+        speed = u["decision_speed_m_s"]
+        decision = 1e9 if speed is None else speed
+        cases.append(
+            F.Case(replace(fault, unit=unit, time_s=w["failure_time_s"]), "auto", decision)
+        )
+    flown = F.fly_cases(cfg, scn, cases, record_every=1)
+    tables = [flown.result.table(k) for k in range(len(cases))]
+    return tables, [f"worst {c.label}" for c in cases]
+
+
+def _print_map(summary: dict[str, Any], path: Any) -> None:
+    typer.echo(
+        f"{summary['runs']} runs flown in {summary['flight_time_s']:.2f} s; conversion "
+        f"{summary['conversion']['start_s']:.2f}-{summary['conversion']['end_s']:.2f} s"
+    )
+    for unit, u in summary["units"].items():
+        frac = u["fraction_held_best_policy"]
+        up, down = u["abort_holds_up_to_m_s"], u["continue_holds_from_m_s"]
+        typer.echo(
+            f"  {unit:14s} abort holds up to {'-' if up is None else f'{up:.1f}'} m/s, "
+            f"continue from {'-' if down is None else f'{down:.1f}'} m/s (at detection)"
+        )
+        typer.echo(
+            f"  {'':14s} {u['rule']}; best policy holds {u['held_with_best_policy']}/"
+            f"{u['cells']} cells ({'-' if frac is None else f'{100 * frac:.0f}'} % of the "
+            f"conversion); auto holds {u.get('auto_held', '-')}/{u.get('auto_cells', '-')}"
+        )
+    turb = summary.get("turbulence")
+    if turb:
+        ref = turb["p_held_without_failure"]
+        typer.echo(
+            f"{turb['severity']} Dryden turbulence, {turb['runs']} runs per cell (without a "
+            f"failure the conversion is held in {100 * ref:.0f} % of them):"
+        )
+        for unit, u in turb["units"].items():
+            f, low = u["fraction_always_held_best_policy"], u["min_p_held_best_policy"]
+            typer.echo(
+                f"  {unit:14s} better policy held in every run at "
+                f"{'-' if f is None else f'{100 * f:.0f}'} % of the conversion's failure times; "
+                f"lowest P(held) {'-' if low is None else f'{low:.2f}'}"
+            )
+    typer.echo("trim with one engine out (need / left, in W):")
+    for r in summary["trim"]:
+        typer.echo(
+            f"  {r['point']:22s} {r['unit']:12s} F1 {r['f1_need_w']:.3f}/{r['f1_left_w']:.3f}  "
+            f"F2 {r['f2_need_w']:.3f}/{r['f2_left_w']:.3f}  "
+            f"{'trimmable' if r['trimmable'] else 'NOT trimmable'} "
+            f"(margin {100 * r['margin']:+.1f} %)"
+        )
+    typer.echo(f"run directory: {path}")
