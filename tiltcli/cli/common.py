@@ -367,6 +367,7 @@ def stream_to_rerun(
     is a one-line warning, never a failure of the command. Returns success."""
     from tiltcli.outputs import rerun_sink
     from tiltcli.outputs.geometry import geometry_for_run
+    from tiltcli.outputs.rerun_views import corridor_for_run
 
     check_rerun_mode(mode)
     try:
@@ -378,6 +379,7 @@ def stream_to_rerun(
             save_path=save_path,
             title=config.aircraft.name,
             geometry=geometry_for_run(config.model_dump(mode="json"), tables[0]),
+            corridor=corridor_for_run(config, tables[0]),
         )
     except rerun_sink.RerunUnavailable as exc:
         typer.echo(f"warning: {exc}; the run directory is complete without it", err=True)

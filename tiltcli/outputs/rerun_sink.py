@@ -50,6 +50,7 @@ from urllib.parse import urlsplit
 
 import numpy as np
 
+from tiltcli.outputs import rerun_views as RV
 from tiltcli.outputs.geometry import (
     AircraftGeometry,
     SideView,
@@ -102,6 +103,8 @@ def entity_path(column: str) -> str | None:
     table does not know, None for ``run``, ``time_s`` and ``mode``."""
     if column in ("run", "time_s", "mode"):
         return None
+    if column in RV.DEVIATIONS:
+        return f"/deviation/{column}"
     return columns_table.entity_path(column) or f"/other/{column}"
 
 
@@ -117,9 +120,11 @@ _SERIES_COLORS: dict[str, tuple[int, int, int]] = {
     "tilt_cmd_deg": (255, 127, 14),
     "tilt_desired_deg": (44, 160, 44),
     "f1_n": (31, 119, 180),
-    "f1_max_n": (31, 119, 180),
+    "f1_max_n": RV.lighter((31, 119, 180)),
     "f2_n": (214, 39, 40),
-    "f2_max_n": (214, 39, 40),
+    "f2_max_n": RV.lighter((214, 39, 40)),
+    "altitude_error_m": (31, 119, 180),
+    "pitch_error_deg": (31, 119, 180),
 }
 """Line colours of the series in the viewer (labels and units come from the table)."""
 
@@ -143,13 +148,25 @@ def panel_columns(
     ]
 
 
-def default_blueprint(columns: Sequence[str] = ()) -> Any:
-    """The default rerun layout: time series on the left, side views and mode log right.
+def default_blueprint(
+    columns: Sequence[str] = (),
+    *,
+    ranges: Mapping[str, tuple[float, float]] | None = None,
+    corners: Mapping[str, str] | None = None,
+    corridor: RV.CorridorView | None = None,
+) -> Any:
+    """The default rerun layout: time series on the left (:data:`RV.PANELS`, each with its
+    unit, a y range from the data and its legend in the emptiest corner), the live
+    corridor, side views and mode log on the right.
 
     Parameters
     ----------
     columns
         Column names of the run; gust and estimate views are added when present.
+    ranges, corners
+        Per panel key: the y range and the legend corner (see :func:`_panel_layout`).
+    corridor
+        The corridor drawn in the live corridor view (no such view when None).
 
     Returns
     -------
@@ -157,30 +174,46 @@ def default_blueprint(columns: Sequence[str] = ()) -> Any:
     """
     import rerun.blueprint as rrb
 
-    def view(title: str, *names: str, extra: Sequence[str] = ()) -> Any:
-        candidates = [entity_path(n) for n in names]
-        candidates += [columns_table.entity_path(f"est_{n}") for n in names]
-        paths = [p for p in candidates if p is not None]
-        return rrb.TimeSeriesView(name=title, origin="/", contents=[*paths, *extra])
+    ranges, corners = ranges or {}, corners or {}
 
-    series = [
-        view("Altitude [m]", "altitude_m", "altitude_ref_m"),
-        view("Pitch [deg]", "pitch_deg", "pitch_ref_deg"),
-        view("Speed [m/s]", "airspeed_m_s", "speed_ref_m_s", "u_m_s"),
-        view("Tilt [deg]", "tilt_deg", extra=["/control/**"]),
-        rrb.TimeSeriesView(name="Thrust [N]", origin="/thrust"),
-    ]
+    def view(panel: RV.Panel) -> Any:
+        paths = [p for p in (entity_path(n) for n in panel.columns) if p is not None]
+        if panel.key == "tilt":
+            paths.append("/control/**")
+        paths.append(f"/mode_marks/{panel.key}")
+        axis = ranges.get(panel.key)
+        return rrb.TimeSeriesView(
+            name=panel.title,
+            origin="/",
+            contents=paths,
+            axis_y=rrb.ScalarAxis(range=axis, zoom_lock=False) if axis else None,
+            plot_legend=rrb.PlotLegend(
+                corner=corners.get(panel.key, "RightTop"),  # type: ignore[arg-type]
+                visible=True,
+            ),
+        )
+
+    series = [view(panel) for panel in RV.PANELS]
     if any(c.startswith("gust_") for c in columns):
         series.append(rrb.TimeSeriesView(name="Gust [m/s]", origin="/gust"))
-    side = [
+    side: list[Any] = []
+    if corridor is not None:
+        v_max, t_max = corridor.speed_max_m_s, corridor.tilt_max_deg
+        side.append(
+            rrb.Spatial2DView(
+                name=f"Corridor ({corridor.direction}): airspeed [m/s] across, tilt [deg] up",
+                origin="/corridor",
+                visual_bounds=rrb.VisualBounds2D(
+                    x_range=[-12.0, v_max + 6.0], y_range=[-RV.TILT_SCALE * t_max - 12.0, 8.0]
+                ),
+            )
+        )
+    side += [
         rrb.Spatial2DView(
             name="Side view (follows the aircraft)",
             origin="/aircraft",
             contents=["/aircraft/**", "/flight_path/**"],
             visual_bounds=rrb.VisualBounds2D(x_range=[-22.0, 22.0], y_range=[-16.0, 12.0]),
-        ),
-        rrb.Spatial2DView(
-            name="Flight path (x, z down)", origin="/", contents=["/flight_path/**", "/aircraft/**"]
         ),
         rrb.TextLogView(name="Mode", origin="/mode"),
     ]
@@ -190,6 +223,20 @@ def default_blueprint(columns: Sequence[str] = ()) -> Any:
         rrb.Horizontal(rrb.Vertical(*series), rrb.Vertical(*side), column_shares=[3, 2]),
         collapse_panels=True,
     )
+
+
+def _panel_layout(
+    tables: Sequence[Mapping[str, np.ndarray]],
+) -> tuple[dict[str, tuple[float, float]], dict[str, str]]:
+    """Each panel's y range (over every run, :func:`RV.panel_range`) and legend corner."""
+    ranges: dict[str, tuple[float, float]] = {}
+    corners: dict[str, str] = {}
+    for panel in RV.PANELS:
+        y = RV.panel_range(tables, panel)
+        if y is not None:
+            ranges[panel.key] = y
+            corners[panel.key] = RV.legend_corner(tables, panel, y)
+    return ranges, corners
 
 
 def _decimation_indices(time_s: np.ndarray, rate_hz: float) -> np.ndarray:
@@ -213,10 +260,14 @@ def _log_one_run(
     cols: Mapping[str, np.ndarray],
     geometry: AircraftGeometry,
     aircraft_rate_hz: float,
+    ranges: Mapping[str, tuple[float, float]] | None = None,
+    corridor: RV.CorridorView | None = None,
 ) -> None:
-    """Send one run's columns to an open recording stream."""
+    """Send one run's columns (and its deviation series) to an open recording stream;
+    the mode changes marked in each panel of ``ranges``, the corridor view if given."""
     import rerun as rr
 
+    cols = {**cols, **RV.deviation_series(cols)}
     t = np.asarray(cols["time_s"], dtype=np.float64)
     time_col = rr.TimeColumn("sim_time", duration=t)
     for name, values in cols.items():
@@ -237,9 +288,93 @@ def _log_one_run(
 
     if "mode" in cols:
         _log_modes(rec, t, np.asarray(cols["mode"]).astype(str))
+        _log_mode_marks(rec, t, np.asarray(cols["mode"]), ranges or {})
     needed = ("x_m", "altitude_m", "pitch_deg", "tilt_deg")
     if all(k in cols for k in needed):
         _log_side_view(rec, t, cols, geometry, aircraft_rate_hz)
+    if corridor is not None and "airspeed_m_s" in cols and "tilt_deg" in cols:
+        _log_corridor(rec, t, cols, corridor, aircraft_rate_hz)
+
+
+def _log_mode_marks(
+    rec: Any, t: np.ndarray, modes: np.ndarray, ranges: Mapping[str, tuple[float, float]]
+) -> None:
+    """A marker at each mode change near the bottom of every panel (its time axis)."""
+    import rerun as rr
+
+    times, names = RV.mode_change_times(t, modes)
+    if times.size == 0:
+        return
+    for key, (lo, hi) in ranges.items():
+        path = f"/mode_marks/{key}"
+        rec.send_columns(
+            path,
+            indexes=[rr.TimeColumn("sim_time", duration=times)],
+            columns=rr.Scalars.columns(scalars=np.full(times.shape, lo + 0.04 * (hi - lo))),
+        )
+        rec.log(
+            path,
+            rr.SeriesPoints(
+                names="mode change (" + ", ".join(names) + ")",
+                colors=[(90, 90, 90)],
+                markers=["down"],
+                marker_sizes=[6.0],
+            ),
+            static=True,
+        )
+
+
+def _log_corridor(
+    rec: Any,
+    t: np.ndarray,
+    cols: Mapping[str, np.ndarray],
+    corridor: RV.CorridorView,
+    rate_hz: float,
+) -> None:
+    """The corridor's lines, axes and the flown path (static), and the aircraft's
+    (airspeed, tilt) point moving on it (decimated to ``rate_hz``)."""
+    import rerun as rr
+
+    for name, line in corridor.lines.items():
+        rec.log(
+            f"/corridor/{name}",
+            rr.LineStrips2D(
+                RV.strips(line),
+                colors=[RV.LINE_COLORS[name]],
+                radii=[-2.5 if name == "schedule" else -1.5],
+                labels=[RV.LINE_LABELS[name]],
+                show_labels=False,
+            ),
+            static=True,
+        )
+    axis_lines, ticks, labels = RV.axes(corridor)
+    rec.log(
+        "/corridor/axes", rr.LineStrips2D(axis_lines, colors=[(0, 0, 0)], radii=[-1.0]), static=True
+    )
+    rec.log(
+        "/corridor/axes/ticks",
+        rr.Points2D(ticks, labels=labels, show_labels=True, colors=[(0, 0, 0)], radii=[-3.0]),
+        static=True,
+    )
+    speed = np.asarray(cols["airspeed_m_s"], float)
+    tilt = np.asarray(cols["tilt_deg"], float)
+    flown = np.stack([speed, tilt], -1)
+    rec.log(
+        "/corridor/flown",
+        rr.LineStrips2D(RV.strips(flown), colors=[(60, 60, 60)], radii=[-1.0], labels=["flown"]),
+        static=True,
+    )
+    idx = _decimation_indices(t, rate_hz)
+    rec.send_columns(
+        "/corridor/aircraft",
+        indexes=[rr.TimeColumn("sim_time", duration=t[idx])],
+        columns=rr.Points2D.columns(positions=np.nan_to_num(RV.to_screen(speed[idx], tilt[idx]))),
+    )
+    rec.log(
+        "/corridor/aircraft",
+        rr.Points2D.from_fields(colors=[(214, 39, 40)], radii=[-7.0], labels=["aircraft"]),
+        static=True,
+    )
 
 
 def _log_modes(rec: Any, t: np.ndarray, modes: np.ndarray) -> None:
@@ -476,6 +611,7 @@ def log_run(
     aircraft_rate_hz: float = 10.0,
     flush_timeout_s: float = 10.0,
     serve_block: bool = False,
+    corridor: RV.CorridorView | None = None,
 ) -> RerunResult:
     """Log one or several runs (one recording each) to a rerun sink.
 
@@ -509,6 +645,9 @@ def log_run(
         Longest wait for each stream to deliver its data [s].
     serve_block
         In ``serve`` mode, serve until Ctrl-C and then close (see :func:`log_tables`).
+    corridor
+        A corridor (:func:`tiltcli.outputs.rerun_views.corridor_view`) to draw with the
+        aircraft's (airspeed, tilt) point moving on it; no corridor view when None.
 
     Returns
     -------
@@ -545,6 +684,7 @@ def log_run(
         aircraft_rate_hz=aircraft_rate_hz,
         flush_timeout_s=flush_timeout_s,
         serve_block=serve_block,
+        corridor=corridor,
     )
 
 
@@ -561,6 +701,7 @@ def log_tables(
     aircraft_rate_hz: float = 10.0,
     flush_timeout_s: float = 10.0,
     serve_block: bool = True,
+    corridor: RV.CorridorView | None = None,
 ) -> RerunResult:
     """Log runs held as one table (column name -> 1-D array) per run, as a simulation has them.
 
@@ -570,7 +711,7 @@ def log_tables(
         One mapping per run, contract column names, ``time_s`` required.
     labels
         One label per run (recording names); default ``run 0``, ``run 1``, ...
-    mode, url, save_path, run_dir, geometry, aircraft_rate_hz, flush_timeout_s
+    mode, url, save_path, run_dir, geometry, aircraft_rate_hz, flush_timeout_s, corridor
         As for :func:`log_run`.
     title
         Prefix of the recording names (e.g. the scenario name).
@@ -607,6 +748,7 @@ def log_tables(
         aircraft_rate_hz=aircraft_rate_hz,
         flush_timeout_s=flush_timeout_s,
         serve_block=serve_block,
+        corridor=corridor,
     )
 
 
@@ -623,6 +765,7 @@ def _log_runs(
     aircraft_rate_hz: float,
     flush_timeout_s: float,
     serve_block: bool,
+    corridor: RV.CorridorView | None = None,
 ) -> RerunResult:
     """Open one stream per (label, columns) run on the sink, send, flush, disconnect."""
     import rerun as rr
@@ -632,7 +775,10 @@ def _log_runs(
         raise ValueError("time series holds no run")
     paths = _save_paths(len(runs), save_path, run_dir) if mode == "save" else []
     geometry = geometry or default_geometry()
-    blueprint = default_blueprint(panel_columns(runs, column_names))
+    ranges, corners = _panel_layout([{**c, **RV.deviation_series(c)} for _, c in runs])
+    blueprint = default_blueprint(
+        panel_columns(runs, column_names), ranges=ranges, corners=corners, corridor=corridor
+    )
 
     result = RerunResult(mode=mode, recording_ids=[], paths=paths, url=target)
     streams: list[Any] = []
@@ -664,7 +810,7 @@ def _log_runs(
                 if not port_open("127.0.0.1", port):
                     raise RerunUnavailable(f"rerun: the spawned viewer is not listening on {port}")
             rec.send_recording_name(f"{name}: {label}" if name else label)
-            _log_one_run(rec, cols, geometry, aircraft_rate_hz)
+            _log_one_run(rec, cols, geometry, aircraft_rate_hz, ranges, corridor)
         for rec in streams:
             try:
                 rec.flush(timeout_sec=flush_timeout_s)

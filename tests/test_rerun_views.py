@@ -1,0 +1,146 @@
+"""The readable rerun view (issue 19): panel ranges from the data, deviation series, limit
+colours, legends out of the data, mode marks, and the corridor drawn live -- read back
+from the saved .rrd where it is recorded."""
+
+from __future__ import annotations
+
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tests._rundir import transition_columns
+from tiltcli.config import load
+from tiltcli.outputs import rerun_sink as sink
+from tiltcli.outputs import rerun_views as RV
+from tiltcli.physics.corridor import compute_corridor
+
+rr = pytest.importorskip("rerun")
+
+
+def _chunks(path: Path) -> dict[str, list]:
+    from rerun.chunk import RrdReader
+
+    out: dict[str, list] = {}
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        for chunk in RrdReader(path).stream():
+            out.setdefault(str(chunk.entity_path), []).append(chunk)
+    return out
+
+
+def _column(chunks: list, needle: str) -> list:
+    """Every value of the first column whose name contains ``needle``, over the chunks."""
+    values: list = []
+    for chunk in chunks:
+        batch = chunk.to_record_batch()
+        for name in batch.schema.names:
+            if needle in name:
+                values += batch.column(name).to_pylist()
+                break
+    return values
+
+
+def test_panel_range_covers_the_data_with_margin_and_a_minimum_span() -> None:
+    t = np.linspace(0.0, 10.0, 101)
+    flat = {"time_s": t, "altitude_error_m": np.zeros_like(t)}
+    lo, hi = RV.panel_range([flat], RV.PANELS[1])
+    assert hi - lo == pytest.approx(RV.MIN_SPAN["altitude_error"] * 1.16)
+    wave = {"time_s": t, "altitude_error_m": 0.3 * np.sin(t)}
+    lo, hi = RV.panel_range([flat, wave], RV.PANELS[1])
+    w = wave["altitude_error_m"]
+    assert lo < w.min() and hi > w.max()
+    assert hi - lo == pytest.approx((w.max() - w.min()) * 1.16)
+    assert RV.panel_range([{"time_s": t}], RV.PANELS[1]) is None
+
+
+def test_legend_goes_to_the_corner_without_data() -> None:
+    t = np.linspace(0.0, 10.0, 101)
+    rising = {"time_s": t, "altitude_error_m": t}  # bottom-left to top-right
+    panel = RV.PANELS[1]
+    corner = RV.legend_corner([rising], panel, RV.panel_range([rising], panel))
+    assert corner in ("LeftTop", "RightBottom")
+    falling = {"time_s": t, "altitude_error_m": -t}
+    corner = RV.legend_corner([falling], panel, RV.panel_range([falling], panel))
+    assert corner in ("LeftBottom", "RightTop")
+
+
+def test_limits_are_lighter_than_their_signal() -> None:
+    for signal, limit in (("f1_n", "f1_max_n"), ("f2_n", "f2_max_n")):
+        a, b = sink._SERIES_COLORS[signal], sink._SERIES_COLORS[limit]
+        assert a != b and sum(b) > sum(a)
+
+
+def test_blueprint_names_every_view() -> None:
+    cols = transition_columns(duration_s=3.0)
+    config = load()[0]
+    view = RV.corridor_for_run(config, cols)
+    bp = sink.default_blueprint(list(cols), ranges={"altitude": (299.0, 301.0)}, corridor=view)
+    names: list[str] = []
+
+    def walk(node) -> None:  # containers hold contents, views have a name
+        for child in getattr(node, "contents", []) or []:
+            walk(child)
+        name = getattr(node, "name", None)
+        if name is not None and hasattr(node, "origin"):
+            names.append(str(name))
+
+    walk(bp.root_container)
+    titles = [p.title for p in RV.PANELS]
+    assert all(t in names for t in titles), names
+    assert any(n.startswith("Corridor (forward)") for n in names)
+    assert all(n for n in names)
+
+
+def test_saved_recording_has_deviations_marks_and_the_live_corridor(tmp_path: Path) -> None:
+    config = load()[0]
+    cols = transition_columns(duration_s=20.0)
+    view = RV.corridor_for_run(config, cols)
+    assert view is not None and view.direction == "forward"
+    path = tmp_path / "run.rrd"
+    sink.log_run(cols, mode="save", save_path=path, corridor=view)
+    chunks = _chunks(path)
+    # the deviation the absolute altitude hides
+    dev = np.array(_column(chunks["/deviation/altitude_error_m"], "scalars"), float).ravel()
+    want = np.asarray(cols["altitude_m"], float) - np.asarray(cols["altitude_ref_m"], float)
+    np.testing.assert_allclose(np.sort(dev), np.sort(want), rtol=0, atol=1e-9)
+    # one mark per mode change in each panel
+    modes = np.asarray(cols["mode"]).astype(str)
+    n_changes = int(np.count_nonzero(modes[1:] != modes[:-1]))
+    assert n_changes >= 1
+    marks = chunks["/mode_marks/altitude"]
+    assert sum(c.num_rows for c in marks if not c.is_static) == n_changes
+    # the corridor's static lines are those of compute_corridor at the run's altitude
+    coarse = config.model_copy(
+        update={
+            "corridor": config.corridor.model_copy(
+                update={"speed_points": RV.VIEW_SPEED_POINTS, "tilt_points": RV.VIEW_TILT_POINTS}
+            )
+        }
+    )
+    cor = compute_corridor(coarse, float(cols["altitude_m"][0]))
+    stall = chunks["/corridor/stall"]
+    assert all(c.is_static for c in stall)
+    strips = _column(stall, "strips")[0]
+    pts = np.array([p for strip in strips for p in strip], float)
+    finite = np.isfinite(cor.stall_min_speed_m_s)
+    np.testing.assert_allclose(pts[:, 0], cor.stall_min_speed_m_s[finite], rtol=1e-6)
+    np.testing.assert_allclose(-pts[:, 1], cor.tilt_deg[finite] * RV.TILT_SCALE, rtol=1e-6)
+    # the aircraft's point moves: one row per decimated sample, at (airspeed, -tilt)
+    moving = [c for c in chunks["/corridor/aircraft"] if not c.is_static]
+    idx = sink._decimation_indices(np.asarray(cols["time_s"], float), 10.0)
+    assert sum(c.num_rows for c in moving) == idx.shape[0]
+    positions = np.array([p for row in _column(moving, "positions") for p in row], float)
+    np.testing.assert_allclose(positions[:, 0], np.asarray(cols["airspeed_m_s"])[idx], rtol=1e-6)
+    np.testing.assert_allclose(-positions[:, 1], np.asarray(cols["tilt_deg"])[idx], rtol=1e-6)
+
+
+def test_a_back_conversion_gets_the_back_schedule() -> None:
+    config = load()[0]
+    t = np.linspace(0.0, 10.0, 11)
+    table = {"time_s": t, "airspeed_m_s": np.linspace(70.0, 0.0, 11), "tilt_deg": np.zeros(11)}
+    view = RV.corridor_for_run(config, table)
+    assert view is not None and view.direction == "back"
+    np.testing.assert_array_equal(view.lines["schedule"][:, 0], config.schedule.back_speed_m_s)
+    assert RV.corridor_for_run(config, {"time_s": t}) is None
