@@ -407,24 +407,41 @@ def ukf_predict(
     # through f   Y_i = f(X_i, c)   (RK4 of the model, controls held)
     for i in range(ns):
         propagate(sig[i], c, p, sc, yf[i], fw.full, fw.inputs, fw.rk)
-    # prior mean   x- = sum Wm_i Y_i
+    # prior mean and covariance   x- = sum Wm_i Y_i,   P- = sum Wc_i (Y_i - x-)(Y_i - x-)' + Q
+    _unscented_moments(yf, model.wm, model.wc, ns, n, x, cov)
+    for a in range(n):
+        for b in range(n):
+            cov[a, b] += q[a, b]
+    # the update draws its sigma points from the prior (filterpy 2.0)
+    sigma_points(x, cov, model.sigma_scale, fw, sig)
+
+
+@hot
+def _unscented_moments(
+    pts: np.ndarray,
+    wm: np.ndarray,
+    wc: np.ndarray,
+    ns: int,
+    n: int,
+    mean: np.ndarray,
+    cov: np.ndarray,
+) -> None:
+    """Weighted mean and covariance of the first ``n`` columns of ``ns`` transformed
+    sigma points ``pts`` (left as deviations from the mean), the sums as filterpy's."""
     for j in range(n):
         acc = 0.0
         for i in range(ns):
-            acc += model.wm[i] * yf[i, j]
-        x[j] = acc
-    # prior covariance   P- = sum Wc_i (Y_i - x-)(Y_i - x-)' + Q
+            acc += wm[i] * pts[i, j]
+        mean[j] = acc
     for i in range(ns):
         for j in range(n):
-            yf[i, j] -= x[j]
+            pts[i, j] -= mean[j]
     for a in range(n):
         for b in range(n):
             acc = 0.0
             for i in range(ns):
-                acc += yf[i, a] * (model.wc[i] * yf[i, b])
-            cov[a, b] = acc + q[a, b]
-    # the update draws its sigma points from the prior (filterpy 2.0)
-    sigma_points(x, cov, model.sigma_scale, fw, sig)
+                acc += pts[i, a] * (wc[i] * pts[i, b])
+            cov[a, b] = acc
 
 
 @hot
@@ -436,22 +453,12 @@ def ukf_update(fw: FilterWork, model: FilterModel, m: int) -> None:
     # through h   Z_i = h(X_i)   (X_i: sigma points of the prior; the fused channels)
     for i in range(ns):
         measure_model(sig[i], idx, m, zh[i])
-    # predicted measurement   zp = sum Wm_i Z_i
-    for r in range(m):
-        acc = 0.0
-        for i in range(ns):
-            acc += wm[i] * zh[i, r]
-        zp[r] = acc
-    for i in range(ns):
-        for r in range(m):
-            zh[i, r] -= zp[r]
-    # innovation covariance   S = sum Wc_i (Z_i - zp)(Z_i - zp)' + R
+    # predicted measurement and innovation covariance
+    #   zp = sum Wm_i Z_i,   S = sum Wc_i (Z_i - zp)(Z_i - zp)' + R
+    _unscented_moments(zh, wm, wc, ns, m, zp, s)
     for a in range(m):
         for b in range(m):
-            acc = 0.0
-            for i in range(ns):
-                acc += zh[i, a] * (wc[i] * zh[i, b])
-            s[a, b] = acc + model.r[idx[a], idx[b]]
+            s[a, b] += model.r[idx[a], idx[b]]
     # cross covariance   Pxz = sum Wc_i (X_i - x-)(Z_i - zp)'
     for a in range(n):
         for b in range(m):
