@@ -20,6 +20,7 @@ from tiltcli.cli.common import (
     RunOptions,
     UsageError,
 )
+from tiltcli.cli.export import ParquetOpt, check_parquet, parquet_beside
 
 Severity = enum.StrEnum("Severity", ["light", "moderate", "severe"])
 Direction = enum.StrEnum("Direction", ["vertical", "horizontal"])
@@ -133,6 +134,7 @@ class _Output:
     quiet: bool
     report: bool
     sink: tuple[str, str | None] | None
+    parquet: bool = False
 
 
 @common.run_command
@@ -165,6 +167,7 @@ def gust(
     report: ReportOpt = False,
     rerun: GustRerunOpt = None,
     rerun_url: RerunUrlOpt = None,
+    parquet: ParquetOpt = False,
 ) -> None:
     """Fly the conversion (or a step scenario) through a discrete 1-cosine gust
     (CS-25.341) or Dryden turbulence (MIL-F-8785C), one run or a Monte Carlo campaign
@@ -181,6 +184,9 @@ def gust(
     from tiltcli.config import load
 
     common.check_out(run)
+    check_parquet(parquet)
+    if parquet and max_gust:
+        raise UsageError("--parquet has no effect with --max-gust (it writes no run table)")
     request = _request(
         runs=runs,
         seed=seed,
@@ -208,7 +214,7 @@ def gust(
     _checked(request.check_run_index, spec.total_runs, spec.is_grid)
     ident = common.run_identity("gust", cfg, scn, disturbance=spec.disturbance, seed=seed)
     sink = (rerun.value, rerun_url) if rerun is not None else None
-    output = _Output(run, quiet, report, sink)
+    output = _Output(run, quiet, report, sink, parquet)
     if max_gust:
         _max_gust(cfg, scn, dist, ident, output)
     elif spec.total_runs == 1 or run_index is not None:
@@ -306,6 +312,7 @@ def _single(spec: Any, index: int, cfg: Any, scn: Any, ident: dict[str, Any], o:
         common.write_identity(rd, meta, to_toml(cfg, scn))
         columns = extra.get("columns") or {}
         rd.write_text("timeseries.csv", timeseries_csv([table], extra=columns))
+        parquet_beside(o.parquet, rd, [label])
         rd.write_json("metrics.json", row)
     if o.sink is not None:
         common.stream_to_rerun([table], [label], o.sink[0], o.sink[1], rd.path / "run.rrd", cfg)
@@ -373,6 +380,7 @@ def _campaign(
         meta = {**ident, "kind": "gust", "runs": [], "campaign_runs": total}
         common.write_identity(rd, meta, to_toml(cfg, scn))
         rd.write_text("runs.csv", rows_csv(rows, cols))
+        parquet_beside(o.parquet, rd)
         rd.write_json("summary.json", summary)
         rd.write_json("metrics.json", {k: v for k, v in summary.items() if k != "worst_runs"})
         title = f"{cfg.aircraft.name}: {total} runs, {_describe(spec)}"

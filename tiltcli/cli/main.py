@@ -101,6 +101,7 @@ def _register() -> None:
     app.command("tune-check")(guarded(tune_check))  # a refused --out: one line, exit 2
     app.command("gust")(gust)
     app.command("linearise")(__import__("tiltcli.cli.linearise", fromlist=["_"]).linearise)
+    app.command("export")(__import__("tiltcli.cli.export", fromlist=["_"]).export)
 
 
 _register()

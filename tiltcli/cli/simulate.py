@@ -21,6 +21,7 @@ from tiltcli.cli.common import (
     RunOptions,
     UsageError,
 )
+from tiltcli.cli.export import ParquetOpt, check_parquet, parquet_beside
 
 app = typer.Typer(
     help="Fly the paper's simulations from one config-driven model: the helicopter and "
@@ -77,6 +78,7 @@ FLIGHT_OPTIONS = (
     ("estimator", EstimatorOpt, EstimatorChoice.none),
     ("estimator_backend", common.BackendOpt, common.BackendChoice.compiled),
     ("sensor_seed", SensorSeedOpt, 0),
+    ("parquet", ParquetOpt, False),
 )
 """The options of every ``simulate`` command after the run-directory ones."""
 
@@ -91,6 +93,7 @@ def _execute(kind: str, scenario_name: str, o: dict[str, Any]) -> None:
 
     run: RunOptions = o["run"]
     common.check_out(run)
+    check_parquet(o["parquet"])
     overrides = list(run.sets)
     if o["model"] is ModelChoice.paper:
         overrides += [f'{k}="{v}"' for k, v in PAPER_MODEL]
@@ -118,6 +121,7 @@ def _execute(kind: str, scenario_name: str, o: dict[str, Any]) -> None:
         common.write_identity(rd, ident, to_toml(config, scenario))
         extra = [c for c in flight.tables[0] if c.startswith("est_")]
         rd.write_text("timeseries.csv", timeseries_csv(flight.tables, extra=extra))
+        parquet_beside(o["parquet"], rd, flight.labels)
         rd.write_json("metrics.json", metrics)
     final = rd.path
     if o["rerun"] is not None:

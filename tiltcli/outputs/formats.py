@@ -85,3 +85,150 @@ def rows_csv(rows: Sequence[Mapping[str, Any]], columns: Sequence[str]) -> str:
     lines = [",".join(columns)]
     lines.extend(",".join("" if r.get(c) is None else str(r.get(c)) for c in columns) for r in rows)
     return "\n".join(lines) + "\n"
+
+
+# --------------------------------------------------------------------------------------
+# Units of table columns, and the Parquet form of the CSV tables
+# --------------------------------------------------------------------------------------
+
+_SUFFIX_UNITS = (
+    ("_deg_s", "deg/s"),
+    ("_rad_s", "rad/s"),
+    ("_m_s", "m/s"),
+    ("_pct", "%"),
+    ("_ratio", "-"),
+    ("_deg", "deg"),
+    ("_db", "dB"),
+    ("_s", "s"),
+    ("_m", "m"),
+    ("_n", "N"),
+)
+"""Unit of a column not in the table of recorded columns, from its name's suffix (the
+naming rule every metric follows: ``max_altitude_deviation_m``, ``peak_f1_ratio``)."""
+
+
+def unit_for(name: str) -> str:
+    """Unit of a column or metric: the table of recorded columns
+    (:func:`tiltcli.sim.columns.unit_of`), else the name's suffix (:data:`_SUFFIX_UNITS`),
+    else ``''`` (a count, a flag, a label)."""
+    from tiltcli.sim.columns import unit_of
+
+    unit = unit_of(name)
+    if unit is not None:
+        return unit
+    leaf = name.rsplit(".", 1)[-1]
+    return next((u for suffix, u in _SUFFIX_UNITS if leaf.endswith(suffix)), "")
+
+
+def header_with_unit(name: str) -> str:
+    """``name [unit]`` for a table header (just ``name`` without a unit)."""
+    unit = unit_for(name)
+    return f"{name} [{unit}]" if unit and unit != "-" else name
+
+
+class FormatError(ValueError):
+    """A file format cannot be written here (one line; the CLI exits 2)."""
+
+
+PARQUET_MISSING = (
+    "Parquet needs pyarrow, which is not installed: pip install pyarrow "
+    "(it comes with rerun-sdk; 'pip install tiltcli' installs it)"
+)
+
+
+def require_pyarrow() -> Any:
+    """The ``pyarrow`` module, or :class:`FormatError` saying how to install it."""
+    try:
+        import pyarrow
+        import pyarrow.parquet
+    except ImportError:
+        raise FormatError(PARQUET_MISSING) from None
+    return pyarrow
+
+
+PARQUET_META_KEY = b"tiltcli"
+"""Schema metadata key of a Parquet file tiltcli wrote (JSON: source file, units)."""
+
+
+def _field(pa: Any, name: str, array: Any, description: str = "") -> Any:
+    meta = {b"unit": unit_for(name).encode()}
+    if description:
+        meta[b"description"] = description.encode()
+    return pa.field(name, array.type, nullable=True, metadata=meta)
+
+
+def arrow_table(columns: Mapping[str, Any], source: str, labels: Sequence[str] = ()) -> Any:
+    """A pyarrow Table of typed columns (numpy arrays or lists; None is null), each field
+    with its unit (and description) in the field metadata, and the table's metadata under
+    :data:`PARQUET_META_KEY`: the file it was made from and every column's unit."""
+    pa = require_pyarrow()
+    from tiltcli.sim.columns import ALL_BY_NAME
+
+    arrays, fields = [], []
+    for name, values in columns.items():
+        big = isinstance(values, list) and any(isinstance(v, int) and v >= 2**63 for v in values)
+        arr = pa.array(values, type=pa.uint64() if big else None)
+        col = ALL_BY_NAME.get(name)
+        arrays.append(arr)
+        fields.append(_field(pa, name, arr, col.description if col is not None else ""))
+    info = {
+        "source": source,
+        "units": {n: unit_for(n) for n in columns},
+        "labels": list(labels),
+    }
+    meta = {PARQUET_META_KEY: json.dumps(info, sort_keys=True).encode()}
+    return pa.Table.from_arrays(arrays, schema=pa.schema(fields, metadata=meta))
+
+
+def write_parquet(table: Any, path: Any) -> None:
+    """Write a pyarrow Table as Parquet (zstd, no pandas index, statistics on)."""
+    require_pyarrow()
+    import pyarrow.parquet as pq
+
+    pq.write_table(table, str(path), compression="zstd")
+
+
+def timeseries_arrow(columns: Mapping[str, np.ndarray], labels: Sequence[str] = ()) -> Any:
+    """The time series (as :func:`tiltcli.outputs.rundir.read_timeseries` reads
+    ``timeseries.csv``) as a pyarrow Table: ``run`` int64, ``mode`` string, every other
+    column float64 with the CSV's values to the bit."""
+    out: dict[str, Any] = {}
+    for name, values in columns.items():
+        arr = np.asarray(values)
+        if name == "run":
+            out[name] = arr.astype(np.int64)
+        elif arr.dtype.kind in "fiu":
+            out[name] = arr.astype(np.float64)
+        else:
+            out[name] = arr.astype(str).tolist()
+    return arrow_table(out, "timeseries.csv", labels)
+
+
+def typed_column(values: Sequence[str]) -> list[Any] | np.ndarray:
+    """One runs.csv column in its type: bool (True/False), int64, float64 (an empty cell
+    is null, ``nan`` NaN), else text (an empty cell is null)."""
+    present = [v for v in values if v != ""]
+    if present and all(v in ("True", "False") for v in present):
+        return [None if v == "" else v == "True" for v in values]
+    try:
+        if present and all(str(int(v)) == v for v in present):
+            ints = [None if v == "" else int(v) for v in values]
+            low, high = min(i for i in ints if i is not None), max(i for i in ints if i is not None)
+            if low >= -(2**63) and high < 2**63:
+                return ints  # int64
+            if low >= 0 and high < 2**64:  # seeds: uint64
+                return np.array(ints, dtype=np.uint64) if None not in ints else ints
+            return [None if v == "" else v for v in values]  # beyond 64 bits: text
+    except ValueError:
+        pass
+    try:
+        return [None if v == "" else float(v) for v in values]
+    except ValueError:
+        return [None if v == "" else v for v in values]
+
+
+def rows_arrow(header: Sequence[str], body: Sequence[Sequence[str]], source: str) -> Any:
+    """A row table (``runs.csv``) read as text cells, as a typed pyarrow Table."""
+    cols = list(zip(*body, strict=True)) if body else [() for _ in header]
+    typed = {name: typed_column(list(v)) for name, v in zip(header, cols, strict=True)}
+    return arrow_table(typed, source)

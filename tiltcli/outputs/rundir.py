@@ -56,6 +56,8 @@ TILTCLI_FILES = frozenset(
         "run.json",
         "config.toml",
         "timeseries.csv",
+        "timeseries.parquet",
+        "timeseries.mat",
         "metrics.json",
         "corridor.json",
         "corridor.png",
@@ -65,6 +67,8 @@ TILTCLI_FILES = frozenset(
         "sweep.png",
         "sweep.svg",
         "runs.csv",
+        "runs.parquet",
+        "runs.mat",
         "summary.json",
         "campaign.png",
         "campaign.svg",
@@ -78,7 +82,7 @@ TILTCLI_FILES = frozenset(
 )
 """Files a tiltcli command writes at the top of a run directory (``--overwrite`` replaces
 these and nothing else)."""
-_TILTCLI_FILE_RE = re.compile(r"run-\d{3,}\.rrd")
+_TILTCLI_FILE_RE = re.compile(r"run-\d{3,}\.rrd|timeseries-\d{3,}\.csv")
 TILTCLI_FOLDER = "rerun"
 """Folder of per-run recordings; only ``*.rrd`` files named by tiltcli are replaced in it."""
 _TILTCLI_RRD_RE = re.compile(r"(run|rate)-\d+\.rrd")

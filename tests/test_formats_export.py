@@ -1,0 +1,226 @@
+"""Other forms of a run's tables: ``--parquet``, ``tiltcli export`` (Parquet, one CSV per
+run, MATLAB .mat) and ``--format json``, each read back by an independent reader
+(pandas, pyarrow, scipy.io.loadmat, json) and compared with the CSV tiltcli wrote."""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from tiltcli.cli.main import app
+from tiltcli.outputs.formats import rows_csv, timeseries_csv
+from tiltcli.outputs.rundir import MARKER_KEY, MARKER_VALUE, read_timeseries
+from tiltcli.sim.columns import unit_of
+
+pd = pytest.importorskip("pandas")
+pq = pytest.importorskip("pyarrow.parquet")
+scipy_io = pytest.importorskip("scipy.io")
+
+runner = CliRunner()
+ENV = {"COLUMNS": "200"}
+
+
+def invoke(*args: str):
+    return runner.invoke(app, list(args), prog_name="tiltcli", env=ENV)
+
+
+def listing(folder: Path) -> dict[str, bytes]:
+    return {p.name: p.read_bytes() for p in sorted(folder.iterdir()) if p.is_file()}
+
+
+@pytest.fixture(scope="module")
+def heli(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A real two-run step directory written with --parquet."""
+    out = tmp_path_factory.mktemp("heli") / "run"
+    res = invoke("simulate", "helicopter", "--parquet", "--out", str(out), "--quiet")
+    assert res.exit_code in (0, 1), res.output  # 1: a step claim may fail; files are written
+    return out
+
+
+def _csv_frame(path: Path) -> pd.DataFrame:
+    return pd.read_csv(path, keep_default_na=False, na_values=[""])
+
+
+def _assert_same_values(a: pd.DataFrame, b: pd.DataFrame) -> None:
+    assert list(a.columns) == list(b.columns)
+    assert len(a) == len(b)
+    for name in a.columns:
+        x, y = a[name].to_numpy(), b[name].to_numpy()
+        if name == "mode":
+            assert [str(v) for v in x] == [str(v) for v in y]
+        else:  # every bit: NaN where NaN, else the same float64
+            assert np.array_equal(x.astype(float), y.astype(float), equal_nan=True), name
+
+
+# --------------------------------------------------------------------------------------
+# --parquet
+# --------------------------------------------------------------------------------------
+
+
+def test_parquet_values_equal_the_csv_to_the_bit(heli: Path):
+    frame = pd.read_parquet(heli / "timeseries.parquet")
+    _assert_same_values(frame, _csv_frame(heli / "timeseries.csv"))
+    assert frame["run"].dtype == np.int64
+    assert frame["altitude_m"].dtype == np.float64
+    assert sorted(frame["run"].unique().tolist()) == [0, 1]
+
+
+def test_parquet_rendered_back_is_the_csv_byte_for_byte(heli: Path):
+    table = pq.read_table(heli / "timeseries.parquet").to_pydict()
+    runs = np.asarray(table.pop("run"))
+    tables = [{k: np.asarray(v)[runs == r] for k, v in table.items()} for r in np.unique(runs)]
+    assert timeseries_csv(tables).encode() == (heli / "timeseries.csv").read_bytes()
+
+
+def test_parquet_schema_carries_units_and_labels(heli: Path):
+    schema = pq.read_schema(heli / "timeseries.parquet")
+    for name in ("altitude_m", "pitch_deg", "f1_n", "tilt_rate_deg_s", "time_s"):
+        assert schema.field(name).metadata[b"unit"].decode() == unit_of(name)
+    assert schema.field("altitude_m").metadata[b"description"] == b"altitude"
+    info = json.loads(schema.metadata[b"tiltcli"])
+    assert info["units"]["u_m_s"] == "m/s" and info["source"] == "timeseries.csv"
+    assert info["labels"] == ["altitude step", "pitch step"]
+
+
+def test_parquet_refused_without_pyarrow(tmp_path: Path, monkeypatch: pytest.MonkeyPatch):
+    monkeypatch.setitem(sys.modules, "pyarrow", None)  # import pyarrow -> ImportError
+    monkeypatch.setitem(sys.modules, "pyarrow.parquet", None)
+    out = tmp_path / "run"
+    res = invoke("simulate", "helicopter", "--parquet", "--out", str(out))
+    assert res.exit_code == 2
+    assert "pyarrow" in res.stderr and len(res.stderr.strip().splitlines()) == 1
+    assert not out.exists() and os.listdir(tmp_path) == []
+
+
+# --------------------------------------------------------------------------------------
+# tiltcli export
+# --------------------------------------------------------------------------------------
+
+
+def test_export_parquet_rewrites_the_same_bytes(heli: Path):
+    before = (heli / "timeseries.parquet").read_bytes()
+    res = invoke("export", str(heli), "--to", "parquet")
+    assert res.exit_code == 0, res.output
+    assert (heli / "timeseries.parquet").read_bytes() == before
+
+
+def test_export_csv_per_run_is_the_csv_split(heli: Path):
+    res = invoke("export", str(heli), "--to", "csv-per-run")
+    assert res.exit_code == 0, res.output
+    whole = _csv_frame(heli / "timeseries.csv")
+    lines = (heli / "timeseries.csv").read_text().splitlines()
+    for k in (0, 1):
+        path = heli / f"timeseries-{k:03d}.csv"
+        part = _csv_frame(path)
+        assert list(part.columns) == list(whole.columns[1:])  # time_s first, no run
+        _assert_same_values(
+            part, whole[whole["run"] == k].drop(columns="run").reset_index(drop=True)
+        )
+        body = path.read_text().splitlines()[1:]
+        assert body == [ln.partition(",")[2] for ln in lines[1:] if ln.startswith(f"{k},")]
+    assert not (heli / "timeseries-002.csv").exists()
+
+
+def test_export_mat_loads_back_with_scipy(heli: Path):
+    res = invoke("export", str(heli), "--to", "mat")
+    assert res.exit_code == 0, res.output
+    mat = scipy_io.loadmat(heli / "timeseries.mat", squeeze_me=True, simplify_cells=True)
+    cols = read_timeseries(heli / "timeseries.csv")
+    for k in (0, 1):
+        struct = mat[f"run_{k}"]
+        mask = cols["run"] == k
+        for name, values in cols.items():
+            if name == "run":
+                continue
+            got = struct[name]
+            if name == "mode":
+                assert [str(v) for v in got] == values[mask].tolist()
+            else:
+                assert np.array_equal(got, values[mask], equal_nan=True), name
+    assert mat["tiltcli"]["units"]["altitude_m"] == "m"
+    assert list(mat["tiltcli"]["labels"]) == ["altitude step", "pitch step"]
+
+
+def test_export_refuses_a_folder_that_is_not_a_run_dir(tmp_path: Path):
+    folder = tmp_path / "notes"
+    folder.mkdir()
+    (folder / "timeseries.csv").write_text("run,time_s,mode\n0,0,hover\n")
+    before = listing(folder)
+    for to in ("parquet", "csv-per-run", "mat"):
+        res = invoke("export", str(folder), "--to", to)
+        assert res.exit_code == 2, (to, res.output)
+        assert "not a tiltcli run directory" in res.stderr
+        assert listing(folder) == before and sorted(os.listdir(folder)) == ["timeseries.csv"]
+    res = invoke("export", str(tmp_path / "missing"), "--to", "mat")
+    assert res.exit_code == 2 and not (tmp_path / "missing").exists()
+
+
+def _campaign_dir(path: Path) -> list[dict]:
+    rows = [
+        {
+            "run": 0,
+            "seed": 11,
+            "status": "ok",
+            "max_altitude_deviation_m": 3.25,
+            "exceeds_altitude_limit": False,
+            "transition_time_s": 14.5,
+        },
+        {
+            "run": 1,
+            "seed": 12,
+            "status": "diverged",
+            "max_altitude_deviation_m": 1 / 3,
+            "exceeds_altitude_limit": True,
+            "transition_time_s": None,
+        },
+    ]
+    path.mkdir()
+    (path / "run.json").write_text(json.dumps({MARKER_KEY: MARKER_VALUE, "kind": "gust"}))
+    cols = [
+        "run",
+        "seed",
+        "status",
+        "max_altitude_deviation_m",
+        "exceeds_altitude_limit",
+        "transition_time_s",
+    ]
+    (path / "runs.csv").write_text(rows_csv(rows, cols))
+    return rows
+
+
+def test_export_of_a_campaign_types_the_runs_table(tmp_path: Path):
+    rows = _campaign_dir(tmp_path / "camp")
+    res = invoke("export", str(tmp_path / "camp"), "--to", "parquet")
+    assert res.exit_code == 0, res.output
+    table = pq.read_table(tmp_path / "camp" / "runs.parquet")
+    assert str(table.schema.field("run").type) == "int64"
+    assert str(table.schema.field("exceeds_altitude_limit").type) == "bool"
+    assert str(table.schema.field("status").type) == "string"
+    assert table.schema.field("max_altitude_deviation_m").metadata[b"unit"] == b"m"
+    got = table.to_pydict()
+    assert got["max_altitude_deviation_m"] == [r["max_altitude_deviation_m"] for r in rows]
+    assert got["transition_time_s"] == [14.5, None]
+    res = invoke("export", str(tmp_path / "camp"), "--to", "mat")
+    assert res.exit_code == 0, res.output
+    mat = scipy_io.loadmat(tmp_path / "camp" / "runs.mat", squeeze_me=True, simplify_cells=True)
+    assert mat["runs"]["max_altitude_deviation_m"][1] == 1 / 3
+    assert np.isnan(mat["runs"]["transition_time_s"][1])
+    res = invoke("export", str(tmp_path / "camp"), "--to", "csv-per-run")
+    assert res.exit_code == 2 and "no timeseries.csv" in res.stderr
+
+
+def test_export_never_replaces_a_file_tiltcli_did_not_write(tmp_path: Path):
+    _campaign_dir(tmp_path / "camp")
+    mine = tmp_path / "camp" / "runs.parquet"
+    mine.write_bytes(b"my own notes, not Parquet")
+    before = listing(tmp_path / "camp")
+    res = invoke("export", str(tmp_path / "camp"), "--to", "parquet")
+    assert res.exit_code == 2 and "tiltcli did not write it" in res.stderr
+    assert listing(tmp_path / "camp") == before
+    assert not [n for n in os.listdir(tmp_path / "camp") if n.endswith(".partial")]

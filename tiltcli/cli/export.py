@@ -1,0 +1,89 @@
+"""``tiltcli export RUN_DIR --to parquet|csv-per-run|mat``: the run's tables in the forms
+other tools read (pandas/Arrow, PlotJuggler, MATLAB), written into the run directory."""
+
+from __future__ import annotations
+
+import enum
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from tiltcli.cli.common import UsageError, guarded
+
+
+class Target(str, enum.Enum):
+    """What ``--to`` writes."""
+
+    parquet = "parquet"
+    csv_per_run = "csv-per-run"
+    mat = "mat"
+
+
+RunDirArg = Annotated[
+    Path,
+    typer.Argument(
+        metavar="RUN_DIR",
+        help="A run directory tiltcli wrote (it holds run.json).",
+        show_default=False,
+    ),
+]
+ToOpt = Annotated[
+    Target,
+    typer.Option(
+        "--to",
+        help="parquet: timeseries.parquet / runs.parquet (typed columns, units in the "
+        "schema); csv-per-run: timeseries-000.csv ... one per run, for PlotJuggler; mat: "
+        "timeseries.mat (one struct per run) or runs.mat, for MATLAB (scipy.io.savemat).",
+    ),
+]
+QuietOpt = Annotated[bool, typer.Option("--quiet", "-q", help="Print nothing on success.")]
+
+
+@guarded
+def export(run_dir: RunDirArg, to: ToOpt, quiet: QuietOpt = False) -> None:
+    """Write the run's tables in another form, into the run directory, from the CSV files
+    tiltcli wrote there (the same numbers to the bit). A file in the way that tiltcli did
+    not write is never replaced: nothing is written then. Exit codes: 0 written, 2 bad
+    input (not a run directory, nothing to export, pyarrow missing for parquet)."""
+    from tiltcli.outputs.export import export_run_dir
+    from tiltcli.outputs.formats import FormatError
+
+    try:
+        written = export_run_dir(run_dir, to.value)
+    except FormatError as exc:
+        raise UsageError(str(exc)) from None
+    if not quiet:
+        for path in written:
+            typer.echo(str(path))
+
+
+ParquetOpt = Annotated[
+    bool,
+    typer.Option(
+        "--parquet",
+        help="Also write the tables as Parquet (timeseries.parquet; runs.parquet for a "
+        "campaign): typed columns, units in the schema, the CSV's numbers to the bit.",
+    ),
+]
+"""``--parquet`` of the commands that write run tables (simulate, gust)."""
+
+
+def check_parquet(parquet: bool) -> None:
+    """Refuse ``--parquet`` before any work when pyarrow is missing (one line, exit 2)."""
+    if parquet:
+        from tiltcli.outputs.formats import FormatError, require_pyarrow
+
+        try:
+            require_pyarrow()
+        except FormatError as exc:
+            raise UsageError(f"--parquet: {exc}") from None
+
+
+def parquet_beside(parquet: bool, rd: object, labels: list[str] | tuple[str, ...] = ()) -> None:
+    """With ``--parquet``, the Parquet forms of the CSV tables just written into the
+    run directory's partial folder ``rd`` (a :class:`tiltcli.outputs.rundir.RunDir`)."""
+    if parquet:
+        from tiltcli.outputs.export import write_parquet_beside
+
+        write_parquet_beside(rd.tmp, labels)  # type: ignore[attr-defined]
