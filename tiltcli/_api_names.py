@@ -10,6 +10,7 @@ API_NAMES = (
     "TuneCheck",
     "campaign",
     "corridor",
+    "export",
     "linearise",
     "load_config",
     "simulate",
