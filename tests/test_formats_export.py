@@ -224,3 +224,100 @@ def test_export_never_replaces_a_file_tiltcli_did_not_write(tmp_path: Path):
     assert res.exit_code == 2 and "tiltcli did not write it" in res.stderr
     assert listing(tmp_path / "camp") == before
     assert not [n for n in os.listdir(tmp_path / "camp") if n.endswith(".partial")]
+
+
+# --------------------------------------------------------------------------------------
+# --format json: strict JSON, the table's numbers
+# --------------------------------------------------------------------------------------
+
+
+def _strict(text: str) -> dict:
+    """Parse strict JSON (no NaN / Infinity tokens)."""
+
+    def refuse(token: str) -> None:
+        raise AssertionError(f"non-strict JSON token {token}")
+
+    return json.loads(text, parse_constant=refuse)
+
+
+def _cells(stdout: str) -> list[list[str]]:
+    """The rows of rich tables in ``stdout``, split on the box's vertical bars."""
+    return [
+        [c.strip() for c in line.strip().strip("│┃").split("│")]
+        for line in stdout.splitlines()
+        if line.strip().startswith("│")
+    ]
+
+
+def _g4(v: object) -> str:
+    return "-" if v is None else (f"{v:.4g}" if isinstance(v, float) else str(v))
+
+
+def test_json_of_simulate_matches_its_table(tmp_path: Path):
+    text = invoke("simulate", "fixed-wing", "--out", str(tmp_path / "a"))
+    res = invoke("simulate", "fixed-wing", "--out", str(tmp_path / "b"), "--format", "json")
+    assert res.exit_code == text.exit_code and res.exit_code in (0, 1), res.output
+    data = _strict(res.stdout)
+    assert data["run_directory"] == str(tmp_path / "b")
+    assert data["metrics"] == json.loads((tmp_path / "b" / "metrics.json").read_text())
+    rows = {r[0]: r[1] for r in _cells(text.stdout) if len(r) == 2}
+    flat = {
+        f"{k}.{k2}" if isinstance(v, dict) else k: v2
+        for k, v in data["metrics"].items()
+        for k2, v2 in (v.items() if isinstance(v, dict) else [(None, v)])
+    }
+    assert len(flat) >= 10
+    for key, value in flat.items():
+        assert rows[key] == _g4(value), key
+    assert [c["pass"] for c in data["claims"]] == [
+        r[-1] == "pass" for r in _cells(text.stdout) if len(r) == 4 and r[0] != "claim"
+    ]
+
+
+def test_json_of_sweep_matches_its_table(tmp_path: Path):
+    args = ("sweep", "tilt-rate", "--min", "4", "--max", "12", "--count", "3")
+    text = invoke(*args, "--out", str(tmp_path / "a"))
+    res = invoke(*args, "--out", str(tmp_path / "b"), "-f", "json")
+    assert res.exit_code == text.exit_code == 0, res.output
+    data = _strict(res.stdout)
+    saved = json.loads((tmp_path / "b" / "sweep.json").read_text())
+    assert data["rows"] == saved["rows"]
+    assert data["fastest_within_limits"] == saved["fastest_within_limits"]
+    table = [r for r in _cells(text.stdout) if len(r) == 7]
+    assert len(table) == 3
+    for row, r in zip(table, data["rows"], strict=True):
+        assert row[:4] == [
+            f"{r['tilt_rate_deg_s']:.2f}",
+            f"{r['transition_time_s']:.2f}",
+            f"{r['peak_f1_ratio']:.3f}",
+            f"{r['peak_f2_ratio']:.3f}",
+        ]
+        assert row[4] == f"{r['max_altitude_deviation_m']:.2f}"
+
+
+def test_json_of_a_gust_campaign_matches_its_table(tmp_path: Path):
+    args = ("gust", "--turbulence", "light", "--runs", "4", "--seed", "3")
+    text = invoke(*args, "--out", str(tmp_path / "a"))
+    res = invoke(*args, "--out", str(tmp_path / "b"), "--format", "json")
+    assert res.exit_code == text.exit_code, res.output
+    data = _strict(res.stdout)
+    saved = json.loads((tmp_path / "b" / "summary.json").read_text())
+    assert data["summary"] == saved
+    table = {r[0]: r[1:] for r in _cells(text.stdout) if len(r) == 7}
+    for key, d in data["summary"]["metrics"].items():
+        assert table[key] == [f"{d[c]:.4g}" for c in ("mean", "std", "p05", "p50", "p95", "max")]
+
+
+def test_json_of_linearise_matches_its_table():
+    args = ("linearise", "--speed-m-s", "0", "--tilt-deg", "90")
+    text = invoke(*args)
+    res = invoke(*args, "-f", "json")
+    assert res.exit_code == text.exit_code == 0, res.output
+    loops = _strict(res.stdout)["loops"]
+    lines = {ln.split()[0]: ln.split() for ln in text.stdout.splitlines() if ln.strip()}
+    for name in ("altitude", "pitch", "tilt"):
+        m = loops[name]["margins"]
+        db = "inf" if m["gain_margin_db"] is None else f"{m['gain_margin_db']:.3g}"
+        assert lines[name][1] == db
+        assert lines[name][3] == f"{m['phase_margin_deg']:.3g}"
+        assert lines[name][4] == f"{m['delay_margin_s']:.3g}"

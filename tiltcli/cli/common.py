@@ -92,6 +92,31 @@ BackendOpt = Annotated[
 ]
 
 
+class TableFormat(str, enum.Enum):
+    """What a command prints on stdout: its table, or the same numbers as JSON."""
+
+    table = "table"
+    json = "json"
+
+
+TableFormatOpt = Annotated[
+    TableFormat,
+    typer.Option(
+        "--format",
+        "-f",
+        help="table: the table (default); json: strict JSON on stdout instead (the keys of "
+        "the files written, and run_directory), nothing else on stdout.",
+    ),
+]
+
+
+def print_json(data: Any) -> None:
+    """``data`` as strict JSON on stdout (:func:`tiltcli.outputs.formats.dumps_json`)."""
+    from tiltcli.outputs.formats import dumps_json
+
+    typer.echo(dumps_json(data), nl=False)
+
+
 class EstimatorChoice(str, enum.Enum):
     """State feedback: the truth, or an EKF / UKF estimate from noisy sensors."""
 

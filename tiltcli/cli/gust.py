@@ -135,6 +135,7 @@ class _Output:
     report: bool
     sink: tuple[str, str | None] | None
     parquet: bool = False
+    json: bool = False
 
 
 @common.run_command
@@ -168,6 +169,7 @@ def gust(
     rerun: GustRerunOpt = None,
     rerun_url: RerunUrlOpt = None,
     parquet: ParquetOpt = False,
+    format: common.TableFormatOpt = common.TableFormat.table,
 ) -> None:
     """Fly the conversion (or a step scenario) through a discrete 1-cosine gust
     (CS-25.341) or Dryden turbulence (MIL-F-8785C), one run or a Monte Carlo campaign
@@ -214,7 +216,8 @@ def gust(
     _checked(request.check_run_index, spec.total_runs, spec.is_grid)
     ident = common.run_identity("gust", cfg, scn, disturbance=spec.disturbance, seed=seed)
     sink = (rerun.value, rerun_url) if rerun is not None else None
-    output = _Output(run, quiet, report, sink, parquet)
+    as_json = format is common.TableFormat.json
+    output = _Output(run, quiet or as_json, report, sink, parquet, as_json)
     if max_gust:
         _max_gust(cfg, scn, dist, ident, output)
     elif spec.total_runs == 1 or run_index is not None:
@@ -316,8 +319,10 @@ def _single(spec: Any, index: int, cfg: Any, scn: Any, ident: dict[str, Any], o:
         rd.write_json("metrics.json", row)
     if o.sink is not None:
         common.stream_to_rerun([table], [label], o.sink[0], o.sink[1], rd.path / "run.rrd", cfg)
-    common.finish(rd.path, o.report, o.quiet)
-    if not o.quiet:
+    common.finish(rd.path, o.report, o.quiet and not o.json)
+    if o.json:
+        common.print_json({"run_directory": str(rd.path), "metrics": row})
+    elif not o.quiet:
         _print_row(row, cfg.aircraft.name, rd.path)
     if row["status"] != "ok":
         typer.echo(f"diverged: {row['diverged_reason']}", err=True)
@@ -387,8 +392,10 @@ def _campaign(
         plot_campaign(rows, summary, title, rd.file("campaign.png"), rd.file("campaign.svg"))
         if o.sink is not None:
             _campaign_to_rerun(spec, o.sink, rd.file("rerun"), chunk_size, cfg, o.quiet)
-    common.finish(rd.path, o.report, o.quiet)
-    if not o.quiet:
+    common.finish(rd.path, o.report, o.quiet and not o.json)
+    if o.json:
+        common.print_json({"run_directory": str(rd.path), "summary": summary})
+    elif not o.quiet:
         _print_summary(summary, cfg.aircraft.name, rd.path)
     _verdict(rows, scn.kind)
 
@@ -528,6 +535,11 @@ def _max_gust(cfg: Any, scn: Any, dist: Any, ident: dict[str, Any], o: _Output) 
         rd.write_json("max_gust.json", result)
         rd.write_json("metrics.json", result)
     failed = result["max_amplitude_m_s"] is None
+    if o.json:
+        common.print_json({"run_directory": str(rd.path), "max_gust": result})
+        if failed:
+            raise typer.Exit(1)
+        return
     if o.quiet:
         typer.echo(str(rd.path))
         if failed:

@@ -32,7 +32,7 @@ def linearise(
     set_: SetOpt = None,
     out: OutOpt = None,
     format_: Annotated[
-        Format, typer.Option("--format", help="table (default) or json (strict JSON).")
+        Format, typer.Option("--format", "-f", help="table (default) or json (strict JSON).")
     ] = Format.table,
 ) -> None:
     """Trim at (speed, tilt, altitude), linearise the plant (states z, u, w, theta, q,

@@ -79,6 +79,7 @@ FLIGHT_OPTIONS = (
     ("estimator_backend", common.BackendOpt, common.BackendChoice.compiled),
     ("sensor_seed", SensorSeedOpt, 0),
     ("parquet", ParquetOpt, False),
+    ("format", common.TableFormatOpt, common.TableFormat.table),
 )
 """The options of every ``simulate`` command after the run-directory ones."""
 
@@ -129,11 +130,14 @@ def _execute(kind: str, scenario_name: str, o: dict[str, Any]) -> None:
         common.stream_to_rerun(
             flight.tables, flight.labels, mode, o["rerun_url"], final / "run.rrd", config
         )
+    as_json = o["format"] is common.TableFormat.json
     if o["report"]:
         from tiltcli.outputs.report import build_report
 
-        typer.echo(f"report: {build_report([final])}")
-    if o["quiet"]:
+        typer.echo(f"report: {build_report([final])}", err=as_json)
+    if as_json:
+        common.print_json({"run_directory": str(final), "metrics": metrics, "claims": claims})
+    elif o["quiet"]:
         typer.echo(str(final))
     else:
         _summary(metrics, claims, config.aircraft.name, scenario.name, final)

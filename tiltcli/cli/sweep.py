@@ -50,6 +50,7 @@ def tilt_rate(
     rerun: SweepRerunOpt = None,
     rerun_url: RerunUrlOpt = None,
     report: ReportOpt = False,
+    format: common.TableFormatOpt = common.TableFormat.table,
 ) -> None:
     """Fly the conversion at COUNT tilt-rate limits between --min and --max (paper 8.3) and
     name the fastest conversion that keeps both thrust groups within their limits.
@@ -92,8 +93,17 @@ def tilt_rate(
         plot_tilt_rate_sweep(result.rows, title, rd.file("sweep.png"), rd.file("sweep.svg"))
         if rerun is not None and result.result is not None:
             _rates_to_rerun(result, rerun, rerun_url, rd.file("rerun"), cfg)
-    common.finish(rd.path, report, quiet)
-    if not quiet:
+    as_json = format is common.TableFormat.json
+    common.finish(rd.path, report, quiet and not as_json)
+    if as_json:
+        common.print_json(
+            {
+                "run_directory": str(rd.path),
+                "rows": result.rows,
+                "fastest_within_limits": result.fastest_within_limits,
+            }
+        )
+    elif not quiet:
         _print_table(result, cfg.aircraft.name, rd.path)
     if result.fastest_within_limits is None:
         typer.echo("verdict: no tilt rate converts within the limits", err=True)

@@ -151,7 +151,7 @@ def tune_check(
         ),
     ] = None,
     format_: Annotated[
-        Format, typer.Option("--format", help="table (default) or json.")
+        Format, typer.Option("--format", "-f", help="table (default) or json.")
     ] = Format.table,
     altitude_m: Annotated[
         float, typer.Option("--altitude-m", help="Altitude of the linearised design points [m].")
