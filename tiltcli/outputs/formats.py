@@ -126,6 +126,20 @@ def header_with_unit(name: str) -> str:
     return f"{name} [{unit}]" if unit and unit != "-" else name
 
 
+def readable_header(name: str) -> str:
+    """``max_altitude_deviation_m`` -> ``max altitude deviation [m]``: the name without
+    its unit suffix, words spaced, the unit in brackets (a ratio keeps its word:
+    ``peak f1 ratio [-]``)."""
+    unit = unit_for(name)
+    leaf = name
+    for suffix, u in _SUFFIX_UNITS:
+        if u == unit and leaf.endswith(suffix) and suffix not in ("_ratio", "_pct"):
+            leaf = leaf[: -len(suffix)]
+            break
+    words = leaf.replace("_", " ").strip()
+    return f"{words} [{unit}]" if unit else words
+
+
 class FormatError(ValueError):
     """A file format cannot be written here (one line; the CLI exits 2)."""
 

@@ -284,9 +284,10 @@ def comparison_rows(runs: Sequence[RunDirectory]) -> list[tuple[str, str, str, C
 # --------------------------------------------------------------------------------------
 
 
-def _traces(runs: Sequence[RunDirectory]) -> list[Any]:
+def _traces(runs: Sequence[RunDirectory], names: Sequence[str] | None = None) -> list[Any]:
     from tiltcli.outputs.plots import RUN_COLORS, Trace
 
+    names = list(names) if names is not None else [r.name for r in runs]
     pairs: list[tuple[str, dict[str, np.ndarray], int]] = []
     for k, run in enumerate(runs):
         batch = run.batch_runs()
@@ -294,7 +295,7 @@ def _traces(runs: Sequence[RunDirectory]) -> list[Any]:
             name = (
                 label
                 if len(runs) == 1
-                else (run.name if len(batch) == 1 else f"{run.name}: {label}")
+                else (names[k] if len(batch) == 1 else f"{names[k]}: {label}")
             )
             pairs.append((name, cols, k))
     many = len(pairs) > MAX_TRACES_IN_LEGEND
@@ -303,8 +304,8 @@ def _traces(runs: Sequence[RunDirectory]) -> list[Any]:
     for i, (name, cols, k) in enumerate(pairs):
         if many:
             # A Monte Carlo batch: one legend entry per run directory.
-            group = runs[k].name if len(runs) > 1 else "all runs"
-            name = f"{group} ({group_sizes[k]} runs)" if group_sizes[k] > 1 else runs[k].name
+            group = names[k] if len(runs) > 1 else "all runs"
+            name = f"{group} ({group_sizes[k]} runs)" if group_sizes[k] > 1 else names[k]
         cols = dict(cols)
         if "w_m_s" in cols and cols["w_m_s"].dtype.kind == "f":
             cols["climb_m_s"] = -cols["w_m_s"]
@@ -323,11 +324,13 @@ def _traces(runs: Sequence[RunDirectory]) -> list[Any]:
     return traces
 
 
-def _plots(runs: Sequence[RunDirectory]) -> tuple[list[Any], list[str], str]:
+def _plots(
+    runs: Sequence[RunDirectory], names: Sequence[str] | None = None
+) -> tuple[list[Any], list[str], str]:
     """The figures, the flight modes shaded in them and a note on whose bands they are."""
     from tiltcli.outputs import plots
 
-    traces = _traces(runs)
+    traces = _traces(runs, names)
     out: list[Any] = []
     spans: list[tuple[float, float, str]] = []
     note = ""
@@ -366,7 +369,7 @@ def _plots(runs: Sequence[RunDirectory]) -> tuple[list[Any], list[str], str]:
 FIGURE_FILES = (
     ("corridor.png", "Conversion corridor (written by tiltcli corridor)"),
     ("sweep.png", "Tilt-rate study (written by tiltcli sweep tilt-rate)"),
-    ("campaign.png", "Gust campaign: distribution of the deviations (written by tiltcli gust)"),
+    ("campaign.png", "Gust campaign: distribution and exceedance curves (written by tiltcli gust)"),
     ("poles.png", "Closed-loop poles of every gain set and design point (tiltcli tune-check)"),
 )
 
@@ -403,10 +406,40 @@ def _snapshot_times(cols: Mapping[str, np.ndarray], t: np.ndarray) -> list[float
     return [float(x) for x in np.linspace(t0, t1, 5)]
 
 
-def _metrics_table(runs: Sequence[RunDirectory]) -> list[tuple[str, list[str]]]:
+def _metrics_table(runs: Sequence[RunDirectory]) -> list[tuple[str, str, list[str]]]:
+    """(metric, unit, value per run); a campaign's per-metric statistics are left to its
+    own table (:func:`campaign_stats`)."""
+    from tiltcli.outputs.formats import unit_for
+
     flat = [flatten_metrics(r.metrics) if r.metrics else {} for r in runs]
+    for f, r in zip(flat, runs, strict=True):
+        if campaign_stats(r) is not None:  # shown in the campaign's table
+            for k in [k for k in f if k.startswith("metrics.")]:
+                del f[k]
+        if _margin_source(r):  # shown in the margins table
+            for k in [k for k in f if ".margins." in k or r.kind == "linearise"]:
+                del f[k]
     keys = list(dict.fromkeys(k for f in flat for k in f))
-    return [(k, [fmt_value(f.get(k)) if k in f else "" for f in flat]) for k in keys]
+    return [
+        (k, unit_for(k) or "", [fmt_value(f.get(k)) if k in f else "" for f in flat]) for k in keys
+    ]
+
+
+def display_names(runs: Sequence[RunDirectory], labels: Sequence[str] | None = None) -> list[str]:
+    """The name each run goes by in a report: the label given (``tiltcli report
+    --label``), else the run's own (``run.json`` ``label``, from the command's
+    ``--label`` or its ``--set`` values), else its directory name; names two runs share
+    get their directory name added."""
+    given = list(labels or [])
+    names = []
+    for k, r in enumerate(runs):
+        own = r.meta.get("label")
+        name = given[k] if k < len(given) and given[k] else own if isinstance(own, str) else ""
+        names.append(name.strip() or r.name)
+    return [
+        f"{n} ({r.name})" if names.count(n) > 1 and n != r.name else n
+        for n, r in zip(names, runs, strict=True)
+    ]
 
 
 def _claims_table(runs: Sequence[RunDirectory]) -> list[dict[str, Any]]:
@@ -425,11 +458,170 @@ def _claims_table(runs: Sequence[RunDirectory]) -> list[dict[str, Any]]:
     return table
 
 
+MARGIN_GUIDE_DB = 6.0
+MARGIN_GUIDE_DEG = 45.0
+"""Margins under these are shaded in the report: the usual flight-control guideline
+values (MIL-F-9490D: 6 dB gain and 45 deg phase margin), a reading aid, not a claim."""
+
+
+def _read_extra(run: RunDirectory, name: str) -> Any:
+    """A JSON file of the run directory, or None when absent or unreadable."""
+    import json
+
+    path = run.path / name
+    if not path.is_file():
+        return None
+    try:
+        return json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError):
+        return None
+
+
+def _margin_source(run: RunDirectory) -> list[dict[str, Any]]:
+    """Flat margin rows (design point, tilt, speed, loop, margins) of a tune-check run
+    (tune-check.json) or a linearise run (metrics.json at linear-model.json's condition)."""
+    entries = _read_extra(run, "tune-check.json")
+    if isinstance(entries, list):
+        from tiltcli.sim.tunecheck import margin_rows
+
+        try:
+            return margin_rows(entries)
+        except (KeyError, TypeError):
+            return []
+    model = _read_extra(run, "linear-model.json")
+    if run.kind != "linearise" or not isinstance(model, dict) or not run.metrics:
+        return []
+    cond = model.get("condition") or {}
+    name = f"{fmt_value(cond.get('speed_m_s'))} m/s, tilt {fmt_value(cond.get('tilt_deg'))} deg"
+    return [
+        {
+            "design_point": name,
+            "tilt_deg": cond.get("tilt_deg"),
+            "speed_m_s": cond.get("speed_m_s"),
+            "loop": loop,
+            **m,
+        }
+        for loop, m in run.metrics.items()
+        if isinstance(m, Mapping)
+    ]
+
+
+MARGIN_COLUMNS = (
+    ("design point", ""),
+    ("tilt [deg]", "tilt_deg"),
+    ("speed [m/s]", "speed_m_s"),
+    ("loop", ""),
+    ("gain margin [dB]", "gain_margin_db"),
+    ("gain reduction margin [-]", "gain_reduction_margin"),
+    ("phase margin [deg]", "phase_margin_deg"),
+    ("delay margin [s]", "delay_margin_s"),
+    ("gain crossover [rad/s]", "gain_crossover_rad_s"),
+    ("closed loop", ""),
+)
+"""Header (with unit) and key of the report's loop-margin table."""
+
+
+def margin_table(run: RunDirectory) -> list[dict[str, Any]]:
+    """The loop margins of a run directory, one row per design point and loop: cells as
+    text, ``low`` when a flown loop's margin is under :data:`MARGIN_GUIDE_DB` /
+    :data:`MARGIN_GUIDE_DEG`, ``inactive`` when the loop is not flown there."""
+    rows = []
+    previous = None
+    for r in _margin_source(run):
+        point = str(r.get("design_point", "")).removeprefix("design point ")
+        active = bool(r.get("active", True))
+        gm, pm = r.get("gain_margin_db"), r.get("phase_margin_deg")
+        low = active and (
+            (isinstance(gm, int | float) and gm < MARGIN_GUIDE_DB)
+            or (isinstance(pm, int | float) and pm < MARGIN_GUIDE_DEG)
+        )
+        cells = [point if point != previous else "", fmt_value(r.get("tilt_deg"))]
+        cells += [fmt_value(r.get("speed_m_s")), str(r.get("loop", ""))]
+        for _, key in MARGIN_COLUMNS[4:9]:
+            value = r.get(key)
+            none = "∞" if key in ("gain_margin_db", "delay_margin_s") else "—"
+            cells.append(("—" if not active else none) if value is None else fmt_value(value))
+        stable = r.get("closed_loop_stable")
+        cells.append("not flown" if not active else ("stable" if stable else "UNSTABLE"))
+        previous = point
+        rows.append({"cells": cells, "low": low, "inactive": not active, "stable": stable})
+    return rows
+
+
+def campaign_stats(run: RunDirectory) -> dict[str, Any] | None:
+    """The outcome statistics of a gust campaign (summary.json): per metric its unit,
+    mean, std, p5, p50, p95, max and count; the probabilities with their 95 % intervals."""
+    summary = _read_extra(run, "summary.json")
+    if not isinstance(summary, dict) or not isinstance(summary.get("metrics"), dict):
+        return None
+    from tiltcli.outputs.formats import unit_for
+
+    rows = []
+    for key, d in summary["metrics"].items():
+        if isinstance(d, Mapping):
+            values = [fmt_value(d.get(c)) for c in ("mean", "std", "p05", "p50", "p95", "max")]
+            rows.append((key, unit_for(key) or "-", values, fmt_value(d.get("count"))))
+    probs = []
+    for key, text in (
+        ("p_exceed_altitude_10m", "altitude deviation over 10 m, or diverged"),
+        ("p_left_corridor", "left the conversion corridor"),
+        ("p_diverged", "diverged"),
+    ):
+        p, ci = summary.get(key), summary.get(key + "_ci95")
+        if isinstance(p, int | float):
+            interval = (
+                f"{100 * ci[0]:.1f}–{100 * ci[1]:.1f} %"
+                if isinstance(ci, list) and len(ci) == 2 and None not in ci
+                else "—"
+            )
+            probs.append((text, f"{100 * p:.1f} %", interval))
+    return {"rows": rows, "probabilities": probs, "runs": summary.get("runs")}
+
+
+SWEEP_COLUMNS = (
+    "tilt_rate_deg_s",
+    "transition_time_s",
+    "peak_f1_ratio",
+    "peak_f2_ratio",
+    "max_altitude_deviation_m",
+    "max_pitch_deviation_deg",
+    "max_thrust_step_ratio",
+    "within_limits",
+    "status",
+)
+"""Columns of the report's tilt-rate study table (sweep.json rows)."""
+
+
+def sweep_table(run: RunDirectory) -> dict[str, Any] | None:
+    """The tilt-rate study of a sweep run (sweep.json): headers with units, rows as text,
+    and the fastest rate within the limits."""
+    data = _read_extra(run, "sweep.json")
+    if not isinstance(data, dict) or not isinstance(data.get("rows"), list):
+        return None
+    from tiltcli.outputs.formats import readable_header
+
+    rows = [
+        {"cells": [fmt_value(r.get(c)) for c in SWEEP_COLUMNS], "ok": bool(r.get("within_limits"))}
+        for r in data["rows"]
+        if isinstance(r, Mapping)
+    ]
+    best = data.get("fastest_within_limits")
+    note = (
+        "no tilt rate converts within the limits"
+        if not isinstance(best, Mapping)
+        else f"fastest conversion within the limits: {fmt_value(best.get('tilt_rate_deg_s'))} "
+        f"deg/s, {fmt_value(best.get('transition_time_s'))} s"
+    )
+    header = [readable_header(c) for c in SWEEP_COLUMNS]
+    return {"header": header, "rows": rows, "note": note}
+
+
 def _identity(run: RunDirectory) -> list[tuple[str, str]]:
     m = run.meta
     labels = run.batch_labels()
     return [
         ("run directory", run.name),
+        ("label", str(m.get("label") or "—")),
         ("command", str(m.get("command", "—"))),
         ("kind", str(m.get("kind") or "—")),
         ("mode", str(m.get("mode") or "—")),
@@ -447,7 +639,7 @@ def _default_out(run_dirs: Sequence[Path]) -> Path:
     return Path(run_dirs[0]).resolve().parent / "comparison-report.html"
 
 
-def render_html(runs: Sequence[RunDirectory]) -> str:
+def render_html(runs: Sequence[RunDirectory], labels: Sequence[str] | None = None) -> str:
     """The report HTML for already loaded run directories (see :func:`build_report`)."""
     from jinja2 import Environment, PackageLoader, select_autoescape
     from markupsafe import Markup
@@ -462,7 +654,8 @@ def render_html(runs: Sequence[RunDirectory]) -> str:
         lstrip_blocks=True,
     )
     template = env.get_template("report.html.j2")
-    figures, band_modes, band_note = _plots(runs)
+    names = display_names(runs, labels)
+    figures, band_modes, band_note = _plots(runs, names)
     plots = [
         {
             "key": p.key,
@@ -490,8 +683,20 @@ def render_html(runs: Sequence[RunDirectory]) -> str:
     return template.render(
         title=title,
         aircraft=str(first.get("aircraft_name", "")),
-        runs=[{"name": r.name, "config": r.config_text, "kind": r.kind} for r in runs],
-        run_names=[r.name for r in runs],
+        runs=[
+            {"name": n, "config": r.config_text, "kind": r.kind}
+            for n, r in zip(names, runs, strict=True)
+        ],
+        run_names=names,
+        margins=[(n, margin_table(r)) for n, r in zip(names, runs, strict=True)],
+        margin_columns=[c for c, _ in MARGIN_COLUMNS],
+        margin_guide=(MARGIN_GUIDE_DB, MARGIN_GUIDE_DEG),
+        campaigns=[(n, campaign_stats(r)) for n, r in zip(names, runs, strict=True)],
+        sweeps=[(n, sweep_table(r)) for n, r in zip(names, runs, strict=True)],
+        own_tables=any(
+            sweep_table(r) is not None or campaign_stats(r) is not None or _margin_source(r)
+            for r in runs
+        ),
         identity_rows=identity_rows,
         claims=claims,
         claim_counts={
@@ -526,7 +731,11 @@ def _check_report_target(out: Path, runs: Sequence[RunDirectory], corridor: Path
 
 
 def build_report(
-    run_dirs: list[Path], out_path: Path | None = None, *, corridor: Path | None = None
+    run_dirs: list[Path],
+    out_path: Path | None = None,
+    *,
+    corridor: Path | None = None,
+    labels: Sequence[str] | None = None,
 ) -> Path:
     """Build one self-contained ``report.html`` from one or several run directories.
 
@@ -540,6 +749,8 @@ def build_report(
         ``<parent of the first run dir>/comparison-report.html``.
     corridor
         A ``corridor.json`` to draw instead of the one in the (first) run directory.
+    labels
+        The name of each run in the report, in order (default: :func:`display_names`).
 
     Returns
     -------
@@ -559,7 +770,9 @@ def build_report(
     ]
     out = Path(out_path) if out_path is not None else _default_out(run_dirs)
     _check_report_target(out, runs, corridor)
-    html = render_html(runs)
+    if labels is not None and len(labels) > len(runs):
+        raise ReportError(f"{len(labels)} labels given for {len(runs)} run directories")
+    html = render_html(runs, labels)
     fd, tmp = tempfile.mkstemp(prefix=".report-", suffix=".html", dir=out.parent)
     try:
         with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as f:
