@@ -321,3 +321,164 @@ def test_json_of_linearise_matches_its_table():
         assert lines[name][1] == db
         assert lines[name][3] == f"{m['phase_margin_deg']:.3g}"
         assert lines[name][4] == f"{m['delay_margin_s']:.3g}"
+
+
+# --------------------------------------------------------------------------------------
+# Reports: margins, campaign outcomes, exceedance curves, labels
+# --------------------------------------------------------------------------------------
+
+
+def test_report_shows_the_loop_margins_of_tune_check(tmp_path: Path):
+    from tiltcli.outputs.report import fmt_value
+    from tiltcli.sim.tunecheck import margin_rows
+
+    out = tmp_path / "tc"
+    res = invoke("tune-check", "--out", str(out), "--report")
+    assert res.exit_code in (0, 1), res.output
+    html = (out / "report.html").read_text()
+    section = html[html.index('id="margins-1"') :]
+    section = section[: section.index("</section>")]
+    rows = margin_rows(json.loads((out / "tune-check.json").read_text()))
+    assert section.count("<tr") == len(rows) + 1  # + the header row
+    for h in ("gain margin [dB]", "phase margin [deg]", "delay margin [s]", "speed [m/s]"):
+        assert h in section
+    for r in rows:
+        if r["active"]:
+            assert f">{fmt_value(r['phase_margin_deg'])}<" in section
+    low = sum(
+        r["active"]
+        and (
+            (r["gain_margin_db"] is not None and r["gain_margin_db"] < 6)
+            or r["phase_margin_deg"] < 45
+        )
+        for r in rows
+    )
+    assert section.count('class="low') == low
+    assert ".margins." not in html[html.index('id="metrics"') :]  # not twice
+
+
+def test_exceedance_is_the_share_of_runs_above_x():
+    from tiltcli.outputs.campaign_plot import exceedance
+
+    rng = np.random.default_rng(4)
+    values = np.concatenate([rng.gamma(3.0, 2.0, 300), [np.inf, np.inf]])  # 2 diverged
+    x, p = exceedance(values)
+    assert x.size == 300 and np.all(np.diff(x) >= 0)
+    mids = (x[:-1] + x[1:]) / 2  # P(X > m) for m between two samples is p at the next one
+    assert np.allclose(p[1:], [np.mean(values > m) for m in mids])
+    assert p[-1] == pytest.approx(3 / 302)  # the largest run and the two diverged
+    assert p[0] == 1.0
+
+
+def _gust_dir(path: Path) -> Path:
+    from tiltcli.outputs.campaign_plot import plot_campaign
+
+    rng = np.random.default_rng(1)
+    rows = [
+        {
+            "run": k,
+            "status": "ok" if k != 7 else "diverged",
+            "max_altitude_deviation_m": float(rng.gamma(4.0, 1.8)) if k != 7 else None,
+            "max_pitch_deviation_deg": float(rng.gamma(3.0, 1.0)),
+            "peak_f1_ratio": float(rng.uniform(0.8, 1.0)),
+            "peak_f2_ratio": float(rng.uniform(0.8, 1.0)),
+            "exceeds_altitude_limit": k == 7,
+        }
+        for k in range(60)
+    ]
+    alt = np.array([r["max_altitude_deviation_m"] or np.nan for r in rows], float)
+    stats = {
+        "mean": float(np.nanmean(alt)),
+        "std": float(np.nanstd(alt)),
+        "p05": 1.0,
+        "p50": 2.0,
+        "p95": 3.0,
+        "max": float(np.nanmax(alt)),
+        "count": 59,
+    }
+    summary = {
+        "runs": 60,
+        "metrics": {"max_altitude_deviation_m": stats, "peak_f1_ratio": stats},
+        "p_exceed_altitude_10m": 0.05,
+        "p_exceed_altitude_10m_ci95": [0.017, 0.137],
+        "p_diverged": 1 / 60,
+    }
+    path.mkdir()
+    (path / "run.json").write_text(
+        json.dumps({MARKER_KEY: MARKER_VALUE, "kind": "gust", "aircraft_name": "A"})
+    )
+    (path / "summary.json").write_text(json.dumps(summary))
+    (path / "metrics.json").write_text(json.dumps(summary))
+    (path / "runs.csv").write_text(rows_csv(rows, list(rows[0])))
+    plot_campaign(rows, summary, "A", path / "campaign.png", path / "campaign.svg")
+    return path
+
+
+def test_campaign_report_has_an_outcome_table_with_units(tmp_path: Path):
+    from tiltcli.outputs.report import build_report, fmt_value
+
+    run = _gust_dir(tmp_path / "camp")
+    html = build_report([run]).read_text()
+    section = html[html.index('id="campaign-1"') :]
+    section = section[: section.index("</section>")]
+    summary = json.loads((run / "summary.json").read_text())
+    stats = summary["metrics"]["max_altitude_deviation_m"]
+    assert '>max_altitude_deviation_m</td><td class="unit">m</td>' in section
+    assert f">{fmt_value(stats['mean'])}<" in section
+    assert ">5.0 %<" in section and "1.7–13.7 %" in section
+    for h in ("mean", "p5", "p50", "p95", "max", "probability [%]"):
+        assert f"<th>{h}</th>" in section
+    assert "metrics.max_altitude_deviation_m.mean" not in html  # not the 80-row list
+    assert "exceedance curves" in html  # campaign.png inlined under its caption
+
+
+def test_sweep_report_shows_its_own_table(tmp_path: Path):
+    from tiltcli.outputs.report import build_report
+
+    run = tmp_path / "sweep"
+    run.mkdir()
+    (run / "run.json").write_text(json.dumps({MARKER_KEY: MARKER_VALUE, "kind": "sweep"}))
+    rows = [
+        {
+            "tilt_rate_deg_s": r,
+            "transition_time_s": 40 / r,
+            "peak_f1_ratio": 0.8,
+            "peak_f2_ratio": 0.8,
+            "max_altitude_deviation_m": 0.1,
+            "max_pitch_deviation_deg": 0.1,
+            "max_thrust_step_ratio": 0.01,
+            "within_limits": r < 10,
+            "status": "ok",
+        }
+        for r in (4.0, 8.0, 12.0)
+    ]
+    best = rows[1]
+    (run / "sweep.json").write_text(json.dumps({"rows": rows, "fastest_within_limits": best}))
+    html = build_report([run]).read_text()
+    assert "No metrics.json" not in html
+    assert "tilt rate [deg/s]" in html and "transition time [s]" in html
+    assert "fastest conversion within the limits: 8 deg/s, 5 s" in html
+    assert html.count('<tr class="low">') == 1
+
+
+def test_labels_name_the_runs_of_a_comparison(tmp_path: Path):
+    from tiltcli.cli.common import UsageError, run_label
+    from tiltcli.outputs.report import display_names, read_run_dir
+
+    assert run_label(None, ["aircraft.mass_kg=13000", "control.x = 2"]) == "mass_kg=13000, x=2"
+    assert run_label(None, []) is None
+    assert run_label("  heavy   case ", []) == "heavy case"
+    with pytest.raises(UsageError):
+        run_label(" ", [])
+    a, b = _gust_dir(tmp_path / "a"), _gust_dir(tmp_path / "b")
+    meta = json.loads((b / "run.json").read_text())
+    (b / "run.json").write_text(json.dumps({**meta, "label": "heavy"}))
+    runs = [read_run_dir(a), read_run_dir(b)]
+    assert display_names(runs) == ["a", "heavy"]
+    assert display_names(runs, ["x", "x"]) == ["x (a)", "x (b)"]
+    res = invoke("report", str(a), str(b), "--label", "first", "-o", str(tmp_path / "c.html"))
+    assert res.exit_code == 0, res.output
+    html = (tmp_path / "c.html").read_text()
+    assert "<th>first</th>" in html and "<th>heavy</th>" in html
+    res = invoke("report", str(a), "--label", "1", "--label", "2", "-o", str(tmp_path / "d.html"))
+    assert res.exit_code == 2 and not (tmp_path / "d.html").exists()

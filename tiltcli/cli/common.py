@@ -110,6 +110,34 @@ TableFormatOpt = Annotated[
 ]
 
 
+LabelOpt = Annotated[
+    str | None,
+    typer.Option(
+        "--label",
+        help="Name of this run in reports and overlays (run.json label; default: the "
+        "--set values given, e.g. 'mass_kg=13000').",
+    ),
+]
+
+
+def run_label(label: str | None, sets: list[str]) -> str | None:
+    """The run's label: ``--label``, else the ``--set`` values as ``key=value`` (the last
+    part of each dotted key), else None (reports then use the directory name)."""
+    if label is not None:
+        text = " ".join(label.split())
+        if not text:
+            raise UsageError("--label: give a non-empty name")
+        if len(text) > 80:
+            raise UsageError(f"--label: at most 80 characters (got {len(text)})")
+        return text
+    parts = []
+    for item in sets:
+        key, sep, value = item.partition("=")
+        if sep:
+            parts.append(f"{key.strip().rsplit('.', 1)[-1]}={shorten(value.strip(), 24)}")
+    return ", ".join(parts) or None
+
+
 def print_json(data: Any) -> None:
     """``data`` as strict JSON on stdout (:func:`tiltcli.outputs.formats.dumps_json`)."""
     from tiltcli.outputs.formats import dumps_json

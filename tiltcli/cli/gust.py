@@ -170,6 +170,7 @@ def gust(
     rerun_url: RerunUrlOpt = None,
     parquet: ParquetOpt = False,
     format: common.TableFormatOpt = common.TableFormat.table,
+    label: common.LabelOpt = None,
 ) -> None:
     """Fly the conversion (or a step scenario) through a discrete 1-cosine gust
     (CS-25.341) or Dryden turbulence (MIL-F-8785C), one run or a Monte Carlo campaign
@@ -187,6 +188,7 @@ def gust(
 
     common.check_out(run)
     check_parquet(parquet)
+    run_name = common.run_label(label, run.sets)
     if parquet and max_gust:
         raise UsageError("--parquet has no effect with --max-gust (it writes no run table)")
     request = _request(
@@ -215,6 +217,8 @@ def gust(
     spec = _spec(request, cfg, scn, dist, estimator_backend.value)
     _checked(request.check_run_index, spec.total_runs, spec.is_grid)
     ident = common.run_identity("gust", cfg, scn, disturbance=spec.disturbance, seed=seed)
+    if run_name is not None:
+        ident["label"] = run_name
     sink = (rerun.value, rerun_url) if rerun is not None else None
     as_json = format is common.TableFormat.json
     output = _Output(run, quiet or as_json, report, sink, parquet, as_json)

@@ -43,13 +43,28 @@ CorridorOpt = Annotated[
 ]
 
 
+LabelsOpt = Annotated[
+    list[str] | None,
+    typer.Option(
+        "--label",
+        help="Name of a run in the report, repeatable: the first --label names the first "
+        "RUN_DIR, and so on (default: each run's own label, else its directory name).",
+    ),
+]
+
+
 @guarded
-def report(run_dirs: RunDirsArg, out: ReportOutOpt = None, corridor: CorridorOpt = None) -> None:
+def report(
+    run_dirs: RunDirsArg,
+    out: ReportOutOpt = None,
+    corridor: CorridorOpt = None,
+    label: LabelsOpt = None,
+) -> None:
     """Build a self-contained HTML report (plots, metrics, paper claims, configuration)."""
     from tiltcli.outputs.report import build_report
 
     try:
-        path = build_report(list(run_dirs), out, corridor=corridor)
+        path = build_report(list(run_dirs), out, corridor=corridor, labels=label)
     except OSError as exc:
         raise UsageError(f"cannot write the report: {exc.strerror or exc}") from None
     typer.echo(str(path))

@@ -80,6 +80,7 @@ FLIGHT_OPTIONS = (
     ("sensor_seed", SensorSeedOpt, 0),
     ("parquet", ParquetOpt, False),
     ("format", common.TableFormatOpt, common.TableFormat.table),
+    ("label", common.LabelOpt, None),
 )
 """The options of every ``simulate`` command after the run-directory ones."""
 
@@ -95,6 +96,7 @@ def _execute(kind: str, scenario_name: str, o: dict[str, Any]) -> None:
     run: RunOptions = o["run"]
     common.check_out(run)
     check_parquet(o["parquet"])
+    label = common.run_label(o["label"], run.sets)
     overrides = list(run.sets)
     if o["model"] is ModelChoice.paper:
         overrides += [f'{k}="{v}"' for k, v in PAPER_MODEL]
@@ -119,6 +121,8 @@ def _execute(kind: str, scenario_name: str, o: dict[str, Any]) -> None:
     with common.open_run_dir(run, f"simulate-{scenario_name}") as rd:
         runs = [{"run": k, "label": lab} for k, lab in enumerate(flight.labels)]
         ident = common.run_identity(scenario.kind, config, scenario, runs=runs)
+        if label is not None:
+            ident["label"] = label
         common.write_identity(rd, ident, to_toml(config, scenario))
         extra = [c for c in flight.tables[0] if c.startswith("est_")]
         rd.write_text("timeseries.csv", timeseries_csv(flight.tables, extra=extra))
