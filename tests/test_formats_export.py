@@ -260,7 +260,11 @@ def test_json_of_simulate_matches_its_table(tmp_path: Path):
     data = _strict(res.stdout)
     assert data["run_directory"] == str(tmp_path / "b")
     assert data["metrics"] == json.loads((tmp_path / "b" / "metrics.json").read_text())
-    rows = {r[0]: r[1] for r in _cells(text.stdout) if len(r) == 2}
+    rows = {r[0]: r[2] for r in _cells(text.stdout) if len(r) == 3}
+    units = {r[0]: r[1] for r in _cells(text.stdout) if len(r) == 3}
+    assert units["altitude.rise_time_s"] == "s" and units["altitude.overshoot_pct"] == "%"
+    assert units["altitude.steady_state_error"] == "m"
+    assert units["pitch.steady_state_error"] == "deg"
     flat = {
         f"{k}.{k2}" if isinstance(v, dict) else k: v2
         for k, v in data["metrics"].items()
@@ -303,7 +307,8 @@ def test_json_of_a_gust_campaign_matches_its_table(tmp_path: Path):
     data = _strict(res.stdout)
     saved = json.loads((tmp_path / "b" / "summary.json").read_text())
     assert data["summary"] == saved
-    table = {r[0]: r[1:] for r in _cells(text.stdout) if len(r) == 7}
+    table = {r[0]: r[2:] for r in _cells(text.stdout) if len(r) == 8}
+    assert table["max_altitude_deviation_m"] and len(table) == len(data["summary"]["metrics"])
     for key, d in data["summary"]["metrics"].items():
         assert table[key] == [f"{d[c]:.4g}" for c in ("mean", "std", "p05", "p50", "p95", "max")]
 

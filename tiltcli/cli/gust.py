@@ -355,11 +355,15 @@ def _print_row(row: dict[str, Any], aircraft: str, path: Path) -> None:
     from rich.console import Console
     from rich.table import Table
 
+    from tiltcli.outputs.formats import unit_for
+
     table = Table(title=f"{aircraft}: gust run {row['run']}")
     table.add_column("metric")
+    table.add_column("unit")
     table.add_column("value", justify="right")
     for k, v in row.items():
-        table.add_row(k, "-" if v is None else (f"{v:.4g}" if isinstance(v, float) else str(v)))
+        text = "-" if v is None else (f"{v:.4g}" if isinstance(v, float) else str(v))
+        table.add_row(k, unit_for(k), text)
     console = Console()
     console.print(table)
     console.print(f"run directory: {path}")
@@ -497,10 +501,13 @@ def _print_summary(summary: dict[str, Any], aircraft: str, path: Path) -> None:
 
     console = Console()
     table = Table(title=f"{aircraft}: {summary['runs']} runs, seed {summary['seed']}")
-    for col in ("metric", "mean", "std", "p05", "p50", "p95", "max"):
-        table.add_column(col, justify="right" if col != "metric" else "left")
+    from tiltcli.outputs.formats import unit_for
+
+    for col in ("metric", "unit", "mean", "std", "p05", "p50", "p95", "max"):
+        table.add_column(col, justify="right" if col not in ("metric", "unit") else "left")
     for key, d in summary["metrics"].items():
-        table.add_row(key, *(f"{d[c]:.4g}" for c in ("mean", "std", "p05", "p50", "p95", "max")))
+        cells = (f"{d[c]:.4g}" for c in ("mean", "std", "p05", "p50", "p95", "max"))
+        table.add_row(key, unit_for(key) or "-", *cells)
     console.print(table)
 
     def pct(name: str) -> str:

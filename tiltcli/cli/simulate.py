@@ -174,15 +174,19 @@ def _summary(
     from rich.markup import escape
     from rich.table import Table
 
+    from tiltcli.outputs.formats import unit_for
+
     table = Table(title=escape(f"{aircraft}: {scenario}"), show_header=True)
     table.add_column("metric")
+    table.add_column("unit")
     table.add_column("value", justify="right")
     for key, value in metrics.items():
         if isinstance(value, dict):
             for k2, v2 in value.items():
-                table.add_row(escape(f"{key}.{k2}"), escape(_fmt(v2)))
+                name = f"{key}.{k2}"
+                table.add_row(escape(name), escape(unit_for(name)), escape(_fmt(v2)))
         else:
-            table.add_row(escape(key), escape(_fmt(value)))
+            table.add_row(escape(key), escape(unit_for(key)), escape(_fmt(value)))
     console = Console()
     console.print(table)
     if claims:

@@ -129,8 +129,8 @@ def _print_table(result: Any, aircraft: str, path: Path) -> None:
     for c in (
         "tilt rate [deg/s]",
         "time [s]",
-        "peak F1",
-        "peak F2",
+        "peak F1 [-]",
+        "peak F2 [-]",
         "alt dev [m]",
         "pitch dev [deg]",
         "within",

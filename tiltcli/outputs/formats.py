@@ -116,8 +116,14 @@ def unit_for(name: str) -> str:
     unit = unit_of(name)
     if unit is not None:
         return unit
-    leaf = name.rsplit(".", 1)[-1]
+    parent, _, leaf = name.rpartition(".")
+    if leaf == "steady_state_error" and parent.rsplit(".", 1)[-1] in _AXIS_UNITS:
+        return _AXIS_UNITS[parent.rsplit(".", 1)[-1]]  # a step metric: the axis's unit
     return next((u for suffix, u in _SUFFIX_UNITS if leaf.endswith(suffix)), "")
+
+
+_AXIS_UNITS = {"altitude": "m", "pitch": "deg"}
+"""Unit of a step run's ``<axis>.steady_state_error`` (the step's own unit)."""
 
 
 def header_with_unit(name: str) -> str:
