@@ -487,3 +487,14 @@ def test_labels_name_the_runs_of_a_comparison(tmp_path: Path):
     assert "<th>first</th>" in html and "<th>heavy</th>" in html
     res = invoke("report", str(a), "--label", "1", "--label", "2", "-o", str(tmp_path / "d.html"))
     assert res.exit_code == 2 and not (tmp_path / "d.html").exists()
+
+
+def test_sweep_plot_says_why_a_rate_is_not_within_the_limits():
+    from tiltcli.outputs.sweep_plot import _why_not
+
+    ok = {"within_limits": True, "status": "ok", "transition_time_s": 12.0}
+    assert _why_not(ok) is None
+    assert _why_not({**ok, "within_limits": False}) == "outside the limits"
+    assert _why_not({**ok, "within_limits": False, "status": "diverged"}) == "diverged"
+    slow = {**ok, "within_limits": False, "transition_time_s": None}
+    assert _why_not(slow) == "did not finish converting in the run"

@@ -7,8 +7,22 @@ from pathlib import Path
 from typing import Any
 
 
+def _why_not(row: dict[str, Any]) -> str | None:
+    """Why a rate is not within the limits (None when it is): diverged, did not finish
+    the conversion within the run (not judged unsafe), or outside the limits."""
+    if row["within_limits"]:
+        return None
+    if row.get("status") not in (None, "ok"):
+        return "diverged"
+    if row.get("transition_time_s") is None:
+        return "did not finish converting in the run"
+    return "outside the limits"
+
+
 def plot_tilt_rate_sweep(rows: Sequence[dict[str, Any]], title: str, png: Path, svg: Path) -> None:
-    """Two panels sharing the tilt-rate axis; the fastest run within limits marked."""
+    """Two panels sharing the tilt-rate axis; the fastest run within limits marked, and
+    each other rate marked by why it is not: diverged, outside the limits, or not done
+    converting when the run ended."""
     import matplotlib
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
@@ -18,7 +32,7 @@ def plot_tilt_rate_sweep(rows: Sequence[dict[str, Any]], title: str, png: Path, 
         r["transition_time_s"] if r["transition_time_s"] is not None else float("nan") for r in rows
     ]
     peak = [max(r["peak_f1_ratio"], r["peak_f2_ratio"]) for r in rows]
-    ok = [bool(r["within_limits"]) for r in rows]
+    reasons = [_why_not(r) for r in rows]
     with matplotlib.rc_context({"svg.hashsalt": "tiltcli", "font.size": 9}):
         fig = Figure(figsize=(7.0, 5.2), layout="constrained")
         FigureCanvasAgg(fig)
@@ -31,15 +45,14 @@ def plot_tilt_rate_sweep(rows: Sequence[dict[str, Any]], title: str, png: Path, 
         ax1.grid(alpha=0.3)
         ax2.plot(rate, peak, "o-", color="#1e8449", ms=3, label="max(F1/F1max, F2/F2max)")
         ax2.axhline(1.0, color="#b03a2e", ls="--", lw=1, label="thrust limit")
-        bad = [(r, p) for r, p, good in zip(rate, peak, ok, strict=True) if not good]
-        if bad:
-            ax2.plot(
-                *zip(*bad, strict=True),
-                "x",
-                color="#b03a2e",
-                ms=7,
-                label="outside limits / diverged",
-            )
+        for why, marker, color in (
+            ("diverged", "x", "#b03a2e"),
+            ("outside the limits", "x", "#d68910"),
+            ("did not finish converting in the run", "s", "0.45"),
+        ):
+            pts = [(r, p) for r, p, w in zip(rate, peak, reasons, strict=True) if w == why]
+            if pts:
+                ax2.plot(*zip(*pts, strict=True), marker, color=color, ms=6, ls="none", label=why)
         ax2.set_xlabel("tilt-rate limit [deg/s]")
         ax2.set_ylabel("peak thrust ratio [-]")
         ax2.legend(loc="upper left", fontsize=8)
