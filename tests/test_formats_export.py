@@ -281,10 +281,16 @@ def test_json_of_simulate_matches_its_table(tmp_path: Path):
 def test_json_of_sweep_matches_its_table(tmp_path: Path):
     args = ("sweep", "tilt-rate", "--min", "4", "--max", "12", "--count", "3")
     text = invoke(*args, "--out", str(tmp_path / "a"))
-    res = invoke(*args, "--out", str(tmp_path / "b"), "-f", "json")
+    res = invoke(*args, "--out", str(tmp_path / "b"), "-f", "json", "--parquet")
     assert res.exit_code == text.exit_code == 0, res.output
     data = _strict(res.stdout)
     saved = json.loads((tmp_path / "b" / "sweep.json").read_text())
+    sweep = pq.read_table(tmp_path / "b" / "sweep.parquet").to_pydict()
+    assert sweep["tilt_rate_deg_s"] == [r["tilt_rate_deg_s"] for r in saved["rows"]]
+    assert sweep["within_limits"] == [r["within_limits"] for r in saved["rows"]]
+    assert invoke("export", str(tmp_path / "b"), "--to", "mat").exit_code == 0
+    mat = scipy_io.loadmat(tmp_path / "b" / "sweep.mat", squeeze_me=True, simplify_cells=True)
+    assert mat["sweep"]["peak_f1_ratio"].tolist() == [r["peak_f1_ratio"] for r in saved["rows"]]
     assert data["rows"] == saved["rows"]
     assert data["fastest_within_limits"] == saved["fastest_within_limits"]
     table = [r for r in _cells(text.stdout) if len(r) == 7]
@@ -498,3 +504,28 @@ def test_sweep_plot_says_why_a_rate_is_not_within_the_limits():
     assert _why_not({**ok, "within_limits": False, "status": "diverged"}) == "diverged"
     slow = {**ok, "within_limits": False, "transition_time_s": None}
     assert _why_not(slow) == "did not finish converting in the run"
+
+
+def test_gust_campaign_parquet_equals_its_runs_csv(tmp_path: Path):
+    out = tmp_path / "camp"
+    res = invoke("gust", "--turbulence", "light", "--runs", "3", "--parquet", "-o", str(out), "-q")
+    assert res.exit_code in (0, 1), res.output
+    table = pq.read_table(out / "runs.parquet")
+    assert str(table.schema.field("seed").type) == "uint64"  # 64-bit seeds, exact
+    got = table.to_pandas()
+    csv_rows = pd.read_csv(out / "runs.csv", dtype=str, keep_default_na=False)
+    assert list(got.columns) == list(csv_rows.columns) and len(got) == 3
+    for name in got.columns:
+        for value, text in zip(got[name].tolist(), csv_rows[name].tolist(), strict=True):
+            if text == "":
+                assert value is None or (isinstance(value, float) and np.isnan(value)), name
+            elif isinstance(value, bool):
+                assert str(value) == text, name
+            elif isinstance(value, int):
+                assert value == int(text), name
+            elif isinstance(value, float):
+                assert value == float(text), name
+            else:
+                assert value == text, name
+    res = invoke("gust", "--max-gust", "--parquet", "-o", str(tmp_path / "m"))
+    assert res.exit_code == 2 and "--parquet" in res.stderr and not (tmp_path / "m").exists()

@@ -34,7 +34,8 @@ ToOpt = Annotated[
         "--to",
         help="parquet: timeseries.parquet / runs.parquet (typed columns, units in the "
         "schema); csv-per-run: timeseries-000.csv ... one per run, for PlotJuggler; mat: "
-        "timeseries.mat (one struct per run) or runs.mat, for MATLAB (scipy.io.savemat).",
+        "timeseries.mat (one struct per run), or runs.mat / sweep.mat, for MATLAB "
+        "(scipy.io.savemat).",
     ),
 ]
 QuietOpt = Annotated[bool, typer.Option("--quiet", "-q", help="Print nothing on success.")]
@@ -63,10 +64,11 @@ ParquetOpt = Annotated[
     typer.Option(
         "--parquet",
         help="Also write the tables as Parquet (timeseries.parquet; runs.parquet for a "
-        "campaign): typed columns, units in the schema, the CSV's numbers to the bit.",
+        "campaign, sweep.parquet for a sweep): typed columns, units in the schema, the "
+        "CSV's numbers to the bit.",
     ),
 ]
-"""``--parquet`` of the commands that write run tables (simulate, gust)."""
+"""``--parquet`` of the commands that write run tables (simulate, gust, sweep)."""
 
 
 def check_parquet(parquet: bool) -> None:

@@ -9,6 +9,7 @@ import typer
 
 from tiltcli.cli import common
 from tiltcli.cli.common import QuietOpt, ReportOpt, RerunUrlOpt, RunOptions, UsageError
+from tiltcli.cli.export import ParquetOpt, check_parquet, parquet_beside
 
 app = typer.Typer(help="Parameter studies flown as one batched engine call.", no_args_is_help=True)
 
@@ -51,6 +52,7 @@ def tilt_rate(
     rerun_url: RerunUrlOpt = None,
     report: ReportOpt = False,
     format: common.TableFormatOpt = common.TableFormat.table,
+    parquet: ParquetOpt = False,
 ) -> None:
     """Fly the conversion at COUNT tilt-rate limits between --min and --max (paper 8.3) and
     name the fastest conversion that keeps both thrust groups within their limits.
@@ -70,6 +72,7 @@ def tilt_rate(
 
     common.check_rerun_mode(rerun)
     common.check_out(run)
+    check_parquet(parquet)
     try:
         validate_sweep(rate_min, rate_max, count)
     except ValueError as exc:
@@ -85,6 +88,7 @@ def tilt_rate(
         }
         common.write_identity(rd, ident, to_toml(cfg, scenario))
         rd.write_text("sweep.csv", rows_csv(result.rows, SWEEP_COLUMNS))
+        parquet_beside(parquet, rd)
         rd.write_json(
             "sweep.json",
             {"rows": result.rows, "fastest_within_limits": result.fastest_within_limits},

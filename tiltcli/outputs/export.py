@@ -1,6 +1,7 @@
 """Other forms of a run directory's tables, written into the run directory itself:
-Parquet (``timeseries.parquet``, ``runs.parquet``), one CSV per run for PlotJuggler
-(``timeseries-000.csv`` ...), MATLAB (``timeseries.mat`` / ``runs.mat``, scipy.io.savemat).
+Parquet (``timeseries.parquet``, ``runs.parquet``, ``sweep.parquet``), one CSV per run for
+PlotJuggler (``timeseries-000.csv`` ...), MATLAB (``timeseries.mat``, or ``runs.mat`` /
+``sweep.mat`` for a campaign's or a sweep's row table; scipy.io.savemat).
 
 Every form is made from the CSV file tiltcli wrote, so its numbers are the CSV's to the
 bit (the CSV holds 10 significant digits, ``%.10g``) and exporting twice gives the same
@@ -37,6 +38,8 @@ from tiltcli.outputs.formats import (
 from tiltcli.outputs.rundir import RunDirError, is_run_dir, read_timeseries
 
 TARGETS = ("parquet", "csv-per-run", "mat")
+ROW_TABLES = ("runs", "sweep")
+"""Row tables (one row per run) a run directory may hold as ``<name>.csv``."""
 """What ``tiltcli export --to`` writes."""
 
 MAT_MARKER = "tiltcli"
@@ -71,15 +74,17 @@ def _read_rows(path: Path) -> tuple[list[str], list[list[str]]]:
 
 def parquet_files(folder: Path, labels: Sequence[str] = ()) -> dict[str, Any]:
     """The Parquet tables of the CSV files in ``folder``: ``timeseries.parquet`` from
-    ``timeseries.csv``, ``runs.parquet`` from ``runs.csv`` (name -> pyarrow Table)."""
+    ``timeseries.csv``, ``runs.parquet`` from ``runs.csv``, ``sweep.parquet`` from
+    ``sweep.csv`` (name -> pyarrow Table)."""
     require_pyarrow()
     out: dict[str, Any] = {}
     if (folder / "timeseries.csv").is_file():
         cols = read_timeseries(folder / "timeseries.csv")
         out["timeseries.parquet"] = timeseries_arrow(cols, labels)
-    if (folder / "runs.csv").is_file():
-        header, body = _read_rows(folder / "runs.csv")
-        out["runs.parquet"] = rows_arrow(header, body, "runs.csv")
+    for table in ROW_TABLES:
+        if (folder / f"{table}.csv").is_file():
+            header, body = _read_rows(folder / f"{table}.csv")
+            out[f"{table}.parquet"] = rows_arrow(header, body, f"{table}.csv")
     return out
 
 
@@ -120,8 +125,9 @@ def _mat_name(name: str) -> str:
 def mat_dict(folder: Path, labels: dict[int, str]) -> tuple[str, dict[str, Any]]:
     """The ``.mat`` content of a run directory: one struct per run (``run_0``, ``run_1``
     ...; one field per column, ``mode`` a cell array of strings) from timeseries.csv, or
-    one struct ``runs`` of columns from runs.csv; and a ``tiltcli`` struct with the
-    units, labels and source file. Returns (file name, variables)."""
+    one struct ``runs`` (``sweep``) of columns from runs.csv (sweep.csv); and a
+    ``tiltcli`` struct with the units, labels and source file. Returns (file name,
+    variables)."""
     from tiltcli.outputs.split import split_runs
 
     if (folder / "timeseries.csv").is_file():
@@ -132,12 +138,13 @@ def mat_dict(folder: Path, labels: dict[int, str]) -> tuple[str, dict[str, Any]]
         names = [k for k in cols if k != "run"]
         source, target = "timeseries.csv", "timeseries.mat"
         run_labels = [labels.get(r, f"run {r}") for r, _ in split_runs(cols)]
-    elif (folder / "runs.csv").is_file():
-        table = runs_columns(folder)
-        out = {"runs": {_mat_name(k): _mat_value(v) for k, v in table.items()}}
-        names, source, target, run_labels = list(table), "runs.csv", "runs.mat", []
+    elif rows := [t for t in ROW_TABLES if (folder / f"{t}.csv").is_file()]:
+        table = runs_columns(folder, rows[0])
+        out = {rows[0]: {_mat_name(k): _mat_value(v) for k, v in table.items()}}
+        names, source, target = list(table), f"{rows[0]}.csv", f"{rows[0]}.mat"
+        run_labels = []
     else:
-        raise RunDirError(f"{folder} has no timeseries.csv or runs.csv: nothing to export")
+        raise RunDirError(f"{folder} has no table to export")
     out[MAT_MARKER] = {
         "source": source,
         "units": {_mat_name(n): unit_for(n) for n in names},
@@ -147,10 +154,10 @@ def mat_dict(folder: Path, labels: dict[int, str]) -> tuple[str, dict[str, Any]]
     return target, out
 
 
-def runs_columns(folder: Path) -> dict[str, np.ndarray]:
-    """runs.csv as typed numpy columns (bool, int64, float64 with NaN for an empty cell,
-    text as object arrays)."""
-    header, body = _read_rows(folder / "runs.csv")
+def runs_columns(folder: Path, table: str = "runs") -> dict[str, np.ndarray]:
+    """A row table (runs.csv, sweep.csv) as typed numpy columns (bool, int64, float64
+    with NaN for an empty cell, uint64 seeds, text as object arrays)."""
+    header, body = _read_rows(folder / f"{table}.csv")
     cols = list(zip(*body, strict=True)) if body else [() for _ in header]
     out: dict[str, np.ndarray] = {}
     for name, values in zip(header, cols, strict=True):
@@ -217,8 +224,10 @@ def _check_source(run_dir: Path, to: str) -> None:
     has_ts = (run_dir / "timeseries.csv").is_file()
     if to == "csv-per-run" and not has_ts:
         raise RunDirError(f"{run_dir} has no timeseries.csv: no per-run CSV to write")
-    if not has_ts and not (run_dir / "runs.csv").is_file():
-        raise RunDirError(f"{run_dir} has no timeseries.csv or runs.csv: nothing to export")
+    if not has_ts and not any((run_dir / f"{t}.csv").is_file() for t in ROW_TABLES):
+        raise RunDirError(
+            f"{run_dir} has no timeseries.csv, runs.csv or sweep.csv: nothing to export"
+        )
 
 
 def _plan(run_dir: Path, to: str) -> dict[str, Any]:

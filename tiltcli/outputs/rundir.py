@@ -63,6 +63,8 @@ TILTCLI_FILES = frozenset(
         "corridor.png",
         "corridor.svg",
         "sweep.csv",
+        "sweep.parquet",
+        "sweep.mat",
         "sweep.json",
         "sweep.png",
         "sweep.svg",
