@@ -110,7 +110,8 @@ def plot_campaign(
         ax4.set_title("exceedance: peak thrust max(F1/F1max, F2/F2max)", fontsize=9)
         for ax in (ax1, ax2, ax3, ax4):
             ax.grid(alpha=0.3, which="both")
-        note = f"{len(rows)} runs" + (f", {diverged} diverged (exceed every x)" if diverged else "")
-        fig.suptitle(f"{title}\n{note}", parse_math=False)  # names are text, not mathtext
+        note = f"\n{diverged} of {len(rows)} runs diverged (they exceed every x)"
+        # names are text, not mathtext
+        fig.suptitle(f"{title}{note if diverged else ''}", parse_math=False)
         fig.savefig(png, format="png", dpi=120, metadata={"Software": None})
         fig.savefig(svg, format="svg", metadata={"Date": None})

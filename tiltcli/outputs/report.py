@@ -413,8 +413,8 @@ def _metrics_table(runs: Sequence[RunDirectory]) -> list[tuple[str, str, list[st
 
     flat = [flatten_metrics(r.metrics) if r.metrics else {} for r in runs]
     for f, r in zip(flat, runs, strict=True):
-        if campaign_stats(r) is not None:  # shown in the campaign's table
-            for k in [k for k in f if k.startswith("metrics.")]:
+        if campaign_stats(r) is not None:  # shown in the campaign's tables
+            for k in [k for k in f if k.startswith(("metrics.", "p_"))]:
                 del f[k]
         if _margin_source(r):  # shown in the margins table
             for k in [k for k in f if ".margins." in k or r.kind == "linearise"]:
