@@ -92,6 +92,59 @@ BackendOpt = Annotated[
 ]
 
 
+class TableFormat(str, enum.Enum):
+    """What a command prints on stdout: its table, or the same numbers as JSON."""
+
+    table = "table"
+    json = "json"
+
+
+TableFormatOpt = Annotated[
+    TableFormat,
+    typer.Option(
+        "--format",
+        "-f",
+        help="table: the table (default); json: strict JSON on stdout instead (the keys of "
+        "the files written, and run_directory), nothing else on stdout.",
+    ),
+]
+
+
+LabelOpt = Annotated[
+    str | None,
+    typer.Option(
+        "--label",
+        help="Name of this run in reports and overlays (run.json label; default: the "
+        "--set values given, e.g. 'mass_kg=13000').",
+    ),
+]
+
+
+def run_label(label: str | None, sets: list[str]) -> str | None:
+    """The run's label: ``--label``, else the ``--set`` values as ``key=value`` (the last
+    part of each dotted key), else None (reports then use the directory name)."""
+    if label is not None:
+        text = " ".join(label.split())
+        if not text:
+            raise UsageError("--label: give a non-empty name")
+        if len(text) > 80:
+            raise UsageError(f"--label: at most 80 characters (got {len(text)})")
+        return text
+    parts = []
+    for item in sets:
+        key, sep, value = item.partition("=")
+        if sep:
+            parts.append(f"{key.strip().rsplit('.', 1)[-1]}={shorten(value.strip(), 24)}")
+    return ", ".join(parts) or None
+
+
+def print_json(data: Any) -> None:
+    """``data`` as strict JSON on stdout (:func:`tiltcli.outputs.formats.dumps_json`)."""
+    from tiltcli.outputs.formats import dumps_json
+
+    typer.echo(dumps_json(data), nl=False)
+
+
 class EstimatorChoice(str, enum.Enum):
     """State feedback: the truth, or an EKF / UKF estimate from noisy sensors."""
 

@@ -20,6 +20,7 @@ from tiltcli.cli.common import (
     RunOptions,
     UsageError,
 )
+from tiltcli.cli.export import ParquetOpt, check_parquet, parquet_beside
 
 Severity = enum.StrEnum("Severity", ["light", "moderate", "severe"])
 Direction = enum.StrEnum("Direction", ["vertical", "horizontal"])
@@ -133,6 +134,8 @@ class _Output:
     quiet: bool
     report: bool
     sink: tuple[str, str | None] | None
+    parquet: bool = False
+    json: bool = False
 
 
 @common.run_command
@@ -165,6 +168,9 @@ def gust(
     report: ReportOpt = False,
     rerun: GustRerunOpt = None,
     rerun_url: RerunUrlOpt = None,
+    parquet: ParquetOpt = False,
+    format: common.TableFormatOpt = common.TableFormat.table,
+    label: common.LabelOpt = None,
 ) -> None:
     """Fly the conversion (or a step scenario) through a discrete 1-cosine gust
     (CS-25.341) or Dryden turbulence (MIL-F-8785C), one run or a Monte Carlo campaign
@@ -181,6 +187,10 @@ def gust(
     from tiltcli.config import load
 
     common.check_out(run)
+    check_parquet(parquet)
+    run_name = common.run_label(label, run.sets)
+    if parquet and max_gust:
+        raise UsageError("--parquet has no effect with --max-gust (it writes no run table)")
     request = _request(
         runs=runs,
         seed=seed,
@@ -207,8 +217,11 @@ def gust(
     spec = _spec(request, cfg, scn, dist, estimator_backend.value)
     _checked(request.check_run_index, spec.total_runs, spec.is_grid)
     ident = common.run_identity("gust", cfg, scn, disturbance=spec.disturbance, seed=seed)
+    if run_name is not None:
+        ident["label"] = run_name
     sink = (rerun.value, rerun_url) if rerun is not None else None
-    output = _Output(run, quiet, report, sink)
+    as_json = format is common.TableFormat.json
+    output = _Output(run, quiet or as_json, report, sink, parquet, as_json)
     if max_gust:
         _max_gust(cfg, scn, dist, ident, output)
     elif spec.total_runs == 1 or run_index is not None:
@@ -306,11 +319,14 @@ def _single(spec: Any, index: int, cfg: Any, scn: Any, ident: dict[str, Any], o:
         common.write_identity(rd, meta, to_toml(cfg, scn))
         columns = extra.get("columns") or {}
         rd.write_text("timeseries.csv", timeseries_csv([table], extra=columns))
+        parquet_beside(o.parquet, rd, [label])
         rd.write_json("metrics.json", row)
     if o.sink is not None:
         common.stream_to_rerun([table], [label], o.sink[0], o.sink[1], rd.path / "run.rrd", cfg)
-    common.finish(rd.path, o.report, o.quiet)
-    if not o.quiet:
+    common.finish(rd.path, o.report, o.quiet and not o.json)
+    if o.json:
+        common.print_json({"run_directory": str(rd.path), "metrics": row})
+    elif not o.quiet:
         _print_row(row, cfg.aircraft.name, rd.path)
     if row["status"] != "ok":
         typer.echo(f"diverged: {row['diverged_reason']}", err=True)
@@ -339,11 +355,15 @@ def _print_row(row: dict[str, Any], aircraft: str, path: Path) -> None:
     from rich.console import Console
     from rich.table import Table
 
+    from tiltcli.outputs.formats import unit_for
+
     table = Table(title=f"{aircraft}: gust run {row['run']}")
     table.add_column("metric")
+    table.add_column("unit")
     table.add_column("value", justify="right")
     for k, v in row.items():
-        table.add_row(k, "-" if v is None else (f"{v:.4g}" if isinstance(v, float) else str(v)))
+        text = "-" if v is None else (f"{v:.4g}" if isinstance(v, float) else str(v))
+        table.add_row(k, unit_for(k), text)
     console = Console()
     console.print(table)
     console.print(f"run directory: {path}")
@@ -373,14 +393,17 @@ def _campaign(
         meta = {**ident, "kind": "gust", "runs": [], "campaign_runs": total}
         common.write_identity(rd, meta, to_toml(cfg, scn))
         rd.write_text("runs.csv", rows_csv(rows, cols))
+        parquet_beside(o.parquet, rd)
         rd.write_json("summary.json", summary)
         rd.write_json("metrics.json", {k: v for k, v in summary.items() if k != "worst_runs"})
         title = f"{cfg.aircraft.name}: {total} runs, {_describe(spec)}"
         plot_campaign(rows, summary, title, rd.file("campaign.png"), rd.file("campaign.svg"))
         if o.sink is not None:
             _campaign_to_rerun(spec, o.sink, rd.file("rerun"), chunk_size, cfg, o.quiet)
-    common.finish(rd.path, o.report, o.quiet)
-    if not o.quiet:
+    common.finish(rd.path, o.report, o.quiet and not o.json)
+    if o.json:
+        common.print_json({"run_directory": str(rd.path), "summary": summary})
+    elif not o.quiet:
         _print_summary(summary, cfg.aircraft.name, rd.path)
     _verdict(rows, scn.kind)
 
@@ -478,10 +501,13 @@ def _print_summary(summary: dict[str, Any], aircraft: str, path: Path) -> None:
 
     console = Console()
     table = Table(title=f"{aircraft}: {summary['runs']} runs, seed {summary['seed']}")
-    for col in ("metric", "mean", "std", "p05", "p50", "p95", "max"):
-        table.add_column(col, justify="right" if col != "metric" else "left")
+    from tiltcli.outputs.formats import unit_for
+
+    for col in ("metric", "unit", "mean", "std", "p05", "p50", "p95", "max"):
+        table.add_column(col, justify="right" if col not in ("metric", "unit") else "left")
     for key, d in summary["metrics"].items():
-        table.add_row(key, *(f"{d[c]:.4g}" for c in ("mean", "std", "p05", "p50", "p95", "max")))
+        cells = (f"{d[c]:.4g}" for c in ("mean", "std", "p05", "p50", "p95", "max"))
+        table.add_row(key, unit_for(key) or "-", *cells)
     console.print(table)
 
     def pct(name: str) -> str:
@@ -520,6 +546,11 @@ def _max_gust(cfg: Any, scn: Any, dist: Any, ident: dict[str, Any], o: _Output) 
         rd.write_json("max_gust.json", result)
         rd.write_json("metrics.json", result)
     failed = result["max_amplitude_m_s"] is None
+    if o.json:
+        common.print_json({"run_directory": str(rd.path), "max_gust": result})
+        if failed:
+            raise typer.Exit(1)
+        return
     if o.quiet:
         typer.echo(str(rd.path))
         if failed:

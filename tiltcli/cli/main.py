@@ -102,6 +102,7 @@ def _register() -> None:
     app.command("gust")(gust)
     app.command("fault")(__import__("tiltcli.cli.fault", fromlist=["_"]).fault)
     app.command("linearise")(__import__("tiltcli.cli.linearise", fromlist=["_"]).linearise)
+    app.command("export")(__import__("tiltcli.cli.export", fromlist=["_"]).export)
 
 
 _register()

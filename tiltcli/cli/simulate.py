@@ -21,6 +21,7 @@ from tiltcli.cli.common import (
     RunOptions,
     UsageError,
 )
+from tiltcli.cli.export import ParquetOpt, check_parquet, parquet_beside
 
 app = typer.Typer(
     help="Fly the paper's simulations from one config-driven model: the helicopter and "
@@ -77,6 +78,9 @@ FLIGHT_OPTIONS = (
     ("estimator", EstimatorOpt, EstimatorChoice.none),
     ("estimator_backend", common.BackendOpt, common.BackendChoice.compiled),
     ("sensor_seed", SensorSeedOpt, 0),
+    ("parquet", ParquetOpt, False),
+    ("format", common.TableFormatOpt, common.TableFormat.table),
+    ("label", common.LabelOpt, None),
 )
 """The options of every ``simulate`` command after the run-directory ones."""
 
@@ -91,6 +95,8 @@ def _execute(kind: str, scenario_name: str, o: dict[str, Any]) -> None:
 
     run: RunOptions = o["run"]
     common.check_out(run)
+    check_parquet(o["parquet"])
+    label = common.run_label(o["label"], run.sets)
     overrides = list(run.sets)
     if o["model"] is ModelChoice.paper:
         overrides += [f'{k}="{v}"' for k, v in PAPER_MODEL]
@@ -115,9 +121,12 @@ def _execute(kind: str, scenario_name: str, o: dict[str, Any]) -> None:
     with common.open_run_dir(run, f"simulate-{scenario_name}") as rd:
         runs = [{"run": k, "label": lab} for k, lab in enumerate(flight.labels)]
         ident = common.run_identity(scenario.kind, config, scenario, runs=runs)
+        if label is not None:
+            ident["label"] = label
         common.write_identity(rd, ident, to_toml(config, scenario))
         extra = [c for c in flight.tables[0] if c.startswith("est_")]
         rd.write_text("timeseries.csv", timeseries_csv(flight.tables, extra=extra))
+        parquet_beside(o["parquet"], rd, flight.labels)
         rd.write_json("metrics.json", metrics)
     final = rd.path
     if o["rerun"] is not None:
@@ -125,11 +134,14 @@ def _execute(kind: str, scenario_name: str, o: dict[str, Any]) -> None:
         common.stream_to_rerun(
             flight.tables, flight.labels, mode, o["rerun_url"], final / "run.rrd", config
         )
+    as_json = o["format"] is common.TableFormat.json
     if o["report"]:
         from tiltcli.outputs.report import build_report
 
-        typer.echo(f"report: {build_report([final])}")
-    if o["quiet"]:
+        typer.echo(f"report: {build_report([final])}", err=as_json)
+    if as_json:
+        common.print_json({"run_directory": str(final), "metrics": metrics, "claims": claims})
+    elif o["quiet"]:
         typer.echo(str(final))
     else:
         _summary(metrics, claims, config.aircraft.name, scenario.name, final)
@@ -162,15 +174,19 @@ def _summary(
     from rich.markup import escape
     from rich.table import Table
 
+    from tiltcli.outputs.formats import unit_for
+
     table = Table(title=escape(f"{aircraft}: {scenario}"), show_header=True)
     table.add_column("metric")
+    table.add_column("unit")
     table.add_column("value", justify="right")
     for key, value in metrics.items():
         if isinstance(value, dict):
             for k2, v2 in value.items():
-                table.add_row(escape(f"{key}.{k2}"), escape(_fmt(v2)))
+                name = f"{key}.{k2}"
+                table.add_row(escape(name), escape(unit_for(name)), escape(_fmt(v2)))
         else:
-            table.add_row(escape(key), escape(_fmt(value)))
+            table.add_row(escape(key), escape(unit_for(key)), escape(_fmt(value)))
     console = Console()
     console.print(table)
     if claims:

@@ -9,6 +9,7 @@ import typer
 
 from tiltcli.cli import common
 from tiltcli.cli.common import QuietOpt, ReportOpt, RerunUrlOpt, RunOptions, UsageError
+from tiltcli.cli.export import ParquetOpt, check_parquet, parquet_beside
 
 app = typer.Typer(help="Parameter studies flown as one batched engine call.", no_args_is_help=True)
 
@@ -50,6 +51,8 @@ def tilt_rate(
     rerun: SweepRerunOpt = None,
     rerun_url: RerunUrlOpt = None,
     report: ReportOpt = False,
+    format: common.TableFormatOpt = common.TableFormat.table,
+    parquet: ParquetOpt = False,
 ) -> None:
     """Fly the conversion at COUNT tilt-rate limits between --min and --max (paper 8.3) and
     name the fastest conversion that keeps both thrust groups within their limits.
@@ -69,6 +72,7 @@ def tilt_rate(
 
     common.check_rerun_mode(rerun)
     common.check_out(run)
+    check_parquet(parquet)
     try:
         validate_sweep(rate_min, rate_max, count)
     except ValueError as exc:
@@ -84,6 +88,7 @@ def tilt_rate(
         }
         common.write_identity(rd, ident, to_toml(cfg, scenario))
         rd.write_text("sweep.csv", rows_csv(result.rows, SWEEP_COLUMNS))
+        parquet_beside(parquet, rd)
         rd.write_json(
             "sweep.json",
             {"rows": result.rows, "fastest_within_limits": result.fastest_within_limits},
@@ -92,8 +97,17 @@ def tilt_rate(
         plot_tilt_rate_sweep(result.rows, title, rd.file("sweep.png"), rd.file("sweep.svg"))
         if rerun is not None and result.result is not None:
             _rates_to_rerun(result, rerun, rerun_url, rd.file("rerun"), cfg)
-    common.finish(rd.path, report, quiet)
-    if not quiet:
+    as_json = format is common.TableFormat.json
+    common.finish(rd.path, report, quiet and not as_json)
+    if as_json:
+        common.print_json(
+            {
+                "run_directory": str(rd.path),
+                "rows": result.rows,
+                "fastest_within_limits": result.fastest_within_limits,
+            }
+        )
+    elif not quiet:
         _print_table(result, cfg.aircraft.name, rd.path)
     if result.fastest_within_limits is None:
         typer.echo("verdict: no tilt rate converts within the limits", err=True)
@@ -119,8 +133,8 @@ def _print_table(result: Any, aircraft: str, path: Path) -> None:
     for c in (
         "tilt rate [deg/s]",
         "time [s]",
-        "peak F1",
-        "peak F2",
+        "peak F1 [-]",
+        "peak F2 [-]",
         "alt dev [m]",
         "pitch dev [deg]",
         "within",
