@@ -8,6 +8,11 @@ constants that numba freezes into it): any edit there starts a fresh cache, and 
 clone compiles once (about 20 s) and reuses it afterwards; edits to the CLI, the outputs
 or the config schema do not. The four most recently used directories are kept.
 ``NUMBA_CACHE_DIR`` set by the user wins.
+
+Other caches of derived results (the trims, :mod:`tiltcli.physics.trim`) live in a
+sub-directory of the same directory (:func:`side_cache_dir`), so they are pruned with it;
+their keys carry :func:`package_hash` too, for a user's ``NUMBA_CACHE_DIR``, which is
+not per source version.
 """
 
 from __future__ import annotations
@@ -20,6 +25,9 @@ from pathlib import Path
 
 KEEP = 4
 COMPILED = ("physics", "controllers", "sim", "estimation", "jit.py", "_numba_cache.py")
+PACKAGE_DIR = Path(__file__).parent
+
+_hashes: dict[Path, str] = {}
 
 
 def source_hash(package_dir: Path) -> str:
@@ -34,6 +42,24 @@ def source_hash(package_dir: Path) -> str:
         h.update(b"\0")
         h.update(path.read_bytes())
     return h.hexdigest()[:16]
+
+
+def package_hash(package_dir: Path = PACKAGE_DIR) -> str:
+    """:func:`source_hash` of ``package_dir`` (tiltcli itself by default), computed once
+    per process."""
+    if package_dir not in _hashes:
+        _hashes[package_dir] = source_hash(package_dir)
+    return _hashes[package_dir]
+
+
+def side_cache_dir(kind: str) -> Path | None:
+    """Directory ``<numba cache>/tiltcli-<kind>`` for another cache of derived results
+    (created on demand by the writer), next to the compiled code: tiltcli's per-source
+    directory, or the user's ``NUMBA_CACHE_DIR``; None when there is neither."""
+    root = os.environ.get("NUMBA_CACHE_DIR")
+    if not root:
+        return None
+    return Path(root) / f"tiltcli-{kind}"
 
 
 def cache_base() -> Path:
@@ -56,7 +82,8 @@ def configure(package_dir: Path) -> Path | None:
         return None
     try:
         base = cache_base()
-        target = base / f"numba-{source_hash(package_dir)}"
+        digest = _hashes[package_dir] = source_hash(package_dir)
+        target = base / f"numba-{digest}"
         target.mkdir(parents=True, exist_ok=True)
         os.utime(target)  # most recently used
         old = sorted(

@@ -2,15 +2,33 @@
 
 A trim is a state and thrust pair at which the accelerations of Eq. 4 vanish:
 udot = wdot = qdot = 0 (level, unaccelerated, no pitch acceleration), tilt steady.
+
+The hover, level and zero-pitch-speed trims are cached on disk (:func:`cached`), next to
+the compiled code (:func:`tiltcli._numba_cache.side_cache_dir`): a command whose trims
+were solved before imports neither scipy nor the residual's compiled code. The key is a
+SHA-256 of tiltcli's version, the hash of its compiled sources (this module included),
+the trim's kind and arguments and the whole resolved config, so any change to what a
+trim depends on misses the cache. Files are written atomically (a temporary file
+renamed); one that cannot be read or does not hold its own key and a valid value is
+ignored and the trim solved (and written) again.
 """
 
 from __future__ import annotations
 
+import hashlib
+import json
 import math
+import os
+import tempfile
+from collections.abc import Callable
 from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, TypeVar
 
 import numpy as np
 
+from tiltcli._numba_cache import package_hash, side_cache_dir
+from tiltcli._version import __version__
 from tiltcli.config.schema import Config
 from tiltcli.physics import params as P
 from tiltcli.physics.dynamics import derivatives
@@ -41,6 +59,106 @@ class Trim:
         return float(self.state[P.U])
 
 
+CACHE_KIND = "trims"
+"""Sub-directory name of the trim cache (:func:`tiltcli._numba_cache.side_cache_dir`)."""
+
+T = TypeVar("T", "Trim", float)
+_memo: dict[str, dict[str, Any]] = {}
+
+
+def cache_key(kind: str, config: Config, args: tuple[float, ...]) -> str:
+    """SHA-256 (hex) of everything a trim depends on: tiltcli's version and compiled
+    sources, the trim's kind and arguments, and the whole config."""
+    h = hashlib.sha256()
+    for part in (__version__, package_hash(), kind, repr(tuple(map(float, args)))):
+        h.update(part.encode())
+        h.update(b"\0")
+    h.update(config.model_dump_json().encode())
+    return h.hexdigest()
+
+
+def _encode(value: Trim | float) -> dict[str, Any]:
+    if isinstance(value, Trim):
+        return {
+            "state": [float(v) for v in value.state],
+            "f1_n": float(value.f1_n),
+            "f2_n": float(value.f2_n),
+            "residual": float(value.residual),
+        }
+    return {"value": float(value)}
+
+
+def _decode(data: dict[str, Any], like: type) -> Any:
+    """The value of a cache entry, or raise (KeyError, TypeError, ValueError)."""
+    if like is float:
+        out = float(data["value"])
+        if not math.isfinite(out):
+            raise ValueError("not finite")
+        return out
+    state = np.array(data["state"], dtype=float)
+    scalars = [float(data[k]) for k in ("f1_n", "f2_n", "residual")]
+    if state.shape != (P.N_STATE,) or not np.all(np.isfinite(state)):
+        raise ValueError("bad state")
+    if not all(math.isfinite(v) for v in scalars):
+        raise ValueError("not finite")
+    return Trim(state, *scalars)
+
+
+def _read(path: Path, key: str) -> dict[str, Any] | None:
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+    if not isinstance(data, dict) or data.get("key") != key:
+        return None
+    value = data.get("value")
+    return value if isinstance(value, dict) else None
+
+
+def _write(path: Path, key: str, value: dict[str, Any]) -> None:
+    """Write atomically (a temporary file in the same directory, renamed); a cache that
+    cannot be written is skipped."""
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".tmp-", suffix=".json")
+        try:
+            with os.fdopen(fd, "w") as fh:
+                json.dump({"key": key, "value": value}, fh)
+            os.replace(tmp, path)
+        except BaseException:
+            Path(tmp).unlink(missing_ok=True)
+            raise
+    except OSError:
+        pass
+
+
+def cached(
+    kind: str, config: Config, args: tuple[float, ...], like: type, solve: Callable[[], T]
+) -> T:
+    """The trim ``solve()`` from the cache (memory, then disk), or solved and stored.
+
+    ``like`` is the result's type (:class:`Trim` or float). An entry that does not decode
+    is solved again and overwritten."""
+    key = cache_key(kind, config, args)
+    directory = side_cache_dir(CACHE_KIND)
+    path = None if directory is None else directory / f"{key}.json"
+    for data in (_memo.get(key), None if path is None else _read(path, key)):
+        if data is None:
+            continue
+        try:
+            value = _decode(data, like)
+        except (KeyError, TypeError, ValueError):
+            continue
+        _memo[key] = data
+        return value
+    value = solve()
+    data = _encode(value)
+    _memo[key] = data
+    if path is not None:
+        _write(path, key, data)
+    return value
+
+
 def _state(altitude_m: float, speed_m_s: float, theta: float, tau: float) -> np.ndarray:
     s = np.zeros(P.N_STATE)
     s[P.Z], s[P.U], s[P.THETA], s[P.TAU] = -altitude_m, speed_m_s, theta, tau
@@ -55,7 +173,12 @@ def _accel(p: np.ndarray, state: np.ndarray, f1: float, f2: float) -> np.ndarray
 
 
 def trim_hover(config: Config, altitude_m: float) -> Trim:
-    """Hover at tilt 90 deg, pitch 0: F1 + F2 = W and F1 g = F2 h (paper 2.5)."""
+    """Hover at tilt 90 deg, pitch 0: F1 + F2 = W and F1 g = F2 h (paper 2.5); cached
+    (:func:`cached`)."""
+    return cached("hover", config, (altitude_m,), Trim, lambda: _trim_hover(config, altitude_m))
+
+
+def _trim_hover(config: Config, altitude_m: float) -> Trim:
     p = P.pack(config)
     state = _state(altitude_m, 0.0, 0.0, math.pi / 2)
     g, h = lever_arms(math.pi / 2, p)
@@ -74,7 +197,13 @@ def _solve(fun, x0: np.ndarray, what: str, tol: float = 1e-8) -> np.ndarray:
 
 
 def trim_level(config: Config, speed_m_s: float, altitude_m: float, tilt_deg: float = 0.0) -> Trim:
-    """Level unaccelerated flight at ``speed_m_s`` and fixed tilt: solve pitch, F1, F2."""
+    """Level unaccelerated flight at ``speed_m_s`` and fixed tilt: solve pitch, F1, F2;
+    cached (:func:`cached`)."""
+    args = (speed_m_s, altitude_m, tilt_deg)
+    return cached("level", config, args, Trim, lambda: _trim_level(config, *args))
+
+
+def _trim_level(config: Config, speed_m_s: float, altitude_m: float, tilt_deg: float) -> Trim:
     p = P.pack(config)
     tau = math.radians(tilt_deg)
     w = config.aircraft.weight_n
@@ -128,11 +257,18 @@ def trim_free_tilt(
 
 def zero_pitch_trim_speed(config: Config, altitude_m: float) -> float:
     """Aeroplane-mode speed [m/s] at which level flight trims with pitch 0 (the paper's
-    single trim point, section 4.5): the end speed of the conversion."""
+    single trim point, section 4.5): the end speed of the conversion; cached
+    (:func:`cached`)."""
+    return cached(
+        "zero-pitch-speed", config, (altitude_m,), float, lambda: _zero_pitch(config, altitude_m)
+    )
+
+
+def _zero_pitch(config: Config, altitude_m: float) -> float:
     from scipy.optimize import brentq
 
     def f(v: float) -> float:
-        return trim_level(config, v, altitude_m).theta_deg
+        return _trim_level(config, v, altitude_m, 0.0).theta_deg
 
     v_lo, v_hi = 20.0, 2.0 * config.aircraft.envelope.cruise_speed_m_s
     grid = np.linspace(v_lo, v_hi, 25)

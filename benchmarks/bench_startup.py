@@ -1,0 +1,113 @@
+"""Whole-process start-up benchmark: prints its figures (not a test).
+
+    python benchmarks/bench_startup.py [--repeat 5] [--no-imports]
+
+Each command runs as a fresh ``python -m tiltcli`` process (what a user pays: the
+interpreter, the imports, numba loading its cached engine, the work, the files), once as
+a warm-up (it fills the compile and trim caches) and then ``--repeat`` times; the median
+and the minimum are printed with the targets of issue #16. Then ``python -X importtime``
+of ``simulate transition`` is summarised: the cumulative import time of the heaviest
+top-level packages, and of numba's own start-up.
+
+Run it from a checkout (``PYTHONPATH`` = the checkout) or against the installed package;
+the environment (``NUMBA_CACHE_DIR``, ``NUMBA_NUM_THREADS``) is passed through. Timings
+on a shared machine are noisy: compare figures from the same run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import re
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from collections import defaultdict
+from pathlib import Path
+
+#: (label, arguments after ``python -m tiltcli``, target [s]); ``{out}`` is a fresh folder
+COMMANDS = (
+    ("--help", ["--help"], 0.15),
+    ("config show", ["config", "show"], None),
+    ("simulate transition", ["simulate", "transition", "--out", "{out}", "--quiet"], 0.5),
+    ("corridor", ["corridor", "--out", "{out}"], 0.8),
+    ("tune-check", ["tune-check"], 0.8),
+)
+
+
+def _run(args: list[str], scratch: Path, k: int) -> float:
+    out = scratch / f"run{k}"
+    argv = [sys.executable, "-m", "tiltcli", *[a.replace("{out}", str(out)) for a in args]]
+    t0 = time.perf_counter()
+    proc = subprocess.run(argv, capture_output=True, text=True)
+    dt = time.perf_counter() - t0
+    if proc.returncode not in (0, 1):
+        raise SystemExit(f"{' '.join(argv)} exited {proc.returncode}:\n{proc.stderr}")
+    return dt
+
+
+def whole_process(repeat: int) -> None:
+    """Median and minimum wall time of each command (after one warm-up run)."""
+    print(f"whole process, python -m tiltcli ..., median (min) of {repeat} after a warm-up:")
+    with tempfile.TemporaryDirectory(prefix="tiltcli-bench-") as tmp:
+        scratch = Path(tmp)
+        k = 0
+        for label, args, target in COMMANDS:
+            _run(args, scratch, k)
+            k += 1
+            times = []
+            for _ in range(repeat):
+                times.append(_run(args, scratch, k))
+                k += 1
+            med = statistics.median(times)
+            goal = "" if target is None else f"  (target <= {target:.2f} s)"
+            print(f"  {label:22s} {med:6.3f} s ({min(times):.3f}){goal}")
+
+
+def import_breakdown(top: int = 14) -> None:
+    """Cumulative import time of the heaviest modules of ``simulate transition``."""
+    with tempfile.TemporaryDirectory(prefix="tiltcli-bench-") as tmp:
+        argv = [sys.executable, "-X", "importtime", "-m", "tiltcli", "simulate", "transition"]
+        argv += ["--out", str(Path(tmp) / "run"), "--quiet"]
+        proc = subprocess.run(argv, capture_output=True, text=True)
+    cumulative: dict[str, int] = defaultdict(int)
+    pattern = re.compile(r"import time:\s+(\d+) \|\s+(\d+) \|( *)(\S+)")
+    for line in proc.stderr.splitlines():
+        m = pattern.match(line)
+        if m is None:
+            continue
+        name = m.group(4)
+        depth = len(m.group(3)) // 2
+        # a module imported first at depth <= 1 under the command: count it once
+        if depth <= 1 or name.startswith("tiltcli"):
+            cumulative[name] = max(cumulative[name], int(m.group(2)))
+    wanted = [
+        n for n in cumulative if "." not in n or n.startswith("tiltcli.") or n.startswith("scipy.")
+    ]
+    rows = sorted(wanted, key=lambda n: cumulative[n], reverse=True)[:top]
+    print("imports of simulate transition (python -X importtime, cumulative, one run):")
+    for name in rows:
+        print(f"  {name:40s} {cumulative[name] / 1e6:6.3f} s")
+    has_scipy = any(n == "scipy.optimize" for n in cumulative)
+    print(f"  scipy.optimize imported: {'yes' if has_scipy else 'no'}")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--repeat", type=int, default=5)
+    parser.add_argument("--no-imports", action="store_true", help="skip the import breakdown")
+    args = parser.parse_args()
+    try:
+        load = os.getloadavg()[0]
+        print(f"load average (1 min) at start: {load:.2f} on {os.cpu_count()} cores")
+    except OSError:
+        pass
+    whole_process(args.repeat)
+    if not args.no_imports:
+        import_breakdown()
+
+
+if __name__ == "__main__":
+    main()
