@@ -21,6 +21,16 @@ machine, one 60 s conversion per run, compile excluded:
 
 numba's on-disk cache does not notice edits in the functions a cached function calls or
 inlines; :mod:`tiltcli._numba_cache` keys the cache directory by a hash of all sources.
+
+Loading from that cache (:func:`light_cache_loads`): before it reads a cached function,
+numba "refreshes" its compiler context, importing and registering every lowering and
+typing implementation it has (about 60 modules, numpy's, linalg's, the typed containers',
+the random generators'), which a compiled function read from disk does not use: it only
+needs the runtime (reference counting, allocation) linked. That refresh was the largest
+single cost of a cached ``tiltcli simulate transition`` (0.3 s of 1.3 s on a quiet
+machine; 0.8-1.5 s under load). So a cached load here initialises only the runtime; a
+load that fails for any reason falls back to numba's own (full refresh, then load), and
+any compilation still refreshes first (numba's compiler does so itself).
 """
 
 from __future__ import annotations
@@ -29,6 +39,7 @@ from collections.abc import Callable
 from typing import Any, TypeVar
 
 from numba import njit
+from numba.core import caching
 
 F = TypeVar("F", bound=Callable[..., Any])
 
@@ -42,3 +53,35 @@ def hot(fn: F | None = None, *, inline: bool = False) -> Any:
     if fn is None:
         return njit(**options)
     return njit(**options)(fn)
+
+
+def _light_load_overload(self: Any, sig: Any, target_context: Any) -> Any:
+    """``numba.core.caching.Cache.load_overload`` without the context refresh (the runtime
+    initialised instead); numba's own on any error."""
+    from numba.core.runtime import rtsys
+
+    try:
+        rtsys.initialize(target_context)
+        with self._guard_against_spurious_io_errors():
+            return self._load_overload(sig, target_context)
+    except Exception:
+        return _numba_load_overload(self, sig, target_context)
+
+
+_numba_load_overload = caching.Cache.load_overload
+
+
+def light_cache_loads() -> bool:
+    """Install :func:`_light_load_overload` (once); False when this numba's cache does not
+    have the methods it relies on (numba's own loading is then kept)."""
+    cache = caching.Cache
+    if cache.load_overload is _light_load_overload:
+        return True
+    needed = ("_load_overload", "_guard_against_spurious_io_errors")
+    if not all(hasattr(cache, name) for name in needed):
+        return False
+    cache.load_overload = _light_load_overload  # type: ignore[method-assign]
+    return True
+
+
+light_cache_loads()
