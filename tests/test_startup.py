@@ -34,7 +34,7 @@ def _no_solver(monkeypatch: pytest.MonkeyPatch) -> None:
     def fail(*args, **kwargs):
         raise AssertionError("solved although cached")
 
-    for name in ("_trim_level", "_trim_hover", "_zero_pitch"):
+    for name in ("_trim_level", "_trim_hover", "_zero_pitch", "_trim_free_tilt"):
         monkeypatch.setattr(TR, name, fail)
 
 
@@ -55,6 +55,19 @@ def test_cached_trims_equal_solved_ones(trim_cache: Path, config, monkeypatch):
             assert abs(getattr(got, name) - getattr(want, name)) <= 1e-12 * max(
                 1.0, abs(getattr(want, name))
             )
+
+
+def test_free_tilt_trims_and_their_failures_are_cached(trim_cache: Path, config, monkeypatch):
+    solved = TR.trim_free_tilt(config, 40.0, 0.0, 2.0)
+    with pytest.raises(TR.TrimError) as failed:
+        TR.trim_free_tilt(config, 400.0, 0.0, 2.0)  # far past the power limit: no trim
+    monkeypatch.setattr(TR, "_memo", {})
+    _no_solver(monkeypatch)
+    again = TR.trim_free_tilt(config, 40.0, 0.0, 2.0)
+    np.testing.assert_array_equal(again.state, solved.state)
+    with pytest.raises(TR.TrimError) as cached_failure:
+        TR.trim_free_tilt(config, 400.0, 0.0, 2.0)
+    assert str(cached_failure.value) == str(failed.value)
 
 
 def test_a_changed_config_or_argument_misses_the_cache(trim_cache: Path, config, monkeypatch):
@@ -132,3 +145,28 @@ def test_commands_that_do_not_fly_do_not_import_numba(tmp_path: Path, args: list
     modules = _imports(args, tmp_path)
     assert "typer" in modules
     assert not {"numba", "scipy", "matplotlib"} & modules
+
+
+def test_timeseries_csv_bytes_equal_formatting_each_value():
+    """The row-at-a-time formatting writes what formatting each value with ``%.10g``
+    writes, including NaN, infinities, -0.0, integers and extreme magnitudes."""
+    from tiltcli.outputs.formats import NUMERIC_NAMES, timeseries_csv
+
+    rng = np.random.default_rng(16)
+    special = np.array([np.nan, np.inf, -np.inf, -0.0, 0.0, 1.0, 123456789012.0, 1e-300, 5e-324])
+    tables = []
+    for n in (7, 3):
+        tb = {c: rng.normal(size=n) * 10.0 ** rng.integers(-12, 12, size=n) for c in NUMERIC_NAMES}
+        tb[NUMERIC_NAMES[1]][: min(n, special.size)] = special[:n]
+        tb[NUMERIC_NAMES[2]] = np.arange(n)  # integers
+        tb["est_altitude_m"] = rng.normal(size=n)
+        tb["mode"] = np.array(["helicopter", "conversion", "aeroplane"] * 3)[:n]
+        tables.append(tb)
+    cols = [*NUMERIC_NAMES, "est_altitude_m"]
+    lines = [",".join(["run", *cols, "mode"])]
+    for k, tb in enumerate(tables):
+        for i in range(len(tb["mode"])):
+            values = [format(float(tb[c][i]), ".10g") for c in cols]
+            cells = [str(k), *values, str(tb["mode"][i])]
+            lines.append(",".join(cells))
+    assert timeseries_csv(tables, extra=["est_altitude_m"]) == "\n".join(lines) + "\n"

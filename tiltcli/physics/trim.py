@@ -89,7 +89,10 @@ def _encode(value: Trim | float) -> dict[str, Any]:
 
 
 def _decode(data: dict[str, Any], like: type) -> Any:
-    """The value of a cache entry, or raise (KeyError, TypeError, ValueError)."""
+    """The value of a cache entry, or raise (KeyError, TypeError, ValueError); an entry
+    that records a failed solve raises its :class:`TrimError` again."""
+    if "error" in data:
+        raise TrimError(str(data["error"]))
     if like is float:
         out = float(data["value"])
         if not math.isfinite(out):
@@ -137,8 +140,9 @@ def cached(
 ) -> T:
     """The trim ``solve()`` from the cache (memory, then disk), or solved and stored.
 
-    ``like`` is the result's type (:class:`Trim` or float). An entry that does not decode
-    is solved again and overwritten."""
+    ``like`` is the result's type (:class:`Trim` or float). A :class:`TrimError` of the
+    solve is stored too (the solve is deterministic) and raised again on a hit. An entry
+    that does not decode is solved again and overwritten."""
     key = cache_key(kind, config, args)
     directory = side_cache_dir(CACHE_KIND)
     path = None if directory is None else directory / f"{key}.json"
@@ -151,11 +155,18 @@ def cached(
             continue
         _memo[key] = data
         return value
-    value = solve()
-    data = _encode(value)
+    error: TrimError | None = None
+    try:
+        value = solve()
+        data = _encode(value)
+    except TrimError as exc:
+        error = exc
+        data = {"error": str(exc)}
     _memo[key] = data
     if path is not None:
         _write(path, key, data)
+    if error is not None:
+        raise error
     return value
 
 
@@ -223,7 +234,13 @@ def _trim_level(config: Config, speed_m_s: float, altitude_m: float, tilt_deg: f
 def trim_free_tilt(
     config: Config, speed_m_s: float, altitude_m: float, pitch_deg: float = 0.0
 ) -> Trim:
-    """Steady level flight at ``speed_m_s`` with pitch fixed: solve tilt, F1, F2."""
+    """Steady level flight at ``speed_m_s`` with pitch fixed: solve tilt, F1, F2; cached
+    (:func:`cached`)."""
+    args = (speed_m_s, altitude_m, pitch_deg)
+    return cached("free-tilt", config, args, Trim, lambda: _trim_free_tilt(config, *args))
+
+
+def _trim_free_tilt(config: Config, speed_m_s: float, altitude_m: float, pitch_deg: float) -> Trim:
     p = P.pack(config)
     theta = math.radians(pitch_deg)
     w = config.aircraft.weight_n
