@@ -3,10 +3,18 @@
     python benchmarks/bench_engine.py
 
 Compile time is excluded (one warm-up call); figures are medians of repeated calls.
+
+The anchor (issue #16): :func:`minimal_flight`, a minimal numba model written for the
+comparison: a 3-DOF longitudinal rigid body (x, z, u, w, theta, q) with linear lift,
+quadratic drag and a pitch-damping moment, ISA density at every stage, RK4, and two PID
+loops (altitude on thrust, pitch on the thrust moment) at 100 Hz, 60 s, every sample
+recorded (time, state, commands). It is timed in the same run as one 60 s conversion of
+the engine on one thread (``NUMBA_NUM_THREADS=1`` to compare like with like).
 """
 
 from __future__ import annotations
 
+import math
 import statistics
 import subprocess
 import sys
@@ -14,17 +22,115 @@ import time
 
 import numpy as np
 from _timing import median_s
+from numba import njit
 
 from tiltcli.config import load
 from tiltcli.sim import scenarios as S
 
 
+@njit(cache=True)
+def _minimal_derivatives(s: np.ndarray, thrust: float, moment: float, out: np.ndarray) -> None:
+    mass, iyy, area, cla, cd0, k_ind = 12000.0, 156000.0, 56.3, 5.3, 0.02, 0.03
+    rho = 1.225 * math.exp(s[1] / 8500.0)  # density at the stage altitude -z
+    v2 = s[2] * s[2] + s[3] * s[3]
+    gamma = math.atan2(-s[3], s[2]) if v2 > 1e-9 else 0.0
+    alpha = s[4] - gamma
+    qbar = 0.5 * rho * v2
+    cl = 0.3 + cla * alpha
+    lift, drag = qbar * area * cl, qbar * area * (cd0 + k_ind * cl * cl)
+    sg, cg = math.sin(gamma), math.cos(gamma)
+    out[0], out[1] = s[2], s[3]
+    out[2] = (-drag * cg - lift * sg + thrust * math.cos(s[4])) / mass
+    out[3] = (-lift * cg + drag * sg - thrust * math.sin(s[4])) / mass + 9.80665
+    out[4] = s[5]
+    out[5] = (moment - 2.0e5 * s[5] - 1.0e5 * alpha) / iyy
+
+
+@njit(cache=True)
+def minimal_flight(n_steps: int, dt: float, out: np.ndarray) -> float:
+    """The anchor model (see the module doc): ``n_steps`` samples of ``dt`` into ``out``
+    [n_steps + 1, 10]; returns the final altitude [m]. Loops: speed on thrust (PI),
+    altitude on the pitch reference (PD), pitch on the moment (PID); a 10 m altitude step
+    at 5 s."""
+    s = np.zeros(6)
+    s[1], s[2], s[4] = -300.0, 80.0, 0.047
+    k = np.zeros((5, 6))
+    i_speed = i_pitch = 0.0
+    e_alt_prev = e_pitch_prev = 0.0
+    for n in range(n_steps + 1):
+        t = n * dt
+        alt_ref = 300.0 + (10.0 if t > 5.0 else 0.0)
+        e_speed = 80.0 - s[2]
+        i_speed += e_speed * dt
+        thrust = min(max(6000.0 + 3000.0 * e_speed + 300.0 * i_speed, 0.0), 1.5e5)
+        e_alt = alt_ref - (-s[1])
+        pitch_ref = 0.047 + min(max(0.004 * e_alt + 0.01 * (e_alt - e_alt_prev) / dt, -0.1), 0.1)
+        e_pitch = pitch_ref - s[4]
+        i_pitch += e_pitch * dt
+        moment = 4.0e6 * e_pitch + 1.0e5 * i_pitch + 1.5e6 * (e_pitch - e_pitch_prev) / dt
+        e_alt_prev, e_pitch_prev = e_alt, e_pitch
+        out[n, 0] = t
+        out[n, 1:7] = s
+        out[n, 7], out[n, 8], out[n, 9] = thrust, moment, alt_ref
+        if n == n_steps:
+            break
+        k1, k2, k3, k4, tmp = k[0], k[1], k[2], k[3], k[4]
+        _minimal_derivatives(s, thrust, moment, k1)
+        for i in range(6):
+            tmp[i] = s[i] + 0.5 * dt * k1[i]
+        _minimal_derivatives(tmp, thrust, moment, k2)
+        for i in range(6):
+            tmp[i] = s[i] + 0.5 * dt * k2[i]
+        _minimal_derivatives(tmp, thrust, moment, k3)
+        for i in range(6):
+            tmp[i] = s[i] + dt * k3[i]
+        _minimal_derivatives(tmp, thrust, moment, k4)
+        for i in range(6):
+            s[i] += dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+    return -s[1]
+
+
+def engine_against_minimal(config, batch, repeat: int = 21) -> None:
+    """One 60 s conversion through the engine (the compiled call only) against the
+    minimal model, interleaved, in the same run."""
+    from tiltcli.sim import engine as E
+    from tiltcli.sim import summary as SM
+
+    rate = config.control.rate_hz
+    out = np.empty((batch.n_steps + 1, 10))
+    inputs, sched = batch.inputs(), S.law_schedule(config, batch)
+    corr = SM.corridor_arrays(None)
+
+    def engine() -> None:
+        E.run_batch(inputs, sched, corr, S.new_recording(batch))
+
+    def minimal() -> None:
+        minimal_flight(batch.n_steps, 1.0 / rate, out)
+
+    engine(), minimal()  # compile or load
+    t_engine, t_minimal = [], []
+    for _ in range(repeat):
+        for fn, times in ((engine, t_engine), (minimal, t_minimal)):
+            t0 = time.perf_counter()
+            fn()
+            times.append(time.perf_counter() - t0)
+    e, m = statistics.median(t_engine), statistics.median(t_minimal)
+    alt = minimal_flight(batch.n_steps, 1.0 / rate, out)
+    print(
+        f"one 60 s conversion, engine call only: {e * 1e3:.2f} ms (min {min(t_engine) * 1e3:.2f}); "
+        f"minimal numba 3-DOF + RK4 + PID at {rate:.0f} Hz: {m * 1e3:.2f} ms "
+        f"(min {min(t_minimal) * 1e3:.2f}); ratio {e / m:.2f} (target <= 2); "
+        f"minimal model's final altitude {alt:.1f} m"
+    )
+
+
 def main() -> None:
     config, scenario = load(scenario="transition", overrides=["scenario.duration_s=60.0"])
     batch = S.build_batch(config, scenario)
+    engine_against_minimal(config, batch)
     t_one = median_s(lambda: S.run(config, batch))
     print(
-        f"one 60 s transition at {config.control.rate_hz:.0f} Hz control (RK4): "
+        f"one 60 s transition at {config.control.rate_hz:.0f} Hz control (RK4), S.run: "
         f"{t_one * 1e3:.2f} ms "
         f"(target <= 10 ms)"
     )

@@ -10,8 +10,12 @@ of ``simulate transition`` is summarised: the cumulative import time of the heav
 top-level packages, and of numba's own start-up.
 
 Run it from a checkout (``PYTHONPATH`` = the checkout) or against the installed package;
-the environment (``NUMBA_CACHE_DIR``, ``NUMBA_NUM_THREADS``) is passed through. Timings
-on a shared machine are noisy: compare figures from the same run.
+the environment (``NUMBA_CACHE_DIR``, ``NUMBA_NUM_THREADS``) is passed through, except
+``PYTHONDONTWRITEBYTECODE``, which is dropped (an installed package has its ``.pyc``
+files; without them every start compiles tiltcli's sources again, 20-60 ms) unless
+``--as-is``. Besides the wall time each figure gives the process's CPU time (user +
+system), which a loaded machine inflates less. Timings on a shared machine are noisy:
+compare figures from the same run.
 """
 
 from __future__ import annotations
@@ -19,6 +23,7 @@ from __future__ import annotations
 import argparse
 import os
 import re
+import resource
 import statistics
 import subprocess
 import sys
@@ -37,33 +42,50 @@ COMMANDS = (
 )
 
 
-def _run(args: list[str], scratch: Path, k: int) -> float:
+ENV = dict(os.environ)
+
+
+def _cpu() -> float:
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return usage.ru_utime + usage.ru_stime
+
+
+def _run(args: list[str], scratch: Path, k: int) -> tuple[float, float]:
+    """Wall and CPU time [s] of one ``python -m tiltcli ARGS`` process."""
     out = scratch / f"run{k}"
     argv = [sys.executable, "-m", "tiltcli", *[a.replace("{out}", str(out)) for a in args]]
-    t0 = time.perf_counter()
-    proc = subprocess.run(argv, capture_output=True, text=True)
-    dt = time.perf_counter() - t0
+    c0, t0 = _cpu(), time.perf_counter()
+    proc = subprocess.run(argv, capture_output=True, text=True, env=ENV, cwd=scratch)
+    dt, dc = time.perf_counter() - t0, _cpu() - c0
     if proc.returncode not in (0, 1):
         raise SystemExit(f"{' '.join(argv)} exited {proc.returncode}:\n{proc.stderr}")
-    return dt
+    return dt, dc
 
 
 def whole_process(repeat: int) -> None:
-    """Median and minimum wall time of each command (after one warm-up run)."""
-    print(f"whole process, python -m tiltcli ..., median (min) of {repeat} after a warm-up:")
+    """Median and minimum wall time, and median CPU time, of each command (after one
+    warm-up run)."""
+    print(
+        f"whole process, python -m tiltcli ..., after a warm-up, {repeat} runs: "
+        "wall median (min), CPU median"
+    )
     with tempfile.TemporaryDirectory(prefix="tiltcli-bench-") as tmp:
         scratch = Path(tmp)
         k = 0
         for label, args, target in COMMANDS:
             _run(args, scratch, k)
             k += 1
-            times = []
+            runs = []
             for _ in range(repeat):
-                times.append(_run(args, scratch, k))
+                runs.append(_run(args, scratch, k))
                 k += 1
-            med = statistics.median(times)
+            wall = [w for w, _ in runs]
+            cpu = statistics.median(c for _, c in runs)
             goal = "" if target is None else f"  (target <= {target:.2f} s)"
-            print(f"  {label:22s} {med:6.3f} s ({min(times):.3f}){goal}")
+            print(
+                f"  {label:22s} {statistics.median(wall):6.3f} s ({min(wall):.3f})  "
+                f"CPU {cpu:.3f} s{goal}"
+            )
 
 
 def import_breakdown(top: int = 14) -> None:
@@ -71,7 +93,7 @@ def import_breakdown(top: int = 14) -> None:
     with tempfile.TemporaryDirectory(prefix="tiltcli-bench-") as tmp:
         argv = [sys.executable, "-X", "importtime", "-m", "tiltcli", "simulate", "transition"]
         argv += ["--out", str(Path(tmp) / "run"), "--quiet"]
-        proc = subprocess.run(argv, capture_output=True, text=True)
+        proc = subprocess.run(argv, capture_output=True, text=True, env=ENV, cwd=tmp)
     cumulative: dict[str, int] = defaultdict(int)
     pattern = re.compile(r"import time:\s+(\d+) \|\s+(\d+) \|( *)(\S+)")
     for line in proc.stderr.splitlines():
@@ -79,7 +101,7 @@ def import_breakdown(top: int = 14) -> None:
         if m is None:
             continue
         name = m.group(4)
-        depth = len(m.group(3)) // 2
+        depth = (len(m.group(3)) - 1) // 2
         # a module imported first at depth <= 1 under the command: count it once
         if depth <= 1 or name.startswith("tiltcli"):
             cumulative[name] = max(cumulative[name], int(m.group(2)))
@@ -98,7 +120,16 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--repeat", type=int, default=5)
     parser.add_argument("--no-imports", action="store_true", help="skip the import breakdown")
+    parser.add_argument(
+        "--as-is", action="store_true", help="keep PYTHONDONTWRITEBYTECODE if it is set"
+    )
     args = parser.parse_args()
+    if not args.as_is:
+        ENV.pop("PYTHONDONTWRITEBYTECODE", None)
+    print(
+        "bytecode (.pyc) written: "
+        f"{'no (PYTHONDONTWRITEBYTECODE)' if 'PYTHONDONTWRITEBYTECODE' in ENV else 'yes'}"
+    )
     try:
         load = os.getloadavg()[0]
         print(f"load average (1 min) at start: {load:.2f} on {os.cpu_count()} cores")
