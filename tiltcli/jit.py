@@ -27,8 +27,10 @@ numba "refreshes" its compiler context, importing and registering every lowering
 typing implementation it has (about 60 modules, numpy's, linalg's, the typed containers',
 the random generators'), which a compiled function read from disk does not use: it only
 needs the runtime (reference counting, allocation) linked. That refresh was the largest
-single cost of a cached ``tiltcli simulate transition`` (0.3 s of 1.3 s on a quiet
-machine; 0.8-1.5 s under load). So a cached load here initialises only the runtime; a
+single cost of a cached ``tiltcli simulate transition`` (measured on this project's
+2-core machine: 0.32 s of 2.1 s profiled at load average 2-3, 1.5 s at load 5; the
+process's CPU time went from 1.45 to 1.1 s without it, at load 7, the same bytes
+written). So a cached load here initialises only the runtime; a
 load that fails for any reason falls back to numba's own (full refresh, then load), and
 any compilation still refreshes first (numba's compiler does so itself).
 """
