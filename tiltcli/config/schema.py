@@ -15,6 +15,8 @@ from pydantic import BaseModel, ConfigDict, Field, model_validator
 Pos = Annotated[float, Field(gt=0)]
 NonNeg = Annotated[float, Field(ge=0)]
 Tilt = Annotated[float, Field(ge=0, le=90)]
+#: a tilt the nacelles may reach past vertical (thrust aft of the mast: the V-22 goes to 97.5)
+WideTilt = Annotated[float, Field(ge=0, le=120)]
 Fraction = Annotated[float, Field(gt=0, le=1)]
 
 
@@ -96,7 +98,7 @@ class Propulsion(_Model):
 
 class TiltSystem(_Model):
     min_deg: Tilt
-    max_deg: Tilt
+    max_deg: WideTilt
     rate_max_deg_s: Pos
     servo_natural_frequency_rad_s: Pos
     servo_damping_ratio: Pos
@@ -207,6 +209,16 @@ class Control(_Model):
     back_pitch_for_speed_tilt_deg: Tilt
     back_handover_start_speed_m_s: Pos
     back_handover_end_speed_m_s: NonNeg
+    # the back-conversion's deceleration law (not in the paper): a planned deceleration
+    # profile, flown with tilt, pitch and thrust together (see controllers/law.py)
+    back_deceleration_m_s2: Annotated[float, Field(gt=0, le=10)] = 2.0
+    back_wingborne_deceleration_m_s2: Annotated[float, Field(gt=0, le=10)] = 0.5
+    back_wingborne_speed_m_s: Pos = 58.0
+    back_full_deceleration_speed_m_s: NonNeg = 45.0
+    back_jerk_m_s3: Annotated[float, Field(gt=0, le=20)] = 0.5
+    back_pitch_min_deg: Annotated[float, Field(ge=-30, le=0)] = -4.0
+    back_pitch_max_deg: Annotated[float, Field(ge=0, le=30)] = 10.0
+    back_handover_pitch_deg: Annotated[float, Field(ge=-10, le=20)] = 5.0
     gains: dict[Literal["helicopter", "aeroplane"], Gains]
     design_points: list[DesignPoint] = []
 
@@ -231,6 +243,11 @@ class Control(_Model):
                 "back_handover_end_speed_m_s must be below back_handover_start_speed_m_s "
                 f"(got {self.back_handover_end_speed_m_s} >= {self.back_handover_start_speed_m_s})"
             )
+        if not self.back_full_deceleration_speed_m_s < self.back_wingborne_speed_m_s:
+            raise ValueError(
+                "back_full_deceleration_speed_m_s must be below back_wingborne_speed_m_s "
+                f"(got {self.back_full_deceleration_speed_m_s} >= {self.back_wingborne_speed_m_s})"
+            )
         for dp in self.design_points:
             if not self.aeroplane_tilt_deg < dp.tilt_deg < self.helicopter_tilt_deg:
                 raise ValueError(
@@ -244,7 +261,7 @@ class Schedule(_Model):
     speed_m_s: list[NonNeg]
     tilt_deg: list[Tilt]
     back_speed_m_s: list[NonNeg]
-    back_tilt_deg: list[Tilt]
+    back_tilt_deg: list[WideTilt]
 
     @model_validator(mode="after")
     def _table(self) -> Schedule:
@@ -323,6 +340,20 @@ class Config(_Model):
     corridor: Corridor
     divergence: Divergence
     estimation: Estimation = Estimation()
+
+    @model_validator(mode="after")
+    def _tilt_limits(self) -> Config:
+        tl = self.aircraft.tilt
+        for name, tilts in (
+            ("schedule.tilt_deg", self.schedule.tilt_deg),
+            ("schedule.back_tilt_deg", self.schedule.back_tilt_deg),
+        ):
+            if max(tilts) > tl.max_deg or min(tilts) < tl.min_deg:
+                raise ValueError(
+                    f"{name} must lie within aircraft.tilt.min_deg .. max_deg "
+                    f"({tl.min_deg:g} .. {tl.max_deg:g}; got {min(tilts):g} .. {max(tilts):g})"
+                )
+        return self
 
 
 class Scenario(_Model):

@@ -61,8 +61,9 @@ from tiltcli.physics.propulsion import lever_arms
     CS_AREF,
     CS_BOOST,
     CS_BOOST_DOT_F,
-) = range(14)
-N_CS = 14
+    CS_BACK_ON,
+) = range(15)
+N_CS = 15
 
 # control structures (control.structure)
 ALTITUDE_THROUGH_PITCH, PAPER_STRUCTURE = 0, 1
@@ -200,8 +201,47 @@ def init_controller(cs: np.ndarray, state: np.ndarray, p: np.ndarray) -> None:
 @hot
 def tracked_speed(cs: np.ndarray, diag: np.ndarray, conversion: float, speed_ref: float) -> float:
     """The speed reference the loop tracks (recorded as speed_ref_m_s): the reference
-    model's during the forward conversion once the handover has begun."""
+    model's during the forward conversion once the handover has begun, the planned
+    deceleration's during the back-conversion."""
+    if conversion < 0.0 and cs[CS_BACK_ON] > 0.0:
+        return cs[CS_VREF]
     return cs[CS_VREF] if conversion > 0.0 and diag[D_LAMBDA] > 0.0 else speed_ref
+
+
+@hot
+def planned_deceleration(v_ref: float, p: np.ndarray) -> float:
+    """The back-conversion's planned deceleration [m/s^2, positive] at reference speed
+    ``v_ref`` [m/s]: ``back_wingborne_deceleration_m_s2`` above
+    ``back_wingborne_speed_m_s`` (nacelles below vertical, the wing carrying the weight:
+    only drag can brake), ``back_deceleration_m_s2`` below
+    ``back_full_deceleration_speed_m_s`` (nacelles past vertical, thrust aft), smoothstep
+    between; capped by sqrt(2 j v_ref) so it runs out at constant jerk j
+    (``back_jerk_m_s3``) as the reference reaches hover."""
+    s = (p[P.BACK_V_WB] - v_ref) / (p[P.BACK_V_WB] - p[P.BACK_V_FULL])
+    s = min(max(s, 0.0), 1.0)
+    s = s * s * (3.0 - 2.0 * s)
+    a = p[P.BACK_DECEL_WB] + s * (p[P.BACK_DECEL] - p[P.BACK_DECEL_WB])
+    return min(a, math.sqrt(2.0 * p[P.BACK_JERK] * max(v_ref, 0.0)))
+
+
+@hot
+def back_reference(cs: np.ndarray, u: float, p: np.ndarray) -> None:
+    """Advance the back-conversion's planned speed profile by one sample: started at the
+    measured speed with zero acceleration, its acceleration ``cs[CS_AREF]`` moves towards
+    -:func:`planned_deceleration` at no more than the jerk ``back_jerk_m_s3``, its speed
+    ``cs[CS_VREF]`` integrates it and stops at 0 (hover)."""
+    dt = p[P.DT_CTRL]
+    if cs[CS_BACK_ON] <= 0.0:
+        cs[CS_BACK_ON] = 1.0
+        cs[CS_VREF] = u
+        cs[CS_AREF] = 0.0
+    step = p[P.BACK_JERK] * dt
+    target = -planned_deceleration(cs[CS_VREF], p)
+    cs[CS_AREF] += min(max(target - cs[CS_AREF], -step), step)
+    cs[CS_VREF] += cs[CS_AREF] * dt
+    if cs[CS_VREF] <= 0.0:
+        cs[CS_VREF] = 0.0
+        cs[CS_AREF] = 0.0
 
 
 class Schedule(NamedTuple):
@@ -334,7 +374,9 @@ def speed_loop(
         accel_ff = cs[CS_AREF]
     if conversion < 0.0:
         kp_x, ki_x, kd_x = p[P.BACK_KP_X], p[P.BACK_KI_X], p[P.BACK_KD_X]
-        speed_error = min(max(speed_error, -p[P.BACK_EMAX]), p[P.BACK_EMAX])
+        back_reference(cs, u, p)
+        speed_error = min(max(cs[CS_VREF] - u, -p[P.BACK_EMAX]), p[P.BACK_EMAX])
+        accel_ff = cs[CS_AREF]
     error_rate = 0.0
     if p[P.STRUCTURE] == PAPER_STRUCTURE and conversion >= 0.0:
         speed_error += boost
@@ -434,6 +476,73 @@ def thrust_demand(
 
 
 @hot
+def back_thrust_demand(
+    meas: np.ndarray,
+    a_h: float,
+    a_x: float,
+    lam: float,
+    hdot_filtered: float,
+    fxa: float,
+    rho: float,
+    p: np.ndarray,
+) -> float:
+    """Back-conversion thrust magnitude: the thrust along the line phi = theta + tau
+    (past 90 deg: aft of vertical) that best meets both rows of Eq. 9, weighted by the
+    handover weight lambda (1 the horizontal row, 0 the vertical row)::
+
+        X = m a_x - F_LX,   Z = W + m a_h + F_LZ
+        T = argmin lam (T cos phi - X)^2 + (1 - lam) (T sin phi - Z)^2
+          = (lam X cos phi + (1 - lam) Z sin phi) / (lam cos^2 phi + (1 - lam) sin^2 phi)
+
+    lambda = 1 and 0 give the rows of :func:`thrust_demand` alone; between, the blend
+    stays well conditioned where the nacelles pass vertical (cos phi -> 0). The vertical
+    row carries the lift at the measured state, so as the wing unloads with the speed the
+    thrust rises in the same sample (the handover's feed-forward), the altitude loop
+    only trimming what the model misses. Floored at 0 (assumption 3)."""
+    theta, tau = meas[P.THETA], meas[P.TAU]
+    m = p[P.MASS]
+    phi = theta + tau
+    s, c = math.sin(phi), math.cos(phi)
+    _, fza_z, _, _, _ = aero_forces_rho(theta, meas[P.Q], meas[P.U], -hdot_filtered, rho, p)
+    x_row = m * a_x - fxa
+    z_row = m * p[P.GRAV] + m * a_h + fza_z
+    den = max(lam * c * c + (1.0 - lam) * s * s, 0.0025)
+    return max((lam * x_row * c + (1.0 - lam) * z_row * s) / den, 0.0)
+
+
+@hot
+def back_pitch_attitude(
+    meas: np.ndarray, cmd: Command, a_h: float, a_x: float, fxa: float, fza: float, p: np.ndarray
+) -> float:
+    """The helicopter side (lambda = 0) of the back-conversion's pitch command: the
+    planned handover attitude theta_h = theta_d + back_handover_pitch_deg while the wing
+    carries the weight, moving to speed through the thrust's direction as the rotors take
+    it over (as a helicopter flies speed):
+
+        Z = W + m a_h + F_LZ          vertical thrust the rows ask for (lift included)
+        beta = atan(-(m a_x - F_LX) / max(Z, 0.3 W))   thrust lean behind the vertical
+        theta_s = beta - (tau - 90 deg)   the nacelles past vertical give part of it
+        theta = theta_h + r (theta_s - theta_h),  r = s(Z / W) s(tilt weight)
+
+    with s the smoothstep on [0, 1] and the tilt weight rising from
+    back_pitch_for_speed_tilt_deg to helicopter_tilt_deg. Holding the attitude while the
+    speed decays is the planned handover: the wing's lift falls with q at a fixed angle of
+    attack and the thrust's vertical row (lift at the measured state) rises with it, in
+    the same sample, not after an altitude error."""
+    tau = meas[P.TAU]
+    m = p[P.MASS]
+    weight = m * p[P.GRAV]
+    plan = cmd.pitch_rad + p[P.BACK_HANDOVER_PITCH]
+    w_ps = (tau - p[P.BACK_PITCH_TILT]) / max(p[P.TAU_HELI] - p[P.BACK_PITCH_TILT], 1e-6)
+    w_ps = min(max(w_ps, 0.0), 1.0)
+    z_row = weight + m * a_h + fza
+    r = min(max(z_row / weight, 0.0), 1.0)
+    r = r * r * (3.0 - 2.0 * r) * w_ps * w_ps * (3.0 - 2.0 * w_ps)
+    beta = math.atan(-(m * a_x - fxa) / max(z_row, 0.3 * weight))
+    return plan + r * (beta - (tau - 0.5 * math.pi) - plan)
+
+
+@hot
 def pitch_command(
     meas: np.ndarray,
     cmd: Command,
@@ -462,20 +571,20 @@ def pitch_command(
     theta, tau, u, w = meas[P.THETA], meas[P.TAU], meas[P.U], meas[P.W]
     m = p[P.MASS]
     weight = m * p[P.GRAV]
+    back = cmd.conversion < 0.0
     theta_cmd = cmd.pitch_rad
-    if cmd.conversion < 0.0 and tau > p[P.BACK_PITCH_TILT]:
-        w_ps = (tau - p[P.BACK_PITCH_TILT]) / max(p[P.TAU_HELI] - p[P.BACK_PITCH_TILT], 1e-6)
-        w_ps = min(w_ps, 1.0)
-        w_ps = w_ps * w_ps * (3.0 - 2.0 * w_ps)
-        vertical = max(weight + m * a_h + fza, 0.3 * weight)
-        theta_cmd = cmd.pitch_rad + w_ps * math.atan(-(m * a_x - fxa) / vertical)
+    if back:
+        theta_cmd = back_pitch_attitude(meas, cmd, a_h, a_x, fxa, fza, p)
+    base = theta_cmd
     if cmd.altitude_hold > 0.5 and lam > 0.0 and not paper_structure(cmd, p):
         _, fza_level, _, _, _ = aero_forces_rho(theta, meas[P.Q], u, 0.0, rho, p)
         lift_missing = weight + m * a_h + fza_level - thrust * math.sin(theta + tau)
         slope = lift_slope(0.5 * rho * (u * u + w * w), p)
         if slope > 1.0:
             d_alpha = lift_missing / slope
-            theta_cmd = cmd.pitch_rad + lam * (theta - cmd.pitch_rad) + d_alpha
+            theta_cmd = base + lam * (theta - base) + d_alpha
+    if back:
+        return min(max(theta_cmd, p[P.BACK_PITCH_MIN]), p[P.BACK_PITCH_MAX])
     lim = p[P.THETA_CMD_LIM]
     return min(max(theta_cmd, -lim), lim)
 
@@ -576,7 +685,10 @@ def control_step(
     a_x = speed_loop(cs, gains, meas[P.U], cmd.speed_m_s, lam, cmd.conversion, p, boost)
     a_x = _output(diag, D_SPEED_OUT, a_x, cmd, BROKEN_SPEED)
     fxa, fza, ma, _, _ = aero_forces_rho(meas[P.THETA], meas[P.Q], meas[P.U], meas[P.W], rho, p)
-    thrust = thrust_demand(meas, a_h, a_x, lam, cs[CS_HDOT_F], fxa, fza, rho, p)
+    if back:
+        thrust = back_thrust_demand(meas, a_h, a_x, lam, cs[CS_HDOT_F], fxa, rho, p)
+    else:
+        thrust = thrust_demand(meas, a_h, a_x, lam, cs[CS_HDOT_F], fxa, fza, rho, p)
     theta_cmd = pitch_command(meas, cmd, lam, thrust, a_h, a_x, fxa, fza, rho, p)
     qdd = _output(diag, D_PITCH_OUT, pitch_loop(cs, gains, meas, theta_cmd, p), cmd, BROKEN_PITCH)
     moment = moment_demand(qdd, meas, ma, tau_c, p)

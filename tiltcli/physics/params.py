@@ -95,8 +95,16 @@ N_INPUT = 8
     EXP_STALL_T,
     STRUCTURE,
     BOOST_LIM,
-) = range(67)
-N_PARAM = 67
+    BACK_DECEL,
+    BACK_DECEL_WB,
+    BACK_V_WB,
+    BACK_V_FULL,
+    BACK_JERK,
+    BACK_PITCH_MIN,
+    BACK_PITCH_MAX,
+    BACK_HANDOVER_PITCH,
+) = range(75)
+N_PARAM = 75
 
 # --- gains: 9 per set, order of Gains fields -------------------------------------
 GAIN_NAMES = (
@@ -186,6 +194,11 @@ def pack(config: Config) -> np.ndarray:
     p[VREF_WN] = c.speed_reference_bandwidth_rad_s
     p[STRUCTURE] = 1.0 if c.structure == "paper" else 0.0
     p[BOOST_LIM] = c.speed_demand_limit_m_s
+    p[BACK_DECEL], p[BACK_DECEL_WB] = c.back_deceleration_m_s2, c.back_wingborne_deceleration_m_s2
+    p[BACK_V_WB], p[BACK_V_FULL] = c.back_wingborne_speed_m_s, c.back_full_deceleration_speed_m_s
+    p[BACK_JERK] = c.back_jerk_m_s3
+    p[BACK_PITCH_MIN], p[BACK_PITCH_MAX] = rad(c.back_pitch_min_deg), rad(c.back_pitch_max_deg)
+    p[BACK_HANDOVER_PITCH] = rad(c.back_handover_pitch_deg)
     # e^{M alpha_stall} of each surface, precomputed for the stall blend (one exp per call)
     p[EXP_STALL_W] = math.exp(min(p[MSTALL] * p[ASTALL_W], 300.0))
     p[EXP_STALL_T] = math.exp(min(p[MSTALL] * p[ASTALL_T], 300.0))
