@@ -44,6 +44,16 @@ DeriveOpt = Annotated[
         "configured schedule leaving the corridor is then a warning, not an error.",
     ),
 ]
+Direction = enum.StrEnum("Direction", ["forward", "back"])
+DirectionOpt = Annotated[
+    Direction,
+    typer.Option(
+        "--direction",
+        help="forward: the conversion's corridor with [schedule]; back: the "
+        "back-conversion's (the same bounds for a decelerating aircraft, tilt to "
+        "aircraft.tilt.max_deg) with the back schedule, and the deceleration available.",
+    ),
+]
 AltitudeOpt = Annotated[
     float, typer.Option("--altitude-m", help="ISA altitude of the corridor in metres, 0-20000.")
 ]
@@ -56,6 +66,7 @@ def corridor(
     derive_schedule: DeriveOpt = None,
     altitude_m: AltitudeOpt = 0.0,
     report: ReportOpt = False,
+    direction: DirectionOpt = Direction.forward,
 ) -> None:
     """The conversion corridor (paper section 4, Figure 2): the (speed, tilt) region where
     the wing-stall (Eq. 5), maximum-power and velocity constraints hold with the safety
@@ -79,7 +90,10 @@ def corridor(
         cfg, _ = load(run.config, None, run.sets)
         if not (math.isfinite(altitude_m) and 0.0 <= altitude_m <= 20000.0):
             raise UsageError(f"--altitude-m must be within 0-20000 m (got {altitude_m})")
-        cor = phys.compute_corridor(cfg, altitude_m)
+        back = direction.value == "back"
+        if back and derive_schedule is not None:
+            raise UsageError("--derive-schedule derives the forward schedule only")
+        cor = phys.compute_corridor(cfg, altitude_m, direction="back" if back else "forward")
         try:
             phys.check_not_empty(cor, cfg)
         except ValueError as exc:
@@ -93,6 +107,9 @@ def corridor(
                 raise UsageError(str(exc)) from None
 
     data = corridor_json(cor, cfg, violations, derived)
+    data["direction"] = cor.direction
+    if back:
+        data["deceleration"] = deceleration_json(cfg, cor, altitude_m)
     with common.open_run_dir(run, "corridor") as rd:
         rd.write_json("corridor.json", data)
         common.write_identity(rd, common.run_identity("corridor", cfg, runs=[]), to_toml(cfg))
@@ -107,13 +124,40 @@ def corridor(
         typer.echo(dumps_json(data), nl=False)
         typer.echo(f"run directory: {final}", err=True)
     else:
-        _summary(cor, cfg, violations, final)
+        _summary(cor, cfg, violations, final, data.get("deceleration"))
     if derived is not None:
         block = schedule_toml(derived, derive_schedule or 0, cfg, altitude_m)
         typer.echo(block, err=format is Format.json, nl=False)
     if leaves:
         typer.echo(f"verdict: {_violation_text(violations)}", err=True)
         raise typer.Exit(1)
+
+
+def deceleration_json(cfg: Config, cor: Corridor, altitude_m: float) -> dict[str, Any]:
+    """The back corridor's deceleration table: the largest steady deceleration at each
+    speed (:func:`tiltcli.physics.corridor.deceleration_available`), the planned profile's
+    deceleration there (at that reference speed, before its jerk limit), and the least time
+    from the zero-pitch trim speed to hover the available deceleration allows."""
+    import numpy as np
+
+    from tiltcli.controllers.law import planned_deceleration
+    from tiltcli.physics import corridor as phys
+    from tiltcli.physics import params as P
+    from tiltcli.physics import trim as trim_mod
+
+    v_trim = trim_mod.zero_pitch_trim_speed(cfg, altitude_m)
+    speeds = np.append(np.arange(1.0, v_trim, 1.0), v_trim)
+    avail = phys.deceleration_available(cfg, speeds, altitude_m, cor)
+    p = P.pack(cfg)
+    p[P.BACK_JERK] = 1e9  # the profile's plateau, without the jerk-limited arrival
+    planned = [float(planned_deceleration(float(v), p)) for v in speeds]
+    return {
+        "speed_m_s": [float(v) for v in speeds],
+        "available_m_s2": phys.nan_to_none(avail),
+        "planned_m_s2": planned,
+        "trim_speed_m_s": float(v_trim),
+        "minimum_time_to_hover_s": phys.minimum_time_to_hover_s(speeds, avail),
+    }
 
 
 def _violation_text(violations: list[ScheduleViolation]) -> str:
@@ -181,14 +225,21 @@ def _fmt(value: float | None, unit: str, digits: int = 1) -> str:
     return f"{value:.{digits}f} {unit}"
 
 
-def _summary(cor: Corridor, cfg: Config, violations: list[ScheduleViolation], path: Path) -> None:
+def _summary(
+    cor: Corridor,
+    cfg: Config,
+    violations: list[ScheduleViolation],
+    path: Path,
+    decel: dict[str, Any] | None = None,
+) -> None:
     import numpy as np
     from rich.console import Console
     from rich.table import Table
 
     p = cor.parameters
     v, tau = cor.speed_m_s, cor.tilt_deg
-    table = Table(title=f"{cfg.aircraft.name}: conversion corridor", show_header=True)
+    what = "back-conversion corridor" if cor.direction == "back" else "conversion corridor"
+    table = Table(title=f"{cfg.aircraft.name}: {what}", show_header=True)
     table.add_column("quantity")
     table.add_column("value", justify="right")
     table.add_row(
@@ -224,6 +275,19 @@ def _summary(cor: Corridor, cfg: Config, violations: list[ScheduleViolation], pa
         else (f"no ({len(violations)} grid speeds, first {violations[0].speed_m_s:.1f} m/s)")
     )
     table.add_row("schedule inside", inside)
+    if decel is not None:
+        for speed, avail, plan in zip(
+            decel["speed_m_s"], decel["available_m_s2"], decel["planned_m_s2"], strict=True
+        ):
+            if round(speed) % 10 == 0 or speed == decel["speed_m_s"][-1]:
+                table.add_row(
+                    f"deceleration at {speed:.1f} m/s: available / planned",
+                    f"{_fmt(avail, 'm/s^2', 2)} / {plan:.2f} m/s^2",
+                )
+        table.add_row(
+            "least time to hover (available deceleration)",
+            _fmt(decel["minimum_time_to_hover_s"], "s"),
+        )
     console = Console()
     console.print(table)
     console.print(f"run directory: {path}", markup=False, highlight=False)

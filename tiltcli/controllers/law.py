@@ -229,7 +229,8 @@ def back_reference(cs: np.ndarray, u: float, p: np.ndarray) -> None:
     """Advance the back-conversion's planned speed profile by one sample: started at the
     measured speed with zero acceleration, its acceleration ``cs[CS_AREF]`` moves towards
     -:func:`planned_deceleration` at no more than the jerk ``back_jerk_m_s3``, its speed
-    ``cs[CS_VREF]`` integrates it and stops at 0 (hover)."""
+    ``cs[CS_VREF]`` integrates it, is held within back_speed_error_max_m_s below the
+    measured speed ``u`` and stops at 0 (hover)."""
     dt = p[P.DT_CTRL]
     if cs[CS_BACK_ON] <= 0.0:
         cs[CS_BACK_ON] = 1.0
@@ -239,6 +240,9 @@ def back_reference(cs: np.ndarray, u: float, p: np.ndarray) -> None:
     target = -planned_deceleration(cs[CS_VREF], p)
     cs[CS_AREF] += min(max(target - cs[CS_AREF], -step), step)
     cs[CS_VREF] += cs[CS_AREF] * dt
+    # the plan waits for an aircraft that cannot keep up: never more than the clipped
+    # error ahead, so its deceleration stays fed forward
+    cs[CS_VREF] = max(cs[CS_VREF], u - p[P.BACK_EMAX])
     if cs[CS_VREF] <= 0.0:
         cs[CS_VREF] = 0.0
         cs[CS_AREF] = 0.0

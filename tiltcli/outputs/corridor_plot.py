@@ -16,6 +16,23 @@ if TYPE_CHECKING:  # pragma: no cover
     from tiltcli.physics.corridor import Corridor
 
 Schedule = tuple[list[float], list[float]]
+#: a flown (airspeed [m/s], tilt [deg]) path
+Path2 = tuple[Any, Any]
+
+
+def _schedule(cor: Corridor, cfg: Config) -> Schedule:
+    """The configured schedule of the corridor's direction (the back one for a back
+    corridor)."""
+    sc = cfg.schedule
+    if getattr(cor, "direction", "forward") == "back":
+        return list(sc.back_speed_m_s), list(sc.back_tilt_deg)
+    return list(sc.speed_m_s), list(sc.tilt_deg)
+
+
+def _tilt_top(cor: Corridor) -> float:
+    """The top of the tilt grid [deg] (90, or aircraft.tilt.max_deg for a back corridor)."""
+    return max(90.0, float(cor.tilt_deg[-1]))
+
 
 _RC: dict[str, Any] = {
     "svg.hashsalt": "tiltcli-corridor",
@@ -122,9 +139,10 @@ def _draw_regions_and_lines(
     if has.any() and np.isfinite(v0) and v0 > v[has][-1]:
         trim_v, trim_t = np.append(v[has], v0), np.append(trim_t[has], 0.0)
     ax.plot(trim_v, trim_t, color=c["trim"], lw=1.2, ls="-.", zorder=5)
+    sched_v, sched_t = _schedule(cor, cfg)
     ax.plot(
-        list(cfg.schedule.speed_m_s),
-        list(cfg.schedule.tilt_deg),
+        sched_v,
+        sched_t,
         color=c["schedule"],
         lw=2.0,
         marker="o",
@@ -150,6 +168,7 @@ def draw_corridor(
     png_path: Path,
     svg_path: Path,
     derived: Schedule | None = None,
+    flown: Path2 | None = None,
 ) -> None:
     """Draw the corridor in the manner of the paper's Figure 2 (PNG and SVG).
 
@@ -169,16 +188,32 @@ def draw_corridor(
         zoom = fig.add_axes((0.075, 0.765, 0.63, 0.145), sharex=ax)
         _draw_regions_and_lines(zoom, cor, cfg, derived, main=False)
         _draw_regions_and_lines(ax, cor, cfg, derived, main=True)
-        _style_zoom(zoom)
+        if flown is not None:
+            for a, lw in ((ax, 1.6), (zoom, 1.2)):
+                a.plot(flown[0], flown[1], color="#111111", lw=lw, zorder=10)
+        _style_zoom(zoom, _tilt_top(cor), getattr(cor, "direction", "forward") == "back")
         ax.axhspan(
-            84.0, 90.0, xmin=0.0, xmax=1.0, fill=False, ec="#888888", lw=0.6, ls=":", zorder=9
+            84.0,
+            _tilt_top(cor),
+            xmin=0.0,
+            xmax=1.0,
+            fill=False,
+            ec="#888888",
+            lw=0.6,
+            ls=":",
+            zorder=9,
         )
         _draw_modes(ax, cor, cfg)
         _label_boundaries(ax, cor)
         _style_axes(ax, cor)
         _titles_and_note(fig, cor, cfg)
+        handles = _legend_handles(cor, derived)
+        if flown is not None:
+            from matplotlib.lines import Line2D
+
+            handles.append(Line2D([], [], color="#111111", lw=1.6, label="flown (airspeed, tilt)"))
         fig.legend(
-            handles=_legend_handles(cor, derived),
+            handles=handles,
             loc="upper left",
             bbox_to_anchor=(0.72, 0.91),
             frameon=False,
@@ -188,10 +223,18 @@ def draw_corridor(
         fig.savefig(svg_path, format="svg", metadata={"Date": None})
 
 
-def _style_zoom(zoom: Any) -> None:
-    """The zoom strip on the helicopter end (84-90 deg)."""
-    zoom.set_ylim(84.0, 90.6)
-    zoom.set_yticks([84, 86, 88, 90])
+def draw_flown_path(
+    cor: Corridor, cfg: Config, airspeed_m_s: Any, tilt_deg: Any, png_path: Path, svg_path: Path
+) -> None:
+    """The (airspeed, tilt) path a conversion flew over the corridor of its direction (the
+    paper's Figure 2 with the flight on it): :func:`draw_corridor` with ``flown``."""
+    draw_corridor(cor, cfg, png_path, svg_path, flown=(airspeed_m_s, tilt_deg))
+
+
+def _style_zoom(zoom: Any, top: float = 90.0, back: bool = False) -> None:
+    """The zoom strip on the helicopter end (84 deg to the top of the tilt grid)."""
+    zoom.set_ylim(84.0, top + 0.6)
+    zoom.set_yticks([t for t in (84, 86, 88, 90, 92, 94, 96, 98, 100) if t <= top + 0.6])
     zoom.tick_params(labelbottom=False, labelsize=7.5)
     zoom.set_ylabel("\u03c4 [deg]\n(zoom)", fontsize=8)
     zoom.grid(True, color="#dddddd", lw=0.5)
@@ -199,7 +242,10 @@ def _style_zoom(zoom: Any) -> None:
     zoom.text(
         0.01,
         0.06,
-        "max power: T_h = D / cos \u03c6 > T_eff above the purple line",
+        "back: the thrust holding altitude pushes faster than drag brakes (T_v cos \u03c6 > D) "
+        "left of the purple line"
+        if back
+        else "max power: T_h = D / cos \u03c6 > T_eff above the purple line",
         color=_COLORS["power"],
         fontsize=7.5,
         transform=zoom.transAxes,
@@ -321,8 +367,9 @@ def _style_axes(ax: Any, cor: Corridor) -> None:
     import numpy as np
 
     ax.set_xlim(0.0, float(cor.speed_m_s[-1]))
-    ax.set_ylim(-3.0, 95.0)
-    ax.set_yticks(np.arange(0, 91, 15))
+    top = _tilt_top(cor)
+    ax.set_ylim(-3.0, top + 5.0)
+    ax.set_yticks(np.arange(0, top + 0.1, 15))
     ax.set_xlabel("forward speed V [m/s]")
     ax.set_ylabel("tilt angle \u03c4 [deg] (90 = helicopter, 0 = aeroplane)")
     ax.grid(True, color="#dddddd", lw=0.6, zorder=-1)
@@ -333,8 +380,12 @@ def _titles_and_note(fig: Any, cor: Corridor, cfg: Config) -> None:
     """Title, subtitle (margin, pitch, altitude, density) and the parameter note."""
     p = cor.parameters
     name = cfg.aircraft.name.replace("$", r"\$")
-    fig.text(0.075, 0.985, f"{name}: conversion corridor (paper Figure 2)", fontsize=11,
-             va="top", ha="left")  # fmt: skip
+    what = (
+        "back-conversion corridor (decelerating)"
+        if getattr(cor, "direction", "forward") == "back"
+        else "conversion corridor (paper Figure 2)"
+    )
+    fig.text(0.075, 0.985, f"{name}: {what}", fontsize=11, va="top", ha="left")
     fig.text(
         0.075,
         0.955,
@@ -377,7 +428,15 @@ def _legend_handles(cor: Corridor, derived: Schedule | None) -> list[Any]:
         line(c["power"], "max power, no margin", 1.1, ls="--"),
         line(c["velocity"], "velocity constraint (4.4)"),
         line(c["trim"], f"trim line (level, pitch {p['design_pitch_deg']:g} deg)", 1.2, ls="-."),
-        line(c["schedule"], "tilt schedule [schedule] (5.1)", 2.0, marker="o", ms=4.5),
+        line(
+            c["schedule"],
+            "back tilt schedule [schedule]"
+            if getattr(cor, "direction", "forward") == "back"
+            else "tilt schedule [schedule] (5.1)",
+            2.0,
+            marker="o",
+            ms=4.5,
+        ),
     ]
     if derived is not None:
         handles.append(line(c["derived"], "derived schedule", 1.6, ls=":", marker="D", ms=3.5))

@@ -46,6 +46,7 @@ The trim line is ``trim_free_tilt`` (steady level flight, tilt free) at the desi
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 from typing import Any, Literal
@@ -129,6 +130,7 @@ class Corridor:
     altitude_m: float
     lift_model: str = "cl_max"
     parameters: dict[str, float] = field(default_factory=dict)
+    direction: str = "forward"
 
     @property
     def is_empty(self) -> bool:
@@ -324,6 +326,7 @@ class _Consts:
     theta_d_rad: float
     vmax_tilt_deg: np.ndarray
     vmax_speed_m_s: np.ndarray
+    back: bool = False
 
 
 def _stall_slack_n(c: _Consts, v: np.ndarray, phi: np.ndarray, margin: float) -> np.ndarray:
@@ -356,6 +359,11 @@ def _power_terms(
         t_h = np.where(
             drag <= 0.0, 0.0, np.where(co > 0.0, drag / np.where(co > 0, co, 1.0), np.inf)
         )
+    if c.back:
+        # decelerating: drag brakes, so the thrust need not balance it; instead the
+        # thrust that holds the altitude must not push the aircraft faster (its forward
+        # part T_v cos(phi) within the drag; aft of vertical it brakes too)
+        t_h = np.zeros_like(t_v)
     t_req = np.maximum(t_v, t_h)
     finite = np.isfinite(t_req)
     power = rotor_power_w(np.where(finite, t_req, 0.0), v, phi, c.rho, c.config)
@@ -364,6 +372,14 @@ def _power_terms(
     # T_h <= T_eff  <=>  phi <= acos(D / T_eff): an angle slack, linear in tau, so the
     # contour through the grid is exact even though T_h is singular at phi = 90 deg
     angle_slack = np.arccos(np.clip(drag / t_eff, 0.0, 1.0)) - phi
+    if c.back:
+        with np.errstate(invalid="ignore"):
+            push = np.where(finite, t_v * co, np.inf)
+        brakes = push <= drag
+        ok = ok & brakes
+        angle_slack = np.where(
+            np.isfinite(push), np.clip((drag - push) / c.weight_n, -1.0, 1.0), -1.0
+        )
     power_slack = np.where(t_req <= t_eff, 1.0 - power / p_eff, 1.0)  # else: the angle decides
     slack = np.maximum(np.minimum(angle_slack, power_slack), -1.0)
     return ok, slack, t_v <= t_eff
@@ -432,8 +448,16 @@ def compute_corridor(
     config: Config,
     altitude_m: float = 0.0,
     lift_model: Literal["cl_max", "design_pitch"] = "cl_max",
+    direction: Literal["forward", "back"] = "forward",
 ) -> Corridor:
     """The conversion corridor of ``config`` at ``altitude_m`` (paper section 4, Figure 2).
+
+    ``direction`` "back": the back-conversion's corridor, the same bounds evaluated for a
+    decelerating aircraft. The tilt grid runs to ``aircraft.tilt.max_deg`` (past 90 deg
+    the thrust points aft; the stall bound's T sin(phi) and the exact lever arms hold
+    there), at the forward grid's spacing; the power bound needs only the vertical
+    balance T_v (drag brakes, it is not balanced) and adds that the thrust holding the
+    altitude must not push the aircraft faster: T_v cos(phi) <= D.
 
     Parameters
     ----------
@@ -470,12 +494,19 @@ def compute_corridor(
         raise ValueError(f"altitude must be within 0-20000 m (got {altitude_m})")
     if lift_model not in ("cl_max", "design_pitch"):
         raise ValueError(f"lift_model must be 'cl_max' or 'design_pitch' (got {lift_model!r})")
+    if direction not in ("forward", "back"):
+        raise ValueError(f"direction must be 'forward' or 'back' (got {direction!r})")
     a, cc = config.aircraft, config.corridor
     margin = cc.safety_margin
     packed = params.pack(config)
     c, lift_coefficients = _constants(config, altitude_m, lift_model, packed)
     speed = np.linspace(0.0, cc.speed_max_m_s, cc.speed_points)
-    tilt = np.linspace(0.0, 90.0, cc.tilt_points)
+    tilt_end, n_tilt = 90.0, cc.tilt_points
+    if direction == "back":
+        c = dataclasses.replace(c, back=True)
+        tilt_end = max(90.0, a.tilt.max_deg)
+        n_tilt = round((cc.tilt_points - 1) * tilt_end / 90.0) + 1
+    tilt = np.linspace(0.0, tilt_end, n_tilt)
     drag = drag_n(config, speed, altitude_m, cc.design_pitch_deg, packed)
     lift = lift_n(config, speed, altitude_m, cc.design_pitch_deg, packed)
 
@@ -527,6 +558,7 @@ def compute_corridor(
         altitude_m=float(altitude_m),
         lift_model=lift_model,
         parameters=numbers,
+        direction=direction,
     )
 
 
@@ -703,8 +735,71 @@ def schedule_violations(
 
 
 def schedule_inside(corridor: Corridor, config: Config) -> list[ScheduleViolation]:
-    """Violations of the config's ``[schedule]`` (empty list: the schedule is inside)."""
-    return schedule_violations(corridor, config.schedule.speed_m_s, config.schedule.tilt_deg)
+    """Violations of the config's ``[schedule]`` (empty list: the schedule is inside): the
+    back schedule for a back corridor."""
+    sc = config.schedule
+    if corridor.direction == "back":
+        return schedule_violations(corridor, sc.back_speed_m_s, sc.back_tilt_deg)
+    return schedule_violations(corridor, sc.speed_m_s, sc.tilt_deg)
+
+
+def deceleration_available(
+    config: Config, speed_m_s: Any, altitude_m: float = 0.0, corridor: Corridor | None = None
+) -> np.ndarray:
+    """The largest steady deceleration [m/s^2] the back-conversion can fly at each speed
+    (level flight, Eq. 1-2): over tilts within the back corridor's safe range at that speed
+    (``corridor``, by default :func:`compute_corridor` with ``direction="back"``) and
+    pitch attitudes within control.back_pitch_min_deg .. back_pitch_max_deg (0.05 deg
+    steps), the wing short of stall, the thrust T = (W - L) / sin(phi) >= 0 holding the
+    altitude within T_eff = (1 - m) T_max, the deceleration is
+    -(T cos(phi) + F_LX) / m, phi = theta + tau. NaN where nothing is feasible. It sets
+    the planned profile's defaults (control.back_*deceleration*)."""
+    from tiltcli.physics.aero import aero_forces_rho
+
+    cor = (
+        corridor if corridor is not None else compute_corridor(config, altitude_m, direction="back")
+    )
+    p = params.pack(config)
+    rho = float(density_scalar(altitude_m))
+    c = config.control
+    pitches = np.radians(np.arange(c.back_pitch_min_deg, c.back_pitch_max_deg + 1e-9, 0.05))
+    weight, mass = config.aircraft.weight_n, config.aircraft.mass_kg
+    t_eff = (1.0 - config.corridor.safety_margin) * config.aircraft.max_thrust_total_n
+    stall = math.radians(config.aircraft.wing.alpha_stall_deg)
+    v_all = np.asarray(speed_m_s, float)
+    lo = np.interp(v_all, cor.speed_m_s, cor.tilt_min_deg)
+    hi = np.interp(v_all, cor.speed_m_s, cor.tilt_max_deg)
+    out = np.full(v_all.shape, np.nan)
+    for i, v in enumerate(v_all):
+        if not (np.isfinite(lo[i]) and np.isfinite(hi[i])):
+            continue
+        taus = np.radians(np.linspace(lo[i], min(hi[i], config.aircraft.tilt.max_deg), 41))
+        for th in pitches:
+            fxa, fza, _, _, alpha_w = aero_forces_rho(float(th), 0.0, float(v), 0.0, rho, p)
+            if alpha_w >= stall or weight + fza < 0.0:
+                continue
+            phi = th + taus
+            sin_phi = np.sin(phi)
+            up = sin_phi > 1e-3
+            thrust = np.where(up, (weight + fza) / np.where(up, sin_phi, 1.0), np.inf)
+            feasible = up & (thrust <= t_eff)
+            if feasible.any():
+                dec = -(thrust[feasible] * np.cos(phi[feasible]) + fxa) / mass
+                out[i] = np.nanmax([out[i], dec.max()])
+    return out
+
+
+def minimum_time_to_hover_s(speed_m_s: np.ndarray, decel_m_s2: np.ndarray) -> float:
+    """The time [s] to slow from the top of ``speed_m_s`` (ascending) to 0 flying the
+    deceleration ``decel_m_s2`` at each speed: the integral of dV / a (trapezoidal in
+    1/a); inf where a deceleration is missing or not positive. A lower bound on the time
+    to hover when ``decel_m_s2`` is :func:`deceleration_available`."""
+    v = np.asarray(speed_m_s, float)
+    a = np.asarray(decel_m_s2, float)
+    if np.any(~np.isfinite(a)) or np.any(a <= 0.0):
+        return math.inf
+    inv = 1.0 / a
+    return float(np.sum(0.5 * (inv[1:] + inv[:-1]) * np.diff(v)))
 
 
 def derive_schedule(

@@ -9,9 +9,10 @@ Three claim sets, one per kind of run; each judges only what that run's metrics 
     limits, never held at the limit) and the targets past the paper (no slower than the
     XV-15's 12.5 s, altitude deviation under 2 m, no thrust discontinuity).
 :data:`BACK_CONVERSION_CLAIMS` (aeroplane to hover; not in the paper)
-    Hover reached (airspeed under 1 m/s at the end, tilt within 0.5 deg of hover), the
-    paper's 10 m altitude bound, pitch excursion under 10 deg, thrust within the group
-    limits and never held there, no thrust discontinuity.
+    Hover reached (airspeed under 1 m/s at the end) within 40 s of the start (airspeed
+    under 1 m/s with the tilt within 0.5 deg of 90), altitude deviation under 5 m, pitch
+    between -5 and +12 deg, thrust within the group limits and never held there, no
+    thrust discontinuity.
 :data:`STEP_CLAIMS` (the helicopter and aeroplane step responses, paper 6.1)
     Each step settles within 2 % of the step by the end of the run; thrust never held
     at its limit.
@@ -29,7 +30,9 @@ from collections.abc import Mapping, Sequence
 from typing import Any, NamedTuple
 
 ALTITUDE_LIMIT_M = 10.0  # the paper's altitude bound (7.4)
-BACK_PITCH_LIMIT_DEG = 10.0  # past the paper: no bound for the back-conversion there
+BACK_ALTITUDE_LIMIT_M = 5.0  # the back-conversion (not in the paper): issue 15's targets
+BACK_PITCH_MAX_DEG, BACK_PITCH_MIN_DEG = 12.0, -5.0
+BACK_HOVER_TIME_S = 40.0
 HOVER_SPEED_M_S = 1.0  # "hover reached": airspeed under this at the end
 
 EXIT_OK, EXIT_CLAIM_FAILED, EXIT_BAD_INPUT, EXIT_DIVERGED = 0, 1, 2, 3
@@ -71,23 +74,20 @@ BACK_CONVERSION_CLAIMS: tuple[Claim, ...] = (
         "hover reached: airspeed under 1 m/s at the end of the run",
     ),
     Claim(
-        "transition_time_s",
-        "exists",
-        0.0,
-        "hover reached: tilt within 0.5 deg of hover (tilt-up completed)",
+        "time_to_hover_s",
+        "<=",
+        BACK_HOVER_TIME_S,
+        "past the paper: hover (airspeed under 1 m/s, tilt within 0.5 deg of 90) "
+        "within 40 s of the start",
     ),
     Claim(
         "max_altitude_deviation_m",
         "<",
-        ALTITUDE_LIMIT_M,
-        "paper 7.4 bound: altitude variation under 10 m",
+        BACK_ALTITUDE_LIMIT_M,
+        "past the paper: altitude deviation under 5 m",
     ),
-    Claim(
-        "max_pitch_deviation_deg",
-        "<",
-        BACK_PITCH_LIMIT_DEG,
-        "past the paper: pitch excursion under 10 deg",
-    ),
+    Claim("max_pitch_deg", "<=", BACK_PITCH_MAX_DEG, "past the paper: pitch at most +12 deg"),
+    Claim("min_pitch_deg", ">=", BACK_PITCH_MIN_DEG, "past the paper: pitch at least -5 deg"),
     Claim("peak_f1_ratio", "<=", 1.0, "F1 within its limit"),
     Claim("peak_f2_ratio", "<=", 1.0, "F2 within its limit"),
     Claim("f1_saturated_s", "<=", 0.0, "F1 never held at its limit (no clipped demand)"),
@@ -135,6 +135,8 @@ def _holds(value: object, op: str, target: float) -> bool:
     assert isinstance(value, int | float)
     if op == "exists":
         return True
+    if op == ">=":
+        return value >= target
     return value < target if op == "<" else value <= target
 
 

@@ -26,6 +26,30 @@ class Flight:
     ok: bool
 
 
+#: hover: airspeed under this [m/s] with the tilt within HOVER_TILT_BAND_DEG of 90 deg
+HOVER_SPEED_M_S, HOVER_TILT_BAND_DEG, HOVER_TILT_DEG = 1.0, 0.5, 90.0
+
+
+def back_metrics(table: dict[str, np.ndarray], start_s: float) -> dict[str, float | None]:
+    """The back-conversion's own metrics from its table: ``time_to_hover_s``, from the
+    start of the conversion to the first sample with the airspeed under 1 m/s and the tilt
+    within 0.5 deg of 90 deg (None: never), and the pitch range flown (``min_pitch_deg``,
+    ``max_pitch_deg``), both over the whole run; ``max_tilt_deg`` the largest tilt."""
+    t = np.asarray(table["time_s"], float)
+    air = np.asarray(table["airspeed_m_s"], float)
+    tilt = np.asarray(table["tilt_deg"], float)
+    pitch = np.asarray(table["pitch_deg"], float)
+    after = t >= start_s
+    hover = after & (air < HOVER_SPEED_M_S) & (np.abs(tilt - HOVER_TILT_DEG) <= HOVER_TILT_BAND_DEG)
+    idx = np.flatnonzero(hover)
+    return {
+        "time_to_hover_s": float(t[idx[0]] - start_s) if idx.size else None,
+        "min_pitch_deg": float(np.min(pitch)),
+        "max_pitch_deg": float(np.max(pitch)),
+        "max_tilt_deg": float(np.max(tilt)),
+    }
+
+
 def fly(
     config: Config,
     scenario: Scenario,
@@ -66,6 +90,8 @@ def fly(
         metrics = M.summarise_step(tables, scenario.step_time_s)
     else:
         metrics = M.result_metrics(result, 0, "transition")
+        if scenario.direction == "back":
+            metrics.update(back_metrics(tables[0], scenario.transition_start_s))
     metrics = {
         "status": "diverged" if failed else "ok",
         "diverged_reason": "; ".join(failed) or None,
