@@ -442,3 +442,41 @@ def _legend_handles(cor: Corridor, derived: Schedule | None) -> list[Any]:
         handles.append(line(c["derived"], "derived schedule", 1.6, ls=":", marker="D", ms=3.5))
     handles.append(line("#1a1a1a", "helicopter / aeroplane mode", 4.0, marker="*", ms=10))
     return handles
+
+
+def flown_path_plot(run: Any, columns: Any) -> Any:
+    """The report's figure of a conversion run: its flown (airspeed, tilt) path over the
+    corridor of its direction (``run.json`` ``direction``), computed from the run's own
+    ``config.toml`` at its starting altitude; a :class:`tiltcli.outputs.plots.Plot` (PNG),
+    or None when the run has no configuration or no airspeed and tilt columns."""
+    import base64
+    import tempfile
+
+    import numpy as np
+
+    from tiltcli.config import load
+    from tiltcli.outputs.plots import Plot
+    from tiltcli.physics.corridor import compute_corridor
+
+    cfg_path = Path(run.path) / "config.toml"
+    if not cfg_path.is_file() or "airspeed_m_s" not in columns or "tilt_deg" not in columns:
+        return None
+    direction = "back" if run.meta.get("direction") == "back" else "forward"
+    try:
+        cfg, _ = load(cfg_path, None, [])
+    except (ValueError, OSError):
+        return None
+    alt = np.asarray(columns.get("altitude_m", [0.0]), float)
+    altitude = float(min(max(alt[0] if alt.size and np.isfinite(alt[0]) else 0.0, 0.0), 20000.0))
+    cor = compute_corridor(cfg, altitude, direction=direction)
+    with tempfile.TemporaryDirectory() as tmp:
+        png, svg = Path(tmp) / "flown.png", Path(tmp) / "flown.svg"
+        draw_flown_path(cor, cfg, columns["airspeed_m_s"], columns["tilt_deg"], png, svg)
+        data = base64.b64encode(png.read_bytes()).decode("ascii")
+    what = "back-conversion" if direction == "back" else "conversion"
+    return Plot(
+        key="flown-corridor",
+        title=f"Flown (airspeed, tilt) path over the {what} corridor ({altitude:g} m)",
+        fmt="png",
+        content=data,
+    )

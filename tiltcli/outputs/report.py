@@ -350,6 +350,12 @@ def _plots(runs: Sequence[RunDirectory]) -> tuple[list[Any], list[str], str]:
         p = plots.corridor_plot(corridor, traces)
         if p is not None:
             out.append(p)
+    if len(runs) == 1 and traces and runs[0].kind == "transition" and corridor is None:
+        from tiltcli.outputs.corridor_plot import flown_path_plot  # the flown path (issue 15)
+
+        p = flown_path_plot(runs[0], traces[0].columns)
+        if p is not None:
+            out.append(p)
     if len(runs) == 1 and traces and runs[0].kind == "transition":
         first = traces[0]
         t = np.asarray(first.columns["time_s"], dtype=np.float64)
