@@ -45,14 +45,22 @@ def test_forward_claims_pass_and_a_clipped_group_fails():
 
 def test_back_conversion_has_its_own_claims():
     back = {**FORWARD_OK, "transition_time_s": 76.6, "max_pitch_deviation_deg": 5.7}
-    back["final_airspeed_m_s"] = 0.003
+    back.update(
+        final_airspeed_m_s=0.003, time_to_hover_s=35.0, min_pitch_deg=-3.0, max_pitch_deg=9.0
+    )
     rows = CL.judge(back, "transition", "back")
     assert all(r["pass"] for r in rows), rows  # 76.6 s and 5.7 deg are not forward claims
     assert not any("14 s" in str(r["claim"]) for r in rows)
     still_moving = CL.judge({**back, "final_airspeed_m_s": 3.0}, "transition", "back")
     assert [r["metric"] for r in still_moving if not r["pass"]] == ["final_airspeed_m_s"]
-    never_tilted = CL.judge({**back, "transition_time_s": None}, "transition", "back")
-    assert [r["metric"] for r in never_tilted if not r["pass"]] == ["transition_time_s"]
+    never_hover = CL.judge({**back, "time_to_hover_s": None}, "transition", "back")
+    assert [r["metric"] for r in never_hover if not r["pass"]] == ["time_to_hover_s"]
+    slow = CL.judge({**back, "time_to_hover_s": 40.5}, "transition", "back")
+    assert [r["metric"] for r in slow if not r["pass"]] == ["time_to_hover_s"]
+    nose_down = CL.judge({**back, "min_pitch_deg": -5.1}, "transition", "back")
+    assert [r["metric"] for r in nose_down if not r["pass"]] == ["min_pitch_deg"]
+    dip = CL.judge({**back, "max_altitude_deviation_m": 5.0}, "transition", "back")
+    assert [r["metric"] for r in dip if not r["pass"]] == ["max_altitude_deviation_m"]
 
 
 def test_step_claims_read_nested_metrics():

@@ -43,12 +43,15 @@ def test_shipped_schedule_closed_loop_is_stable_by_both_verdicts():
     res = invoke("--format", "json")
     assert res.exit_code == 0
     closed = [e for e in json.loads(res.stdout) if e["kind"] == "closed-loop"]
-    assert [e["design_point"]["mode"] for e in closed] == [
+    forward = [e for e in closed if e["design_point"].get("direction") != "back"]
+    assert [e["design_point"]["mode"] for e in forward] == [
         "helicopter",
         "transition",
         "transition",
         "aeroplane",
     ]
+    back = [e["design_point"] for e in closed if e["design_point"].get("direction") == "back"]
+    assert len(back) >= 4 and max(d["tilt_deg"] for d in back) > 90.0  # issue 15
     for e in closed:
         assert e["stable"] and e["verdicts_agree"]
         assert e["spectral_radius"] < 1.0 and e["eigenvalues_outside_unit_circle"] == 0
@@ -284,6 +287,8 @@ def test_margins_section_in_table_and_json():
     entries = json.loads(res.stdout)
     closed = [e for e in entries if e["kind"] == "closed-loop"]
     assert closed
+    assert all("margins" not in e for e in closed if e["design_point"].get("direction"))
+    closed = [e for e in closed if e["design_point"].get("direction") != "back"]
     for e in closed:
         assert list(e["margins"]) == ["altitude", "speed", "pitch", "tilt"]
         for loop, m in e["margins"].items():

@@ -79,6 +79,8 @@ class DesignPoint:
     speed_m_s: float
     altitude_m: float
     nominal_speed_m_s: float | None = None
+    #: the law flown: +1 the forward conversion's, -1 the back-conversion's (issue 15)
+    direction: float = 1.0
 
 
 @dataclass
@@ -149,6 +151,8 @@ def closed_loop_map(config: Config, pt: DesignPoint):
     sample step (:func:`tiltcli.sim.step.sample_step`: control law, allocation and RK4
     plant exactly as the engine flies them) with the tilt loop holding the design tilt."""
     p = P.pack(config)
+    if pt.direction < 0.0:  # the back law about a steady trim: its planned profile held
+        p[P.BACK_DECEL] = p[P.BACK_DECEL_WB] = 0.0
     tr = _trim_at(config, pt)
     tau0 = tr.state[P.TAU]
     knot_tilt, knot_gains = P.gain_table(config)
@@ -161,7 +165,7 @@ def closed_loop_map(config: Config, pt: DesignPoint):
         ref_alt=np.full((1, 2), -tr.state[P.Z]),
         ref_theta=np.full((1, 2), tr.state[P.THETA]),
         ref_speed=np.full((1, 2), tr.state[P.U]),
-        conversion_dir=np.ones(1),
+        conversion_dir=np.array([pt.direction]),
         conversion_start_s=np.zeros(1),
         altitude_hold=np.ones(1),
         wind=np.zeros((1, 1, 2)),
@@ -175,6 +179,8 @@ def closed_loop_map(config: Config, pt: DesignPoint):
     ST.start_run(0, run, rs)
     cs0 = rs.cs.copy()
     cs0[law.CS_VREF] = tr.state[P.U]
+    if pt.direction < 0.0:
+        cs0[law.CS_BACK_ON] = 1.0
     corr = SM.corridor_arrays(None)
     rec = Recording(
         np.zeros((1, 2, COL.N_REC)),
@@ -197,6 +203,10 @@ def closed_loop_map(config: Config, pt: DesignPoint):
         rs.cs[list(CTRL_STATES)] = vec[n_plant:]
         rs.inputs[:] = 0.0
         ST.sample_step(0, 0, run, sched, corr, rs, rec, True, rs.state, 0.0, 0.0)
+        if pt.direction < 0.0:  # the back law's planned profile is a reference, held
+            rs.cs[law.CS_VREF], rs.cs[law.CS_AREF] = cs0[law.CS_VREF], cs0[law.CS_AREF]
+            if p[P.BACK_KI_X] == 0.0:  # an integrator of zero gain holds: not a mode
+                rs.cs[law.CS_IX] = cs0[law.CS_IX]
         return pack_vec(rs.state, rs.cs)
 
     return step, pack_vec(tr.state, cs0), names, dt, tr

@@ -210,15 +210,46 @@ def margins_entry(config: Config, pt: L.DesignPoint) -> dict[str, Any]:
     }
 
 
+def back_design_points(config: Config, altitude_m: float) -> list[L.DesignPoint]:
+    """The back-conversion's design points: every knot of the back schedule
+    (``schedule.back_speed_m_s`` / ``back_tilt_deg``) above 0 m/s where steady level
+    flight trims at that speed and tilt, flown with the back law (direction -1: its
+    airspeed handover, its pitch attitude and least-squares thrust, the back speed gains)
+    with the planned deceleration held at zero, so the trim is an equilibrium."""
+    from tiltcli.physics import trim as trim_mod
+
+    sc = config.schedule
+    pts = []
+    for v, tilt in zip(sc.back_speed_m_s, sc.back_tilt_deg, strict=True):
+        if v <= 0.0:
+            continue
+        try:
+            trim_mod.trim_level(config, float(v), altitude_m, float(tilt))
+        except trim_mod.TrimError:
+            continue
+        name = f"back {v:g} m/s, tilt {tilt:g} deg"
+        mode = "helicopter" if tilt >= config.control.helicopter_tilt_deg else "transition"
+        if tilt <= config.control.aeroplane_tilt_deg:
+            mode = "aeroplane"
+        pts.append(L.DesignPoint(name, mode, float(tilt), float(v), altitude_m, None, -1.0))
+    return pts
+
+
 def closed_loop_entries(
     config: Config, altitude_m: float, margins: bool = True
 ) -> list[dict[str, Any]]:
-    """The linearised sampled closed loop at every design point (with its loop margins)."""
+    """The linearised sampled closed loop at every design point (with its loop margins),
+    then at the back-conversion's design points (:func:`back_design_points`; loop
+    margins are computed for the forward law only, so none there)."""
     out = []
     for pt in L.design_points(config, altitude_m):
         entry = closed_loop_entry(L.linearise(config, pt))
         if margins:
             entry["margins"] = margins_entry(config, pt)
+        out.append(entry)
+    for pt in back_design_points(config, altitude_m):
+        entry = closed_loop_entry(L.linearise(config, pt))
+        entry["design_point"]["direction"] = "back"
         out.append(entry)
     return out
 
