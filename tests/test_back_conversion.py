@@ -42,7 +42,7 @@ def test_claims_met_on_the_default_config_but_the_40_s_hover(back):
     assert failed in ([], ["time_to_hover_s"]), rows
     m = flight.metrics
     assert m["max_altitude_deviation_m"] < 5.0
-    assert -5.0 <= m["min_pitch_deg"] and m["max_pitch_deg"] <= 12.0
+    assert m["min_pitch_deg"] >= -5.0 and m["max_pitch_deg"] <= 12.0
     assert m["f1_saturated_s"] == 0.0 and m["f2_saturated_s"] == 0.0
     assert m["max_thrust_step_ratio"] < 0.01
     assert m["time_to_hover_s"] is not None  # hover is reached, only later than 40 s

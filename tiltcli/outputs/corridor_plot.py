@@ -461,19 +461,19 @@ def flown_path_plot(run: Any, columns: Any) -> Any:
     cfg_path = Path(run.path) / "config.toml"
     if not cfg_path.is_file() or "airspeed_m_s" not in columns or "tilt_deg" not in columns:
         return None
-    direction = "back" if run.meta.get("direction") == "back" else "forward"
+    back = run.meta.get("direction") == "back"
     try:
         cfg, _ = load(cfg_path, None, [])
     except (ValueError, OSError):
         return None
     alt = np.asarray(columns.get("altitude_m", [0.0]), float)
     altitude = float(min(max(alt[0] if alt.size and np.isfinite(alt[0]) else 0.0, 0.0), 20000.0))
-    cor = compute_corridor(cfg, altitude, direction=direction)
+    cor = compute_corridor(cfg, altitude, direction="back" if back else "forward")
     with tempfile.TemporaryDirectory() as tmp:
         png, svg = Path(tmp) / "flown.png", Path(tmp) / "flown.svg"
         draw_flown_path(cor, cfg, columns["airspeed_m_s"], columns["tilt_deg"], png, svg)
         data = base64.b64encode(png.read_bytes()).decode("ascii")
-    what = "back-conversion" if direction == "back" else "conversion"
+    what = "back-conversion" if back else "conversion"
     return Plot(
         key="flown-corridor",
         title=f"Flown (airspeed, tilt) path over the {what} corridor ({altitude:g} m)",
