@@ -232,8 +232,9 @@ app.command("transition")(
     metrics.json with transition_time_s, max_altitude_deviation_m, max_pitch_deviation_deg,
     peak thrust ratios, the time each group was held at its limit, max_thrust_step_ratio.
     Claims: forward, the paper's (7.3-7.8) and the targets past it; back, hover reached
-    (airspeed under 1 m/s, tilt within 0.5 deg of hover), altitude within 10 m, pitch
-    within 10 deg, thrust within its limits and never held there, no thrust step.""",
+    (airspeed under 1 m/s, tilt within 0.5 deg of 90) within 40 s, altitude within 5 m,
+    pitch within -5..+12 deg, thrust within its limits and never held there, no thrust
+    step (back also writes time_to_hover_s, min/max_pitch_deg, max_tilt_deg).""",
         lambda o: "transition" if o["direction"] is Direction.forward else "back-transition",
         ("direction", DirectionOpt, Direction.forward),
     )

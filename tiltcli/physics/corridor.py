@@ -42,6 +42,14 @@ velocity constraint (paper 4.4)
     / ``max_speed_m_s`` (held beyond the table ends). No margin is applied.
 
 The trim line is ``trim_free_tilt`` (steady level flight, tilt free) at the design pitch.
+
+The back-conversion's corridor (``direction="back"``, issue 15) evaluates the same bounds
+for a decelerating aircraft. Its tilt grid runs to ``aircraft.tilt.max_deg`` (past 90 deg
+the thrust points aft; the stall bound's T sin(phi), the velocity table held past its end
+and the exact lever arms hold there), at the forward grid's spacing; the power bound needs
+only the vertical balance T_v (drag brakes, it is not balanced) and adds that the thrust
+holding the altitude must not push the aircraft faster: T_v cos(phi) <= D.
+:func:`deceleration_available` is the largest steady deceleration inside it.
 """
 
 from __future__ import annotations
@@ -450,14 +458,8 @@ def compute_corridor(
     lift_model: Literal["cl_max", "design_pitch"] = "cl_max",
     direction: Literal["forward", "back"] = "forward",
 ) -> Corridor:
-    """The conversion corridor of ``config`` at ``altitude_m`` (paper section 4, Figure 2).
-
-    ``direction`` "back": the back-conversion's corridor, the same bounds evaluated for a
-    decelerating aircraft. The tilt grid runs to ``aircraft.tilt.max_deg`` (past 90 deg
-    the thrust points aft; the stall bound's T sin(phi) and the exact lever arms hold
-    there), at the forward grid's spacing; the power bound needs only the vertical
-    balance T_v (drag brakes, it is not balanced) and adds that the thrust holding the
-    altitude must not push the aircraft faster: T_v cos(phi) <= D.
+    """The conversion corridor of ``config`` at ``altitude_m`` (paper section 4, Figure 2);
+    ``direction`` "back": the back-conversion's (module docstring).
 
     Parameters
     ----------
@@ -494,19 +496,12 @@ def compute_corridor(
         raise ValueError(f"altitude must be within 0-20000 m (got {altitude_m})")
     if lift_model not in ("cl_max", "design_pitch"):
         raise ValueError(f"lift_model must be 'cl_max' or 'design_pitch' (got {lift_model!r})")
-    if direction not in ("forward", "back"):
-        raise ValueError(f"direction must be 'forward' or 'back' (got {direction!r})")
     a, cc = config.aircraft, config.corridor
     margin = cc.safety_margin
     packed = params.pack(config)
     c, lift_coefficients = _constants(config, altitude_m, lift_model, packed)
     speed = np.linspace(0.0, cc.speed_max_m_s, cc.speed_points)
-    tilt_end, n_tilt = 90.0, cc.tilt_points
-    if direction == "back":
-        c = dataclasses.replace(c, back=True)
-        tilt_end = max(90.0, a.tilt.max_deg)
-        n_tilt = round((cc.tilt_points - 1) * tilt_end / 90.0) + 1
-    tilt = np.linspace(0.0, tilt_end, n_tilt)
+    c, tilt = _direction_grid(config, c, direction)
     drag = drag_n(config, speed, altitude_m, cc.design_pitch_deg, packed)
     lift = lift_n(config, speed, altitude_m, cc.design_pitch_deg, packed)
 
@@ -560,6 +555,18 @@ def compute_corridor(
         parameters=numbers,
         direction=direction,
     )
+
+
+def _direction_grid(config: Config, c: _Consts, direction: str) -> tuple[_Consts, np.ndarray]:
+    """The constants and tilt grid [deg] of a direction: 0-90 deg forward; back, to
+    aircraft.tilt.max_deg at the forward grid's spacing, the constants marked ``back``."""
+    if direction not in ("forward", "back"):
+        raise ValueError(f"direction must be 'forward' or 'back' (got {direction!r})")
+    n = config.corridor.tilt_points
+    if direction == "forward":
+        return c, np.linspace(0.0, 90.0, n)
+    end = max(90.0, config.aircraft.tilt.max_deg)
+    return dataclasses.replace(c, back=True), np.linspace(0.0, end, round((n - 1) * end / 90) + 1)
 
 
 def _last_speed(ok: np.ndarray, speed: np.ndarray) -> np.ndarray:
