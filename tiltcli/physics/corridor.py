@@ -458,16 +458,14 @@ def compute_corridor(
     lift_model: Literal["cl_max", "design_pitch"] = "cl_max",
     direction: Literal["forward", "back"] = "forward",
 ) -> Corridor:
-    """The conversion corridor of ``config`` at ``altitude_m`` (paper section 4, Figure 2);
-    ``direction`` "back": the back-conversion's (module docstring).
+    """The corridor of ``config`` at ``altitude_m`` (paper 4, Figure 2; back: module doc).
 
     Parameters
     ----------
     config
         Aircraft and ``[corridor]`` settings (grid, margin, design pitch).
     altitude_m
-        Altitude for the ISA density (0-20000 m); the power available lapses as
-        sigma^``power_lapse_exponent``.
+        ISA density altitude (0-20000 m); power available lapses as sigma^power_lapse_exponent.
     lift_model
         The lift coefficient in Eq. 5 and T_v: ``cl_max`` (default: the most the wing and
         tail can give, the aircraft may pitch up to the stall angle) or ``design_pitch``
@@ -500,8 +498,7 @@ def compute_corridor(
     margin = cc.safety_margin
     packed = params.pack(config)
     c, lift_coefficients = _constants(config, altitude_m, lift_model, packed)
-    speed = np.linspace(0.0, cc.speed_max_m_s, cc.speed_points)
-    c, tilt = _direction_grid(config, c, direction)
+    c, speed, tilt = _direction_grid(config, c, direction)
     drag = drag_n(config, speed, altitude_m, cc.design_pitch_deg, packed)
     lift = lift_n(config, speed, altitude_m, cc.design_pitch_deg, packed)
 
@@ -557,16 +554,21 @@ def compute_corridor(
     )
 
 
-def _direction_grid(config: Config, c: _Consts, direction: str) -> tuple[_Consts, np.ndarray]:
-    """The constants and tilt grid [deg] of a direction: 0-90 deg forward; back, to
-    aircraft.tilt.max_deg at the forward grid's spacing, the constants marked ``back``."""
+def _direction_grid(
+    config: Config, c: _Consts, direction: str
+) -> tuple[_Consts, np.ndarray, np.ndarray]:
+    """The constants, speed grid [m/s] and tilt grid [deg] of a direction: tilt 0-90 deg
+    forward; back, to aircraft.tilt.max_deg at the forward grid's spacing, the constants
+    marked ``back``."""
     if direction not in ("forward", "back"):
         raise ValueError(f"direction must be 'forward' or 'back' (got {direction!r})")
-    n = config.corridor.tilt_points
+    cc = config.corridor
+    speed, n = np.linspace(0.0, cc.speed_max_m_s, cc.speed_points), cc.tilt_points
     if direction == "forward":
-        return c, np.linspace(0.0, 90.0, n)
+        return c, speed, np.linspace(0.0, 90.0, n)
     end = max(90.0, config.aircraft.tilt.max_deg)
-    return dataclasses.replace(c, back=True), np.linspace(0.0, end, round((n - 1) * end / 90) + 1)
+    tilt = np.linspace(0.0, end, round((n - 1) * end / 90) + 1)
+    return dataclasses.replace(c, back=True), speed, tilt
 
 
 def _last_speed(ok: np.ndarray, speed: np.ndarray) -> np.ndarray:
