@@ -133,7 +133,7 @@ def test_back_conversion_report_uses_the_back_claims(tmp_path: Path) -> None:
         "status": "ok",
         "diverged_reason": None,
         "transition_time_s": 76.6,
-        "max_altitude_deviation_m": 8.4,
+        "max_altitude_deviation_m": 1.4,
         "max_pitch_deviation_deg": 5.7,
         "peak_f1_ratio": 0.67,
         "peak_f2_ratio": 0.67,
@@ -141,6 +141,9 @@ def test_back_conversion_report_uses_the_back_claims(tmp_path: Path) -> None:
         "f1_saturated_s": 0.0,
         "f2_saturated_s": 0.0,
         "final_airspeed_m_s": 0.003,
+        "time_to_hover_s": 38.0,
+        "min_pitch_deg": -2.0,
+        "max_pitch_deg": 5.7,
     }
     run = make_transition_run(tmp_path / "back", metrics=metrics)
     meta = json.loads((run / "run.json").read_text())

@@ -215,7 +215,7 @@ class Control(_Model):
     back_wingborne_deceleration_m_s2: Annotated[float, Field(gt=0, le=10)] = 0.5
     back_wingborne_speed_m_s: Pos = 58.0
     back_full_deceleration_speed_m_s: NonNeg = 45.0
-    back_jerk_m_s3: Annotated[float, Field(gt=0, le=20)] = 0.5
+    back_jerk_m_s3: Annotated[float, Field(gt=0, le=20)] = 1.0
     back_pitch_min_deg: Annotated[float, Field(ge=-30, le=0)] = -4.0
     back_pitch_max_deg: Annotated[float, Field(ge=0, le=30)] = 10.0
     back_handover_pitch_deg: Annotated[float, Field(ge=-10, le=20)] = 5.0

@@ -215,13 +215,14 @@ def planned_deceleration(v_ref: float, p: np.ndarray) -> float:
     ``back_wingborne_speed_m_s`` (nacelles below vertical, the wing carrying the weight:
     only drag can brake), ``back_deceleration_m_s2`` below
     ``back_full_deceleration_speed_m_s`` (nacelles past vertical, thrust aft), smoothstep
-    between; capped by sqrt(2 j v_ref) so it runs out at constant jerk j
-    (``back_jerk_m_s3``) as the reference reaches hover."""
+    between; capped by sqrt(j v_ref) so it runs out at constant jerk j / 2
+    (j = ``back_jerk_m_s3``, the jerk limit of :func:`back_reference`, which then tracks
+    the cap exactly: the plan reaches 0 with its acceleration) as it reaches hover."""
     s = (p[P.BACK_V_WB] - v_ref) / (p[P.BACK_V_WB] - p[P.BACK_V_FULL])
     s = min(max(s, 0.0), 1.0)
     s = s * s * (3.0 - 2.0 * s)
     a = p[P.BACK_DECEL_WB] + s * (p[P.BACK_DECEL] - p[P.BACK_DECEL_WB])
-    return min(a, math.sqrt(2.0 * p[P.BACK_JERK] * max(v_ref, 0.0)))
+    return min(a, math.sqrt(p[P.BACK_JERK] * max(v_ref, 0.0)))
 
 
 @hot

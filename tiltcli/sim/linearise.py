@@ -190,23 +190,24 @@ def closed_loop_map(config: Config, pt: DesignPoint):
         1,
         1,
     )
-    names = list(PLANT_NAMES) + list(CTRL_NAMES)
+    ctrl = list(CTRL_STATES)
+    if pt.direction < 0.0:  # the back law's planned profile is a reference, held; an
+        held = {law.CS_VREF, law.CS_AREF}  # integrator of zero gain holds: not a mode
+        held |= {law.CS_IX} if p[P.BACK_KI_X] == 0.0 else set()
+        ctrl = [i for i in ctrl if i not in held]
+    names = list(PLANT_NAMES) + [CTRL_NAMES[CTRL_STATES.index(i)] for i in ctrl]
     n_plant = len(PLANT_STATES)
 
     def pack_vec(state: np.ndarray, cs: np.ndarray) -> np.ndarray:
-        return np.concatenate([state[list(PLANT_STATES)], cs[list(CTRL_STATES)]])
+        return np.concatenate([state[list(PLANT_STATES)], cs[ctrl]])
 
     def step(vec: np.ndarray) -> np.ndarray:
         rs.state[:] = tr.state
         rs.state[list(PLANT_STATES)] = vec[:n_plant]
         rs.cs[:] = cs0
-        rs.cs[list(CTRL_STATES)] = vec[n_plant:]
+        rs.cs[ctrl] = vec[n_plant:]
         rs.inputs[:] = 0.0
         ST.sample_step(0, 0, run, sched, corr, rs, rec, True, rs.state, 0.0, 0.0)
-        if pt.direction < 0.0:  # the back law's planned profile is a reference, held
-            rs.cs[law.CS_VREF], rs.cs[law.CS_AREF] = cs0[law.CS_VREF], cs0[law.CS_AREF]
-            if p[P.BACK_KI_X] == 0.0:  # an integrator of zero gain holds: not a mode
-                rs.cs[law.CS_IX] = cs0[law.CS_IX]
         return pack_vec(rs.state, rs.cs)
 
     return step, pack_vec(tr.state, cs0), names, dt, tr
