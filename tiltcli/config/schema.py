@@ -211,10 +211,10 @@ class Control(_Model):
     back_handover_end_speed_m_s: NonNeg
     # the back-conversion's deceleration law (not in the paper): a planned deceleration
     # profile, flown with tilt, pitch and thrust together (see controllers/law.py)
-    back_deceleration_m_s2: Annotated[float, Field(gt=0, le=10)] = 2.0
-    back_wingborne_deceleration_m_s2: Annotated[float, Field(gt=0, le=10)] = 0.5
+    back_deceleration_m_s2: Annotated[float, Field(gt=0, le=10)] = 2.5
+    back_wingborne_deceleration_m_s2: Annotated[float, Field(gt=0, le=10)] = 0.6
     back_wingborne_speed_m_s: Pos = 58.0
-    back_full_deceleration_speed_m_s: NonNeg = 45.0
+    back_full_deceleration_speed_m_s: NonNeg = 25.0
     back_jerk_m_s3: Annotated[float, Field(gt=0, le=20)] = 1.0
     back_pitch_min_deg: Annotated[float, Field(ge=-30, le=0)] = -4.0
     back_pitch_max_deg: Annotated[float, Field(ge=0, le=30)] = 10.0
