@@ -151,7 +151,7 @@ def test_back_conversion_report_uses_the_back_claims(tmp_path: Path) -> None:
     html = build_report([run]).read_text(encoding="utf-8")
     assert "Airspeed under 1 m/s at the end of the run" in html
     assert "Full conversion in under 14 s" not in html  # a forward claim means nothing here
-    assert "10 passed, 0 failed" in html
+    assert "11 passed, 0 failed" in html  # run completed + the 10 back claims
 
 
 def test_comparison_of_step_runs(runs: dict[str, Path]) -> None:
