@@ -420,7 +420,12 @@ def _legend_handles(cor: Corridor, derived: Schedule | None) -> list[Any]:
     handles = [
         Patch(facecolor=c["safe"], edgecolor=c["safe_edge"], label=f"safe region (margin {m_pct})"),
         Patch(facecolor=c["stall_region"], label="unsafe: wing stall"),
-        Patch(facecolor=c["power_region"], label="unsafe: max power"),
+        Patch(
+            facecolor=c["power_region"],
+            label="unsafe: thrust pushes faster than drag brakes"
+            if getattr(cor, "direction", "forward") == "back"
+            else "unsafe: max power",
+        ),
         Patch(facecolor=c["over_speed"], label="unsafe: above the velocity constraint"),
         line(c["stall"], "wing stall (Eq. 5), with margin"),
         line(c["stall"], "wing stall, no margin", 1.1, ls="--"),
