@@ -147,3 +147,19 @@ def test_bad_direction_exits_2_and_writes_nothing(tmp_path, command):
     res = runner.invoke(app, [*command, "--direction", "sideways", "-o", str(out)], env=ENV)
     assert res.exit_code == 2
     assert not out.exists()
+
+
+def test_exact_lever_arms_past_vertical_are_the_cross_product():
+    """Eq. 2's arms at a tilt past 90 deg from r x F of each group's thrust (body axes, x
+    forward, z down; thrust along (cos tau, -sin tau); nose-up moment z F_x - x F_z)."""
+    from tiltcli.physics.propulsion import lever_arms
+
+    cfg, _ = load()
+    p = P.pack(cfg)
+    pr = cfg.aircraft.propulsion
+    for tau_deg in (90.0, 95.0, cfg.aircraft.tilt.max_deg):
+        tau = math.radians(tau_deg)
+        fx, fz = math.cos(tau), -math.sin(tau)
+        g, h = lever_arms(tau, p)
+        assert g == pytest.approx(pr.wing_pivot_z_m * fx - pr.wing_pivot_x_m * fz, abs=1e-12)
+        assert -h == pytest.approx(pr.tail_pivot_z_m * fx - pr.tail_pivot_x_m * fz, abs=1e-12)
