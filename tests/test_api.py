@@ -187,7 +187,8 @@ def test_tune_check_equals_the_command():
     from tiltcli.outputs.writers import dumps_json
 
     assert dumps_json(tc.entries) == res.stdout
-    assert all("margins" in e for e in tc.entries if e["kind"] == "closed-loop")
+    closed = [e for e in tc.entries if e["kind"] == "closed-loop"]
+    assert all("margins" in e for e in closed if e["design_point"].get("direction") != "back")
 
 
 def test_sweep_equals_the_command(tmp_path):

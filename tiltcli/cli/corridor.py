@@ -107,7 +107,6 @@ def corridor(
                 raise UsageError(str(exc)) from None
 
     data = corridor_json(cor, cfg, violations, derived)
-    data["direction"] = cor.direction
     if back:
         data["deceleration"] = deceleration_json(cfg, cor, altitude_m)
     with common.open_run_dir(run, "corridor") as rd:
@@ -177,20 +176,21 @@ def corridor_json(
     violations: list[ScheduleViolation],
     derived: tuple[list[float], list[float]] | None = None,
 ) -> dict[str, Any]:
-    """The content of ``corridor.json``."""
+    """The content of ``corridor.json`` (the schedule of the corridor's direction)."""
     from tiltcli.physics.corridor import nan_to_none
 
     sch = cfg.schedule
+    speeds, tilts = sch.speed_m_s, sch.tilt_deg
+    if cor.direction == "back":
+        speeds, tilts = sch.back_speed_m_s, sch.back_tilt_deg
     data: dict[str, Any] = {
+        "direction": cor.direction,
         "speed_m_s": nan_to_none(cor.speed_m_s),
         "tilt_min_deg": nan_to_none(cor.tilt_min_deg),
         "tilt_max_deg": nan_to_none(cor.tilt_max_deg),
         "boundaries": cor.boundaries(),
         "trim_tilt_deg": nan_to_none(cor.trim_tilt_deg),
-        "schedule": [
-            {"speed_m_s": v, "tilt_deg": t}
-            for v, t in zip(sch.speed_m_s, sch.tilt_deg, strict=True)
-        ],
+        "schedule": [{"speed_m_s": v, "tilt_deg": t} for v, t in zip(speeds, tilts, strict=True)],
         "schedule_inside": not violations,
         "violations": [v.to_dict() for v in violations],
         "parameters": {"aircraft_name": cfg.aircraft.name, **cor.parameters},

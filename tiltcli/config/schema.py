@@ -350,8 +350,8 @@ class Config(_Model):
         ):
             if max(tilts) > tl.max_deg or min(tilts) < tl.min_deg:
                 raise ValueError(
-                    f"{name} must lie within aircraft.tilt.min_deg .. max_deg "
-                    f"({tl.min_deg:g} .. {tl.max_deg:g}; got {min(tilts):g} .. {max(tilts):g})"
+                    f"{name} must lie within aircraft.tilt.min_deg {tl.min_deg:g} .. "
+                    f"aircraft.tilt.max_deg {tl.max_deg:g} (got {min(tilts):g} .. {max(tilts):g})"
                 )
         return self
 
