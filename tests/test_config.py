@@ -57,7 +57,7 @@ def test_shipped_scenarios_load(name):
         ("aircraft.mass_kg=heavy", "aircraft.mass_kg", "heavy"),  # bare word -> string
         ("aircraft.mass_kg=0", "aircraft.mass_kg", "0"),
         ("aircraft.mass_kg=-5.0", "aircraft.mass_kg", "-5.0"),
-        ("aircraft.tilt.max_deg=95", "aircraft.tilt.max_deg", "95"),
+        ("aircraft.tilt.max_deg=125", "aircraft.tilt.max_deg", "125"),
         ("aircraft.mass_kg=nan", "aircraft.mass_kg", "nan"),
         ("aircraft.mass_kg=inf", "aircraft.mass_kg", "inf"),
         ("aircraft.propulsion.wing_engines=4.5", "aircraft.propulsion.wing_engines", "4.5"),
@@ -65,7 +65,7 @@ def test_shipped_scenarios_load(name):
     ],
 )
 def test_bad_value_gives_one_line_naming_key_and_value(override, key, value):
-    """Wrong type, mass <= 0, tilt limit 95 > 90, NaN/inf, non-integer engine count,
+    """Wrong type, mass <= 0, tilt limit 125 > 120, NaN/inf, non-integer engine count,
     unknown literal: one ConfigError line, naming the dotted key and the value."""
     lines = _error_lines([override])
     assert len(lines) == 1, lines
@@ -75,10 +75,10 @@ def test_bad_value_gives_one_line_naming_key_and_value(override, key, value):
 
 
 def test_two_bad_values_give_two_lines():
-    lines = _error_lines(["aircraft.mass_kg=-1.0", "aircraft.tilt.max_deg=95"])
+    lines = _error_lines(["aircraft.mass_kg=-1.0", "aircraft.tilt.max_deg=125"])
     assert len(lines) == 2
     assert lines[0].startswith("aircraft.mass_kg:") and "(got -1.0)" in lines[0]
-    assert lines[1].startswith("aircraft.tilt.max_deg:") and "(got 95)" in lines[1]
+    assert lines[1].startswith("aircraft.tilt.max_deg:") and "(got 125)" in lines[1]
 
 
 def test_unknown_override_keys_give_one_line_each():

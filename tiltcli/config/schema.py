@@ -218,7 +218,7 @@ class Control(_Model):
     back_jerk_m_s3: Annotated[float, Field(gt=0, le=20)] = 1.0
     back_pitch_min_deg: Annotated[float, Field(ge=-30, le=0)] = -4.0
     back_pitch_max_deg: Annotated[float, Field(ge=0, le=30)] = 10.0
-    back_handover_pitch_deg: Annotated[float, Field(ge=-10, le=20)] = 5.0
+    back_handover_pitch_deg: Annotated[float, Field(ge=-10, le=20)] = 4.0
     gains: dict[Literal["helicopter", "aeroplane"], Gains]
     design_points: list[DesignPoint] = []
 
