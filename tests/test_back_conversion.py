@@ -46,6 +46,8 @@ def test_claims_met_on_the_default_config_but_the_40_s_hover(back):
     assert m["f1_saturated_s"] == 0.0 and m["f2_saturated_s"] == 0.0
     assert m["max_thrust_step_ratio"] < 0.01
     assert m["time_to_hover_s"] is not None  # hover is reached, only later than 40 s
+    # and kept: in hover from some sample to the end, no earlier than first reached
+    assert m["time_to_settled_hover_s"] >= m["time_to_hover_s"]
 
 
 @pytest.mark.xfail(

@@ -33,8 +33,10 @@ HOVER_SPEED_M_S, HOVER_TILT_BAND_DEG, HOVER_TILT_DEG = 1.0, 0.5, 90.0
 def back_metrics(table: dict[str, np.ndarray], start_s: float) -> dict[str, float | None]:
     """The back-conversion's own metrics from its table: ``time_to_hover_s``, from the
     start of the conversion to the first sample with the airspeed under 1 m/s and the tilt
-    within 0.5 deg of 90 deg (None: never), and the pitch range flown (``min_pitch_deg``,
-    ``max_pitch_deg``), both over the whole run; ``max_tilt_deg`` the largest tilt."""
+    within 0.5 deg of 90 deg (None: never); ``time_to_settled_hover_s`` from the start to
+    the sample after which it stays so to the end of the run (None: not in hover at the
+    end); the pitch range flown (``min_pitch_deg``, ``max_pitch_deg``) over the whole
+    run; ``max_tilt_deg`` the largest tilt."""
     t = np.asarray(table["time_s"], float)
     air = np.asarray(table["airspeed_m_s"], float)
     tilt = np.asarray(table["tilt_deg"], float)
@@ -42,8 +44,13 @@ def back_metrics(table: dict[str, np.ndarray], start_s: float) -> dict[str, floa
     after = t >= start_s
     hover = after & (air < HOVER_SPEED_M_S) & (np.abs(tilt - HOVER_TILT_DEG) <= HOVER_TILT_BAND_DEG)
     idx = np.flatnonzero(hover)
+    out = np.flatnonzero(~hover & after)
+    settled = None
+    if idx.size and hover[-1]:
+        settled = float(t[out[-1] + 1] - start_s) if out.size else float(t[idx[0]] - start_s)
     return {
         "time_to_hover_s": float(t[idx[0]] - start_s) if idx.size else None,
+        "time_to_settled_hover_s": settled,
         "min_pitch_deg": float(np.min(pitch)),
         "max_pitch_deg": float(np.max(pitch)),
         "max_tilt_deg": float(np.max(tilt)),
