@@ -158,39 +158,19 @@ def filter_model(
     kind: str,
     params: np.ndarray,
     suite: S.SensorSuite,
-    *,
-    process_noise: FL.ProcessNoise | None = None,
-    p0_std: np.ndarray | None = None,
-    estimate_wind: bool = False,
-    airspeed_min_m_s: float = 5.0,
-    substeps: int | None = None,
-    ukf_alpha: float = 0.1,
-    ukf_beta: float = 2.0,
-    ukf_kappa: float = 0.0,
+    options: FL.FilterOptions | None = None,
+    **overrides: Any,
 ) -> FilterModel:
     """The :class:`FilterModel` of a batch whose runs fly parameter rows ``params``
-    [N|1, N_PARAM]: the options of :func:`tiltcli.estimation.make_estimator`, and the
-    same Q, R and P0 (built by the filterpy path's :class:`~filters.Estimator`)."""
+    [N|1, N_PARAM]: the options and overrides of :func:`tiltcli.estimation.make_estimator`,
+    and the same Q, R and P0 (built by the filterpy path's :class:`~filters.Estimator`)."""
     if kind not in KIND_CODES:
         raise ValueError(f"unknown estimator kind {kind!r} (expected one of {', '.join(FL.KINDS)})")
-    noise = process_noise or FL.ProcessNoise()
-    base = []
-    for p in np.atleast_2d(params):
-        base.append(
-            FL.Estimator(
-                p,
-                float(p[P.DT_CTRL]),
-                suite,
-                np.zeros(P.N_STATE),
-                noise,
-                p0_std,
-                estimate_wind,
-                airspeed_min_m_s,
-                substeps,
-            )
-        )
+    opts = FL.filter_options(options, **overrides)
+    zero = np.zeros(P.N_STATE)
+    base = [FL.Estimator(p, float(p[P.DT_CTRL]), suite, zero, opts) for p in np.atleast_2d(params)]
     n = base[0].n
-    wm, wc, scale = merwe_weights(n, ukf_alpha, ukf_beta, ukf_kappa)
+    wm, wc, scale = merwe_weights(n, opts.ukf_alpha, opts.ukf_beta, opts.ukf_kappa)
     return FilterModel(
         KIND_CODES[kind],
         np.ascontiguousarray(np.array([e.Q for e in base])),
@@ -199,7 +179,7 @@ def filter_model(
         wm,
         wc,
         np.array([[e.dt, float(e.n_sub), e.wind_decay] for e in base]),
-        float(airspeed_min_m_s),
+        float(opts.airspeed_min_m_s),
         scale,
     )
 
@@ -481,33 +461,27 @@ def ukf_update(fw: FilterWork, model: FilterModel, m: int) -> None:
             pxz[a, b] = acc
     # gain   K = Pxz S^-1
     spd_inverse(s, m, fw.low, si)
-    _gain(pxz, si, n, m, K)
+    _mul(pxz, si, K, n, m, m)
     # posterior   x = x- + K (z - zp),   P = P- - K S K'
     _correct(fw, m, zp)
-    for a in range(n):
-        for b in range(m):
-            acc = 0.0
-            for r in range(m):
-                acc += s[b, r] * K[a, r]  # (S K')[b, a]
-            pxz[a, b] = acc  # holds (S K')' = K S'
+    _mul(K, s.T, pxz, n, m, m)  # K S'
+    _mul(K, pxz.T, fw.a, n, m, n)  # K (K S')' = K S K'
     for a in range(n):
         for b in range(n):
-            acc = 0.0
-            for r in range(m):
-                acc += K[a, r] * pxz[b, r]
-            cov[a, b] -= acc
+            cov[a, b] -= fw.a[a, b]
     symmetrise(cov, n)
 
 
 @hot
-def _gain(pht: np.ndarray, si: np.ndarray, n: int, m: int, K: np.ndarray) -> None:
-    """K = Pxz S^-1 (n x m)."""
-    for a in range(n):
-        for b in range(m):
+def _mul(a: np.ndarray, b: np.ndarray, out: np.ndarray, rows: int, inner: int, cols: int) -> None:
+    """``out[:rows, :cols] = a[:rows, :inner] @ b[:inner, :cols]`` (sums in index order;
+    ``b`` may be a transposed view, ``x.T``)."""
+    for i in range(rows):
+        for j in range(cols):
             acc = 0.0
-            for r in range(m):
-                acc += pht[a, r] * si[r, b]
-            K[a, b] = acc
+            for r in range(inner):
+                acc += a[i, r] * b[r, j]
+            out[i, j] = acc
 
 
 @hot
@@ -563,18 +537,11 @@ def ekf_predict(
     for i in range(n):
         x[i] = fx[i]
     # P- = F P F' + Q
+    _mul(F, cov, FP, n, n, n)
+    _mul(FP, F.T, cov, n, n, n)
     for a in range(n):
         for b in range(n):
-            acc = 0.0
-            for r in range(n):
-                acc += F[a, r] * cov[r, b]
-            FP[a, b] = acc
-    for a in range(n):
-        for b in range(n):
-            acc = 0.0
-            for r in range(n):
-                acc += FP[a, r] * F[b, r]
-            cov[a, b] = acc + q[a, b]
+            cov[a, b] += q[a, b]
 
 
 @hot
@@ -586,54 +553,33 @@ def ekf_update(fw: FilterWork, model: FilterModel, m: int) -> None:
     # H = dh/dx at x-   (linear rows; pitot row (u_a, w_a) / V)
     measure_jacobian(x, idx, m, H)
     # S = H P- H' + R,   K = P- H' S^-1
-    for a in range(n):
-        for b in range(m):
-            acc = 0.0
-            for r in range(n):
-                acc += cov[a, r] * H[b, r]
-            pht[a, b] = acc
+    _mul(cov, H.T, pht, n, n, m)
+    _mul(H, pht, s, m, n, m)
     for a in range(m):
         for b in range(m):
-            acc = 0.0
-            for r in range(n):
-                acc += H[a, r] * pht[r, b]
-            s[a, b] = acc + r_[idx[a], idx[b]]
+            s[a, b] += r_[idx[a], idx[b]]
     spd_inverse(s, m, fw.low, si)
-    _gain(pht, si, n, m, K)
+    _mul(pht, si, K, n, m, m)
     # x = x- + K (z - h(x-))
     measure_model(x, idx, m, fw.zp)
     _correct(fw, m, fw.zp)
     # P = (I - K H) P- (I - K H)' + K R K'
+    _mul(K, H, ikh, n, m, n)
     for a in range(n):
         for b in range(n):
-            acc = 0.0
-            for r in range(m):
-                acc += K[a, r] * H[r, b]
-            ikh[a, b] = (1.0 if a == b else 0.0) - acc
-    for a in range(n):
-        for b in range(n):
-            acc = 0.0
-            for r in range(n):
-                acc += ikh[a, r] * cov[r, b]
-            tmp[a, b] = acc
+            ikh[a, b] = (1.0 if a == b else 0.0) - ikh[a, b]
+    _mul(ikh, cov, tmp, n, n, n)
     for a in range(n):
         for b in range(m):
             acc = 0.0
             for r in range(m):
                 acc += K[a, r] * r_[idx[r], idx[b]]
             pht[a, b] = acc  # K R
+    _mul(tmp, ikh.T, fw.c, n, n, n)
+    _mul(pht, K.T, cov, n, m, n)  # P- is spent: cov holds K R K'
     for a in range(n):
         for b in range(n):
-            acc = 0.0
-            for r in range(n):
-                acc += tmp[a, r] * ikh[b, r]
-            acc2 = 0.0
-            for r in range(m):
-                acc2 += pht[a, r] * K[b, r]
-            fw.c[a, b] = acc + acc2
-    for a in range(n):
-        for b in range(n):
-            cov[a, b] = fw.c[a, b]
+            cov[a, b] = fw.c[a, b] + cov[a, b]
     symmetrise(cov, n)
 
 
