@@ -226,19 +226,33 @@ def planned_deceleration(v_ref: float, p: np.ndarray) -> float:
 
 
 @hot
-def back_reference(cs: np.ndarray, u: float, p: np.ndarray) -> None:
+def thrust_margin(cmd: Command, p: np.ndarray) -> float:
+    """The share of the thrust margin over the weight the groups are known to have left:
+    (F1 + F2 - W) / (F1_max + F2_max - W) with F1, F2 the command's known limits, in
+    [0, 1]; 1 with every engine (an engine failure, once detected, lowers it). The
+    back-conversion scales its planned deceleration and its tilt past vertical by it: the
+    aft thrust and the pitch it needs come out of that margin."""
+    weight = p[P.MASS] * p[P.GRAV]
+    full = p[P.F1_MAX] + p[P.F2_MAX] - weight
+    left = cmd.f1_max_n + cmd.f2_max_n - weight
+    return min(max(left / full, 0.0), 1.0) if full > 0.0 else 1.0
+
+
+@hot
+def back_reference(cs: np.ndarray, u: float, p: np.ndarray, scale: float = 1.0) -> None:
     """Advance the back-conversion's planned speed profile by one sample: started at the
     measured speed with zero acceleration, its acceleration ``cs[CS_AREF]`` moves towards
     -:func:`planned_deceleration` at no more than the jerk ``back_jerk_m_s3``, its speed
     ``cs[CS_VREF]`` integrates it, is held within back_speed_error_max_m_s below the
-    measured speed ``u`` and stops at 0 (hover)."""
+    measured speed ``u`` and stops at 0 (hover). ``scale``: the deceleration's share
+    flown (:func:`thrust_margin`)."""
     dt = p[P.DT_CTRL]
     if cs[CS_BACK_ON] <= 0.0:
         cs[CS_BACK_ON] = 1.0
         cs[CS_VREF] = u
         cs[CS_AREF] = 0.0
     step = p[P.BACK_JERK] * dt
-    target = -planned_deceleration(cs[CS_VREF], p)
+    target = -scale * planned_deceleration(cs[CS_VREF], p)
     cs[CS_AREF] += min(max(target - cs[CS_AREF], -step), step)
     cs[CS_VREF] += cs[CS_AREF] * dt
     # the plan waits for an aircraft that cannot keep up: never more than the clipped
@@ -290,14 +304,18 @@ def tilt_loop(
     sched_speed: np.ndarray,
     sched_tilt: np.ndarray,
     p: np.ndarray,
+    aft_scale: float = 1.0,
 ) -> float:
     """Tilt loop (5.1): desired tilt from the schedule at the measured airspeed; the
     command moves at rate K_tau (tau_desired - tau), clipped to the tilt-rate limit and the
     tilt range (``cs[CS_TAU_C]`` updated). Returns tau_desired [rad] (the held command when
-    no conversion is active)."""
+    no conversion is active). ``aft_scale``: the part of a desired tilt past 90 deg kept
+    (:func:`thrust_margin` in the back-conversion)."""
     if conversion == 0.0:
         return cs[CS_TAU_C]
     tau_des = interp_clamped(airspeed, sched_speed, sched_tilt)
+    if tau_des > 0.5 * math.pi:
+        tau_des = 0.5 * math.pi + aft_scale * (tau_des - 0.5 * math.pi)
     rate = p[P.K_TAU] * (tau_des - tau)
     rate = min(max(rate, -p[P.TAU_RATE_MAX]), p[P.TAU_RATE_MAX])
     cs[CS_TAU_C] = min(max(cs[CS_TAU_C] + rate * p[P.DT_CTRL], p[P.TAU_MIN]), p[P.TAU_MAX])
@@ -348,6 +366,7 @@ def speed_loop(
     conversion: float,
     p: np.ndarray,
     boost: float = 0.0,
+    decel_scale: float = 1.0,
 ) -> float:
     """Forward-speed PID (Eq. 10, x row, in the error-derivative form of 5.8): desired
     forward acceleration a_x [m/s^2]. Integrates only as far as the handover weight makes
@@ -379,7 +398,7 @@ def speed_loop(
         accel_ff = cs[CS_AREF]
     if conversion < 0.0:
         kp_x, ki_x, kd_x = p[P.BACK_KP_X], p[P.BACK_KI_X], p[P.BACK_KD_X]
-        back_reference(cs, u, p)
+        back_reference(cs, u, p, decel_scale)
         speed_error = min(max(cs[CS_VREF] - u, -p[P.BACK_EMAX]), p[P.BACK_EMAX])
         accel_ff = cs[CS_AREF]
     error_rate = 0.0
@@ -672,12 +691,13 @@ def control_step(
     controls : plant inputs, F1, F2, TAU_CMD written; diag : the D_* diagnostics written
     """
     tau = meas[P.TAU]
-    tau_des = tilt_loop(cs, airspeed, tau, cmd.conversion, sched.speed, sched.tilt, p)
+    back = cmd.conversion < 0.0
+    margin = thrust_margin(cmd, p) if back else 1.0
+    tau_des = tilt_loop(cs, airspeed, tau, cmd.conversion, sched.speed, sched.tilt, p, margin)
     tau_c = _output(diag, D_TILT_OUT, cs[CS_TAU_C], cmd, BROKEN_TILT)
     scheduled_gains(tau, sched.knot_tilt, sched.knot_gains, gains)
     # back-conversion: the wing keeps the altitude while it can carry the weight, so the
     # handover follows the airspeed, not the tilt (nacelles go up at low thrust)
-    back = cmd.conversion < 0.0
     lam = back_handover_weight(airspeed, p) if back else handover_weight(tau, p)
     filter_measured_rates(cs, meas, accel_meas, p)
     a_h = altitude_loop(cs, gains, cmd.altitude_m - (-meas[P.Z]), p)
@@ -687,7 +707,7 @@ def control_step(
     if paper_structure(cmd, p) and cmd.altitude_hold > 0.5:
         _, fza_level, _, _, _ = aero_forces_rho(meas[P.THETA], meas[P.Q], meas[P.U], 0.0, rho, p)
         boost = altitude_speed_boost(cs, a_h, airspeed, -fza_level, lam, p)
-    a_x = speed_loop(cs, gains, meas[P.U], cmd.speed_m_s, lam, cmd.conversion, p, boost)
+    a_x = speed_loop(cs, gains, meas[P.U], cmd.speed_m_s, lam, cmd.conversion, p, boost, margin)
     a_x = _output(diag, D_SPEED_OUT, a_x, cmd, BROKEN_SPEED)
     fxa, fza, ma, _, _ = aero_forces_rho(meas[P.THETA], meas[P.Q], meas[P.U], meas[P.W], rho, p)
     if back:

@@ -32,7 +32,8 @@ the airspeed at detection is below the decision speed, else continue).
 
 Outcome of a case (:func:`outcome`): **held** when flown to the end with the
 :data:`FAULT_CLAIMS` kept (altitude within the paper's 10 m, pitch excursion within
-10 deg, the destination reached: aeroplane mode for continue, hover for abort);
+12 deg (the back-conversion's bound), the destination reached: aeroplane mode for
+continue, hover for abort);
 **degraded** when flown to the end but a claim fails (reason: which); **lost** when the
 run diverged (ground, pitch past its limit, thrust held at a limit too long, NaN).
 """
@@ -65,7 +66,7 @@ from tiltcli.sim.fault_rows import (  # noqa: F401  (the failure model, re-expor
 )
 
 OUTCOMES = ("held", "degraded", "lost")
-PITCH_EXCURSION_LIMIT_DEG = 10.0
+PITCH_EXCURSION_LIMIT_DEG = CL.BACK_PITCH_MAX_DEG  # the back-conversion's bound (issue 15)
 HOVER_TILT_DEG = 89.5
 AEROPLANE_TILT_DEG = 0.5
 HOVER_HOLD_S = 10.0
@@ -81,7 +82,7 @@ FAULT_CLAIMS: tuple[CL.Claim, ...] = (
         "max_pitch_deviation_deg",
         "<=",
         PITCH_EXCURSION_LIMIT_DEG,
-        "pitch excursion within 10 deg (as the back-conversion)",
+        "pitch excursion within 12 deg (as the back-conversion)",
     ),
     CL.Claim(
         "destination_reached",
