@@ -422,7 +422,7 @@ def _legend_handles(cor: Corridor, derived: Schedule | None) -> list[Any]:
         Patch(facecolor=c["stall_region"], label="unsafe: wing stall"),
         Patch(
             facecolor=c["power_region"],
-            label="unsafe: thrust pushes faster than drag brakes"
+            label="unsafe: cannot brake (T_v cos \u03c6 > D)"
             if getattr(cor, "direction", "forward") == "back"
             else "unsafe: max power",
         ),
