@@ -291,7 +291,9 @@ def corridor_for_run(config: Any, table: Mapping[str, np.ndarray]) -> CorridorVi
     coarse = config.model_copy(update={"corridor": grid})
     alt = np.asarray(table.get("altitude_m", [0.0]), float)
     altitude_m = float(np.clip(alt[0] if alt.size and np.isfinite(alt[0]) else 0.0, 0.0, 20000.0))
-    cor = compute_corridor(coarse, altitude_m)
+    cor = compute_corridor(
+        coarse, altitude_m, direction="back" if direction == "back" else "forward"
+    )
     sched = config.schedule
     if direction == "back":
         return corridor_view(cor, sched.back_speed_m_s, sched.back_tilt_deg, "back")
