@@ -385,6 +385,69 @@ def stream_to_rerun(
     return True
 
 
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised like Ctrl-C inside :func:`interrupts_as_keyboard` (so the work
+    flown so far can be written before the process ends; exit code 143)."""
+
+
+@contextmanager
+def interrupts_as_keyboard() -> Iterator[None]:
+    """Within the block SIGTERM raises :class:`Terminated` (a ``KeyboardInterrupt``) in
+    the main thread, as SIGINT raises ``KeyboardInterrupt``; the previous handler is put
+    back after. Outside the main thread, nothing changes."""
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def raise_terminated(signum: int, frame: object) -> None:
+        raise Terminated("SIGTERM")
+
+    previous = signal.signal(signal.SIGTERM, raise_terminated)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+@contextmanager
+def progress(total: int, quiet: bool, done: int = 0, what: str = "runs") -> Iterator[Any]:
+    """A progress bar on stderr (never stdout; none with ``quiet`` or when stderr is not
+    a terminal): runs done of ``total``, elapsed time and the time left, estimated from
+    the runs flown in this process (``done`` runs flown before, as by a resumed campaign,
+    count towards the bar but not the rate). Yields ``advance(n)``."""
+    if quiet or total <= 0:
+        yield lambda n: None
+        return
+    from rich.console import Console
+    from rich.progress import (
+        BarColumn,
+        MofNCompleteColumn,
+        Progress,
+        TimeElapsedColumn,
+        TimeRemainingColumn,
+    )
+
+    console = Console(stderr=True)
+    if not console.is_terminal:
+        yield lambda n: None
+        return
+    bar = Progress(
+        what,
+        BarColumn(),
+        MofNCompleteColumn(),
+        TimeElapsedColumn(),
+        TimeRemainingColumn(),
+        console=console,
+        transient=True,
+    )
+    with bar:
+        task = bar.add_task(what, total=total, completed=done)  # no rate sample
+        yield lambda n: bar.advance(task, n)
+
+
 def command_line() -> str:
     """The command as typed (shell-quoted), for run.json and re-fly commands: from the
     ``tiltcli`` script or ``python -m tiltcli``; just ``tiltcli`` when called otherwise."""

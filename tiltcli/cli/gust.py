@@ -125,6 +125,45 @@ GustRerunOpt = Annotated[
 ]
 
 
+ResumeOpt = Annotated[
+    Path | None,
+    typer.Option(
+        "--resume",
+        help="Finish the interrupted campaign in this run directory (summary.json says "
+        '"complete": false): fly only its missing runs, from its own config.toml.',
+        file_okay=False,
+    ),
+]
+NoPlotOpt = Annotated[
+    bool, typer.Option("--no-plot", help="Campaigns: no campaign.png/.svg (faster).")
+]
+
+CAMPAIGN_DEFINING = (
+    "config",
+    "set_",
+    "out",
+    "overwrite",
+    "scenario",
+    "turbulence",
+    "w20",
+    "amplitude",
+    "gradient",
+    "onset",
+    "direction",
+    "design_gust",
+    "runs",
+    "seed",
+    "amplitudes",
+    "gradients",
+    "onsets",
+    "max_gust",
+    "run_index",
+    "estimator",
+    "estimator_backend",
+)
+"""Options --resume refuses: the campaign comes from the run directory's config.toml."""
+
+
 @dataclass(frozen=True)
 class _Output:
     """Where and how a gust command writes and prints."""
@@ -133,6 +172,7 @@ class _Output:
     quiet: bool
     report: bool
     sink: tuple[str, str | None] | None
+    plot: bool = True
 
 
 @common.run_command
@@ -165,56 +205,119 @@ def gust(
     report: ReportOpt = False,
     rerun: GustRerunOpt = None,
     rerun_url: RerunUrlOpt = None,
+    resume: ResumeOpt = None,
+    no_plot: NoPlotOpt = False,
 ) -> None:
     """Fly the conversion (or a step scenario) through a discrete 1-cosine gust
     (CS-25.341) or Dryden turbulence (MIL-F-8785C), one run or a Monte Carlo campaign
     (--runs, or a grid with --amplitudes/--gradients/--onsets): runs.csv with per-run
     metrics, summary.json with distributions, exceedance probabilities and the worst runs.
     --max-gust answers the paper's open question (7.9): the largest gust survived
-    (exit 1 when even the smallest gust searched is not).
+    (exit 1 when even the smallest gust searched is not). The run directory's
+    config.toml holds the gust settings too ([gust]): --config RUN/config.toml flies the
+    run again. Ctrl-C or SIGTERM on a campaign writes the runs flown so far (summary.json
+    "complete": false; exit 130 / 143); --resume DIR finishes it.
 
     Exit codes (the campaign's own verdict, for a single run too): 0 done and every run
     within limits (no divergence, altitude within 10 m - not judged for step scenarios,
     whose deviation is from the stepped reference - both thrust groups within their
     limits and never held there), 1 done and a run outside them, 2 bad input, 3 a single
     run (--runs 1 or --run-index) diverged."""
+    given = set(common.given_options())
+    values: dict[str, Any] = {
+        "scenario": scenario,
+        "turbulence": turbulence,
+        "w20": w20,
+        "amplitude": amplitude,
+        "gradient": gradient,
+        "onset": onset,
+        "direction": direction,
+        "runs": runs,
+        "seed": seed,
+        "amplitudes": amplitudes,
+        "gradients": gradients,
+        "onsets": onsets,
+        "max_gust": max_gust,
+        "run_index": run_index,
+        "estimator": estimator,
+        "estimator_backend": estimator_backend,
+    }
+    extra: dict[str, Any] = {"design_gust": design_gust, "workers": workers}
+    extra |= {"scheduler": scheduler}
+    extra |= {"chunk_size": chunk_size, "quiet": quiet, "report": report}
+    extra |= {"rerun": rerun, "rerun_url": rerun_url, "resume": resume, "no_plot": no_plot}
+    _execute(run, values, given, **extra)
+
+
+def _execute(
+    run: RunOptions,
+    values: dict[str, Any],
+    given: set[str],
+    *,
+    design_gust: bool,
+    workers: int | None,
+    scheduler: str | None,
+    chunk_size: int,
+    quiet: bool,
+    report: bool,
+    rerun: Any,
+    rerun_url: str | None,
+    resume: Path | None,
+    no_plot: bool,
+) -> None:
+    """The gust command with its options resolved (``values``: those a config.toml's
+    [gust] table may give)."""
     from tiltcli.config import load
 
+    partial = None
+    if resume is not None:
+        partial = _resumable(resume, given)
+        run = RunOptions(resume / "config.toml", [], resume, True)
     common.check_out(run)
-    request = _request(
-        runs=runs,
-        seed=seed,
-        amplitude_m_s=amplitude,
-        gradient_m=gradient,
-        onset_s=onset,
-        w20_m_s=w20,
-        turbulence=turbulence.value if turbulence else None,
-        amplitudes_m_s=amplitudes,
-        gradients_m=gradients,
-        onsets_s=onsets,
-        max_gust=max_gust,
-        estimator=None if estimator is EstimatorChoice.none else estimator.value,
+    from_table = _config_settings(run.config, values, given)
+    request = _table_checked(
+        from_table,
+        run.config,
+        _request,
+        runs=values["runs"],
+        seed=values["seed"],
+        amplitude_m_s=values["amplitude"],
+        gradient_m=values["gradient"],
+        onset_s=values["onset"],
+        w20_m_s=values["w20"],
+        turbulence=values["turbulence"].value if values["turbulence"] else None,
+        amplitudes_m_s=values["amplitudes"],
+        gradients_m=values["gradients"],
+        onsets_s=values["onsets"],
+        max_gust=values["max_gust"],
+        estimator=None
+        if values["estimator"] is EstimatorChoice.none
+        else values["estimator"].value,
         rerun=rerun is not None,
         chunk_size=chunk_size,
         workers=workers,
-        run_index=run_index,
-        given=common.given_options(),
+        run_index=values["run_index"],
+        given=frozenset(given | from_table),
     )
-    cfg, scn = load(run.config, scenario, run.sets)
+    cfg, scn = load(run.config, values["scenario"], run.sets)
     assert scn is not None
     _checked(request.check_scenario, scn.duration_s)
-    dist = _disturbance(request, direction, design_gust, scn)
-    spec = _spec(request, cfg, scn, dist, estimator_backend.value)
+    dist = _disturbance(request, values["direction"], design_gust, scn)
+    spec = _spec(request, cfg, scn, dist, values["estimator_backend"].value)
     _checked(request.check_run_index, spec.total_runs, spec.is_grid)
-    ident = common.run_identity("gust", cfg, scn, disturbance=spec.disturbance, seed=seed)
+    ident = common.run_identity("gust", cfg, scn, disturbance=spec.disturbance, seed=spec.seed)
     sink = (rerun.value, rerun_url) if rerun is not None else None
-    output = _Output(run, quiet, report, sink)
-    if max_gust:
+    output = _Output(run, quiet, report, sink, plot=not no_plot)
+    run_index = request.run_index
+    if partial is not None and resume is not None:
+        _check_resumed(partial, ident, spec, resume)
+    if request.max_gust:
         _max_gust(cfg, scn, dist, ident, output)
     elif spec.total_runs == 1 or run_index is not None:
         _single(spec, run_index or 0, cfg, scn, ident, output)
     else:
-        _campaign(spec, cfg, scn, ident, output, workers, scheduler, chunk_size)
+        campaign = _CampaignRun(spec, cfg, scn, ident, output, partial)
+        campaign.fly(workers, scheduler, chunk_size)
 
 
 def _checked(check: Any, *args: Any) -> None:
@@ -284,7 +387,6 @@ def _spec(request: Any, cfg: Any, scn: Any, dist: Any, backend: str = "compiled"
 
 def _single(spec: Any, index: int, cfg: Any, scn: Any, ident: dict[str, Any], o: _Output) -> None:
     """Fly run ``index`` of the campaign alone, with its full time series."""
-    from tiltcli.config import to_toml
     from tiltcli.outputs.formats import timeseries_csv
     from tiltcli.sim import campaign as C
 
@@ -300,10 +402,11 @@ def _single(spec: Any, index: int, cfg: Any, scn: Any, ident: dict[str, Any], o:
         row["sensor_seed"] = C.sensor_seed(spec, index)  # as in the campaign's row
     row.update(extra.get("metrics", {}))
     label = f"run {index}"
+    at = {"run_index": index} if spec.total_runs > 1 or index else {}
     with common.open_run_dir(o.run, "gust") as rd:
         runs = [{"run": 0, "label": label}]
         meta = {**ident, "kind": scn.kind, "runs": runs, "run_index": index}
-        common.write_identity(rd, meta, to_toml(cfg, scn))
+        common.write_identity(rd, meta, _config_text(cfg, scn, spec, **at))
         columns = extra.get("columns") or {}
         rd.write_text("timeseries.csv", timeseries_csv([table], extra=columns))
         rd.write_json("metrics.json", row)
@@ -349,56 +452,254 @@ def _print_row(row: dict[str, Any], aircraft: str, path: Path) -> None:
     console.print(f"run directory: {path}")
 
 
-def _campaign(
-    spec: Any,
-    cfg: Any,
-    scn: Any,
-    ident: dict[str, Any],
-    o: _Output,
-    workers: int | None,
-    scheduler: str | None,
-    chunk_size: int,
-) -> None:
-    """Fly every run (locally or on a dask cluster) and write the per-run rows and summary."""
-    from tiltcli.config import to_toml
-    from tiltcli.outputs.campaign_plot import plot_campaign
-    from tiltcli.outputs.formats import rows_csv
-    from tiltcli.sim import campaign as C
+@dataclass
+class _CampaignRun:
+    """A campaign flown (or the missing runs of an interrupted one) and published: whole,
+    or on Ctrl-C, SIGTERM or an error as a partial result that ``--resume`` finishes."""
 
-    total = spec.total_runs
-    rows = _fly_campaign(spec, o.quiet, workers, scheduler, chunk_size)
-    summary = C.summarise(rows, spec, command_prefix=_refly_prefix(ident["command"]))
-    cols = sorted({k for r in rows for k in r}, key=lambda k: (k != "run", k != "seed", k))
-    with common.open_run_dir(o.run, "gust-campaign") as rd:
-        meta = {**ident, "kind": "gust", "runs": [], "campaign_runs": total}
-        common.write_identity(rd, meta, to_toml(cfg, scn))
-        rd.write_text("runs.csv", rows_csv(rows, cols))
-        rd.write_json("summary.json", summary)
-        rd.write_json("metrics.json", {k: v for k, v in summary.items() if k != "worst_runs"})
-        title = f"{cfg.aircraft.name}: {total} runs, {_describe(spec)}"
-        plot_campaign(rows, summary, title, rd.file("campaign.png"), rd.file("campaign.svg"))
-        if o.sink is not None:
-            _campaign_to_rerun(spec, o.sink, rd.file("rerun"), chunk_size, cfg, o.quiet)
-    common.finish(rd.path, o.report, o.quiet)
-    if not o.quiet:
-        _print_summary(summary, cfg.aircraft.name, rd.path)
-    _verdict(rows, scn.kind)
+    spec: Any
+    cfg: Any
+    scn: Any
+    ident: dict[str, Any]
+    out: _Output
+    partial: _Partial | None = None
 
+    def fly(self, workers: int | None, scheduler: str | None, chunk_size: int) -> None:
+        """Fly the runs not flown yet, publish, print and exit with the verdict."""
+        from tiltcli.sim import campaign as C
 
-def _fly_campaign(
-    spec: Any, quiet: bool, workers: int | None, scheduler: str | None, chunk_size: int
-) -> list[dict[str, Any]]:
-    from tiltcli.sim import campaign as C
-
-    with _Progress(spec.total_runs, quiet) as advance:
+        done = list(self.partial.rows) if self.partial is not None else []
+        flown = {r["run"] for r in done}
+        missing = [i for i in range(self.spec.total_runs) if i not in flown]
+        collected: list[dict[str, Any]] = []
         try:
-            if scheduler:
-                return C.run_dask(spec, chunk_size, scheduler, progress=advance)
-            threads = workers or (os.cpu_count() or 1)
-            return C.run_local(spec, chunk_size, threads, progress=advance)
+            with (
+                common.interrupts_as_keyboard(),
+                common.progress(self.spec.total_runs, self.out.quiet, done=len(done)) as advance,
+            ):
+                if scheduler:
+                    C.run_dask(
+                        self.spec, chunk_size, scheduler, advance, only=missing, collect=collected
+                    )
+                else:
+                    threads = workers or (os.cpu_count() or 1)
+                    C.run_local(
+                        self.spec, chunk_size, threads, advance, only=missing, collect=collected
+                    )
+        except KeyboardInterrupt as exc:
+            code = 143 if isinstance(exc, common.Terminated) else 130
+            self._stopped(
+                done + collected, f"interrupted ({exc.args[0] if exc.args else 'Ctrl-C'})"
+            )
+            raise typer.Exit(code) from None
         except C.CampaignError as exc:
-            typer.echo(f"error: {exc}", err=True)
+            self._stopped(done + collected, f"error: {exc}")
             raise typer.Exit(1) from None
+        except Exception as exc:
+            self._stopped(done + collected, f"error: {exc.__class__.__name__}: {exc}")
+            raise
+        rows = sorted(done + collected, key=lambda r: r["run"])
+        path = self.publish(rows, chunk_size)
+        if not self.out.quiet:
+            _print_summary(self.summary(rows), self.cfg.aircraft.name, path)
+        _verdict(rows, self.scn.kind)
+
+    def summary(self, rows: list[dict[str, Any]]) -> dict[str, Any]:
+        from tiltcli.sim import campaign as C
+
+        prefix = _refly_prefix(self.ident["command"])
+        return C.summarise(rows, self.spec, command_prefix=prefix)
+
+    def publish(self, rows: list[dict[str, Any]], chunk_size: int = 50) -> Path:
+        """Write the run directory of ``rows`` (partial when not every run): run.json,
+        config.toml, runs.csv, summary.json, metrics.json, then the figures (a whole
+        campaign, unless --no-plot) and the per-run recordings (--rerun)."""
+        from tiltcli.outputs.campaign_plot import plot_campaign
+        from tiltcli.outputs.formats import rows_csv
+
+        total = self.spec.total_runs
+        summary = self.summary(rows)
+        cols = sorted({k for r in rows for k in r}, key=lambda k: (k != "run", k != "seed", k))
+        meta = {**self.ident, "kind": "gust", "runs": [], "campaign_runs": total}
+        with common.open_run_dir(self.out.run, "gust-campaign") as rd:
+            common.write_identity(rd, meta, _config_text(self.cfg, self.scn, self.spec))
+            rd.write_text("runs.csv", rows_csv(rows, cols))
+            rd.write_json("summary.json", summary)
+            rd.write_json("metrics.json", {k: v for k, v in summary.items() if k != "worst_runs"})
+            if summary["complete"] and self.out.plot:
+                title = f"{self.cfg.aircraft.name}: {total} runs, {_describe(self.spec)}"
+                plot_campaign(
+                    rows, summary, title, rd.file("campaign.png"), rd.file("campaign.svg")
+                )
+            if summary["complete"] and self.out.sink is not None:
+                _campaign_to_rerun(
+                    self.spec, self.out.sink, rd.file("rerun"), chunk_size, self.cfg, self.out.quiet
+                )
+        if summary["complete"]:
+            common.finish(rd.path, self.out.report, self.out.quiet)
+        return rd.path
+
+    def _stopped(self, rows: list[dict[str, Any]], why: str) -> None:
+        """Publish the rows flown before ``why`` stopped the campaign, and say so."""
+        total = self.spec.total_runs
+        if not rows:
+            typer.echo(f"{why}: no run was flown; nothing written", err=True)
+            return
+        if self.partial is not None and len(rows) == len(self.partial.rows):
+            typer.echo(f"{why}: no further run was flown; {self.out.run.out} unchanged", err=True)
+            return
+        path = self.publish(sorted(rows, key=lambda r: r["run"]))
+        typer.echo(
+            f"{why}: {len(rows)} of {total} runs written to {path} (summary.json "
+            f'"complete": false); finish with: tiltcli gust --resume {shlex.quote(str(path))}',
+            err=True,
+        )
+        if self.out.quiet:
+            typer.echo(str(path))
+
+
+@dataclass(frozen=True)
+class _Partial:
+    """An interrupted campaign's run directory: its run.json and the rows flown."""
+
+    meta: dict[str, Any]
+    rows: list[dict[str, Any]]
+
+
+def _resumable(path: Path, given: set[str]) -> _Partial:
+    """The partial campaign in ``path`` (refused, exit 2, if it is not one, or if an
+    option that defines the campaign is given alongside --resume)."""
+    from tiltcli.outputs.rundir import RunDirError, read_rows_csv, read_run_dir
+
+    clash = sorted(n for n in given if n in CAMPAIGN_DEFINING)
+    if clash:
+        flag = common.option_flag(clash[0])
+        raise UsageError(
+            f"--resume takes the campaign from {path}/config.toml: drop {flag} (give only "
+            "--workers, --scheduler, --chunk-size, --quiet, --report, --no-plot, --rerun)"
+        )
+    rd = read_run_dir(path)
+    summary_path = path / "summary.json"
+    if rd.meta.get("kind") != "gust" or not summary_path.is_file():
+        raise UsageError(f"{path} is not a gust campaign's run directory: nothing to resume")
+    import json
+
+    try:
+        summary = json.loads(summary_path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError):
+        raise RunDirError(f"{summary_path}: cannot read it as JSON") from None
+    if not isinstance(summary, dict) or summary.get("complete") is not False:
+        runs = summary.get("runs") if isinstance(summary, dict) else "?"
+        raise UsageError(f"{path}: the campaign is complete ({runs} runs): nothing to resume")
+    _, rows = read_rows_csv(path / "runs.csv")
+    return _Partial(rd.meta, rows)
+
+
+def _check_resumed(partial: _Partial, ident: dict[str, Any], spec: Any, path: Path) -> None:
+    """The resumed campaign is the one that was interrupted: same configuration (its
+    hash in run.json), same number of runs, rows of distinct runs within it."""
+    if partial.meta.get("config_hash") != ident["config_hash"]:
+        raise UsageError(
+            f"{path}/config.toml does not hash to the run.json config_hash (edited since?): "
+            "not resumed"
+        )
+    runs = [r["run"] for r in partial.rows]
+    total = spec.total_runs
+    if partial.meta.get("campaign_runs") != total or len(set(runs)) != len(runs):
+        raise UsageError(f"{path}: runs.csv does not match the campaign in config.toml")
+    if any(not 0 <= i < total for i in runs):
+        raise UsageError(f"{path}/runs.csv: a run outside 0-{total - 1}")
+    ident["command"] = partial.meta.get("command", ident["command"])
+    ident["created_utc"] = partial.meta.get("created_utc", ident["created_utc"])
+    resumed = list(partial.meta.get("resumed") or [])
+    ident["resumed"] = [
+        *resumed,
+        {"command": common.command_line(), "utc": common.utc_now(), "runs_before": len(runs)},
+    ]
+
+
+def _config_text(cfg: Any, scn: Any, spec: Any, **extra: Any) -> str:
+    """config.toml: the resolved aircraft and scenario and the ``[gust]`` settings, so
+    ``tiltcli gust --config RUN/config.toml`` flies the run again."""
+    import tomli_w
+
+    from tiltcli.config import to_toml
+    from tiltcli.sim import campaign as C
+
+    table = {"scenario": _shipped_name(scn), **C.settings(spec), **extra}
+    return to_toml(cfg, scn) + "\n" + tomli_w.dumps({C.SETTINGS_TABLE: table})
+
+
+def _shipped_name(scn: Any) -> str:
+    """The shipped scenario flying the same manoeuvre (its values come from the file's
+    own [scenario], see :func:`tiltcli.config.loader.load`)."""
+    if scn.kind == "transition":
+        return "back-transition" if scn.direction == "back" else "transition"
+    return "helicopter" if scn.mode == "helicopter" else "fixed-wing"
+
+
+_TABLE_OPTIONS: dict[str, tuple[str, Any]] = {
+    "scenario": ("scenario", str),
+    "severity": ("turbulence", Severity),
+    "w20_m_s": ("w20", float),
+    "direction": ("direction", Direction),
+    "amplitude_m_s": ("amplitude", float),
+    "gradient_m": ("gradient", float),
+    "onset_s": ("onset", float),
+    "seed": ("seed", int),
+    "runs": ("runs", int),
+    "amplitudes_m_s": ("amplitudes", lambda v: ",".join(repr(float(x)) for x in v)),
+    "gradients_m": ("gradients", lambda v: ",".join(repr(float(x)) for x in v)),
+    "onsets_s": ("onsets", lambda v: ",".join(repr(float(x)) for x in v)),
+    "estimator": ("estimator", EstimatorChoice),
+    "estimator_backend": ("estimator_backend", common.BackendChoice),
+    "run_index": ("run_index", int),
+    "max_gust": ("max_gust", bool),
+}
+"""``[gust]`` key of a config.toml -> (gust option, conversion)."""
+
+
+def _config_settings(path: Path | None, values: dict[str, Any], given: set[str]) -> set[str]:
+    """Take the ``[gust]`` table of the config file (a run directory's config.toml) as
+    the values of the options not given on the command line; returns the options it
+    set. A key it does not know or a value of the wrong type: one line, exit 2."""
+    if path is None:
+        return set()
+    from tiltcli.config.loader import read_config_file
+
+    table = read_config_file(path)[0].get("gust")
+    if table is None:
+        return set()
+    if not isinstance(table, dict):
+        raise UsageError(f"{path}: gust must be a table of gust settings")
+    taken: set[str] = set()
+    for key, value in table.items():
+        if key == "kind":
+            continue  # follows from the other keys (severity / w20_m_s: Dryden)
+        if key not in _TABLE_OPTIONS:
+            raise UsageError(f"{path}: gust.{key}: unknown key")
+        option, convert = _TABLE_OPTIONS[key]
+        if option in given:
+            continue
+        ok = not isinstance(value, dict | list) or convert not in (str, float, int, bool)
+        if isinstance(value, bool) != (convert is bool) or not ok:
+            raise UsageError(f"{path}: gust.{key}: wrong type (got {common.shorten(value)})")
+        try:
+            values[option] = convert(value)
+        except (TypeError, ValueError, OverflowError):
+            raise UsageError(f"{path}: gust.{key}: bad value {common.shorten(value)}") from None
+        taken.add(option)
+    return taken
+
+
+def _table_checked(from_table: set[str], path: Path | None, fn: Any, **kw: Any) -> Any:
+    """``fn(**kw)``; a refusal that may involve the [gust] table's values says so."""
+    try:
+        return fn(**kw)
+    except UsageError as exc:
+        if from_table:
+            raise UsageError(f"{exc} (with the [gust] settings of {path})") from None
+        raise
 
 
 def _describe(spec: Any) -> str:
@@ -440,38 +741,6 @@ def _refly_prefix(command: str) -> str:
     return shlex.join(out) if out and out[0] == "tiltcli" else "tiltcli gust"
 
 
-class _Progress:
-    def __init__(self, total: int, quiet: bool):
-        self.total, self.quiet = total, quiet
-
-    def __enter__(self) -> Any:
-        if self.quiet:
-            return lambda n: None
-        from rich.progress import (
-            BarColumn,
-            MofNCompleteColumn,
-            Progress,
-            TimeElapsedColumn,
-            TimeRemainingColumn,
-        )
-
-        self.bar = Progress(
-            "runs",
-            BarColumn(),
-            MofNCompleteColumn(),
-            TimeElapsedColumn(),
-            TimeRemainingColumn(),
-            transient=True,
-        )
-        self.bar.start()
-        task = self.bar.add_task("runs", total=self.total)
-        return lambda n: self.bar.advance(task, n)
-
-    def __exit__(self, *exc: object) -> None:
-        if not self.quiet:
-            self.bar.stop()
-
-
 def _print_summary(summary: dict[str, Any], aircraft: str, path: Path) -> None:
     from rich.console import Console
     from rich.table import Table
@@ -505,6 +774,7 @@ def _print_summary(summary: dict[str, Any], aircraft: str, path: Path) -> None:
 def _max_gust(cfg: Any, scn: Any, dist: Any, ident: dict[str, Any], o: _Output) -> None:
     """Bisect the largest 1-cosine gust survived over onsets across the manoeuvre."""
     import numpy as np
+    import tomli_w
 
     from tiltcli.config import to_toml
     from tiltcli.sim import campaign as C
@@ -516,7 +786,10 @@ def _max_gust(cfg: Any, scn: Any, dist: Any, ident: dict[str, Any], o: _Output) 
         onsets = np.linspace(scn.step_time_s, scn.step_time_s + 20.0, 11)
     result = C.max_gust(cfg, scn, dist, onsets)
     with common.open_run_dir(o.run, "gust-max") as rd:
-        common.write_identity(rd, {**ident, "kind": "gust", "runs": []}, to_toml(cfg, scn))
+        table = {"scenario": _shipped_name(scn), "kind": "discrete", "max_gust": True}
+        table |= {"direction": dist.direction, "gradient_m": dist.gradient_m}
+        text = to_toml(cfg, scn) + "\n" + tomli_w.dumps({C.SETTINGS_TABLE: table})
+        common.write_identity(rd, {**ident, "kind": "gust", "runs": []}, text)
         rd.write_json("max_gust.json", result)
         rd.write_json("metrics.json", result)
     failed = result["max_amplitude_m_s"] is None
@@ -552,7 +825,7 @@ def _campaign_to_rerun(
     from tiltcli.sim import campaign as C
 
     folder.mkdir(parents=True, exist_ok=True)
-    with _Progress(spec.total_runs, quiet) as advance:
+    with common.progress(spec.total_runs, quiet) as advance:
         for chunk in C.chunks(spec.total_runs, chunk_size):
             result, _, _ = C.fly_indices(spec, chunk)
             for k, i in enumerate(chunk):

@@ -350,6 +350,7 @@ def load(
     """
     cfg_data, cfg_origin = read_config_file(config_path)
     embedded = cfg_data.pop("scenario", None)  # a run directory's config.toml holds its own
+    cfg_data.pop("gust", None)  # a gust run's settings: read by tiltcli gust (cli/gust.py)
     scn_data: dict[str, Any] | None = None
     scn_origin = ""
     if scenario is not None:

@@ -617,3 +617,58 @@ def read_run_dir(path: Path, corridor_path: Path | None = None) -> RunDirectory:
     if timeseries is not None and timeseries["time_s"].shape[0] == 0:
         raise RunDirError(f"{ts_path}: no data rows")
     return RunDirectory(path, meta, config_text, metrics, timeseries, corridor)
+
+
+_INT_RE = re.compile(r"-?\d+")
+
+
+def _cell(text: str) -> Any:
+    """A ``runs.csv`` cell as the value :func:`tiltcli.outputs.formats.rows_csv` wrote:
+    empty -> None, ``True``/``False`` -> bool, integers, floats, else the text."""
+    if text == "":
+        return None
+    if text in ("True", "False"):
+        return text == "True"
+    if _INT_RE.fullmatch(text):
+        return int(text)
+    try:
+        return float(text)
+    except ValueError:
+        return text
+
+
+def read_rows_csv(path: Path) -> tuple[list[str], list[dict[str, Any]]]:
+    """Read a ``runs.csv`` back into the rows it was written from: the columns and one
+    dict per row, each cell as it was before writing (see :func:`_cell`). The rows are
+    written again and compared with the file: a file that would not come back the same
+    bytes (edited by hand, or not tiltcli's) is refused.
+
+    Raises
+    ------
+    RunDirError
+        Unreadable, truncated, ragged, or not what tiltcli writes.
+    """
+    from tiltcli.outputs.formats import rows_csv
+
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise RunDirError(f"{path}: cannot read ({exc.__class__.__name__})") from None
+    if not text.endswith("\n"):
+        raise RunDirError(f"{path}: truncated (the last line has no end; tiltcli ends every line)")
+    lines = text[:-1].split("\n")
+    columns = lines[0].split(",")
+    if not columns or "run" not in columns:
+        raise RunDirError(f"{path}: no run column in the header")
+    rows = []
+    for lineno, line in enumerate(lines[1:], start=2):
+        cells = line.split(",")
+        if len(cells) != len(columns):
+            raise RunDirError(
+                f"{path}: line {lineno} has {len(cells)} fields, expected {len(columns)}"
+            )
+        rows.append({c: v for c, v in zip(columns, map(_cell, cells), strict=True)})
+    if rows_csv(rows, columns) != text or any(not isinstance(r["run"], int) for r in rows):
+        raise RunDirError(f"{path}: not a runs.csv as tiltcli writes it (edited?)")
+    return columns, rows

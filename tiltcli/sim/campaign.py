@@ -29,7 +29,15 @@ from tiltcli.sim import scenarios as S
 from tiltcli.sim import summary as SM
 from tiltcli.sim.claims import ALTITUDE_LIMIT_M
 
-__all__ = ["ALTITUDE_LIMIT_M", "Campaign", "CampaignSpec", "Disturbance", "prepare"]
+__all__ = [
+    "ALTITUDE_LIMIT_M",
+    "SETTINGS_TABLE",
+    "Campaign",
+    "CampaignSpec",
+    "Disturbance",
+    "prepare",
+    "settings",
+]
 
 
 @dataclass(frozen=True)
@@ -132,6 +140,35 @@ def disturb(spec: CampaignSpec, batch: S.Batch, config: Config, indices: np.ndar
             axis = 1.0 if d["direction"] == "horizontal" else 0.0
             rows.append((onset, grad, amp, axis, floor))
         batch.gust = np.array(rows, float)
+
+
+SETTINGS_TABLE = "gust"
+"""Table of a run directory's ``config.toml`` that holds the gust or turbulence settings
+(:func:`settings`), so that the file alone flies the run again."""
+
+
+def settings(spec: CampaignSpec) -> dict[str, Any]:
+    """The campaign's disturbance and campaign options as the ``[gust]`` table of a
+    run directory's ``config.toml`` (TOML has no null: unset values are left out; the
+    options of the other disturbance kind too)."""
+    d = spec.disturbance
+    out: dict[str, Any] = {"kind": d["kind"]}
+    if d["kind"] == "dryden":
+        keys: tuple[str, ...] = ("severity", "w20_m_s")
+    else:
+        keys = ("direction", "amplitude_m_s", "gradient_m", "onset_s")
+    out.update({k: d[k] for k in keys if d.get(k) is not None})
+    if d["kind"] == "dryden" or spec.estimator is not None:  # else nothing is random
+        out["seed"] = int(spec.seed)
+    if spec.n_runs != 1:
+        out["runs"] = int(spec.n_runs)
+    for key in ("amplitudes_m_s", "gradients_m", "onsets_s"):
+        if getattr(spec, key):
+            out[key] = [float(v) for v in getattr(spec, key)]
+    if spec.estimator is not None:
+        out["estimator"] = spec.estimator
+        out["estimator_backend"] = spec.estimator_backend
+    return out
 
 
 def _spec_of(spec: CampaignSpec | Campaign) -> CampaignSpec:
@@ -308,24 +345,45 @@ def chunks(n_runs: int, chunk_size: int) -> list[list[int]]:
     return [list(range(i, min(i + chunk_size, n_runs))) for i in range(0, n_runs, chunk_size)]
 
 
+def _todo(spec: CampaignSpec, only: Sequence[int] | None) -> list[int]:
+    """The runs to fly: ``only`` (a resumed campaign's missing runs) or all of them."""
+    return list(range(spec.total_runs)) if only is None else sorted(int(i) for i in only)
+
+
+def index_chunks(indices: Sequence[int], chunk_size: int) -> list[list[int]]:
+    """``indices`` cut into chunks of ``chunk_size`` runs (in order)."""
+    idx = list(indices)
+    return [idx[i : i + chunk_size] for i in range(0, len(idx), chunk_size)]
+
+
 def run_local(
-    spec: CampaignSpec, chunk_size: int, workers: int, progress: Callable[[int], None] | None = None
+    spec: CampaignSpec,
+    chunk_size: int,
+    workers: int,
+    progress: Callable[[int], None] | None = None,
+    only: Sequence[int] | None = None,
+    collect: list[dict[str, Any]] | None = None,
 ) -> list[dict[str, Any]]:
     """Fly the campaign here: chunks in sequence, the runs of a chunk on ``workers``
     threads (the engine's numba prange; also the compiled estimator loop's). The result is
     sorted by run. filterpy estimator campaigns fly on worker processes (Python threads
-    cannot run filterpy in parallel)."""
+    cannot run filterpy in parallel).
+
+    ``only``: fly just these runs (a resumed campaign's missing ones). ``collect``: a list
+    the rows are appended to as each chunk lands (whole chunks only), so that a caller
+    interrupted by Ctrl-C, SIGTERM or an error still holds the rows flown so far (the
+    exception itself goes on unchanged)."""
     if spec.estimator is not None and spec.estimator_backend == "filterpy" and workers > 1:
-        return _run_processes(spec, chunk_size, workers, progress)
+        return _run_processes(spec, chunk_size, workers, progress, only, collect)
     import numba
 
     previous = numba.get_num_threads()
     max_threads = int(numba.config.NUMBA_NUM_THREADS)  # type: ignore[attr-defined]
     numba.set_num_threads(max(1, min(workers, max_threads)))
-    rows: list[dict[str, Any]] = []
-    camp = prepare(spec)
+    rows: list[dict[str, Any]] = [] if collect is None else collect
     try:
-        for chunk in chunks(spec.total_runs, chunk_size):
+        camp = prepare(spec)
+        for chunk in index_chunks(_todo(spec, only), chunk_size):
             rows.extend(fly_chunk(camp, chunk))
             if progress is not None:
                 progress(len(chunk))
@@ -335,19 +393,26 @@ def run_local(
 
 
 def _run_processes(
-    spec: CampaignSpec, chunk_size: int, workers: int, progress: Callable[[int], None] | None
+    spec: CampaignSpec,
+    chunk_size: int,
+    workers: int,
+    progress: Callable[[int], None] | None,
+    only: Sequence[int] | None = None,
+    collect: list[dict[str, Any]] | None = None,
 ) -> list[dict[str, Any]]:
     """Chunks on a pool of worker processes: the filter runs in Python (filterpy), which
     threads cannot run in parallel. Processes are spawned, not forked (numba's threads)."""
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor, as_completed
 
-    rows: list[dict[str, Any]] = []
+    rows: list[dict[str, Any]] = [] if collect is None else collect
+    todo = _todo(spec, only)
     # a run takes ~1 s here: small chunks keep every worker busy and the progress moving
-    per_chunk = max(1, min(chunk_size, math.ceil(spec.total_runs / (4 * workers))))
-    parts = chunks(spec.total_runs, per_chunk)
+    per_chunk = max(1, min(chunk_size, math.ceil(len(todo) / (4 * workers))))
+    parts = index_chunks(todo, per_chunk)
     context = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(max_workers=min(workers, len(parts)), mp_context=context) as pool:
+    pool = ProcessPoolExecutor(max_workers=max(1, min(workers, len(parts))), mp_context=context)
+    try:
         camp = prepare(spec)
         futures = [pool.submit(fly_chunk, camp, part) for part in parts]
         for fut in as_completed(futures):
@@ -355,6 +420,10 @@ def _run_processes(
             rows.extend(part_rows)
             if progress is not None:
                 progress(len(part_rows))
+    except BaseException:
+        pool.shutdown(wait=False, cancel_futures=True)
+        raise
+    pool.shutdown()
     return sorted(rows, key=lambda r: r["run"])
 
 
@@ -369,19 +438,23 @@ def run_dask(
     progress: Callable[[int], None] | None = None,
     retries: int = 3,
     connect_timeout_s: float = 10.0,
+    only: Sequence[int] | None = None,
+    collect: list[dict[str, Any]] | None = None,
 ) -> list[dict[str, Any]]:
     """Fly the campaign on a Dask distributed cluster: one task per chunk, results streamed
     back as they complete; a chunk whose worker is lost is retried (``retries``), and a
-    chunk that still fails raises :class:`CampaignError`: runs are never silently dropped."""
+    chunk that still fails raises :class:`CampaignError`: runs are never silently dropped.
+    ``only`` and ``collect`` as for :func:`run_local`."""
     from distributed import Client, as_completed
 
     try:
         client = Client(address, timeout=connect_timeout_s)
     except (OSError, TimeoutError) as exc:
         raise CampaignError(f"cannot reach the Dask scheduler at {address}: {exc}") from None
-    rows: list[dict[str, Any]] = []
+    rows: list[dict[str, Any]] = [] if collect is None else collect
+    todo = _todo(spec, only)
     try:
-        parts = chunks(spec.total_runs, chunk_size)
+        parts = index_chunks(todo, chunk_size)
         camp = client.scatter(prepare(spec), broadcast=True)
         futures = client.map(fly_chunk, [camp] * len(parts), parts, retries=retries, pure=False)
         for fut in as_completed(futures):
@@ -394,7 +467,7 @@ def run_dask(
                 progress(len(part))
     finally:
         client.close()
-    expected = set(range(spec.total_runs))
+    expected = set(todo)
     got = {r["run"] for r in rows}
     if got != expected:
         raise CampaignError(f"{len(expected - got)} runs missing from the cluster's results")
@@ -428,10 +501,14 @@ def summarise(
     worst: int = 5,
     command_prefix: str = "tiltcli gust",
 ) -> dict[str, Any]:
-    """Distribution of each metric, exceedance probabilities, the worst runs."""
+    """Distribution of each metric, exceedance probabilities, the worst runs; ``complete``
+    says whether ``rows`` are every run of the campaign (an interrupted campaign's partial
+    result says false, ``runs`` of ``runs_total``)."""
     n = len(rows)
     out: dict[str, Any] = {
         "runs": n,
+        "runs_total": spec.total_runs,
+        "complete": n == spec.total_runs,
         "seed": spec.seed,
         "disturbance": spec.disturbance,
         "metrics": {},
