@@ -548,3 +548,90 @@ def test_console_parser_errors_are_one_line(tmp_path: Path, args: list[str], mes
     assert res.returncode == 2 and len(lines) == 1, res.stderr
     assert lines[0].startswith("error: ") and message in lines[0]
     assert "--help" in lines[0] and list(tmp_path.iterdir()) == []
+
+
+class _SilentViewer:
+    """A local TCP port that accepts connections and never reads from them; with
+    ``handshake``, it first sends an HTTP/2 SETTINGS frame (passing for a gRPC server),
+    then stalls."""
+
+    def __init__(self, handshake: bool):
+        import socket
+        import threading
+
+        self.sock = socket.socket()
+        self.sock.bind(("127.0.0.1", 0))
+        self.sock.listen(64)
+        self.port = self.sock.getsockname()[1]
+        self.handshake, self.conns, self.accepted = handshake, [], 0
+        threading.Thread(target=self._serve, daemon=True).start()
+
+    def _serve(self) -> None:
+        while True:
+            try:
+                conn, _ = self.sock.accept()
+            except OSError:
+                return
+            self.accepted += 1
+            self.conns.append(conn)
+            if self.handshake:
+                conn.sendall(b"\x00\x00\x00\x04\x00\x00\x00\x00\x00")
+
+    def close(self) -> None:
+        for c in self.conns:
+            c.close()
+        self.sock.close()
+
+
+HANGING_VIEWER_RUNS = {
+    "simulate": (("simulate", "transition"), ("timeseries.csv", "metrics.json")),
+    "gust-campaign": (
+        ("gust", "--turbulence", "light", "--runs", "4", "--no-plot"),
+        ("runs.csv", "summary.json"),
+    ),
+    "sweep": (("sweep", "tilt-rate", "--count", "3"), ("sweep.csv", "sweep.json")),
+}
+
+
+@pytest.mark.parametrize(
+    ("command", "handshake"),
+    [("simulate", False), ("gust-campaign", True), ("sweep", False)],
+    ids=["simulate-never-answers", "gust-campaign-stalls-after-hello", "sweep-never-answers"],
+)
+def test_a_viewer_that_never_answers_does_not_hang(tmp_path: Path, command: str, handshake: bool):
+    """--rerun connect to a port that accepts but never answers (or answers the
+    handshake, then stops reading): the command ends within the flush timeout (10 s)
+    plus start-up, with one warning line and its run directory complete."""
+    import os
+    import subprocess
+    import time
+
+    viewer = _SilentViewer(handshake)
+    args, files = HANGING_VIEWER_RUNS[command]
+    url = f"rerun+http://127.0.0.1:{viewer.port}/proxy"
+    sink = ("--rerun", "connect", "--rerun-url", url)
+    out = tmp_path / "out"
+    env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[1])}
+    env.pop("RUST_LOG", None)
+    start = time.monotonic()
+    try:
+        res = subprocess.run(
+            [sys.executable, "-m", "tiltcli", *args, "--out", str(out), "-q", *sink],
+            env=env,
+            capture_output=True,
+            text=True,
+            timeout=240,
+        )
+    finally:
+        viewer.close()
+    elapsed = time.monotonic() - start
+    assert res.returncode in (0, 1), res.stderr
+    assert viewer.accepted >= 1  # the viewer was reached, it did not answer
+    warnings = [line for line in res.stderr.splitlines() if line.startswith("warning:")]
+    assert len(warnings) == 1 and "the run directory is complete" in warnings[0], res.stderr
+    assert "WARN" not in res.stderr and "Traceback" not in res.stderr
+    assert res.stdout.strip() == str(out)
+    for name in ("run.json", "config.toml", *files):
+        assert (out / name).is_file(), name
+    # a flight takes seconds; the viewer's part at most the 10 s flush timeout and 1 s
+    assert elapsed < 90, elapsed

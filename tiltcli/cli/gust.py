@@ -531,10 +531,13 @@ class _CampaignRun:
                 plot_campaign(
                     rows, summary, title, rd.file("campaign.png"), rd.file("campaign.svg")
                 )
-            if summary["complete"] and self.out.sink is not None:
+            sink = self.out.sink if summary["complete"] else None
+            if sink is not None and sink[0] == "save":  # recordings are files of the run
                 _campaign_to_rerun(
-                    self.spec, self.out.sink, rd.file("rerun"), chunk_size, self.cfg, self.out.quiet
+                    self.spec, sink, rd.file("rerun"), chunk_size, self.cfg, self.out.quiet
                 )
+        if sink is not None and sink[0] != "save":  # a viewer gets them after publishing
+            _campaign_to_rerun(self.spec, sink, None, chunk_size, self.cfg, self.out.quiet)
         if summary["complete"]:
             common.finish(rd.path, self.out.report, self.out.quiet)
         return rd.path
@@ -818,13 +821,22 @@ def _max_gust(cfg: Any, scn: Any, dist: Any, ident: dict[str, Any], o: _Output) 
 
 
 def _campaign_to_rerun(
-    spec: Any, sink: tuple[str, str | None], folder: Path, chunk_size: int, cfg: Any, quiet: bool
+    spec: Any,
+    sink: tuple[str, str | None],
+    folder: Path | None,
+    chunk_size: int,
+    cfg: Any,
+    quiet: bool,
 ) -> None:
     """Every run of the campaign as its own recording (re-flown chunk by chunk, the same
-    runs: they are deterministic), so a user can scrub through them in the viewer."""
+    runs: they are deterministic), so a user can scrub through them in the viewer; saved
+    into ``folder`` (``--rerun save``). The first recording a viewer does not take ends
+    the streaming (one warning line)."""
     from tiltcli.sim import campaign as C
 
-    folder.mkdir(parents=True, exist_ok=True)
+    if folder is not None:
+        folder.mkdir(parents=True, exist_ok=True)
+    where = folder if folder is not None else Path(".")  # written by save only
     with common.progress(spec.total_runs, quiet) as advance:
         for chunk in C.chunks(spec.total_runs, chunk_size):
             result, _, _ = C.fly_indices(spec, chunk)
@@ -834,7 +846,7 @@ def _campaign_to_rerun(
                     [f"run {i}"],
                     sink[0],
                     sink[1],
-                    folder / f"run-{i:05d}.rrd",
+                    where / f"run-{i:05d}.rrd",
                     cfg,
                 )
                 if not ok:

@@ -90,8 +90,10 @@ def tilt_rate(
         )
         title = f"{cfg.aircraft.name}: tilt-rate study"
         plot_tilt_rate_sweep(result.rows, title, rd.file("sweep.png"), rd.file("sweep.svg"))
-        if rerun is not None and result.result is not None:
+        if rerun == "save" and result.result is not None:
             _rates_to_rerun(result, rerun, rerun_url, rd.file("rerun"), cfg)
+    if rerun not in (None, "save") and result.result is not None:  # after publishing
+        _rates_to_rerun(result, rerun, rerun_url, None, cfg)
     common.finish(rd.path, report, quiet)
     if not quiet:
         _print_table(result, cfg.aircraft.name, rd.path)
@@ -100,12 +102,14 @@ def tilt_rate(
         raise typer.Exit(1)
 
 
-def _rates_to_rerun(result: Any, mode: str, url: str | None, folder: Path, cfg: Any) -> None:
-    """One recording per rate under ``rerun/`` (or streamed), until a sink fails."""
-    folder.mkdir()
+def _rates_to_rerun(result: Any, mode: str, url: str | None, folder: Path | None, cfg: Any) -> None:
+    """One recording per rate under ``folder`` (``save``) or streamed to a viewer, until
+    a sink fails."""
+    if folder is not None:
+        folder.mkdir()
     for k, rate in enumerate(result.rates_deg_s):
         label = f"tilt rate {rate:.3g} deg/s"
-        target = folder / f"rate-{k:03d}.rrd"
+        target = (folder or Path(".")) / f"rate-{k:03d}.rrd"  # written by save only
         if not common.stream_to_rerun([result.result.table(k)], [label], mode, url, target, cfg):
             break
 

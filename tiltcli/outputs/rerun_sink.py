@@ -360,6 +360,61 @@ def port_open(host: str, port: int, timeout_s: float = _PROBE_TIMEOUT_S) -> bool
         return False
 
 
+_H2_PREFACE = b"PRI * HTTP/2.0\r\n\r\nSM\r\n\r\n" + b"\x00\x00\x00\x04\x00\x00\x00\x00\x00"
+"""HTTP/2 client connection preface and an empty SETTINGS frame (RFC 9113 3.4)."""
+HANDSHAKE_TIMEOUT_S = 3.0
+"""How long a viewer has to answer the gRPC (HTTP/2) handshake before it is given up."""
+
+
+def viewer_answers(host: str, port: int, timeout_s: float = HANDSHAKE_TIMEOUT_S) -> str | None:
+    """Whether a gRPC server (a rerun viewer's proxy) answers on ``host:port``: the HTTP/2
+    connection preface is sent and its SETTINGS frame awaited for ``timeout_s`` (a rerun
+    viewer answers within milliseconds). Returns None when it answers, else why not: a
+    port that accepts but never answers would otherwise take the recording into a stream
+    that never drains, and rerun waits for it without end when the stream is closed."""
+    try:
+        with socket.create_connection((host, port), timeout=timeout_s) as sock:
+            sock.settimeout(timeout_s)
+            sock.sendall(_H2_PREFACE)
+            deadline = time.monotonic() + timeout_s
+            head = b""
+            while len(head) < 9:
+                sock.settimeout(max(0.01, deadline - time.monotonic()))
+                chunk = sock.recv(9 - len(head))
+                if not chunk:
+                    return "closed the connection without answering"
+                head += chunk
+    except TimeoutError:
+        return f"accepted the connection but did not answer within {timeout_s:g} s"
+    except OSError as exc:
+        return f"cannot be reached ({exc.strerror or exc.__class__.__name__})"
+    if head[3] != 0x04:  # the server's first frame must be SETTINGS
+        return "answered, but not as a gRPC (HTTP/2) server"
+    return None
+
+
+def _disconnect_all(streams: Sequence[Any], timeout_s: float) -> str | None:
+    """Close every stream (this is when rerun sends what is still buffered), giving up
+    after ``timeout_s``: a viewer that stops reading would keep ``disconnect`` (and
+    rerun's own exit handler) waiting for ever. Returns None, or why it gave up."""
+    import threading
+
+    def close() -> None:
+        for rec in streams:
+            with contextlib.suppress(Exception):
+                rec.disconnect()
+
+    worker = threading.Thread(target=close, name="rerun-disconnect", daemon=True)
+    worker.start()
+    worker.join(timeout_s)
+    if not worker.is_alive():
+        return None
+    import rerun as rr
+
+    rr.unregister_shutdown()  # its flush at exit would wait on the same stalled stream
+    return f"the viewer did not take the recording within {timeout_s:g} s"
+
+
 def find_rerun_executable() -> str | None:
     """The ``rerun`` executable next to ``sys.executable`` or on PATH, if any."""
     name = "rerun.exe" if sys.platform == "win32" else "rerun"
@@ -409,7 +464,9 @@ class RerunResult:
         self.close()
 
 
-def _check_sink(mode: SinkMode, url: str | None) -> tuple[str | None, str | None]:
+def _check_sink(
+    mode: SinkMode, url: str | None, timeout_s: float = HANDSHAKE_TIMEOUT_S
+) -> tuple[str | None, str | None]:
     """Fail fast, before any data is buffered. Returns (url, executable)."""
     if mode == "spawn":
         if not (
@@ -436,6 +493,10 @@ def _check_sink(mode: SinkMode, url: str | None) -> tuple[str | None, str | None
                 f"rerun: no viewer listening at {target} (start a viewer with `rerun`, "
                 "or save the recording to a file instead)"
             )
+        if not urlsplit(target).scheme.endswith("https"):  # h2c: the handshake can be tried
+            why = viewer_answers(host, port, min(timeout_s, HANDSHAKE_TIMEOUT_S))
+            if why is not None:
+                raise RerunUnavailable(f"rerun: the viewer at {target} {why}; nothing was sent")
         return target, None
     if mode == "serve":
         target = url or DEFAULT_URL
@@ -624,16 +685,20 @@ def _log_runs(
     flush_timeout_s: float,
     serve_block: bool,
 ) -> RerunResult:
-    """Open one stream per (label, columns) run on the sink, send, flush, disconnect."""
+    """Open one stream per (label, columns) run on the sink, send, flush, disconnect:
+    within ``flush_timeout_s`` of the first data sent, or a :class:`RerunUnavailable`
+    (rerun's own log lines quietened to errors, unless ``RUST_LOG`` says otherwise)."""
+    os.environ.setdefault("RUST_LOG", "error")  # no "will keep waiting" WARN lines
     import rerun as rr
 
-    target, exe = _check_sink(mode, url)
+    target, exe = _check_sink(mode, url, flush_timeout_s)
     if not runs:
         raise ValueError("time series holds no run")
     paths = _save_paths(len(runs), save_path, run_dir) if mode == "save" else []
     geometry = geometry or default_geometry()
     blueprint = default_blueprint(panel_columns(runs, column_names))
 
+    deadline = time.monotonic() + flush_timeout_s
     result = RerunResult(mode=mode, recording_ids=[], paths=paths, url=target)
     streams: list[Any] = []
     failures: list[str] = []
@@ -665,16 +730,20 @@ def _log_runs(
                     raise RerunUnavailable(f"rerun: the spawned viewer is not listening on {port}")
             rec.send_recording_name(f"{name}: {label}" if name else label)
             _log_one_run(rec, cols, geometry, aircraft_rate_hz)
-        for rec in streams:
+        for rec in streams:  # one time budget for every stream, not one each
+            if failures:
+                break
             try:
-                rec.flush(timeout_sec=flush_timeout_s)
+                rec.flush(timeout_sec=max(0.1, deadline - time.monotonic()))
             except RuntimeError as exc:
                 failures.append(str(exc).splitlines()[0] if str(exc) else type(exc).__name__)
         completed = not failures
     finally:
         if mode != "serve" or failures:
-            for rec in streams:
-                rec.disconnect()
+            stalled = _disconnect_all(streams, max(1.0, deadline - time.monotonic()))
+            if stalled is not None:
+                failures.append(stalled)
+                completed = False
             streams.clear()
         if not completed:  # a recording not written whole is removed, never left truncated
             for path in paths:
