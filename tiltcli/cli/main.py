@@ -26,7 +26,7 @@ def _version(value: bool) -> None:
 
 
 #: commands that fly the compiled sample step (and so compile it on a fresh install)
-FLYING = frozenset({"simulate", "gust", "sweep", "tune-check", "linearise"})
+FLYING = frozenset({"simulate", "gust", "sweep", "tune-check", "linearise", "replay"})
 
 
 @app.callback()
@@ -100,6 +100,7 @@ def _register() -> None:
     app.command("corridor")(corridor)
     app.command("tune-check")(guarded(tune_check))  # a refused --out: one line, exit 2
     app.command("gust")(gust)
+    app.command("replay")(__import__("tiltcli.cli.replay", fromlist=["_"]).replay)
     app.command("linearise")(__import__("tiltcli.cli.linearise", fromlist=["_"]).linearise)
 
 

@@ -156,7 +156,9 @@ def settings(spec: CampaignSpec) -> dict[str, Any]:
     if d["kind"] == "dryden":
         keys: tuple[str, ...] = ("severity", "w20_m_s")
     else:
-        keys = ("direction", "amplitude_m_s", "gradient_m", "onset_s")
+        grid = {"amplitude_m_s": "amplitudes_m_s", "gradient_m": "gradients_m"}
+        grid["onset_s"] = "onsets_s"
+        keys = ("direction", *(k for k in grid if not getattr(spec, grid[k])))
     out.update({k: d[k] for k in keys if d.get(k) is not None})
     if d["kind"] == "dryden" or spec.estimator is not None:  # else nothing is random
         out["seed"] = int(spec.seed)

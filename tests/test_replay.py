@@ -1,0 +1,145 @@
+"""``tiltcli replay RUN_DIR`` and ``--config RUN/config.toml`` (issue 13.2): a run
+directory holds everything that shaped its run, so it flies again to the same bytes, and
+replay says when it does not."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+from typer.testing import CliRunner
+
+from tiltcli.cli.main import app
+
+runner = CliRunner()
+
+
+def invoke(*args: str):
+    return runner.invoke(app, list(args), catch_exceptions=False)
+
+
+MODERATE = ("gust", "--turbulence", "moderate")
+LIGHT = ("gust", "--turbulence", "light")
+RUNS = {
+    "conversion": ("simulate", "transition"),
+    "back-conversion": ("simulate", "transition", "--direction", "back"),
+    "step": ("simulate", "helicopter"),
+    "gust": ("gust", "--amplitude", "6", "--gradient", "50", "--onset", "9"),
+    "horizontal-gust-step": (
+        "gust",
+        "--scenario",
+        "fixed-wing",
+        "--direction",
+        "horizontal",
+        "--amplitude",
+        "-4",
+    ),
+    "dryden-member": (*MODERATE, "--seed", "5", "--runs", "300", "--run-index", "17"),
+    "dryden-campaign": (*LIGHT, "--seed", "2", "--runs", "60", "--no-plot"),
+    "grid-campaign": ("gust", "--amplitudes", "2,4", "--onsets", "6,9", "--no-plot"),
+    "ukf-run": ("gust", "--estimator", "ukf", "--seed", "3"),
+}
+
+
+@pytest.fixture(scope="module")
+def flown(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
+    root = tmp_path_factory.mktemp("flown")
+    out = {}
+    for name, args in RUNS.items():
+        res = invoke(*args, "--set", "aircraft.mass_kg=12800", "-q", "--out", str(root / name))
+        assert res.exit_code in (0, 1), (name, res.output)
+        out[name] = root / name
+    return out
+
+
+@pytest.mark.parametrize("name", sorted(RUNS))
+def test_replay_matches_the_original(flown: dict[str, Path], name: str):
+    res = invoke("replay", str(flown[name]))
+    assert res.exit_code == 0, res.output
+    assert "files match" in res.output and "DIFFERS" not in res.output
+
+
+@pytest.mark.parametrize("name", ["gust", "dryden-member", "ukf-run"])
+def test_gust_config_of_a_run_flies_it_again_to_the_byte(
+    flown: dict[str, Path], tmp_path: Path, name: str
+):
+    """--config RUN/config.toml alone (no gust options): the same metrics.json and
+    timeseries.csv bytes."""
+    again = tmp_path / "again"
+    res = invoke("gust", "--config", str(flown[name] / "config.toml"), "-q", "--out", str(again))
+    assert res.exit_code in (0, 1), res.output
+    for f in ("metrics.json", "timeseries.csv", "config.toml"):
+        assert (again / f).read_bytes() == (flown[name] / f).read_bytes(), f
+
+
+def test_gust_settings_are_in_config_toml(flown: dict[str, Path]):
+    import tomllib
+
+    table = tomllib.loads((flown["dryden-member"] / "config.toml").read_text())["gust"]
+    assert table == {
+        "scenario": "transition",
+        "kind": "dryden",
+        "severity": "moderate",
+        "seed": 5,
+        "runs": 300,
+        "run_index": 17,
+    }
+    ukf = tomllib.loads((flown["ukf-run"] / "config.toml").read_text())["gust"]
+    assert ukf["estimator"] == "ukf" and ukf["estimator_backend"] == "compiled"
+    # a command-line option wins over the table (here: another Dryden run)
+    assert "seed" not in tomllib.loads((flown["gust"] / "config.toml").read_text())["gust"]
+
+
+def _bump_metric(path: Path) -> None:
+    data = json.loads((path / "metrics.json").read_text())
+    data["max_altitude_deviation_m"] += 1e-9
+    (path / "metrics.json").write_text(json.dumps(data, indent=2))
+
+
+def _bump_timeseries(path: Path) -> None:
+    f = path / "timeseries.csv"
+    lines = f.read_text().split("\n")
+    cells = lines[200].split(",")
+    cells[3] = cells[3] + "1" if "." in cells[3] else cells[3] + ".1"
+    lines[200] = ",".join(cells)
+    f.write_text("\n".join(lines))
+
+
+@pytest.mark.parametrize(
+    ("edit", "file"), [(_bump_metric, "metrics.json"), (_bump_timeseries, "timeseries.csv")]
+)
+def test_replay_names_a_file_that_differs(flown: dict[str, Path], tmp_path: Path, edit, file: str):
+    import shutil
+
+    copy = tmp_path / "copy"
+    shutil.copytree(flown["conversion"], copy)
+    edit(copy)
+    res = invoke("replay", str(copy))
+    assert res.exit_code == 1, res.output
+    assert f"{file}: DIFFERS" in res.output and "1 of 3 files differ" in res.output
+
+
+def test_replay_keeps_the_reflown_run_with_out(flown: dict[str, Path], tmp_path: Path):
+    res = invoke("replay", str(flown["step"]), "--out", str(tmp_path / "kept"))
+    assert res.exit_code == 0, res.output
+    assert (tmp_path / "kept" / "metrics.json").read_bytes() == (
+        flown["step"] / "metrics.json"
+    ).read_bytes()
+
+
+def test_replay_refusals(tmp_path: Path, flown: dict[str, Path]):
+    (tmp_path / "mine").mkdir()
+    res = runner.invoke(app, ["replay", str(tmp_path / "mine")])
+    assert res.exit_code == 2 and "not a run directory" in res.output
+    sweep = tmp_path / "sweep"
+    assert invoke("sweep", "tilt-rate", "--count", "2", "-q", "--out", str(sweep)).exit_code in (
+        0,
+        1,
+    )
+    res = runner.invoke(app, ["replay", str(sweep)])
+    assert res.exit_code == 2 and "replay flies simulate and gust" in res.output
+    ukf = tmp_path / "ukf"
+    invoke("simulate", "helicopter", "--estimator", "ukf", "-q", "--out", str(ukf))
+    res = runner.invoke(app, ["replay", str(ukf)])
+    assert res.exit_code == 2 and "flown with an estimator" in res.output
