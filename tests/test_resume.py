@@ -209,3 +209,31 @@ def test_real_signal_writes_partial_result(tmp_path: Path, sig: signal.Signals, 
     assert s["complete"] is False and s["runs"] % 20 == 0 and 40 <= s["runs"] < 2000
     assert stdout.strip() == str(out)  # --quiet: the path alone on stdout
     _no_partials(tmp_path)
+
+
+@pytest.mark.parametrize("quiet", [False, True])
+def test_progress_bar_on_stderr_only_and_never_quiet(tmp_path: Path, quiet: bool):
+    """The campaign's progress (runs done of the total, elapsed, time left) is drawn on
+    stderr when it is a terminal (FORCE_COLOR makes rich treat the pipe as one), never on
+    stdout, and not at all with --quiet."""
+    import re
+
+    out = tmp_path / "run"
+    args = [*DRYDEN[:-1], "--runs", "400", "--chunk-size", "20", "--no-plot", "--out", str(out)]
+    env = {**os.environ, "FORCE_COLOR": "1", "COLUMNS": "120"}
+    res = subprocess.run(
+        [sys.executable, "-m", "tiltcli", *args, *(["-q"] if quiet else [])],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=300,
+    )
+    assert res.returncode in (0, 1), res.stderr
+    counts = re.findall(r"(\d+)/400", res.stderr)
+    assert not re.search(r"\d+/400", res.stdout)
+    if quiet:
+        assert counts == [] and res.stdout.strip() == str(out)
+    else:
+        assert "0:00:" in res.stderr  # elapsed / time left columns
+        assert {int(c) % 20 for c in counts} == {0}  # it moves chunk by chunk
+        assert len(set(counts)) >= 2

@@ -102,7 +102,12 @@ SchedulerOpt = Annotated[
     ),
 ]
 ChunkSizeOpt = Annotated[
-    int, typer.Option("--chunk-size", help="Runs per engine call / cluster task.")
+    int,
+    typer.Option(
+        "--chunk-size",
+        help="Runs per engine call / cluster task (default 50; with --estimator, twice the "
+        "workers, so the progress moves per run or two). The results do not depend on it.",
+    ),
 ]
 EstimatorOpt = Annotated[
     EstimatorChoice,
@@ -309,6 +314,9 @@ def _execute(
     sink = (rerun.value, rerun_url) if rerun is not None else None
     output = _Output(run, quiet, report, sink, plot=not no_plot)
     run_index = request.run_index
+    if request.estimator is not None and "chunk_size" not in given:
+        # a filtered run takes ~0.1-1 s: small chunks let the progress move per run or two
+        chunk_size = 2 * (workers or os.cpu_count() or 1)
     if partial is not None and resume is not None:
         _check_resumed(partial, ident, spec, resume)
     if request.max_gust:
