@@ -237,3 +237,30 @@ def test_progress_bar_on_stderr_only_and_never_quiet(tmp_path: Path, quiet: bool
         assert "0:00:" in res.stderr  # elapsed / time left columns
         assert {int(c) % 20 for c in counts} == {0}  # it moves chunk by chunk
         assert len(set(counts)) >= 2
+
+
+def test_figures_are_drawn_after_the_results_are_published(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+):
+    """A figure that fails to draw loses no result: runs.csv, summary.json are published
+    before the figures are drawn (into the same run directory, its files kept)."""
+    from tiltcli.outputs import campaign_plot
+
+    seen = {}
+
+    def broken_plot(rows, summary, title, png, svg):
+        seen["published"] = sorted(p.name for p in out.iterdir())
+        raise RuntimeError("the figure failed")
+
+    out = tmp_path / "run"
+    monkeypatch.setattr(campaign_plot, "plot_campaign", broken_plot)
+    with pytest.raises(RuntimeError, match="the figure failed"):
+        invoke(*DRYDEN, "--runs", "40", "--out", str(out))
+    assert {"run.json", "runs.csv", "summary.json", "metrics.json"} <= set(seen["published"])
+    assert _summary(out)["complete"] is True and not (out / "campaign.png").exists()
+    _no_partials(tmp_path)
+    monkeypatch.undo()
+    res = invoke(*DRYDEN, "--runs", "40", "--out", str(out), "--overwrite")
+    assert res.exit_code in (0, 1) and (out / "campaign.png").is_file()
+    res = invoke(*DRYDEN, "--runs", "40", "--out", str(out), "--overwrite", "--no-plot")
+    assert res.exit_code in (0, 1) and not (out / "campaign.png").exists()  # stale one gone

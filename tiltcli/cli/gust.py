@@ -534,16 +534,20 @@ class _CampaignRun:
             rd.write_text("runs.csv", rows_csv(rows, cols))
             rd.write_json("summary.json", summary)
             rd.write_json("metrics.json", {k: v for k, v in summary.items() if k != "worst_runs"})
-            if summary["complete"] and self.out.plot:
-                title = f"{self.cfg.aircraft.name}: {total} runs, {_describe(self.spec)}"
-                plot_campaign(
-                    rows, summary, title, rd.file("campaign.png"), rd.file("campaign.svg")
-                )
-            sink = self.out.sink if summary["complete"] else None
-            if sink is not None and sink[0] == "save":  # recordings are files of the run
-                _campaign_to_rerun(
-                    self.spec, sink, rd.file("rerun"), chunk_size, self.cfg, self.out.quiet
-                )
+        sink = self.out.sink if summary["complete"] else None
+        plot = summary["complete"] and self.out.plot
+        if plot or (sink is not None and sink[0] == "save"):  # the results are safe first
+            from tiltcli.outputs.rundir import RunDir
+
+            with RunDir(rd.path, overwrite=True, add=True) as more:
+                if plot:
+                    title = f"{self.cfg.aircraft.name}: {total} runs, {_describe(self.spec)}"
+                    png, svg = more.file("campaign.png"), more.file("campaign.svg")
+                    plot_campaign(rows, summary, title, png, svg)
+                if sink is not None and sink[0] == "save":  # recordings: files of the run
+                    _campaign_to_rerun(
+                        self.spec, sink, more.file("rerun"), chunk_size, self.cfg, self.out.quiet
+                    )
         if sink is not None and sink[0] != "save":  # a viewer gets them after publishing
             _campaign_to_rerun(self.spec, sink, None, chunk_size, self.cfg, self.out.quiet)
         if summary["complete"]:

@@ -191,6 +191,9 @@ class RunDir:
         The run directory to publish; None for :func:`default_run_dir` of ``command``.
     overwrite
         Replace the tiltcli files of an existing tiltcli run directory.
+    add
+        Add files to a run directory already published (with ``overwrite``: figures drawn
+        after the results), keeping its other files.
     command
         Name stem of the default folder.
 
@@ -200,8 +203,16 @@ class RunDir:
         When the target is refused (see :func:`check_target`) or cannot be created.
     """
 
-    def __init__(self, path: Path | None, *, overwrite: bool = False, command: str = "run"):
+    def __init__(
+        self,
+        path: Path | None,
+        *,
+        overwrite: bool = False,
+        command: str = "run",
+        add: bool = False,
+    ):
         self._default = path is None
+        self._add = add
         self._command = command
         self.path = Path(path) if path is not None else default_run_dir(command)
         for _ in range(8):
@@ -283,7 +294,7 @@ class RunDir:
             check_target(self.path, self.overwrite)
             with _locked(self.path):
                 check_target(self.path, self.overwrite)
-                _merge(self.tmp, self.path)
+                _merge(self.tmp, self.path, keep_others=self._add)
             shutil.rmtree(self.tmp, ignore_errors=True)
             return True
         try:
@@ -353,9 +364,10 @@ def _locked(path: Path) -> Iterator[None]:
         os.close(fd)
 
 
-def _merge(src: Path, dst: Path) -> None:
+def _merge(src: Path, dst: Path, keep_others: bool = False) -> None:
     """Move the files of ``src`` into the run directory ``dst``, replacing tiltcli's files
-    only: stale tiltcli files of the previous run go, ``run.json`` comes last."""
+    only: stale tiltcli files of the previous run go (unless ``keep_others``: files added
+    to a run just published), ``run.json`` comes last."""
     names = sorted(os.listdir(src))
     for name in names:
         target = dst / name
@@ -363,10 +375,10 @@ def _merge(src: Path, dst: Path) -> None:
             os.path.lexists(target) and target.is_dir() != (src / name).is_dir()
         ):
             raise RunDirError(f"cannot replace {target}: not a file tiltcli wrote")
-    for name in os.listdir(dst):
+    for name in [] if keep_others else os.listdir(dst):
         if name not in names and _is_tiltcli_file(name) and name != "run.json":
             _unlink_file(dst / name)
-    if TILTCLI_FOLDER not in names and (dst / TILTCLI_FOLDER).is_dir():
+    if not keep_others and TILTCLI_FOLDER not in names and (dst / TILTCLI_FOLDER).is_dir():
         _clear_recordings(dst / TILTCLI_FOLDER, keep=())
     for name in names:
         if name == "run.json":
