@@ -476,6 +476,17 @@ def run_dask(
     return sorted(rows, key=lambda r: r["run"])
 
 
+def local_cluster(n_workers: int, **kw: Any) -> Any:
+    """A Dask ``LocalCluster`` for campaigns: ``n_workers`` processes of one thread each,
+    each worker's numba held to one thread (``NUMBA_NUM_THREADS=1`` in its environment:
+    otherwise every worker's prange takes every core and two workers fight over them).
+    Use as a context manager; its ``scheduler_address`` is what :func:`run_dask` takes."""
+    from distributed import LocalCluster
+
+    env = {"NUMBA_NUM_THREADS": "1", **kw.pop("env", {})}
+    return LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True, env=env, **kw)
+
+
 def _wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
     if n == 0:
         return (math.nan, math.nan)
