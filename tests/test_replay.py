@@ -143,3 +143,22 @@ def test_replay_refusals(tmp_path: Path, flown: dict[str, Path]):
     invoke("simulate", "helicopter", "--estimator", "ukf", "-q", "--out", str(ukf))
     res = runner.invoke(app, ["replay", str(ukf)])
     assert res.exit_code == 2 and "flown with an estimator" in res.output
+
+
+def test_replay_refuses_an_interrupted_campaign(tmp_path: Path, monkeypatch):
+    from tiltcli.sim import campaign as C
+
+    real, calls = C.fly_chunk, []
+
+    def fly(spec, indices):
+        calls.append(1)
+        if len(calls) > 1:
+            raise KeyboardInterrupt
+        return real(spec, indices)
+
+    monkeypatch.setattr(C, "fly_chunk", fly)
+    out = tmp_path / "run"
+    assert invoke(*LIGHT, "--runs", "100", "-q", "--out", str(out)).exit_code == 130
+    monkeypatch.undo()
+    res = runner.invoke(app, ["replay", str(out)])
+    assert res.exit_code == 2 and "interrupted campaign" in res.output

@@ -167,8 +167,10 @@ def test_resume_of_a_folder_that_is_not_a_campaign(tmp_path: Path):
 
 SLOW_CAMPAIGN = textwrap.dedent(
     """
-    import sys, time
+    import signal, sys, time
     from pathlib import Path
+    # as at a terminal, whatever the test runner's parent ignores (a background job)
+    signal.signal(signal.SIGINT, signal.default_int_handler)
     from tiltcli.sim import campaign as C
     real, marker = C.fly_chunk, Path(sys.argv[1])
     calls = []

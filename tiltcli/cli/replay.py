@@ -147,6 +147,12 @@ def replay(run_dir: RunDirArg, out: KeepOpt = None, quiet: ReplayQuietOpt = Fals
 
     original = read_run_dir(run_dir)
     args = flying_command(original.meta, original.config_text)
+    summary = run_dir / "summary.json"
+    if summary.is_file() and '"complete": false' in summary.read_text(encoding="utf-8"):
+        raise UsageError(
+            f"{run_dir} holds an interrupted campaign: finish it with tiltcli gust --resume "
+            "first, then replay it"
+        )
     estimated = any(c.startswith("est_") for c in original.timeseries or {})
     if args[0] == "simulate" and estimated:
         raise UsageError(
