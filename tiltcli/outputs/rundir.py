@@ -197,6 +197,9 @@ class RunDir:
         The run directory to publish; None for :func:`default_run_dir` of ``command``.
     overwrite
         Replace the tiltcli files of an existing tiltcli run directory.
+    add
+        Add files to a run directory already published (with ``overwrite``: figures drawn
+        after the results), keeping its other files.
     command
         Name stem of the default folder.
 
@@ -206,8 +209,16 @@ class RunDir:
         When the target is refused (see :func:`check_target`) or cannot be created.
     """
 
-    def __init__(self, path: Path | None, *, overwrite: bool = False, command: str = "run"):
+    def __init__(
+        self,
+        path: Path | None,
+        *,
+        overwrite: bool = False,
+        command: str = "run",
+        add: bool = False,
+    ):
         self._default = path is None
+        self._add = add
         self._command = command
         self.path = Path(path) if path is not None else default_run_dir(command)
         for _ in range(8):
@@ -289,7 +300,7 @@ class RunDir:
             check_target(self.path, self.overwrite)
             with _locked(self.path):
                 check_target(self.path, self.overwrite)
-                _merge(self.tmp, self.path)
+                _merge(self.tmp, self.path, keep_others=self._add)
             shutil.rmtree(self.tmp, ignore_errors=True)
             return True
         try:
@@ -359,9 +370,10 @@ def _locked(path: Path) -> Iterator[None]:
         os.close(fd)
 
 
-def _merge(src: Path, dst: Path) -> None:
+def _merge(src: Path, dst: Path, keep_others: bool = False) -> None:
     """Move the files of ``src`` into the run directory ``dst``, replacing tiltcli's files
-    only: stale tiltcli files of the previous run go, ``run.json`` comes last."""
+    only: stale tiltcli files of the previous run go (unless ``keep_others``: files added
+    to a run just published), ``run.json`` comes last."""
     names = sorted(os.listdir(src))
     for name in names:
         target = dst / name
@@ -369,10 +381,10 @@ def _merge(src: Path, dst: Path) -> None:
             os.path.lexists(target) and target.is_dir() != (src / name).is_dir()
         ):
             raise RunDirError(f"cannot replace {target}: not a file tiltcli wrote")
-    for name in os.listdir(dst):
+    for name in [] if keep_others else os.listdir(dst):
         if name not in names and _is_tiltcli_file(name) and name != "run.json":
             _unlink_file(dst / name)
-    if TILTCLI_FOLDER not in names and (dst / TILTCLI_FOLDER).is_dir():
+    if not keep_others and TILTCLI_FOLDER not in names and (dst / TILTCLI_FOLDER).is_dir():
         _clear_recordings(dst / TILTCLI_FOLDER, keep=())
     for name in names:
         if name == "run.json":
@@ -623,3 +635,58 @@ def read_run_dir(path: Path, corridor_path: Path | None = None) -> RunDirectory:
     if timeseries is not None and timeseries["time_s"].shape[0] == 0:
         raise RunDirError(f"{ts_path}: no data rows")
     return RunDirectory(path, meta, config_text, metrics, timeseries, corridor)
+
+
+_INT_RE = re.compile(r"-?\d+")
+
+
+def _cell(text: str) -> Any:
+    """A ``runs.csv`` cell as the value :func:`tiltcli.outputs.formats.rows_csv` wrote:
+    empty -> None, ``True``/``False`` -> bool, integers, floats, else the text."""
+    if text == "":
+        return None
+    if text in ("True", "False"):
+        return text == "True"
+    if _INT_RE.fullmatch(text):
+        return int(text)
+    try:
+        return float(text)
+    except ValueError:
+        return text
+
+
+def read_rows_csv(path: Path) -> tuple[list[str], list[dict[str, Any]]]:
+    """Read a ``runs.csv`` back into the rows it was written from: the columns and one
+    dict per row, each cell as it was before writing (see :func:`_cell`). The rows are
+    written again and compared with the file: a file that would not come back the same
+    bytes (edited by hand, or not tiltcli's) is refused.
+
+    Raises
+    ------
+    RunDirError
+        Unreadable, truncated, ragged, or not what tiltcli writes.
+    """
+    from tiltcli.outputs.formats import rows_csv
+
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise RunDirError(f"{path}: cannot read ({exc.__class__.__name__})") from None
+    if not text.endswith("\n"):
+        raise RunDirError(f"{path}: truncated (the last line has no end; tiltcli ends every line)")
+    lines = text[:-1].split("\n")
+    columns = lines[0].split(",")
+    if not columns or "run" not in columns:
+        raise RunDirError(f"{path}: no run column in the header")
+    rows = []
+    for lineno, line in enumerate(lines[1:], start=2):
+        cells = line.split(",")
+        if len(cells) != len(columns):
+            raise RunDirError(
+                f"{path}: line {lineno} has {len(cells)} fields, expected {len(columns)}"
+            )
+        rows.append({c: v for c, v in zip(columns, map(_cell, cells), strict=True)})
+    if rows_csv(rows, columns) != text or any(not isinstance(r["run"], int) for r in rows):
+        raise RunDirError(f"{path}: not a runs.csv as tiltcli writes it (edited?)")
+    return columns, rows
