@@ -130,9 +130,12 @@ _SERIES_COLORS: dict[str, tuple[int, int, int]] = {
 
 
 def series_label(column: str) -> str:
-    """``description [unit]`` of a column from the table of columns, else its name."""
+    """``description [unit]`` of a column from the table of columns (or of a deviation
+    series), else its name."""
     col = columns_table.ALL_BY_NAME.get(column)
-    return col.label if col is not None else column
+    if col is not None:
+        return col.label
+    return RV.DEVIATION_LABELS.get(column, column)
 
 
 def panel_columns(
@@ -154,6 +157,7 @@ def default_blueprint(
     ranges: Mapping[str, tuple[float, float]] | None = None,
     corners: Mapping[str, str] | None = None,
     corridor: RV.CorridorView | None = None,
+    time_span_s: tuple[float, float] | None = None,
 ) -> Any:
     """The default rerun layout: time series on the left (:data:`RV.PANELS`, each with its
     unit, a y range from the data and its legend in the emptiest corner), the live
@@ -167,6 +171,9 @@ def default_blueprint(
         Per panel key: the y range and the legend corner (see :func:`_panel_layout`).
     corridor
         The corridor drawn in the live corridor view (no such view when None).
+    time_span_s
+        The time axis every panel opens on (the whole run); the viewer's own window
+        when None.
 
     Returns
     -------
@@ -175,6 +182,12 @@ def default_blueprint(
     import rerun.blueprint as rrb
 
     ranges, corners = ranges or {}, corners or {}
+    axis_x = None
+    if time_span_s is not None:
+        import rerun as rr
+
+        start, end = (rr.TimeRangeBoundary.absolute(seconds=v) for v in time_span_s)
+        axis_x = rrb.TimeAxis(view_range=rr.TimeRange(start=start, end=end))
 
     def view(panel: RV.Panel) -> Any:
         paths = [p for p in (entity_path(n) for n in panel.columns) if p is not None]
@@ -186,6 +199,7 @@ def default_blueprint(
             name=panel.title,
             origin="/",
             contents=paths,
+            axis_x=axis_x,
             axis_y=rrb.ScalarAxis(range=axis, zoom_lock=False) if axis else None,
             plot_legend=rrb.PlotLegend(
                 corner=corners.get(panel.key, "RightTop"),  # type: ignore[arg-type]
@@ -840,8 +854,13 @@ def _log_runs(
     paths = _save_paths(len(runs), save_path, run_dir) if mode == "save" else []
     geometry = geometry or default_geometry()
     ranges, corners = _panel_layout([{**c, **RV.deviation_series(c)} for _, c in runs])
+    ends = [float(np.nanmax(np.asarray(c["time_s"], float))) for _, c in runs if len(c["time_s"])]
     blueprint = default_blueprint(
-        panel_columns(runs, column_names), ranges=ranges, corners=corners, corridor=corridor
+        panel_columns(runs, column_names),
+        ranges=ranges,
+        corners=corners,
+        corridor=corridor,
+        time_span_s=(0.0, max(ends)) if ends else None,
     )
 
     deadline = time.monotonic() + flush_timeout_s

@@ -62,6 +62,11 @@ DEVIATIONS: dict[str, tuple[str, str]] = {
 }
 """Derived series (name -> (signal, reference)): the deviation the absolute value hides."""
 
+DEVIATION_LABELS: dict[str, str] = {
+    "altitude_error_m": "altitude - reference [m]",
+    "pitch_error_deg": "pitch - command [deg]",
+}
+
 
 def deviation_series(cols: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
     """``signal - reference`` for each of :data:`DEVIATIONS` whose columns the run has."""
@@ -98,7 +103,7 @@ def legend_corner(
     runs: Sequence[Mapping[str, np.ndarray]], panel: Panel, y_range: tuple[float, float]
 ) -> str:
     """The corner of ``panel`` its legend hides the fewest samples in: the count of samples
-    in each corner box (30 % of the time span by 30 % of ``y_range``), least wins; ties go
+    in each corner box (35 % of the time span by 45 % of ``y_range``), least wins; ties go
     to the right top. Names as rerun's ``Corner2D`` (``RightTop``, ...)."""
     lo, hi = y_range
     counts = {"RightTop": 0, "LeftTop": 0, "RightBottom": 0, "LeftBottom": 0}
@@ -111,8 +116,8 @@ def legend_corner(
             if name not in cols:
                 continue
             v = (np.asarray(cols[name], float) - lo) / max(hi - lo, 1e-12)
-            left, right = u < 0.3, u > 0.7
-            top, bottom = v > 0.7, v < 0.3
+            left, right = u < 0.35, u > 0.65  # a legend box: about a third across,
+            top, bottom = v > 0.55, v < 0.45  # nearly half the panel's height
             counts["RightTop"] += int(np.count_nonzero(right & top))
             counts["LeftTop"] += int(np.count_nonzero(left & top))
             counts["RightBottom"] += int(np.count_nonzero(right & bottom))
