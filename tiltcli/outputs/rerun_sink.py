@@ -827,6 +827,25 @@ def log_tables(
     )
 
 
+def _run_blueprint(
+    runs: Sequence[tuple[str, Mapping[str, np.ndarray]]],
+    column_names: Sequence[str],
+    corridor: RV.CorridorView | None,
+) -> tuple[Any, dict[str, tuple[float, float]]]:
+    """The layout of these runs (panel ranges and legend corners from their data, the
+    time axis over the longest run) and the panel ranges the mode marks are drawn in."""
+    ranges, corners = _panel_layout([{**c, **RV.deviation_series(c)} for _, c in runs])
+    ends = [float(np.nanmax(np.asarray(c["time_s"], float))) for _, c in runs if len(c["time_s"])]
+    blueprint = default_blueprint(
+        panel_columns(runs, column_names),
+        ranges=ranges,
+        corners=corners,
+        corridor=corridor,
+        time_span_s=(0.0, max(ends)) if ends else None,
+    )
+    return blueprint, ranges
+
+
 def _log_runs(
     runs: Sequence[tuple[str, Mapping[str, np.ndarray]]],
     column_names: Sequence[str],
@@ -853,15 +872,7 @@ def _log_runs(
         raise ValueError("time series holds no run")
     paths = _save_paths(len(runs), save_path, run_dir) if mode == "save" else []
     geometry = geometry or default_geometry()
-    ranges, corners = _panel_layout([{**c, **RV.deviation_series(c)} for _, c in runs])
-    ends = [float(np.nanmax(np.asarray(c["time_s"], float))) for _, c in runs if len(c["time_s"])]
-    blueprint = default_blueprint(
-        panel_columns(runs, column_names),
-        ranges=ranges,
-        corners=corners,
-        corridor=corridor,
-        time_span_s=(0.0, max(ends)) if ends else None,
-    )
+    blueprint, ranges = _run_blueprint(runs, column_names, corridor)
 
     deadline = time.monotonic() + flush_timeout_s
     result = RerunResult(mode=mode, recording_ids=[], paths=paths, url=target)
