@@ -207,6 +207,16 @@ def test_single_failure_writes_its_run_directory(tmp_path: Path):
     assert metrics["outcome"] == "held" and metrics["unit"] == "wing-engine"
 
 
+def test_format_json_prints_the_metrics_file_alone(tmp_path: Path):
+    out = tmp_path / "run"
+    args = ("--unit", "wing-engine", "--at", "6", "--duration", "30", "-f", "json")
+    res = _invoke(*args, "--out", str(out))
+    assert res.exit_code == 0, res.output
+    printed = json.loads(res.stdout)  # stdout is the JSON and nothing else
+    assert printed["run_directory"] == str(out)
+    assert printed["metrics"] == json.loads((out / "metrics.json").read_text())
+
+
 def test_faults_csv_has_one_plain_cell_per_column():
     import csv
     import io

@@ -131,6 +131,7 @@ def fault(
     workers: WorkersOpt = None,
     quiet: QuietOpt = False,
     report: ReportOpt = False,
+    format: common.TableFormatOpt = common.TableFormat.table,
 ) -> None:
     """One failure in the conversion (--unit wing-engine --at 6.0), or --map: every unit x
     failure time x reaction, flown as one batch, with the conversion decision point (the
@@ -145,6 +146,7 @@ def fault(
     from tiltcli.sim import faults as F
 
     common.check_out(run)
+    as_json = format is common.TableFormat.json
     if duration <= 0 or not math.isfinite(duration):
         raise UsageError(f"--duration must be a positive number of seconds (got {duration:g})")
     sets = [*run.sets, f"scenario.duration_s={duration!r}"]
@@ -170,12 +172,12 @@ def fault(
         if map_:
             names = _units(units, unit)
             turb = (turbulence, runs, seed) if turbulence is not None else None
-            _map(cfg, scn, template, names, (every, after), run, quiet, report, turb)
+            _map(cfg, scn, template, names, (every, after), run, quiet, report, turb, as_json)
             return
         case = _single_case(cfg, scn, template, unit, at, policy, decision_speed)
     except F.FaultError as exc:
         raise UsageError(str(exc)) from None
-    _single(cfg, scn, case, run, quiet, report)
+    _single(cfg, scn, case, run, quiet, report, as_json)
 
 
 def _threads(workers: int | None) -> None:
@@ -238,7 +240,9 @@ def _single_case(
     return F.Case(fault, policy, decision_speed if policy == "auto" else None)
 
 
-def _single(cfg: Any, scn: Any, case: Any, run: RunOptions, quiet: bool, report: bool) -> None:
+def _single(
+    cfg: Any, scn: Any, case: Any, run: RunOptions, quiet: bool, report: bool, as_json: bool
+) -> None:
     from tiltcli.config import to_toml
     from tiltcli.outputs.formats import timeseries_csv
     from tiltcli.sim import faults as F
@@ -254,8 +258,10 @@ def _single(cfg: Any, scn: Any, case: Any, run: RunOptions, quiet: bool, report:
         common.write_identity(rd, ident, to_toml(cfg, scn))
         rd.write_text("timeseries.csv", timeseries_csv([table]))
         rd.write_json("metrics.json", _jsonable(row))
-    common.finish(rd.path, report, quiet)
-    if not quiet:
+    common.finish(rd.path, report, quiet and not as_json)
+    if as_json:
+        common.print_json({"run_directory": str(rd.path), "metrics": _jsonable(row)})
+    elif not quiet:
         typer.echo(
             f"{case.label}: {row['outcome']} ({row['reason']}); reaction {row['reaction']}, "
             f"altitude loss {row['altitude_loss_m']:.2f} m, pitch excursion "
@@ -327,6 +333,7 @@ def _map(
     quiet: bool,
     report: bool,
     turbulence: tuple[str, int, int] | None = None,
+    as_json: bool = False,
 ) -> None:
     from tiltcli.config import to_toml
     from tiltcli.outputs.fault_plot import plot_decision, plot_probability
@@ -371,12 +378,14 @@ def _map(
                 f"{cfg.aircraft.name}: P(held) per cell, {sev} Dryden turbulence, {n} runs",
                 rd.file("decision_turbulence.png"),
             )
-    common.finish(rd.path, report, quiet)
-    if not quiet:
+    common.finish(rd.path, report, quiet and not as_json)
+    if as_json:
+        common.print_json({"run_directory": str(rd.path), "summary": summary})
+    elif not quiet:
         _print_map(summary, rd.path)
     auto = [r for r in rows if r["policy"] == "auto"]
     if any(r["outcome"] != "held" for r in auto):
-        if not quiet:
+        if not quiet and not as_json:
             typer.echo("verdict: the auto rule does not hold every cell of the map", err=True)
         raise typer.Exit(1)
 
