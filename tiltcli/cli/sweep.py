@@ -13,18 +13,6 @@ from tiltcli.cli.export import ParquetOpt, check_parquet, parquet_beside
 
 app = typer.Typer(help="Parameter studies flown as one batched engine call.", no_args_is_help=True)
 
-SWEEP_COLUMNS = (
-    "tilt_rate_deg_s",
-    "transition_time_s",
-    "peak_f1_ratio",
-    "peak_f2_ratio",
-    "max_altitude_deviation_m",
-    "max_pitch_deviation_deg",
-    "max_thrust_step_ratio",
-    "within_limits",
-    "status",
-)
-"""Columns of sweep.csv (the rows of :func:`tiltcli.sim.sweep.tilt_rate_sweep`)."""
 
 RateMinOpt = Annotated[float, typer.Option("--min", help="Smallest tilt-rate limit [deg/s].")]
 RateMaxOpt = Annotated[float, typer.Option("--max", help="Largest tilt-rate limit [deg/s].")]
@@ -67,6 +55,7 @@ def tilt_rate(
     from tiltcli.config.loader import check_recorded
     from tiltcli.outputs.formats import rows_csv
     from tiltcli.outputs.sweep_plot import plot_tilt_rate_sweep
+    from tiltcli.sim.columns import SWEEP_COLUMNS
     from tiltcli.sim.requests import validate_sweep
     from tiltcli.sim.sweep import tilt_rate_sweep
 

@@ -585,20 +585,6 @@ def campaign_stats(run: RunDirectory) -> dict[str, Any] | None:
     return {"rows": rows, "probabilities": probs, "runs": summary.get("runs")}
 
 
-SWEEP_COLUMNS = (
-    "tilt_rate_deg_s",
-    "transition_time_s",
-    "peak_f1_ratio",
-    "peak_f2_ratio",
-    "max_altitude_deviation_m",
-    "max_pitch_deviation_deg",
-    "max_thrust_step_ratio",
-    "within_limits",
-    "status",
-)
-"""Columns of the report's tilt-rate study table (sweep.json rows)."""
-
-
 def sweep_table(run: RunDirectory) -> dict[str, Any] | None:
     """The tilt-rate study of a sweep run (sweep.json): headers with units, rows as text,
     and the fastest rate within the limits."""
@@ -606,6 +592,7 @@ def sweep_table(run: RunDirectory) -> dict[str, Any] | None:
     if not isinstance(data, dict) or not isinstance(data.get("rows"), list):
         return None
     from tiltcli.outputs.formats import readable_header
+    from tiltcli.sim.columns import SWEEP_COLUMNS
 
     rows = [
         {"cells": [fmt_value(r.get(c)) for c in SWEEP_COLUMNS], "ok": bool(r.get("within_limits"))}

@@ -192,3 +192,18 @@ def entity_path(name: str) -> str | None:
     names not in the table)."""
     col = ALL_BY_NAME.get(name)
     return col.rerun if col is not None else None
+
+
+SWEEP_COLUMNS = (
+    "tilt_rate_deg_s",
+    "transition_time_s",
+    "peak_f1_ratio",
+    "peak_f2_ratio",
+    "max_altitude_deviation_m",
+    "max_pitch_deviation_deg",
+    "max_thrust_step_ratio",
+    "within_limits",
+    "status",
+)
+"""Columns of a tilt-rate study's rows (:func:`tiltcli.sim.sweep.tilt_rate_sweep`):
+sweep.csv and the report's table."""
