@@ -11,7 +11,10 @@ from __future__ import annotations
 
 import argparse
 import base64
+import contextlib
 import json
+import os
+import signal
 import socket
 import subprocess
 import tempfile
@@ -52,6 +55,7 @@ def main() -> None:
         ["rerun", str(args.rrd), "--serve-web", "--web-viewer-port", str(web), "--port", str(grpc)],
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
+        start_new_session=True,  # the `rerun` launcher starts the viewer as a child
     )
     profile = tempfile.mkdtemp()
     browser = subprocess.Popen(
@@ -70,6 +74,7 @@ def main() -> None:
         ],
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
+        start_new_session=True,
     )
     try:
         _wait_http(f"http://127.0.0.1:{web}/", 30)
@@ -99,9 +104,10 @@ def main() -> None:
         shot = call("Page.captureScreenshot", format="png")
         args.out.write_bytes(base64.b64decode(shot["result"]["data"]))
         print(f"wrote {args.out}")
-    finally:
-        browser.kill()
-        viewer.kill()
+    finally:  # the whole process groups: a killed launcher leaves its viewer serving
+        for proc in (browser, viewer):
+            with contextlib.suppress(ProcessLookupError):
+                os.killpg(proc.pid, signal.SIGKILL)
 
 
 if __name__ == "__main__":
