@@ -144,3 +144,25 @@ def test_a_back_conversion_gets_the_back_schedule() -> None:
     assert view is not None and view.direction == "back"
     np.testing.assert_array_equal(view.lines["schedule"][:, 0], config.schedule.back_speed_m_s)
     assert RV.corridor_for_run(config, {"time_s": t}) is None
+
+
+def test_a_connect_sink_that_hangs_anywhere_is_given_up(monkeypatch) -> None:
+    """Wherever rerun blocks (connect, send, flush or close), the connect sink returns
+    within its flush budget plus the watchdog's margin, and marks the process so that
+    its exit does not wait on the stalled stream."""
+    import threading
+    import time
+
+    never = threading.Event()
+    monkeypatch.setattr(sink, "_send_runs", lambda *a, **k: never.wait())
+    monkeypatch.setattr(sink, "WATCHDOG_EXTRA_S", 0.5)
+    monkeypatch.setattr(sink, "STALLED", False)
+    cols = transition_columns(duration_s=1.0)
+    start = time.monotonic()
+    with pytest.raises(sink.RerunUnavailable, match="did not take the recording"):
+        sink.log_run(
+            cols, mode="connect", url="rerun+http://127.0.0.1:9/proxy", flush_timeout_s=0.5
+        )
+    assert time.monotonic() - start < 5.0
+    assert sink.STALLED
+    never.set()

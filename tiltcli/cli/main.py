@@ -131,4 +131,19 @@ def main() -> None:
             typer.echo("Aborted!", err=True)
             sys.exit(1)
         raise
-    sys.exit(code if isinstance(code, int) else 0)
+    _exit(code if isinstance(code, int) else 0)
+
+
+def _exit(code: int) -> None:
+    """``sys.exit``, or ``os._exit`` after flushing when a rerun viewer stalled: rerun's
+    clean-up at interpreter exit would wait on its stream for ever (the run directory is
+    complete and closed by then)."""
+    import os
+    import sys
+
+    rerun_sink = sys.modules.get("tiltcli.outputs.rerun_sink")
+    if rerun_sink is not None and getattr(rerun_sink, "STALLED", False):
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(code)
+    sys.exit(code)

@@ -561,6 +561,8 @@ def _disconnect_all(streams: Sequence[Any], timeout_s: float) -> str | None:
     import rerun as rr
 
     rr.unregister_shutdown()  # its flush at exit would wait on the same stalled stream
+    global STALLED
+    STALLED = True
     return f"the viewer did not take the recording within {timeout_s:g} s"
 
 
@@ -846,7 +848,50 @@ def _run_blueprint(
     return blueprint, ranges
 
 
-def _log_runs(
+STALLED = False
+"""True once a connect sink was given up while rerun still held the stream: the process
+must then end with ``os._exit`` (:func:`tiltcli.cli.main.main` does), because rerun's
+clean-up at interpreter exit would wait on the stalled stream for ever."""
+
+WATCHDOG_EXTRA_S = 30.0
+"""How long a ``connect`` sink may take beyond its flush budget before it is given up."""
+
+
+def _log_runs(*args: Any, **kwargs: Any) -> RerunResult:
+    """:func:`_send_runs`; for a ``connect`` sink in a watched thread, so that a viewer that
+    stalls anywhere (connect, send, flush, close) costs at most the flush budget plus
+    :data:`WATCHDOG_EXTRA_S`, never a hang."""
+    if kwargs.get("mode") != "connect":
+        return _send_runs(*args, **kwargs)
+    import threading
+
+    outcome: dict[str, Any] = {}
+
+    def work() -> None:
+        try:
+            outcome["result"] = _send_runs(*args, **kwargs)
+        except BaseException as exc:  # handed to the caller's thread
+            outcome["error"] = exc
+
+    worker = threading.Thread(target=work, name="rerun-connect", daemon=True)
+    worker.start()
+    budget_s = float(kwargs.get("flush_timeout_s", 10.0)) + WATCHDOG_EXTRA_S
+    worker.join(budget_s)
+    if worker.is_alive():
+        global STALLED
+        STALLED = True
+        import rerun as rr
+
+        rr.unregister_shutdown()
+        raise RerunUnavailable(
+            f"rerun: the viewer did not take the recording within {budget_s:g} s"
+        )
+    if "error" in outcome:
+        raise outcome["error"]
+    return outcome["result"]
+
+
+def _send_runs(
     runs: Sequence[tuple[str, Mapping[str, np.ndarray]]],
     column_names: Sequence[str],
     *,
