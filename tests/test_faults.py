@@ -207,6 +207,15 @@ def test_single_failure_writes_its_run_directory(tmp_path: Path):
     assert metrics["outcome"] == "held" and metrics["unit"] == "wing-engine"
 
 
+@pytest.mark.parametrize("flag", ["--decision-speed", "--at", "--delay", "--decay"])
+def test_non_finite_numbers_are_refused_with_nothing_written(tmp_path: Path, flag: str):
+    out = tmp_path / "run"
+    args = ["--unit", "wing-engine", "--at", "6", "--duration", "20", flag, "nan"]
+    res = _invoke(*args, "--out", str(out))
+    assert res.exit_code == 2 and "finite" in res.stderr, res.output
+    assert not out.exists()
+
+
 def test_format_json_prints_the_metrics_file_alone(tmp_path: Path):
     out = tmp_path / "run"
     args = ("--unit", "wing-engine", "--at", "6", "--duration", "30", "-f", "json")

@@ -104,9 +104,7 @@ WorkersOpt = Annotated[
 
 
 @common.run_command
-@common.library_checked(
-    "at", "delay", "decay", "decision_speed", "every", "after", "duration", "runs", "seed"
-)
+@common.library_checked("at", "delay", "decay", "every", "after", "duration", "runs", "seed")
 def fault(
     run: RunOptions,
     scenario: ScenarioOpt = "transition",
