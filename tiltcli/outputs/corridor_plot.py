@@ -180,6 +180,8 @@ def draw_corridor(
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
+    from tiltcli.outputs.plots import legend_beside
+
     rc: Any = _RC
     with mpl.rc_context(rc):
         fig = Figure(figsize=(10.0, 7.6), dpi=110)
@@ -212,13 +214,7 @@ def draw_corridor(
             from matplotlib.lines import Line2D
 
             handles.append(Line2D([], [], color="#111111", lw=1.6, label="flown (airspeed, tilt)"))
-        fig.legend(
-            handles=handles,
-            loc="upper left",
-            bbox_to_anchor=(0.72, 0.91),
-            frameon=False,
-            borderaxespad=0.0,
-        )
+        legend_beside(fig, handles, anchor=(0.72, 0.91))
         fig.savefig(png_path, format="png", metadata={"Software": None})
         fig.savefig(svg_path, format="svg", metadata={"Date": None})
 

@@ -136,6 +136,15 @@ class Plot:
 # --------------------------------------------------------------------------------------
 
 
+def legend_beside(owner: Any, handles: list | None = None, anchor=(1.01, 1.0)) -> None:
+    """A frameless legend whose upper-left corner sits at ``anchor`` (axes or figure
+    fraction of ``owner``): beside the data, never over it."""
+    kwargs: dict[str, Any] = {} if handles is None else {"handles": handles}
+    owner.legend(
+        loc="upper left", bbox_to_anchor=anchor, frameon=False, borderaxespad=0.0, **kwargs
+    )
+
+
 def decimate_indices(n: int, max_points: int = MAX_SVG_POINTS) -> np.ndarray:
     """Every k-th index of ``n`` samples so at most ``max_points`` remain, last always kept.
 
@@ -396,13 +405,7 @@ def _time_figure(
                             )
                         )
             if handles:
-                ax.legend(
-                    handles=handles,
-                    loc="upper left",
-                    bbox_to_anchor=(1.01, 1.0),
-                    frameon=False,
-                    borderaxespad=0.0,
-                )
+                legend_beside(ax, handles)
         if math.isfinite(t_min) and t_max > t_min:
             axes[0].set_xlim(t_min, t_max)
         axes[-1].set_xlabel("time [s]")
@@ -646,7 +649,7 @@ def corridor_plot(corridor: Mapping[str, Any], traces: Sequence[Trace]) -> Plot 
         ax.set_ylabel("tilt [deg]")
         ax.set_ylim(-3.0, 95.0)
         ax.set_xlim(float(np.nanmin(v)), float(np.nanmax(v)))
-        ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False, borderaxespad=0.0)
+        legend_beside(ax)
         return render(
             fig,
             key,

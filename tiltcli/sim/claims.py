@@ -48,6 +48,21 @@ class Claim(NamedTuple):
     source: str
 
 
+def _thrust_limit_claims(source: str = "") -> tuple[Claim, ...]:
+    """Both thrust groups within their limits and never held there (a clipped demand
+    is a thrust claim failed); ``source`` prefixes where the claim comes from."""
+    return (
+        Claim("peak_f1_ratio", "<=", 1.0, f"{source}F1 within its limit"),
+        Claim("peak_f2_ratio", "<=", 1.0, f"{source}F2 within its limit"),
+        Claim(
+            "f1_saturated_s", "<=", 0.0, f"{source}F1 never held at its limit (no clipped demand)"
+        ),
+        Claim(
+            "f2_saturated_s", "<=", 0.0, f"{source}F2 never held at its limit (no clipped demand)"
+        ),
+    )
+
+
 TRANSITION_CLAIMS: tuple[Claim, ...] = (
     Claim("transition_time_s", "<", 14.0, "paper 7.6: full conversion in under 14 s"),
     Claim(
@@ -57,10 +72,7 @@ TRANSITION_CLAIMS: tuple[Claim, ...] = (
         "paper 7.4: altitude variation under 10 m",
     ),
     Claim("max_pitch_deviation_deg", "<", 0.1, "paper 7.4: pitch variation under 0.1 deg"),
-    Claim("peak_f1_ratio", "<=", 1.0, "paper 7.7: F1 within its limit"),
-    Claim("peak_f2_ratio", "<=", 1.0, "paper 7.7: F2 within its limit"),
-    Claim("f1_saturated_s", "<=", 0.0, "paper 7.7: F1 never held at its limit (no clipped demand)"),
-    Claim("f2_saturated_s", "<=", 0.0, "paper 7.7: F2 never held at its limit (no clipped demand)"),
+    *_thrust_limit_claims("paper 7.7: "),
     Claim("transition_time_s", "<=", 12.5, "past the paper: no slower than the XV-15 (12.5 s)"),
     Claim("max_altitude_deviation_m", "<", 2.0, "past the paper: altitude deviation under 2 m"),
     Claim("max_thrust_step_ratio", "<", 0.01, "past the paper: no thrust discontinuity"),
@@ -88,10 +100,7 @@ BACK_CONVERSION_CLAIMS: tuple[Claim, ...] = (
     ),
     Claim("max_pitch_deg", "<=", BACK_PITCH_MAX_DEG, "past the paper: pitch at most +12 deg"),
     Claim("min_pitch_deg", ">=", BACK_PITCH_MIN_DEG, "past the paper: pitch at least -5 deg"),
-    Claim("peak_f1_ratio", "<=", 1.0, "F1 within its limit"),
-    Claim("peak_f2_ratio", "<=", 1.0, "F2 within its limit"),
-    Claim("f1_saturated_s", "<=", 0.0, "F1 never held at its limit (no clipped demand)"),
-    Claim("f2_saturated_s", "<=", 0.0, "F2 never held at its limit (no clipped demand)"),
+    *_thrust_limit_claims(),
     Claim("max_thrust_step_ratio", "<", 0.01, "past the paper: no thrust discontinuity"),
 )
 
@@ -108,8 +117,7 @@ STEP_CLAIMS: tuple[Claim, ...] = (
         0.0,
         "paper 6.1: pitch step settles within 2 % of the step",
     ),
-    Claim("f1_saturated_s", "<=", 0.0, "F1 never held at its limit (no clipped demand)"),
-    Claim("f2_saturated_s", "<=", 0.0, "F2 never held at its limit (no clipped demand)"),
+    *_thrust_limit_claims()[2:],
 )
 
 
