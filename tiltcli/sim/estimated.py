@@ -4,7 +4,9 @@
 control sample
 
 1. loads the sample's disturbance and samples the sensors on the true state (with the
-   batch's wind: the pitot reads airspeed),
+   batch's wind: the pitot reads airspeed); a failed sensor of the run's fault row (a
+   frozen pitot, an altimeter step) corrupts these measurements, so the filter sees the
+   failure (:func:`tiltcli.sim.estimator_engine.failed_sensors`, both backends),
 2. fuses the new samples in the estimator (``update``),
 3. runs the one sample step (:func:`tiltcli.sim.step.sample_step`) with the ESTIMATED
    state and airspeed as feedback, the speed loop's acceleration taken from the filter's
@@ -302,6 +304,10 @@ class _EstimatorLoop:
         self.wind_log = np.full((n, 4), np.nan)  # true (forward, down), estimated
         self.z_log = np.full((n, SN.N_MEAS), np.nan)
         self.fresh_log = np.zeros((n, SN.N_MEAS), dtype=bool)
+        self.held = np.full(SN.N_MEAS, np.nan)  # what the filter is given (after failures)
+        from tiltcli.sim.estimator_engine import failed_sensors
+
+        self.failed_sensors = failed_sensors
 
     def _model_acceleration(self, x_hat: np.ndarray, inputs: np.ndarray) -> float:
         """The speed loop's acceleration from the filter's model at the estimate (wind as
@@ -321,7 +327,11 @@ class _EstimatorLoop:
         ST.load_disturbance(rs.inputs, self.run, self.k, step, rs.env, t)
         wind = (float(rs.inputs[P.WIND_U]), float(rs.inputs[P.WIND_W]))
         z = self.sensors.measure(rs.state, wind, self.rng, t)
-        est.update(z, self.sensors.fresh)
+        fresh = self.sensors.fresh
+        self.held[fresh] = z[fresh]
+        self.failed_sensors(self.run, self.k, t, self.held, fresh, rs.aux)
+        z = self.held.copy()
+        est.update(z, fresh)
         x_hat = est.state
         accel = self._model_acceleration(x_hat, rs.inputs) if step > 0 else math.nan
         self.truth_log[step] = rs.state
@@ -329,7 +339,7 @@ class _EstimatorLoop:
         self.wind_log[step, :2] = wind
         self.wind_log[step, 2:] = est.wind
         self.z_log[step] = z
-        self.fresh_log[step] = self.sensors.fresh
+        self.fresh_log[step] = fresh
         air_hat = est.airspeed
         code = ST.sample_step(
             self.k,

@@ -8,7 +8,9 @@ the filters of :mod:`tiltcli.estimation.compiled`. Per control sample of run ``k
    on the true state in that wind: every fresh channel holds
    ``ideal(state, wind) + bias + noise_std * noise``; the noise [N, n + 1, 7] and which
    channels are fresh come in (:class:`SensorInputs`: drawn in Python with the filterpy
-   path's generator and sample-and-hold schedule, so the numbers are the same);
+   path's generator and sample-and-hold schedule, so the numbers are the same); a failed
+   sensor of the run's fault row corrupts what the filter is given
+   (:func:`failed_sensors`);
 2. the filter fuses the fresh samples (:func:`tiltcli.estimation.compiled.update`);
 3. :func:`tiltcli.sim.step.sample_step` with the estimated state and airspeed as
    feedback, the speed loop's acceleration from the filter's model at the estimate (wind
@@ -124,6 +126,26 @@ def sense(state: np.ndarray, inputs: np.ndarray, sens: SensorInputs, k: int, ste
 
 
 @hot(inline=True)
+def failed_sensors(run: BatchInputs, k: int, t: float, held, fresh, aux) -> None:
+    """A sensor failure of run ``k`` (:data:`tiltcli.sim.step.FAULT_PITOT_FROZEN`,
+    :data:`tiltcli.sim.step.FAULT_ALT_STEP`) in the measurements ``held`` [7] the filter
+    is given at time ``t``, in place: from the failure on the pitot reads what it read at
+    the failure (its value kept in ``aux[AUX_FROZEN_AIRSPEED]``), and every altimeter
+    sample taken from the failure on reads ``altimeter_step_m`` high (a sample held from
+    before keeps its value). The filter fuses what it is given; the law sees the estimate,
+    so :func:`tiltcli.sim.step.sensed` is not applied on top."""
+    f = run.fault[ST._row(k, run.fault.shape[0])]
+    if t < f[ST.FAULT_TIME]:
+        return
+    if ST.fault_value(f, ST.FAULT_PITOT_FROZEN) > 0.5:
+        if math.isnan(aux[COL.AUX_FROZEN_AIRSPEED]):
+            aux[COL.AUX_FROZEN_AIRSPEED] = held[SN.AIRSPEED]
+        held[SN.AIRSPEED] = aux[COL.AUX_FROZEN_AIRSPEED]
+    if fresh[SN.ALTITUDE]:
+        held[SN.ALTITUDE] += ST.fault_value(f, ST.FAULT_ALT_STEP)
+
+
+@hot(inline=True)
 def model_acceleration(fw: EC.FilterWork, inputs: np.ndarray, p: np.ndarray) -> float:
     """The speed loop's forward acceleration [m/s^2] from the filter's model at the
     estimate: the plant inputs of the last sample, the wind as estimated, no disturbance
@@ -169,9 +191,12 @@ def estimated_sample(
     """One control sample of run ``k`` with the estimator in the loop (the module
     docstring's steps 1-4); returns the divergence code of the sample."""
     p = run.params[ST._row(k, run.params.shape[0])]
-    ST.load_disturbance(rs.inputs, run, k, step, rs.env, step * p[P.DT_CTRL])
+    t = step * p[P.DT_CTRL]
+    ST.load_disturbance(rs.inputs, run, k, step, rs.env, t)
+    fresh = sens.fresh[ST._row(k, sens.fresh.shape[0]), step]
     sense(rs.state, rs.inputs, sens, k, step, fw.held)
-    EC.update(fw, model, sens.fresh[ST._row(k, sens.fresh.shape[0]), step])
+    failed_sensors(run, k, t, fw.held, fresh, rs.aux)
+    EC.update(fw, model, fresh)
     EC.estimated_state(fw)
     accel = model_acceleration(fw, rs.inputs, p) if step > 0 else math.nan
     log_sample(k, step, rs, fw, logs)

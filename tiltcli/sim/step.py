@@ -418,7 +418,8 @@ def sample_step(
     feedback = rs.state if truth_feedback else meas
     air_feedback = airspeed if truth_feedback else meas_airspeed
     accel = math.nan if truth_feedback else accel_meas
-    feedback, air_feedback = sensed(run, k, t, feedback, air_feedback, rs)
+    if truth_feedback:  # an estimator loop corrupts the measurements its filter is given
+        feedback, air_feedback = sensed(run, k, t, feedback, air_feedback, rs)
     tilt_known(run, k, t, feedback[P.TAU], rs, p)
     if react(run, k, t, air_feedback, rs.aux):
         cmd = aborted(cmd)

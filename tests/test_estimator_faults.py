@@ -1,0 +1,91 @@
+"""A failed sensor with the estimator in the loop: the filter is given the failure.
+
+With ``--estimator`` the law sees the filter's estimate, so a frozen pitot or a stepped
+altimeter must corrupt the MEASUREMENT the filter fuses (not the state fed to the law).
+Checked against the same flight without the failure (the same sensor noise): the
+filter's estimate is identical before the failure and departs from it after; the
+measurement handed to the filter is frozen (pitot) or stepped (altimeter); the compiled
+loop and the filterpy loop (the reference) agree.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from tiltcli.config import load
+from tiltcli.estimation import default_suite
+from tiltcli.sim import faults as F
+from tiltcli.sim.estimated import run_with_estimator
+
+T_FAIL = 7.0  # airspeed about 17 m/s: the pitot is fused (above airspeed_min)
+CONFIG, SCENARIO = load(scenario="transition", overrides=["scenario.duration_s=12.0"])
+
+
+def _fly(unit: str, backend: str):
+    """Run 0 without a failure, run 1 with ``unit`` failed at T_FAIL: the same noise."""
+    cases = [F.Case(None), F.Case(F.Fault(unit, T_FAIL))]
+    batch = F.fault_batch(CONFIG, SCENARIO, cases)
+    seeds = [[7, 0], [7, 0]]
+    return run_with_estimator(
+        CONFIG, batch, "ukf", default_suite(), 0, noise_seeds=seeds, backend=backend
+    )
+
+
+@pytest.fixture(scope="module")
+def flights():
+    return {
+        (u, b): _fly(u, b) for u in ("pitot", "altimeter") for b in ("compiled", "filterpy")
+    }
+
+
+@pytest.mark.parametrize("backend", ["compiled", "filterpy"])
+def test_frozen_pitot_is_what_the_filter_sees(flights, backend):
+    result, (clean, failed) = flights["pitot", backend]
+    assert result.ok(0) and result.ok(1)
+    t = result.table(0)["time_s"]
+    before, after = t < T_FAIL, t >= T_FAIL
+    est = "est_airspeed_m_s"
+    np.testing.assert_array_equal(failed.columns[est][before], clean.columns[est][before])
+    # the pitot the filter is given holds its reading at the failure
+    meas = failed.measurements["meas_airspeed_m_s"][after]
+    assert np.all(meas == meas[0])
+    assert not np.all(clean.measurements["meas_airspeed_m_s"][after] == meas[0])
+    # and the filter's airspeed follows it: metres per second off the unfailed estimate
+    # (the truth flown accelerates to 40 m/s; the frozen reading is 17.5 m/s)
+    gap = np.abs(failed.columns[est][after] - clean.columns[est][after])
+    assert np.max(gap) > 5.0
+    true_air = result.table(1)["airspeed_m_s"][after]
+    assert np.max(np.abs(failed.columns[est][after] - true_air)) > 5.0
+
+
+@pytest.mark.parametrize("backend", ["compiled", "filterpy"])
+def test_altimeter_step_moves_the_filters_altitude_not_the_laws_input(flights, backend):
+    result, (clean, failed) = flights["altimeter", backend]
+    step = F.Fault("altimeter", T_FAIL).altimeter_step_m
+    t = result.table(0)["time_s"]
+    before = t < T_FAIL
+    est = "est_altitude_m"
+    np.testing.assert_array_equal(failed.columns[est][before], clean.columns[est][before])
+    # every altimeter sample from the failure on reads the step high (noise 0.5 m)
+    late = t >= T_FAIL + 0.1
+    meas_err = failed.measurements["meas_altitude_m"][late] - result.table(1)["altitude_m"][late]
+    assert abs(np.mean(meas_err) - step) < 0.5
+    # the filter believes it, and the law holding the estimate sinks the aircraft
+    end = t > t[-1] - 1.0
+    est_err = failed.columns[est][end] - result.table(1)["altitude_m"][end]
+    assert np.mean(est_err) > 0.5 * step
+    assert result.table(1)["altitude_m"][-1] < result.table(0)["altitude_m"][-1] - 0.5 * step
+
+
+@pytest.mark.parametrize("unit", ["pitot", "altimeter"])
+def test_compiled_and_filterpy_see_the_same_failure(flights, unit):
+    rc, ec = flights[unit, "compiled"]
+    rf, ef = flights[unit, "filterpy"]
+    for k in (0, 1):
+        for key, col in ef[k].columns.items():
+            scale = max(np.nanmax(np.abs(col)), 1.0)
+            assert np.nanmax(np.abs(ec[k].columns[key] - col)) / scale < 1e-8, key
+        for key, col in ef[k].measurements.items():
+            np.testing.assert_allclose(ec[k].measurements[key], col, rtol=1e-8, atol=1e-8)
+    np.testing.assert_allclose(rc.data, rf.data, rtol=1e-8, atol=1e-6)
