@@ -34,9 +34,7 @@ def _fly(unit: str, backend: str):
 
 @pytest.fixture(scope="module")
 def flights():
-    return {
-        (u, b): _fly(u, b) for u in ("pitot", "altimeter") for b in ("compiled", "filterpy")
-    }
+    return {(u, b): _fly(u, b) for u in ("pitot", "altimeter") for b in ("compiled", "filterpy")}
 
 
 @pytest.mark.parametrize("backend", ["compiled", "filterpy"])
