@@ -235,9 +235,26 @@ def test_faults_csv_has_one_plain_cell_per_column():
     rows, _ = _small_map(1)
     parsed = list(csv.DictReader(io.StringIO(faults_csv(rows))))
     assert len(parsed) == len(rows) and list(parsed[0]) == list(COLUMNS)
-    for got, row in zip(parsed, rows, strict=True):
+    assert parsed[0]["unit"] == "none" and parsed[0]["failure_time_s"] == ""  # the reference
+    for got, row in zip(parsed[1:], rows[1:], strict=True):
         assert float(got["failure_time_s"]) == row["failure_time_s"]
         assert got["outcome"] in F.OUTCOMES and got["reason"] == row["reason"]
+
+
+def test_map_carries_the_unfailed_reference_run():
+    rows, summary = _small_map(1)
+    ref = rows[0]
+    assert ref["unit"] == "none" and ref["failure_time_s"] is None
+    assert sum(r["unit"] == "none" for r in rows) == 1
+    # the same run flown alone, with the map's recording
+    scn = SCENARIO.model_copy(update={"duration_s": 60.0})
+    alone = F.fly_cases(CONFIG, scn, [F.Case(None)]).rows[0]
+    assert ref == alone
+    assert summary["reference"] == {k: alone[k] for k in F.REFERENCE_KEYS}
+    assert ref["outcome"] == "held" and ref["reaction"] == "continue"
+    # a failed cell reads against it: a wing engine out loses more height than none
+    worst = max(r["altitude_loss_m"] for r in rows if r["unit"] == "wing-engine")
+    assert worst > ref["altitude_loss_m"]
 
 
 def test_scenario_faults_fly_in_simulate_batches(tmp_path: Path):
@@ -268,3 +285,49 @@ def test_turbulence_map_probabilities_are_repeatable_and_complete():
     for c in first:
         assert c["runs"] == 2
         assert c["p_held"] + c["p_degraded"] + c["p_lost"] == pytest.approx(1.0)
+
+
+def test_auto_in_turbulence_is_its_twin_run_by_run():
+    # the three policies of a cell share the turbulence (common random numbers): up to the
+    # detection they fly the same; auto then latches abort or continue from the airspeed
+    # that run meets, and flies on as that twin
+    scn = SCENARIO.model_copy(update={"duration_s": 40.0})
+    for t_fail in (4.0, 12.0):
+        fault = F.Fault("wing-engine", t_fail)
+        cases = [F.Case(fault, "continue"), F.Case(fault, "abort"), F.Case(fault, "auto", 20.0)]
+        turb = F.Turbulence("moderate", (11, 11, 11))
+        cont, abort, auto = F.fly_cases(CONFIG, scn, cases, turbulence=turb).rows
+        twin = abort if auto["reaction"] == "abort" else cont
+        assert auto["reaction"] == ("abort" if t_fail == 4.0 else "continue")
+        for key in ("outcome", "max_altitude_deviation_m", "max_pitch_deviation_deg"):
+            assert auto[key] == twin[key], key
+
+
+def test_turbulence_map_flies_auto_from_the_calm_decision_point():
+    scn = SCENARIO.model_copy(update={"duration_s": 40.0})
+    args = (CONFIG, scn, F.Fault("wing-engine", 1.0), ["wing-engine"], [4.0, 12.0])
+    cells = F.turbulence_map(*args, "moderate", 3, seed=5, decisions={"wing-engine": 20.0})
+    by = {(c["failure_time_s"], c["policy"]): c for c in cells if c["unit"] == "wing-engine"}
+    assert {p for _, p in by} == {"continue", "abort", "auto"}
+    for c in cells:
+        assert c["p_held"] + c["p_degraded"] + c["p_lost"] == pytest.approx(1.0)
+    # at 4 s (about 1 m/s at detection) auto aborts in every run and is the abort twin; at
+    # 12 s (about 45 m/s) it continues in every run
+    assert by[4.0, "auto"]["p_abort"] == 1.0 and by[12.0, "auto"]["p_abort"] == 0.0
+    assert by[4.0, "abort"]["p_abort"] == 1.0 and by[4.0, "continue"]["p_abort"] == 0.0
+    for key in ("p_held", "p_degraded", "p_lost"):
+        assert by[4.0, "auto"][key] == by[4.0, "abort"][key]
+        assert by[12.0, "auto"][key] == by[12.0, "continue"][key]
+    # the fixed policies' numbers do not change when auto is flown beside them
+    fixed = F.turbulence_map(*args, "moderate", 3, seed=5)
+    plain = {(c["unit"], c["failure_time_s"], c["policy"]): c for c in fixed}
+    for c in cells:
+        if c["policy"] != "auto":
+            assert plain[c["unit"], c["failure_time_s"], c["policy"]] == c
+    summary = {
+        "conversion": {"start_s": 2.0, "end_s": 20.0},
+        "units": {"wing-engine": {"decision_speed_m_s": 20.0}},
+    }
+    ts = F.turbulence_summary(cells, summary, "moderate", 3, 5)["units"]["wing-engine"]
+    assert ts["min_p_held_auto"] == min(by[t, "auto"]["p_held"] for t in (4.0, 12.0))
+    assert F.auto_thresholds({"units": {"a": {"decision_speed_m_s": None}}}) == {"a": 1e9}

@@ -346,8 +346,9 @@ def _map(
     if turbulence is not None:
         severity, n_runs, seed = turbulence
         times = summary["failure_times_s"]
-        probs = F.turbulence_map(cfg, scn, template, units, times, severity, n_runs, seed)
-        summary["turbulence"] = _turbulence_summary(probs, summary, severity, n_runs, seed)
+        auto = F.auto_thresholds(summary)  # auto flown from the calm decision points
+        probs = F.turbulence_map(cfg, scn, template, units, times, severity, n_runs, seed, auto)
+        summary["turbulence"] = F.turbulence_summary(probs, summary, severity, n_runs, seed)
     summary["trim"] = F.trim_table(cfg, scn.altitude_m, template.lateral, template.cross_shaft)
     summary = _jsonable(summary)
     ident = common.run_identity("fault", cfg, scn, fault=summary["fault"], runs=[])
@@ -389,42 +390,13 @@ def _map(
 
 
 def _probs_csv(probs: list[dict[str, Any]]) -> str:
-    cols = ["unit", "failure_time_s", "policy", "runs", "p_held", "p_degraded", "p_lost"]
+    cols = ["unit", "failure_time_s", "policy", "runs", "p_held", "p_degraded", "p_lost", "p_abort"]
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(cols)
     for p in probs:
         w.writerow([_cell(p[c]) for c in cols])
     return buf.getvalue()
-
-
-def _turbulence_summary(
-    probs: list[dict[str, Any]], summary: dict[str, Any], severity: str, runs: int, seed: int
-) -> dict[str, Any]:
-    """Per unit: the fraction of the conversion's failure times at which the better policy
-    is held in every turbulent run, and the lowest P(held) of the better policy there."""
-    conv = summary["conversion"]
-    ref = next((p for p in probs if p["unit"] == "none"), None)
-    out: dict[str, Any] = {
-        "severity": severity,
-        "runs": runs,
-        "seed": seed,
-        "p_held_without_failure": ref["p_held"] if ref else None,
-        "units": {},
-    }
-    for unit in summary["units"]:
-        best: dict[float, float] = {}
-        for p in probs:
-            t = p["failure_time_s"]
-            if p["unit"] == unit and conv["start_s"] - 1e-9 <= t <= conv["end_s"] + 1e-9:
-                best[t] = max(best.get(t, 0.0), p["p_held"])
-        out["units"][unit] = {
-            "fraction_always_held_best_policy": (
-                sum(v == 1.0 for v in best.values()) / len(best) if best else None
-            ),
-            "min_p_held_best_policy": min(best.values()) if best else None,
-        }
-    return out
 
 
 def _worst_cases(
@@ -484,6 +456,12 @@ def _print_map(summary: dict[str, Any], path: Any) -> None:
                 f"{'-' if f is None else f'{100 * f:.0f}'} % of the conversion's failure times; "
                 f"lowest P(held) {'-' if low is None else f'{low:.2f}'}"
             )
+            if "min_p_held_auto" in u:
+                typer.echo(
+                    f"  {'':14s} auto: held in every run at "
+                    f"{100 * u['fraction_always_held_auto']:.0f} %, lowest P(held) "
+                    f"{u['min_p_held_auto']:.2f}, mean {u['mean_p_held_auto']:.2f}"
+                )
     typer.echo("trim with one engine out (need / left, in W):")
     for r in summary["trim"]:
         typer.echo(

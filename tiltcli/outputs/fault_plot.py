@@ -2,9 +2,11 @@
 
 Failure time across (the airspeed at the failure along the top), one band per failed unit
 down; each band holds one strip per reaction policy (continue, abort and, when flown,
-auto), every cell coloured by its outcome: held, degraded, lost. The conversion's start
-and end are dashed; each unit's decision point (the airspeed below which aborting and
-above which continuing keeps the claims) is a black tick on its band.
+auto), every cell coloured by its outcome: held, degraded, lost; the unfailed reference
+run is the strip at the top, its altitude loss and pitch excursion written on it (every
+cell reads against them). The conversion's start and end are dashed; each unit's decision
+point (the airspeed below which aborting and above which continuing keeps the claims) is
+a black tick on its band.
 """
 
 from __future__ import annotations
@@ -43,7 +45,7 @@ def plot_decision(
     times = np.array(summary["failure_times_s"], float)
     step = float(times[1] - times[0]) if times.size > 1 else 0.5
     bands = [(u, _strips(rows, u)) for u in units]
-    height = sum(len(s) for _, s in bands) + 0.6 * len(bands)
+    height = sum(len(s) for _, s in bands) + 0.6 * len(bands) + 1.6 * ("reference" in summary)
     fig, ax = plt.subplots(figsize=(12, 1.2 + 0.42 * height))
     y, yticks, ylabels = 0.0, [], []
     cells = {(r["unit"], r["policy"], r["failure_time_s"]): r for r in rows}
@@ -68,6 +70,9 @@ def plot_decision(
             y += 1.0
         _decision_tick(ax, summary["units"][unit], times, summary, y - len(strips), y)
         y += 0.6
+    ref = summary.get("reference")
+    if ref is not None:
+        y = _reference_strip(ax, ref, times, step, y, yticks, ylabels, Rectangle)
     conv = summary["conversion"]
     for t in (conv["start_s"], conv["end_s"]):
         ax.axvline(t, color="0.3", linestyle="--", linewidth=1.0)
@@ -89,6 +94,36 @@ def plot_decision(
     if svg is not None:
         fig.savefig(svg)
     plt.close(fig)
+
+
+def _reference_strip(
+    ax: Any,
+    ref: Mapping[str, Any],
+    times: np.ndarray,
+    step: float,
+    y: float,
+    yticks: list[float],
+    ylabels: list[str],
+    rectangle: Any,
+) -> float:
+    """The unfailed reference run as one strip across the top, coloured by its outcome,
+    with its altitude loss and pitch excursion written on it; returns the next y."""
+    x0, width = times[0] - 0.5 * step, times[-1] - times[0] + step
+    colour = COLOURS.get(str(ref["outcome"]), "0.6")
+    ax.add_patch(rectangle((x0, y), width, 0.9, facecolor=colour, alpha=0.45, edgecolor="white"))
+    loss, pitch = ref.get("altitude_loss_m"), ref.get("max_pitch_deviation_deg")
+    text = (
+        f"no failure: {ref['outcome']}, altitude loss {_num(loss)} m, pitch excursion "
+        f"{_num(pitch)} deg, max altitude deviation {_num(ref.get('max_altitude_deviation_m'))} m"
+    )
+    ax.text(x0 + 0.3 * step, y + 0.45, text, va="center", fontsize=8)
+    yticks.append(y + 0.45)
+    ylabels.append("none: reference")
+    return y + 1.6
+
+
+def _num(v: Any) -> str:
+    return "-" if v is None else f"{float(v):.2f}"
 
 
 def _decision_tick(
@@ -124,7 +159,8 @@ def plot_probability(
     png: Path,
 ) -> None:
     """P(held) per cell of a turbulence fault map (``probabilities.csv`` rows): failure
-    time across, unit and policy down, red (0) to green (1), the value printed."""
+    time across, unit and policy (continue, abort and auto when flown) down, red (0) to
+    green (1), the value printed in each cell."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -142,6 +178,12 @@ def plot_probability(
     step = float(t[1] - t[0]) if t.size > 1 else 0.5
     extent = (t[0] - 0.5 * step, t[-1] + 0.5 * step, len(strips) - 0.5, -0.5)
     im = ax.imshow(grid, aspect="auto", cmap="RdYlGn", vmin=0.0, vmax=1.0, extent=extent)
+    for i in range(len(strips)):  # the value in every cell (1 and 0 as such, else .xx)
+        for j in range(t.size):
+            v = grid[i, j]
+            if np.isfinite(v):
+                label = f"{v:.0f}" if v in (0.0, 1.0) else f"{v:.2f}".lstrip("0")
+                ax.text(t[j], i, label, ha="center", va="center", fontsize=6)
     ax.set_yticks(range(len(strips)), [f"{u}: {p}" for u, p in strips])
     ax.set_xlabel("failure time [s]")
     fig.colorbar(im, ax=ax, label="P(held)", pad=0.01)

@@ -33,6 +33,7 @@ from typing import Any
 import numpy as np
 
 from tiltcli.config.schema import Config
+from tiltcli.controllers.law import CS_U_PREV
 from tiltcli.estimation import sensors as SN
 from tiltcli.estimation.filters import N_BASE as FL_N_BASE
 from tiltcli.estimation.filters import ProcessNoise, make_estimator
@@ -333,6 +334,8 @@ class _EstimatorLoop:
         z = self.held.copy()
         est.update(z, fresh)
         x_hat = est.state
+        if step == 0:  # the law's speed differentiator starts at what the law sees
+            rs.cs[CS_U_PREV] = x_hat[P.U]
         accel = self._model_acceleration(x_hat, rs.inputs) if step > 0 else math.nan
         self.truth_log[step] = rs.state
         self.est_log[step] = x_hat

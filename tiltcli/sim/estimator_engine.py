@@ -14,7 +14,10 @@ the filters of :mod:`tiltcli.estimation.compiled`. Per control sample of run ``k
 2. the filter fuses the fresh samples (:func:`tiltcli.estimation.compiled.update`);
 3. :func:`tiltcli.sim.step.sample_step` with the estimated state and airspeed as
    feedback, the speed loop's acceleration from the filter's model at the estimate (wind
-   as estimated, no disturbance, the controls held over the last sample);
+   as estimated, no disturbance, the controls held over the last sample; at the first
+   sample, before any control, differenced from the first estimate itself: zero, as the
+   truth-fed loop's first difference; the controller was started on the true state, and
+   differencing the first estimate against it kicked the thrust by 0.9 % of its maximum);
 4. unless the run stopped or ended, the filter predicts over the sample with the controls
    the step applied.
 
@@ -198,6 +201,8 @@ def estimated_sample(
     failed_sensors(run, k, t, fw.held, fresh, rs.aux)
     EC.update(fw, model, fresh)
     EC.estimated_state(fw)
+    if step == 0:  # the law's speed differentiator starts at what the law sees
+        rs.cs[law.CS_U_PREV] = fw.x_hat[P.U]
     accel = model_acceleration(fw, rs.inputs, p) if step > 0 else math.nan
     log_sample(k, step, rs, fw, logs)
     air_hat = EC.airspeed(fw.x)

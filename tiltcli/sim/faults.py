@@ -406,6 +406,8 @@ __all__ = [
     "group_fractions",
     "map_cases",
     "trim_table",
+    "turbulence_map",
+    "turbulence_summary",
 ]
 
 
@@ -418,10 +420,12 @@ def run_map(
     after_s: float = 5.0,
     fly_auto: bool = False,
 ) -> tuple[list[dict[str, Any]], dict[str, Any]]:
-    """The fault map: every unit x failure time x {continue, abort} as ONE batch, each
-    unit's decision point from it, and the auto rule's rows: taken from the map
-    (:func:`derived_auto`), or with ``fly_auto`` flown as a second batch. Returns the case
-    rows and the summary (``summary.json``)."""
+    """The fault map: every unit x failure time x {continue, abort} and the unfailed
+    reference (unit "none", the first row: every cell reads against its altitude loss and
+    pitch excursion, also ``summary["reference"]``) as ONE batch, each unit's decision
+    point from it, and the auto rule's rows: taken from the map (:func:`derived_auto`), or
+    with ``fly_auto`` flown as a second batch. Returns the case rows and the summary
+    (``summary.json``)."""
     import time
 
     for u in units:
@@ -433,8 +437,8 @@ def run_map(
     times = failure_times(nom["start_s"], nom["end_s"], every_s, after_s)
     replace(template, time_s=float(times[-1])).check(scenario.duration_s)
     t0 = time.perf_counter()
-    flown = fly_cases(config, scenario, map_cases(times, units, template))
-    rows = flown.rows
+    flown = fly_cases(config, scenario, [*map_cases(times, units, template), Case(None)])
+    rows, ref = flown.rows[:-1], flown.rows[-1]
     units_out: dict[str, Any] = {}
     for u in units:
         mine = [r for r in rows if r["unit"] == u]
@@ -455,8 +459,10 @@ def run_map(
     flight_s = time.perf_counter() - t0
     for u in units:
         _unit_summary(units_out[u], [r for r in rows if r["unit"] == u], nom)
+    rows = [ref, *rows]
     summary = {
         "runs": len(rows),
+        "reference": {k: ref[k] for k in REFERENCE_KEYS},
         "flight_time_s": flight_s,
         "failure_times_s": [float(t) for t in times],
         "conversion": {
@@ -471,6 +477,18 @@ def run_map(
         "units": units_out,
     }
     return rows, summary
+
+
+#: what summary.json keeps of the unfailed reference run (the first row of faults.csv)
+REFERENCE_KEYS = (
+    "outcome",
+    "reason",
+    "altitude_loss_m",
+    "max_altitude_deviation_m",
+    "max_pitch_deviation_deg",
+    "time_at_thrust_limit_s",
+    "final_tilt_deg",
+)
 
 
 def derived_auto(rows: list[dict[str, Any]], speeds: dict[str, float]) -> list[dict[str, Any]]:
@@ -499,46 +517,116 @@ def turbulence_map(
     severity: str,
     runs: int,
     seed: int = 0,
+    decisions: dict[str, float] | None = None,
 ) -> list[dict[str, Any]]:
-    """The probability of each outcome per cell (unit x failure time x continue/abort)
-    in Dryden turbulence of ``severity``: ``runs`` replicates, each ONE batch of every
-    case; the continue and abort twins of a cell share the replicate's noise (common
-    random numbers), and one unfailed run per replicate (unit "none": the reference).
-    Returns one row per cell with p_held, p_degraded, p_lost."""
+    """The probability of each outcome per cell (unit x failure time x policy) in Dryden
+    turbulence of ``severity``: ``runs`` replicates, each ONE batch of every case; the
+    policies of a cell share the replicate's noise (common random numbers), and one
+    unfailed run per replicate (unit "none": the reference). ``decisions`` (unit ->
+    decision speed at detection [m/s], the calm map's: :func:`auto_thresholds`): the cells
+    are also flown with ``auto``, which in turbulence aborts or continues run by run, from
+    the airspeed that run meets at its detection. Returns one row per cell with p_held,
+    p_degraded, p_lost and p_abort (the fraction of runs whose reaction was abort)."""
     if runs < 1:
         raise FaultError(f"--runs must be at least 1 (got {runs})")
-    cases = [*map_cases(np.asarray(times), units, template), Case(None)]
+    pairs = map_cases(np.asarray(times), units, template)
+    cases = [*pairs, Case(None)]
+    cell = [i // 2 for i in range(len(cases))]  # continue and abort twins share a cell
+    if decisions is not None:
+        for i in range(0, len(pairs), 2):
+            fault = pairs[i].fault
+            assert fault is not None
+            cases.append(Case(fault, "auto", decisions[fault.unit]))
+            cell.append(i // 2)
     counts: dict[tuple[str, float, str], dict[str, int]] = {}
     for j in range(runs):
-        seeds = tuple(
-            int(
-                np.random.SeedSequence(int(seed), spawn_key=(j, i // 2)).generate_state(
-                    1, dtype=np.uint64
-                )[0]
-            )
-            for i in range(len(cases))
-        )
+        seeds = tuple(_cell_seed(seed, j, c) for c in cell)
         flown = fly_cases(config, scenario, cases, turbulence=Turbulence(severity, seeds))
         for r in flown.rows:
             key = (r["unit"], r["failure_time_s"] or 0.0, r["policy"])
-            c = counts.setdefault(key, dict.fromkeys(OUTCOMES, 0))
+            c = counts.setdefault(key, dict.fromkeys((*OUTCOMES, "abort"), 0))
             c[r["outcome"]] += 1
+            c["abort"] += r["reaction"] == "abort"
     return [
         {
             "unit": u,
             "failure_time_s": t,
             "policy": pol,
             "runs": runs,
-            **{f"p_{o}": c[o] / runs for o in OUTCOMES},
+            **{f"p_{o}": c[o] / runs for o in (*OUTCOMES, "abort")},
         }
         for (u, t, pol), c in counts.items()
     ]
 
 
+def _cell_seed(seed: int, replicate: int, cell: int) -> int:
+    """The turbulence seed of one cell in one replicate (every policy of the cell)."""
+    state = np.random.SeedSequence(int(seed), spawn_key=(replicate, cell)).generate_state(
+        1, dtype=np.uint64
+    )
+    return int(state[0])
+
+
+def auto_thresholds(summary: dict[str, Any]) -> dict[str, float]:
+    """Each unit's auto threshold [m/s at detection] from a calm map's summary
+    (:func:`run_map`): its decision speed (always abort: a huge speed)."""
+    return {u: _finite(dec) for u, dec in summary["units"].items()}
+
+
+def turbulence_summary(
+    probs: list[dict[str, Any]], summary: dict[str, Any], severity: str, runs: int, seed: int
+) -> dict[str, Any]:
+    """Per unit, over the conversion's failure times: the fraction at which the better of
+    continue and abort is held in every turbulent run and its lowest P(held); with auto
+    flown, the same for auto (its threshold the calm map's decision speed), its mean
+    P(held), and the cells where it falls short of the better fixed policy."""
+    conv = summary["conversion"]
+    ref = next((p for p in probs if p["unit"] == "none"), None)
+    out: dict[str, Any] = {
+        "severity": severity,
+        "runs": runs,
+        "seed": seed,
+        "p_held_without_failure": ref["p_held"] if ref else None,
+        "auto_from": "the calm map's decision speed per unit (abort below it at detection)",
+        "units": {},
+    }
+    inside = [
+        p for p in probs if conv["start_s"] - 1e-9 <= p["failure_time_s"] <= conv["end_s"] + 1e-9
+    ]
+    for unit in summary["units"]:
+        best: dict[float, float] = {}
+        auto: dict[float, float] = {}
+        for p in inside:
+            if p["unit"] != unit:
+                continue
+            t = p["failure_time_s"]
+            if p["policy"] == "auto":
+                auto[t] = p["p_held"]
+            else:
+                best[t] = max(best.get(t, 0.0), p["p_held"])
+        u = _held_fractions(best, "best_policy")
+        if auto:
+            u |= _held_fractions(auto, "auto")
+            u["mean_p_held_auto"] = sum(auto.values()) / len(auto)
+            u["auto_below_best_at_s"] = [t for t in sorted(auto) if auto[t] < best.get(t, 0.0)]
+        out["units"][unit] = u
+    return out
+
+
+def _held_fractions(p_held: dict[float, float], name: str) -> dict[str, Any]:
+    return {
+        f"fraction_always_held_{name}": (
+            sum(v == 1.0 for v in p_held.values()) / len(p_held) if p_held else None
+        ),
+        f"min_p_held_{name}": min(p_held.values()) if p_held else None,
+    }
+
+
 def _finite(dec: dict[str, Any]) -> float:
-    """The decision speed as the auto rule's threshold (always abort: a huge speed)."""
+    """The decision speed as the auto rule's threshold (always abort, infinite or None
+    once summarised: a huge speed)."""
     v = dec["decision_speed_m_s"]
-    return 1e9 if not math.isfinite(v) else float(v)
+    return 1e9 if v is None or not math.isfinite(v) else float(v)
 
 
 def _unit_summary(dec: dict[str, Any], rows: list[dict[str, Any]], nom: dict[str, Any]) -> None:
