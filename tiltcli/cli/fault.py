@@ -346,8 +346,10 @@ def _map(
     if turbulence is not None:
         severity, n_runs, seed = turbulence
         times = summary["failure_times_s"]
-        auto = F.auto_thresholds(summary)  # auto flown from the calm decision points
-        probs = F.turbulence_map(cfg, scn, template, units, times, severity, n_runs, seed, auto)
+        thresholds = F.auto_thresholds(summary)  # auto flown from the calm decision points
+        probs = F.turbulence_map(
+            cfg, scn, template, units, times, severity, n_runs, seed, thresholds
+        )
         summary["turbulence"] = F.turbulence_summary(probs, summary, severity, n_runs, seed)
     summary["trim"] = F.trim_table(cfg, scn.altitude_m, template.lateral, template.cross_shaft)
     summary = _jsonable(summary)
