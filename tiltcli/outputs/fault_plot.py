@@ -166,7 +166,9 @@ def plot_probability(
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    strips = list(dict.fromkeys((c["unit"], c["policy"]) for c in cells))
+    units = list(dict.fromkeys(c["unit"] for c in cells))
+    present = {(c["unit"], c["policy"]) for c in cells}
+    strips = [(u, p) for u in units for p in POLICY_ORDER if (u, p) in present]
     t = np.asarray(times, float)
     grid = np.full((len(strips), t.size), np.nan)
     index = {float(v): j for j, v in enumerate(t)}
