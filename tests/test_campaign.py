@@ -75,14 +75,8 @@ def test_dask_local_cluster_matches_local_summary():
 def test_dask_estimator_campaign_matches_local_rows():
     distributed = pytest.importorskip("distributed")
     config, scenario = load(scenario="transition", overrides=["scenario.duration_s=15.0"])
-    spec = C.make_spec(
-        config,
-        scenario,
-        C.Disturbance(kind="dryden", severity="light"),
-        seed=6,
-        n_runs=2,
-        estimator="ekf",
-    )
+    light = C.Disturbance(kind="dryden", severity="light")
+    spec = C.make_spec(config, scenario, light, seed=6, n_runs=2, estimator="ekf")
     local = C.run_local(spec, chunk_size=2, workers=1)
     with distributed.LocalCluster(
         n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
@@ -157,21 +151,14 @@ def invoke(*args: str):
     return runner.invoke(app, ["gust", *args], prog_name="tiltcli", env=ENV)
 
 
+def _quiet_20s(out: Path, *args: str):
+    """``tiltcli gust ARGS --quiet --out OUT`` over a 20 s conversion."""
+    return invoke(*args, "--quiet", "--out", str(out), "--set", "scenario.duration_s=20")
+
+
 def test_cli_campaign_writes_runs_and_summary(tmp_path: Path):
     out = tmp_path / "camp"
-    res = invoke(
-        "--turbulence",
-        "light",
-        "--runs",
-        "4",
-        "--seed",
-        "9",
-        "--quiet",
-        "--out",
-        str(out),
-        "--set",
-        "scenario.duration_s=20",
-    )
+    res = _quiet_20s(out, "--turbulence", "light", "--runs", "4", "--seed", "9")
     assert res.exit_code == 0, res.stderr
     lines = (out / "runs.csv").read_text().splitlines()
     assert len(lines) == 5 and lines[0].startswith("run,seed")
@@ -184,17 +171,7 @@ def test_cli_campaign_writes_runs_and_summary(tmp_path: Path):
 
 def test_cli_single_gust_has_gust_columns(tmp_path: Path):
     out = tmp_path / "one"
-    res = invoke(
-        "--amplitude",
-        "4",
-        "--onset",
-        "6",
-        "--quiet",
-        "--out",
-        str(out),
-        "--set",
-        "scenario.duration_s=20",
-    )
+    res = _quiet_20s(out, "--amplitude", "4", "--onset", "6")
     assert res.exit_code == 0, res.stderr
     header = (out / "timeseries.csv").read_text().splitlines()[0].split(",")
     assert "gust_w_m_s" in header and "gust_u_m_s" in header

@@ -56,6 +56,15 @@ def _max_rel(a: dict, b: dict) -> float:
     return worst
 
 
+def _assert_same_values(mine: dict, ref: dict) -> None:
+    """Every finite float of ``ref`` equal in ``mine`` to 1e-9 relative, the rest exactly."""
+    for key, value in ref.items():
+        if isinstance(value, float) and math.isfinite(value):
+            assert mine[key] == pytest.approx(value, rel=1e-9, abs=1e-12), key
+        else:
+            assert mine[key] == value, key
+
+
 @pytest.fixture(scope="module")
 def conversion():
     config, scenario = load(scenario="transition", overrides=["scenario.duration_s=20.0"])
@@ -176,12 +185,7 @@ def test_closed_loop_ukf_matches_filterpy(both):
     for mine, ref in ((ec.rmse, ef.rmse), (ec.measurement_rmse, ef.measurement_rmse)):
         assert mine.keys() == ref.keys()
         assert all(mine[k] == pytest.approx(ref[k], rel=1e-9) for k in ref)
-    mc, mf = transition_metrics(rc.table(0)), transition_metrics(rf.table(0))
-    for k, v in mf.items():
-        if isinstance(v, float) and math.isfinite(v):
-            assert mc[k] == pytest.approx(v, rel=1e-9, abs=1e-12), k
-        else:
-            assert mc[k] == v, k
+    _assert_same_values(transition_metrics(rc.table(0)), transition_metrics(rf.table(0)))
 
 
 def test_closed_loop_ekf_matches_filterpy(both):
@@ -269,11 +273,7 @@ def test_campaign_rows_agree_between_backends(campaign):
     reference = C.estimated_row(campaign, [1, 3], backend="filterpy")
     for mine, ref in zip(compiled, reference, strict=True):
         assert mine.keys() == ref.keys()
-        for key, value in ref.items():
-            if isinstance(value, float) and math.isfinite(value):
-                assert mine[key] == pytest.approx(value, rel=1e-9, abs=1e-12), key
-            else:
-                assert mine[key] == value, key
+        _assert_same_values(mine, ref)
 
 
 def test_a_diverging_run_stops_alike_in_both_backends(conversion):
@@ -313,3 +313,15 @@ def test_fly_takes_the_backend():
     ra, rb = a.metrics["estimation_rmse"], b.metrics["estimation_rmse"]
     for label in rb:
         assert all(ra[label][k] == pytest.approx(v, rel=1e-8) for k, v in rb[label].items())
+
+
+@pytest.mark.parametrize("backend", ["compiled", "filterpy"])
+def test_progress_counts_every_control_sample(conversion, backend):
+    config, batch = conversion
+    calls: list[int] = []
+    run_with_estimator(
+        config, batch, "ukf", default_suite(), SEED, backend=backend, progress=calls.append
+    )
+    assert sum(calls) == batch.n_runs * (batch.n_steps + 1) and min(calls) > 0
+    # the filterpy loop (seconds per simulated minute) moves every hundredth of a run
+    assert len(calls) == (1 if backend == "compiled" else 101)

@@ -250,7 +250,7 @@ def test_map_carries_the_unfailed_reference_run():
     scn = SCENARIO.model_copy(update={"duration_s": 60.0})
     alone = F.fly_cases(CONFIG, scn, [F.Case(None)]).rows[0]
     assert ref == alone
-    assert summary["reference"] == {k: alone[k] for k in F.REFERENCE_KEYS}
+    assert summary["reference"] == alone
     assert ref["outcome"] == "held" and ref["reaction"] == "continue"
     # a failed cell reads against it: a wing engine out loses more height than none
     worst = max(r["altitude_loss_m"] for r in rows if r["unit"] == "wing-engine")

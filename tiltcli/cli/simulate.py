@@ -91,7 +91,7 @@ def _execute(kind: str, scenario_name: str, o: dict[str, Any]) -> None:
     from tiltcli.config import load, to_toml
     from tiltcli.outputs.formats import timeseries_csv
     from tiltcli.sim.claims import exit_code, judge
-    from tiltcli.sim.flight import PAPER_MODEL, fly
+    from tiltcli.sim.flight import PAPER_MODEL, control_samples, fly
 
     run: RunOptions = o["run"]
     common.check_out(run)
@@ -106,14 +106,19 @@ def _execute(kind: str, scenario_name: str, o: dict[str, Any]) -> None:
         raise UsageError(f"scenario.kind is {scenario.kind!r} but this command flies {kind!r}")
     from tiltcli.physics.trim import TrimError
 
+    # the filterpy loop takes seconds per simulated minute: a bar of control samples
+    slow = o["estimator"].value != "none" and o["estimator_backend"].value == "filterpy"
+    samples = control_samples(config, scenario) if slow else 0
     try:
-        flight = fly(
-            config,
-            scenario,
-            o["estimator"].value,
-            o["sensor_seed"],
-            estimator_backend=o["estimator_backend"].value,
-        )
+        with common.progress(samples, o["quiet"], what="samples") as advance:
+            flight = fly(
+                config,
+                scenario,
+                o["estimator"].value,
+                o["sensor_seed"],
+                estimator_backend=o["estimator_backend"].value,
+                progress=advance,
+            )
     except (TrimError, ValueError) as exc:
         raise UsageError(str(exc)) from None
     metrics = flight.metrics

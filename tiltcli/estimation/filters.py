@@ -184,16 +184,10 @@ def _propagate(
 
 
 @njit(cache=True)
-def _propagate_all(
-    sigmas: np.ndarray,
-    controls: np.ndarray,
-    p: np.ndarray,
-    dt: float,
-    n_sub: int,
-    out: np.ndarray,
-    wind_decay: float = 1.0,
-) -> None:
-    """f of every row of ``sigmas`` [2n + 1, n] into ``out`` (one RK4 map per sigma point)."""
+def _propagate_all(sigmas: np.ndarray, controls: np.ndarray, model: tuple, out: np.ndarray) -> None:
+    """f of every row of ``sigmas`` [2n + 1, n] into ``out`` (one RK4 map per sigma point);
+    ``model``: the rest of :func:`_propagate`'s arguments (p, dt, n_sub, wind_decay)."""
+    p, dt, n_sub, wind_decay = model
     for i in range(sigmas.shape[0]):
         _propagate(sigmas[i], controls, p, dt, n_sub, out[i], wind_decay)
 
@@ -456,7 +450,7 @@ def _ukf_classes() -> tuple[type, type]:
             # Y_i = f(X_i, c) for every sigma point of the posterior (x, P)
             sigmas = self.points_fn.sigma_points(self.x, self.P)
             p, n_sub, decay = self.propagate_args
-            _propagate_all(sigmas, fx_args["controls"], p, dt, n_sub, self.sigmas_f, decay)
+            _propagate_all(sigmas, fx_args["controls"], (p, dt, n_sub, decay), self.sigmas_f)
 
         def cross_variance(
             self, x: np.ndarray, z: np.ndarray, sigmas_f: np.ndarray, sigmas_h: np.ndarray

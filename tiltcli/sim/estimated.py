@@ -26,7 +26,7 @@ the same sensor noise for the same seed and agree to round-off.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -141,6 +141,7 @@ def run_with_estimator(
     corridor: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
     backend: str = "compiled",
     noise_seeds: Sequence[Any] | None = None,
+    progress: Callable[[int], None] | None = None,
     **estimator_options: Any,
 ) -> tuple[SimResult, list[RunEstimates]]:
     """Fly a batch with a state estimator between the sensors and the controller.
@@ -169,6 +170,12 @@ def run_with_estimator(
     noise_seeds : sequence, optional
         Run ``k`` draws its sensor noise from ``numpy.random.default_rng(noise_seeds[k])``
         instead (one entry per run; ``seed`` is then unused).
+    progress : callable, optional
+        Called with the number of control samples flown since its last call, the batch's
+        ``n_runs * (n_steps + 1)`` in all (a run that stops early counts its rest when it
+        stops): with ``"filterpy"`` every hundredth of a run (about 0.3 s of a 60 s
+        flight), with ``"compiled"`` once, when the batch has flown (a run takes
+        milliseconds there; its compilation is what a caller waits for the first time).
     **estimator_options
         Passed to :func:`make_estimator` (``process_noise``, ``estimate_wind``, ...).
 
@@ -202,19 +209,40 @@ def run_with_estimator(
         estimates = _fly_compiled(
             run, kind, suite, noise_seeds, (sched, corr, rec), estimator_options
         )
+        if progress is not None:
+            progress(batch.n_runs * (batch.n_steps + 1))
         return S.result_of(config, batch, rec), estimates
     estimates = []
     for k in range(batch.n_runs):
         loop = _EstimatorLoop(run, k, kind, suite, noise_seeds[k], batch.n_steps, estimator_options)
-        last, code = batch.n_steps, ST.OK
-        for step in range(batch.n_steps + 1):
-            code = loop.sample(step, sched, corr, rec)
-            if code != ST.OK:
-                last = step
-                break
-        ST.finish_run(k, last, code, run, loop.rs, rec)
+        last = _fly_filterpy_run(loop, (sched, corr, rec), progress)
         estimates.append(loop.summary(kind, last, record_every))
     return S.result_of(config, batch, rec), estimates
+
+
+def _fly_filterpy_run(
+    loop: _EstimatorLoop,
+    flight: tuple[Any, Any, ST.Recording],
+    progress: Callable[[int], None] | None,
+) -> int:
+    """Fly one run of the filterpy loop to its end or its divergence and close it;
+    ``progress`` every hundredth of the run. Returns the last sample flown."""
+    sched, corr, rec = flight
+    n = rec.n_steps + 1
+    every = max(1, n // 100)
+    last, code, told = rec.n_steps, ST.OK, 0
+    for step in range(n):
+        code = loop.sample(step, sched, corr, rec)
+        if code != ST.OK:
+            last = step
+            break
+        if progress is not None and (step + 1) % every == 0:
+            progress(step + 1 - told)
+            told = step + 1
+    ST.finish_run(loop.k, last, code, loop.run, loop.rs, rec)
+    if progress is not None and n > told:
+        progress(n - told)
+    return last
 
 
 def sensor_inputs(

@@ -25,10 +25,10 @@ The logs (:class:`EstimatorLogs`) hold every sample's true and estimated state, 
 and wind and the measurements handed to the filter: the same arrays the filterpy loop
 keeps, summarised by the same Python code.
 
-The parallel driver hands the named tuples straight to each run (its schedule parameter
-is not called ``sched``: see :func:`tiltcli.sim.engine.run_batch`); the loop over
-samples is compiled without reference counting with the step inlined (a caller that
-counts references would count them on every array the step touches).
+What a batch flies and writes travels as one named tuple (:class:`EstimatedBatch`),
+handed by the parallel driver straight to each run; the loop over samples is compiled
+without reference counting with the step inlined (a caller that counts references would
+count them on every array the step touches).
 """
 
 from __future__ import annotations
@@ -177,83 +177,67 @@ def log_sample(k: int, step: int, rs: RunState, fw: EC.FilterWork, logs: Estimat
         logs.z[k, step, c] = fw.held[c]
 
 
+class EstimatedBatch(NamedTuple):
+    """What the estimator loop of a batch flies and writes: the batch (as the engine's),
+    its schedule and corridor, the recording, the filters, the sensors and the logs."""
+
+    run: BatchInputs
+    sched: law.Schedule
+    corr: SM.Corridor
+    rec: Recording
+    model: EC.FilterModel
+    sens: SensorInputs
+    logs: EstimatorLogs
+
+
 @hot(inline=True)
-def estimated_sample(
-    k: int,
-    step: int,
-    run: BatchInputs,
-    sched: law.Schedule,
-    corr: SM.Corridor,
-    rs: RunState,
-    rec: Recording,
-    model: EC.FilterModel,
-    fw: EC.FilterWork,
-    sens: SensorInputs,
-    logs: EstimatorLogs,
-) -> int:
+def estimated_sample(k: int, step: int, eb: EstimatedBatch, rs: RunState, fw: EC.FilterWork) -> int:
     """One control sample of run ``k`` with the estimator in the loop (the module
     docstring's steps 1-4); returns the divergence code of the sample."""
+    run, sens = eb.run, eb.sens
     p = run.params[ST._row(k, run.params.shape[0])]
     t = step * p[P.DT_CTRL]
     ST.load_disturbance(rs.inputs, run, k, step, rs.env, t)
     fresh = sens.fresh[ST._row(k, sens.fresh.shape[0]), step]
     sense(rs.state, rs.inputs, sens, k, step, fw.held)
     failed_sensors(run, k, t, fw.held, fresh, rs.aux)
-    EC.update(fw, model, fresh)
+    EC.update(fw, eb.model, fresh)
     EC.estimated_state(fw)
     if step == 0:  # the law's speed differentiator starts at what the law sees
         rs.cs[law.CS_U_PREV] = fw.x_hat[P.U]
     accel = model_acceleration(fw, rs.inputs, p) if step > 0 else math.nan
-    log_sample(k, step, rs, fw, logs)
+    log_sample(k, step, rs, fw, eb.logs)
     air_hat = EC.airspeed(fw.x)
-    code = ST.sample_step(k, step, run, sched, corr, rs, rec, False, fw.x_hat, air_hat, accel)
-    logs.air[k, step, 0] = rs.aux[COL.AUX_AIRSPEED]
-    logs.air[k, step, 1] = air_hat
-    if code == ST.OK and step < rec.n_steps:
-        EC.predict(fw, model, k, p, rs.inputs)
+    code = ST.sample_step(
+        k, step, run, eb.sched, eb.corr, rs, eb.rec, False, fw.x_hat, air_hat, accel
+    )
+    eb.logs.air[k, step, 0] = rs.aux[COL.AUX_AIRSPEED]
+    eb.logs.air[k, step, 1] = air_hat
+    if code == ST.OK and step < eb.rec.n_steps:
+        EC.predict(fw, eb.model, k, p, rs.inputs)
     return code
 
 
 @hot
-def fly_estimated_run(
-    k: int,
-    run: BatchInputs,
-    sched: law.Schedule,
-    corr: SM.Corridor,
-    rs: RunState,
-    rec: Recording,
-    model: EC.FilterModel,
-    fw: EC.FilterWork,
-    sens: SensorInputs,
-    logs: EstimatorLogs,
-) -> None:
+def fly_estimated_run(k: int, eb: EstimatedBatch, rs: RunState, fw: EC.FilterWork) -> None:
     """Fly run ``k`` with its filter from its start to its end or its divergence."""
-    ST.start_run(k, run, rs)
-    EC.start_filter(fw, model, run.x0[k])
+    ST.start_run(k, eb.run, rs)
+    EC.start_filter(fw, eb.model, eb.run.x0[k])
     code, step = ST.OK, 0
-    for step in range(rec.n_steps + 1):
-        code = estimated_sample(k, step, run, sched, corr, rs, rec, model, fw, sens, logs)
+    for step in range(eb.rec.n_steps + 1):
+        code = estimated_sample(k, step, eb, rs, fw)
         if code != ST.OK:
             break
-    logs.last[k] = step
-    ST.finish_run(k, step, code, run, rs, rec)
+    eb.logs.last[k] = step
+    ST.finish_run(k, step, code, eb.run, rs, eb.rec)
 
 
 @njit(cache=True)
-def _fly_one(
-    k: int,
-    run: BatchInputs,
-    sched: law.Schedule,
-    corr: SM.Corridor,
-    rec: Recording,
-    model: EC.FilterModel,
-    sens: SensorInputs,
-    logs: EstimatorLogs,
-) -> None:
+def _fly_one(k: int, eb: EstimatedBatch) -> None:
     """Run ``k`` with its working arrays allocated here (per thread)."""
     rs = ST.new_run_state()
-    fw = EC.new_filter_work(model.p0.shape[0])
-    fly_estimated_run(k, run, sched, corr, rs, rec, model, fw, sens, logs)
+    fw = EC.new_filter_work(eb.model.p0.shape[0])
+    fly_estimated_run(k, eb, rs, fw)
 
 
 @njit(cache=True, parallel=True)
@@ -267,6 +251,8 @@ def run_estimated_batch(
     logs: EstimatorLogs,
 ) -> None:
     """Fly every run of the batch with its filter into ``rec`` and ``logs`` (one thread
-    per run; ``schedule``, not ``sched``: see :func:`tiltcli.sim.engine.run_batch`)."""
+    per run). A parallel loop takes named tuples of arrays but not a tuple of them, so
+    the :class:`EstimatedBatch` is put together in the loop body (the schedule not named
+    ``sched``: see :func:`tiltcli.sim.engine.run_batch`)."""
     for k in prange(run.x0.shape[0]):  # runs are independent: one thread each
-        _fly_one(k, run, schedule, corr, rec, model, sens, logs)
+        _fly_one(k, EstimatedBatch(run, schedule, corr, rec, model, sens, logs))

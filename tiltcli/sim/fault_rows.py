@@ -7,7 +7,7 @@ failure model (lateral policy, cross-shafting, reaction policies)."""
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from typing import Any
 
 import numpy as np
@@ -77,16 +77,9 @@ def scenario_fault_rows(config: Config, scenario: Scenario) -> np.ndarray:
 
 
 def _fault_of(item: Any) -> Fault:
-    return Fault(
-        unit=item.unit,
-        time_s=item.time_s,
-        detection_delay_s=item.detection_delay_s,
-        decay_time_s=item.decay_time_s,
-        lateral=item.lateral,
-        cross_shaft=item.cross_shaft,
-        tilt_rate_fraction=item.tilt_rate_fraction,
-        altimeter_step_m=item.altimeter_step_m,
-    )
+    """The :class:`Fault` of a ``[[scenario.faults]]`` entry (the schema's model carries
+    every field of it, by the same names)."""
+    return Fault(**{f.name: getattr(item, f.name) for f in fields(Fault)})
 
 
 def group_fractions(config: Config, fault: Fault) -> tuple[float, float]:

@@ -41,6 +41,7 @@ run diverged (ground, pitch past its limit, thrust held at a limit too long, NaN
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from typing import Any
 
@@ -277,7 +278,7 @@ def nominal(config: Config, scenario: Scenario) -> dict[str, Any]:
     }
 
 
-def map_cases(times: np.ndarray, units: list[str], template: Fault) -> list[Case]:
+def map_cases(times: np.ndarray, units: Sequence[str], template: Fault) -> list[Case]:
     """Every unit x failure time x {continue, abort}."""
     return [
         Case(replace(template, unit=u, time_s=float(t)), policy)
@@ -415,7 +416,8 @@ def run_map(
     config: Config,
     scenario: Scenario,
     template: Fault,
-    units: list[str],
+    units: Sequence[str] = UNITS,
+    *,
     every_s: float = 0.5,
     after_s: float = 5.0,
     fly_auto: bool = False,
@@ -462,7 +464,7 @@ def run_map(
     rows = [ref, *rows]
     summary = {
         "runs": len(rows),
-        "reference": {k: ref[k] for k in REFERENCE_KEYS},
+        "reference": ref,
         "flight_time_s": flight_s,
         "failure_times_s": [float(t) for t in times],
         "conversion": {
@@ -477,18 +479,6 @@ def run_map(
         "units": units_out,
     }
     return rows, summary
-
-
-#: what summary.json keeps of the unfailed reference run (the first row of faults.csv)
-REFERENCE_KEYS = (
-    "outcome",
-    "reason",
-    "altitude_loss_m",
-    "max_altitude_deviation_m",
-    "max_pitch_deviation_deg",
-    "time_at_thrust_limit_s",
-    "final_tilt_deg",
-)
 
 
 def derived_auto(rows: list[dict[str, Any]], speeds: dict[str, float]) -> list[dict[str, Any]]:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -57,19 +58,28 @@ def back_metrics(table: dict[str, np.ndarray], start_s: float) -> dict[str, floa
     }
 
 
+def control_samples(config: Config, scenario: Scenario) -> int:
+    """The control samples :func:`fly` flies in all, the total its ``progress`` counts up
+    to: every run of the scenario's batch (the two step runs, or the one conversion)."""
+    runs = 2 if scenario.kind == "step" else 1
+    return runs * (round(scenario.duration_s * config.control.rate_hz) + 1)
+
+
 def fly(
     config: Config,
     scenario: Scenario,
     estimator: str = "none",
     sensor_seed: int = 0,
     estimator_backend: str = "compiled",
+    progress: Callable[[int], None] | None = None,
 ) -> Flight:
     """Fly ``scenario`` and compute its metrics (step: per stepped quantity).
 
     ``estimator`` "ekf" or "ukf" feeds the controller an estimate from noisy sensors
     (:mod:`tiltcli.sim.estimated`; ``estimator_backend`` "compiled", the numba filters,
     or "filterpy", the reference); the tables then carry ``est_*`` columns and the metrics
-    the estimation RMSE next to the raw sensor RMSE."""
+    the estimation RMSE next to the raw sensor RMSE. ``progress``: the estimator loop's
+    (:func:`tiltcli.sim.estimated.run_with_estimator`; control samples flown)."""
     batch = S.build_batch(config, scenario)
     rmse: dict[str, Any] = {}
     if estimator == "none":
@@ -86,6 +96,7 @@ def fly(
             SensorSuite.from_mapping(config.estimation.sensors),
             sensor_seed,
             backend=estimator_backend,
+            progress=progress,
         )
         tables = [est.merged(result.table(k)) for k, est in enumerate(estimates)]
         for label, est in zip(batch.labels, estimates, strict=True):
