@@ -93,7 +93,8 @@ TurbulenceOpt = Annotated[
     typer.Option(
         "--turbulence",
         help="--map: also fly every cell in Dryden turbulence (light, moderate, severe) "
-        "--runs times: probabilities.csv, P(held) chart.",
+        "--runs times, auto with the calm map's decision points: probabilities.csv, "
+        "P(held) chart.",
     ),
 ]
 RunsOpt = Annotated[int, typer.Option("--runs", "-n", help="--turbulence: runs per cell.")]

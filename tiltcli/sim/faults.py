@@ -23,12 +23,18 @@ Units that can fail (:data:`UNITS`):
     that fraction of ``tilt.rate_max_deg_s``.
 ``pitot`` / ``altimeter``
     The airspeed the law sees frozen at its value at the failure (the tilt schedule runs
-    on it), or the altitude it sees off by ``altimeter_step_m``.
+    on it), or the altitude it sees off by ``altimeter_step_m``. With an estimator in the
+    loop the failure is in the measurements the filter fuses (the pitot's reading frozen,
+    every altimeter sample from the failure on stepped), and the law sees the filter's
+    estimate of them (:func:`tiltcli.sim.estimator_engine.failed_sensors`).
 
 Reaction after detection (:data:`POLICIES`): ``continue`` (finish the conversion),
 ``abort`` (back to hover: the run's conversion turns to the back-conversion law, its
 tilt schedule and a hover speed reference, from the detection on), ``auto`` (abort when
-the airspeed at detection is below the decision speed, else continue).
+the airspeed at detection is below the decision speed, else continue). In turbulence
+(:func:`turbulence_map`) auto keeps the calm map's decision speed of its unit and
+decides run by run on the airspeed that run meets at its detection (the turbulence's
+gusts included), so a cell can abort in some runs and continue in others (``p_abort``).
 
 Outcome of a case (:func:`outcome`): **held** when flown to the end with the
 :data:`FAULT_CLAIMS` kept (altitude within the paper's 10 m, pitch excursion within
