@@ -4,7 +4,9 @@
 control sample
 
 1. loads the sample's disturbance and samples the sensors on the true state (with the
-   batch's wind: the pitot reads airspeed),
+   batch's wind: the pitot reads airspeed); a failed sensor of the run's fault row (a
+   frozen pitot, an altimeter step) corrupts these measurements, so the filter sees the
+   failure (:func:`tiltcli.sim.estimator_engine.failed_sensors`, both backends),
 2. fuses the new samples in the estimator (``update``),
 3. runs the one sample step (:func:`tiltcli.sim.step.sample_step`) with the ESTIMATED
    state and airspeed as feedback, the speed loop's acceleration taken from the filter's
@@ -24,13 +26,14 @@ the same sensor noise for the same seed and agree to round-off.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from tiltcli.config.schema import Config
+from tiltcli.controllers.law import CS_U_PREV
 from tiltcli.estimation import sensors as SN
 from tiltcli.estimation.filters import N_BASE as FL_N_BASE
 from tiltcli.estimation.filters import ProcessNoise, make_estimator
@@ -138,6 +141,7 @@ def run_with_estimator(
     corridor: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
     backend: str = "compiled",
     noise_seeds: Sequence[Any] | None = None,
+    progress: Callable[[int], None] | None = None,
     **estimator_options: Any,
 ) -> tuple[SimResult, list[RunEstimates]]:
     """Fly a batch with a state estimator between the sensors and the controller.
@@ -166,6 +170,12 @@ def run_with_estimator(
     noise_seeds : sequence, optional
         Run ``k`` draws its sensor noise from ``numpy.random.default_rng(noise_seeds[k])``
         instead (one entry per run; ``seed`` is then unused).
+    progress : callable, optional
+        Called with the number of control samples flown since its last call, the batch's
+        ``n_runs * (n_steps + 1)`` in all (a run that stops early counts its rest when it
+        stops): with ``"filterpy"`` every hundredth of a run (about 0.3 s of a 60 s
+        flight), with ``"compiled"`` once, when the batch has flown (a run takes
+        milliseconds there; its compilation is what a caller waits for the first time).
     **estimator_options
         Passed to :func:`make_estimator` (``process_noise``, ``estimate_wind``, ...).
 
@@ -199,19 +209,40 @@ def run_with_estimator(
         estimates = _fly_compiled(
             run, kind, suite, noise_seeds, (sched, corr, rec), estimator_options
         )
+        if progress is not None:
+            progress(batch.n_runs * (batch.n_steps + 1))
         return S.result_of(config, batch, rec), estimates
     estimates = []
     for k in range(batch.n_runs):
         loop = _EstimatorLoop(run, k, kind, suite, noise_seeds[k], batch.n_steps, estimator_options)
-        last, code = batch.n_steps, ST.OK
-        for step in range(batch.n_steps + 1):
-            code = loop.sample(step, sched, corr, rec)
-            if code != ST.OK:
-                last = step
-                break
-        ST.finish_run(k, last, code, run, loop.rs, rec)
+        last = _fly_filterpy_run(loop, (sched, corr, rec), progress)
         estimates.append(loop.summary(kind, last, record_every))
     return S.result_of(config, batch, rec), estimates
+
+
+def _fly_filterpy_run(
+    loop: _EstimatorLoop,
+    flight: tuple[Any, Any, ST.Recording],
+    progress: Callable[[int], None] | None,
+) -> int:
+    """Fly one run of the filterpy loop to its end or its divergence and close it;
+    ``progress`` every hundredth of the run. Returns the last sample flown."""
+    sched, corr, rec = flight
+    n = rec.n_steps + 1
+    every = max(1, n // 100)
+    last, code, told = rec.n_steps, ST.OK, 0
+    for step in range(n):
+        code = loop.sample(step, sched, corr, rec)
+        if code != ST.OK:
+            last = step
+            break
+        if progress is not None and (step + 1) % every == 0:
+            progress(step + 1 - told)
+            told = step + 1
+    ST.finish_run(loop.k, last, code, loop.run, loop.rs, rec)
+    if progress is not None and n > told:
+        progress(n - told)
+    return last
 
 
 def sensor_inputs(
@@ -302,6 +333,10 @@ class _EstimatorLoop:
         self.wind_log = np.full((n, 4), np.nan)  # true (forward, down), estimated
         self.z_log = np.full((n, SN.N_MEAS), np.nan)
         self.fresh_log = np.zeros((n, SN.N_MEAS), dtype=bool)
+        self.held = np.full(SN.N_MEAS, np.nan)  # what the filter is given (after failures)
+        from tiltcli.sim.estimator_engine import failed_sensors
+
+        self.failed_sensors = failed_sensors
 
     def _model_acceleration(self, x_hat: np.ndarray, inputs: np.ndarray) -> float:
         """The speed loop's acceleration from the filter's model at the estimate (wind as
@@ -321,15 +356,21 @@ class _EstimatorLoop:
         ST.load_disturbance(rs.inputs, self.run, self.k, step, rs.env, t)
         wind = (float(rs.inputs[P.WIND_U]), float(rs.inputs[P.WIND_W]))
         z = self.sensors.measure(rs.state, wind, self.rng, t)
-        est.update(z, self.sensors.fresh)
+        fresh = self.sensors.fresh
+        self.held[fresh] = z[fresh]
+        self.failed_sensors(self.run, self.k, t, self.held, fresh, rs.aux)
+        z = self.held.copy()
+        est.update(z, fresh)
         x_hat = est.state
+        if step == 0:  # the law's speed differentiator starts at what the law sees
+            rs.cs[CS_U_PREV] = x_hat[P.U]
         accel = self._model_acceleration(x_hat, rs.inputs) if step > 0 else math.nan
         self.truth_log[step] = rs.state
         self.est_log[step] = x_hat
         self.wind_log[step, :2] = wind
         self.wind_log[step, 2:] = est.wind
         self.z_log[step] = z
-        self.fresh_log[step] = self.sensors.fresh
+        self.fresh_log[step] = fresh
         air_hat = est.airspeed
         code = ST.sample_step(
             self.k,
