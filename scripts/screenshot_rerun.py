@@ -1,6 +1,8 @@
 """Screenshot the rerun web viewer on a saved recording, headless (for the README).
 
 Usage: python scripts/screenshot_rerun.py RUN.rrd OUT.png [--wait 40] [--size 1800x1100]
+       [--at 0.13] (move the time cursor to that fraction of the time bar by a click on it;
+       the viewer opens at the end of the recording otherwise)
 
 Serves the recording with ``rerun RUN.rrd --serve-web``, opens the web viewer in headless
 Chromium (SwiftShader WebGL) over the DevTools protocol, waits for it to draw, and saves a
@@ -48,6 +50,7 @@ def main() -> None:
     ap.add_argument("out", type=Path)
     ap.add_argument("--wait", type=float, default=40.0)
     ap.add_argument("--size", default="1800x1100")
+    ap.add_argument("--at", type=float, default=None, help="time cursor, fraction of the bar")
     args = ap.parse_args()
     width, height = (int(v) for v in args.size.split("x"))
     web, grpc, debug = _free_port(), _free_port(), _free_port()
@@ -101,6 +104,18 @@ def main() -> None:
         url = f"http://127.0.0.1:{web}/?renderer=webgl&url=rerun%2Bhttp%3A%2F%2F127.0.0.1%3A{grpc}%2Fproxy"
         call("Page.navigate", url=url)
         time.sleep(args.wait)
+        if args.at is not None:  # the time bar spans x 16.3 % .. 88.4 %, 13 px above the bottom
+            x = width * (0.163 + args.at * (0.884 - 0.163))
+            for kind in ("mousePressed", "mouseReleased"):
+                call(
+                    "Input.dispatchMouseEvent",
+                    type=kind,
+                    x=x,
+                    y=height - 14,
+                    button="left",
+                    clickCount=1,
+                )
+            time.sleep(3.0)
         shot = call("Page.captureScreenshot", format="png")
         args.out.write_bytes(base64.b64decode(shot["result"]["data"]))
         print(f"wrote {args.out}")

@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from tiltcli.outputs import rerun_entities as RE
 from tiltcli.outputs import rerun_sink as sink
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -87,7 +88,7 @@ def test_save_one_run(tmp_path: Path) -> None:
     for entity in SCALAR_ENTITIES:
         assert rows.get(entity) == n, entity
     assert rows["/mode"] == 3  # helicopter, transition, aeroplane: one row per change
-    decimated = sink._decimation_indices(cols["time_s"], 10.0).shape[0]
+    decimated = RE.decimation_indices(cols["time_s"], 10.0).shape[0]
     assert decimated == 601
     for entity in AIRCRAFT_ENTITIES:
         assert rows.get(entity) == decimated, entity
@@ -215,10 +216,12 @@ def test_side_view_geometry() -> None:
     geometry = default_geometry()
     f1_max, f2_max = geometry.f1_max_n, geometry.f2_max_n
     view = sink.side_view(
-        np.array([0.0, 0.0, 10.0]),
-        np.array([90.0, 0.0, 90.0]),
-        np.array([f1_max, f1_max, 0.0]),
-        np.array([f2_max, 0.0, 0.0]),
+        {
+            "pitch_deg": np.array([0.0, 0.0, 10.0]),
+            "tilt_deg": np.array([90.0, 0.0, 90.0]),
+            "f1_n": np.array([f1_max, f1_max, 0.0]),
+            "f2_n": np.array([f2_max, 0.0, 0.0]),
+        },
         geometry,
     )
     # Hover: both arrows straight up (z down, so negative z), F2 half the length of F1.
@@ -344,7 +347,7 @@ def test_serve_keeps_server_until_closed() -> None:
 
 
 def test_gust_panel_only_when_a_gust_was_met():
-    from tiltcli.outputs.rerun_sink import panel_columns
+    from tiltcli.outputs.rerun_entities import panel_columns
 
     calm = {"altitude_m": np.ones(3), "gust_u_m_s": np.zeros(3), "gust_w_m_s": np.zeros(3)}
     gusty = {**calm, "gust_w_m_s": np.array([0.0, 2.0, 0.0])}

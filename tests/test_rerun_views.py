@@ -12,6 +12,7 @@ import pytest
 
 from tests._rundir import transition_columns
 from tiltcli.config import load
+from tiltcli.outputs import rerun_entities as RE
 from tiltcli.outputs import rerun_sink as sink
 from tiltcli.outputs import rerun_views as RV
 from tiltcli.physics.corridor import compute_corridor
@@ -68,7 +69,7 @@ def test_legend_goes_to_the_corner_without_data() -> None:
 
 def test_limits_are_lighter_than_their_signal() -> None:
     for signal, limit in (("f1_n", "f1_max_n"), ("f2_n", "f2_max_n")):
-        a, b = sink._SERIES_COLORS[signal], sink._SERIES_COLORS[limit]
+        a, b = RE._SERIES_COLORS[signal], RE._SERIES_COLORS[limit]
         assert a != b and sum(b) > sum(a)
 
 
@@ -76,7 +77,8 @@ def test_blueprint_names_every_view() -> None:
     cols = transition_columns(duration_s=3.0)
     config = load()[0]
     view = RV.corridor_for_run(config, cols)
-    bp = sink.default_blueprint(list(cols), ranges={"altitude": (299.0, 301.0)}, corridor=view)
+    layout = RE.layout_for([cols], corridor=view)
+    bp = sink.default_blueprint(list(cols), layout)
     names: list[str] = []
 
     def walk(node) -> None:  # containers hold contents, views have a name
@@ -129,7 +131,7 @@ def test_saved_recording_has_deviations_marks_and_the_live_corridor(tmp_path: Pa
     np.testing.assert_allclose(-pts[:, 1], cor.tilt_deg[finite] * RV.TILT_SCALE, rtol=1e-6)
     # the aircraft's point moves: one row per decimated sample, at (airspeed, -tilt)
     moving = [c for c in chunks["/corridor/aircraft"] if not c.is_static]
-    idx = sink._decimation_indices(np.asarray(cols["time_s"], float), 10.0)
+    idx = RE.decimation_indices(np.asarray(cols["time_s"], float), 10.0)
     assert sum(c.num_rows for c in moving) == idx.shape[0]
     positions = np.array([p for row in _column(moving, "positions") for p in row], float)
     np.testing.assert_allclose(positions[:, 0], np.asarray(cols["airspeed_m_s"])[idx], rtol=1e-6)

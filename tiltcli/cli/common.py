@@ -414,13 +414,15 @@ def stream_to_rerun(
     url: str | None,
     save_path: Path,
     config: Any,
+    faults: Any = (),
 ) -> bool:
     """Send runs to the rerun viewer (``save`` writes ``save_path``), titled with the
-    aircraft name and drawn with its geometry from ``config``; a missing display or viewer
-    is a one-line warning, never a failure of the command. Returns success."""
+    aircraft name and drawn with its geometry from ``config``, ``faults`` (failures) marked
+    on the time axes; a missing display or viewer is a one-line warning, never a failure
+    of the command. Returns success."""
     from tiltcli.outputs import rerun_sink
     from tiltcli.outputs.geometry import geometry_for_run
-    from tiltcli.outputs.rerun_views import corridor_for_run
+    from tiltcli.outputs.rerun_views import corridor_for_run, fault_events
 
     check_rerun_mode(mode)
     try:
@@ -433,6 +435,8 @@ def stream_to_rerun(
             title=config.aircraft.name,
             geometry=geometry_for_run(config.model_dump(mode="json"), tables[0]),
             corridor=corridor_for_run(config, tables[0]),
+            config=config,
+            events=fault_events(faults),
         )
     except rerun_sink.RerunUnavailable as exc:
         typer.echo(f"warning: {exc}; the run directory is complete without it", err=True)

@@ -132,7 +132,13 @@ def _execute(kind: str, scenario_name: str, o: dict[str, Any]) -> None:
     if o["rerun"] is not None:
         mode = o["rerun"].value
         common.stream_to_rerun(
-            flight.tables, flight.labels, mode, o["rerun_url"], final / "run.rrd", config
+            flight.tables,
+            flight.labels,
+            mode,
+            o["rerun_url"],
+            final / "run.rrd",
+            config,
+            scenario.faults,
         )
     as_json = o["format"] is common.TableFormat.json
     if o["report"]:

@@ -44,6 +44,8 @@ class AircraftGeometry:
         Outline sizes of the drawing.
     arrow_length_at_f1_max_m
         Length of the F1 arrow at ``f1_max_n``.
+    weight_n
+        Weight m g [N], the scale of the rerun side view's lift arrow (0: unknown).
     """
 
     wing_pivot_x_m: float
@@ -62,6 +64,7 @@ class AircraftGeometry:
     nacelle_length_m: float = 3.2
     nacelle_width_m: float = 0.9
     arrow_length_at_f1_max_m: float = 10.0
+    weight_n: float = 0.0
 
     @property
     def arrow_m_per_n(self) -> float:
@@ -165,21 +168,21 @@ def _rotate(points_xz: np.ndarray, pitch_rad: np.ndarray) -> np.ndarray:
 
 
 def side_view(
-    pitch_deg: np.ndarray,
-    tilt_deg: np.ndarray,
-    f1_n: np.ndarray,
-    f2_n: np.ndarray,
-    geometry: AircraftGeometry | None = None,
+    frames: Mapping[str, Any], geometry: AircraftGeometry | None = None, pitch_scale: float = 1.0
 ) -> SideView:
     """Outlines of the aircraft at given pitch, nacelle tilt and thrust, frame by frame.
 
     Parameters
     ----------
-    pitch_deg, tilt_deg, f1_n, f2_n
-        Shape (n,): pitch (nose up positive), nacelle tilt (90 deg = thrust straight
-        up in body axes, 0 = forward) and the thrust of the wing and tail groups.
+    frames
+        Shape (n,) arrays: ``pitch_deg`` (nose up positive), ``tilt_deg`` (nacelle tilt:
+        90 deg = thrust straight up in body axes, 0 = forward, past 90 deg tilted back)
+        and, when recorded, ``f1_n``/``f2_n`` (wing and tail group thrust; no arrows
+        without them).
     geometry
         Drawing dimensions; default :func:`default_geometry`.
+    pitch_scale
+        Factor on the drawn pitch (1: true attitude; a stated exaggeration otherwise).
 
     Returns
     -------
@@ -188,29 +191,22 @@ def side_view(
         (each nacelle outline plus its rotor disc) and the two thrust arrows.
     """
     geometry = geometry or default_geometry()
-    pitch_rad = np.radians(np.atleast_1d(np.asarray(pitch_deg, dtype=np.float64)))
-    tilt_rad = np.radians(np.atleast_1d(np.asarray(tilt_deg, dtype=np.float64)))
-    f1 = np.nan_to_num(np.atleast_1d(np.asarray(f1_n, dtype=np.float64)))
-    f2 = np.nan_to_num(np.atleast_1d(np.asarray(f2_n, dtype=np.float64)))
+    pitch_rad = pitch_scale * np.radians(_frame(frames, "pitch_deg"))
+    tilt_rad = np.radians(_frame(frames, "tilt_deg"))
     n = pitch_rad.shape[0]
+    f1, f2 = (np.nan_to_num(_frame(frames, k, n)) for k in ("f1_n", "f2_n"))
 
     strips: dict[str, list[np.ndarray]] = {}
     for name, outlines in _body_outlines(geometry).items():
         strips[name] = [_rotate(np.broadcast_to(o, (n, *o.shape)), pitch_rad) for o in outlines]
 
-    # Thrust direction in body axes: tilt 90 deg -> -z (up), tilt 0 -> +x (forward).
-    d = np.stack([np.cos(tilt_rad), -np.sin(tilt_rad)], axis=-1)  # (n, 2)
-    perp = np.stack([np.sin(tilt_rad), np.cos(tilt_rad)], axis=-1)  # (n, 2), normal to d
+    d, perp = thrust_direction(tilt_rad)
     half_len = geometry.nacelle_length_m / 2.0
     half_w = geometry.nacelle_width_m / 2.0
     radius = geometry.rotor_diameter_m / 2.0
     origins = np.empty((n, 2, 2))
     vectors = np.empty((n, 2, 2))
-    pivots = {
-        "nacelle_wing": np.array([geometry.wing_pivot_x_m, geometry.wing_pivot_z_m]),
-        "nacelle_tail": np.array([geometry.tail_pivot_x_m, geometry.tail_pivot_z_m]),
-    }
-    for k, (name, pivot) in enumerate(pivots.items()):
+    for k, (name, pivot) in enumerate(_pivots(geometry).items()):
         corners = [
             pivot + (-half_len) * d + (-half_w) * perp,
             pivot + half_len * d + (-half_w) * perp,
@@ -230,17 +226,149 @@ def side_view(
     return SideView(strips=strips, arrow_origins_m=origins, arrow_vectors_m=vectors)
 
 
+def _frame(frames: Mapping[str, Any], name: str, n: int | None = None) -> np.ndarray:
+    """``frames[name]`` as a 1-D float array; zeros of length ``n`` when absent."""
+    if name not in frames and n is not None:
+        return np.zeros(n)
+    return np.atleast_1d(np.asarray(frames[name], dtype=np.float64))
+
+
+def _pivots(geometry: AircraftGeometry) -> dict[str, np.ndarray]:
+    """The nacelle pivots (body x, z) of the wing (F1) and tail (F2) groups."""
+    return {
+        "nacelle_wing": np.array([geometry.wing_pivot_x_m, geometry.wing_pivot_z_m]),
+        "nacelle_tail": np.array([geometry.tail_pivot_x_m, geometry.tail_pivot_z_m]),
+    }
+
+
+def thrust_direction(tilt_rad: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Unit thrust direction in body axes (x forward, z down) and its normal, each (n, 2):
+    tilt 90 deg -> -z (up), tilt 0 -> +x (forward), past 90 deg up and backwards
+    (the paper's Eq. 1-2 thrust components F cos(tau), -F sin(tau))."""
+    d = np.stack([np.cos(tilt_rad), -np.sin(tilt_rad)], axis=-1)
+    perp = np.stack([np.sin(tilt_rad), np.cos(tilt_rad)], axis=-1)
+    return d, perp
+
+
 def side_view_at(
-    columns: Mapping[str, Any], idx: np.ndarray, geometry: AircraftGeometry | None = None
+    columns: Mapping[str, Any],
+    idx: np.ndarray,
+    geometry: AircraftGeometry | None = None,
+    pitch_scale: float = 1.0,
 ) -> SideView:
     """:func:`side_view` at samples ``idx`` of a run's columns (``pitch_deg``, ``tilt_deg``,
     and ``f1_n``/``f2_n`` when recorded: no arrows without them)."""
-    n = np.asarray(columns["pitch_deg"]).shape[0]
+    names = ("pitch_deg", "tilt_deg", "f1_n", "f2_n")
+    frames = {k: np.asarray(columns[k], dtype=np.float64)[idx] for k in names if k in columns}
+    return side_view(frames, geometry, pitch_scale)
+
+
+ARROW_AT_LIMIT_M = 6.0
+"""Length [m] of a thrust arrow at its group's limit, and of the lift arrow at the weight,
+in the rerun side view."""
+
+FORCE_NAMES = ("F1", "F2", "lift")
+"""The arrows of :class:`ForceArrows`, in order."""
+
+
+@dataclass(frozen=True)
+class ForceArrows:
+    """The rerun side view's force arrows for ``n`` frames (CG-relative earth axes, z down).
+
+    Attributes
+    ----------
+    origins_m, vectors_m
+        Shape (n, 3, 2): F1 at the wing pivot and F2 at the tail pivot, each
+        :data:`ARROW_AT_LIMIT_M` long at its group's limit of that sample; the wing's lift
+        at its aerodynamic centre, as long at the weight, normal to the airflow. Lift is
+        NaN when it could not be computed.
+    limit_vectors_m
+        Shape (n, 2, 2): F1 and F2 arrows at their limits (full length, drawn faint).
+    fractions
+        Shape (n, 3): F1 / F1 limit, F2 / F2 limit, lift / weight.
+    """
+
+    origins_m: np.ndarray
+    vectors_m: np.ndarray
+    limit_vectors_m: np.ndarray
+    fractions: np.ndarray
+
+
+def force_arrows(
+    columns: Mapping[str, Any],
+    idx: np.ndarray,
+    geometry: AircraftGeometry,
+    lift_n: np.ndarray | None = None,
+    pitch_scale: float = 1.0,
+) -> ForceArrows:
+    """Thrust arrows scaled to the group limits and the wing's lift scaled to the weight,
+    at samples ``idx`` (``lift_n`` given at those samples, e.g. :func:`wing_lift_n`)."""
+    n = idx.shape[0]
+
+    def at(name: str, default: float = 0.0) -> np.ndarray:
+        if name not in columns:
+            return np.full(n, default)
+        return np.asarray(columns[name], dtype=np.float64)[idx]
+
+    pitch_rad = pitch_scale * np.radians(at("pitch_deg"))
+    d, _ = thrust_direction(np.radians(at("tilt_deg")))
+    origins, vectors = np.zeros((n, 3, 2)), np.zeros((n, 3, 2))
+    limits, fractions = np.zeros((n, 2, 2)), np.full((n, 3), np.nan)
+    for k, pivot in enumerate(_pivots(geometry).values()):
+        group = ("f1", "f2")[k]
+        limit = at(f"{group}_max_n", (geometry.f1_max_n, geometry.f2_max_n)[k])
+        limit = np.where(np.isfinite(limit) & (limit > 0), limit, np.nan)
+        fractions[:, k] = np.nan_to_num(at(f"{group}_n")) / limit
+        origins[:, k] = _rotate(np.broadcast_to(pivot, (n, 1, 2)), pitch_rad)[:, 0]
+        vectors[:, k] = _rotate(
+            (d * np.nan_to_num(fractions[:, k] * ARROW_AT_LIMIT_M)[:, None])[:, None], pitch_rad
+        )[:, 0]
+        limits[:, k] = _rotate((d * ARROW_AT_LIMIT_M)[:, None], pitch_rad)[:, 0]
+    wing_ac = np.array([geometry.wing_ac_x_m, geometry.wing_pivot_z_m])
+    origins[:, 2] = _rotate(np.broadcast_to(wing_ac, (n, 1, 2)), pitch_rad)[:, 0]
+    if lift_n is not None and geometry.weight_n > 0:
+        u_air = at("u_m_s") - at("gust_u_m_s")
+        w_air = at("w_m_s") - at("gust_w_m_s")
+        speed = np.hypot(u_air, w_air)
+        slow = speed < 1.0
+        # normal to the airflow, upwards (earth z down): (w, -u) / |v| for u >= 0
+        sign = np.where(u_air >= 0.0, 1.0, -1.0)
+        up = np.stack([sign * w_air, -sign * u_air], -1) / np.where(slow, 1.0, speed)[:, None]
+        up[slow] = (0.0, -1.0)
+        fractions[:, 2] = np.asarray(lift_n, float) / geometry.weight_n
+        vectors[:, 2] = up * np.nan_to_num(fractions[:, 2] * ARROW_AT_LIMIT_M)[:, None]
+    return ForceArrows(origins, vectors, limits, fractions)
+
+
+def wing_lift_n(config: Any, columns: Mapping[str, Any], idx: np.ndarray) -> np.ndarray | None:
+    """The wing's lift L_w [N] at samples ``idx`` from the aerodynamics of the run's resolved
+    config (``config``: a :class:`tiltcli.config.schema.Config` or its dump), the paper's
+    Eq. 1 lift, ``physics.aero.aero_forces`` with the air-relative velocity (state minus
+    wind); None when the config or a needed column (``u_m_s``, ``w_m_s``) is missing."""
+    needed = ("u_m_s", "w_m_s", "pitch_deg", "pitch_rate_deg_s", "altitude_m")
+    if config is None or not all(k in columns for k in needed):
+        return None
+    from tiltcli.config.schema import Config
+    from tiltcli.physics import params as P
+    from tiltcli.physics.aero import aero_forces
+
+    try:
+        cfg = config if isinstance(config, Config) else Config.model_validate(config)
+    except ValueError:
+        return None
+    p = P.pack(cfg)
 
     def at(name: str) -> np.ndarray:
-        return np.asarray(columns.get(name, np.zeros(n)), dtype=np.float64)[idx]
+        if name not in columns:
+            return np.zeros(idx.shape[0])
+        return np.nan_to_num(np.asarray(columns[name], dtype=np.float64)[idx])
 
-    return side_view(at("pitch_deg"), at("tilt_deg"), at("f1_n"), at("f2_n"), geometry)
+    theta, q = np.radians(at("pitch_deg")), np.radians(at("pitch_rate_deg_s"))
+    u_air, w_air = at("u_m_s") - at("gust_u_m_s"), at("w_m_s") - at("gust_w_m_s")
+    alt = at("altitude_m")
+    return np.array(
+        [aero_forces(theta[i], q[i], u_air[i], w_air[i], alt[i], p)[3] for i in range(len(idx))]
+    )
 
 
 def _number(table: Mapping[str, Any], *keys: str) -> float:
@@ -270,11 +398,8 @@ def geometry_from_config(
     prop = ("aircraft", "propulsion")
     wing_engines = _number(config, *prop, "wing_engines")
     engines = wing_engines + _number(config, *prop, "tail_engines")
-    thrust = (
-        _number(config, *prop, "thrust_safety_factor")
-        * _number(config, "aircraft", "mass_kg")
-        * _number(config, "aircraft", "gravity_m_s2")
-    )
+    weight = _number(config, "aircraft", "mass_kg") * _number(config, "aircraft", "gravity_m_s2")
+    thrust = _number(config, *prop, "thrust_safety_factor") * weight
     limits = {"f1_max_n": thrust * wing_engines / engines}
     limits["f2_max_n"] = thrust - limits["f1_max_n"]
     for key in limits:
@@ -292,6 +417,7 @@ def geometry_from_config(
         tail_ac_x_m=-_number(tail, "arm_m"),
         tail_chord_m=math.sqrt(_number(tail, "area_m2") / _number(tail, "aspect_ratio")),
         rotor_diameter_m=_number(config, *prop, "rotor_diameter_m"),
+        weight_n=weight,
         **limits,
     )
 

@@ -6,26 +6,14 @@ can log what it holds in memory: :func:`log_run` takes contract columns (a ``run
 column or (n_runs, n_samples) batch arrays), :func:`log_tables` one table per run
 (runs may differ in length), and :func:`log_run_dir` reads a run directory.
 
-Each batch run becomes its own recording (``rr.RecordingStream("tiltcli",
-recording_id=<uuid4>)``, never ``rr.init``), all under the same application id,
-so the viewer lists them side by side and a user can scrub through a Monte Carlo
-campaign. Scalar series go out whole with ``send_columns``; the aircraft side
-view is decimated (10 Hz by default) and also sent as columns.
-
-Entity layout (units in the names)::
-
-    /state/altitude_m, /state/pitch_deg, /state/airspeed_m_s, /state/tilt_deg, ...
-    /reference/altitude_ref_m, /reference/pitch_ref_deg, /reference/speed_ref_m_s
-    /control/tilt_cmd_deg, /control/tilt_desired_deg
-    /thrust/f1_n, /thrust/f1_max_n, /thrust/f2_n, /thrust/f2_max_n
-    /mode            text log, one row per mode change
-    /mode/code       scalar: 0 helicopter, 1 transition, 2 aeroplane
-    /gust/<name>     gust_<name> columns
-    /estimate/<name> est_<name> columns
-    /other/<name>    any other numeric column
-    /aircraft        Transform3D: the CG position (x_m, z_m = -altitude_m) per frame
-    /aircraft/...    fuselage, wing, tail, nacelles and rotors, thrust arrows
-    /flight_path     the whole flown path (static)
+Each run of a batch becomes its own recording (``rr.RecordingStream("tiltcli",
+recording_id=<uuid4>)``, never ``rr.init``), all under the same application id, so the
+viewer lists them side by side. :func:`log_comparison` instead writes several runs into ONE
+recording, each under ``/runs/<slug>/`` with a blueprint that overlays them (a campaign's
+worst runs against its median run, a sweep's rates: :mod:`tiltcli.outputs.rerun_runs`).
+Scalar series go out whole with ``send_columns``; the side view, flight path and corridor
+point are decimated (10 Hz by default) and also sent as columns. The entities and the
+blueprint are :mod:`tiltcli.outputs.rerun_entities`.
 
 The 2-D views use rerun's image convention (y down), which is exactly the
 paper's earth frame (X forward, Z down): altitude grows upwards on screen.
@@ -50,19 +38,14 @@ from urllib.parse import urlsplit
 
 import numpy as np
 
+from tiltcli.outputs import rerun_entities as RE
 from tiltcli.outputs import rerun_views as RV
-from tiltcli.outputs.geometry import (
-    AircraftGeometry,
-    SideView,
-    default_geometry,
-    geometry_for_run,
-    side_view,
-    side_view_at,
-)
+from tiltcli.outputs.geometry import AircraftGeometry, SideView, geometry_for_run, side_view
+from tiltcli.outputs.rerun_entities import MODE_CODES, default_blueprint, entity_path
 from tiltcli.outputs.split import split_runs
-from tiltcli.sim import columns as columns_table
 
 __all__ = [
+    "MODE_CODES",
     "AircraftGeometry",
     "RerunResult",
     "RerunUnavailable",
@@ -84,9 +67,6 @@ DEFAULT_URL = "rerun+http://127.0.0.1:9876/proxy"
 
 APPLICATION_ID = "tiltcli"
 
-MODE_CODES: dict[str, int] = {"helicopter": 0, "transition": 1, "aeroplane": 2}
-"""Scalar code logged at ``/mode/code`` for each flight mode."""
-
 _PROBE_TIMEOUT_S = 1.0
 
 
@@ -95,391 +75,6 @@ class RerunUnavailable(RuntimeError):  # noqa: N818 - the name callers catch
 
     Callers print the message and carry on: a missing viewer never fails a run.
     """
-
-
-def entity_path(column: str) -> str | None:
-    """Entity path of a scalar column: the rerun path of the table of columns
-    (:func:`tiltcli.sim.columns.entity_path`), ``/other/<name>`` for a numeric column the
-    table does not know, None for ``run``, ``time_s`` and ``mode``."""
-    if column in ("run", "time_s", "mode"):
-        return None
-    if column in RV.DEVIATIONS:
-        return f"/deviation/{column}"
-    return columns_table.entity_path(column) or f"/other/{column}"
-
-
-_SERIES_COLORS: dict[str, tuple[int, int, int]] = {
-    "altitude_m": (31, 119, 180),
-    "altitude_ref_m": (60, 60, 60),
-    "pitch_deg": (31, 119, 180),
-    "pitch_ref_deg": (60, 60, 60),
-    "airspeed_m_s": (31, 119, 180),
-    "speed_ref_m_s": (60, 60, 60),
-    "u_m_s": (148, 103, 189),
-    "tilt_deg": (31, 119, 180),
-    "tilt_cmd_deg": (255, 127, 14),
-    "tilt_desired_deg": (44, 160, 44),
-    "f1_n": (31, 119, 180),
-    "f1_max_n": RV.lighter((31, 119, 180)),
-    "f2_n": (214, 39, 40),
-    "f2_max_n": RV.lighter((214, 39, 40)),
-    "altitude_error_m": (31, 119, 180),
-    "pitch_error_deg": (31, 119, 180),
-}
-"""Line colours of the series in the viewer (labels and units come from the table)."""
-
-
-def series_label(column: str) -> str:
-    """``description [unit]`` of a column from the table of columns (or of a deviation
-    series), else its name."""
-    col = columns_table.ALL_BY_NAME.get(column)
-    if col is not None:
-        return col.label
-    return RV.DEVIATION_LABELS.get(column, column)
-
-
-def panel_columns(
-    runs: Sequence[tuple[str, Mapping[str, np.ndarray]]], column_names: Sequence[str]
-) -> list[str]:
-    """The columns the layout should make panels for: a gust column only if some run met
-    a gust (tables always carry them, zero in calm air)."""
-    return [
-        c
-        for c in column_names
-        if not c.startswith("gust_")
-        or any(np.any(np.asarray(cols.get(c, 0.0), float) != 0.0) for _, cols in runs)
-    ]
-
-
-def default_blueprint(
-    columns: Sequence[str] = (),
-    *,
-    ranges: Mapping[str, tuple[float, float]] | None = None,
-    corners: Mapping[str, str] | None = None,
-    corridor: RV.CorridorView | None = None,
-    time_span_s: tuple[float, float] | None = None,
-) -> Any:
-    """The default rerun layout: time series on the left (:data:`RV.PANELS`, each with its
-    unit, a y range from the data and its legend in the emptiest corner), the live
-    corridor, side views and mode log on the right.
-
-    Parameters
-    ----------
-    columns
-        Column names of the run; gust and estimate views are added when present.
-    ranges, corners
-        Per panel key: the y range and the legend corner (see :func:`_panel_layout`).
-    corridor
-        The corridor drawn in the live corridor view (no such view when None).
-    time_span_s
-        The time axis every panel opens on (the whole run); the viewer's own window
-        when None.
-
-    Returns
-    -------
-    rerun.blueprint.Blueprint
-    """
-    import rerun.blueprint as rrb
-
-    ranges, corners = ranges or {}, corners or {}
-    axis_x = None
-    if time_span_s is not None:
-        import rerun as rr
-
-        start, end = (rr.TimeRangeBoundary.absolute(seconds=v) for v in time_span_s)
-        axis_x = rrb.TimeAxis(view_range=rr.TimeRange(start=start, end=end))
-
-    def view(panel: RV.Panel) -> Any:
-        paths = [p for p in (entity_path(n) for n in panel.columns) if p is not None]
-        if panel.key == "tilt":
-            paths.append("/control/**")
-        paths.append(f"/mode_marks/{panel.key}")
-        axis = ranges.get(panel.key)
-        return rrb.TimeSeriesView(
-            name=panel.title,
-            origin="/",
-            contents=paths,
-            axis_x=axis_x,
-            axis_y=rrb.ScalarAxis(range=axis, zoom_lock=False) if axis else None,
-            plot_legend=rrb.PlotLegend(
-                corner=corners.get(panel.key, "RightTop"),  # type: ignore[arg-type]
-                visible=True,
-            ),
-        )
-
-    series = [view(panel) for panel in RV.PANELS]
-    if any(c.startswith("gust_") for c in columns):
-        series.append(rrb.TimeSeriesView(name="Gust [m/s]", origin="/gust"))
-    side: list[Any] = []
-    if corridor is not None:
-        v_max, t_max = corridor.speed_max_m_s, corridor.tilt_max_deg
-        side.append(
-            rrb.Spatial2DView(
-                name=f"Corridor ({corridor.direction}): airspeed [m/s] across, tilt [deg] up",
-                origin="/corridor",
-                visual_bounds=rrb.VisualBounds2D(
-                    x_range=[-12.0, v_max + 6.0], y_range=[-RV.TILT_SCALE * t_max - 12.0, 8.0]
-                ),
-            )
-        )
-    side += [
-        rrb.Spatial2DView(
-            name="Side view (follows the aircraft)",
-            origin="/aircraft",
-            contents=["/aircraft/**", "/flight_path/**"],
-            visual_bounds=rrb.VisualBounds2D(x_range=[-22.0, 22.0], y_range=[-16.0, 12.0]),
-        ),
-        rrb.TextLogView(name="Mode", origin="/mode"),
-    ]
-    if any(c.startswith("est_") for c in columns):
-        side.append(rrb.TimeSeriesView(name="Estimates", origin="/estimate"))
-    return rrb.Blueprint(
-        rrb.Horizontal(rrb.Vertical(*series), rrb.Vertical(*side), column_shares=[3, 2]),
-        collapse_panels=True,
-    )
-
-
-def _panel_layout(
-    tables: Sequence[Mapping[str, np.ndarray]],
-) -> tuple[dict[str, tuple[float, float]], dict[str, str]]:
-    """Each panel's y range (over every run, :func:`RV.panel_range`) and legend corner."""
-    ranges: dict[str, tuple[float, float]] = {}
-    corners: dict[str, str] = {}
-    for panel in RV.PANELS:
-        y = RV.panel_range(tables, panel)
-        if y is not None:
-            ranges[panel.key] = y
-            corners[panel.key] = RV.legend_corner(tables, panel, y)
-    return ranges, corners
-
-
-def _decimation_indices(time_s: np.ndarray, rate_hz: float) -> np.ndarray:
-    """Indices of samples on a ``rate_hz`` grid, always including the last sample."""
-    n = time_s.shape[0]
-    if n == 0:
-        return np.zeros(0, dtype=np.int64)
-    if n > 1:
-        dt_s = float(np.median(np.diff(time_s)))
-        step = max(1, round(1.0 / (rate_hz * dt_s))) if dt_s > 0 else 1
-    else:
-        step = 1
-    idx = np.arange(0, n, step, dtype=np.int64)
-    if idx[-1] != n - 1:
-        idx = np.append(idx, n - 1)
-    return idx
-
-
-def _log_one_run(
-    rec: Any,
-    cols: Mapping[str, np.ndarray],
-    geometry: AircraftGeometry,
-    aircraft_rate_hz: float,
-    ranges: Mapping[str, tuple[float, float]] | None = None,
-    corridor: RV.CorridorView | None = None,
-) -> None:
-    """Send one run's columns (and its deviation series) to an open recording stream;
-    the mode changes marked in each panel of ``ranges``, the corridor view if given."""
-    import rerun as rr
-
-    cols = {**cols, **RV.deviation_series(cols)}
-    t = np.asarray(cols["time_s"], dtype=np.float64)
-    time_col = rr.TimeColumn("sim_time", duration=t)
-    for name, values in cols.items():
-        path = entity_path(name)
-        if path is None:
-            continue
-        arr = np.asarray(values)
-        if arr.dtype.kind not in "fiub":
-            continue
-        rec.send_columns(
-            path, indexes=[time_col], columns=rr.Scalars.columns(scalars=arr.astype(np.float64))
-        )
-        color = _SERIES_COLORS.get(name, (127, 127, 127))
-        style: dict[str, Any] = {"names": series_label(name), "colors": [color]}
-        if name.endswith("_max_n"):
-            style["widths"] = 1.0
-        rec.log(path, rr.SeriesLines(**style), static=True)
-
-    if "mode" in cols:
-        _log_modes(rec, t, np.asarray(cols["mode"]).astype(str))
-        _log_mode_marks(rec, t, np.asarray(cols["mode"]), ranges or {})
-    needed = ("x_m", "altitude_m", "pitch_deg", "tilt_deg")
-    if all(k in cols for k in needed):
-        _log_side_view(rec, t, cols, geometry, aircraft_rate_hz)
-    if corridor is not None and "airspeed_m_s" in cols and "tilt_deg" in cols:
-        _log_corridor(rec, t, cols, corridor, aircraft_rate_hz)
-
-
-def _log_mode_marks(
-    rec: Any, t: np.ndarray, modes: np.ndarray, ranges: Mapping[str, tuple[float, float]]
-) -> None:
-    """A marker at each mode change near the bottom of every panel (its time axis)."""
-    import rerun as rr
-
-    times, names = RV.mode_change_times(t, modes)
-    if times.size == 0:
-        return
-    for key, (lo, hi) in ranges.items():
-        path = f"/mode_marks/{key}"
-        rec.send_columns(
-            path,
-            indexes=[rr.TimeColumn("sim_time", duration=times)],
-            columns=rr.Scalars.columns(scalars=np.full(times.shape, lo + 0.04 * (hi - lo))),
-        )
-        rec.log(
-            path,
-            rr.SeriesPoints(
-                names="mode change (" + ", ".join(names) + ")",
-                colors=[(90, 90, 90)],
-                markers=["down"],
-                marker_sizes=[6.0],
-            ),
-            static=True,
-        )
-
-
-def _log_corridor(
-    rec: Any,
-    t: np.ndarray,
-    cols: Mapping[str, np.ndarray],
-    corridor: RV.CorridorView,
-    rate_hz: float,
-) -> None:
-    """The corridor's lines, axes and the flown path (static), and the aircraft's
-    (airspeed, tilt) point moving on it (decimated to ``rate_hz``)."""
-    import rerun as rr
-
-    for name, line in corridor.lines.items():
-        rec.log(
-            f"/corridor/{name}",
-            rr.LineStrips2D(
-                RV.strips(line),
-                colors=[RV.LINE_COLORS[name]],
-                radii=[-2.5 if name == "schedule" else -1.5],
-                labels=[RV.LINE_LABELS[name]],
-                show_labels=False,
-            ),
-            static=True,
-        )
-    axis_lines, ticks, labels = RV.axes(corridor)
-    rec.log(
-        "/corridor/axes", rr.LineStrips2D(axis_lines, colors=[(0, 0, 0)], radii=[-1.0]), static=True
-    )
-    rec.log(
-        "/corridor/axes/ticks",
-        rr.Points2D(ticks, labels=labels, show_labels=True, colors=[(0, 0, 0)], radii=[-3.0]),
-        static=True,
-    )
-    speed = np.asarray(cols["airspeed_m_s"], float)
-    tilt = np.asarray(cols["tilt_deg"], float)
-    flown = np.stack([speed, tilt], -1)
-    rec.log(
-        "/corridor/flown",
-        rr.LineStrips2D(RV.strips(flown), colors=[(60, 60, 60)], radii=[-1.0], labels=["flown"]),
-        static=True,
-    )
-    idx = _decimation_indices(t, rate_hz)
-    rec.send_columns(
-        "/corridor/aircraft",
-        indexes=[rr.TimeColumn("sim_time", duration=t[idx])],
-        columns=rr.Points2D.columns(positions=np.nan_to_num(RV.to_screen(speed[idx], tilt[idx]))),
-    )
-    rec.log(
-        "/corridor/aircraft",
-        rr.Points2D.from_fields(colors=[(214, 39, 40)], radii=[-7.0], labels=["aircraft"]),
-        static=True,
-    )
-
-
-def _log_modes(rec: Any, t: np.ndarray, modes: np.ndarray) -> None:
-    """The mode changes as a text log, and the mode code as a scalar series."""
-    import rerun as rr
-
-    change = np.flatnonzero(np.r_[True, modes[1:] != modes[:-1]])
-    rec.send_columns(
-        "/mode",
-        indexes=[rr.TimeColumn("sim_time", duration=t[change])],
-        columns=rr.TextLog.columns(
-            text=[f"mode: {m}" for m in modes[change]], level=["INFO"] * change.shape[0]
-        ),
-    )
-    codes = np.array([MODE_CODES.get(m, -1) for m in modes], dtype=np.float64)
-    rec.send_columns(
-        "/mode/code",
-        indexes=[rr.TimeColumn("sim_time", duration=t)],
-        columns=rr.Scalars.columns(scalars=codes),
-    )
-    rec.log(
-        "/mode/code",
-        rr.SeriesLines(names="mode (0 heli, 1 transition, 2 aeroplane)", colors=[(90, 90, 90)]),
-        static=True,
-    )
-
-
-def _log_side_view(
-    rec: Any,
-    t: np.ndarray,
-    cols: Mapping[str, np.ndarray],
-    geometry: AircraftGeometry,
-    aircraft_rate_hz: float,
-) -> None:
-    """The flown path (static) and the moving aircraft, decimated to ``aircraft_rate_hz``."""
-    import rerun as rr
-
-    x_m = np.asarray(cols["x_m"], dtype=np.float64)
-    z_m = -np.asarray(cols["altitude_m"], dtype=np.float64)
-    ok = np.isfinite(x_m) & np.isfinite(z_m)
-    rec.log(
-        "/flight_path",
-        rr.LineStrips2D(
-            [np.stack([x_m[ok], z_m[ok]], axis=-1)], colors=[(150, 150, 150)], radii=[-1.0]
-        ),
-        static=True,
-    )
-    idx = _decimation_indices(t, aircraft_rate_hz)
-    view = side_view_at(cols, idx, geometry)
-    frames = [rr.TimeColumn("sim_time", duration=t[idx])]
-    n = idx.shape[0]
-    translation = np.stack([x_m[idx], z_m[idx], np.zeros(n)], axis=-1)
-    rec.send_columns(
-        "/aircraft",
-        indexes=frames,
-        columns=rr.Transform3D.columns(translation=np.nan_to_num(translation)),
-    )
-    colors = {
-        "fuselage": (40, 40, 40),
-        "wing": (40, 40, 40),
-        "tail": (40, 40, 40),
-        "nacelle_wing": (31, 119, 180),
-        "nacelle_tail": (214, 39, 40),
-    }
-    for name, outlines in view.strips.items():
-        per_frame = [o for i in range(n) for o in (outline[i] for outline in outlines)]
-        rec.send_columns(
-            f"/aircraft/{name}",
-            indexes=frames,
-            columns=rr.LineStrips2D.columns(strips=per_frame).partition([len(outlines)] * n),
-        )
-        rec.log(
-            f"/aircraft/{name}",
-            rr.LineStrips2D.from_fields(colors=[colors[name]], radii=[-1.5]),
-            static=True,
-        )
-    rec.send_columns(
-        "/aircraft/thrust",
-        indexes=frames,
-        columns=rr.Arrows2D.columns(
-            vectors=view.arrow_vectors_m.reshape(-1, 2),
-            origins=view.arrow_origins_m.reshape(-1, 2),
-        ).partition([2] * n),
-    )
-    rec.log(
-        "/aircraft/thrust",
-        rr.Arrows2D.from_fields(
-            colors=[(31, 119, 180), (214, 39, 40)], labels=["F1", "F2"], radii=[0.12]
-        ),
-        static=True,
-    )
 
 
 # --------------------------------------------------------------------------------------
@@ -678,17 +273,10 @@ def _save_paths(n_runs: int, save_path: Path | None, run_dir: Path | None) -> li
 def log_run(
     columns: Mapping[str, np.ndarray],
     *,
-    mode: SinkMode,
-    url: str | None = None,
-    save_path: Path | None = None,
-    run_dir: Path | None = None,
     labels: Sequence[str] | Mapping[int, str] | None = None,
     name: str | None = None,
-    geometry: AircraftGeometry | None = None,
-    aircraft_rate_hz: float = 10.0,
-    flush_timeout_s: float = 10.0,
     serve_block: bool = False,
-    corridor: RV.CorridorView | None = None,
+    **options: Any,
 ) -> RerunResult:
     """Log one or several runs (one recording each) to a rerun sink.
 
@@ -698,47 +286,25 @@ def log_run(
         Column name -> array, names as in ``timeseries.csv``. 1-D columns with a
         ``run`` column, or (n_runs, n_samples) batch arrays; see :func:`split_runs`.
         ``time_s`` is required; ``mode`` may be an array of strings.
-    mode
-        ``save`` (an .rrd file), ``connect`` (a running viewer at ``url``),
-        ``serve`` (an in-process gRPC server on the port of ``url``) or
-        ``spawn`` (start a viewer; needs a display).
-    url
-        gRPC proxy URL for ``connect``/``serve``; default ``DEFAULT_URL``.
-    save_path
-        File for ``save``; default ``<run_dir>/run.rrd``. With several runs the
-        files are ``<stem>-000.rrd``, ``<stem>-001.rrd``, ... (one recording each:
-        open them together with ``rerun <dir>/run-*.rrd``).
-    run_dir
-        Run directory (for the default save path).
     labels
         Run labels (by position or by run index), used as recording names.
     name
         Prefix of the recording names (e.g. the command or run directory name).
-    geometry
-        Side-view drawing; default :class:`AircraftGeometry`.
-    aircraft_rate_hz
-        Frame rate of the side view [Hz].
-    flush_timeout_s
-        Longest wait for each stream to deliver its data [s].
     serve_block
-        In ``serve`` mode, serve until Ctrl-C and then close (see :func:`log_tables`).
-    corridor
-        A corridor (:func:`tiltcli.outputs.rerun_views.corridor_view`) to draw with the
-        aircraft's (airspeed, tilt) point moving on it; no corridor view when None.
+        As for :func:`log_tables` (here False by default: the open streams come back).
+    **options
+        ``mode`` (required), ``url``, ``save_path``, ``run_dir``, ``geometry``,
+        ``aircraft_rate_hz``, ``flush_timeout_s``, ``corridor``, ``config``, ``events``:
+        as for :func:`log_tables`.
 
     Returns
     -------
     RerunResult
-        In ``serve`` mode without ``serve_block`` the streams stay open (the
-        server lives as long as they do): call ``result.close()`` when done.
 
     Raises
     ------
-    RerunUnavailable
-        Within about a second when no display (spawn) or nobody listening
-        (connect), or when a flush fails.
-    ValueError
-        On malformed columns or an unusable save path.
+    RerunUnavailable, ValueError
+        As for :func:`log_tables`.
     """
     runs = split_runs(columns)
 
@@ -749,19 +315,12 @@ def log_run(
             return str(labels.get(run_index, f"run {run_index}"))
         return str(labels[position]) if position < len(labels) else f"run {run_index}"
 
-    return _log_runs(
-        [(label_of(k, r), cols) for k, (r, cols) in enumerate(runs)],
-        list(columns),
-        mode=mode,
-        url=url,
-        save_path=save_path,
-        run_dir=run_dir,
-        name=name,
-        geometry=geometry,
-        aircraft_rate_hz=aircraft_rate_hz,
-        flush_timeout_s=flush_timeout_s,
+    return log_tables(
+        [cols for _, cols in runs],
+        [label_of(k, r) for k, (r, _) in enumerate(runs)],
+        title=name,
         serve_block=serve_block,
-        corridor=corridor,
+        **options,
     )
 
 
@@ -779,8 +338,11 @@ def log_tables(
     flush_timeout_s: float = 10.0,
     serve_block: bool = True,
     corridor: RV.CorridorView | None = None,
+    config: Any = None,
+    events: Sequence[RV.Event] = (),
 ) -> RerunResult:
-    """Log runs held as one table (column name -> 1-D array) per run, as a simulation has them.
+    """Log runs held as one table (column name -> 1-D array) per run, as a simulation has
+    them: one recording per run.
 
     Parameters
     ----------
@@ -788,64 +350,160 @@ def log_tables(
         One mapping per run, contract column names, ``time_s`` required.
     labels
         One label per run (recording names); default ``run 0``, ``run 1``, ...
-    mode, url, save_path, run_dir, geometry, aircraft_rate_hz, flush_timeout_s, corridor
-        As for :func:`log_run`.
+    mode
+        ``save`` (an .rrd file), ``connect`` (a running viewer at ``url``),
+        ``serve`` (an in-process gRPC server on the port of ``url``) or
+        ``spawn`` (start a viewer; needs a display).
+    url
+        gRPC proxy URL for ``connect``/``serve``; default ``DEFAULT_URL``.
+    save_path
+        File for ``save``; default ``<run_dir>/run.rrd``. With several runs the
+        files are ``<stem>-000.rrd``, ``<stem>-001.rrd``, ... (one recording each:
+        open them together with ``rerun <dir>/run-*.rrd``).
+    run_dir
+        Run directory (for the default save path).
     title
         Prefix of the recording names (e.g. the scenario name).
+    geometry
+        Side-view drawing; default the shipped aircraft's.
+    aircraft_rate_hz
+        Frame rate of the side view, flight-path and corridor points [Hz].
+    flush_timeout_s
+        Longest wait for the streams to deliver their data [s].
     serve_block
         In ``serve`` mode, keep serving until Ctrl-C (a note goes to stderr), then
         close. Default True, so a command that does not keep the result still
         serves; pass False to get the open streams back instead.
+    corridor
+        A corridor (:func:`tiltcli.outputs.rerun_views.corridor_view`) to draw with the
+        aircraft's (airspeed, tilt) point moving on it; no corridor view when None.
+    config
+        The run's resolved config (:class:`tiltcli.config.schema.Config`), for the wing's
+        lift in the side view (no lift arrow without it).
+    events
+        Instants marked on every time axis (:func:`tiltcli.outputs.rerun_views.fault_events`).
 
     Returns
     -------
     RerunResult
+        In ``serve`` mode without ``serve_block`` the streams stay open (the
+        server lives as long as they do): call ``result.close()`` when done.
 
     Raises
     ------
-    RerunUnavailable, ValueError
-        As for :func:`log_run`.
+    RerunUnavailable
+        Within about a second when no display (spawn) or nobody listening
+        (connect), or when a flush fails.
+    ValueError
+        On malformed columns or an unusable save path.
     """
+    runs = _labelled(tables, labels)
+    names = list(dict.fromkeys(c for table in tables for c in table))
+    layout = RE.layout_for(
+        [c for _, c in runs],
+        corridor=corridor,
+        geometry=geometry,
+        rate_hz=aircraft_rate_hz,
+        config=config,
+        events=events,
+    )
+    blueprint = default_blueprint(RE.panel_columns(runs, names), layout)
+    sent = [(label, cols, RE.RunStyle()) for label, cols in runs]
+    return _log_runs(
+        sent,
+        layout,
+        blueprint,
+        mode=mode,
+        url=url,
+        save_path=save_path,
+        run_dir=run_dir,
+        name=title,
+        flush_timeout_s=flush_timeout_s,
+        serve_block=serve_block,
+    )
+
+
+def _labelled(
+    tables: Sequence[Mapping[str, np.ndarray]], labels: Sequence[str] | None
+) -> list[tuple[str, dict[str, np.ndarray]]]:
+    """(label, columns) per table, ``run`` dropped, lengths and ``time_s`` validated."""
     runs = []
     for k, table in enumerate(tables):
         cols = {name: np.asarray(v) for name, v in table.items() if name != "run"}
         split_runs(cols)  # validates lengths and time_s
         label = str(labels[k]) if labels is not None and k < len(labels) else f"run {k}"
         runs.append((label, cols))
+    return runs
+
+
+def log_comparison(
+    tables: Sequence[Mapping[str, np.ndarray]],
+    labels: Sequence[str],
+    *,
+    mode: SinkMode,
+    save_path: Path | None = None,
+    title: str | None = None,
+    colors: Sequence[tuple[int, int, int]] | None = None,
+    side: int = 0,
+    **options: Any,
+) -> RerunResult:
+    """Log several runs into ONE recording, each under ``/runs/<slug of its label>/``,
+    with a blueprint overlaying them (:func:`tiltcli.outputs.rerun_entities.comparison_blueprint`).
+
+    Parameters
+    ----------
+    tables, labels
+        One table and one label per run; labels must give distinct slugs.
+    mode, save_path, title
+        As for :func:`log_tables` (``save`` writes the one file ``save_path``).
+    colors
+        One colour per run; default :data:`tiltcli.outputs.rerun_entities.RUN_COLORS`.
+    side
+        The run whose side view and mode log the blueprint shows.
+    **options
+        ``url``, ``run_dir``, ``geometry``, ``aircraft_rate_hz``, ``flush_timeout_s``,
+        ``serve_block`` (default True), ``corridor``, ``config``, ``events``: as for
+        :func:`log_tables`.
+
+    Returns
+    -------
+    RerunResult
+        One recording id.
+    """
+    runs = _labelled(tables, labels)
+    slugs = [RE.slug(label) for label, _ in runs]
+    if len(set(slugs)) != len(slugs):
+        raise ValueError(f"run labels must be distinct as entity paths (got {slugs})")
+    palette = list(colors or RE.RUN_COLORS)
+    styles = [
+        RE.RunStyle(f"/runs/{slug}", palette[k % len(palette)], label)
+        for k, (slug, (label, _)) in enumerate(zip(slugs, runs, strict=True))
+    ]
+    layout = RE.layout_for(
+        [c for _, c in runs],
+        corridor=options.pop("corridor", None),
+        geometry=options.pop("geometry", None),
+        rate_hz=options.pop("aircraft_rate_hz", 10.0),
+        config=options.pop("config", None),
+        events=options.pop("events", ()),
+    )
     names = list(dict.fromkeys(c for table in tables for c in table))
+    blueprint = RE.comparison_blueprint(styles, layout, RE.panel_columns(runs, names), side)
+    sent = [(label, cols, style) for (label, cols), style in zip(runs, styles, strict=True)]
     return _log_runs(
-        runs,
-        names,
+        sent,
+        layout,
+        blueprint,
         mode=mode,
-        url=url,
         save_path=save_path,
-        run_dir=run_dir,
         name=title,
-        geometry=geometry,
-        aircraft_rate_hz=aircraft_rate_hz,
-        flush_timeout_s=flush_timeout_s,
-        serve_block=serve_block,
-        corridor=corridor,
+        together=True,
+        url=options.pop("url", None),
+        run_dir=options.pop("run_dir", None),
+        flush_timeout_s=options.pop("flush_timeout_s", 10.0),
+        serve_block=options.pop("serve_block", True),
+        **options,
     )
-
-
-def _run_blueprint(
-    runs: Sequence[tuple[str, Mapping[str, np.ndarray]]],
-    column_names: Sequence[str],
-    corridor: RV.CorridorView | None,
-) -> tuple[Any, dict[str, tuple[float, float]]]:
-    """The layout of these runs (panel ranges and legend corners from their data, the
-    time axis over the longest run) and the panel ranges the mode marks are drawn in."""
-    ranges, corners = _panel_layout([{**c, **RV.deviation_series(c)} for _, c in runs])
-    ends = [float(np.nanmax(np.asarray(c["time_s"], float))) for _, c in runs if len(c["time_s"])]
-    blueprint = default_blueprint(
-        panel_columns(runs, column_names),
-        ranges=ranges,
-        corners=corners,
-        corridor=corridor,
-        time_span_s=(0.0, max(ends)) if ends else None,
-    )
-    return blueprint, ranges
 
 
 STALLED = False
@@ -891,33 +549,62 @@ def _log_runs(*args: Any, **kwargs: Any) -> RerunResult:
     return outcome["result"]
 
 
+def _open_stream(
+    rec: Any,
+    mode: SinkMode,
+    first: bool,
+    path: Path | None,
+    target: str | None,
+    exe: str | None,
+    blueprint: Any,
+) -> str | None:
+    """Attach ``rec`` to the sink (the first stream of ``serve``/``spawn`` starts it);
+    returns the URL that gets the data."""
+    import rerun as rr
+
+    if mode == "save":
+        rec.save(path, default_blueprint=blueprint)
+    elif mode == "connect" or not first:
+        rec.connect_grpc(target, default_blueprint=blueprint)
+    elif mode == "serve":
+        _, port = _host_port(target or DEFAULT_URL)
+        return str(rec.serve_grpc(grpc_port=port, default_blueprint=blueprint))
+    else:  # spawn
+        _, port = _host_port(target or DEFAULT_URL)
+        rr.spawn(
+            port=port, connect=True, executable_path=exe, default_blueprint=blueprint, recording=rec
+        )
+        if not port_open("127.0.0.1", port):
+            raise RerunUnavailable(f"rerun: the spawned viewer is not listening on {port}")
+    return target
+
+
 def _send_runs(
-    runs: Sequence[tuple[str, Mapping[str, np.ndarray]]],
-    column_names: Sequence[str],
+    runs: Sequence[tuple[str, Mapping[str, np.ndarray], RE.RunStyle]],
+    layout: RE.Layout,
+    blueprint: Any,
     *,
     mode: SinkMode,
     url: str | None,
     save_path: Path | None,
     run_dir: Path | None,
     name: str | None,
-    geometry: AircraftGeometry | None,
-    aircraft_rate_hz: float,
     flush_timeout_s: float,
     serve_block: bool,
-    corridor: RV.CorridorView | None = None,
+    together: bool = False,
 ) -> RerunResult:
-    """Open one stream per (label, columns) run on the sink, send, flush, disconnect:
-    within ``flush_timeout_s`` of the first data sent, or a :class:`RerunUnavailable`
-    (rerun's own log lines quietened to errors, unless ``RUST_LOG`` says otherwise)."""
+    """Open one stream per (label, columns, style) run on the sink (one for them all when
+    ``together``), send, flush, disconnect: within ``flush_timeout_s`` of the first data
+    sent, or a :class:`RerunUnavailable` (rerun's own log lines quietened to errors, unless
+    ``RUST_LOG`` says otherwise)."""
     os.environ.setdefault("RUST_LOG", "error")  # no "will keep waiting" WARN lines
     import rerun as rr
 
     target, exe = _check_sink(mode, url, flush_timeout_s)
     if not runs:
         raise ValueError("time series holds no run")
-    paths = _save_paths(len(runs), save_path, run_dir) if mode == "save" else []
-    geometry = geometry or default_geometry()
-    blueprint, ranges = _run_blueprint(runs, column_names, corridor)
+    n_streams = 1 if together else len(runs)
+    paths = _save_paths(n_streams, save_path, run_dir) if mode == "save" else []
 
     deadline = time.monotonic() + flush_timeout_s
     result = RerunResult(mode=mode, recording_ids=[], paths=paths, url=target)
@@ -925,32 +612,19 @@ def _send_runs(
     failures: list[str] = []
     completed = False
     try:
-        for position, (label, cols) in enumerate(runs):
-            recording_id = str(uuid.uuid4())
-            rec = rr.RecordingStream(APPLICATION_ID, recording_id=recording_id)
-            streams.append(rec)
-            result.recording_ids.append(recording_id)
-            if mode == "save":
-                rec.save(paths[position], default_blueprint=blueprint)
-            elif mode == "connect" or position > 0:
-                rec.connect_grpc(target, default_blueprint=blueprint)
-            elif mode == "serve":
-                _, port = _host_port(target or DEFAULT_URL)
-                result.url = rec.serve_grpc(grpc_port=port, default_blueprint=blueprint)
-                target = result.url
-            else:  # spawn
-                _, port = _host_port(target or DEFAULT_URL)
-                rr.spawn(
-                    port=port,
-                    connect=True,
-                    executable_path=exe,
-                    default_blueprint=blueprint,
-                    recording=rec,
-                )
-                if not port_open("127.0.0.1", port):
-                    raise RerunUnavailable(f"rerun: the spawned viewer is not listening on {port}")
-            rec.send_recording_name(f"{name}: {label}" if name else label)
-            _log_one_run(rec, cols, geometry, aircraft_rate_hz, ranges, corridor)
+        for position, (label, cols, style) in enumerate(runs):
+            if position == 0 or not together:
+                recording_id = str(uuid.uuid4())
+                rec = rr.RecordingStream(APPLICATION_ID, recording_id=recording_id)
+                streams.append(rec)
+                result.recording_ids.append(recording_id)
+                path = paths[position] if paths else None
+                target = _open_stream(rec, mode, position == 0, path, target, exe, blueprint)
+                result.url = target
+                rec_name = name if together else (f"{name}: {label}" if name else label)
+                rec.send_recording_name(rec_name or label)
+                RE.log_shared(rec, layout)
+            RE.log_one_run(rec, cols, layout, style)
         for rec in streams:  # one time budget for every stream, not one each
             if failures:
                 break

@@ -32,6 +32,13 @@ MIN_SPAN: dict[str, float] = {
     "speed": 1.0,
     "tilt": 2.0,
     "thrust": 1000.0,
+    "airspeed": 1.0,
+    "f1": 1000.0,
+    "f2": 1000.0,
+    "gust": 0.5,
+    "est_altitude": 0.05,
+    "est_pitch": 0.02,
+    "est_speed": 0.05,
 }
 """Smallest y span of each panel [its unit]: a flat signal still shows its resolution."""
 
@@ -55,6 +62,18 @@ PANELS: tuple[Panel, ...] = (
     Panel("thrust", "Thrust [N]", ("f1_n", "f1_max_n", "f2_n", "f2_max_n")),
 )
 """The time-series panels of the default layout, top to bottom."""
+
+COMPARE_PANELS: tuple[Panel, ...] = (
+    Panel("altitude_error", "Altitude error h - h_ref [m]", ("altitude_error_m",)),
+    Panel("pitch_error", "Pitch error theta - theta_ref [deg]", ("pitch_error_deg",)),
+    Panel("airspeed", "Airspeed [m/s]", ("airspeed_m_s",)),
+    Panel("tilt", "Tilt [deg]", ("tilt_deg",)),
+    Panel("f1", "F1 wing group thrust [N] (limit lighter)", ("f1_n", "f1_max_n")),
+    Panel("f2", "F2 tail group thrust [N] (limit lighter)", ("f2_n", "f2_max_n")),
+    Panel("gust", "Gust, wind forward and down [m/s]", ("gust_u_m_s", "gust_w_m_s")),
+)
+"""The panels of a recording of several runs: each overlays every run in its colour (the
+gust panel only when a run met a gust)."""
 
 DEVIATIONS: dict[str, tuple[str, str]] = {
     "altitude_error_m": ("altitude_m", "altitude_ref_m"),
@@ -225,19 +244,17 @@ def to_screen(speed_m_s: np.ndarray, tilt_deg: np.ndarray) -> np.ndarray:
     )
 
 
+def finite_runs(points: np.ndarray) -> list[np.ndarray]:
+    """The finite runs (two points or more) of a polyline [k, 2]."""
+    ok = np.all(np.isfinite(points), axis=1)
+    edges = np.flatnonzero(np.diff(np.r_[0, ok.astype(np.int8), 0]))
+    return [points[a:b] for a, b in zip(edges[::2], edges[1::2], strict=True) if b - a >= 2]
+
+
 def strips(line: np.ndarray) -> list[np.ndarray]:
-    """The finite runs (two points or more) of a polyline [k, 2], in screen coordinates."""
-    ok = np.all(np.isfinite(line), axis=1)
-    out: list[np.ndarray] = []
-    start = None
-    for i, good in enumerate([*ok, False]):
-        if good and start is None:
-            start = i
-        elif not good and start is not None:
-            if i - start >= 2:
-                out.append(to_screen(line[start:i, 0], line[start:i, 1]))
-            start = None
-    return out
+    """The finite runs (two points or more) of a corridor polyline [k, 2] (airspeed,
+    tilt), in screen coordinates."""
+    return [to_screen(run[:, 0], run[:, 1]) for run in finite_runs(np.asarray(line, float))]
 
 
 def axes(
@@ -303,3 +320,217 @@ def corridor_for_run(config: Any, table: Mapping[str, np.ndarray]) -> CorridorVi
     if direction == "back":
         return corridor_view(cor, sched.back_speed_m_s, sched.back_tilt_deg, "back")
     return corridor_view(cor, sched.speed_m_s, sched.tilt_deg, "forward")
+
+
+# --- the side view and the flight path -------------------------------------------------------
+PITCH_FACTORS = (1, 2, 5, 10, 20, 50, 100, 200)
+"""Factors the side view may draw the pitch attitude with."""
+PITCH_VISIBLE_DEG = 3.0
+"""A run whose pitch reaches this [deg] is drawn at its true attitude."""
+PITCH_DRAWN_MAX_DEG = 10.0
+"""Otherwise the largest factor of :data:`PITCH_FACTORS` that keeps the drawn peak within
+this [deg]."""
+
+
+def pitch_exaggeration(runs: Sequence[Mapping[str, np.ndarray]]) -> int:
+    """The factor the side view draws the pitch with: 1 when the peak |pitch| of the runs
+    reaches :data:`PITCH_VISIBLE_DEG` (or is 0 or unknown), else the largest of
+    :data:`PITCH_FACTORS` that keeps the drawn peak within :data:`PITCH_DRAWN_MAX_DEG`
+    (stated in the panel's title)."""
+    peak = 0.0
+    for cols in runs:
+        pitch = np.asarray(cols.get("pitch_deg", ()), float)
+        pitch = pitch[np.isfinite(pitch)]
+        if pitch.size:
+            peak = max(peak, float(np.max(np.abs(pitch))))
+    if peak <= 0.0 or peak >= PITCH_VISIBLE_DEG:
+        return 1
+    return max(k for k in PITCH_FACTORS if k == 1 or k * peak <= PITCH_DRAWN_MAX_DEG)
+
+
+def side_view_bounds(geometry: Any) -> tuple[list[float], list[float]]:
+    """x and y ranges (screen, y down) that the aircraft and its arrows fill: the fuselage
+    length across, the longest arrow (:data:`tiltcli.outputs.geometry.ARROW_AT_LIMIT_M`)
+    above the pivots."""
+    from tiltcli.outputs.geometry import ARROW_AT_LIMIT_M
+
+    half = 0.5 * geometry.fuselage_length_m + 0.8
+    top = ARROW_AT_LIMIT_M + abs(min(geometry.wing_pivot_z_m, geometry.tail_pivot_z_m)) + 0.6
+    return [-half, half], [-top, 0.5 * geometry.fuselage_height_m + 1.2]
+
+
+def side_view_title(pitch_scale: float) -> str:
+    """The side view's title: what is exaggerated and what the arrows are scaled to."""
+    pitch = "true pitch" if pitch_scale == 1 else f"pitch drawn x{pitch_scale:g} (too small to see)"
+    return f"Side view ({pitch}); arrows: F1, F2 to their limits (faint), lift to the weight"
+
+
+FLIGHT_PATH_WIDTH = 100.0
+FLIGHT_PATH_HEIGHT = 36.0
+"""Screen size of the flight-path plane: distance across, altitude deviation up."""
+
+
+@dataclass(frozen=True)
+class FlightPathView:
+    """The flight-path panel: altitude deviation [m] (up) against distance flown [m]
+    (across), each axis scaled to fill the panel (the vertical exaggeration is stated).
+
+    Attributes
+    ----------
+    x_range_m, y_range_m
+        Distance and altitude-deviation ranges drawn.
+    deviation
+        The column drawn up: ``altitude_error_m`` (altitude - reference).
+    """
+
+    x_range_m: tuple[float, float]
+    y_range_m: tuple[float, float]
+    deviation: str = "altitude_error_m"
+
+    @property
+    def exaggeration(self) -> float:
+        """Vertical scale over horizontal scale."""
+        x_scale = FLIGHT_PATH_WIDTH / (self.x_range_m[1] - self.x_range_m[0])
+        y_scale = FLIGHT_PATH_HEIGHT / (self.y_range_m[1] - self.y_range_m[0])
+        return y_scale / x_scale
+
+    def to_screen(self, x_m: np.ndarray, dev_m: np.ndarray) -> np.ndarray:
+        """Points [k, 2] of the panel (y down: the deviation is negated)."""
+        (x0, x1), (y0, y1) = self.x_range_m, self.y_range_m
+        x = (np.asarray(x_m, float) - x0) * FLIGHT_PATH_WIDTH / (x1 - x0)
+        y = -(np.asarray(dev_m, float) - y0) * FLIGHT_PATH_HEIGHT / (y1 - y0)
+        return np.stack([x, y], axis=-1)
+
+    @property
+    def title(self) -> str:
+        return (
+            "Flight path: altitude - reference [m] up, distance [m] across "
+            f"(vertical x{self.exaggeration:,.0f})"
+        )
+
+
+def flight_path_view(runs: Sequence[Mapping[str, np.ndarray]]) -> FlightPathView | None:
+    """The flight-path panel of these runs (every run's distance, the altitude-error
+    panel's range); None without ``x_m`` or an altitude deviation."""
+    devs = [{**c, **deviation_series(c)} for c in runs]
+    y = panel_range(devs, PANELS[1])
+    xs = [np.asarray(c["x_m"], float) for c in runs if "x_m" in c]
+    xs = [x[np.isfinite(x)] for x in xs]
+    xs = [x for x in xs if x.size]
+    if y is None or not xs:
+        return None
+    lo, hi = min(float(x.min()) for x in xs), max(float(x.max()) for x in xs)
+    return FlightPathView((lo, hi if hi > lo else lo + 1.0), y)
+
+
+def nice_step(span: float, count: int = 5) -> float:
+    """A 1, 2 or 5 times a power of ten step giving about ``count`` ticks over ``span``."""
+    raw = max(span, 1e-12) / count
+    base = 10.0 ** np.floor(np.log10(raw))
+    return float(next(k * base for k in (1.0, 2.0, 5.0, 10.0) if k * base >= raw))
+
+
+def flight_path_axes(view: FlightPathView) -> tuple[list[np.ndarray], np.ndarray, list[str]]:
+    """Axis lines, tick positions and tick labels of the flight-path panel (the distance
+    axis at zero deviation, the deviation axis at the start)."""
+    (x0, x1), (y0, y1) = view.x_range_m, view.y_range_m
+    x_step, y_step = nice_step(x1 - x0), nice_step(y1 - y0, 4)
+    xt = np.arange(np.ceil(x0 / x_step) * x_step, x1 + 1e-9, x_step)
+    yt = np.arange(np.ceil(y0 / y_step) * y_step, y1 + 1e-9, y_step)
+    zero = min(max(0.0, y0), y1)
+    lines = [
+        view.to_screen(np.array([x0, x1]), np.full(2, zero)),
+        view.to_screen(np.full(2, x0), np.array([y0, y1])),
+    ]
+    ticks = np.concatenate(
+        [view.to_screen(xt, np.full(xt.shape, zero)), view.to_screen(np.full(yt.shape, x0), yt)]
+    )
+    labels = [f"{v:g}" for v in xt[:-1]] + [f"{xt[-1]:g} m"] if xt.size else []
+    labels += [f"{v:+.3g} m" if v else "0" for v in yt]
+    return lines, ticks, labels
+
+
+# --- fault and estimator runs ------------------------------------------------------------------
+@dataclass(frozen=True)
+class Event:
+    """An instant marked on every time axis: a failure or its detection."""
+
+    time_s: float
+    kind: str  # "failure" or "detection"
+    text: str
+
+
+EVENT_STYLE: dict[str, tuple[tuple[int, int, int], str]] = {
+    "failure": ((214, 39, 40), "cross"),
+    "detection": ((255, 127, 14), "diamond"),
+}
+"""Colour and marker of each kind of event."""
+
+
+def _field(item: Any, name: str, default: Any = None) -> Any:
+    if isinstance(item, Mapping):
+        return item.get(name, default)
+    return getattr(item, name, default)
+
+
+def fault_events(faults: Sequence[Any] | None) -> list[Event]:
+    """The failure instant and its detection (``time_s`` + ``detection_delay_s``) of each
+    fault (a ``[[scenario.faults]]`` entry, a :class:`tiltcli.sim.faults.Fault` or its
+    ``run.json`` dict)."""
+    out: list[Event] = []
+    for f in faults or ():
+        at = _field(f, "time_s")
+        if not isinstance(at, int | float) or not np.isfinite(at):
+            continue
+        unit = str(_field(f, "unit", "unit"))
+        delay = _field(f, "detection_delay_s", 0.0)
+        delay = float(delay) if isinstance(delay, int | float) else 0.0
+        out.append(Event(float(at), "failure", f"failure: {unit} at {float(at):g} s"))
+        out.append(
+            Event(float(at) + delay, "detection", f"detected: {unit} at {float(at) + delay:g} s")
+        )
+    return out
+
+
+ESTIMATE_ERRORS: dict[str, tuple[str, str]] = {
+    "est_error_altitude_m": ("est_altitude_m", "altitude_m"),
+    "est_error_pitch_deg": ("est_pitch_deg", "pitch_deg"),
+    "est_error_u_m_s": ("est_u_m_s", "u_m_s"),
+    "est_error_airspeed_m_s": ("est_airspeed_m_s", "airspeed_m_s"),
+}
+"""Estimate minus truth (name -> (estimate, truth)) for the estimator panels."""
+
+SIGMA_PREFIX = "est_sigma_"
+"""A column ``est_sigma_<truth name>`` (the filter's 1-sigma of that estimate), when a run
+records it, is drawn as a +-sigma band around the estimate error. No run records one yet."""
+
+
+def _with_band(*names: str) -> tuple[str, ...]:
+    return tuple(n + b for n in names for b in ("", "_plus_sigma", "_minus_sigma"))
+
+
+ESTIMATE_PANELS: tuple[Panel, ...] = (
+    Panel("est_altitude", "Estimate - truth, altitude [m]", _with_band("est_error_altitude_m")),
+    Panel("est_pitch", "Estimate - truth, pitch [deg]", _with_band("est_error_pitch_deg")),
+    Panel(
+        "est_speed",
+        "Estimate - truth, speed [m/s]",
+        _with_band("est_error_u_m_s", "est_error_airspeed_m_s"),
+    ),
+)
+"""The estimator panels (with the +-sigma band lines, drawn when a run records sigma)."""
+
+
+def estimate_series(cols: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """Estimate - truth for each of :data:`ESTIMATE_ERRORS` the run has, and the +-sigma
+    band lines (``<error>_plus_sigma`` / ``_minus_sigma``) where a sigma column exists."""
+    out: dict[str, np.ndarray] = {}
+    for name, (est, truth) in ESTIMATE_ERRORS.items():
+        if est in cols and truth in cols:
+            out[name] = np.asarray(cols[est], float) - np.asarray(cols[truth], float)
+            sigma = cols.get(SIGMA_PREFIX + truth)
+            if sigma is not None:
+                s = np.asarray(sigma, float)
+                out[name + "_plus_sigma"] = s
+                out[name + "_minus_sigma"] = -s
+    return out

@@ -1,0 +1,707 @@
+"""What a tiltcli rerun recording holds: the entities of each run and the blueprint.
+
+:mod:`tiltcli.outputs.rerun_sink` opens the streams and calls :func:`log_shared` once per
+recording and :func:`log_one_run` per run; the numbers the views are drawn from come from
+:mod:`tiltcli.outputs.rerun_views` (pure numpy) and :mod:`tiltcli.outputs.geometry`.
+
+Entity layout of one run (units in the names), under ``prefix`` (empty for a recording of
+one run, ``/runs/<slug>`` for each run of a campaign or sweep recording)::
+
+    /state/altitude_m, /state/pitch_deg, /state/airspeed_m_s, /state/tilt_deg, ...
+    /reference/..., /control/..., /thrust/f1_n, /thrust/f1_max_n, ...
+    /deviation/altitude_error_m, /deviation/pitch_error_deg
+    /estimate/<name>, /estimate_error/<name>     (estimator runs)
+    /mode (text log), /mode/code, /mode_marks/<panel>, /events/<panel> (faults)
+    /aircraft                 Transform3D: the CG (x_m, -altitude_m) per frame
+    /aircraft/fuselage, wing, tail, nacelle_wing, nacelle_tail, thrust, thrust_limit, lift
+    /flight_path/path         altitude deviation against distance (static)
+    /flight_path/aircraft     the aircraft's point on it
+    /corridor/flown, /corridor/aircraft
+
+and once per recording: ``/corridor/<line>`` and ``/corridor/axes`` (the corridor's static
+geometry), ``/flight_path/axes``.
+
+rerun is imported lazily inside the functions.
+"""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from tiltcli.outputs import rerun_views as RV
+from tiltcli.outputs.geometry import (
+    FORCE_NAMES,
+    AircraftGeometry,
+    default_geometry,
+    force_arrows,
+    side_view_at,
+    wing_lift_n,
+)
+from tiltcli.sim import columns as columns_table
+
+MODE_CODES: dict[str, int] = {"helicopter": 0, "transition": 1, "aeroplane": 2}
+"""Scalar code logged at ``/mode/code`` for each flight mode."""
+
+
+def entity_path(column: str) -> str | None:
+    """Entity path of a scalar column: the rerun path of the table of columns
+    (:func:`tiltcli.sim.columns.entity_path`), ``/deviation/``, ``/estimate_error/`` for
+    derived series, ``/other/<name>`` for a numeric column the table does not know, None
+    for ``run``, ``time_s`` and ``mode``."""
+    if column in ("run", "time_s", "mode"):
+        return None
+    if column in RV.DEVIATIONS:
+        return f"/deviation/{column}"
+    if column.startswith("est_error_"):
+        return f"/estimate_error/{column[len('est_error_') :]}"
+    return columns_table.entity_path(column) or f"/other/{column}"
+
+
+_SERIES_COLORS: dict[str, tuple[int, int, int]] = {
+    "altitude_m": (31, 119, 180),
+    "altitude_ref_m": (60, 60, 60),
+    "pitch_deg": (31, 119, 180),
+    "pitch_ref_deg": (60, 60, 60),
+    "airspeed_m_s": (31, 119, 180),
+    "speed_ref_m_s": (60, 60, 60),
+    "u_m_s": (148, 103, 189),
+    "tilt_deg": (31, 119, 180),
+    "tilt_cmd_deg": (255, 127, 14),
+    "tilt_desired_deg": (44, 160, 44),
+    "f1_n": (31, 119, 180),
+    "f1_max_n": RV.lighter((31, 119, 180)),
+    "f2_n": (214, 39, 40),
+    "f2_max_n": RV.lighter((214, 39, 40)),
+    "altitude_error_m": (31, 119, 180),
+    "pitch_error_deg": (31, 119, 180),
+    "est_altitude_m": (255, 127, 14),
+    "est_pitch_deg": (255, 127, 14),
+    "est_u_m_s": (255, 127, 14),
+    "est_airspeed_m_s": (255, 127, 14),
+    "est_error_altitude_m": (255, 127, 14),
+    "est_error_pitch_deg": (255, 127, 14),
+    "est_error_u_m_s": (255, 127, 14),
+    "est_error_airspeed_m_s": (44, 160, 44),
+}
+"""Line colours of the series in the viewer (labels and units come from the table)."""
+
+RUN_COLORS: tuple[tuple[int, int, int], ...] = (
+    (214, 39, 40),
+    (255, 127, 14),
+    (148, 103, 189),
+    (140, 86, 75),
+    (227, 119, 194),
+    (188, 189, 34),
+    (23, 190, 207),
+    (31, 119, 180),
+    (44, 160, 44),
+    (127, 127, 127),
+)
+"""Colours of the runs of a comparison recording (the reference run is drawn dark grey)."""
+REFERENCE_COLOR = (40, 40, 40)
+
+
+def series_label(column: str) -> str:
+    """``description [unit]`` of a column from the table of columns (or of a derived
+    series), else its name."""
+    col = columns_table.ALL_BY_NAME.get(column)
+    if col is not None:
+        return col.label
+    if column in RV.DEVIATION_LABELS:
+        return RV.DEVIATION_LABELS[column]
+    for suffix, words in (("_plus_sigma", " + sigma"), ("_minus_sigma", " - sigma")):
+        if column.endswith(suffix):
+            return series_label(column[: -len(suffix)]) + words
+    if column in RV.ESTIMATE_ERRORS:
+        truth = RV.ESTIMATE_ERRORS[column][1]
+        unit = columns_table.unit_of(truth) or "-"
+        return f"estimate - truth, {columns_table.BY_NAME[truth].description} [{unit}]"
+    return column
+
+
+def panel_columns(
+    runs: Sequence[tuple[str, Mapping[str, np.ndarray]]], column_names: Sequence[str]
+) -> list[str]:
+    """The columns the layout should make panels for: a gust column only if some run met
+    a gust (tables always carry them, zero in calm air)."""
+    return [
+        c
+        for c in column_names
+        if not c.startswith("gust_")
+        or any(np.any(np.asarray(cols.get(c, 0.0), float) != 0.0) for _, cols in runs)
+    ]
+
+
+def derived(cols: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """A run's columns with its deviation and estimate-error series added."""
+    return {**cols, **RV.deviation_series(cols), **RV.estimate_series(cols)}
+
+
+@dataclass(frozen=True)
+class RunStyle:
+    """How one run of a recording is drawn: its entity prefix, and in a comparison
+    recording its colour and label (every series of the run then takes that colour,
+    limits and references lighter, and the label leads each series name)."""
+
+    prefix: str = ""
+    color: tuple[int, int, int] | None = None
+    label: str | None = None
+
+
+@dataclass
+class Layout:
+    """What the runs of one recording share: panel ranges and legend corners over every
+    run, the corridor, the side view's geometry and pitch factor, the flight-path panel,
+    the config (for the wing's lift), the marked events and the time span."""
+
+    ranges: dict[str, tuple[float, float]] = field(default_factory=dict)
+    corners: dict[str, str] = field(default_factory=dict)
+    corridor: RV.CorridorView | None = None
+    geometry: AircraftGeometry = field(default_factory=default_geometry)
+    rate_hz: float = 10.0
+    pitch_scale: float = 1.0
+    flight: RV.FlightPathView | None = None
+    config: Any = None
+    events: list[RV.Event] = field(default_factory=list)
+    time_span_s: tuple[float, float] | None = None
+
+
+ALL_PANELS = (*RV.PANELS, *RV.ESTIMATE_PANELS, *RV.COMPARE_PANELS)
+
+
+def layout_for(
+    tables: Sequence[Mapping[str, np.ndarray]],
+    *,
+    corridor: RV.CorridorView | None = None,
+    geometry: AircraftGeometry | None = None,
+    rate_hz: float = 10.0,
+    config: Any = None,
+    events: Sequence[RV.Event] = (),
+) -> Layout:
+    """The :class:`Layout` of these runs (each a table of contract columns)."""
+    full = [derived(c) for c in tables]
+    layout = Layout(
+        corridor=corridor,
+        geometry=geometry or default_geometry(),
+        rate_hz=rate_hz,
+        pitch_scale=RV.pitch_exaggeration(full),
+        flight=RV.flight_path_view(full),
+        config=config,
+        events=list(events),
+    )
+    for panel in ALL_PANELS:
+        y = RV.panel_range(full, panel)
+        if y is not None and panel.key not in layout.ranges:
+            layout.ranges[panel.key] = y
+            layout.corners[panel.key] = RV.legend_corner(full, panel, y)
+    ends = [float(np.nanmax(np.asarray(c["time_s"], float))) for c in tables if len(c["time_s"])]
+    layout.time_span_s = (0.0, max(ends)) if ends else None
+    return layout
+
+
+def slug(label: str) -> str:
+    """An entity path part of a run label (``run 17`` -> ``run_17``)."""
+    return re.sub(r"[^0-9A-Za-z]+", "_", label).strip("_").lower() or "run"
+
+
+# --- the blueprints ----------------------------------------------------------------------------
+def _time_axis(layout: Layout) -> Any:
+    import rerun as rr
+    import rerun.blueprint as rrb
+
+    if layout.time_span_s is None:
+        return None
+    start, end = (rr.TimeRangeBoundary.absolute(seconds=v) for v in layout.time_span_s)
+    return rrb.TimeAxis(view_range=rr.TimeRange(start=start, end=end))
+
+
+def _series_view(panel: RV.Panel, paths: list[str], layout: Layout) -> Any:
+    import rerun.blueprint as rrb
+
+    axis = layout.ranges.get(panel.key)
+    return rrb.TimeSeriesView(
+        name=panel.title,
+        origin="/",
+        contents=paths,
+        axis_x=_time_axis(layout),
+        axis_y=rrb.ScalarAxis(range=axis, zoom_lock=False) if axis else None,
+        plot_legend=rrb.PlotLegend(
+            corner=layout.corners.get(panel.key, "RightTop"),  # type: ignore[arg-type]
+            visible=True,
+        ),
+    )
+
+
+def _panel_paths(panel: RV.Panel, prefix: str = "") -> list[str]:
+    paths = [prefix + p for p in (entity_path(n) for n in panel.columns) if p is not None]
+    if panel.key == "tilt" and not prefix:
+        paths.append("/control/**")
+    return paths
+
+
+def _marks(key: str, prefix: str, layout: Layout) -> list[str]:
+    marks = [f"{prefix}/mode_marks/{key}"]
+    return marks + ([f"{prefix}/events/{key}/**"] if layout.events else [])
+
+
+def _spatial_views(layout: Layout, styles: Sequence[RunStyle], side_prefix: str) -> list[Any]:
+    """Corridor, side view and flight path (every run's path and point in the first and
+    the last; the side view of the run at ``side_prefix``)."""
+    import rerun.blueprint as rrb
+
+    views: list[Any] = []
+    cor = layout.corridor
+    if cor is not None:
+        v_max, t_max = cor.speed_max_m_s, cor.tilt_max_deg
+        views.append(
+            rrb.Spatial2DView(
+                name=f"Corridor ({cor.direction}): airspeed [m/s] across, tilt [deg] up",
+                origin="/",
+                contents=["/corridor/**", *(f"{s.prefix}/corridor/**" for s in styles if s.prefix)],
+                visual_bounds=rrb.VisualBounds2D(
+                    x_range=[-12.0, v_max + 6.0], y_range=[-RV.TILT_SCALE * t_max - 12.0, 8.0]
+                ),
+            )
+        )
+    x_range, y_range = RV.side_view_bounds(layout.geometry)
+    views.append(
+        rrb.Spatial2DView(
+            name=RV.side_view_title(layout.pitch_scale),
+            origin=f"{side_prefix}/aircraft",
+            contents=[f"{side_prefix}/aircraft/**"],
+            visual_bounds=rrb.VisualBounds2D(x_range=x_range, y_range=y_range),
+        )
+    )
+    if layout.flight is not None:
+        views.append(
+            rrb.Spatial2DView(
+                name=layout.flight.title,
+                origin="/",
+                contents=["/flight_path/axes/**", *(f"{s.prefix}/flight_path/**" for s in styles)],
+                visual_bounds=rrb.VisualBounds2D(
+                    x_range=[-14.0, RV.FLIGHT_PATH_WIDTH + 6.0],
+                    y_range=[-RV.FLIGHT_PATH_HEIGHT - 4.0, 6.0],
+                ),
+            )
+        )
+    return views
+
+
+def _shares(layout: Layout) -> list[float]:
+    """Row shares of the right column: corridor, side view, flight path, log."""
+    return [
+        *([3.0] if layout.corridor is not None else []),
+        3.5,
+        *([2.5] if layout.flight is not None else []),
+        1.2,
+    ]
+
+
+def default_blueprint(columns: Sequence[str] = (), layout: Layout | None = None) -> Any:
+    """The layout of a recording of one run: time series on the left (:data:`RV.PANELS`,
+    each with its unit, a y range from the data, its legend in the emptiest corner, the
+    mode changes and any failure marked; the estimator panels for an estimator run), the
+    live corridor, the side view, the flight path and the mode log on the right.
+
+    Returns
+    -------
+    rerun.blueprint.Blueprint
+    """
+    import rerun.blueprint as rrb
+
+    layout = layout or Layout()
+    panels = list(RV.PANELS)
+    if any(c.startswith("est_") for c in columns):
+        panels += RV.ESTIMATE_PANELS
+    series = [_series_view(p, _panel_paths(p) + _marks(p.key, "", layout), layout) for p in panels]
+    if any(c.startswith("gust_") for c in columns):
+        series.append(rrb.TimeSeriesView(name="Gust [m/s]", origin="/gust"))
+    side = _spatial_views(layout, [RunStyle()], "")
+    side.append(rrb.TextLogView(name="Mode and events", origin="/mode"))
+    shares = _shares(layout)
+    return rrb.Blueprint(
+        rrb.Horizontal(
+            rrb.Vertical(*series), rrb.Vertical(*side, row_shares=shares), column_shares=[3, 2]
+        ),
+        collapse_panels=True,
+    )
+
+
+def comparison_blueprint(
+    styles: Sequence[RunStyle], layout: Layout, columns: Sequence[str], side: int = 0
+) -> Any:
+    """The layout of a recording of several runs (a campaign's worst runs against its
+    median run, a sweep's rates): one panel per quantity (:data:`RV.COMPARE_PANELS`)
+    overlaying every run in its colour, the mode changes of the first run marked; the
+    corridor and flight path with every run's path; the side view and mode log of run
+    ``side``."""
+    import rerun.blueprint as rrb
+
+    gust = any(c.startswith("gust_") for c in columns)
+    series = [
+        _series_view(
+            p,
+            [path for s in styles for path in _panel_paths(p, s.prefix)]
+            + _marks(p.key, styles[0].prefix, layout),
+            layout,
+        )
+        for p in RV.COMPARE_PANELS
+        if gust or p.key != "gust"
+    ]
+    right = _spatial_views(layout, styles, styles[side].prefix)
+    right.append(
+        rrb.TextLogView(name=f"Mode: {styles[side].label}", origin=f"{styles[side].prefix}/mode")
+    )
+    shares = _shares(layout)
+    return rrb.Blueprint(
+        rrb.Horizontal(
+            rrb.Vertical(*series), rrb.Vertical(*right, row_shares=shares), column_shares=[3, 2]
+        ),
+        collapse_panels=True,
+    )
+
+
+# --- the entities ------------------------------------------------------------------------------
+def decimation_indices(time_s: np.ndarray, rate_hz: float) -> np.ndarray:
+    """Indices of samples on a ``rate_hz`` grid, always including the last sample."""
+    n = time_s.shape[0]
+    if n == 0:
+        return np.zeros(0, dtype=np.int64)
+    if n > 1:
+        dt_s = float(np.median(np.diff(time_s)))
+        step = max(1, round(1.0 / (rate_hz * dt_s))) if dt_s > 0 else 1
+    else:
+        step = 1
+    idx = np.arange(0, n, step, dtype=np.int64)
+    if idx[-1] != n - 1:
+        idx = np.append(idx, n - 1)
+    return idx
+
+
+def log_shared(rec: Any, layout: Layout) -> None:
+    """What every run of a recording shares, logged once: the corridor's static lines and
+    axes, the flight-path panel's axes."""
+    import rerun as rr
+
+    cor = layout.corridor
+    if cor is not None:
+        for name, line in cor.lines.items():
+            rec.log(
+                f"/corridor/{name}",
+                rr.LineStrips2D(
+                    RV.strips(line),
+                    colors=[RV.LINE_COLORS[name]],
+                    radii=[-2.5 if name == "schedule" else -1.5],
+                    labels=[RV.LINE_LABELS[name]],
+                    show_labels=False,
+                ),
+                static=True,
+            )
+        _log_axes(rec, "/corridor/axes", *RV.axes(cor))
+    if layout.flight is not None:
+        _log_axes(rec, "/flight_path/axes", *RV.flight_path_axes(layout.flight))
+
+
+def _log_axes(rec: Any, path: str, lines: list[np.ndarray], ticks: np.ndarray, labels: list[str]):
+    import rerun as rr
+
+    rec.log(path, rr.LineStrips2D(lines, colors=[(0, 0, 0)], radii=[-1.0]), static=True)
+    rec.log(
+        f"{path}/ticks",
+        rr.Points2D(ticks, labels=labels, show_labels=True, colors=[(0, 0, 0)], radii=[-3.0]),
+        static=True,
+    )
+
+
+def _series_style(name: str, style: RunStyle) -> dict[str, Any]:
+    """Name, colour and width of one series of a run."""
+    faint = name.endswith(("_max_n", "_ref_m", "_ref_deg", "_ref_m_s", "_sigma"))
+    if style.color is None:
+        color = _SERIES_COLORS.get(name, (127, 127, 127))
+        if name.endswith("_sigma"):
+            color = RV.lighter(_SERIES_COLORS.get(name.rsplit("_", 2)[0], (127, 127, 127)))
+    else:
+        color = RV.lighter(style.color) if faint else style.color
+    label = series_label(name)
+    out: dict[str, Any] = {
+        "names": f"{style.label}: {label}" if style.label else label,
+        "colors": [color],
+    }
+    if faint:
+        out["widths"] = 1.0
+    return out
+
+
+def log_one_run(
+    rec: Any, cols: Mapping[str, np.ndarray], layout: Layout, style: RunStyle | None = None
+) -> None:
+    """Send one run's columns (with its deviation and estimate-error series), its mode
+    changes and events, its side view, flight path and corridor point to an open stream."""
+    import rerun as rr
+
+    style = style or RunStyle()
+    cols = derived(cols)
+    t = np.asarray(cols["time_s"], dtype=np.float64)
+    time_col = rr.TimeColumn("sim_time", duration=t)
+    for name, values in cols.items():
+        path = entity_path(name)
+        arr = np.asarray(values)
+        if path is None or arr.dtype.kind not in "fiub":
+            continue
+        path = style.prefix + path
+        rec.send_columns(
+            path, indexes=[time_col], columns=rr.Scalars.columns(scalars=arr.astype(np.float64))
+        )
+        rec.log(path, rr.SeriesLines(**_series_style(name, style)), static=True)
+
+    if "mode" in cols:
+        modes = np.asarray(cols["mode"]).astype(str)
+        _log_modes(rec, t, modes, style.prefix)
+        times, names = RV.mode_change_times(t, modes)
+        marks = "mode change (" + ", ".join(names) + ")"
+        where = style.prefix + "/mode_marks/{key}"
+        _log_marks(rec, where, times, layout, 0.04)
+        _style_marks(rec, where, marks, (90, 90, 90), "down", layout)
+    _log_events(rec, layout, style.prefix)
+    if all(k in cols for k in ("x_m", "altitude_m", "pitch_deg", "tilt_deg")):
+        idx = decimation_indices(t, layout.rate_hz)
+        _log_side_view(rec, t, cols, idx, layout, style.prefix)
+        _log_flight_path(rec, t, cols, idx, layout, style)
+    if layout.corridor is not None and "airspeed_m_s" in cols and "tilt_deg" in cols:
+        _log_corridor_run(rec, t, cols, layout, style)
+
+
+def _log_marks(rec: Any, where: str, times: np.ndarray, layout: Layout, height: float) -> None:
+    """Markers at ``times`` at ``height`` (fraction) of every panel's range (its time axis),
+    at ``where.format(key=<panel key>)``."""
+    import rerun as rr
+
+    if times.size == 0:
+        return
+    for key, (lo, hi) in layout.ranges.items():
+        rec.send_columns(
+            where.format(key=key),
+            indexes=[rr.TimeColumn("sim_time", duration=times)],
+            columns=rr.Scalars.columns(scalars=np.full(times.shape, lo + height * (hi - lo))),
+        )
+
+
+def _style_marks(
+    rec: Any, where: str, name: str, color: tuple[int, int, int], marker: str, layout: Layout
+) -> None:
+    import rerun as rr
+
+    for key in layout.ranges:
+        rec.log(
+            where.format(key=key),
+            rr.SeriesPoints(
+                names=name,
+                colors=[color],
+                markers=[marker],  # type: ignore[list-item]
+                marker_sizes=[6.0],
+            ),
+            static=True,
+        )
+
+
+def _log_events(rec: Any, layout: Layout, prefix: str) -> None:
+    """Each failure and its detection: a marker near the top of every panel (one entity
+    per kind), a line of the mode log."""
+    import rerun as rr
+
+    for kind, (color, marker) in RV.EVENT_STYLE.items():
+        events = [e for e in layout.events if e.kind == kind]
+        if not events:
+            continue
+        times = np.array([e.time_s for e in events])
+        where = prefix + "/events/{key}/" + kind
+        _log_marks(rec, where, times, layout, 0.94)
+        _style_marks(rec, where, "; ".join(e.text for e in events), color, marker, layout)
+    if layout.events:
+        rec.send_columns(
+            f"{prefix}/mode",
+            indexes=[rr.TimeColumn("sim_time", duration=[e.time_s for e in layout.events])],
+            columns=rr.TextLog.columns(
+                text=[e.text for e in layout.events], level=["WARN"] * len(layout.events)
+            ),
+        )
+
+
+def _log_modes(rec: Any, t: np.ndarray, modes: np.ndarray, prefix: str) -> None:
+    """The mode changes as a text log, and the mode code as a scalar series."""
+    import rerun as rr
+
+    change = np.flatnonzero(np.r_[True, modes[1:] != modes[:-1]])
+    rec.send_columns(
+        f"{prefix}/mode",
+        indexes=[rr.TimeColumn("sim_time", duration=t[change])],
+        columns=rr.TextLog.columns(
+            text=[f"mode: {m}" for m in modes[change]], level=["INFO"] * change.shape[0]
+        ),
+    )
+    codes = np.array([MODE_CODES.get(m, -1) for m in modes], dtype=np.float64)
+    rec.send_columns(
+        f"{prefix}/mode/code",
+        indexes=[rr.TimeColumn("sim_time", duration=t)],
+        columns=rr.Scalars.columns(scalars=codes),
+    )
+    rec.log(
+        f"{prefix}/mode/code",
+        rr.SeriesLines(names="mode (0 heli, 1 transition, 2 aeroplane)", colors=[(90, 90, 90)]),
+        static=True,
+    )
+
+
+_PART_COLORS = {
+    "fuselage": (40, 40, 40),
+    "wing": (40, 40, 40),
+    "tail": (40, 40, 40),
+    "nacelle_wing": (31, 119, 180),
+    "nacelle_tail": (214, 39, 40),
+}
+_ARROW_COLORS = ((31, 119, 180), (214, 39, 40), (44, 160, 44))
+
+
+def _log_side_view(
+    rec: Any,
+    t: np.ndarray,
+    cols: Mapping[str, np.ndarray],
+    idx: np.ndarray,
+    layout: Layout,
+    prefix: str,
+) -> None:
+    """The moving aircraft at samples ``idx``: its outline at the drawn pitch and the
+    nacelles at the tilt, the thrust arrows to their limits, the lift arrow."""
+    import rerun as rr
+
+    x_m = np.asarray(cols["x_m"], dtype=np.float64)
+    z_m = -np.asarray(cols["altitude_m"], dtype=np.float64)
+    view = side_view_at(cols, idx, layout.geometry, layout.pitch_scale)
+    frames = [rr.TimeColumn("sim_time", duration=t[idx])]
+    n = idx.shape[0]
+    root = f"{prefix}/aircraft"
+    translation = np.stack([x_m[idx], z_m[idx], np.zeros(n)], axis=-1)
+    rec.send_columns(
+        root, indexes=frames, columns=rr.Transform3D.columns(translation=np.nan_to_num(translation))
+    )
+    for name, outlines in view.strips.items():
+        per_frame = [o for i in range(n) for o in (outline[i] for outline in outlines)]
+        rec.send_columns(
+            f"{root}/{name}",
+            indexes=frames,
+            columns=rr.LineStrips2D.columns(strips=per_frame).partition([len(outlines)] * n),
+        )
+        rec.log(
+            f"{root}/{name}",
+            rr.LineStrips2D.from_fields(colors=[_PART_COLORS[name]], radii=[-1.5]),
+            static=True,
+        )
+    lift = wing_lift_n(layout.config, cols, idx)
+    arrows = force_arrows(cols, idx, layout.geometry, lift, layout.pitch_scale)
+    rec.send_columns(
+        f"{root}/thrust_limit",
+        indexes=frames,
+        columns=rr.Arrows2D.columns(
+            vectors=arrows.limit_vectors_m.reshape(-1, 2),
+            origins=arrows.origins_m[:, :2].reshape(-1, 2),
+        ).partition([2] * n),
+    )
+    rec.log(
+        f"{root}/thrust_limit",
+        rr.Arrows2D.from_fields(
+            colors=[RV.lighter(c, 0.7) for c in _ARROW_COLORS[:2]], radii=[0.2]
+        ),
+        static=True,
+    )
+    k = 3 if lift is not None else 2
+    scale = ("limit", "limit", "W")
+    labels = [
+        f"{FORCE_NAMES[j]} {arrows.fractions[i, j]:.2f} {scale[j]}"
+        for i in range(n)
+        for j in range(k)
+    ]
+    rec.send_columns(
+        f"{root}/thrust",
+        indexes=frames,
+        columns=rr.Arrows2D.columns(
+            vectors=arrows.vectors_m[:, :k].reshape(-1, 2),
+            origins=arrows.origins_m[:, :k].reshape(-1, 2),
+            labels=labels,
+        ).partition([k] * n),
+    )
+    rec.log(
+        f"{root}/thrust",
+        rr.Arrows2D.from_fields(colors=list(_ARROW_COLORS[:k]), radii=[0.14]),
+        static=True,
+    )
+
+
+def _log_flight_path(
+    rec: Any,
+    t: np.ndarray,
+    cols: Mapping[str, np.ndarray],
+    idx: np.ndarray,
+    layout: Layout,
+    style: RunStyle,
+) -> None:
+    """Altitude deviation against distance (static) and the aircraft's point on it."""
+    import rerun as rr
+
+    view = layout.flight
+    if view is None or view.deviation not in cols:
+        return
+    pts = view.to_screen(np.asarray(cols["x_m"], float), np.asarray(cols[view.deviation], float))
+    color = style.color or (31, 119, 180)
+    rec.log(
+        f"{style.prefix}/flight_path/path",
+        rr.LineStrips2D(RV.finite_runs(pts), colors=[color], radii=[-1.5]),
+        static=True,
+    )
+    rec.send_columns(
+        f"{style.prefix}/flight_path/aircraft",
+        indexes=[rr.TimeColumn("sim_time", duration=t[idx])],
+        columns=rr.Points2D.columns(positions=np.nan_to_num(pts[idx])),
+    )
+    rec.log(
+        f"{style.prefix}/flight_path/aircraft",
+        rr.Points2D.from_fields(colors=[style.color or (214, 39, 40)], radii=[-6.0]),
+        static=True,
+    )
+
+
+def _log_corridor_run(
+    rec: Any, t: np.ndarray, cols: Mapping[str, np.ndarray], layout: Layout, style: RunStyle
+) -> None:
+    """The run's flown (airspeed, tilt) path (static) and its point moving on the corridor
+    (decimated to the layout's rate)."""
+    import rerun as rr
+
+    speed = np.asarray(cols["airspeed_m_s"], float)
+    tilt = np.asarray(cols["tilt_deg"], float)
+    flown = np.stack([speed, tilt], -1)
+    label = style.label or "flown"
+    rec.log(
+        f"{style.prefix}/corridor/flown",
+        rr.LineStrips2D(
+            RV.strips(flown), colors=[style.color or (60, 60, 60)], radii=[-1.0], labels=[label]
+        ),
+        static=True,
+    )
+    idx = decimation_indices(t, layout.rate_hz)
+    rec.send_columns(
+        f"{style.prefix}/corridor/aircraft",
+        indexes=[rr.TimeColumn("sim_time", duration=t[idx])],
+        columns=rr.Points2D.columns(positions=np.nan_to_num(RV.to_screen(speed[idx], tilt[idx]))),
+    )
+    rec.log(
+        f"{style.prefix}/corridor/aircraft",
+        rr.Points2D.from_fields(
+            colors=[style.color or (214, 39, 40)], radii=[-7.0], labels=[style.label or "aircraft"]
+        ),
+        static=True,
+    )
