@@ -234,7 +234,7 @@ def _rows(path: Path, entity: str) -> int:
     )
 
 
-def test_campaign_rerun_save_writes_one_recording_per_run(tmp_path: Path):
+def test_campaign_rerun_save_writes_one_recording_of_its_runs(tmp_path: Path):
     out = tmp_path / "camp"
     res = invoke(
         "--turbulence",
@@ -250,12 +250,12 @@ def test_campaign_rerun_save_writes_one_recording_per_run(tmp_path: Path):
         "scenario.duration_s=10",
     )
     assert res.exit_code == 0, res.stderr
-    files = sorted((out / "rerun").glob("run-*.rrd"))
-    assert [f.name for f in files] == ["run-00000.rrd", "run-00001.rrd", "run-00002.rrd"]
-    assert _rows(files[0], "/state/altitude_m") == 1001  # 10 s at 100 Hz, one row per sample
+    assert not (out / "rerun").exists()  # one recording, the runs under /runs/<label>/
+    # 3 runs: the median run and the two others, the worst; 10 s at 100 Hz, a row a sample
+    assert sum(_rows(out / "run.rrd", f"/runs/run_{i}/state/altitude_m") for i in range(3)) == 3003
 
 
-def test_sweep_rerun_save_writes_one_recording_per_rate(tmp_path: Path):
+def test_sweep_rerun_save_writes_one_recording_of_its_rates(tmp_path: Path):
     out = tmp_path / "sw"
     res = runner.invoke(
         app,
@@ -277,7 +277,7 @@ def test_sweep_rerun_save_writes_one_recording_per_rate(tmp_path: Path):
     )
     # 10 s is too short to convert: done, the sweep's verdict is "no rate within limits"
     assert res.exit_code == 1, res.stderr
-    assert sorted(f.name for f in (out / "rerun").glob("*.rrd")) == ["rate-000.rrd", "rate-001.rrd"]
+    assert not (out / "rerun").exists() and (out / "run.rrd").is_file()
 
 
 def test_report_of_campaign_sweep_and_corridor_inlines_their_figures(tmp_path: Path):

@@ -125,8 +125,8 @@ GustRerunOpt = Annotated[
     RerunMode | None,
     typer.Option(
         "--rerun",
-        help="Stream to the rerun viewer: spawn, save (run.rrd; a campaign "
-        "writes one recording per run under rerun/), connect, serve.",
+        help="Stream to the rerun viewer: spawn, save (run.rrd; a campaign's "
+        "holds its 5 worst runs and its median run side by side), connect, serve.",
     ),
 ]
 
@@ -572,11 +572,10 @@ class _CampaignRun:
                     png, svg = more.file("campaign.png"), more.file("campaign.svg")
                     plot_campaign(rows, summary, title, png, svg)
                 if sink is not None and sink[0] == "save":  # recordings: files of the run
-                    _campaign_to_rerun(
-                        self.spec, sink, more.file("rerun"), chunk_size, self.cfg, self.out.quiet
-                    )
+                    path = more.file("run.rrd")
+                    _campaign_to_rerun(self.spec, sink, path, rows, summary, self.cfg)
         if sink is not None and sink[0] != "save":  # a viewer gets them after publishing
-            _campaign_to_rerun(self.spec, sink, None, chunk_size, self.cfg, self.out.quiet)
+            _campaign_to_rerun(self.spec, sink, None, rows, summary, self.cfg)
         if summary["complete"]:
             common.finish(rd.path, self.out.report, self.out.quiet and not self.out.json)
         return rd.path
@@ -870,32 +869,17 @@ def _max_gust(cfg: Any, scn: Any, dist: Any, ident: dict[str, Any], o: _Output) 
 def _campaign_to_rerun(
     spec: Any,
     sink: tuple[str, str | None],
-    folder: Path | None,
-    chunk_size: int,
+    path: Path | None,
+    rows: list[dict[str, Any]],
+    summary: dict[str, Any],
     cfg: Any,
-    quiet: bool,
 ) -> None:
-    """Every run of the campaign as its own recording (re-flown chunk by chunk, the same
-    runs: they are deterministic), so a user can scrub through them in the viewer; saved
-    into ``folder`` (``--rerun save``). The first recording a viewer does not take ends
-    the streaming (one warning line)."""
-    from tiltcli.sim import campaign as C
+    """The campaign's median and worst runs in one recording (re-flown: they are
+    deterministic), saved as ``path`` (``--rerun save``) or streamed to a viewer; a
+    viewer that is not there is one warning line."""
+    from tiltcli.outputs import rerun_runs, rerun_sink
 
-    if folder is not None:
-        folder.mkdir(parents=True, exist_ok=True)
-    where = folder if folder is not None else Path(".")  # written by save only
-    with common.progress(spec.total_runs, quiet) as advance:
-        for chunk in C.chunks(spec.total_runs, chunk_size):
-            result, _, _ = C.fly_indices(spec, chunk)
-            for k, i in enumerate(chunk):
-                ok = common.stream_to_rerun(
-                    [result.table(k)],
-                    [f"run {i}"],
-                    sink[0],
-                    sink[1],
-                    where / f"run-{i:05d}.rrd",
-                    cfg,
-                )
-                if not ok:
-                    return
-            advance(len(chunk))
+    try:
+        rerun_runs.log_campaign(spec, rows, summary, cfg, mode=sink[0], url=sink[1], save_path=path)
+    except rerun_sink.RerunUnavailable as exc:
+        typer.echo(f"warning: {exc}; the run directory is complete without it", err=True)

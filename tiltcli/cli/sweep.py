@@ -21,8 +21,8 @@ SweepRerunOpt = Annotated[
     str | None,
     typer.Option(
         "--rerun",
-        help="Stream each rate's run to the rerun viewer as its own recording: "
-        "spawn, save (rerun/rate-*.rrd), connect, serve.",
+        help="Stream the rates' runs to the rerun viewer side by side in one recording: "
+        "spawn, save (run.rrd), connect, serve.",
     ),
 ]
 
@@ -85,7 +85,7 @@ def tilt_rate(
         title = f"{cfg.aircraft.name}: tilt-rate study"
         plot_tilt_rate_sweep(result.rows, title, rd.file("sweep.png"), rd.file("sweep.svg"))
         if rerun == "save" and result.result is not None:
-            _rates_to_rerun(result, rerun, rerun_url, rd.file("rerun"), cfg)
+            _rates_to_rerun(result, rerun, rerun_url, rd.file("run.rrd"), cfg)
     if rerun not in (None, "save") and result.result is not None:  # after publishing
         _rates_to_rerun(result, rerun, rerun_url, None, cfg)
     as_json = format is common.TableFormat.json
@@ -105,16 +105,15 @@ def tilt_rate(
         raise typer.Exit(1)
 
 
-def _rates_to_rerun(result: Any, mode: str, url: str | None, folder: Path | None, cfg: Any) -> None:
-    """One recording per rate under ``folder`` (``save``) or streamed to a viewer, until
-    a sink fails."""
-    if folder is not None:
-        folder.mkdir()
-    for k, rate in enumerate(result.rates_deg_s):
-        label = f"tilt rate {rate:.3g} deg/s"
-        target = (folder or Path(".")) / f"rate-{k:03d}.rrd"  # written by save only
-        if not common.stream_to_rerun([result.result.table(k)], [label], mode, url, target, cfg):
-            break
+def _rates_to_rerun(result: Any, mode: str, url: str | None, path: Path | None, cfg: Any) -> None:
+    """The rates' runs in one recording, saved as ``path`` (``save``) or streamed; a viewer
+    that is not there is one warning line."""
+    from tiltcli.outputs import rerun_runs, rerun_sink
+
+    try:
+        rerun_runs.log_sweep(result, cfg, mode=mode, url=url, save_path=path)
+    except rerun_sink.RerunUnavailable as exc:
+        typer.echo(f"warning: {exc}; the run directory is complete without it", err=True)
 
 
 def _print_table(result: Any, aircraft: str, path: Path) -> None:

@@ -205,8 +205,10 @@ def layout_for(
 
 
 def slug(label: str) -> str:
-    """An entity path part of a run label (``run 17`` -> ``run_17``)."""
-    return re.sub(r"[^0-9A-Za-z]+", "_", label).strip("_").lower() or "run"
+    """An entity path part of a run label, its role in parentheses left out
+    (``run 17 (worst 1)`` -> ``run_17``, ``tilt rate 7.5 deg/s`` -> ``tilt_rate_7_5_deg_s``)."""
+    name = re.sub(r"\s*\([^)]*\)\s*$", "", label)
+    return re.sub(r"[^0-9A-Za-z]+", "_", name).strip("_").lower() or "run"
 
 
 # --- the blueprints ----------------------------------------------------------------------------

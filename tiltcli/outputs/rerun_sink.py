@@ -69,6 +69,8 @@ APPLICATION_ID = "tiltcli"
 
 _PROBE_TIMEOUT_S = 1.0
 
+_log_one_run = RE.log_one_run  # what each run's entities go out through (tests patch it)
+
 
 class RerunUnavailable(RuntimeError):  # noqa: N818 - the name callers catch
     """The rerun sink asked for cannot be reached (no display, nobody listening, ...).
@@ -624,7 +626,7 @@ def _send_runs(
                 rec_name = name if together else (f"{name}: {label}" if name else label)
                 rec.send_recording_name(rec_name or label)
                 RE.log_shared(rec, layout)
-            RE.log_one_run(rec, cols, layout, style)
+            _log_one_run(rec, cols, layout, style)
         for rec in streams:  # one time budget for every stream, not one each
             if failures:
                 break
