@@ -169,6 +169,7 @@ class Layout:
     config: Any = None
     events: list[RV.Event] = field(default_factory=list)
     time_span_s: tuple[float, float] | None = None
+    key: str | None = None  # markdown colour key of a comparison recording (``/key``)
 
 
 ALL_PANELS = (*RV.PANELS, *RV.ESTIMATE_PANELS, *RV.COMPARE_PANELS)
@@ -222,7 +223,7 @@ def _time_axis(layout: Layout) -> Any:
     return rrb.TimeAxis(view_range=rr.TimeRange(start=start, end=end))
 
 
-def _series_view(panel: RV.Panel, paths: list[str], layout: Layout) -> Any:
+def _series_view(panel: RV.Panel, paths: list[str], layout: Layout, legend: bool = True) -> Any:
     import rerun.blueprint as rrb
 
     axis = layout.ranges.get(panel.key)
@@ -234,7 +235,7 @@ def _series_view(panel: RV.Panel, paths: list[str], layout: Layout) -> Any:
         axis_y=rrb.ScalarAxis(range=axis, zoom_lock=False) if axis else None,
         plot_legend=rrb.PlotLegend(
             corner=layout.corners.get(panel.key, "RightTop"),  # type: ignore[arg-type]
-            visible=True,
+            visible=legend,
         ),
     )
 
@@ -339,9 +340,10 @@ def comparison_blueprint(
 ) -> Any:
     """The layout of a recording of several runs (a campaign's worst runs against its
     median run, a sweep's rates): one panel per quantity (:data:`RV.COMPARE_PANELS`)
-    overlaying every run in its colour, the mode changes of the first run marked; the
-    corridor and flight path with every run's path; the side view and mode log of run
-    ``side``."""
+    overlaying every run in its colour (no legends, which would cover the data: the key
+    of the colours is a text panel, ``/key``, and hovering names a curve), the mode
+    changes of the first run marked; the corridor and flight path with every run's path;
+    the side view and mode log of run ``side``."""
     import rerun.blueprint as rrb
 
     gust = any(c.startswith("gust_") for c in columns)
@@ -351,21 +353,47 @@ def comparison_blueprint(
             [path for s in styles for path in _panel_paths(p, s.prefix)]
             + _marks(p.key, styles[0].prefix, layout),
             layout,
+            legend=False,
         )
         for p in RV.COMPARE_PANELS
         if gust or p.key != "gust"
     ]
     right = _spatial_views(layout, styles, styles[side].prefix)
+    right.append(rrb.TextDocumentView(name="Runs (colour key)", origin="/key"))
     right.append(
         rrb.TextLogView(name=f"Mode: {styles[side].label}", origin=f"{styles[side].prefix}/mode")
     )
     shares = _shares(layout)
+    shares.insert(-1, 1.6)
     return rrb.Blueprint(
         rrb.Horizontal(
             rrb.Vertical(*series), rrb.Vertical(*right, row_shares=shares), column_shares=[3, 2]
         ),
         collapse_panels=True,
     )
+
+
+COLOR_NAMES: dict[tuple[int, int, int], str] = {
+    REFERENCE_COLOR: "black",
+    **dict(
+        zip(
+            RUN_COLORS,
+            ("red", "orange", "purple", "brown", "pink", "olive", "cyan", "blue", "green", "grey"),
+            strict=True,
+        )
+    ),
+}
+
+
+def color_key(styles: Sequence[RunStyle], note: str = "") -> str:
+    """The markdown colour key of a comparison recording: one line per run (its colour's
+    name, or its RGB), then ``note``."""
+    lines = []
+    for s in styles:
+        color = s.color or REFERENCE_COLOR
+        name = COLOR_NAMES.get(color, "rgb({}, {}, {})".format(*color))
+        lines.append(f"- **{name}**: {s.label} (`{s.prefix}`)")
+    return "\n".join(lines) + (f"\n\n{note}" if note else "")
 
 
 # --- the entities ------------------------------------------------------------------------------
@@ -386,10 +414,12 @@ def decimation_indices(time_s: np.ndarray, rate_hz: float) -> np.ndarray:
 
 
 def log_shared(rec: Any, layout: Layout) -> None:
-    """What every run of a recording shares, logged once: the corridor's static lines and
-    axes, the flight-path panel's axes."""
+    """What every run of a recording shares, logged once: the colour key of a comparison,
+    the corridor's static lines and axes, the flight-path panel's axes."""
     import rerun as rr
 
+    if layout.key is not None:
+        rec.log("/key", rr.TextDocument(layout.key, media_type="text/markdown"), static=True)
     cor = layout.corridor
     if cor is not None:
         for name, line in cor.lines.items():

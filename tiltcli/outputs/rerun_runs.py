@@ -84,6 +84,11 @@ def log_campaign(
         f"{config.aircraft.name}: gust campaign, worst runs against the median run",
         colors,
         side=1 if len(chosen) > 1 else 0,
+        note=(
+            f"{len(chosen) - 1} worst of {len(rows)} runs (by peak altitude deviation, as "
+            "`summary.json` `worst_runs`) and the median run; re-fly one with "
+            "`tiltcli gust ... --run-index K`."
+        ),
         mode=mode,
         url=url,
         save_path=save_path,
@@ -144,6 +149,10 @@ def log_sweep(
         f"{config.aircraft.name}: tilt-rate study",
         colors,
         side=side,
+        note=(
+            f"{len(idx)} of {len(rates)} rates, blue (slowest) to red (fastest); the side "
+            f"view flies {sweep_label(rates[idx[side]])}."
+        ),
         mode=mode,
         url=url,
         save_path=save_path,
@@ -157,6 +166,7 @@ def _log(
     title: str,
     colors: list[tuple[int, int, int]],
     side: int,
+    note: str,
     *,
     mode: str,
     url: str | None,
@@ -175,6 +185,7 @@ def _log(
         title=title,
         colors=colors,
         side=side,
+        note=note,
         geometry=geometry_for_run(config.model_dump(mode="json"), tables[0]),
         corridor=corridor_for_run(config, tables[0]),
         config=config,

@@ -447,6 +447,7 @@ def log_comparison(
     title: str | None = None,
     colors: Sequence[tuple[int, int, int]] | None = None,
     side: int = 0,
+    note: str = "",
     **options: Any,
 ) -> RerunResult:
     """Log several runs into ONE recording, each under ``/runs/<slug of its label>/``,
@@ -462,6 +463,8 @@ def log_comparison(
         One colour per run; default :data:`tiltcli.outputs.rerun_entities.RUN_COLORS`.
     side
         The run whose side view and mode log the blueprint shows.
+    note
+        Markdown after the colour key (``/key``): how the runs were chosen.
     **options
         ``url``, ``run_dir``, ``geometry``, ``aircraft_rate_hz``, ``flush_timeout_s``,
         ``serve_block`` (default True), ``corridor``, ``config``, ``events``: as for
@@ -492,6 +495,7 @@ def log_comparison(
     names = list(dict.fromkeys(c for table in tables for c in table))
     blueprint = RE.comparison_blueprint(styles, layout, RE.panel_columns(runs, names), side)
     sent = [(label, cols, style) for (label, cols), style in zip(runs, styles, strict=True)]
+    layout.key = RE.color_key(styles, note)
     return _log_runs(
         sent,
         layout,
