@@ -264,3 +264,23 @@ def test_estimate_error_panels_and_the_band_when_sigma_is_recorded(tmp_path: Pat
     chunks = _chunks(path)
     assert _temporal_rows(chunks["/estimate_error/altitude_m"]) == cols["time_s"].shape[0]
     assert _temporal_rows(chunks["/estimate_error/altitude_m_plus_sigma"]) > 0
+
+
+def test_tiltcli_fault_rerun_save_marks_the_failure(tmp_path: Path) -> None:
+    from typer.testing import CliRunner
+
+    from tiltcli.cli.main import app
+
+    runner = CliRunner()
+    out = tmp_path / "fault"
+    args = ["fault", "--unit", "wing-engine", "--at", "4", "--delay", "0.5", "--out", str(out)]
+    args += ["--set", "scenario.duration_s=20", "--quiet"]
+    res = runner.invoke(app, [*args, "--rerun", "save"], prog_name="tiltcli")
+    assert res.exit_code in (0, 1), res.output
+    chunks = _chunks(out / "run.rrd")
+    failure = [c for c in chunks["/events/altitude/failure"] if not c.is_static]
+    detection = [c for c in chunks["/events/altitude/detection"] if not c.is_static]
+    assert _column(failure, "sim_time")[0].total_seconds() == pytest.approx(4.0)
+    assert _column(detection, "sim_time")[0].total_seconds() == pytest.approx(4.5)
+    refused = runner.invoke(app, ["fault", "--map", "--rerun", "save"], prog_name="tiltcli")
+    assert refused.exit_code == 2 and "leave out --map" in refused.output

@@ -103,6 +103,16 @@ WorkersOpt = Annotated[
 ]
 
 
+FaultRerunOpt = Annotated[
+    common.RerunMode | None,
+    typer.Option(
+        "--rerun",
+        help="A single failure's run to the rerun viewer, the failure and its detection "
+        "marked: spawn, save (run.rrd), connect, serve.",
+    ),
+]
+
+
 @common.run_command
 @common.library_checked("at", "delay", "decay", "every", "after", "duration", "runs", "seed")
 def fault(
@@ -130,6 +140,7 @@ def fault(
     quiet: QuietOpt = False,
     report: ReportOpt = False,
     format: common.TableFormatOpt = common.TableFormat.table,
+    rerun: FaultRerunOpt = None,
 ) -> None:
     """One failure in the conversion (--unit wing-engine --at 6.0), or --map: every unit x
     failure time x reaction, flown as one batch, with the conversion decision point (the
@@ -167,6 +178,8 @@ def fault(
             raise UsageError("--turbulence needs --map (the probability of each outcome per cell)")
         if turbulence not in (None, "light", "moderate", "severe"):
             raise UsageError(f"--turbulence must be light, moderate or severe (got {turbulence!r})")
+        if map_ and rerun is not None:
+            raise UsageError("--rerun shows a single failure's run: leave out --map")
         if map_:
             names = _units(units, unit)
             turb = (turbulence, runs, seed) if turbulence is not None else None
@@ -175,7 +188,7 @@ def fault(
         case = _single_case(cfg, scn, template, unit, at, policy, decision_speed)
     except F.FaultError as exc:
         raise UsageError(str(exc)) from None
-    _single(cfg, scn, case, run, quiet, report, as_json)
+    _single(cfg, scn, case, run, quiet, report, as_json, rerun.value if rerun else None)
 
 
 def _threads(workers: int | None) -> None:
@@ -239,7 +252,14 @@ def _single_case(
 
 
 def _single(
-    cfg: Any, scn: Any, case: Any, run: RunOptions, quiet: bool, report: bool, as_json: bool
+    cfg: Any,
+    scn: Any,
+    case: Any,
+    run: RunOptions,
+    quiet: bool,
+    report: bool,
+    as_json: bool,
+    rerun: str | None = None,
 ) -> None:
     from tiltcli.config import to_toml
     from tiltcli.outputs.formats import timeseries_csv
@@ -256,6 +276,9 @@ def _single(
         common.write_identity(rd, ident, to_toml(cfg, scn))
         rd.write_text("timeseries.csv", timeseries_csv([table]))
         rd.write_json("metrics.json", _jsonable(row))
+    if rerun is not None:  # the failure and its detection marked on the time axes
+        faults = [case.fault]
+        common.stream_to_rerun([table], [case.label], rerun, None, rd.path / "run.rrd", cfg, faults)
     common.finish(rd.path, report, quiet and not as_json)
     if as_json:
         common.print_json({"run_directory": str(rd.path), "metrics": _jsonable(row)})

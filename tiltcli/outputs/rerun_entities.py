@@ -172,7 +172,8 @@ class Layout:
     key: str | None = None  # markdown colour key of a comparison recording (``/key``)
 
 
-ALL_PANELS = (*RV.PANELS, *RV.ESTIMATE_PANELS, *RV.COMPARE_PANELS)
+SINGLE_PANELS = (*RV.PANELS, *RV.ESTIMATE_PANELS)
+"""The time-series panels a recording of one run may show (:func:`default_blueprint`)."""
 
 
 def layout_for(
@@ -183,8 +184,11 @@ def layout_for(
     rate_hz: float = 10.0,
     config: Any = None,
     events: Sequence[RV.Event] = (),
+    panels: Sequence[RV.Panel] = SINGLE_PANELS,
 ) -> Layout:
-    """The :class:`Layout` of these runs (each a table of contract columns)."""
+    """The :class:`Layout` of these runs (each a table of contract columns), with the
+    ranges of ``panels`` (:data:`SINGLE_PANELS`, or :data:`RV.COMPARE_PANELS` for a
+    comparison recording)."""
     full = [derived(c) for c in tables]
     layout = Layout(
         corridor=corridor,
@@ -195,9 +199,9 @@ def layout_for(
         config=config,
         events=list(events),
     )
-    for panel in ALL_PANELS:
+    for panel in panels:
         y = RV.panel_range(full, panel)
-        if y is not None and panel.key not in layout.ranges:
+        if y is not None:
             layout.ranges[panel.key] = y
             layout.corners[panel.key] = RV.legend_corner(full, panel, y)
     ends = [float(np.nanmax(np.asarray(c["time_s"], float))) for c in tables if len(c["time_s"])]

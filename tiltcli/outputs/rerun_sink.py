@@ -491,6 +491,7 @@ def log_comparison(
         rate_hz=options.pop("aircraft_rate_hz", 10.0),
         config=options.pop("config", None),
         events=options.pop("events", ()),
+        panels=RV.COMPARE_PANELS,
     )
     names = list(dict.fromkeys(c for table in tables for c in table))
     blueprint = RE.comparison_blueprint(styles, layout, RE.panel_columns(runs, names), side)
