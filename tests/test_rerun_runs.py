@@ -4,12 +4,13 @@ panel, runs side by side in one recording, failure and detection marks, estimate
 
 from __future__ import annotations
 
-import warnings
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from tests._rrd import chunks_by_entity as _chunks
+from tests._rrd import column_values
 from tests._rundir import transition_columns
 from tiltcli.config import load
 from tiltcli.outputs import geometry as G
@@ -21,32 +22,12 @@ from tiltcli.outputs import rerun_views as RV
 rr = pytest.importorskip("rerun")
 
 
-def _chunks(path: Path) -> dict[str, list]:
-    from rerun.chunk import RrdReader
-
-    out: dict[str, list] = {}
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        for chunk in RrdReader(path).stream():
-            out.setdefault(str(chunk.entity_path), []).append(chunk)
-    return out
-
-
 def _temporal_rows(chunks: list) -> int:
     return sum(c.num_rows for c in chunks if not c.is_static)
 
 
 def _column(chunks: list, needle: str, temporal: bool = True) -> list:
-    values: list = []
-    for chunk in chunks:
-        if temporal and chunk.is_static:
-            continue
-        batch = chunk.to_record_batch()
-        for name in batch.schema.names:
-            if needle in name:
-                values += batch.column(name).to_pylist()
-                break
-    return values
+    return column_values(chunks, needle, temporal_only=temporal)
 
 
 # --- the side view ---------------------------------------------------------------------------
@@ -123,7 +104,7 @@ def test_flight_path_panel_spans_distance_and_deviation() -> None:
     assert pts[:, 0].min() == pytest.approx(0.0) and pts[:, 0].max() == pytest.approx(
         RV.FLIGHT_PATH_WIDTH
     )
-    assert -RV.FLIGHT_PATH_HEIGHT < pts[:, 1].min() and pts[:, 1].max() < 0.0
+    assert pts[:, 1].min() > -RV.FLIGHT_PATH_HEIGHT and pts[:, 1].max() < 0.0
     assert view.exaggeration > 10  # 1.6 m over ~1 km: not drawn flat
     assert f"x{view.exaggeration:,.0f}" in view.title
 

@@ -4,12 +4,13 @@ from the saved .rrd where it is recorded."""
 
 from __future__ import annotations
 
-import warnings
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from tests._rrd import chunks_by_entity as _chunks
+from tests._rrd import column_values as _column
 from tests._rundir import transition_columns
 from tiltcli.config import load
 from tiltcli.outputs import rerun_entities as RE
@@ -18,29 +19,6 @@ from tiltcli.outputs import rerun_views as RV
 from tiltcli.physics.corridor import compute_corridor
 
 rr = pytest.importorskip("rerun")
-
-
-def _chunks(path: Path) -> dict[str, list]:
-    from rerun.chunk import RrdReader
-
-    out: dict[str, list] = {}
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        for chunk in RrdReader(path).stream():
-            out.setdefault(str(chunk.entity_path), []).append(chunk)
-    return out
-
-
-def _column(chunks: list, needle: str) -> list:
-    """Every value of the first column whose name contains ``needle``, over the chunks."""
-    values: list = []
-    for chunk in chunks:
-        batch = chunk.to_record_batch()
-        for name in batch.schema.names:
-            if needle in name:
-                values += batch.column(name).to_pylist()
-                break
-    return values
 
 
 def test_panel_range_covers_the_data_with_margin_and_a_minimum_span() -> None:

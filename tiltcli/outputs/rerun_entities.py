@@ -62,47 +62,35 @@ def entity_path(column: str) -> str | None:
     return columns_table.entity_path(column) or f"/other/{column}"
 
 
+_BLUE, _RED, _ORANGE = (31, 119, 180), (214, 39, 40), (255, 127, 14)
 _SERIES_COLORS: dict[str, tuple[int, int, int]] = {
-    "altitude_m": (31, 119, 180),
-    "altitude_ref_m": (60, 60, 60),
-    "pitch_deg": (31, 119, 180),
-    "pitch_ref_deg": (60, 60, 60),
-    "airspeed_m_s": (31, 119, 180),
-    "speed_ref_m_s": (60, 60, 60),
-    "u_m_s": (148, 103, 189),
-    "tilt_deg": (31, 119, 180),
-    "tilt_cmd_deg": (255, 127, 14),
-    "tilt_desired_deg": (44, 160, 44),
-    "f1_n": (31, 119, 180),
-    "f1_max_n": RV.lighter((31, 119, 180)),
-    "f2_n": (214, 39, 40),
-    "f2_max_n": RV.lighter((214, 39, 40)),
-    "altitude_error_m": (31, 119, 180),
-    "pitch_error_deg": (31, 119, 180),
-    "est_altitude_m": (255, 127, 14),
-    "est_pitch_deg": (255, 127, 14),
-    "est_u_m_s": (255, 127, 14),
-    "est_airspeed_m_s": (255, 127, 14),
-    "est_error_altitude_m": (255, 127, 14),
-    "est_error_pitch_deg": (255, 127, 14),
-    "est_error_u_m_s": (255, 127, 14),
+    # each panel's signal blue (F2 red), its reference dark grey, an estimate orange
+    **dict.fromkeys(("altitude_m", "pitch_deg", "airspeed_m_s", "tilt_deg", "f1_n"), _BLUE),
+    **dict.fromkeys(("altitude_error_m", "pitch_error_deg"), _BLUE),
+    **dict.fromkeys(("altitude_ref_m", "pitch_ref_deg", "speed_ref_m_s"), (60, 60, 60)),
+    **dict.fromkeys(("est_altitude_m", "est_pitch_deg", "est_u_m_s", "est_airspeed_m_s"), _ORANGE),
+    **dict.fromkeys([f"est_error_{n}" for n in ("altitude_m", "pitch_deg", "u_m_s")], _ORANGE),
     "est_error_airspeed_m_s": (44, 160, 44),
+    "u_m_s": (148, 103, 189),
+    "tilt_cmd_deg": _ORANGE,
+    "tilt_desired_deg": (44, 160, 44),
+    "f2_n": _RED,
+    # a limit: its signal's colour, lighter
+    "f1_max_n": RV.lighter(_BLUE),
+    "f2_max_n": RV.lighter(_RED),
 }
 """Line colours of the series in the viewer (labels and units come from the table)."""
 
-RUN_COLORS: tuple[tuple[int, int, int], ...] = (
-    (214, 39, 40),
-    (255, 127, 14),
-    (148, 103, 189),
-    (140, 86, 75),
-    (227, 119, 194),
-    (188, 189, 34),
-    (23, 190, 207),
-    (31, 119, 180),
-    (44, 160, 44),
-    (127, 127, 127),
+RUN_COLOR_HEX: dict[str, str] = {
+    "red": "#d62728", "orange": "#ff7f0e", "purple": "#9467bd", "brown": "#8c564b",
+    "pink": "#e377c2", "olive": "#bcbd22", "cyan": "#17becf", "blue": "#1f77b4",
+    "green": "#2ca02c", "grey": "#7f7f7f",
+}  # fmt: skip
+"""Colours of the runs of a comparison recording by name (matplotlib's tab10 order from
+red); the reference run is drawn in :data:`REFERENCE_COLOR`."""
+RUN_COLORS: tuple[tuple[int, int, int], ...] = tuple(
+    (int(h[1:3], 16), int(h[3:5], 16), int(h[5:7], 16)) for h in RUN_COLOR_HEX.values()
 )
-"""Colours of the runs of a comparison recording (the reference run is drawn dark grey)."""
 REFERENCE_COLOR = (40, 40, 40)
 
 
@@ -379,13 +367,7 @@ def comparison_blueprint(
 
 COLOR_NAMES: dict[tuple[int, int, int], str] = {
     REFERENCE_COLOR: "black",
-    **dict(
-        zip(
-            RUN_COLORS,
-            ("red", "orange", "purple", "brown", "pink", "olive", "cyan", "blue", "green", "grey"),
-            strict=True,
-        )
-    ),
+    **dict(zip(RUN_COLORS, RUN_COLOR_HEX, strict=True)),
 }
 
 
@@ -603,6 +585,15 @@ _PART_COLORS = {
 _ARROW_COLORS = ((31, 119, 180), (214, 39, 40), (44, 160, 44))
 
 
+def _frame_strips(outlines: list[np.ndarray]) -> np.ndarray:
+    """A part's outlines (each (n, p_i, 2)) as one (n * parts, p, 2) array in frame order,
+    the shorter ones padded with their last point (a zero-length segment draws nothing):
+    rerun converts an array of equal strips at once, a list strip by strip."""
+    width = max(o.shape[1] for o in outlines)
+    padded = [np.concatenate([o, np.repeat(o[:, -1:], width - o.shape[1], 1)], 1) for o in outlines]
+    return np.stack(padded, axis=1).reshape(-1, width, 2)
+
+
 def _log_side_view(
     rec: Any,
     t: np.ndarray,
@@ -626,11 +617,12 @@ def _log_side_view(
         root, indexes=frames, columns=rr.Transform3D.columns(translation=np.nan_to_num(translation))
     )
     for name, outlines in view.strips.items():
-        per_frame = [o for i in range(n) for o in (outline[i] for outline in outlines)]
         rec.send_columns(
             f"{root}/{name}",
             indexes=frames,
-            columns=rr.LineStrips2D.columns(strips=per_frame).partition([len(outlines)] * n),
+            columns=rr.LineStrips2D.columns(strips=_frame_strips(outlines)).partition(
+                [len(outlines)] * n
+            ),
         )
         rec.log(
             f"{root}/{name}",

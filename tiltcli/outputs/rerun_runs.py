@@ -17,7 +17,6 @@ deg/s`` with the rate as the report prints it.
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -58,14 +57,12 @@ def log_campaign(
     rows: Sequence[Mapping[str, Any]],
     summary: Mapping[str, Any],
     config: Any,
-    *,
-    mode: str,
-    url: str | None = None,
-    save_path: Path | None = None,
     worst: int = CAMPAIGN_WORST,
+    **sink: Any,
 ) -> Any:
     """Re-fly a campaign's median and worst runs (:func:`campaign_selection`) and log them
-    as one recording (the worst run's side view and mode log shown).
+    as one recording (the worst run's side view and mode log shown); ``sink``: ``mode``,
+    ``url``, ``save_path`` as for :func:`tiltcli.outputs.rerun_sink.log_comparison`.
 
     Returns
     -------
@@ -77,22 +74,15 @@ def log_campaign(
     result, _, _ = C.fly_indices(spec, [i for i, _ in chosen])
     tables = [result.table(k) for k in range(len(chosen))]
     colors = [RE.REFERENCE_COLOR, *RE.RUN_COLORS]
-    return _log(
-        tables,
-        [label for _, label in chosen],
-        config,
-        f"{config.aircraft.name}: gust campaign, worst runs against the median run",
-        colors,
-        side=1 if len(chosen) > 1 else 0,
-        note=(
-            f"{len(chosen) - 1} worst of {len(rows)} runs (by peak altitude deviation, as "
-            "`summary.json` `worst_runs`) and the median run; re-fly one with "
-            "`tiltcli gust ... --run-index K`."
-        ),
-        mode=mode,
-        url=url,
-        save_path=save_path,
-    )
+    shown = {
+        "title": f"{config.aircraft.name}: gust campaign, worst runs against the median run",
+        "colors": colors,
+        "side": 1 if len(chosen) > 1 else 0,
+        "note": f"{len(chosen) - 1} worst of {len(rows)} runs (by peak altitude deviation, as "
+        "`summary.json` `worst_runs`) and the median run; re-fly one with "
+        "`tiltcli gust ... --run-index K`.",
+    }
+    return _log(tables, [label for _, label in chosen], config, shown, sink)
 
 
 def sweep_selection(rates_deg_s: Sequence[float], fastest: float | None = None) -> list[int]:
@@ -118,17 +108,10 @@ def sweep_label(rate_deg_s: float) -> str:
     return f"tilt rate {fmt_value(float(rate_deg_s))} deg/s"
 
 
-def log_sweep(
-    sweep: Any,
-    config: Any,
-    *,
-    mode: str,
-    url: str | None = None,
-    save_path: Path | None = None,
-) -> Any:
+def log_sweep(sweep: Any, config: Any, **sink: Any) -> Any:
     """Log a tilt-rate sweep's runs (:func:`sweep_selection`) as one recording, coloured
     from the slowest (blue) to the fastest rate (red); the side view shows the fastest rate
-    within the limits (or the slowest when none is).
+    within the limits (or the slowest when none is); ``sink`` as for :func:`log_campaign`.
 
     Returns
     -------
@@ -142,51 +125,32 @@ def log_sweep(
     ramp = np.linspace(0.0, 1.0, len(idx)) if len(idx) > 1 else np.zeros(1)
     colors = [(round(31 + 183 * f), round(119 - 80 * f), round(180 - 140 * f)) for f in ramp]
     side = idx.index(int(np.argmin(np.abs(rates - fastest)))) if fastest is not None else 0
-    return _log(
-        tables,
-        [sweep_label(rates[k]) for k in idx],
-        config,
-        f"{config.aircraft.name}: tilt-rate study",
-        colors,
-        side=side,
-        note=(
-            f"{len(idx)} of {len(rates)} rates, blue (slowest) to red (fastest); the side "
-            f"view flies {sweep_label(rates[idx[side]])}."
-        ),
-        mode=mode,
-        url=url,
-        save_path=save_path,
-    )
+    shown = {
+        "title": f"{config.aircraft.name}: tilt-rate study",
+        "colors": colors,
+        "side": side,
+        "note": f"{len(idx)} of {len(rates)} rates, blue (slowest) to red (fastest); the side "
+        f"view flies {sweep_label(rates[idx[side]])}.",
+    }
+    return _log(tables, [sweep_label(rates[k]) for k in idx], config, shown, sink)
 
 
 def _log(
     tables: Sequence[Mapping[str, np.ndarray]],
     labels: list[str],
     config: Any,
-    title: str,
-    colors: list[tuple[int, int, int]],
-    side: int,
-    note: str,
-    *,
-    mode: str,
-    url: str | None,
-    save_path: Path | None,
+    shown: dict[str, Any],
+    sink: dict[str, Any],
 ) -> Any:
+    """:func:`tiltcli.outputs.rerun_sink.log_comparison` with the config's geometry, the
+    live corridor of the first run and the config for the wing's lift."""
     from tiltcli.outputs import rerun_sink
     from tiltcli.outputs.geometry import geometry_for_run
     from tiltcli.outputs.rerun_views import corridor_for_run
 
-    return rerun_sink.log_comparison(
-        tables,
-        labels,
-        mode=mode,  # type: ignore[arg-type]
-        url=url,
-        save_path=save_path,
-        title=title,
-        colors=colors,
-        side=side,
-        note=note,
-        geometry=geometry_for_run(config.model_dump(mode="json"), tables[0]),
-        corridor=corridor_for_run(config, tables[0]),
-        config=config,
-    )
+    drawing = {
+        "geometry": geometry_for_run(config.model_dump(mode="json"), tables[0]),
+        "corridor": corridor_for_run(config, tables[0]),
+        "config": config,
+    }
+    return rerun_sink.log_comparison(tables, labels, **shown, **drawing, **sink)
