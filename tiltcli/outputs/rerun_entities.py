@@ -334,7 +334,7 @@ def comparison_blueprint(
     median run, a sweep's rates): one panel per quantity (:data:`RV.COMPARE_PANELS`)
     overlaying every run in its colour (no legends, which would cover the data: the key
     of the colours is a text panel, ``/key``, and hovering names a curve), the mode
-    changes of the first run marked; the corridor and flight path with every run's path;
+    changes of run ``side`` marked; the corridor and flight path with every run's path;
     the side view and mode log of run ``side``."""
     import rerun.blueprint as rrb
 
@@ -343,7 +343,7 @@ def comparison_blueprint(
         _series_view(
             p,
             [path for s in styles for path in _panel_paths(p, s.prefix)]
-            + _marks(p.key, styles[0].prefix, layout),
+            + _marks(p.key, styles[side].prefix, layout),
             layout,
             legend=False,
         )

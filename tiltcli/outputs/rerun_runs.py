@@ -25,8 +25,12 @@ from tiltcli.outputs import rerun_entities as RE
 
 CAMPAIGN_WORST = 5
 """How many of a campaign's worst runs its recording holds (with the median run)."""
-SWEEP_MAX_RATES = 12
-"""The most rates a sweep's recording holds."""
+SWEEP_MAX_RATES = 10
+"""The most rates a sweep's recording holds (one named colour each)."""
+SWEEP_COLOR_ORDER = (
+    "blue", "cyan", "green", "olive", "orange", "red", "pink", "purple", "brown", "grey"
+)  # fmt: skip
+"""The colours of a sweep's rates, slowest first."""
 
 
 def campaign_selection(
@@ -110,7 +114,7 @@ def sweep_label(rate_deg_s: float) -> str:
 
 def log_sweep(sweep: Any, config: Any, **sink: Any) -> Any:
     """Log a tilt-rate sweep's runs (:func:`sweep_selection`) as one recording, coloured
-    from the slowest (blue) to the fastest rate (red); the side view shows the fastest rate
+    in :data:`SWEEP_COLOR_ORDER` from the slowest rate; the side view shows the fastest rate
     within the limits (or the slowest when none is); ``sink`` as for :func:`log_campaign`.
 
     Returns
@@ -122,15 +126,15 @@ def log_sweep(sweep: Any, config: Any, **sink: Any) -> Any:
     fastest = float(best["tilt_rate_deg_s"]) if isinstance(best, Mapping) else None
     idx = sweep_selection(rates.tolist(), fastest)
     tables = [sweep.result.table(k) for k in idx]
-    ramp = np.linspace(0.0, 1.0, len(idx)) if len(idx) > 1 else np.zeros(1)
-    colors = [(round(31 + 183 * f), round(119 - 80 * f), round(180 - 140 * f)) for f in ramp]
+    by_name = dict(zip(RE.RUN_COLOR_HEX, RE.RUN_COLORS, strict=True))
+    colors = [by_name[name] for name in SWEEP_COLOR_ORDER]
     side = idx.index(int(np.argmin(np.abs(rates - fastest)))) if fastest is not None else 0
     shown = {
         "title": f"{config.aircraft.name}: tilt-rate study",
         "colors": colors,
         "side": side,
-        "note": f"{len(idx)} of {len(rates)} rates, blue (slowest) to red (fastest); the side "
-        f"view flies {sweep_label(rates[idx[side]])}.",
+        "note": f"{len(idx)} of {len(rates)} rates, slowest first; the side view flies "
+        f"{sweep_label(rates[idx[side]])}.",
     }
     return _log(tables, [sweep_label(rates[k]) for k in idx], config, shown, sink)
 

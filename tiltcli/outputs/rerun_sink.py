@@ -496,6 +496,7 @@ def log_comparison(
     names = list(dict.fromkeys(c for table in tables for c in table))
     blueprint = RE.comparison_blueprint(styles, layout, RE.panel_columns(runs, names), side)
     sent = [(label, cols, style) for (label, cols), style in zip(runs, styles, strict=True)]
+    sent.insert(0, sent.pop(side))  # the run the side view shows loads first in a viewer
     layout.key = RE.color_key(styles, note)
     return _log_runs(
         sent,
