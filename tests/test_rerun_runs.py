@@ -265,3 +265,25 @@ def test_tiltcli_fault_rerun_save_marks_the_failure(tmp_path: Path) -> None:
     assert _column(detection, "sim_time")[0].total_seconds() == pytest.approx(4.5)
     refused = runner.invoke(app, ["fault", "--map", "--rerun", "save"], prog_name="tiltcli")
     assert refused.exit_code == 2 and "leave out --map" in refused.output
+
+
+def test_simulate_with_scenario_faults_marks_the_failure(tmp_path: Path) -> None:
+    from typer.testing import CliRunner
+
+    from tiltcli.cli.main import app
+
+    scn = tmp_path / "scn.toml"
+    scn.write_text(
+        '[scenario]\nname = "x"\nkind = "transition"\nmode = "helicopter"\n'
+        "duration_s = 20.0\naltitude_m = 300.0\ntransition_start_s = 2.0\n"
+        "accel_ref_m_s2 = 8.0\n"
+        '[[scenario.faults]]\nunit = "wing-engine"\ntime_s = 5.0\ndetection_delay_s = 0.25\n'
+    )
+    out = tmp_path / "run"
+    args = ["simulate", "transition", "--scenario", str(scn), "--out", str(out), "--quiet"]
+    res = CliRunner().invoke(app, [*args, "--rerun", "save"], prog_name="tiltcli")
+    assert res.exit_code in (0, 1), res.output
+    chunks = _chunks(out / "run.rrd")
+    for kind, at in (("failure", 5.0), ("detection", 5.25)):
+        marks = [c for c in chunks[f"/events/tilt/{kind}"] if not c.is_static]
+        assert _column(marks, "sim_time")[0].total_seconds() == pytest.approx(at)
