@@ -125,8 +125,8 @@ GustRerunOpt = Annotated[
     RerunMode | None,
     typer.Option(
         "--rerun",
-        help="Stream to the rerun viewer: spawn, save (run.rrd; a campaign's "
-        "holds its 5 worst runs and its median run side by side), connect, serve.",
+        help="Stream to the rerun viewer: spawn, save (run.rrd; a campaign's shows "
+        "its 5 worst runs against its median run), connect, serve.",
     ),
 ]
 
