@@ -25,8 +25,17 @@ corridor_plot, sweep_plot, campaign_plot, poles_plot
     The figures the corridor, sweep, gust-campaign and tune-check commands write.
 report
     :func:`build_report`: the HTML report of one run directory or a comparison.
+rerun_views
+    The numbers the rerun views are drawn from (pure numpy): panel ranges, legend corners,
+    deviation and estimate-error series, the live corridor, the flight path, the pitch
+    factor of the side view, fault events.
+rerun_entities
+    What a recording holds: each run's entities (under a prefix) and the blueprints.
 rerun_sink
-    :func:`log_run`, :func:`log_tables` and :func:`log_run_dir` to a rerun sink.
+    :func:`log_run`, :func:`log_tables`, :func:`log_run_dir` (one recording per run) and
+    :func:`log_comparison` (several runs in one recording) to a rerun sink.
+rerun_runs
+    A gust campaign's worst runs against its median run, a sweep's rates, in one recording.
 writers
     Compatibility names (``RunDir``, ``timeseries_csv``, ...) for older callers.
 """
