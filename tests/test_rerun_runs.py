@@ -287,3 +287,21 @@ def test_simulate_with_scenario_faults_marks_the_failure(tmp_path: Path) -> None
     for kind, at in (("failure", 5.0), ("detection", 5.25)):
         marks = [c for c in chunks[f"/events/tilt/{kind}"] if not c.is_static]
         assert _column(marks, "sim_time")[0].total_seconds() == pytest.approx(at)
+
+
+def test_a_fault_run_directory_logged_again_keeps_its_marks_and_lift(tmp_path: Path) -> None:
+    from typer.testing import CliRunner
+
+    from tiltcli.cli.main import app
+
+    out = tmp_path / "fault"
+    args = ["fault", "--unit", "wing-engine", "--at", "4", "--out", str(out), "--quiet"]
+    res = CliRunner().invoke(app, [*args, "--set", "scenario.duration_s=20"], prog_name="tiltcli")
+    assert res.exit_code in (0, 1), res.output
+    path = tmp_path / "again.rrd"
+    sink.log_run_dir(out, "save", save_path=path)
+    chunks = _chunks(path)
+    marks = [c for c in chunks["/events/altitude/failure"] if not c.is_static]
+    assert _column(marks, "sim_time")[0].total_seconds() == pytest.approx(4.0)
+    labels = [lab for row in _column(chunks["/aircraft/thrust"], "labels") for lab in row]
+    assert any(lab.startswith("lift") for lab in labels)  # the config.toml's aerodynamics

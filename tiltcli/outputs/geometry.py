@@ -352,8 +352,13 @@ def wing_lift_n(config: Any, columns: Mapping[str, Any], idx: np.ndarray) -> np.
     from tiltcli.physics import params as P
     from tiltcli.physics.aero import aero_forces
 
-    try:
-        cfg = config if isinstance(config, Config) else Config.model_validate(config)
+    try:  # a run directory's config.toml also holds its [scenario]
+        own = (
+            {k: v for k, v in config.items() if k != "scenario"}
+            if isinstance(config, Mapping)
+            else config
+        )
+        cfg = config if isinstance(config, Config) else Config.model_validate(own)
     except ValueError:
         return None
     p = P.pack(cfg)

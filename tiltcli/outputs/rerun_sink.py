@@ -680,7 +680,8 @@ def log_run_dir(
     save_path: Path | None = None,
     **kwargs: Any,
 ) -> RerunResult:
-    """Read a run directory (``timeseries.csv``, ``run.json``) and log it with :func:`log_run`.
+    """Read a run directory (``timeseries.csv``, ``run.json``, ``config.toml``) and log it with
+    :func:`log_run`: its geometry, the config for the wing's lift, a fault run's failure marked.
 
     Parameters
     ----------
@@ -714,7 +715,14 @@ def log_run_dir(
     }
     kwargs.setdefault("labels", labels or None)
     kwargs.setdefault("name", Path(run_dir).resolve().name)
-    kwargs.setdefault("geometry", geometry_for_run(run.config(), run.timeseries))
+    config = run.config()
+    kwargs.setdefault("geometry", geometry_for_run(config, run.timeseries))
+    kwargs.setdefault("config", config)
+    scenario = config.get("scenario")
+    faults = [run.meta["fault"]] if isinstance(run.meta.get("fault"), dict) else []
+    if not faults and isinstance(scenario, dict):
+        faults = list(scenario.get("faults") or [])
+    kwargs.setdefault("events", RV.fault_events(faults))
     return log_run(
         run.timeseries, mode=mode, url=url, save_path=save_path, run_dir=run_dir, **kwargs
     )
