@@ -399,6 +399,7 @@ def log_tables(
     ValueError
         On malformed columns or an unusable save path.
     """
+    _quiet_rerun()
     runs = _labelled(tables, labels)
     names = list(dict.fromkeys(c for table in tables for c in table))
     layout = RE.layout_for(
@@ -423,6 +424,13 @@ def log_tables(
         flush_timeout_s=flush_timeout_s,
         serve_block=serve_block,
     )
+
+
+def _quiet_rerun() -> None:
+    """rerun's own log lines quietened to errors (no "will keep waiting" WARN lines) unless
+    ``RUST_LOG`` says otherwise: set before rerun is first imported (the blueprint imports
+    it), when its logger reads the variable."""
+    os.environ.setdefault("RUST_LOG", "error")
 
 
 def _labelled(
@@ -475,6 +483,7 @@ def log_comparison(
     RerunResult
         One recording id.
     """
+    _quiet_rerun()
     runs = _labelled(tables, labels)
     slugs = [RE.slug(label) for label, _ in runs]
     if len(set(slugs)) != len(slugs):
@@ -605,7 +614,7 @@ def _send_runs(
     ``together``), send, flush, disconnect: within ``flush_timeout_s`` of the first data
     sent, or a :class:`RerunUnavailable` (rerun's own log lines quietened to errors, unless
     ``RUST_LOG`` says otherwise)."""
-    os.environ.setdefault("RUST_LOG", "error")  # no "will keep waiting" WARN lines
+    _quiet_rerun()
     import rerun as rr
 
     target, exe = _check_sink(mode, url, flush_timeout_s)
