@@ -129,6 +129,7 @@ def fault(
     policy: PolicyOpt = "continue",
     decision_speed: DecisionOpt = None,
     map_: MapOpt = False,
+    rerun: FaultRerunOpt = None,
     units: UnitsOpt = None,
     every: EveryOpt = 0.5,
     after: AfterOpt = 5.0,
@@ -140,7 +141,6 @@ def fault(
     quiet: QuietOpt = False,
     report: ReportOpt = False,
     format: common.TableFormatOpt = common.TableFormat.table,
-    rerun: FaultRerunOpt = None,
 ) -> None:
     """One failure in the conversion (--unit wing-engine --at 6.0), or --map: every unit x
     failure time x reaction, flown as one batch, with the conversion decision point (the

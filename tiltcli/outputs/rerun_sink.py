@@ -412,18 +412,9 @@ def log_tables(
     )
     blueprint = default_blueprint(RE.panel_columns(runs, names), layout)
     sent = [(label, cols, RE.RunStyle()) for label, cols in runs]
-    return _log_runs(
-        sent,
-        layout,
-        blueprint,
-        mode=mode,
-        url=url,
-        save_path=save_path,
-        run_dir=run_dir,
-        name=title,
-        flush_timeout_s=flush_timeout_s,
-        serve_block=serve_block,
-    )
+    where = {"mode": mode, "url": url, "save_path": save_path, "run_dir": run_dir}
+    how = {"name": title, "flush_timeout_s": flush_timeout_s, "serve_block": serve_block}
+    return _log_runs(sent, layout, blueprint, **where, **how)
 
 
 def _quiet_rerun() -> None:
@@ -507,20 +498,11 @@ def log_comparison(
     sent = [(label, cols, style) for (label, cols), style in zip(runs, styles, strict=True)]
     sent.insert(0, sent.pop(side))  # the run the side view shows loads first in a viewer
     layout.key = RE.color_key(styles, note)
-    return _log_runs(
-        sent,
-        layout,
-        blueprint,
-        mode=mode,
-        save_path=save_path,
-        name=title,
-        together=True,
-        url=options.pop("url", None),
-        run_dir=options.pop("run_dir", None),
-        flush_timeout_s=options.pop("flush_timeout_s", 10.0),
-        serve_block=options.pop("serve_block", True),
-        **options,
-    )
+    where = {"mode": mode, "save_path": save_path, "url": options.pop("url", None)}
+    where["run_dir"] = options.pop("run_dir", None)
+    how = {"name": title, "together": True, "flush_timeout_s": options.pop("flush_timeout_s", 10.0)}
+    how["serve_block"] = options.pop("serve_block", True)
+    return _log_runs(sent, layout, blueprint, **where, **how, **options)
 
 
 STALLED = False
