@@ -153,6 +153,53 @@ def test_margins_agree_with_an_independent_python_control_model(aeroplane):
             assert gm == pytest.approx(expect, rel=2e-3), name
 
 
+def _control_margins(loop):
+    """python-control's margins of one loop, the route linear_model took before it computed
+    them itself: ``control.ss(...).frequency_response`` on the module's grid, an
+    interpolating FRD, ``stability_margins(returnall=True)``."""
+    om = LM.frequency_grid(loop.dt_s)
+    sys = control.ss(loop.phi, loop.gamma, -loop.c, -loop.d, loop.dt_s)
+    resp = np.asarray(sys.frequency_response(om).complex).reshape(-1)
+    frd = control.frd(resp, om, dt=loop.dt_s, smooth=True)
+    return resp, control.stability_margins(frd, returnall=True)
+
+
+@pytest.mark.parametrize("condition", ["hover", "design30", "aeroplane"])
+def test_margins_match_python_control_tightly(cfg, v_aero, condition):
+    """Every crossover python-control finds on the same frequency grid is found, at the same
+    frequency and with the same gain and phase, to 1e-7 relative (the residue is
+    python-control's spline between grid points: tiltcli refines on the exact response);
+    the frequency response itself agrees with python-control's to 1e-9."""
+    from tiltcli.sim import linearise as L
+
+    if condition == "design30":
+        pt = next(p for p in L.design_points(cfg, ALT) if p.name == "design point 30 deg")
+        speed, tilt = pt.speed_m_s, pt.tilt_deg
+    else:
+        speed, tilt = (0.0, 90.0) if condition == "hover" else (v_aero, 0.0)
+    lm = LM.linearise(cfg, speed, tilt, ALT)
+    for name, loop in lm.loops.items():
+        resp, (gms, pms, _, wpcs, wgcs, _) = _control_margins(loop)
+        mine = LM.loop_response(
+            loop.phi, loop.gamma, loop.c, loop.d, loop.dt_s, LM.frequency_grid(loop.dt_s)
+        )
+        np.testing.assert_allclose(mine, resp, rtol=1e-9, atol=1e-12, err_msg=name)
+        m = loop.margins
+        if not m.active:
+            assert np.max(np.abs(resp)) < 1e-9, name
+            continue
+        response = LM.LoopResponse(loop.phi, loop.gamma, loop.c, loop.d, loop.dt_s)
+        w180, l180, wc, lc = LM.crossings(response, LM.frequency_grid(loop.dt_s), mine)
+        np.testing.assert_allclose(w180, wpcs, rtol=1e-7, err_msg=name)
+        np.testing.assert_allclose(1.0 / np.abs(l180), gms, rtol=1e-7, err_msg=name)
+        np.testing.assert_allclose(wc, wgcs, rtol=1e-7, err_msg=name)
+        pm = np.remainder(np.angle(lc, deg=True), 360.0) - 180.0
+        np.testing.assert_allclose(pm, pms, rtol=1e-7, atol=1e-9, err_msg=name)
+        i = int(np.argmin(np.abs(pms)))  # python-control's own pick of the phase margin
+        assert m.phase_margin_deg == pytest.approx(pms[i], rel=1e-7), name
+        assert m.gain_crossover_rad_s == pytest.approx(wgcs[i], rel=1e-7), name
+
+
 def test_aeroplane_loops_stable_with_positive_margins(aeroplane):
     for name, lm in aeroplane.loops.items():
         m = lm.margins

@@ -38,7 +38,7 @@ def linearise(
     """Trim at (speed, tilt, altitude), linearise the plant (states z, u, w, theta, q,
     tau, tau_dot; inputs F1, F2, tilt command) and each loop (altitude, speed, pitch,
     tilt) broken at its controller output, and report the matrices, the open-loop poles
-    and python-control's gain, phase and delay margins of each loop. --out writes
+    and the gain, phase and delay margins of each loop. --out writes
     linear-model.json and linear-model.mat (scipy.io.savemat) to a run directory. Exit 0
     when every flown loop is stable, 1 when one is not, 2 on bad input or no trim."""
     from tiltcli.config import load
@@ -105,7 +105,7 @@ def _print(lm: Any, aircraft: str) -> None:
     )
     console.print(f"open-loop poles [1/s]: {escape(poles)}")
     table = Table(
-        title="loops broken at the controller output (sampled, python-control margins)",
+        title="loops broken at the controller output (sampled)",
         box=box.SIMPLE_HEAD,
     )
     for col in ("loop", "GM\n[dB]", "GM\ndown", "PM\n[deg]", "delay\n[s]", "w_gc\n[rad/s]"):

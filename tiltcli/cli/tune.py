@@ -364,7 +364,7 @@ def _print_margins(console: Any, entries: list[dict[str, Any]]) -> None:
     if not rows:
         return
     table = Table(
-        title="loop margins, each loop broken at its controller output (python-control)",
+        title="loop margins, each loop broken at its controller output",
         box=box.SIMPLE_HEAD,
     )
     for col in ("design point", "loop", "GM\n[dB]", "GM\ndown", "PM\n[deg]", "delay\n[s]"):

@@ -95,7 +95,7 @@ from typing import Literal
 import numpy as np
 import numpy.typing as npt
 
-from tiltcli.controllers.exact import ZERO, to_float
+from tiltcli.controllers.exact import ZERO
 
 __all__ = [
     "JuryError",
@@ -270,10 +270,12 @@ def _validated(coeffs: Sequence[float | Fraction] | npt.ArrayLike) -> list[Fract
     return values
 
 
-def _scaled(row: list[int]) -> list[Fraction]:
-    """``row`` divided by its largest magnitude (a positive constant), for display."""
+def _scaled(row: list[int]) -> list[float]:
+    """``row`` divided by its largest magnitude (a positive constant), for display:
+    Python's integer true division, correctly rounded (the same float as
+    ``float(Fraction(v, top))``, without reducing the fraction)."""
     top = max(abs(v) for v in row)
-    return [Fraction(v) for v in row] if top == 0 else [Fraction(v, top) for v in row]
+    return [float(v) for v in row] if top == 0 else [v / top for v in row]
 
 
 def _evaluate(values: list[Fraction], point: int) -> Fraction:
@@ -296,9 +298,15 @@ def _next_row(row: list[int], divisor: int) -> list[int]:
     m = len(row) - 1
     following = [const * row[i + 1] - lead * row[m - 1 - i] for i in range(m)]
     scale = abs(divisor)
-    if scale > 1 and all(v % scale == 0 for v in following):
-        following = [v // scale for v in following]
-    return following
+    if scale <= 1:
+        return following
+    divided = []
+    for v in following:  # one long division per entry (divmod), given up at a remainder
+        quotient, remainder = divmod(v, scale)
+        if remainder:
+            return following
+        divided.append(quotient)
+    return divided
 
 
 _ROW_LETTERS = "abcdefghijklmnopqrstuvwxy"
@@ -417,8 +425,8 @@ def jury_test(coeffs: Sequence[float | Fraction] | npt.ArrayLike) -> JuryResult:
         degree=degree,
         zero_roots=zero_roots,
         conditions=conditions,
-        deltas=[to_float(_scaled(row)[-1]) for row in recursion.rows[1:]],
-        rows=[np.array([to_float(v) for v in _scaled(row)]) for row in recursion.rows],
+        deltas=[_scaled(row)[-1] for row in recursion.rows[1:]],
+        rows=[np.array(_scaled(row)) for row in recursion.rows],
         singular_row=recursion.singular_row,
         notes=notes,
     )

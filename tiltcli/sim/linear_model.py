@@ -25,12 +25,17 @@ discrete, the sample-and-hold delay is in ``L`` itself: no continuous-time appro
 design tilt (the tilt schedule is flat at the trim tilt) and the forward conversion is
 active (the handover weight follows the tilt).
 
-**Margins** come from python-control's :func:`control.stability_margins` applied to the
-frequency response of ``L`` on a dense grid up to the Nyquist frequency (an FRD: the
-transfer-function route is ill-conditioned for 17 states with poles near z = 1). The
-delay margin is ``PM / omega_gc`` [s]. A loop whose controller output has no effect at
-this condition (the speed loop before the handover, section 7.2) is reported as not flown.
-python-control is imported only here, inside the functions that need it.
+**Margins** are found on the frequency response of ``L`` on a dense log grid up to the
+Nyquist frequency (the transfer-function route is ill-conditioned for 17 states with
+poles near z = 1): ``L`` is evaluated by a compiled LU solve of ``zI - Phi`` itself at
+each frequency (:class:`LoopResponse`), the crossovers are bracketed on the grid with
+python-control's rule for frequency data and refined on the exact response
+(:func:`crossings`). python-control's :func:`control.stability_margins` of the same
+response is the tests' reference (agreement 1e-7 relative; before, it was computed with
+it at run time, which cost 3.5 s of ``tune-check``'s 4.9 s in imports and spline
+evaluations). The delay margin is ``PM / omega_gc`` [s]. A loop whose controller output
+has no effect at this condition (the speed loop before the handover, section 7.2) is
+reported as not flown. python-control is imported only by the ``to_control`` exports.
 """
 
 from __future__ import annotations
@@ -44,6 +49,7 @@ from typing import Any
 import numpy as np
 
 from tiltcli.config.schema import Config
+from tiltcli.jit import hot
 from tiltcli.physics import params as P
 from tiltcli.physics import trim as trim_mod
 
@@ -415,24 +421,174 @@ def retained_states(phi: np.ndarray, c: np.ndarray, tol: float = 1e-10) -> list[
     return keep
 
 
+@hot
+def _response_kernel(
+    phi: np.ndarray, b: np.ndarray, c: np.ndarray, z: np.ndarray, work: np.ndarray, out: np.ndarray
+) -> None:
+    """``out[f] = c (z_f I - Phi)^-1 b`` at every ``z_f``: Gaussian elimination with
+    partial pivoting (LAPACK's ``zgesv``, in loops) of ``[z_f I - Phi | b]``, then back
+    substitution. ``Phi`` itself, not an orthogonally similar matrix, is solved with:
+    its exact zeros and ones (the integrators) keep the slow modes near ``z = 1``
+    accurate where ``z I - Phi`` is nearly singular. ``work``: complex ``(n, n + 1)``."""
+    n = phi.shape[0]
+    for f in range(z.shape[0]):
+        for i in range(n):
+            for j in range(n):
+                work[i, j] = -phi[i, j]
+            work[i, i] += z[f]
+            work[i, n] = b[i]
+        for k in range(n):
+            p, big = k, abs(work[k, k])
+            for i in range(k + 1, n):
+                if abs(work[i, k]) > big:
+                    p, big = i, abs(work[i, k])
+            if p != k:
+                for j in range(k, n + 1):
+                    t = work[k, j]
+                    work[k, j] = work[p, j]
+                    work[p, j] = t
+            pivot = work[k, k]
+            if pivot == 0.0:
+                continue
+            for i in range(k + 1, n):
+                m = work[i, k] / pivot
+                if m != 0.0:
+                    for j in range(k + 1, n + 1):
+                        work[i, j] -= m * work[k, j]
+        acc = 0.0j
+        for k in range(n - 1, -1, -1):
+            s = work[k, n]
+            for j in range(k + 1, n):
+                s -= work[k, j] * work[j, n]
+            work[k, n] = s / work[k, k]
+            acc += c[k] * work[k, n]
+        out[f] = acc
+
+
+def coupled_states(phi: np.ndarray, gamma: np.ndarray, c: np.ndarray) -> list[int]:
+    """The states that carry the input to the output: a state the output and every other
+    kept state do not read (an exactly zero entry of ``C`` and column of ``Phi``), or that
+    neither the input nor any other kept state drives (a zero entry of ``Gamma`` and row of
+    ``Phi``), is dropped, iteratively. ``Phi`` is then block triangular about the kept
+    set, so ``C (zI - Phi)^-1 Gamma`` is exactly that of the kept block."""
+    keep = list(range(phi.shape[0]))
+    changed = True
+    while changed:
+        changed = False
+        for j in list(keep):
+            others = [i for i in keep if i != j]
+            unread = c[0, j] == 0.0 and not np.any(phi[others, j])
+            undriven = gamma[j, 0] == 0.0 and not np.any(phi[j, others])
+            if unread or undriven:
+                keep.remove(j)
+                changed = True
+    return keep
+
+
+class LoopResponse:
+    """``L(e^{j omega dt}) = -(C (zI - Phi)^-1 Gamma + D)`` of one broken loop at any
+    frequencies [rad/s]: the states that couple input to output
+    (:func:`coupled_states`), a compiled solve per frequency (:func:`_response_kernel`)."""
+
+    def __init__(
+        self, phi: np.ndarray, gamma: np.ndarray, c: np.ndarray, d: np.ndarray, dt_s: float
+    ) -> None:
+        keep = coupled_states(phi, gamma, c)
+        self.phi = np.ascontiguousarray(phi[np.ix_(keep, keep)], float)
+        self.b = np.ascontiguousarray(gamma[keep, 0], float)
+        self.c = np.ascontiguousarray(c[0, keep], float)
+        self.d = float(d[0, 0])
+        self.dt_s = dt_s
+        self.work = np.empty((len(keep), len(keep) + 1), complex)
+
+    def __call__(self, omega: Any) -> np.ndarray:
+        w = np.asarray(omega, float)
+        z = np.exp(1j * w.reshape(-1) * self.dt_s)
+        out = np.empty(z.shape, complex)
+        _response_kernel(self.phi, self.b, self.c, z, self.work, out)
+        return (-out - self.d).reshape(w.shape)
+
+
+def loop_response(
+    phi: np.ndarray, gamma: np.ndarray, c: np.ndarray, d: np.ndarray, dt_s: float, omega: Any
+) -> np.ndarray:
+    """``L(e^{j omega dt}) = -(C (zI - Phi)^-1 Gamma + D)`` at every frequency of ``omega``
+    [rad/s] (complex, the shape of ``omega``; :class:`LoopResponse`)."""
+    return LoopResponse(phi, gamma, c, d, dt_s)(omega)
+
+
+def _bracketed_roots(f: Any, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """Roots of ``f`` (vectorised over the brackets ``[lo, hi]``, each with a sign
+    change) by the Illinois variant of regula falsi (superlinear, and the bracket is
+    kept), to ``2e-12 + 4 eps |w|`` (scipy's brentq tolerance)."""
+    a, b = lo.astype(float), hi.astype(float)
+    if a.size == 0:
+        return a
+    fa, fb = f(a), f(b)
+    tol = 2e-12 + 4.0 * np.finfo(float).eps * np.abs(b)
+    done = (fa == 0.0) | (fb == 0.0)
+    root = np.where(fa == 0.0, a, b)
+    for _ in range(100):
+        if np.all(done):
+            break
+        with np.errstate(invalid="ignore", divide="ignore"):
+            c = b - fb * (b - a) / (fb - fa)
+        c = np.where(
+            np.isfinite(c) & (c > np.minimum(a, b)) & (c < np.maximum(a, b)), c, 0.5 * (a + b)
+        )
+        fc = f(c)
+        step = np.abs(c - b)
+        flip = np.sign(fc) != np.sign(fb)
+        a, fa = np.where(flip, b, a), np.where(flip, fb, 0.5 * fa)
+        b, fb = c, fc
+        new = ~done & ((step <= tol) | (fc == 0.0) | (np.abs(b - a) <= tol))
+        root = np.where(new, c, root)
+        done = done | new
+    return np.where(done, root, b)
+
+
+def crossings(
+    response: Any, omega: np.ndarray, values: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Phase crossovers (``L`` on the negative real axis) and gain crossovers
+    (``|L| = 1``) of ``L`` sampled as ``values`` on ``omega``, each refined on the exact
+    response ``response(w)``; the rule of python-control's frequency-data margins
+    (``control.stability_margins`` of an FRD): a phase crossover is a sign change of
+    ``angle(-L)`` where ``Re L <= 0``. Returns ``(w_180, L(w_180), w_c, L(w_c))``."""
+
+    def arg(w: np.ndarray) -> np.ndarray:
+        return np.angle(-response(w))
+
+    def mod(w: np.ndarray) -> np.ndarray:
+        return np.abs(response(w)) - 1.0
+
+    i = np.where(np.diff(np.sign(np.angle(-values))))[0]
+    i = i[np.real(values[i]) <= 0]
+    w_180 = _bracketed_roots(arg, omega[i], omega[i + 1])
+    i = np.where(np.diff(np.sign(np.abs(values) - 1.0)))[0]
+    w_c = _bracketed_roots(mod, omega[i], omega[i + 1])
+    return w_180, response(w_180), w_c, response(w_c)
+
+
 def loop_margins(
     loop: str, phi: np.ndarray, gamma: np.ndarray, c: np.ndarray, d: np.ndarray, dt_s: float
 ) -> Margins:
-    """Gain, phase and delay margins of ``L(z) = -(C (zI - Phi)^-1 Gamma + D)`` by
-    :func:`control.stability_margins` on its frequency response (see the module)."""
-    import control
-
-    lsys = control.ss(phi, gamma, -c, -d, dt_s)
+    """Gain, phase and delay margins of ``L(z) = -(C (zI - Phi)^-1 Gamma + D)`` from its
+    frequency response (:func:`crossings`; python-control's ``stability_margins`` is the
+    test's reference, see the module)."""
     omega = frequency_grid(dt_s)
-    resp = lsys.frequency_response(omega)
-    mag = np.abs(np.asarray(resp.complex).reshape(-1))
+    response = LoopResponse(phi, gamma, c, d, dt_s)
+    values = response(omega)
+    mag = np.abs(values)
     if not np.all(np.isfinite(mag)) or float(np.max(mag)) < 1e-9:
         return Margins(loop, False, note="not flown here: the loop's output has no effect")
     keep = retained_states(phi, c)
     closed = (phi + gamma @ c / (1.0 - float(d[0, 0])))[np.ix_(keep, keep)]
     stable = bool(np.max(np.abs(np.linalg.eigvals(closed))) < 1.0)
-    frd = control.frd(np.asarray(resp.complex).reshape(-1), omega, dt=dt_s, smooth=True)
-    gms, pms, _, wpcs, wgcs, _ = control.stability_margins(frd, returnall=True)
+    wpcs, l_180, wgcs, l_c = crossings(response, omega, values)
+    with np.errstate(divide="ignore"):
+        gms = 1.0 / np.abs(l_180)
+    pms = np.remainder(np.angle(l_c, deg=True), 360.0) - 180.0
     # python-control's own choice (returnall=False): the crossings nearest 0 dB / 0 deg
     gm, wpc = math.inf, math.nan
     if len(gms) and not np.all(np.isinf(gms)):

@@ -14,8 +14,8 @@ Two kinds of entry (paper section 5.10):
   both say so. The continuous equivalents ``s = ln(z) / dt`` are kept for display
   (damping, time constants), not for the verdict;
 * loop margins, in each closed-loop entry: every loop (altitude, speed, pitch, tilt)
-  broken at its controller output at the same trim, with python-control's gain, phase
-  and delay margins (:mod:`tiltcli.sim.linear_model`). They are reported beside the
+  broken at its controller output at the same trim, with its gain, phase and delay
+  margins (:mod:`tiltcli.sim.linear_model`). They are reported beside the
   verdict and do not change it.
 """
 
