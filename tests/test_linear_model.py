@@ -155,9 +155,9 @@ def test_margins_agree_with_an_independent_python_control_model(aeroplane):
 
 def _control_margins(loop):
     """python-control's margins of one loop, the route linear_model took before it computed
-    them itself: ``control.ss(...).frequency_response`` on the module's grid, an
-    interpolating FRD, ``stability_margins(returnall=True)``."""
-    om = LM.frequency_grid(loop.dt_s)
+    them itself: ``control.ss(...).frequency_response`` on a 3000-point grid (3x the
+    module's), an interpolating FRD, ``stability_margins(returnall=True)``."""
+    om = LM.frequency_grid(loop.dt_s, 3000)
     sys = control.ss(loop.phi, loop.gamma, -loop.c, -loop.d, loop.dt_s)
     resp = np.asarray(sys.frequency_response(om).complex).reshape(-1)
     frd = control.frd(resp, om, dt=loop.dt_s, smooth=True)
@@ -166,10 +166,11 @@ def _control_margins(loop):
 
 @pytest.mark.parametrize("condition", ["hover", "design30", "aeroplane"])
 def test_margins_match_python_control_tightly(cfg, v_aero, condition):
-    """Every crossover python-control finds on the same frequency grid is found, at the same
-    frequency and with the same gain and phase, to 1e-7 relative (the residue is
-    python-control's spline between grid points: tiltcli refines on the exact response);
-    the frequency response itself agrees with python-control's to 1e-9."""
+    """Every crossover python-control finds on a 3000-point grid is found from the module's
+    1000-point grid, at the same frequency and with the same gain and phase, to 1e-7
+    relative (the residue is python-control's spline between grid points: tiltcli refines
+    on the exact response); the frequency response itself agrees with python-control's to
+    1e-9."""
     from tiltcli.sim import linearise as L
 
     if condition == "design30":
@@ -180,16 +181,16 @@ def test_margins_match_python_control_tightly(cfg, v_aero, condition):
     lm = LM.linearise(cfg, speed, tilt, ALT)
     for name, loop in lm.loops.items():
         resp, (gms, pms, _, wpcs, wgcs, _) = _control_margins(loop)
-        mine = LM.loop_response(
-            loop.phi, loop.gamma, loop.c, loop.d, loop.dt_s, LM.frequency_grid(loop.dt_s)
-        )
+        om = LM.frequency_grid(loop.dt_s, 3000)
+        mine = LM.loop_response(loop.phi, loop.gamma, loop.c, loop.d, loop.dt_s, om)
         np.testing.assert_allclose(mine, resp, rtol=1e-9, atol=1e-12, err_msg=name)
         m = loop.margins
         if not m.active:
             assert np.max(np.abs(resp)) < 1e-9, name
             continue
         response = LM.LoopResponse(loop.phi, loop.gamma, loop.c, loop.d, loop.dt_s)
-        w180, l180, wc, lc = LM.crossings(response, LM.frequency_grid(loop.dt_s), mine)
+        grid = LM.frequency_grid(loop.dt_s)  # the module's own, coarser grid
+        w180, l180, wc, lc = LM.crossings(response, grid, response(grid))
         np.testing.assert_allclose(w180, wpcs, rtol=1e-7, err_msg=name)
         np.testing.assert_allclose(1.0 / np.abs(l180), gms, rtol=1e-7, err_msg=name)
         np.testing.assert_allclose(wc, wgcs, rtol=1e-7, err_msg=name)

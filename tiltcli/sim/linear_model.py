@@ -398,8 +398,10 @@ def linearise(
     return model
 
 
-def frequency_grid(dt_s: float, n: int = 3000) -> np.ndarray:
-    """Log-spaced frequencies [rad/s] from 1e-4 rad/s to just below Nyquist (pi / dt)."""
+def frequency_grid(dt_s: float, n: int = 1000) -> np.ndarray:
+    """Log-spaced frequencies [rad/s] from 1e-4 rad/s to just below Nyquist (pi / dt):
+    they bracket the crossovers, which are then refined on the exact response (150 a
+    decade found the same crossovers as 30000 points at every tune-check design point)."""
     return np.logspace(-4.0, math.log10(0.999 * math.pi / dt_s), n)
 
 
