@@ -253,3 +253,27 @@ def test_back_transition_ends_in_stable_hover():
     assert np.all(np.abs(table["pitch_deg"][last]) < 1.0)
     assert np.min(table["altitude_m"]) > 250.0
     assert m["peak_f1_ratio"] <= 1.0 and m["peak_f2_ratio"] <= 1.0
+
+
+def test_batch_fields_are_the_sample_steps_inputs():
+    """Batch is made from BatchInputs' fields (one declaration): every input is a field,
+    the optional ones default to "none", and inputs() hands them over by name."""
+    import dataclasses
+
+    from tiltcli.sim import scenarios as S
+    from tiltcli.sim.step import NO_FAULT, BatchInputs
+
+    names = [f.name for f in dataclasses.fields(S.Batch)]
+    assert [n for n in names if n not in ("labels", "n_steps")] == [
+        *(n for n in BatchInputs._fields if n not in S.OPTIONAL_INPUTS),
+        *S.OPTIONAL_INPUTS,
+    ]
+    assert set(BatchInputs._fields) <= set(names)
+    required = {n: np.full((1, 1), float(i)) for i, n in enumerate(BatchInputs._fields)}
+    for n in S.OPTIONAL_INPUTS:
+        del required[n]
+    batch = S.Batch(**required, labels=["a"], n_steps=0)
+    assert np.array_equal(batch.fault, np.array([NO_FAULT]))
+    inputs = batch.inputs()
+    for n in required:
+        assert np.array_equal(getattr(inputs, n), required[n])

@@ -473,20 +473,9 @@ def _decide(
 
 
 def format_jury(result: JuryResult) -> str:
-    """Render the Jury test as text: the reduced rows, the conditions and the verdict.
-
-    Parameters
-    ----------
-    result : JuryResult
-        Output of :func:`jury_test`.
-
-    Returns
-    -------
-    str
-        One line per row ``a``, ``b``, ... (Marden's ``f_j``, highest power first,
-        scaled, ``%.6g``) with its ``delta_j``, one per textbook condition (Ogata,
-        section 4-3), then the verdict.
-    """
+    """Render a :func:`jury_test` outcome as text: one line per row ``a``, ``b``, ...
+    (Marden's ``f_j``, highest power first, scaled, ``%.6g``) with its ``delta_j``, one
+    line per textbook condition (Ogata, section 4-3), then the verdict."""
     lines = []
     if result.zero_roots:
         lines.append(f"(table of P(z) / z^{result.zero_roots})")

@@ -461,16 +461,28 @@ def altitude_speed_boost(
 
 
 @hot
-def thrust_demand(
+def row_lift(
     meas: np.ndarray,
-    a_h: float,
-    a_x: float,
     lam: float,
+    back: bool,
     hdot_filtered: float,
-    fxa: float,
     fza: float,
     rho: float,
     p: np.ndarray,
+) -> float:
+    """F_LZ for the vertical row of Eq. 9: the lift at the measured state ``fza``, except
+    while the vertical row counts (lambda < 1, and always in the back-conversion), when it
+    is evaluated with the filtered climb rate the altitude loop uses: late in the handover
+    the row is divided by sin(theta + tau) ~ 0.1, and the lift's dependence on the flight
+    path would pass noise on w ten times over into the thrust."""
+    if lam < 1.0 or back:
+        return aero_forces_rho(meas[P.THETA], meas[P.Q], meas[P.U], -hdot_filtered, rho, p)[1]
+    return fza
+
+
+@hot
+def thrust_demand(
+    meas: np.ndarray, a_h: float, a_x: float, lam: float, fxa: float, fza_z: float, p: np.ndarray
 ) -> float:
     """Thrust magnitude along the thrust line from Eq. 9 (4 with the error dynamics):
 
@@ -478,11 +490,8 @@ def thrust_demand(
     horizontal row T cos(phi) + F_LX = m a_x        ->  T_x = (m a_x - F_LX) / cos(phi)
 
     with phi = theta + tau, blended T = (1 - lambda) T_z + lambda T_x (5.3) and floored at
-    0 (assumption 3). ``fxa``, ``fza``: the aerodynamic forces of Eq. 1 at the measured
-    state (no wind knowledge). While the vertical row counts, its lift is evaluated with
-    the filtered climb rate the altitude loop uses: late in the handover it is divided by
-    sin(theta + tau) ~ 0.1, and the lift's dependence on the flight path would pass noise
-    on w ten times over into the thrust.
+    0 (assumption 3). ``fxa``: the aerodynamic force of Eq. 1 at the measured state (no
+    wind knowledge); ``fza_z`` the vertical row's lift (:func:`row_lift`).
     """
     theta, tau = meas[P.THETA], meas[P.TAU]
     m = p[P.MASS]
@@ -490,9 +499,6 @@ def thrust_demand(
     phi = theta + tau
     sphi = max(math.sin(phi), 0.05)
     cphi = max(math.cos(phi), 0.05)
-    fza_z = fza
-    if lam < 1.0:
-        _, fza_z, _, _, _ = aero_forces_rho(theta, meas[P.Q], meas[P.U], -hdot_filtered, rho, p)
     thrust_z = (weight + m * a_h + fza_z) / sphi
     thrust_x = (m * a_x - fxa) / cphi
     thrust = (1.0 - lam) * thrust_z + lam * thrust_x
@@ -501,14 +507,7 @@ def thrust_demand(
 
 @hot
 def back_thrust_demand(
-    meas: np.ndarray,
-    a_h: float,
-    a_x: float,
-    lam: float,
-    hdot_filtered: float,
-    fxa: float,
-    rho: float,
-    p: np.ndarray,
+    meas: np.ndarray, a_h: float, a_x: float, lam: float, fxa: float, fza_z: float, p: np.ndarray
 ) -> float:
     """Back-conversion thrust magnitude: the thrust along the line phi = theta + tau
     (past 90 deg: aft of vertical) that best meets both rows of Eq. 9, weighted by the
@@ -520,14 +519,13 @@ def back_thrust_demand(
 
     lambda = 1 and 0 give the rows of :func:`thrust_demand` alone; between, the blend
     stays well conditioned where the nacelles pass vertical (cos phi -> 0). The vertical
-    row carries the lift at the measured state, so as the wing unloads with the speed the
-    thrust rises in the same sample (the handover's feed-forward), the altitude loop
-    only trimming what the model misses. Floored at 0 (assumption 3)."""
+    row carries the lift at the measured state (:func:`row_lift`), so as the wing unloads
+    with the speed the thrust rises in the same sample (the handover's feed-forward), the
+    altitude loop only trimming what the model misses. Floored at 0 (assumption 3)."""
     theta, tau = meas[P.THETA], meas[P.TAU]
     m = p[P.MASS]
     phi = theta + tau
     s, c = math.sin(phi), math.cos(phi)
-    _, fza_z, _, _, _ = aero_forces_rho(theta, meas[P.Q], meas[P.U], -hdot_filtered, rho, p)
     x_row = m * a_x - fxa
     z_row = m * p[P.GRAV] + m * a_h + fza_z
     den = max(lam * c * c + (1.0 - lam) * s * s, 0.0025)
@@ -710,10 +708,11 @@ def control_step(
     a_x = speed_loop(cs, gains, meas[P.U], cmd.speed_m_s, lam, cmd.conversion, p, boost, margin)
     a_x = _output(diag, D_SPEED_OUT, a_x, cmd, BROKEN_SPEED)
     fxa, fza, ma, _, _ = aero_forces_rho(meas[P.THETA], meas[P.Q], meas[P.U], meas[P.W], rho, p)
+    fza_z = row_lift(meas, lam, back, cs[CS_HDOT_F], fza, rho, p)
     if back:
-        thrust = back_thrust_demand(meas, a_h, a_x, lam, cs[CS_HDOT_F], fxa, rho, p)
+        thrust = back_thrust_demand(meas, a_h, a_x, lam, fxa, fza_z, p)
     else:
-        thrust = thrust_demand(meas, a_h, a_x, lam, cs[CS_HDOT_F], fxa, fza, rho, p)
+        thrust = thrust_demand(meas, a_h, a_x, lam, fxa, fza_z, p)
     theta_cmd = pitch_command(meas, cmd, lam, thrust, a_h, a_x, fxa, fza, rho, p)
     qdd = _output(diag, D_PITCH_OUT, pitch_loop(cs, gains, meas, theta_cmd, p), cmd, BROKEN_PITCH)
     moment = moment_demand(qdd, meas, ma, tau_c, p)

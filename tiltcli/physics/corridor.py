@@ -279,40 +279,27 @@ def tail_cl_increment(config: Config, alpha_wing_rad: float) -> float:
     return float(t.efficiency * t.area_m2 * cl_t / w.area_m2)
 
 
-def _level_aero(
-    speed_m_s: np.ndarray, altitude_m: float, pitch_deg: float, p: np.ndarray, which: int
-) -> np.ndarray:
-    """Output ``which`` of :func:`aero_forces` in level flight at each speed."""
+def level_drag_lift(
+    config: Config, speed_m_s: Any, altitude_m: float, pitch_deg: float, packed: Any = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """Aircraft drag D [N] (paper Eq. 1, F_LX = -D) and wing + tail lift [N] in level flight
+    at the given pitch, at each speed: one :func:`aero_forces` evaluation per speed."""
+    p = params.pack(config) if packed is None else packed
     theta = math.radians(pitch_deg)
     v = np.asarray(speed_m_s, float)
-    out = np.array(
-        [aero_forces(theta, 0.0, float(s), 0.0, altitude_m, p)[which] for s in v.ravel()]
-    )
-    return out.reshape(v.shape)
+    forces = np.array([aero_forces(theta, 0.0, float(s), 0.0, altitude_m, p) for s in v.ravel()])
+    forces = forces.reshape(*v.shape, -1)
+    return -forces[..., 0], forces[..., 3]
 
 
-def drag_n(
-    config: Config,
-    speed_m_s: np.ndarray,
-    altitude_m: float,
-    pitch_deg: float,
-    packed: np.ndarray | None = None,
-) -> np.ndarray:
-    """Aircraft drag D [N] in level flight at the given pitch (paper Eq. 1, F_LX = -D)."""
-    p = params.pack(config) if packed is None else packed
-    return -_level_aero(speed_m_s, altitude_m, pitch_deg, p, 0)
+def drag_n(config: Config, speed_m_s: Any, altitude_m: float, pitch_deg: float) -> np.ndarray:
+    """Aircraft drag D [N] in level flight at the given pitch (:func:`level_drag_lift`)."""
+    return level_drag_lift(config, speed_m_s, altitude_m, pitch_deg)[0]
 
 
-def lift_n(
-    config: Config,
-    speed_m_s: np.ndarray,
-    altitude_m: float,
-    pitch_deg: float,
-    packed: np.ndarray | None = None,
-) -> np.ndarray:
-    """Wing + tail lift [N] in level flight at the given pitch (paper Eq. 1)."""
-    p = params.pack(config) if packed is None else packed
-    return _level_aero(speed_m_s, altitude_m, pitch_deg, p, 3)
+def lift_n(config: Config, speed_m_s: Any, altitude_m: float, pitch_deg: float) -> np.ndarray:
+    """Wing + tail lift [N] in level flight at the given pitch (:func:`level_drag_lift`)."""
+    return level_drag_lift(config, speed_m_s, altitude_m, pitch_deg)[1]
 
 
 # --------------------------------------------------------------------------------------
@@ -499,8 +486,7 @@ def compute_corridor(
     packed = params.pack(config)
     c, lift_coefficients = _constants(config, altitude_m, lift_model, packed)
     c, speed, tilt = _direction_grid(config, c, direction)
-    drag = drag_n(config, speed, altitude_m, cc.design_pitch_deg, packed)
-    lift = lift_n(config, speed, altitude_m, cc.design_pitch_deg, packed)
+    drag, lift = level_drag_lift(config, speed, altitude_m, cc.design_pitch_deg, packed)
 
     V, TAU = np.meshgrid(speed, tilt, indexing="ij")
     Dg = np.broadcast_to(drag[:, None], V.shape)
@@ -589,7 +575,7 @@ def _constants(
     cl_max = cl_w + tail_cl_increment(config, alpha_w)
     v_ref = 10.0
     cl_design = float(
-        lift_n(config, np.array([v_ref]), altitude_m, cc.design_pitch_deg, packed)[0]
+        level_drag_lift(config, [v_ref], altitude_m, cc.design_pitch_deg, packed)[1][0]
         / (0.5 * rho * v_ref**2 * a.wing.area_m2)
     )
     cl_stall = cl_max if lift_model == "cl_max" else cl_design
@@ -667,7 +653,7 @@ def zero_tilt_trim_speed_m_s(
     (NaN when that lift coefficient is not positive)."""
     ref = 10.0
     lift = float(
-        lift_n(config, np.array([ref]), altitude_m, config.corridor.design_pitch_deg, packed)[0]
+        level_drag_lift(config, [ref], altitude_m, config.corridor.design_pitch_deg, packed)[1][0]
     )
     if lift <= 0.0:
         return math.nan
@@ -692,10 +678,10 @@ def trim_line_deg(
 
     pitch = config.corridor.design_pitch_deg
     v = np.asarray(speed_m_s, float)
-    if lift is None:
-        lift = lift_n(config, v, altitude_m, pitch)
-    if drag is None:
-        drag = drag_n(config, v, altitude_m, pitch)
+    if lift is None or drag is None:
+        level_drag, level_lift = level_drag_lift(config, v, altitude_m, pitch)
+        lift = level_lift if lift is None else lift
+        drag = level_drag if drag is None else drag
     est = np.degrees(np.arctan2(config.aircraft.weight_n - lift, drag)) - pitch
     out = np.full(v.shape, np.nan)
     for i, s in enumerate(v):

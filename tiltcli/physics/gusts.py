@@ -697,7 +697,7 @@ def dryden_wind(
         ``wind[n_runs, n_samples, 2]`` [m/s]: ``[..., 0] = -u_g`` with u_g the head-on
         (towards the aircraft) gust, ``[..., 1] = -w_g`` with w_g the upward gust.
     """
-    v, h = _dryden_inputs(n_runs, n_samples, dt_s, airspeed_m_s, altitude_m, seeds)
+    v, h = _dryden_inputs((n_runs, n_samples), dt_s, airspeed_m_s, altitude_m, seeds)
     if not min_airspeed_m_s > 0:
         raise ValueError("min_airspeed_m_s must be positive")
     v = np.maximum(np.abs(v), min_airspeed_m_s)
@@ -713,22 +713,19 @@ def dryden_wind(
 
 
 def _dryden_inputs(
-    n_runs: int,
-    n_samples: int,
-    dt_s: float,
-    airspeed_m_s: np.ndarray | float,
-    altitude_m: np.ndarray | float,
-    seeds: Sequence[Any] | np.ndarray,
+    shape: tuple[int, int], dt_s: float, v: Any, h: Any, seeds: Sequence[Any] | np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Checked airspeed and altitude arrays (rows 1 or n_runs, columns 1 or n_samples)."""
+    """Checked airspeed and altitude arrays (rows 1 or n_runs, columns 1 or n_samples) of
+    :func:`dryden_wind` for ``shape = (n_runs, n_samples)``."""
+    n_runs, n_samples = shape
     if n_runs < 1 or n_samples < 1:
         raise ValueError("n_runs and n_samples must be >= 1")
     if not (math.isfinite(dt_s) and dt_s > 0):
         raise ValueError("dt_s must be positive")
     if len(seeds) != n_runs:
         raise ValueError(f"need one seed per run: {len(seeds)} seeds for {n_runs} runs")
-    v = _per_sample(airspeed_m_s, n_samples, "airspeed_m_s")
-    h = _per_sample(altitude_m, n_samples, "altitude_m")
+    v = _per_sample(v, n_samples, "airspeed_m_s")
+    h = _per_sample(h, n_samples, "altitude_m")
     for arr, name in ((v, "airspeed_m_s"), (h, "altitude_m")):
         if arr.shape[0] not in (1, n_runs):
             raise ValueError(f"{name}: leading axis must be 1 or n_runs = {n_runs}")

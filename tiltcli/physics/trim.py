@@ -215,20 +215,46 @@ def trim_level(config: Config, speed_m_s: float, altitude_m: float, tilt_deg: fl
 
 
 def _trim_level(config: Config, speed_m_s: float, altitude_m: float, tilt_deg: float) -> Trim:
-    p = P.pack(config)
     tau = math.radians(tilt_deg)
+    return _trim_from(
+        config,
+        lambda x: _state(altitude_m, speed_m_s, x[0], tau),
+        [(0.0, 0.1, 0.05)],
+        f"level flight at {speed_m_s} m/s",
+    )
+
+
+def _trim_from(
+    config: Config,
+    state_of: Callable[[np.ndarray], np.ndarray],
+    starts: list[tuple[float, float, float]],
+    what: str,
+    accept: Callable[[np.ndarray], bool] | None = None,
+    failure: str | None = None,
+) -> Trim:
+    """Level flight: Eq. 4's u, w and q rows (q weighted 10) zero for ``x = (the free
+    angle, F1 / W, F2 / W)``, ``state_of(x)`` the state. Solved from each start in turn
+    until a solution passes ``accept``; then ``TrimError(failure)``, or the solver's own
+    error when ``failure`` is None."""
+    p = P.pack(config)
     w = config.aircraft.weight_n
     scale = np.array([1.0, 1.0, 10.0])
 
     def res(x: np.ndarray) -> np.ndarray:
-        st = _state(altitude_m, speed_m_s, x[0], tau)
-        return _accel(p, st, x[1] * w, x[2] * w) * scale
+        return _accel(p, state_of(x), x[1] * w, x[2] * w) * scale
 
-    x = _solve(res, np.array([0.0, 0.1, 0.05]), f"level flight at {speed_m_s} m/s")
-    state = _state(altitude_m, speed_m_s, x[0], tau)
-    return Trim(
-        state, x[1] * w, x[2] * w, float(np.max(np.abs(_accel(p, state, x[1] * w, x[2] * w))))
-    )
+    error = TrimError(f"no {what} trim")
+    for start in starts:
+        try:
+            x = _solve(res, np.array(start), what)
+        except TrimError as exc:
+            error = exc
+            continue
+        if accept is None or accept(x):
+            state = state_of(x)
+            residual = float(np.max(np.abs(_accel(p, state, x[1] * w, x[2] * w))))
+            return Trim(state, x[1] * w, x[2] * w, residual)
+    raise error if failure is None else TrimError(failure)
 
 
 def trim_free_tilt(
@@ -241,34 +267,16 @@ def trim_free_tilt(
 
 
 def _trim_free_tilt(config: Config, speed_m_s: float, altitude_m: float, pitch_deg: float) -> Trim:
-    p = P.pack(config)
     theta = math.radians(pitch_deg)
-    w = config.aircraft.weight_n
-
-    def res(x: np.ndarray) -> np.ndarray:
-        st = _state(altitude_m, speed_m_s, theta, x[0])
-        return _accel(p, st, x[1] * w, x[2] * w) * np.array([1.0, 1.0, 10.0])
-
     # start from the tilt that points the thrust along the required force
-    best = None
-    for tau0 in np.radians([85.0, 60.0, 30.0, 10.0, 2.0]):
-        try:
-            x = _solve(res, np.array([tau0, 0.6, 0.3]), f"free-tilt at {speed_m_s} m/s")
-        except TrimError:
-            continue
-        if 0.0 <= x[0] <= math.pi / 2 + 1e-9 and x[1] >= 0 and x[2] >= 0:
-            best = x
-            break
-    if best is None:
-        raise TrimError(
-            f"no free-tilt trim at {speed_m_s} m/s with tilt in 0-90 deg and thrust >= 0"
-        )
-    state = _state(altitude_m, speed_m_s, theta, best[0])
-    return Trim(
-        state,
-        best[1] * w,
-        best[2] * w,
-        float(np.max(np.abs(_accel(p, state, best[1] * w, best[2] * w)))),
+    starts = [(float(t), 0.6, 0.3) for t in np.radians([85.0, 60.0, 30.0, 10.0, 2.0])]
+    return _trim_from(
+        config,
+        lambda x: _state(altitude_m, speed_m_s, theta, x[0]),
+        starts,
+        f"free-tilt at {speed_m_s} m/s",
+        lambda x: bool(0.0 <= x[0] <= math.pi / 2 + 1e-9 and x[1] >= 0 and x[2] >= 0),
+        f"no free-tilt trim at {speed_m_s} m/s with tilt in 0-90 deg and thrust >= 0",
     )
 
 

@@ -42,6 +42,7 @@ from __future__ import annotations
 
 import json
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -329,17 +330,21 @@ def plant_matrices(config: Config, trim: Any, eps: float = 1e-6) -> tuple[np.nda
     rows = list(STATES)
     for j, s in enumerate(STATES):
         h = eps * max(abs(x0[s]), 1.0)
-        xp, xm = x0.copy(), x0.copy()
-        xp[s] += h
-        xm[s] -= h
-        a[:, j] = (derivatives(xp, u0, p)[0, rows] - derivatives(xm, u0, p)[0, rows]) / (2 * h)
+        fp, fm = _plus_minus(lambda x: derivatives(x, u0, p)[0, rows], x0, s, h)
+        a[:, j] = (fp - fm) / (2 * h)
     for j, i in enumerate(INPUTS):
         h = eps * max(abs(u0[i]), 1.0)
-        up, um = u0.copy(), u0.copy()
-        up[i] += h
-        um[i] -= h
-        b[:, j] = (derivatives(x0, up, p)[0, rows] - derivatives(x0, um, p)[0, rows]) / (2 * h)
+        fp, fm = _plus_minus(lambda u: derivatives(x0, u, p)[0, rows], u0, i, h)
+        b[:, j] = (fp - fm) / (2 * h)
     return a, b
+
+
+def _plus_minus(f: Any, x0: np.ndarray, j: int, h: float) -> tuple[Any, Any]:
+    """``f(x0 + h e_j), f(x0 - h e_j)``: the two sides of a central difference."""
+    xp, xm = x0.copy(), x0.copy()
+    xp[j] += h
+    xm[j] -= h
+    return f(xp), f(xm)
 
 
 def scheduled_gains(config: Config, tilt_deg: float) -> dict[str, float]:
@@ -411,13 +416,21 @@ def retained_states(phi: np.ndarray, c: np.ndarray, tol: float = 1e-10) -> list[
     integrator and filters) is set aside, iteratively. Its mode is unobservable in L and
     cannot make the loop unstable; a neutral one (z = 1) would mark every hover unstable
     (the same rule as :func:`tiltcli.sim.linearise.linearise`)."""
-    keep = list(range(phi.shape[0]))
+    return _prune(
+        phi.shape[0],
+        lambda j, others: abs(c[0, j]) <= tol and bool(np.all(np.abs(phi[others, j]) <= tol)),
+    )
+
+
+def _prune(n: int, drop: Callable[[int, list[int]], bool]) -> list[int]:
+    """``range(n)`` less every ``j`` for which ``drop(j, the other kept indices)``, asked
+    again after each removal until none goes."""
+    keep = list(range(n))
     changed = True
     while changed:
         changed = False
         for j in list(keep):
-            others = [i for i in keep if i != j]
-            if abs(c[0, j]) <= tol and np.all(np.abs(phi[others, j]) <= tol):
+            if drop(j, [i for i in keep if i != j]):
                 keep.remove(j)
                 changed = True
     return keep
@@ -473,18 +486,13 @@ def coupled_states(phi: np.ndarray, gamma: np.ndarray, c: np.ndarray) -> list[in
     neither the input nor any other kept state drives (a zero entry of ``Gamma`` and row of
     ``Phi``), is dropped, iteratively. ``Phi`` is then block triangular about the kept
     set, so ``C (zI - Phi)^-1 Gamma`` is exactly that of the kept block."""
-    keep = list(range(phi.shape[0]))
-    changed = True
-    while changed:
-        changed = False
-        for j in list(keep):
-            others = [i for i in keep if i != j]
-            unread = c[0, j] == 0.0 and not np.any(phi[others, j])
-            undriven = gamma[j, 0] == 0.0 and not np.any(phi[j, others])
-            if unread or undriven:
-                keep.remove(j)
-                changed = True
-    return keep
+
+    def drop(j: int, others: list[int]) -> bool:
+        unread = c[0, j] == 0.0 and not np.any(phi[others, j])
+        undriven = gamma[j, 0] == 0.0 and not np.any(phi[j, others])
+        return bool(unread or undriven)
+
+    return _prune(phi.shape[0], drop)
 
 
 class LoopResponse:
@@ -727,10 +735,7 @@ def broken_loop(
     c, d = np.empty((1, n)), np.empty((1, 1))
     for j in range(n):
         h = eps * max(abs(x0[j]), 1.0)
-        xp, xm = x0.copy(), x0.copy()
-        xp[j] += h
-        xm[j] -= h
-        (fp, yp), (fm, ym) = step(xp, v0), step(xm, v0)
+        (fp, yp), (fm, ym) = _plus_minus(lambda x: step(x, v0), x0, j, h)
         phi[:, j], c[0, j] = (fp - fm) / (2 * h), (yp - ym) / (2 * h)
     h = eps * max(abs(v0), 1.0)
     (fp, yp), (fm, ym) = step(x0, v0 + h), step(x0, v0 - h)

@@ -9,7 +9,9 @@ flies the reverse.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from collections.abc import Callable
+from dataclasses import dataclass, field, make_dataclass
+from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 
@@ -23,27 +25,24 @@ from tiltcli.sim import engine as E
 from tiltcli.sim import summary as SM
 from tiltcli.sim.step import NO_FAULT, BatchInputs, Recording
 
+#: the arrays a batch may leave out, and what the engine then flies (no wind, no forces,
+#: no fault, no gust, no turbulence)
+OPTIONAL_INPUTS: dict[str, Callable[[], np.ndarray]] = {
+    "wind": lambda: np.zeros((1, 1, 2)),
+    "delta": lambda: np.zeros((1, 1, 3)),
+    "fault": lambda: np.array([NO_FAULT]),
+    "gust": lambda: np.array([G.NO_GUST]),
+    "turbulence": lambda: np.array([G.NO_TURBULENCE]),
+    "noise": lambda: np.zeros((1, 1, 3)),
+}
 
-@dataclass
-class Batch:
-    """Everything the engine needs for one call."""
 
-    x0: np.ndarray
-    params: np.ndarray
-    ref_alt: np.ndarray
-    ref_theta: np.ndarray
-    ref_speed: np.ndarray
-    conversion_dir: np.ndarray
-    conversion_start_s: np.ndarray
-    altitude_hold: np.ndarray
-    labels: list[str]
-    n_steps: int
-    wind: np.ndarray = field(default_factory=lambda: np.zeros((1, 1, 2)))
-    delta: np.ndarray = field(default_factory=lambda: np.zeros((1, 1, 3)))
-    fault: np.ndarray = field(default_factory=lambda: np.array([NO_FAULT]))
-    gust: np.ndarray = field(default_factory=lambda: np.array([G.NO_GUST]))
-    turbulence: np.ndarray = field(default_factory=lambda: np.array([G.NO_TURBULENCE]))
-    noise: np.ndarray = field(default_factory=lambda: np.zeros((1, 1, 3)))
+class _BatchMethods:
+    """Everything the engine needs for one call: one field per array of
+    :class:`tiltcli.sim.step.BatchInputs` (same name, same layout; those of
+    :data:`OPTIONAL_INPUTS` default to none), then ``labels`` (one per run) and
+    ``n_steps``. The fields are made from ``BatchInputs._fields``, so an input added
+    there is a field here."""
 
     def inputs(self) -> BatchInputs:
         """The arrays of the batch as the sample step takes them (float64, contiguous)."""
@@ -56,12 +55,40 @@ class Batch:
 
     @property
     def n_runs(self) -> int:
-        return int(self.x0.shape[0])
+        return int(getattr(self, "x0").shape[0])  # noqa: B009 (a generated field)
 
     @property
     def backward(self) -> bool:
         """Whether the batch flies a back-conversion (its tilt schedule is the back one)."""
-        return bool(np.any(np.asarray(self.conversion_dir) < 0))
+        return bool(np.any(np.asarray(getattr(self, "conversion_dir")) < 0))  # noqa: B009
+
+
+def _batch_fields() -> list[Any]:
+    required = [name for name in BatchInputs._fields if name not in OPTIONAL_INPUTS]
+    return [
+        *((name, np.ndarray) for name in required),
+        ("labels", list[str]),
+        ("n_steps", int),
+        *((name, np.ndarray, field(default_factory=f)) for name, f in OPTIONAL_INPUTS.items()),
+    ]
+
+
+if TYPE_CHECKING:  # what mypy sees: the generated array fields typed by __getattr__
+
+    class Batch(_BatchMethods):
+        __dataclass_fields__: ClassVar[dict[str, Any]]
+        labels: list[str]
+        n_steps: int
+
+        def __init__(self, **fields: Any) -> None: ...
+        def __getattr__(self, name: str) -> np.ndarray: ...
+        def __setattr__(self, name: str, value: Any) -> None: ...
+
+else:
+    Batch = make_dataclass(
+        "Batch", _batch_fields(), bases=(_BatchMethods,), namespace={"__module__": __name__}
+    )
+    Batch.__doc__ = _BatchMethods.__doc__
 
 
 @dataclass

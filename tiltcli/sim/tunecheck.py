@@ -37,6 +37,17 @@ LOOP_GAINS = {
 }
 
 
+def _routh_fields(poly: Any, res: Any) -> dict[str, Any]:
+    """A Routh-Hurwitz entry's polynomial, first column, sign changes and verdicts."""
+    return {
+        "polynomial": [float(v) for v in poly],
+        "routh_first_column": [float(v) for v in res.first_column],
+        "sign_changes": int(res.sign_changes),
+        "stable": bool(res.stable),
+        "marginal": bool(res.marginal),
+    }
+
+
 def _poles_entry(poles: np.ndarray) -> dict[str, Any]:
     summary = routh.poles_summary(poles)
     return {
@@ -115,11 +126,7 @@ def ideal_entries(config: Config) -> list[dict[str, Any]]:
             entry.update(
                 {
                     "active": True,
-                    "polynomial": [float(v) for v in poly],
-                    "routh_first_column": [float(v) for v in res.first_column],
-                    "sign_changes": int(res.sign_changes),
-                    "stable": bool(res.stable),
-                    "marginal": bool(res.marginal),
+                    **_routh_fields(poly, res),
                     "closed_form": condition,
                     "closed_form_stable": bool(ok),
                     "gain_margins": routh.gain_margins(loop, kp, ki, kd),
@@ -343,12 +350,8 @@ def poly_entry(coeffs: list[float]) -> tuple[dict[str, Any], str]:
         "kind": "polynomial",
         "loop": "polynomial",
         "design_point": None,
-        "polynomial": [float(c) for c in coeffs],
-        "routh_first_column": [float(v) for v in res.first_column],
-        "sign_changes": int(res.sign_changes),
+        **_routh_fields(coeffs, res),
         "imaginary_axis_roots": int(res.imaginary_axis_roots),
-        "stable": bool(res.stable),
-        "marginal": bool(res.marginal),
         "special_cases": list(res.special_cases),
         **_poles_entry(roots),
     }
