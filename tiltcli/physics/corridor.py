@@ -619,16 +619,17 @@ def _safe_tilt_range(
     j_lo = np.argmax(safe, axis=1)
     j_hi = tilt.size - 1 - np.argmax(safe[:, ::-1], axis=1)
     t_lo, t_hi = tilt[j_lo].astype(float), tilt[j_hi].astype(float)
-    need = any_safe & (j_lo > 0)
-    if need.any():
-        t_lo[need] = _refine_edge(
-            c, speed[need], drag[need], tilt[j_lo[need] - 1], t_lo[need], margin
+    lo, hi = any_safe & (j_lo > 0), any_safe & (j_hi < tilt.size - 1)
+    if lo.any() or hi.any():  # both edges in one bisection (elementwise: the same values)
+        edges = _refine_edge(
+            c,
+            np.concatenate([speed[lo], speed[hi]]),
+            np.concatenate([drag[lo], drag[hi]]),
+            np.concatenate([tilt[j_lo[lo] - 1], tilt[j_hi[hi] + 1]]),
+            np.concatenate([t_lo[lo], t_hi[hi]]),
+            margin,
         )
-    need = any_safe & (j_hi < tilt.size - 1)
-    if need.any():
-        t_hi[need] = _refine_edge(
-            c, speed[need], drag[need], tilt[j_hi[need] + 1], t_hi[need], margin
-        )
+        t_lo[lo], t_hi[hi] = edges[: int(lo.sum())], edges[int(lo.sum()) :]
     return np.where(any_safe, t_lo, np.nan), np.where(any_safe, t_hi, np.nan)
 
 
