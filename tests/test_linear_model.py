@@ -305,3 +305,22 @@ def test_linearise_command_exit_codes():
     bad = run("--speed-m-s", "0", "--tilt-deg", "90", "--set", "control.tilt_gain_per_s=30")
     assert bad.exit_code == 1 and "UNSTABLE" in bad.stdout
     assert run("--speed-m-s", "0", "--tilt-deg", "45").exit_code == 2
+
+
+def test_margins_do_not_import_python_control():
+    """python-control is the tests' reference, not a run-time cost: linearising with every
+    loop's margins leaves it (and its scipy.signal and matplotlib imports) unimported;
+    importing it cost tune-check 2 of its 4.9 s."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys\n"
+        "from tiltcli.config import load\n"
+        "from tiltcli.sim import linear_model as LM\n"
+        "lm = LM.linearise(load()[0], 0.0, 90.0, 300.0)\n"
+        "assert lm.loops['pitch'].margins.active\n"
+        "print(sorted(m for m in ('control', 'scipy.signal', 'matplotlib') if m in sys.modules))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]", out.stdout + out.stderr
