@@ -153,6 +153,54 @@ def test_margins_agree_with_an_independent_python_control_model(aeroplane):
             assert gm == pytest.approx(expect, rel=2e-3), name
 
 
+def _control_margins(loop):
+    """python-control's margins of one loop, the route linear_model took before it computed
+    them itself: ``control.ss(...).frequency_response`` on a 3000-point grid (3x the
+    module's), an interpolating FRD, ``stability_margins(returnall=True)``."""
+    om = LM.frequency_grid(loop.dt_s, 3000)
+    sys = control.ss(loop.phi, loop.gamma, -loop.c, -loop.d, loop.dt_s)
+    resp = np.asarray(sys.frequency_response(om).complex).reshape(-1)
+    frd = control.frd(resp, om, dt=loop.dt_s, smooth=True)
+    return resp, control.stability_margins(frd, returnall=True)
+
+
+@pytest.mark.parametrize("condition", ["hover", "design30", "aeroplane"])
+def test_margins_match_python_control_tightly(cfg, v_aero, condition):
+    """Every crossover python-control finds on a 3000-point grid is found from the module's
+    1000-point grid, at the same frequency and with the same gain and phase, to 1e-7
+    relative (the residue is python-control's spline between grid points: tiltcli refines
+    on the exact response); the frequency response itself agrees with python-control's to
+    1e-9."""
+    from tiltcli.sim import linearise as L
+
+    if condition == "design30":
+        pt = next(p for p in L.design_points(cfg, ALT) if p.name == "design point 30 deg")
+        speed, tilt = pt.speed_m_s, pt.tilt_deg
+    else:
+        speed, tilt = (0.0, 90.0) if condition == "hover" else (v_aero, 0.0)
+    lm = LM.linearise(cfg, speed, tilt, ALT)
+    for name, loop in lm.loops.items():
+        resp, (gms, pms, _, wpcs, wgcs, _) = _control_margins(loop)
+        om = LM.frequency_grid(loop.dt_s, 3000)
+        mine = LM.loop_response(loop.phi, loop.gamma, loop.c, loop.d, loop.dt_s, om)
+        np.testing.assert_allclose(mine, resp, rtol=1e-9, atol=1e-12, err_msg=name)
+        m = loop.margins
+        if not m.active:
+            assert np.max(np.abs(resp)) < 1e-9, name
+            continue
+        response = LM.LoopResponse(loop.phi, loop.gamma, loop.c, loop.d, loop.dt_s)
+        grid = LM.frequency_grid(loop.dt_s)  # the module's own, coarser grid
+        w180, l180, wc, lc = LM.crossings(response, grid, response(grid))
+        np.testing.assert_allclose(w180, wpcs, rtol=1e-7, err_msg=name)
+        np.testing.assert_allclose(1.0 / np.abs(l180), gms, rtol=1e-7, err_msg=name)
+        np.testing.assert_allclose(wc, wgcs, rtol=1e-7, err_msg=name)
+        pm = np.remainder(np.angle(lc, deg=True), 360.0) - 180.0
+        np.testing.assert_allclose(pm, pms, rtol=1e-7, atol=1e-9, err_msg=name)
+        i = int(np.argmin(np.abs(pms)))  # python-control's own pick of the phase margin
+        assert m.phase_margin_deg == pytest.approx(pms[i], rel=1e-7), name
+        assert m.gain_crossover_rad_s == pytest.approx(wgcs[i], rel=1e-7), name
+
+
 def test_aeroplane_loops_stable_with_positive_margins(aeroplane):
     for name, lm in aeroplane.loops.items():
         m = lm.margins
@@ -257,3 +305,22 @@ def test_linearise_command_exit_codes():
     bad = run("--speed-m-s", "0", "--tilt-deg", "90", "--set", "control.tilt_gain_per_s=30")
     assert bad.exit_code == 1 and "UNSTABLE" in bad.stdout
     assert run("--speed-m-s", "0", "--tilt-deg", "45").exit_code == 2
+
+
+def test_margins_do_not_import_python_control():
+    """python-control is the tests' reference, not a run-time cost: linearising with every
+    loop's margins leaves it (and its scipy.signal and matplotlib imports) unimported;
+    importing it cost tune-check 2 of its 4.9 s."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys\n"
+        "from tiltcli.config import load\n"
+        "from tiltcli.sim import linear_model as LM\n"
+        "lm = LM.linearise(load()[0], 0.0, 90.0, 300.0)\n"
+        "assert lm.loops['pitch'].margins.active\n"
+        "print(sorted(m for m in ('control', 'scipy.signal', 'matplotlib') if m in sys.modules))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]", out.stdout + out.stderr
