@@ -200,7 +200,7 @@ def test_sweep_equals_the_command(tmp_path):
         "6",
         "--max",
         "12",
-        "--count",
+        "--runs",
         "3",
         "--out",
         str(tmp_path / "s"),

@@ -262,7 +262,7 @@ def test_sweep_rerun_save_writes_one_recording_per_rate(tmp_path: Path):
         [
             "sweep",
             "tilt-rate",
-            "--count",
+            "--runs",
             "2",
             "--rerun",
             "save",
@@ -296,7 +296,7 @@ def test_report_of_campaign_sweep_and_corridor_inlines_their_figures(tmp_path: P
             "campaign",
         ),
         (
-            ["sweep", "tilt-rate", "--count", "2", "--quiet", "--set", "scenario.duration_s=10"],
+            ["sweep", "tilt-rate", "--runs", "2", "--quiet", "--set", "scenario.duration_s=10"],
             "sweep",
         ),
         (["corridor"], "corridor"),

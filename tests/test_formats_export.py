@@ -279,7 +279,7 @@ def test_json_of_simulate_matches_its_table(tmp_path: Path):
 
 
 def test_json_of_sweep_matches_its_table(tmp_path: Path):
-    args = ("sweep", "tilt-rate", "--min", "4", "--max", "12", "--count", "3")
+    args = ("sweep", "tilt-rate", "--min", "4", "--max", "12", "--runs", "3")
     text = invoke(*args, "--out", str(tmp_path / "a"))
     res = invoke(*args, "--out", str(tmp_path / "b"), "-f", "json", "--parquet")
     assert res.exit_code == text.exit_code == 0, res.output
@@ -487,11 +487,13 @@ def test_labels_name_the_runs_of_a_comparison(tmp_path: Path):
     runs = [read_run_dir(a), read_run_dir(b)]
     assert display_names(runs) == ["a", "heavy"]
     assert display_names(runs, ["x", "x"]) == ["x (a)", "x (b)"]
-    res = invoke("report", str(a), str(b), "--label", "first", "-o", str(tmp_path / "c.html"))
+    res = invoke("report", str(a), str(b), "--label", "first", "--html", str(tmp_path / "c.html"))
     assert res.exit_code == 0, res.output
     html = (tmp_path / "c.html").read_text()
     assert "<th>first</th>" in html and "<th>heavy</th>" in html
-    res = invoke("report", str(a), "--label", "1", "--label", "2", "-o", str(tmp_path / "d.html"))
+    res = invoke(
+        "report", str(a), "--label", "1", "--label", "2", "--html", str(tmp_path / "d.html")
+    )
     assert res.exit_code == 2 and not (tmp_path / "d.html").exists()
 
 

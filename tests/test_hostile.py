@@ -171,9 +171,9 @@ PROBES = [
     ),
     Probe(
         "sweep of 10000 long recorded runs",
-        (*SWEEP, "--count", "10000", "--set", "scenario.duration_s=600"),
+        (*SWEEP, "--runs", "10000", "--set", "scenario.duration_s=600"),
         2,
-        "--count: 10000 recorded runs of 60001 samples would need about 192 GB; at most 208 fit",
+        "--runs: 10000 recorded runs of 60001 samples would need about 192 GB; at most 208 fit",
     ),
     # runs too short to mean anything (12.5)
     Probe(
@@ -242,7 +242,7 @@ PROBES = [
     ),
     Probe("sweep --max inf", (*SWEEP, "--max", "inf"), 2, "--max inf"),
     Probe("sweep --min nan", (*SWEEP, "--min", "nan"), 2, "--min nan"),
-    Probe("sweep --count 10**30", (*SWEEP, "--count", "1" + "0" * 30), 2, "--count"),
+    Probe("sweep --runs 10**30", (*SWEEP, "--runs", "1" + "0" * 30), 2, "--runs"),
     Probe(
         "simulate --sensor-seed past 64 bits",
         (*SIM, "--sensor-seed", BIG_INT),
@@ -589,7 +589,7 @@ HANGING_VIEWER_RUNS = {
         ("gust", "--turbulence", "light", "--runs", "4", "--no-plot"),
         ("runs.csv", "summary.json"),
     ),
-    "sweep": (("sweep", "tilt-rate", "--count", "3"), ("sweep.csv", "sweep.json")),
+    "sweep": (("sweep", "tilt-rate", "--runs", "3"), ("sweep.csv", "sweep.json")),
 }
 
 

@@ -30,7 +30,7 @@ RUNS = {
         "gust",
         "--scenario",
         "fixed-wing",
-        "--direction",
+        "--gust-direction",
         "horizontal",
         "--amplitude",
         "-4",
@@ -39,6 +39,8 @@ RUNS = {
     "dryden-campaign": (*LIGHT, "--seed", "2", "--runs", "60", "--no-plot"),
     "grid-campaign": ("gust", "--amplitudes", "2,4", "--onsets", "6,9", "--no-plot"),
     "ukf-run": ("gust", "--estimator", "ukf", "--seed", "3"),
+    "simulate-ukf": ("simulate", "transition", "--estimator", "ukf", "--sensor-seed", "4"),
+    "sweep": ("sweep", "tilt-rate", "--min", "6", "--max", "14", "--runs", "3"),
 }
 
 
@@ -128,21 +130,97 @@ def test_replay_keeps_the_reflown_run_with_out(flown: dict[str, Path], tmp_path:
     ).read_bytes()
 
 
+@pytest.mark.parametrize(
+    ("name", "command", "files"),
+    [
+        ("simulate-ukf", ("simulate", "transition"), ("metrics.json", "timeseries.csv")),
+        ("sweep", ("sweep", "tilt-rate"), ("sweep.json", "sweep.csv")),
+    ],
+)
+def test_simulate_estimator_and_sweep_fly_again_from_config_toml(
+    flown: dict[str, Path], tmp_path: Path, name: str, command: tuple[str, ...], files
+):
+    """A UKF simulate run and a sweep: --config RUN/config.toml alone flies them to the
+    same bytes (the estimator, its backend and sensor seed in [simulate]; the rates in
+    [sweep])."""
+    again = tmp_path / "again"
+    res = invoke(*command, "--config", str(flown[name] / "config.toml"), "-q", "--out", str(again))
+    assert res.exit_code in (0, 1), res.output
+    for f in (*files, "config.toml"):
+        assert (again / f).read_bytes() == (flown[name] / f).read_bytes(), f
+
+
+def test_simulate_and_sweep_settings_are_in_config_toml(flown: dict[str, Path]):
+    import tomllib
+
+    ukf = tomllib.loads((flown["simulate-ukf"] / "config.toml").read_text())
+    assert ukf["simulate"] == {
+        "estimator": "ukf",
+        "estimator_backend": "compiled",
+        "sensor_seed": 4,
+    }
+    assert "est_pitch_deg" in (flown["simulate-ukf"] / "timeseries.csv").read_text().split("\n")[0]
+    sweep = tomllib.loads((flown["sweep"] / "config.toml").read_text())["sweep"]
+    assert sweep == {"rate_min_deg_s": 6.0, "rate_max_deg_s": 14.0, "runs": 3}
+    # a run fed the true state keeps no [simulate] table (nothing beyond the defaults)
+    assert "simulate" not in tomllib.loads((flown["conversion"] / "config.toml").read_text())
+
+
+def test_a_changed_sensor_seed_is_seen_by_replay(flown: dict[str, Path], tmp_path: Path):
+    """The sensor seed in [simulate] shapes the run: edited, replay names the metrics."""
+    import shutil
+
+    copy = tmp_path / "copy"
+    shutil.copytree(flown["simulate-ukf"], copy)
+    cfg = copy / "config.toml"
+    cfg.write_text(cfg.read_text().replace("sensor_seed = 4", "sensor_seed = 5"))
+    res = invoke("replay", str(copy))
+    assert res.exit_code == 1, res.output
+    # flown with the edited seed: the same config, other noise, other metrics
+    assert "metrics.json: DIFFERS" in res.output and "config.toml: same" in res.output
+
+
+@pytest.mark.parametrize(
+    ("source", "command", "table"),
+    [
+        ("gust", ("simulate", "transition"), "[gust]"),
+        ("gust", ("sweep", "tilt-rate"), "[gust]"),
+        ("simulate-ukf", ("gust",), "[simulate]"),
+        ("sweep", ("simulate", "transition"), "[sweep]"),
+    ],
+)
+def test_another_commands_settings_are_refused(
+    flown: dict[str, Path], tmp_path: Path, source: str, command: tuple[str, ...], table: str
+):
+    """A config.toml whose run was flown by another command is refused (one line naming
+    the table and the command that flies it), never flown without its settings."""
+    out = tmp_path / "x"
+    res = runner.invoke(
+        app, [*command, "--config", str(flown[source] / "config.toml"), "--out", str(out)]
+    )
+    assert res.exit_code == 2, res.output
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 1 and f"holds a {table} table" in lines[0], res.stderr
+    assert not out.exists()
+
+
 def test_replay_refusals(tmp_path: Path, flown: dict[str, Path]):
     (tmp_path / "mine").mkdir()
     res = runner.invoke(app, ["replay", str(tmp_path / "mine")])
     assert res.exit_code == 2 and "not a run directory" in res.output
-    sweep = tmp_path / "sweep"
-    assert invoke("sweep", "tilt-rate", "--count", "2", "-q", "--out", str(sweep)).exit_code in (
-        0,
-        1,
-    )
-    res = runner.invoke(app, ["replay", str(sweep)])
-    assert res.exit_code == 2 and "replay flies simulate and gust" in res.output
-    ukf = tmp_path / "ukf"
-    invoke("simulate", "helicopter", "--estimator", "ukf", "-q", "--out", str(ukf))
-    res = runner.invoke(app, ["replay", str(ukf)])
-    assert res.exit_code == 2 and "flown with an estimator" in res.output
+    # a sweep written before [sweep] existed: refused, not flown with the default rates
+    old = tmp_path / "old-sweep"
+    import shutil
+
+    shutil.copytree(flown["sweep"], old)
+    cfg = old / "config.toml"
+    cfg.write_text(cfg.read_text().split("[sweep]")[0])
+    res = runner.invoke(app, ["replay", str(old)])
+    assert res.exit_code == 2 and "no [sweep] table" in res.output
+    corridor = tmp_path / "corridor"
+    assert invoke("corridor", "-q", "--out", str(corridor)).exit_code in (0, 1)
+    res = runner.invoke(app, ["replay", str(corridor)])
+    assert res.exit_code == 2 and "replay flies simulate, gust and sweep" in res.output
 
 
 def test_replay_refuses_an_interrupted_campaign(tmp_path: Path, monkeypatch):

@@ -313,7 +313,7 @@ def _cli_app() -> typer.Typer:
 def test_cli_report_writes_and_prints_path(runs: dict[str, Path], tmp_path: Path) -> None:
     out = tmp_path / "cli.html"
     result = CliRunner().invoke(
-        _cli_app(), ["report", str(runs["heli"]), "-o", str(out)], prog_name="tiltcli"
+        _cli_app(), ["report", str(runs["heli"]), "--html", str(out)], prog_name="tiltcli"
     )
     assert result.exit_code == 0, result.output
     assert result.stdout.strip() == str(out)

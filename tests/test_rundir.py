@@ -223,7 +223,7 @@ WRITERS = [
     ["gust", "--scenario", "helicopter", "--onset", "1", *QUICK],
     ["gust", "--scenario", "helicopter", "--onset", "1", "--runs", "2", "--turbulence", "light"],
     ["gust", "--scenario", "helicopter", "--max-gust"],
-    ["sweep", "tilt-rate", "--count", "2"],
+    ["sweep", "tilt-rate", "--runs", "2"],
     ["corridor"],
     ["tune-check"],
 ]
@@ -318,8 +318,8 @@ def test_report_refuses_to_overwrite_a_file_of_its_run(tmp_path: Path) -> None:
     assert invoke("corridor", "--out", str(out)).exit_code == 0
     before = {p.name: p.read_bytes() for p in out.iterdir()}
     for name in ("run.json", "corridor.json", "config.toml", "corridor.png"):
-        res = invoke("report", str(out), "--out", str(out / name))
+        res = invoke("report", str(out), "--html", str(out / name))
         assert res.exit_code == 2 and res.stderr.startswith("error: "), res.stderr
         assert "not replaced" in res.stderr
     assert {p.name: p.read_bytes() for p in out.iterdir()} == before
-    assert invoke("report", str(out), "--out", str(out / "report.html")).exit_code == 0
+    assert invoke("report", str(out), "--html", str(out / "report.html")).exit_code == 0

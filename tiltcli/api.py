@@ -568,8 +568,8 @@ def sweep(
 
     if not (0 < rate_min_deg_s <= rate_max_deg_s) or count < 1 or count > 10000:
         raise ValueError(
-            f"need 0 < --min <= --max and 1 <= --count <= 10000 "
-            f"(got --min {rate_min_deg_s}, --max {rate_max_deg_s}, --count {count})"
+            f"need 0 < --min <= --max and 1 <= --runs <= 10000 "
+            f"(got --min {rate_min_deg_s}, --max {rate_max_deg_s}, --runs {count})"
         )
     if isinstance(config, Setup):
         cfg, scn = config

@@ -15,12 +15,18 @@ from typing import Annotated, Any
 
 import typer
 
+# The one vocabulary of the command line: an option that appears in several commands is
+# defined here once (name, short flag, value, meaning); its default is given where used and
+# is the same in every command (scripts/options_table.py lists them all).
+
 ConfigOpt = Annotated[
     Path | None,
     typer.Option(
         "--config",
         "-c",
-        help="Aircraft TOML file (default: the shipped Kirst-Wang 12 t aircraft).",
+        metavar="FILE",
+        help="Aircraft TOML file, or a run directory's config.toml to fly that run again "
+        "(default: the shipped Kirst-Wang 12 t aircraft).",
         dir_okay=False,
     ),
 ]
@@ -29,6 +35,7 @@ SetOpt = Annotated[
     typer.Option(
         "--set",
         "-s",
+        metavar="KEY=VALUE",
         help="Override one value: dotted.key=value (TOML literal), repeatable. "
         "Keys starting 'scenario.' change the scenario.",
     ),
@@ -38,6 +45,7 @@ OutOpt = Annotated[
     typer.Option(
         "--out",
         "-o",
+        metavar="DIR",
         help="Run directory to write (default: reports/<command>-<time>-<hex>). An "
         "existing folder must be empty, or a tiltcli run directory with --overwrite.",
     ),
@@ -51,12 +59,67 @@ OverwriteOpt = Annotated[
         "folder tiltcli did not write is never touched; other files in it are kept).",
     ),
 ]
-QuietOpt = Annotated[bool, typer.Option("--quiet", "-q", help="Print only the run directory.")]
+QuietOpt = Annotated[
+    bool,
+    typer.Option("--quiet", "-q", help="No table, no progress bar: print only the run directory."),
+]
 ReportOpt = Annotated[
     bool, typer.Option("--report", help="Also build report.html in the run directory.")
 ]
 RerunUrlOpt = Annotated[
-    str | None, typer.Option("--rerun-url", help="gRPC address for --rerun connect.")
+    str | None,
+    typer.Option("--rerun-url", metavar="URL", help="gRPC address for --rerun connect."),
+]
+ScenarioOpt = Annotated[
+    str | None,
+    typer.Option(
+        "--scenario",
+        metavar="NAME|FILE",
+        help="A shipped scenario (transition, back-transition, helicopter, fixed-wing) or a "
+        "scenario TOML file (default: the command's own shipped scenario).",
+    ),
+]
+SeedOpt = Annotated[
+    int,
+    typer.Option(
+        "--seed",
+        metavar="SEED",
+        help="Campaign seed: run i's turbulence (and sensor noise) seed derives from it and i.",
+    ),
+]
+RunsOpt = Annotated[
+    int,
+    typer.Option(
+        "--runs",
+        "-n",
+        metavar="N",
+        help="How many runs to fly: a gust or fault --turbulence campaign flies one per "
+        "seed, a sweep one per tilt rate.",
+    ),
+]
+WorkersOpt = Annotated[
+    int | None,
+    typer.Option(
+        "--workers", metavar="N", help="Threads flying runs at once (default: all cores)."
+    ),
+]
+AltitudeOpt = Annotated[
+    float,
+    typer.Option(
+        "--altitude-m",
+        metavar="M",
+        help="ISA altitude [m], 0-20000 (300 m: the shipped conversion's).",
+    ),
+]
+ALTITUDE_M = 300.0
+"""The default of ``--altitude-m`` in every command (the shipped scenarios' altitude)."""
+SensorSeedOpt = Annotated[
+    int,
+    typer.Option(
+        "--sensor-seed",
+        metavar="SEED",
+        help="Seed of the sensor noise of an --estimator run.",
+    ),
 ]
 RERUN_MODES = ("spawn", "save", "connect", "serve")
 
@@ -114,6 +177,7 @@ LabelOpt = Annotated[
     str | None,
     typer.Option(
         "--label",
+        metavar="NAME",
         help="Name of this run in reports and overlays (run.json label; default: the "
         "--set values given, e.g. 'mass_kg=13000').",
     ),
@@ -151,6 +215,41 @@ class EstimatorChoice(str, enum.Enum):
     none = "none"
     ekf = "ekf"
     ukf = "ukf"
+
+
+EstimatorOpt = Annotated[
+    EstimatorChoice,
+    typer.Option(
+        "--estimator",
+        help="Feed the controller an EKF/UKF estimate from noisy sensors instead of the "
+        "true state (--estimator-backend chooses the code).",
+    ),
+]
+RerunOpt = Annotated[
+    RerunMode | None,
+    typer.Option(
+        "--rerun",
+        help="Stream to the rerun viewer: spawn, save (run.rrd in the run directory; a "
+        "campaign or sweep: one recording per run under rerun/), connect, serve.",
+    ),
+]
+
+
+class Severity(str, enum.Enum):
+    """Dryden turbulence severity (MIL-F-8785C)."""
+
+    light = "light"
+    moderate = "moderate"
+    severe = "severe"
+
+
+TurbulenceOpt = Annotated[
+    Severity | None,
+    typer.Option(
+        "--turbulence",
+        help="Dryden turbulence (MIL-F-8785C) of this severity (random: each run its own seed).",
+    ),
+]
 
 
 class UsageError(Exception):
@@ -550,3 +649,81 @@ def run_identity(kind: str, config: Any, scenario: Any = None, **extra: Any) -> 
     )
     ident.update(extra)
     return ident
+
+
+COMMAND_TABLES = {
+    "gust": "tiltcli gust",
+    "simulate": "tiltcli simulate SCENARIO",
+    "sweep": "tiltcli sweep tilt-rate",
+}
+"""Table of a run directory's config.toml -> the command whose settings it holds (the
+options that shaped the run besides the aircraft and the scenario)."""
+
+Converter = Callable[[Any], Any]
+
+
+def command_settings(
+    path: Path | None,
+    table: str,
+    keys: dict[str, tuple[str, Converter]],
+    values: dict[str, Any],
+    given: set[str],
+) -> set[str]:
+    """Take the ``[table]`` of the config file (a run directory's config.toml) as the
+    values of the options not given on the command line (``keys``: table key -> (option,
+    conversion)); returns the options it set. A key it does not know, a value of the wrong
+    type, or another command's table (its run would be flown without those settings):
+    one line, exit 2."""
+    if path is None:
+        return set()
+    from tiltcli.config.loader import read_config_file
+
+    data = read_config_file(path)[0]
+    for other, how in COMMAND_TABLES.items():
+        if other != table and other in data:
+            this = COMMAND_TABLES[table].removesuffix(" SCENARIO")
+            raise UsageError(
+                f"{path}: holds a [{other}] table (the settings of a {how} run), which "
+                f"{this} would not fly: fly it with {how} --config {path}, or tiltcli "
+                "replay on its run directory"
+            )
+    found = data.get(table)
+    if found is None:
+        return set()
+    if not isinstance(found, dict):
+        raise UsageError(f"{path}: {table} must be a table of {table} settings")
+    taken: set[str] = set()
+    for key, value in found.items():
+        if key == "kind" and "kind" not in keys:
+            continue  # follows from the other keys (gust: severity / w20_m_s is Dryden)
+        if key not in keys:
+            raise UsageError(f"{path}: {table}.{key}: unknown key")
+        option, convert = keys[key]
+        if option in given:
+            continue
+        ok = not isinstance(value, dict | list) or convert not in (str, float, int, bool)
+        if isinstance(value, bool) != (convert is bool) or not ok:
+            raise UsageError(f"{path}: {table}.{key}: wrong type (got {shorten(value)})")
+        try:
+            values[option] = convert(value)
+        except (TypeError, ValueError, OverflowError):
+            raise UsageError(f"{path}: {table}.{key}: bad value {shorten(value)}") from None
+        taken.add(option)
+    return taken
+
+
+def table_checked(from_table: set[str], path: Path | None, fn: Any, **kw: Any) -> Any:
+    """``fn(**kw)``; a refusal that may involve the settings table's values says so."""
+    try:
+        return fn(**kw)
+    except UsageError as exc:
+        if from_table:
+            raise UsageError(f"{exc} (with the settings of {path})") from None
+        raise
+
+
+def settings_toml(table: str, settings: dict[str, Any]) -> str:
+    """``[table]`` of a run directory's config.toml (TOML has no null: None left out)."""
+    import tomli_w
+
+    return tomli_w.dumps({table: {k: v for k, v in settings.items() if v is not None}})

@@ -20,6 +20,7 @@ ScenarioOpt = Annotated[
     str | None,
     typer.Option(
         "--scenario",
+        metavar="NAME|FILE",
         help="Also resolve a scenario: transition, back-transition, helicopter, fixed-wing "
         "or a scenario TOML file (default: none, or the config's own [scenario]).",
     ),
@@ -84,21 +85,29 @@ def show(config: ConfigOpt = None, scenario: ScenarioOpt = None, set_: SetOpt = 
 
 @app.command("diff")
 @guarded
-def diff(a: FileArg, b: FileArg) -> None:
+def diff(a: FileArg, b: FileArg, format_: common.TableFormatOpt = common.TableFormat.table) -> None:
     """List the keys whose resolved values differ between config A and config B (their
-    bases resolved; each [scenario] compared too), one 'key: A -> B' line each.
+    bases resolved; each [scenario] and the run's own settings tables, [simulate],
+    [gust], [sweep], compared too), one 'key: A -> B' line each; -f json: {"a", "b",
+    "differ": {key: {"a": value, "b": value}}} on stdout (a key absent from one side
+    has no entry for it).
 
     Exit codes: 0 the two are the same, 1 they differ, 2 bad input."""
     left, right = _flat(a), _flat(b)
-    changed = []
-    for key in sorted(set(left) | set(right)):
-        va, vb = left.get(key, _MISSING), right.get(key, _MISSING)
-        if va != vb:
-            changed.append(f"{key}: {_show(va)} -> {_show(vb)}")
-    for line in changed:
-        typer.echo(line)
-    if changed:
-        typer.echo(f"{len(changed)} key(s) differ", err=True)
+    keys = [
+        k for k in sorted(set(left) | set(right)) if left.get(k, _MISSING) != right.get(k, _MISSING)
+    ]
+    if format_ is common.TableFormat.json:
+        sides = (("a", left), ("b", right))
+        differ = {k: {n: side[k] for n, side in sides if k in side} for k in keys}
+        common.print_json({"a": str(a), "b": str(b), "differ": differ})
+    else:
+        for key in keys:
+            typer.echo(
+                f"{key}: {_show(left.get(key, _MISSING))} -> {_show(right.get(key, _MISSING))}"
+            )
+    if keys:
+        typer.echo(f"{len(keys)} key(s) differ", err=True)
         raise typer.Exit(1)
     typer.echo("no key differs", err=True)
 
@@ -125,7 +134,7 @@ def _embedded_scenario(path: Path | None) -> Path | None:
 def _flat(path: Path) -> dict[str, Any]:
     """Dotted key -> value of a config file, resolved and validated."""
     from tiltcli.config import load
-    from tiltcli.config.loader import shipped_aircraft
+    from tiltcli.config.loader import COMMAND_TABLES, read_config_file, shipped_aircraft
 
     if not path.is_file() and str(path).removesuffix(".toml") in shipped_aircraft():
         cfg, scn = load(None)  # a shipped aircraft named as the base it is
@@ -136,6 +145,9 @@ def _flat(path: Path) -> dict[str, Any]:
     data: dict[str, Any] = cfg.model_dump(mode="json")
     if scn is not None:
         data["scenario"] = scn.model_dump(mode="json")
+    if path.is_file():  # a run's own settings ([simulate], [gust], [sweep]) as written
+        raw, _ = read_config_file(path)
+        data.update({t: raw[t] for t in COMMAND_TABLES if isinstance(raw.get(t), dict)})
     out: dict[str, Any] = {}
 
     def walk(node: Any, prefix: str) -> None:

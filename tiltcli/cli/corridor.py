@@ -26,11 +26,18 @@ DERIVE_FRACTION = 0.5
 class Format(enum.StrEnum):
     table = "table"
     json = "json"
+    toml = "toml"
 
 
 FormatOpt = Annotated[
     Format,
-    typer.Option("--format", "-f", help="table: a short summary; json: corridor.json on stdout."),
+    typer.Option(
+        "--format",
+        "-f",
+        help="table: a short summary; json: corridor.json on stdout; toml: the "
+        "--derive-schedule [schedule] table alone on stdout (the summary on stderr), so "
+        "'> schedule.toml' is valid TOML.",
+    ),
 ]
 DeriveOpt = Annotated[
     int | None,
@@ -54,9 +61,6 @@ DirectionOpt = Annotated[
         "aircraft.tilt.max_deg) with the back schedule, and the deceleration available.",
     ),
 ]
-AltitudeOpt = Annotated[
-    float, typer.Option("--altitude-m", help="ISA altitude of the corridor in metres, 0-20000.")
-]
 
 
 @common.run_command
@@ -64,9 +68,10 @@ def corridor(
     run: RunOptions,
     format: FormatOpt = Format.table,
     derive_schedule: DeriveOpt = None,
-    altitude_m: AltitudeOpt = 0.0,
+    altitude_m: common.AltitudeOpt = common.ALTITUDE_M,
     report: ReportOpt = False,
     direction: DirectionOpt = Direction.forward,
+    quiet: common.QuietOpt = False,
 ) -> None:
     """The conversion corridor (paper section 4, Figure 2): the (speed, tilt) region where
     the wing-stall (Eq. 5), maximum-power and velocity constraints hold with the safety
@@ -93,6 +98,8 @@ def corridor(
         back = direction.value == "back"
         if back and derive_schedule is not None:
             raise UsageError("--derive-schedule derives the forward schedule only")
+        if format is Format.toml and derive_schedule is None:
+            raise UsageError("--format toml prints the --derive-schedule table: give both")
         cor = phys.compute_corridor(cfg, altitude_m, direction="back" if back else "forward")
         try:
             phys.check_not_empty(cor, cfg)
@@ -114,7 +121,7 @@ def corridor(
         common.write_identity(rd, common.run_identity("corridor", cfg, runs=[]), to_toml(cfg))
         draw_corridor(cor, cfg, rd.file("corridor.png"), rd.file("corridor.svg"), derived)
     final = rd.path
-    common.finish(final, report, quiet=False)
+    common.finish(final, report, quiet=quiet and format is Format.table)
 
     leaves = bool(violations) and derived is None  # the configured schedule is the verdict
     if violations and not leaves:
@@ -122,11 +129,14 @@ def corridor(
     if format is Format.json:
         typer.echo(dumps_json(data), nl=False)
         typer.echo(f"run directory: {final}", err=True)
-    else:
-        _summary(cor, cfg, violations, final, data.get("deceleration"))
+    elif not quiet:
+        decel = data.get("deceleration")
+        _summary(cor, cfg, violations, final, decel, err=format is Format.toml)
     if derived is not None:
         block = schedule_toml(derived, derive_schedule or 0, cfg, altitude_m)
-        typer.echo(block, err=format is Format.json, nl=False)
+        typer.echo(
+            block, err=format is not Format.toml and (quiet or format is Format.json), nl=False
+        )
     if leaves:
         typer.echo(f"verdict: {_violation_text(violations)}", err=True)
         raise typer.Exit(1)
@@ -231,6 +241,7 @@ def _summary(
     violations: list[ScheduleViolation],
     path: Path,
     decel: dict[str, Any] | None = None,
+    err: bool = False,
 ) -> None:
     import numpy as np
     from rich.console import Console
@@ -288,6 +299,6 @@ def _summary(
             "least time to hover (available deceleration)",
             _fmt(decel["minimum_time_to_hover_s"], "s"),
         )
-    console = Console()
+    console = Console(stderr=err)
     console.print(table)
     console.print(f"run directory: {path}", markup=False, highlight=False)

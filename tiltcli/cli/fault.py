@@ -12,34 +12,34 @@ import typer
 from tiltcli.cli import common
 from tiltcli.cli.common import QuietOpt, ReportOpt, RunOptions, UsageError
 
-ScenarioOpt = Annotated[
-    str,
-    typer.Option(
-        "--scenario",
-        help="transition (default) or a scenario TOML file (its [[scenario.faults]] entry is "
-        "flown when --unit is not given).",
-    ),
-]
+
+def _opt(name: str, metavar: str, help: str) -> Any:
+    """A fault option of one value (``metavar``: its unit or kind)."""
+    return typer.Option(name, metavar=metavar, help=help)
+
+
 UnitOpt = Annotated[
     str | None,
-    typer.Option(
+    _opt(
         "--unit",
-        help="wing-engine, tail-engine, tilt-actuator (jammed or slowed), pitot (frozen), "
+        "UNIT",
+        "wing-engine, tail-engine, tilt-actuator (jammed or slowed), pitot (frozen), "
         "altimeter (stepped).",
     ),
 ]
-AtOpt = Annotated[float | None, typer.Option("--at", help="Failure time [s].")]
+AtOpt = Annotated[float | None, _opt("--at", "S", "Failure time [s].")]
 DelayOpt = Annotated[
-    float, typer.Option("--delay", help="Detection delay [s]: the controller learns then.")
+    float, _opt("--delay", "S", "Detection delay [s]: the controller learns then.")
 ]
 DecayOpt = Annotated[
-    float, typer.Option("--decay", help="Time constant of the failed engine's thrust [s].")
+    float, _opt("--decay", "S", "Time constant of the failed engine's thrust [s].")
 ]
 LateralOpt = Annotated[
     str,
-    typer.Option(
+    _opt(
         "--lateral",
-        help="asymmetric: the group keeps n-1 engines (roll trimmed outside the 3-DOF "
+        "MODE",
+        "asymmetric: the group keeps n-1 engines (roll trimmed outside the 3-DOF "
         "model); shed-partner: the mirror engine is shut down too (n-2).",
     ),
 ]
@@ -53,21 +53,24 @@ CrossShaftOpt = Annotated[
 ]
 TiltRateOpt = Annotated[
     float,
-    typer.Option(
-        "--tilt-rate-fraction", help="tilt-actuator: fraction of the tilt rate left (0: jammed)."
+    _opt(
+        "--tilt-rate-fraction",
+        "FRACTION",
+        "tilt-actuator: fraction of the tilt rate left (0: jammed).",
     ),
 ]
-AltStepOpt = Annotated[float, typer.Option("--altimeter-step", help="altimeter: error [m].")]
+AltStepOpt = Annotated[float, _opt("--altimeter-step", "M", "altimeter: error [m].")]
 PolicyOpt = Annotated[
     str,
-    typer.Option(
+    _opt(
         "--policy",
-        help="Reaction after detection: continue, abort (back to hover), auto (abort below "
+        "POLICY",
+        "Reaction after detection: continue, abort (back to hover), auto (abort below "
         "the decision speed; derived from a map of the unit unless --decision-speed).",
     ),
 ]
 DecisionOpt = Annotated[
-    float | None, typer.Option("--decision-speed", help="auto: abort below this [m/s].")
+    float | None, _opt("--decision-speed", "M_S", "auto: abort below this airspeed [m/s].")
 ]
 MapOpt = Annotated[
     bool,
@@ -78,28 +81,14 @@ MapOpt = Annotated[
     ),
 ]
 UnitsOpt = Annotated[
-    str | None, typer.Option("--units", help="--map: comma-separated units (default: all).")
+    str | None, _opt("--units", "LIST", "--map: comma-separated units (default: all).")
 ]
-EveryOpt = Annotated[float, typer.Option("--every", help="--map: failure-time step [s].")]
+EveryOpt = Annotated[float, _opt("--every", "S", "--map: failure-time step [s].")]
 AfterOpt = Annotated[
-    float, typer.Option("--after", help="--map: failures up to this long after the conversion [s].")
+    float, _opt("--after", "S", "--map: failures up to this long after the conversion [s].")
 ]
 DurationOpt = Annotated[
-    float,
-    typer.Option("--duration", help="Run length [s] (long enough for an abort to reach hover)."),
-]
-TurbulenceOpt = Annotated[
-    str | None,
-    typer.Option(
-        "--turbulence",
-        help="--map: also fly every cell in Dryden turbulence (light, moderate, severe) "
-        "--runs times: probabilities.csv, P(held) chart.",
-    ),
-]
-RunsOpt = Annotated[int, typer.Option("--runs", "-n", help="--turbulence: runs per cell.")]
-SeedOpt = Annotated[int, typer.Option("--seed", help="--turbulence: campaign seed.")]
-WorkersOpt = Annotated[
-    int | None, typer.Option("--workers", help="Engine threads (default: all numba threads).")
+    float, _opt("--duration", "S", "Run length [s] (long enough for an abort to reach hover).")
 ]
 
 
@@ -107,7 +96,7 @@ WorkersOpt = Annotated[
 @common.library_checked("at", "delay", "decay", "every", "after", "duration", "runs", "seed")
 def fault(
     run: RunOptions,
-    scenario: ScenarioOpt = "transition",
+    scenario: common.ScenarioOpt = "transition",
     unit: UnitOpt = None,
     at: AtOpt = None,
     delay: DelayOpt = 0.5,
@@ -123,10 +112,10 @@ def fault(
     every: EveryOpt = 0.5,
     after: AfterOpt = 5.0,
     duration: DurationOpt = 150.0,
-    turbulence: TurbulenceOpt = None,
-    runs: RunsOpt = 10,
-    seed: SeedOpt = 0,
-    workers: WorkersOpt = None,
+    turbulence: common.TurbulenceOpt = None,
+    runs: common.RunsOpt = 10,
+    seed: common.SeedOpt = 0,
+    workers: common.WorkersOpt = None,
     quiet: QuietOpt = False,
     report: ReportOpt = False,
     format: common.TableFormatOpt = common.TableFormat.table,
@@ -165,11 +154,9 @@ def fault(
         F.check_scenario(scn)
         if turbulence is not None and not map_:
             raise UsageError("--turbulence needs --map (the probability of each outcome per cell)")
-        if turbulence not in (None, "light", "moderate", "severe"):
-            raise UsageError(f"--turbulence must be light, moderate or severe (got {turbulence!r})")
         if map_:
             names = _units(units, unit)
-            turb = (turbulence, runs, seed) if turbulence is not None else None
+            turb = (turbulence.value, runs, seed) if turbulence is not None else None
             _map(cfg, scn, template, names, (every, after), run, quiet, report, turb, as_json)
             return
         case = _single_case(cfg, scn, template, unit, at, policy, decision_speed)

@@ -15,48 +15,33 @@ from tiltcli.cli import common
 from tiltcli.cli.common import (
     EstimatorChoice,
     ReportOpt,
-    RerunMode,
     RerunUrlOpt,
     RunOptions,
     UsageError,
 )
 from tiltcli.cli.export import ParquetOpt, check_parquet, parquet_beside
 
-Severity = enum.StrEnum("Severity", ["light", "moderate", "severe"])
+Severity = common.Severity
 Direction = enum.StrEnum("Direction", ["vertical", "horizontal"])
 
 
-ScenarioNameOpt = Annotated[
-    str,
-    typer.Option(
-        "--scenario",
-        help="transition (default), helicopter, fixed-wing, back-transition, or a "
-        "scenario TOML file.",
-    ),
-]
-TurbulenceOpt = Annotated[
-    Severity | None,
-    typer.Option(
-        "--turbulence",
-        help="Dryden turbulence (MIL-F-8785C) of this severity instead of a discrete gust.",
-    ),
-]
+def _opt(name: str, metavar: str, help: str) -> Any:
+    """A gust option of one value (``metavar``: its unit)."""
+    return typer.Option(name, metavar=metavar, help=help)
+
+
 W20Opt = Annotated[
-    float | None,
-    typer.Option("--w20", help="Dryden: wind speed at 20 ft [m/s] instead of a severity."),
+    float | None, _opt("--w20", "M_S", "Dryden: wind speed at 20 ft [m/s] instead of a severity.")
 ]
-AmplitudeOpt = Annotated[
-    float, typer.Option("--amplitude", help="1-cosine gust amplitude [m/s, TAS].")
-]
+AmplitudeOpt = Annotated[float, _opt("--amplitude", "M_S", "1-cosine gust amplitude [m/s, TAS].")]
 GradientOpt = Annotated[
-    float,
-    typer.Option("--gradient", help="1-cosine gradient distance H [m] (CS-25.341: 9-107 m)."),
+    float, _opt("--gradient", "M", "1-cosine gradient distance H [m] (CS-25.341: 9-107 m).")
 ]
-OnsetOpt = Annotated[float, typer.Option("--onset", help="Time the aircraft meets the gust [s].")]
+OnsetOpt = Annotated[float, _opt("--onset", "S", "Time the aircraft meets the gust [s].")]
 DirectionOpt = Annotated[
     Direction,
     typer.Option(
-        "--direction",
+        "--gust-direction",
         help="vertical (up) or horizontal (head-on); a negative amplitude reverses it.",
     ),
 ]
@@ -68,17 +53,13 @@ DesignGustOpt = Annotated[
         "velocity for --gradient at the scenario altitude (F_g = 1) as the amplitude.",
     ),
 ]
-RunsOpt = Annotated[int, typer.Option("--runs", "-n", help="Monte Carlo runs (Dryden seeds).")]
-SeedOpt = Annotated[
-    int, typer.Option("--seed", help="Campaign seed; run i's seed derives from it and i.")
-]
 AmplitudesOpt = Annotated[
-    str | None, typer.Option("--amplitudes", help='Grid campaign: amplitudes, e.g. "2,4,6".')
+    str | None, _opt("--amplitudes", "LIST", 'Grid campaign: amplitudes [m/s], e.g. "2,4,6".')
 ]
 GradientsOpt = Annotated[
-    str | None, typer.Option("--gradients", help="Grid campaign: gradient distances.")
+    str | None, _opt("--gradients", "LIST", "Grid campaign: gradient distances [m].")
 ]
-OnsetsOpt = Annotated[str | None, typer.Option("--onsets", help="Grid campaign: onset times.")]
+OnsetsOpt = Annotated[str | None, _opt("--onsets", "LIST", "Grid campaign: onset times [s].")]
 MaxGustOpt = Annotated[
     bool,
     typer.Option(
@@ -89,44 +70,23 @@ MaxGustOpt = Annotated[
 ]
 RunIndexOpt = Annotated[
     int | None,
-    typer.Option("--run-index", help="Fly run K of the campaign alone, with its full time series."),
-]
-WorkersOpt = Annotated[
-    int | None,
-    typer.Option("--workers", help="Threads for local campaigns (default: all cores)."),
+    _opt("--run-index", "K", "Fly run K of the campaign alone, with its full time series."),
 ]
 SchedulerOpt = Annotated[
     str | None,
-    typer.Option(
+    _opt(
         "--scheduler",
-        help="Dask scheduler address (tcp://host:8786): run the campaign on that cluster.",
+        "URL",
+        "Dask scheduler address (tcp://host:8786): run the campaign on that cluster.",
     ),
 ]
 ChunkSizeOpt = Annotated[
     int,
-    typer.Option(
+    _opt(
         "--chunk-size",
-        help="Runs per engine call / cluster task (default 50; with --estimator, twice the "
+        "N",
+        "Runs per engine call / cluster task (default 50; with --estimator, twice the "
         "workers, so the progress moves per run or two). The results do not depend on it.",
-    ),
-]
-EstimatorOpt = Annotated[
-    EstimatorChoice,
-    typer.Option(
-        "--estimator",
-        help="Feed the controller "
-        "estimated states (EKF/UKF on noisy sensors) instead of the truth.",
-    ),
-]
-GustQuietOpt = Annotated[
-    bool, typer.Option("--quiet", "-q", help="No progress bar; print only the run directory.")
-]
-GustRerunOpt = Annotated[
-    RerunMode | None,
-    typer.Option(
-        "--rerun",
-        help="Stream to the rerun viewer: spawn, save (run.rrd; a campaign "
-        "writes one recording per run under rerun/), connect, serve.",
     ),
 ]
 
@@ -135,6 +95,7 @@ ResumeOpt = Annotated[
     Path | None,
     typer.Option(
         "--resume",
+        metavar="DIR",
         help="Finish the interrupted campaign in this run directory (summary.json says "
         '"complete": false): fly only its missing runs, from its own config.toml.',
         file_okay=False,
@@ -189,29 +150,29 @@ class _Output:
 )
 def gust(
     run: RunOptions,
-    scenario: ScenarioNameOpt = "transition",
-    turbulence: TurbulenceOpt = None,
+    scenario: common.ScenarioOpt = "transition",
+    turbulence: common.TurbulenceOpt = None,
     w20: W20Opt = None,
     amplitude: AmplitudeOpt = 5.0,
     gradient: GradientOpt = 30.0,
     onset: OnsetOpt = 8.0,
     direction: DirectionOpt = Direction.vertical,
     design_gust: DesignGustOpt = False,
-    runs: RunsOpt = 1,
-    seed: SeedOpt = 0,
+    runs: common.RunsOpt = 1,
+    seed: common.SeedOpt = 0,
     amplitudes: AmplitudesOpt = None,
     gradients: GradientsOpt = None,
     onsets: OnsetsOpt = None,
     max_gust: MaxGustOpt = False,
     run_index: RunIndexOpt = None,
-    workers: WorkersOpt = None,
+    workers: common.WorkersOpt = None,
     scheduler: SchedulerOpt = None,
     chunk_size: ChunkSizeOpt = 50,
-    estimator: EstimatorOpt = EstimatorChoice.none,
+    estimator: common.EstimatorOpt = EstimatorChoice.none,
     estimator_backend: common.BackendOpt = common.BackendChoice.compiled,
-    quiet: GustQuietOpt = False,
+    quiet: common.QuietOpt = False,
     report: ReportOpt = False,
-    rerun: GustRerunOpt = None,
+    rerun: common.RerunOpt = None,
     rerun_url: RerunUrlOpt = None,
     parquet: ParquetOpt = False,
     format: common.TableFormatOpt = common.TableFormat.table,
@@ -293,8 +254,8 @@ def _execute(
     run_name = common.run_label(label, run.sets)
     if parquet and values["max_gust"]:
         raise UsageError("--parquet has no effect with --max-gust (it writes no run table)")
-    from_table = _config_settings(run.config, values, given)
-    request = _table_checked(
+    from_table = common.command_settings(run.config, "gust", _TABLE_OPTIONS, values, given)
+    request = common.table_checked(
         from_table,
         run.config,
         _request,
@@ -699,49 +660,6 @@ _TABLE_OPTIONS: dict[str, tuple[str, Any]] = {
     "max_gust": ("max_gust", bool),
 }
 """``[gust]`` key of a config.toml -> (gust option, conversion)."""
-
-
-def _config_settings(path: Path | None, values: dict[str, Any], given: set[str]) -> set[str]:
-    """Take the ``[gust]`` table of the config file (a run directory's config.toml) as
-    the values of the options not given on the command line; returns the options it
-    set. A key it does not know or a value of the wrong type: one line, exit 2."""
-    if path is None:
-        return set()
-    from tiltcli.config.loader import read_config_file
-
-    table = read_config_file(path)[0].get("gust")
-    if table is None:
-        return set()
-    if not isinstance(table, dict):
-        raise UsageError(f"{path}: gust must be a table of gust settings")
-    taken: set[str] = set()
-    for key, value in table.items():
-        if key == "kind":
-            continue  # follows from the other keys (severity / w20_m_s: Dryden)
-        if key not in _TABLE_OPTIONS:
-            raise UsageError(f"{path}: gust.{key}: unknown key")
-        option, convert = _TABLE_OPTIONS[key]
-        if option in given:
-            continue
-        ok = not isinstance(value, dict | list) or convert not in (str, float, int, bool)
-        if isinstance(value, bool) != (convert is bool) or not ok:
-            raise UsageError(f"{path}: gust.{key}: wrong type (got {common.shorten(value)})")
-        try:
-            values[option] = convert(value)
-        except (TypeError, ValueError, OverflowError):
-            raise UsageError(f"{path}: gust.{key}: bad value {common.shorten(value)}") from None
-        taken.add(option)
-    return taken
-
-
-def _table_checked(from_table: set[str], path: Path | None, fn: Any, **kw: Any) -> Any:
-    """``fn(**kw)``; a refusal that may involve the [gust] table's values says so."""
-    try:
-        return fn(**kw)
-    except UsageError as exc:
-        if from_table:
-            raise UsageError(f"{exc} (with the [gust] settings of {path})") from None
-        raise
 
 
 def _describe(spec: Any) -> str:

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import enum
 import json
 import math
 from pathlib import Path
@@ -10,30 +9,35 @@ from typing import Annotated, Any
 
 import typer
 
-from tiltcli.cli.common import ConfigOpt, OutOpt, SetOpt, run_identity, user_errors
-
-
-class Format(str, enum.Enum):
-    table = "table"
-    json = "json"
+from tiltcli.cli.common import (
+    ALTITUDE_M,
+    AltitudeOpt,
+    ConfigOpt,
+    OutOpt,
+    SetOpt,
+    TableFormat,
+    TableFormatOpt,
+    run_identity,
+    user_errors,
+)
 
 
 def linearise(
     speed_m_s: Annotated[
-        float, typer.Option("--speed-m-s", help="Forward speed of the trim [m/s] (0: hover).")
+        float,
+        typer.Option(
+            "--speed-m-s", metavar="M_S", help="Forward speed of the trim [m/s] (0: hover)."
+        ),
     ],
     tilt_deg: Annotated[
-        float, typer.Option("--tilt-deg", help="Nacelle tilt of the trim [deg], 0-90.")
+        float,
+        typer.Option("--tilt-deg", metavar="DEG", help="Nacelle tilt of the trim [deg], 0-90."),
     ],
-    altitude_m: Annotated[
-        float, typer.Option("--altitude-m", help="Altitude of the trim [m].")
-    ] = 300.0,
+    altitude_m: AltitudeOpt = ALTITUDE_M,
     config: ConfigOpt = None,
     set_: SetOpt = None,
     out: OutOpt = None,
-    format_: Annotated[
-        Format, typer.Option("--format", "-f", help="table (default) or json (strict JSON).")
-    ] = Format.table,
+    format_: TableFormatOpt = TableFormat.table,
 ) -> None:
     """Trim at (speed, tilt, altitude), linearise the plant (states z, u, w, theta, q,
     tau, tau_dot; inputs F1, F2, tilt command) and each loop (altitude, speed, pitch,
@@ -55,7 +59,7 @@ def linearise(
         raise typer.Exit(2) from None
     ok = all(m.closed_loop_stable for m in lm.margins().values() if m.active)
     path = _write_run_dir(lm, cfg, out) if out is not None else None
-    if format_ is Format.json:
+    if format_ is TableFormat.json:
         typer.echo(json.dumps(lm.to_dict(), indent=2))
     else:
         _print(lm, cfg.aircraft.name)

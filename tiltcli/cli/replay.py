@@ -2,8 +2,9 @@
 say whether the results match (issue 13.2).
 
 The run is flown by the command that made it (from ``run.json``: ``simulate`` for a
-conversion or a step run, ``gust`` for a gust, a turbulence run or a whole campaign,
-whose settings are the ``[gust]`` table of ``config.toml``) with ``--config
+conversion or a step run, its estimator and sensor seed in the ``[simulate]`` table of
+``config.toml``; ``gust`` for a gust, a turbulence run or a whole campaign, whose settings
+are the ``[gust]`` table; ``sweep tilt-rate``, its rates in ``[sweep]``) with ``--config
 RUN_DIR/config.toml`` and nothing else, into a folder of its own. Then every result file
 of the original is compared with the new one: CSV and TOML byte for byte, JSON value for
 value (the ``refly`` command lines of a campaign's worst runs name the command typed, so
@@ -34,6 +35,8 @@ RESULT_FILES = (
     "runs.csv",
     "summary.json",
     "max_gust.json",
+    "sweep.csv",
+    "sweep.json",
 )
 """Files compared (those of them the original holds)."""
 IGNORED_KEYS = frozenset({"refly"})
@@ -48,6 +51,7 @@ KeepOpt = Annotated[
     typer.Option(
         "--out",
         "-o",
+        metavar="DIR",
         help="Keep the re-flown run directory here (default: a temporary folder, removed).",
     ),
 ]
@@ -71,9 +75,16 @@ def flying_command(meta: dict[str, Any], config_text: str) -> list[str]:
         return ["simulate", "transition", *(["--direction", "back"] if back else [])]
     if kind == "step":
         return ["simulate", "helicopter" if meta.get("mode") == "helicopter" else "fixed-wing"]
+    if kind == "sweep":
+        if "[sweep]" not in config_text:
+            raise UsageError(
+                "this sweep's config.toml has no [sweep] table (written before sweeps kept "
+                "their rates there): it cannot be flown again from it"
+            )
+        return ["sweep", "tilt-rate"]
     what = kind or command.split(" ")[1:2] or "?"
     raise UsageError(
-        f"replay flies simulate and gust run directories; this one is {what!r} "
+        f"replay flies simulate, gust and sweep run directories; this one is {what!r} "
         "(its options are not all in its config.toml)"
     )
 
@@ -138,11 +149,11 @@ def _fly(args: list[str]) -> tuple[int, str]:
 def replay(run_dir: RunDirArg, out: KeepOpt = None, quiet: ReplayQuietOpt = False) -> None:
     """Fly RUN_DIR again from its own config.toml (the command that made it, nothing but
     --config RUN_DIR/config.toml) and compare every result file: config.toml,
-    metrics.json, timeseries.csv, runs.csv, summary.json, max_gust.json (JSON value by
-    value, the rest byte by byte).
+    metrics.json, timeseries.csv, runs.csv, summary.json, max_gust.json, sweep.csv,
+    sweep.json (JSON value by value, the rest byte by byte).
 
     Exit codes: 0 every file matches, 1 a file differs, 2 not a run directory or not one
-    that can be flown again (sweep, corridor, tune-check)."""
+    that can be flown again (corridor, tune-check, fault, linearise)."""
     from tiltcli.outputs.rundir import check_target, read_run_dir
 
     original = read_run_dir(run_dir)
@@ -154,11 +165,11 @@ def replay(run_dir: RunDirArg, out: KeepOpt = None, quiet: ReplayQuietOpt = Fals
             "first, then replay it"
         )
     estimated = any(c.startswith("est_") for c in original.timeseries or {})
-    if args[0] == "simulate" and estimated:
+    if args[0] == "simulate" and estimated and "[simulate]" not in original.config_text:
         raise UsageError(
-            f"{run_dir} was flown with an estimator (est_* columns): simulate does not keep "
-            "--estimator and --sensor-seed in config.toml yet, so it cannot be flown again "
-            "from it (tiltcli gust --estimator runs can)"
+            f"{run_dir} was flown with an estimator (est_* columns) but its config.toml has "
+            "no [simulate] table (written before simulate kept --estimator and "
+            "--sensor-seed there): it cannot be flown again from it"
         )
     if not (run_dir / "config.toml").is_file():
         raise UsageError(f"{run_dir} has no config.toml: it cannot be flown again")

@@ -24,8 +24,8 @@ RunDirsArg = Annotated[
 ReportOutOpt = Annotated[
     Path | None,
     typer.Option(
-        "--out",
-        "-o",
+        "--html",
+        metavar="FILE",
         help="HTML file to write (default: RUN_DIR/report.html for one run, "
         "comparison-report.html next to the first run directory for several). "
         "A file of a run directory it reads is never replaced.",
@@ -36,6 +36,7 @@ CorridorOpt = Annotated[
     Path | None,
     typer.Option(
         "--corridor",
+        metavar="FILE",
         help="corridor.json to draw the flown path over (default: the one in the run "
         "directory, if any).",
         dir_okay=False,
@@ -47,6 +48,7 @@ LabelsOpt = Annotated[
     list[str] | None,
     typer.Option(
         "--label",
+        metavar="NAME",
         help="Name of a run in the report, repeatable: the first --label names the first "
         "RUN_DIR, and so on (default: each run's own label, else its directory name).",
     ),
@@ -56,7 +58,7 @@ LabelsOpt = Annotated[
 @guarded
 def report(
     run_dirs: RunDirsArg,
-    out: ReportOutOpt = None,
+    html: ReportOutOpt = None,
     corridor: CorridorOpt = None,
     label: LabelsOpt = None,
 ) -> None:
@@ -64,7 +66,7 @@ def report(
     from tiltcli.outputs.report import build_report
 
     try:
-        path = build_report(list(run_dirs), out, corridor=corridor, labels=label)
+        path = build_report(list(run_dirs), html, corridor=corridor, labels=label)
     except OSError as exc:
         raise UsageError(f"cannot write the report: {exc.strerror or exc}") from None
     typer.echo(str(path))

@@ -16,7 +16,6 @@ from tiltcli.cli.common import (
     EstimatorChoice,
     QuietOpt,
     ReportOpt,
-    RerunMode,
     RerunUrlOpt,
     RunOptions,
     UsageError,
@@ -34,12 +33,6 @@ ModelChoice = enum.StrEnum("ModelChoice", ["exact", "paper"])
 Direction = enum.StrEnum("Direction", ["forward", "back"])
 
 
-ScenarioOpt = Annotated[
-    Path | None,
-    typer.Option(
-        "--scenario", help="Scenario TOML file (default: the shipped one).", dir_okay=False
-    ),
-]
 ModelOpt = Annotated[
     ModelChoice,
     typer.Option(
@@ -48,36 +41,21 @@ ModelOpt = Annotated[
         "paper: the paper's linear g(tau), h(tau) and zero flight-path angle.",
     ),
 ]
-RerunOpt = Annotated[
-    RerunMode | None,
-    typer.Option(
-        "--rerun", help="Stream the run to the rerun viewer: spawn, save (run.rrd), connect, serve."
-    ),
-]
-EstimatorOpt = Annotated[
-    EstimatorChoice,
-    typer.Option(
-        "--estimator",
-        help="Feed the controller an EKF/UKF estimate from noisy sensors instead of the "
-        "true state (--estimator-backend chooses the code).",
-    ),
-]
-SensorSeedOpt = Annotated[int, typer.Option("--sensor-seed", help="Seed of the sensor noise.")]
 DirectionOpt = Annotated[
     Direction,
     typer.Option("--direction", help="forward: hover to aeroplane; back: aeroplane to hover."),
 ]
 
 FLIGHT_OPTIONS = (
-    ("scenario", ScenarioOpt, None),
+    ("scenario", common.ScenarioOpt, None),
     ("model", ModelOpt, ModelChoice.exact),
-    ("rerun", RerunOpt, None),
+    ("rerun", common.RerunOpt, None),
     ("rerun_url", RerunUrlOpt, None),
     ("report", ReportOpt, False),
     ("quiet", QuietOpt, False),
-    ("estimator", EstimatorOpt, EstimatorChoice.none),
+    ("estimator", common.EstimatorOpt, EstimatorChoice.none),
     ("estimator_backend", common.BackendOpt, common.BackendChoice.compiled),
-    ("sensor_seed", SensorSeedOpt, 0),
+    ("sensor_seed", common.SensorSeedOpt, 0),
     ("parquet", ParquetOpt, False),
     ("format", common.TableFormatOpt, common.TableFormat.table),
     ("label", common.LabelOpt, None),
@@ -97,6 +75,9 @@ def _execute(kind: str, scenario_name: str, o: dict[str, Any]) -> None:
     common.check_out(run)
     check_parquet(o["parquet"])
     label = common.run_label(o["label"], run.sets)
+    given = set(common.given_options())
+    common.command_settings(run.config, TABLE, _TABLE_OPTIONS, o, given)
+    scenario_name = _scenario_name(o["scenario"], scenario_name, given)
     overrides = list(run.sets)
     if o["model"] is ModelChoice.paper:
         overrides += [f'{k}="{v}"' for k, v in PAPER_MODEL]
@@ -123,7 +104,7 @@ def _execute(kind: str, scenario_name: str, o: dict[str, Any]) -> None:
         ident = common.run_identity(scenario.kind, config, scenario, runs=runs)
         if label is not None:
             ident["label"] = label
-        common.write_identity(rd, ident, to_toml(config, scenario))
+        common.write_identity(rd, ident, to_toml(config, scenario) + _settings_text(o))
         extra = [c for c in flight.tables[0] if c.startswith("est_")]
         rd.write_text("timeseries.csv", timeseries_csv(flight.tables, extra=extra))
         parquet_beside(o["parquet"], rd, flight.labels)
@@ -153,6 +134,46 @@ def _execute(kind: str, scenario_name: str, o: dict[str, Any]) -> None:
         typer.echo(f"claims: {len(failed)} of {len(claims)} fail: {'; '.join(failed)}", err=True)
     if code:
         raise typer.Exit(code)
+
+
+TABLE = "simulate"
+"""config.toml table of a simulate run's own settings (written for an --estimator run)."""
+_TABLE_OPTIONS: dict[str, tuple[str, Any]] = {
+    "estimator": ("estimator", EstimatorChoice),
+    "estimator_backend": ("estimator_backend", common.BackendChoice),
+    "sensor_seed": ("sensor_seed", int),
+}
+"""``[simulate]`` key of a config.toml -> (simulate option, conversion)."""
+
+
+def _settings_text(o: dict[str, Any]) -> str:
+    """The ``[simulate]`` table of config.toml: what an --estimator run was flown with, so
+    ``--config RUN/config.toml`` flies it again (none for a run fed the true state)."""
+    if o["estimator"] is EstimatorChoice.none:
+        return ""
+    keys = ("estimator", "estimator_backend", "sensor_seed")
+    table = {k: getattr(o[k], "value", o[k]) for k in keys}
+    return "\n" + common.settings_toml(TABLE, table)
+
+
+def _scenario_name(given_name: str | None, own: str, given: set[str]) -> str:
+    """The shipped scenario the command flies: its own, or ``--scenario NAME`` when that
+    names the same manoeuvre (``back-transition`` for ``simulate transition`` without
+    --direction); another shipped name is refused, naming both."""
+    from tiltcli.config.loader import SCENARIOS
+
+    if given_name is None or given_name not in SCENARIOS or given_name == own:
+        return own
+    pair = {"transition", "back-transition"}
+    if {given_name, own} <= pair and "direction" not in given:
+        return given_name
+    command = "transition" if own in pair else own
+    direction = "back" if own == "back-transition" else "forward"
+    how = f"simulate {command}" + (f" --direction {direction}" if own in pair else "")
+    raise UsageError(
+        f"--scenario {given_name} conflicts with {how}, which flies the {own} scenario "
+        "(give one of them)"
+    )
 
 
 def _fmt(v: Any) -> str:

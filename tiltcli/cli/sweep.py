@@ -14,37 +14,41 @@ from tiltcli.cli.export import ParquetOpt, check_parquet, parquet_beside
 app = typer.Typer(help="Parameter studies flown as one batched engine call.", no_args_is_help=True)
 
 
-RateMinOpt = Annotated[float, typer.Option("--min", help="Smallest tilt-rate limit [deg/s].")]
-RateMaxOpt = Annotated[float, typer.Option("--max", help="Largest tilt-rate limit [deg/s].")]
-CountOpt = Annotated[int, typer.Option("--count", "-n", help="Number of rates, evenly spaced.")]
-SweepRerunOpt = Annotated[
-    str | None,
-    typer.Option(
-        "--rerun",
-        help="Stream each rate's run to the rerun viewer as its own recording: "
-        "spawn, save (rerun/rate-*.rrd), connect, serve.",
-    ),
+RateMinOpt = Annotated[
+    float, typer.Option("--min", metavar="DEG_S", help="Smallest tilt-rate limit [deg/s].")
 ]
+RateMaxOpt = Annotated[
+    float, typer.Option("--max", metavar="DEG_S", help="Largest tilt-rate limit [deg/s].")
+]
+TABLE = "sweep"
+"""config.toml table of a sweep's own settings (so --config RUN/config.toml flies it again)."""
+_TABLE_OPTIONS: dict[str, tuple[str, Any]] = {
+    "rate_min_deg_s": ("rate_min", float),
+    "rate_max_deg_s": ("rate_max", float),
+    "runs": ("runs", int),
+}
+"""``[sweep]`` key of a config.toml -> (sweep option, conversion)."""
 
 
 @app.command("tilt-rate")
 @common.run_command
-@common.library_checked("rate_min", "rate_max", "count")
+@common.library_checked("rate_min", "rate_max", "runs")
 def tilt_rate(
     run: RunOptions,
     rate_min: RateMinOpt = 2.0,
     rate_max: RateMaxOpt = 20.0,
-    count: CountOpt = 25,
+    runs: common.RunsOpt = 25,
     quiet: QuietOpt = False,
-    rerun: SweepRerunOpt = None,
+    rerun: common.RerunOpt = None,
     rerun_url: RerunUrlOpt = None,
     report: ReportOpt = False,
     format: common.TableFormatOpt = common.TableFormat.table,
     parquet: ParquetOpt = False,
 ) -> None:
-    """Fly the conversion at COUNT tilt-rate limits between --min and --max (paper 8.3) and
-    name the fastest conversion that keeps both thrust groups within their limits.
-    Writes sweep.csv, sweep.json and sweep.png/.svg.
+    """Fly the conversion at --runs tilt-rate limits evenly spaced between --min and --max
+    (paper 8.3) and name the fastest conversion that keeps both thrust groups within their
+    limits. Writes sweep.csv, sweep.json and sweep.png/.svg; config.toml holds the sweep
+    too ([sweep]): --config RUN/config.toml flies it again.
 
     Exit codes (the sweep's own verdict): 0 done and some rate converts within the
     limits (no divergence, altitude within 10 m, both thrust groups within their
@@ -56,26 +60,28 @@ def tilt_rate(
     from tiltcli.outputs.formats import rows_csv
     from tiltcli.outputs.sweep_plot import plot_tilt_rate_sweep
     from tiltcli.sim.columns import SWEEP_COLUMNS
-    from tiltcli.sim.requests import validate_sweep
     from tiltcli.sim.sweep import tilt_rate_sweep
 
-    common.check_rerun_mode(rerun)
+    rerun = getattr(rerun, "value", rerun)
     common.check_out(run)
     check_parquet(parquet)
-    try:
-        validate_sweep(rate_min, rate_max, count)
-    except ValueError as exc:
-        raise UsageError(str(exc)) from None
+    values: dict[str, Any] = {"rate_min": rate_min, "rate_max": rate_max, "runs": runs}
+    given = set(common.given_options())
+    from_table = common.command_settings(run.config, TABLE, _TABLE_OPTIONS, values, given)
+    rate_min, rate_max, runs = values["rate_min"], values["rate_max"], values["runs"]
+    common.table_checked(from_table, run.config, _validated, lo=rate_min, hi=rate_max, n=runs)
     cfg, scenario = load(run.config, "transition", run.sets)
     assert scenario is not None
-    check_recorded(cfg, scenario, count, "--count")
-    result = tilt_rate_sweep(cfg, scenario, np.linspace(rate_min, rate_max, count))
+    check_recorded(cfg, scenario, runs, "--runs")
+    result = tilt_rate_sweep(cfg, scenario, np.linspace(rate_min, rate_max, runs))
+    settings = {"rate_min_deg_s": rate_min, "rate_max_deg_s": rate_max, "runs": runs}
     with common.open_run_dir(run, "sweep-tilt-rate") as rd:
         ident = {
             **common.run_identity("sweep", cfg, runs=[]),
             "config_hash": config_hash(cfg, scenario),
         }
-        common.write_identity(rd, ident, to_toml(cfg, scenario))
+        text = to_toml(cfg, scenario) + "\n" + common.settings_toml(TABLE, settings)
+        common.write_identity(rd, ident, text)
         rd.write_text("sweep.csv", rows_csv(result.rows, SWEEP_COLUMNS))
         parquet_beside(parquet, rd)
         rd.write_json(
@@ -103,6 +109,15 @@ def tilt_rate(
     if result.fastest_within_limits is None:
         typer.echo("verdict: no tilt rate converts within the limits", err=True)
         raise typer.Exit(1)
+
+
+def _validated(lo: float, hi: float, n: int) -> None:
+    from tiltcli.sim.requests import validate_sweep
+
+    try:
+        validate_sweep(lo, hi, n)
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
 
 
 def _rates_to_rerun(result: Any, mode: str, url: str | None, folder: Path | None, cfg: Any) -> None:

@@ -3,7 +3,6 @@ spectral-radius stability of the linearised sampled closed loop at every design 
 
 from __future__ import annotations
 
-import enum
 import json
 import math
 import re
@@ -14,18 +13,16 @@ from typing import Annotated, Any
 import typer
 
 from tiltcli.cli.common import (
+    ALTITUDE_M,
+    AltitudeOpt,
     ConfigOpt,
     OutOpt,
     SetOpt,
+    TableFormat,
+    TableFormatOpt,
     run_identity,
     user_errors,
 )
-
-
-class Format(str, enum.Enum):
-    table = "table"
-    json = "json"
-
 
 MAX_POLY_DEGREE = 50
 """Largest --poly degree: the exact Routh table takes about 3 s at degree 50 and grows
@@ -106,7 +103,7 @@ def _fmt(v: Any, digits: int = 4) -> str:
     return str(v)
 
 
-def _check_poly(poly: str, format_: Format) -> None:
+def _check_poly(poly: str, format_: TableFormat) -> None:
     """--poly: the Routh array of one polynomial in s; always exits (0 stable, 1 not, 2 bad)."""
     from tiltcli.controllers.routh import RouthError
     from tiltcli.sim import tunecheck as T
@@ -117,7 +114,7 @@ def _check_poly(poly: str, format_: Format) -> None:
     except RouthError as exc:
         typer.echo(f"error: --poly: {exc}", err=True)
         raise typer.Exit(2) from None
-    if format_ is Format.json:
+    if format_ is TableFormat.json:
         typer.echo(json.dumps([entry], indent=2))
     else:
         typer.echo(text)
@@ -136,6 +133,7 @@ def tune_check(
         Path | None,
         typer.Option(
             "--gains",
+            metavar="FILE",
             help="TOML with gain sets to check instead of the "
             "shipped ones: [control.gains.helicopter], [control.gains.aeroplane], "
             "[[control.design_points]].",
@@ -146,16 +144,13 @@ def tune_check(
         str | None,
         typer.Option(
             "--poly",
+            metavar="COEFFS",
             help="Check one polynomial, coefficients highest power "
             'first, e.g. "1,2,3,4"; prints its Routh array.',
         ),
     ] = None,
-    format_: Annotated[
-        Format, typer.Option("--format", "-f", help="table (default) or json.")
-    ] = Format.table,
-    altitude_m: Annotated[
-        float, typer.Option("--altitude-m", help="Altitude of the linearised design points [m].")
-    ] = 300.0,
+    format_: TableFormatOpt = TableFormat.table,
+    altitude_m: AltitudeOpt = ALTITUDE_M,
     ideal_only: Annotated[
         bool, typer.Option("--ideal-only", help="Skip the linearised closed loop.")
     ] = False,
@@ -203,7 +198,7 @@ def tune_check(
             raise typer.Exit(2) from None
     ok = T.all_stable(entries)
     path = _write_run_dir(entries, cfg, out, report) if (out is not None or report) else None
-    if format_ is Format.json:
+    if format_ is TableFormat.json:
         from tiltcli.outputs.writers import dumps_json
 
         typer.echo(dumps_json(entries), nl=False)

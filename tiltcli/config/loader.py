@@ -28,6 +28,11 @@ SCENARIOS = {
 }
 
 
+COMMAND_TABLES = ("gust", "simulate", "sweep")
+"""Tables of a run directory's config.toml that hold the settings of the command that flew
+it (``tiltcli gust``, ``simulate``, ``sweep``), not the aircraft: read by that command."""
+
+
 class ConfigError(Exception):
     """Invalid configuration; ``lines`` holds one message per problem."""
 
@@ -350,7 +355,8 @@ def load(
     """
     cfg_data, cfg_origin = read_config_file(config_path)
     embedded = cfg_data.pop("scenario", None)  # a run directory's config.toml holds its own
-    cfg_data.pop("gust", None)  # a gust run's settings: read by tiltcli gust (cli/gust.py)
+    for table in COMMAND_TABLES:  # a run's own settings: read by its command (cli/common.py)
+        cfg_data.pop(table, None)
     scn_data: dict[str, Any] | None = None
     scn_origin = ""
     if scenario is not None:

@@ -13,7 +13,7 @@ Entry points
 :class:`GustRequest`
     Everything ``tiltcli gust`` asks, before the config is loaded.
 :class:`SweepRequest` / :func:`validate_sweep`
-    The tilt-rate sweep (``--min``, ``--max``, ``--count``).
+    The tilt-rate sweep (``--min``, ``--max``, ``--runs``).
 :func:`parse_numbers`
     A comma-separated list option (``"2,4,6"``) as finite floats.
 """
@@ -340,8 +340,8 @@ class SweepRequest:
         lo, hi, n = self.rate_min_deg_s, self.rate_max_deg_s, self.count
         if not (_finite(lo) and _finite(hi) and 0 < lo <= hi) or not 1 <= n <= SWEEP_COUNT_MAX:
             raise ValueError(
-                f"need 0 < --min <= --max and 1 <= --count <= {SWEEP_COUNT_MAX} "
-                f"(got --min {lo}, --max {hi}, --count {n})"
+                f"need 0 < --min <= --max and 1 <= --runs <= {SWEEP_COUNT_MAX} "
+                f"(got --min {lo}, --max {hi}, --runs {n})"
             )
 
 
