@@ -81,6 +81,18 @@ def _corrupt(how: str) -> Callable[[Path], None]:
     return setup
 
 
+def _report_probe(name: str, how: str, message: str) -> Probe:
+    """``report`` on a run directory corrupted ``how``: refused, no report.html."""
+    return Probe(
+        f"report: {name}",
+        ("report", "{tmp}/run"),
+        2,
+        message,
+        must_not_exist=("run/report.html",),
+        setup=_corrupt(how),
+    )
+
+
 SIM = ("simulate", "transition", "--out", "{out}")
 GUST = ("gust", "--out", "{out}")
 SWEEP = ("sweep", "tilt-rate", "--out", "{out}")
@@ -352,61 +364,17 @@ PROBES = [
         "run directory {tmp}/nothing does not exist",
         must_not_exist=("nothing",),
     ),
-    Probe(
-        "report: run.json not JSON",
-        ("report", "{tmp}/run"),
-        2,
-        "run.json: invalid JSON",
-        must_not_exist=("run/report.html",),
-        setup=_corrupt("run-json"),
-    ),
-    Probe(
-        "report: kind not a string",
-        ("report", "{tmp}/run"),
-        2,
-        "run.json: kind must be a string",
-        must_not_exist=("run/report.html",),
-        setup=_corrupt("kind"),
-    ),
-    Probe(
-        "report: runs not a list",
-        ("report", "{tmp}/run"),
-        2,
-        "run.json: runs must be a list",
-        must_not_exist=("run/report.html",),
-        setup=_corrupt("runs"),
-    ),
-    Probe(
-        "report: truncated timeseries",
-        ("report", "{tmp}/run"),
-        2,
-        "timeseries.csv: truncated",
-        must_not_exist=("run/report.html",),
-        setup=_corrupt("truncated"),
-    ),
-    Probe(
-        "report: binary metrics",
-        ("report", "{tmp}/run"),
-        2,
-        "metrics.json: cannot read",
-        must_not_exist=("run/report.html",),
-        setup=_corrupt("binary-metrics"),
-    ),
-    Probe(
-        "report: metrics a list",
-        ("report", "{tmp}/run"),
-        2,
-        "metrics.json: expected a JSON object",
-        must_not_exist=("run/report.html",),
-        setup=_corrupt("metrics-list"),
-    ),
-    Probe(
-        "report: short csv line",
-        ("report", "{tmp}/run"),
-        2,
-        "timeseries.csv: line 5 has 3 fields",
-        must_not_exist=("run/report.html",),
-        setup=_corrupt("fields"),
+    *(
+        _report_probe(name, how, message)
+        for name, how, message in (
+            ("run.json not JSON", "run-json", "run.json: invalid JSON"),
+            ("kind not a string", "kind", "run.json: kind must be a string"),
+            ("runs not a list", "runs", "run.json: runs must be a list"),
+            ("truncated timeseries", "truncated", "timeseries.csv: truncated"),
+            ("binary metrics", "binary-metrics", "metrics.json: cannot read"),
+            ("metrics a list", "metrics-list", "metrics.json: expected a JSON object"),
+            ("short csv line", "fields", "timeseries.csv: line 5 has 3 fields"),
+        )
     ),
     # hostile text that must be drawn as text: a whole campaign, not thrown away (12.4)
     Probe(

@@ -166,6 +166,7 @@ class Run:
     metrics: dict[str, Any]
     ok: bool
     estimator: str = "none"
+    sensor_seed: int = 0
 
     @property
     def status(self) -> str:
@@ -234,6 +235,7 @@ def _save_simulate_run_dir(path: Path, run: Run) -> Path:
     """SHIM: the file writes of ``tiltcli.cli.simulate._execute``, line for line (the CLI
     does not expose them as a function yet; it should, and this should call it)."""
     from tiltcli.cli.common import run_identity
+    from tiltcli.cli.simulate import settings_text
     from tiltcli.config import to_toml
     from tiltcli.outputs.writers import RunDir, timeseries_csv
 
@@ -248,7 +250,8 @@ def _save_simulate_run_dir(path: Path, run: Run) -> Path:
                 runs=[{"run": k, "label": lab} for k, lab in enumerate(run.labels)],
             ),
         )
-        rd.write_text("config.toml", to_toml(run.config, run.scenario))
+        settings = settings_text(run.estimator, "compiled", run.sensor_seed)
+        rd.write_text("config.toml", to_toml(run.config, run.scenario) + settings)
         extra = sorted(c for c in run.tables[0] if c.startswith("est_"))
         rd.write_text("timeseries.csv", timeseries_csv(run.tables, extra=extra))
         rd.write_json("metrics.json", run.metrics)
@@ -319,7 +322,7 @@ def simulate(
     from tiltcli.outputs.writers import dumps_json
 
     metrics = json.loads(dumps_json(flight.metrics))
-    return Run(kind, cfg, scn, flight.tables, flight.labels, metrics, flight.ok, est)
+    return Run(kind, cfg, scn, flight.tables, flight.labels, metrics, flight.ok, est, seed)
 
 
 def _check_altitude(altitude_m: float) -> None:

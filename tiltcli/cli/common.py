@@ -15,47 +15,56 @@ from typing import Annotated, Any
 
 import typer
 
+# The choices of the shared options (typer shows their values in --help): where --rerun
+# sends a run; which code runs the estimator (the compiled numba filters or filterpy's);
+# what a command prints on stdout (its table, or the same numbers as JSON); the state fed
+# back (the truth, or an EKF / UKF estimate from noisy sensors); Dryden turbulence
+# severity (MIL-F-8785C); which way a conversion goes (hover to aeroplane, or back).
+RerunMode = enum.StrEnum("RerunMode", ["spawn", "save", "connect", "serve"])
+BackendChoice = enum.StrEnum("BackendChoice", ["compiled", "filterpy"])
+TableFormat = enum.StrEnum("TableFormat", ["table", "json"])
+EstimatorChoice = enum.StrEnum("EstimatorChoice", ["none", "ekf", "ukf"])
+Severity = enum.StrEnum("Severity", ["light", "moderate", "severe"])
+Direction = enum.StrEnum("Direction", ["forward", "back"])
+
 # The one vocabulary of the command line: an option that appears in several commands is
 # defined here once (name, short flag, value, meaning); its default is given where used and
 # is the same in every command (scripts/options_table.py lists them all).
 
-ConfigOpt = Annotated[
-    Path | None,
-    typer.Option(
-        "--config",
-        "-c",
-        metavar="FILE",
-        help="Aircraft TOML file, or a run directory's config.toml to fly that run again "
-        "(default: the shipped Kirst-Wang 12 t aircraft).",
-        dir_okay=False,
-    ),
-]
-SetOpt = Annotated[
-    list[str] | None,
-    typer.Option(
-        "--set",
-        "-s",
-        metavar="KEY=VALUE",
-        help="Override one value: dotted.key=value (TOML literal), repeatable. "
-        "Keys starting 'scenario.' change the scenario.",
-    ),
-]
-OutOpt = Annotated[
-    Path | None,
-    typer.Option(
-        "--out",
-        "-o",
-        metavar="DIR",
-        help="Run directory to write (default: reports/<command>-<time>-<hex>). An "
-        "existing folder must be empty, or a tiltcli run directory with --overwrite.",
-    ),
-]
+
+def named(name: str, help: str, *more: str, **kw: Any) -> Any:
+    """A ``typer.Option`` (a flag, or a choice that shows its values); ``more``: a short
+    flag."""
+    return typer.Option(name, *more, help=help, **kw)
+
+
+def opt(name: str, metavar: str, help: str, *more: str, **kw: Any) -> Any:
+    """A ``typer.Option`` of one value: ``metavar`` reads as its unit (M, M_S, S, DEG_S)
+    or its kind (FILE, DIR, LIST, N); ``more``: a short flag."""
+    return typer.Option(name, *more, metavar=metavar, help=help, **kw)
+
+
+CONFIG_HELP = (
+    "Aircraft TOML file, or a run directory's config.toml to fly that run again (default: "
+    "the shipped Kirst-Wang 12 t aircraft)."
+)
+SET_HELP = (
+    "Override one value: dotted.key=value (TOML literal), repeatable. Keys starting "
+    "'scenario.' change the scenario."
+)
+OUT_HELP = (
+    "Run directory to write (default: reports/<command>-<time>-<hex>). An existing folder "
+    "must be empty, or a tiltcli run directory with --overwrite."
+)
+ConfigOpt = Annotated[Path | None, opt("--config", "FILE", CONFIG_HELP, "-c", dir_okay=False)]
+SetOpt = Annotated[list[str] | None, opt("--set", "KEY=VALUE", SET_HELP, "-s")]
+OutOpt = Annotated[Path | None, opt("--out", "DIR", OUT_HELP, "-o")]
 
 OverwriteOpt = Annotated[
     bool,
-    typer.Option(
+    named(
         "--overwrite",
-        help="Replace the files of an existing tiltcli run directory given as --out (a "
+        "Replace the files of an existing tiltcli run directory given as --out (a "
         "folder tiltcli did not write is never touched; other files in it are kept).",
     ),
 ]
@@ -129,37 +138,14 @@ EXIT_CODES_HELP = (
 """The exit-code rule of every command, as its --help states it."""
 
 
-class RerunMode(str, enum.Enum):
-    """Where ``--rerun`` sends a run."""
-
-    spawn = "spawn"
-    save = "save"
-    connect = "connect"
-    serve = "serve"
-
-
-class BackendChoice(str, enum.Enum):
-    """Which code runs the estimator: the compiled (numba) filters or filterpy's own."""
-
-    compiled = "compiled"
-    filterpy = "filterpy"
-
-
 BackendOpt = Annotated[
     BackendChoice,
-    typer.Option(
+    named(
         "--estimator-backend",
-        help="compiled: the numba EKF/UKF inside the engine (default, fast); filterpy: the "
+        "compiled: the numba EKF/UKF inside the engine (default, fast); filterpy: the "
         "reference filterpy filters (same seeds and noise, about 15x slower).",
     ),
 ]
-
-
-class TableFormat(str, enum.Enum):
-    """What a command prints on stdout: its table, or the same numbers as JSON."""
-
-    table = "table"
-    json = "json"
 
 
 TableFormatOpt = Annotated[
@@ -209,45 +195,39 @@ def print_json(data: Any) -> None:
     typer.echo(dumps_json(data), nl=False)
 
 
-class EstimatorChoice(str, enum.Enum):
-    """State feedback: the truth, or an EKF / UKF estimate from noisy sensors."""
-
-    none = "none"
-    ekf = "ekf"
-    ukf = "ukf"
-
-
 EstimatorOpt = Annotated[
     EstimatorChoice,
-    typer.Option(
+    named(
         "--estimator",
-        help="Feed the controller an EKF/UKF estimate from noisy sensors instead of the "
+        "Feed the controller an EKF/UKF estimate from noisy sensors instead of the "
         "true state (--estimator-backend chooses the code).",
     ),
 ]
 RerunOpt = Annotated[
     RerunMode | None,
-    typer.Option(
+    named(
         "--rerun",
-        help="Stream to the rerun viewer: spawn, save (run.rrd in the run directory; a "
+        "Stream to the rerun viewer: spawn, save (run.rrd in the run directory; a "
         "campaign or sweep: one recording per run under rerun/), connect, serve.",
     ),
 ]
 
 
-class Severity(str, enum.Enum):
-    """Dryden turbulence severity (MIL-F-8785C)."""
-
-    light = "light"
-    moderate = "moderate"
-    severe = "severe"
+DirectionOpt = Annotated[
+    Direction,
+    named(
+        "--direction",
+        "forward: the conversion, hover to aeroplane; back: the back-conversion, "
+        "aeroplane to hover.",
+    ),
+]
 
 
 TurbulenceOpt = Annotated[
     Severity | None,
-    typer.Option(
+    named(
         "--turbulence",
-        help="Dryden turbulence (MIL-F-8785C) of this severity (random: each run its own seed).",
+        "Dryden turbulence (MIL-F-8785C) of this severity (random: each run its own seed).",
     ),
 ]
 

@@ -51,16 +51,7 @@ DeriveOpt = Annotated[
         "configured schedule leaving the corridor is then a warning, not an error.",
     ),
 ]
-Direction = enum.StrEnum("Direction", ["forward", "back"])
-DirectionOpt = Annotated[
-    Direction,
-    typer.Option(
-        "--direction",
-        help="forward: the conversion's corridor with [schedule]; back: the "
-        "back-conversion's (the same bounds for a decelerating aircraft, tilt to "
-        "aircraft.tilt.max_deg) with the back schedule, and the deceleration available.",
-    ),
-]
+Direction = common.Direction
 
 
 @common.run_command
@@ -70,13 +61,15 @@ def corridor(
     derive_schedule: DeriveOpt = None,
     altitude_m: common.AltitudeOpt = common.ALTITUDE_M,
     report: ReportOpt = False,
-    direction: DirectionOpt = Direction.forward,
+    direction: common.DirectionOpt = Direction.forward,
     quiet: common.QuietOpt = False,
 ) -> None:
     """The conversion corridor (paper section 4, Figure 2): the (speed, tilt) region where
     the wing-stall (Eq. 5), maximum-power and velocity constraints hold with the safety
     margin, the trim line, and whether the configured tilt schedule stays inside
-    (section 5.1).
+    (section 5.1). --direction back: the back-conversion's corridor (the same bounds for a
+    decelerating aircraft, tilt up to aircraft.tilt.max_deg) with the back schedule, and
+    the deceleration available.
 
     Writes corridor.json, corridor.png, corridor.svg, run.json and config.toml to the run
     directory, also when the schedule leaves the corridor (the figure shows where).

@@ -9,15 +9,11 @@ from typing import Annotated
 
 import typer
 
+from tiltcli.cli import common
 from tiltcli.cli.common import UsageError, guarded
 
-
-class Target(str, enum.Enum):
-    """What ``--to`` writes."""
-
-    parquet = "parquet"
-    csv_per_run = "csv-per-run"
-    mat = "mat"
+Target = enum.StrEnum("Target", {"parquet": "parquet", "csv_per_run": "csv-per-run", "mat": "mat"})
+"""What ``--to`` writes."""
 
 
 RunDirArg = Annotated[
@@ -30,9 +26,9 @@ RunDirArg = Annotated[
 ]
 ToOpt = Annotated[
     Target,
-    typer.Option(
+    common.named(
         "--to",
-        help="parquet: timeseries.parquet / runs.parquet (typed columns, units in the "
+        "parquet: timeseries.parquet / runs.parquet (typed columns, units in the "
         "schema); csv-per-run: timeseries-000.csv ... one per run, for PlotJuggler; mat: "
         "timeseries.mat (one struct per run), or runs.mat / sweep.mat, for MATLAB "
         "(scipy.io.savemat).",
@@ -61,9 +57,9 @@ def export(run_dir: RunDirArg, to: ToOpt, quiet: QuietOpt = False) -> None:
 
 ParquetOpt = Annotated[
     bool,
-    typer.Option(
+    common.named(
         "--parquet",
-        help="Also write the tables as Parquet (timeseries.parquet; runs.parquet for a "
+        "Also write the tables as Parquet (timeseries.parquet; runs.parquet for a "
         "campaign, sweep.parquet for a sweep): typed columns, units in the schema, the "
         "CSV's numbers to the bit.",
     ),

@@ -12,31 +12,25 @@ import typer
 from tiltcli.cli import common
 from tiltcli.cli.common import QuietOpt, ReportOpt, RunOptions, UsageError
 
-
-def _opt(name: str, metavar: str, help: str) -> Any:
-    """A fault option of one value (``metavar``: its unit or kind)."""
-    return typer.Option(name, metavar=metavar, help=help)
-
-
 UnitOpt = Annotated[
     str | None,
-    _opt(
+    common.opt(
         "--unit",
         "UNIT",
         "wing-engine, tail-engine, tilt-actuator (jammed or slowed), pitot (frozen), "
         "altimeter (stepped).",
     ),
 ]
-AtOpt = Annotated[float | None, _opt("--at", "S", "Failure time [s].")]
+AtOpt = Annotated[float | None, common.opt("--at", "S", "Failure time [s].")]
 DelayOpt = Annotated[
-    float, _opt("--delay", "S", "Detection delay [s]: the controller learns then.")
+    float, common.opt("--delay", "S", "Detection delay [s]: the controller learns then.")
 ]
 DecayOpt = Annotated[
-    float, _opt("--decay", "S", "Time constant of the failed engine's thrust [s].")
+    float, common.opt("--decay", "S", "Time constant of the failed engine's thrust [s].")
 ]
 LateralOpt = Annotated[
     str,
-    _opt(
+    common.opt(
         "--lateral",
         "MODE",
         "asymmetric: the group keeps n-1 engines (roll trimmed outside the 3-DOF "
@@ -45,24 +39,24 @@ LateralOpt = Annotated[
 ]
 CrossShaftOpt = Annotated[
     bool,
-    typer.Option(
+    common.named(
         "--cross-shaft",
-        help="Cross-shafted rotors: the remaining power drives every rotor, each keeping "
+        "Cross-shafted rotors: the remaining power drives every rotor, each keeping "
         "((N-1)/N)^(2/3) of its thrust (momentum theory).",
     ),
 ]
 TiltRateOpt = Annotated[
     float,
-    _opt(
+    common.opt(
         "--tilt-rate-fraction",
         "FRACTION",
         "tilt-actuator: fraction of the tilt rate left (0: jammed).",
     ),
 ]
-AltStepOpt = Annotated[float, _opt("--altimeter-step", "M", "altimeter: error [m].")]
+AltStepOpt = Annotated[float, common.opt("--altimeter-step", "M", "altimeter: error [m].")]
 PolicyOpt = Annotated[
     str,
-    _opt(
+    common.opt(
         "--policy",
         "POLICY",
         "Reaction after detection: continue, abort (back to hover), auto (abort below "
@@ -70,25 +64,26 @@ PolicyOpt = Annotated[
     ),
 ]
 DecisionOpt = Annotated[
-    float | None, _opt("--decision-speed", "M_S", "auto: abort below this airspeed [m/s].")
+    float | None, common.opt("--decision-speed", "M_S", "auto: abort below this airspeed [m/s].")
 ]
 MapOpt = Annotated[
     bool,
-    typer.Option(
+    common.named(
         "--map",
-        help="Every unit x failure time x policy as one batched campaign: faults.csv, "
+        "Every unit x failure time x policy as one batched campaign: faults.csv, "
         "summary.json, decision chart.",
     ),
 ]
 UnitsOpt = Annotated[
-    str | None, _opt("--units", "LIST", "--map: comma-separated units (default: all).")
+    str | None, common.opt("--units", "LIST", "--map: comma-separated units (default: all).")
 ]
-EveryOpt = Annotated[float, _opt("--every", "S", "--map: failure-time step [s].")]
+EveryOpt = Annotated[float, common.opt("--every", "S", "--map: failure-time step [s].")]
 AfterOpt = Annotated[
-    float, _opt("--after", "S", "--map: failures up to this long after the conversion [s].")
+    float, common.opt("--after", "S", "--map: failures up to this long after the conversion [s].")
 ]
 DurationOpt = Annotated[
-    float, _opt("--duration", "S", "Run length [s] (long enough for an abort to reach hover).")
+    float,
+    common.opt("--duration", "S", "Run length [s] (long enough for an abort to reach hover)."),
 ]
 
 

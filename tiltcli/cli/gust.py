@@ -25,56 +25,54 @@ Severity = common.Severity
 Direction = enum.StrEnum("Direction", ["vertical", "horizontal"])
 
 
-def _opt(name: str, metavar: str, help: str) -> Any:
-    """A gust option of one value (``metavar``: its unit)."""
-    return typer.Option(name, metavar=metavar, help=help)
-
-
 W20Opt = Annotated[
-    float | None, _opt("--w20", "M_S", "Dryden: wind speed at 20 ft [m/s] instead of a severity.")
+    float | None,
+    common.opt("--w20", "M_S", "Dryden: wind speed at 20 ft [m/s] instead of a severity."),
 ]
-AmplitudeOpt = Annotated[float, _opt("--amplitude", "M_S", "1-cosine gust amplitude [m/s, TAS].")]
+AmplitudeOpt = Annotated[
+    float, common.opt("--amplitude", "M_S", "1-cosine gust amplitude [m/s, TAS].")
+]
 GradientOpt = Annotated[
-    float, _opt("--gradient", "M", "1-cosine gradient distance H [m] (CS-25.341: 9-107 m).")
+    float, common.opt("--gradient", "M", "1-cosine gradient distance H [m] (CS-25.341: 9-107 m).")
 ]
-OnsetOpt = Annotated[float, _opt("--onset", "S", "Time the aircraft meets the gust [s].")]
+OnsetOpt = Annotated[float, common.opt("--onset", "S", "Time the aircraft meets the gust [s].")]
 DirectionOpt = Annotated[
     Direction,
-    typer.Option(
+    common.named(
         "--gust-direction",
-        help="vertical (up) or horizontal (head-on); a negative amplitude reverses it.",
+        "vertical (up) or horizontal (head-on); a negative amplitude reverses it.",
     ),
 ]
 DesignGustOpt = Annotated[
     bool,
-    typer.Option(
+    common.named(
         "--design-gust",
-        help="Use the CS-25.341(a) design gust "
+        "Use the CS-25.341(a) design gust "
         "velocity for --gradient at the scenario altitude (F_g = 1) as the amplitude.",
     ),
 ]
 AmplitudesOpt = Annotated[
-    str | None, _opt("--amplitudes", "LIST", 'Grid campaign: amplitudes [m/s], e.g. "2,4,6".')
+    str | None, common.opt("--amplitudes", "LIST", 'Grid campaign: amplitudes [m/s], e.g. "2,4,6".')
 ]
 GradientsOpt = Annotated[
-    str | None, _opt("--gradients", "LIST", "Grid campaign: gradient distances [m].")
+    str | None, common.opt("--gradients", "LIST", "Grid campaign: gradient distances [m].")
 ]
-OnsetsOpt = Annotated[str | None, _opt("--onsets", "LIST", "Grid campaign: onset times [s].")]
+OnsetsOpt = Annotated[str | None, common.opt("--onsets", "LIST", "Grid campaign: onset times [s].")]
 MaxGustOpt = Annotated[
     bool,
-    typer.Option(
+    common.named(
         "--max-gust",
-        help="Search (bisection) the largest 1-cosine gust "
+        "Search (bisection) the largest 1-cosine gust "
         "the conversion survives within its limits, over onsets across the conversion.",
     ),
 ]
 RunIndexOpt = Annotated[
     int | None,
-    _opt("--run-index", "K", "Fly run K of the campaign alone, with its full time series."),
+    common.opt("--run-index", "K", "Fly run K of the campaign alone, with its full time series."),
 ]
 SchedulerOpt = Annotated[
     str | None,
-    _opt(
+    common.opt(
         "--scheduler",
         "URL",
         "Dask scheduler address (tcp://host:8786): run the campaign on that cluster.",
@@ -82,7 +80,7 @@ SchedulerOpt = Annotated[
 ]
 ChunkSizeOpt = Annotated[
     int,
-    _opt(
+    common.opt(
         "--chunk-size",
         "N",
         "Runs per engine call / cluster task (default 50; with --estimator, twice the "
@@ -357,18 +355,7 @@ def _disturbance(request: Any, direction: Direction, design_gust: bool, scn: Any
 def _spec(request: Any, cfg: Any, scn: Any, dist: Any, backend: str = "compiled") -> Any:
     from tiltcli.sim import campaign as C
 
-    return C.make_spec(
-        cfg,
-        scn,
-        dist,
-        seed=request.seed,
-        n_runs=request.runs,
-        amplitudes_m_s=request.amplitudes_m_s,
-        gradients_m=request.gradients_m,
-        onsets_s=request.onsets_s,
-        estimator=request.estimator,
-        estimator_backend=backend,
-    )
+    return C.make_spec(cfg, scn, dist, estimator_backend=backend, **request.campaign_options())
 
 
 def _single(spec: Any, index: int, cfg: Any, scn: Any, ident: dict[str, Any], o: _Output) -> None:

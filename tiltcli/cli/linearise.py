@@ -9,35 +9,24 @@ from typing import Annotated, Any
 
 import typer
 
-from tiltcli.cli.common import (
-    ALTITUDE_M,
-    AltitudeOpt,
-    ConfigOpt,
-    OutOpt,
-    SetOpt,
-    TableFormat,
-    TableFormatOpt,
-    run_identity,
-    user_errors,
-)
+from tiltcli.cli import common
+from tiltcli.cli.common import TableFormat, run_identity, user_errors
 
 
 def linearise(
     speed_m_s: Annotated[
         float,
-        typer.Option(
-            "--speed-m-s", metavar="M_S", help="Forward speed of the trim [m/s] (0: hover)."
-        ),
+        common.opt("--speed-m-s", "M_S", "Forward speed of the trim [m/s] (0: hover)."),
     ],
     tilt_deg: Annotated[
         float,
-        typer.Option("--tilt-deg", metavar="DEG", help="Nacelle tilt of the trim [deg], 0-90."),
+        common.opt("--tilt-deg", "DEG", "Nacelle tilt of the trim [deg], 0-90."),
     ],
-    altitude_m: AltitudeOpt = ALTITUDE_M,
-    config: ConfigOpt = None,
-    set_: SetOpt = None,
-    out: OutOpt = None,
-    format_: TableFormatOpt = TableFormat.table,
+    altitude_m: common.AltitudeOpt = common.ALTITUDE_M,
+    config: common.ConfigOpt = None,
+    set_: common.SetOpt = None,
+    out: common.OutOpt = None,
+    format_: common.TableFormatOpt = TableFormat.table,
 ) -> None:
     """Trim at (speed, tilt, altitude), linearise the plant (states z, u, w, theta, q,
     tau, tau_dot; inputs F1, F2, tilt command) and each loop (altitude, speed, pitch,

@@ -14,7 +14,7 @@ app = typer.Typer(
     "Routh-Hurwitz checks of the gain schedule, step and conversion simulations, gusts and "
     "reports.",
     no_args_is_help=True,
-    add_completion=False,
+    add_completion=True,
     rich_markup_mode=None,  # plain help: the texts hold units in brackets ([m/s]), not markup
 )
 

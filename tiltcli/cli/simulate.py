@@ -30,7 +30,7 @@ app = typer.Typer(
 
 
 ModelChoice = enum.StrEnum("ModelChoice", ["exact", "paper"])
-Direction = enum.StrEnum("Direction", ["forward", "back"])
+Direction = common.Direction
 
 
 ModelOpt = Annotated[
@@ -40,10 +40,6 @@ ModelOpt = Annotated[
         help="exact: exact lever arms and alpha from the velocity vector (default); "
         "paper: the paper's linear g(tau), h(tau) and zero flight-path angle.",
     ),
-]
-DirectionOpt = Annotated[
-    Direction,
-    typer.Option("--direction", help="forward: hover to aeroplane; back: aeroplane to hover."),
 ]
 
 FLIGHT_OPTIONS = (
@@ -146,14 +142,17 @@ _TABLE_OPTIONS: dict[str, tuple[str, Any]] = {
 """``[simulate]`` key of a config.toml -> (simulate option, conversion)."""
 
 
-def _settings_text(o: dict[str, Any]) -> str:
+def settings_text(estimator: str, backend: str, sensor_seed: int) -> str:
     """The ``[simulate]`` table of config.toml: what an --estimator run was flown with, so
     ``--config RUN/config.toml`` flies it again (none for a run fed the true state)."""
-    if o["estimator"] is EstimatorChoice.none:
+    if estimator == "none":
         return ""
-    keys = ("estimator", "estimator_backend", "sensor_seed")
-    table = {k: getattr(o[k], "value", o[k]) for k in keys}
+    table = {"estimator": estimator, "estimator_backend": backend, "sensor_seed": sensor_seed}
     return "\n" + common.settings_toml(TABLE, table)
+
+
+def _settings_text(o: dict[str, Any]) -> str:
+    return settings_text(o["estimator"].value, o["estimator_backend"].value, o["sensor_seed"])
 
 
 def _scenario_name(given_name: str | None, own: str, given: set[str]) -> str:
@@ -273,6 +272,6 @@ app.command("transition")(
     pitch within -5..+12 deg, thrust within its limits and never held there, no thrust
     step (back also writes time_to_hover_s, min/max_pitch_deg, max_tilt_deg).""",
         lambda o: "transition" if o["direction"] is Direction.forward else "back-transition",
-        ("direction", DirectionOpt, Direction.forward),
+        ("direction", common.DirectionOpt, Direction.forward),
     )
 )

@@ -119,6 +119,12 @@ class GustRequest:
     run_index: int | None = None
     given: frozenset[str] = frozenset()
 
+    def campaign_options(self) -> dict[str, Any]:
+        """The keyword arguments of :func:`tiltcli.sim.campaign.make_spec` this request
+        gives (seed, runs, grid values, estimator)."""
+        names = ("seed", "amplitudes_m_s", "gradients_m", "onsets_s", "estimator")
+        return {"n_runs": self.runs, **{n: getattr(self, n) for n in names}}
+
     @property
     def dryden(self) -> bool:
         """Dryden turbulence rather than a discrete gust."""
