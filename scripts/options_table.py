@@ -32,12 +32,12 @@ def _commands(group: Any, prefix: str) -> Iterator[tuple[str, Any]]:
 
 
 def _meaning(text: str | None) -> str:
-    """The first sentence of an option's help, on one line (``|`` escaped for markdown)."""
+    """The first sentence of an option's help, on one line."""
     text = " ".join((text or "").split())
     cut = re.search(r"(?<=[a-z0-9\])])\.\s+(?=[A-Z(])", text)
     if cut:
         text = text[: cut.start() + 1]
-    return text.replace("|", "\\|")
+    return text
 
 
 def _default(param: Any) -> str:
@@ -102,8 +102,8 @@ COLUMNS = ("command", "option", "short", "value", "default", "meaning")
 
 def markdown(table: list[dict[str, str]]) -> str:
     def cell(row: dict[str, str], col: str) -> str:
-        v = row[col]
-        if col in ("option", "short", "value", "default") and v and v != "-":
+        v = row[col].replace("|", "\\|")  # a table cell, code span too
+        if col in ("option", "short", "value", "default") and v and v[0] not in "-(":
             return f"`{v}`"
         return v
 

@@ -240,3 +240,29 @@ def test_replay_refuses_an_interrupted_campaign(tmp_path: Path, monkeypatch):
     monkeypatch.undo()
     res = runner.invoke(app, ["replay", str(out)])
     assert res.exit_code == 2 and "interrupted campaign" in res.output
+
+
+def test_a_command_line_option_wins_over_the_simulate_table(flown: dict[str, Path], tmp_path: Path):
+    """--sensor-seed with a run's config.toml: accepted (the table names the estimator)
+    and flown with the new seed, which the new config.toml records."""
+    import tomllib
+
+    out = tmp_path / "seed5"
+    cfg = flown["simulate-ukf"] / "config.toml"
+    res = invoke(
+        "simulate",
+        "transition",
+        "--config",
+        str(cfg),
+        "--sensor-seed",
+        "5",
+        "-q",
+        "--out",
+        str(out),
+    )
+    assert res.exit_code in (0, 1), res.output
+    table = tomllib.loads((out / "config.toml").read_text())["simulate"]
+    assert table == {"estimator": "ukf", "estimator_backend": "compiled", "sensor_seed": 5}
+    a = json.loads((out / "metrics.json").read_text())
+    b = json.loads((flown["simulate-ukf"] / "metrics.json").read_text())
+    assert a != b  # other sensor noise, other run

@@ -153,8 +153,8 @@ TableFormatOpt = Annotated[
     typer.Option(
         "--format",
         "-f",
-        help="table: the table (default); json: strict JSON on stdout instead (the keys of "
-        "the files written, and run_directory), nothing else on stdout.",
+        help="table: the table (default); json: the same numbers as strict JSON on stdout "
+        "(with run_directory when a run directory is written), nothing else there.",
     ),
 ]
 
@@ -351,10 +351,21 @@ def check_numbers(kwargs: dict[str, Any], skip: frozenset[str] = frozenset()) ->
                 )
 
 
-def check_unused(kwargs: dict[str, Any]) -> None:
+def _estimator_in(config: Path | None) -> bool:
+    """Whether a config file's ``[simulate]`` table (a run's config.toml) names an
+    estimator."""
+    if config is None:
+        return False
+    from tiltcli.config.loader import read_config_file
+
+    table = read_config_file(config)[0].get("simulate")
+    return isinstance(table, dict) and table.get("estimator", "none") != "none"
+
+
+def check_unused(kwargs: dict[str, Any], config: Path | None = None) -> None:
     """Refuse an option given where it has no effect (one line naming it and what it
     needs): ``--rerun-url`` without a viewer to reach, ``--sensor-seed`` without an
-    estimator."""
+    estimator (given, or in the ``[simulate]`` table of ``config``)."""
     given = given_options()
     rerun = getattr(kwargs.get("rerun"), "value", kwargs.get("rerun"))
     if "rerun_url" in given and rerun in (None, "save"):
@@ -363,7 +374,7 @@ def check_unused(kwargs: dict[str, Any]) -> None:
             f"(got --rerun {rerun or 'not given'})"
         )
     estimator = getattr(kwargs.get("estimator"), "value", kwargs.get("estimator"))
-    if "sensor_seed" in given and estimator in (None, "none"):
+    if "sensor_seed" in given and estimator in (None, "none") and not _estimator_in(config):
         raise UsageError(
             "--sensor-seed has no effect without --estimator ekf or ukf (no sensor noise "
             "is drawn when the true state is fed back)"
@@ -435,7 +446,7 @@ def run_command(command: Callable[..., Any]) -> Callable[..., Any]:
         try:
             with user_errors():
                 check_numbers(kwargs, skip)
-                check_unused(kwargs)
+                check_unused(kwargs, run.config)
                 return command(run=run, **kwargs)
         finally:
             _CONTEXT.reset(token)

@@ -26,6 +26,7 @@ def linearise(
     config: common.ConfigOpt = None,
     set_: common.SetOpt = None,
     out: common.OutOpt = None,
+    overwrite: common.OverwriteOpt = False,
     format_: common.TableFormatOpt = TableFormat.table,
 ) -> None:
     """Trim at (speed, tilt, altitude), linearise the plant (states z, u, w, theta, q,
@@ -47,7 +48,8 @@ def linearise(
         typer.echo(f"error: {exc}", err=True)
         raise typer.Exit(2) from None
     ok = all(m.closed_loop_stable for m in lm.margins().values() if m.active)
-    path = _write_run_dir(lm, cfg, out) if out is not None else None
+    with user_errors():
+        path = _write_run_dir(lm, cfg, out, overwrite) if out is not None else None
     if format_ is TableFormat.json:
         typer.echo(json.dumps(lm.to_dict(), indent=2))
     else:
@@ -57,21 +59,17 @@ def linearise(
     raise typer.Exit(0 if ok else 1)
 
 
-def _write_run_dir(lm: Any, cfg: Any, out: Path) -> Path:
+def _write_run_dir(lm: Any, cfg: Any, out: Path, overwrite: bool) -> Path:
     from tiltcli.config import to_toml
-    from tiltcli.outputs.writers import RunDir
+    from tiltcli.outputs.rundir import RunDir
 
-    rd = RunDir(out)
-    try:
+    with RunDir(out, overwrite=overwrite, command="linearise") as rd:
         rd.write_json("run.json", run_identity("linearise", cfg, runs=[]))
         rd.write_text("config.toml", to_toml(cfg, None))
-        lm.save_json(rd.tmp / "linear-model.json")
-        lm.save_mat(rd.tmp / "linear-model.mat")
+        lm.save_json(rd.file("linear-model.json"))
+        lm.save_mat(rd.file("linear-model.mat"))
         rd.write_json("metrics.json", {k: m.to_dict() for k, m in lm.margins().items()})
-    except BaseException:
-        rd.abort()
-        raise
-    return rd.commit()
+    return Path(rd.path)
 
 
 def _fmt(v: float | None, digits: int = 4) -> str:

@@ -17,6 +17,7 @@ from tiltcli.cli.common import (
     AltitudeOpt,
     ConfigOpt,
     OutOpt,
+    OverwriteOpt,
     SetOpt,
     TableFormat,
     TableFormatOpt,
@@ -155,6 +156,7 @@ def tune_check(
         bool, typer.Option("--ideal-only", help="Skip the linearised closed loop.")
     ] = False,
     out: OutOpt = None,
+    overwrite: OverwriteOpt = False,
     report: Annotated[
         bool,
         typer.Option(
@@ -197,7 +199,9 @@ def tune_check(
             typer.echo(f"error: cannot linearise: {exc}", err=True)
             raise typer.Exit(2) from None
     ok = T.all_stable(entries)
-    path = _write_run_dir(entries, cfg, out, report) if (out is not None or report) else None
+    with user_errors():
+        wanted = out is not None or report
+        path = _write_run_dir(entries, cfg, out, overwrite, report) if wanted else None
     if format_ is TableFormat.json:
         from tiltcli.outputs.writers import dumps_json
 
@@ -216,30 +220,21 @@ def summary(entries: list[dict[str, Any]]) -> dict[str, Any]:
     return _summary(entries)
 
 
-def _write_run_dir(entries: list[dict[str, Any]], cfg: Any, out: Path | None, report: bool) -> Path:
+def _write_run_dir(
+    entries: list[dict[str, Any]], cfg: Any, out: Path | None, overwrite: bool, report: bool
+) -> Path:
     from tiltcli.config import to_toml
     from tiltcli.outputs.poles_plot import plot_poles
-    from tiltcli.outputs.writers import RunDir, default_run_dir
+    from tiltcli.outputs.rundir import RunDir
 
-    rd = RunDir(out or default_run_dir("tune-check"))
-    try:
-        rd.write_json(
-            "run.json",
-            run_identity("tune-check", cfg, runs=[]),
-        )
+    with RunDir(out, overwrite=overwrite, command="tune-check") as rd:
+        rd.write_json("run.json", run_identity("tune-check", cfg, runs=[]))
         rd.write_text("config.toml", to_toml(cfg, None))
         rd.write_json("tune-check.json", entries)
         rd.write_json("metrics.json", summary(entries))
-        plot_poles(
-            entries,
-            f"{cfg.aircraft.name}: tune-check poles",
-            rd.tmp / "poles.png",
-            rd.tmp / "poles.svg",
-        )
-    except BaseException:
-        rd.abort()
-        raise
-    path = rd.commit()
+        title = f"{cfg.aircraft.name}: tune-check poles"
+        plot_poles(entries, title, rd.file("poles.png"), rd.file("poles.svg"))
+    path = Path(rd.path)
     if report:
         from tiltcli.outputs.report import build_report
 
