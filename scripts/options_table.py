@@ -103,7 +103,7 @@ COLUMNS = ("command", "option", "short", "value", "default", "meaning")
 def markdown(table: list[dict[str, str]]) -> str:
     def cell(row: dict[str, str], col: str) -> str:
         v = row[col].replace("|", "\\|")  # a table cell, code span too
-        if col in ("option", "short", "value", "default") and v and v[0] not in "-(":
+        if col in ("option", "short", "value", "default") and v not in ("", "-", "(required)"):
             return f"`{v}`"
         return v
 

@@ -130,6 +130,49 @@ def test_config_diff_lists_the_keys_that_differ(tmp_path: Path):
     assert res.exit_code == 2 and "missing.toml: file not found" in res.stderr
 
 
+def test_config_diff_as_json(tmp_path: Path):
+    """-f json: strict JSON of the keys that differ, a side's value absent when the key
+    is; the same exit codes as the table."""
+    base = _write(tmp_path / "base.toml", 'extends = "kirst-wang-12t"\n')
+    heavy = _write(tmp_path / "heavy.toml", 'extends = "base.toml"\n[aircraft]\nmass_kg = 13000\n')
+    run = _write(
+        tmp_path / "run.toml",
+        'extends = "base.toml"\n[simulate]\nestimator = "ukf"\nestimator_backend = '
+        '"compiled"\nsensor_seed = 2\n',
+    )
+    res = invoke("config", "diff", str(base), str(heavy), "-f", "json")
+    assert res.exit_code == 1
+    assert json.loads(res.stdout) == {
+        "a": str(base),
+        "b": str(heavy),
+        "differ": {"aircraft.mass_kg": {"a": 12000.0, "b": 13000.0}},
+    }
+    res = invoke("config", "diff", str(base), str(run), "--format", "json")
+    assert res.exit_code == 1
+    differ = json.loads(res.stdout)["differ"]
+    assert differ["simulate.sensor_seed"] == {"b": 2} and len(differ) == 3
+    res = invoke("config", "diff", str(heavy), str(heavy), "-f", "json")
+    assert res.exit_code == 0 and json.loads(res.stdout)["differ"] == {}
+
+
+def test_config_show_keeps_a_runs_own_settings(tmp_path: Path):
+    """A run's config.toml with [simulate]: show prints it too, as TOML."""
+    run = _write(
+        tmp_path / "run.toml",
+        'extends = "kirst-wang-12t"\n[simulate]\nestimator = "ekf"\n'
+        'estimator_backend = "compiled"\nsensor_seed = 7\n',
+    )
+    res = invoke("config", "show", "--config", str(run))
+    assert res.exit_code == 0, res.stderr
+    shown = tomllib.loads(res.stdout)
+    assert shown["simulate"] == {
+        "estimator": "ekf",
+        "estimator_backend": "compiled",
+        "sensor_seed": 7,
+    }
+    assert shown["aircraft"]["mass_kg"] == 12000.0
+
+
 def test_config_init_writes_an_overlay_that_flies_as_the_base(tmp_path: Path):
     path = tmp_path / "mine.toml"
     res = invoke("config", "init", str(path))

@@ -74,13 +74,26 @@ def init(path: InitArg) -> None:
 @guarded
 def show(config: ConfigOpt = None, scenario: ScenarioOpt = None, set_: SetOpt = None) -> None:
     """Print the resolved configuration (its base layered under it, --set applied, every
-    key) as TOML on stdout: what a run with the same options flies.
+    key; a run's own [simulate], [gust] or [sweep] settings as written) as TOML on stdout:
+    what a run with the same options flies.
 
     Exit codes: 0 done, 2 bad input."""
     from tiltcli.config import load, to_toml
 
     cfg, scn = load(config, scenario or _embedded_scenario(config), list(set_ or []))
-    typer.echo(to_toml(cfg, scn), nl=False)
+    typer.echo(to_toml(cfg, scn) + _run_settings(config), nl=False)
+
+
+def _run_settings(path: Path | None) -> str:
+    """The run's own settings tables of a config file ([simulate], [gust], [sweep]), as
+    written, so that show prints what the file flies."""
+    from tiltcli.config.loader import COMMAND_TABLES, read_config_file
+
+    if path is None:
+        return ""
+    raw, _ = read_config_file(path)
+    tables = [t for t in COMMAND_TABLES if isinstance(raw.get(t), dict)]
+    return "".join("\n" + common.settings_toml(t, raw[t]) for t in tables)
 
 
 @app.command("diff")

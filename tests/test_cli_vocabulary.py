@@ -1,0 +1,128 @@
+"""One vocabulary (issue 13.6): an option that appears in several commands has the same
+short flag, value and meaning everywhere, its value reads as a unit or a kind (never
+typer's type names), and the README's option table is generated from the app
+(scripts/options_table.py)."""
+
+from __future__ import annotations
+
+import importlib.util
+import subprocess
+import sys
+import time
+from collections import defaultdict
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _table_module():
+    spec = importlib.util.spec_from_file_location(
+        "options_table", ROOT / "scripts/options_table.py"
+    )
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+@pytest.fixture(scope="module")
+def rows() -> list[dict[str, str]]:
+    return [r for r in _table_module().rows() if r["option"].startswith("--")]
+
+
+def _by_option(rows: list[dict[str, str]]) -> dict[str, list[dict[str, str]]]:
+    out: dict[str, list[dict[str, str]]] = defaultdict(list)
+    for r in rows:
+        out[r["option"]].append(r)
+    return out
+
+
+# (command, option) whose meaning is its own, with why
+OWN_MEANING = {
+    ("replay", "--out"): "keeps the re-flown run directory (replay writes none otherwise)",
+    ("replay", "--quiet"): "replay writes no run directory: only its verdict line",
+    ("export", "--quiet"): "export writes into an existing run directory: nothing printed",
+    ("report", "--label"): "names each RUN_DIR of the report, repeatable",
+    ("config show", "--scenario"): "resolves a scenario beside the config (default none)",
+    ("tune-check", "--report"): "tune-check writes a run directory only when asked",
+    ("corridor", "--format"): "corridor also prints the derived schedule as TOML",
+}
+# (option) whose default differs between commands, with why
+OWN_DEFAULT = {
+    "--runs": "a gust is one run, a fault map cell 10 seeds, a sweep 25 rates",
+    "--scenario": "simulate's subcommand names its scenario; gust and fault fly the conversion",
+}
+
+
+def test_a_shared_option_has_one_short_flag_value_and_meaning(rows):
+    for option, where in _by_option(rows).items():
+        shared = [r for r in where if (r["command"], option) not in OWN_MEANING]
+        for field in ("short", "value", "meaning"):
+            seen = {r[field] for r in shared}
+            assert len(seen) <= 1, (option, field, sorted((r["command"], r[field]) for r in shared))
+        if option not in OWN_DEFAULT:
+            defaults = {r["default"] for r in shared}
+            assert len(defaults) <= 1, (
+                option,
+                sorted((r["command"], r["default"]) for r in shared),
+            )
+
+
+def test_a_short_flag_means_one_option(rows):
+    longs: dict[str, set[str]] = defaultdict(set)
+    for r in rows:
+        if r["short"]:
+            longs[r["short"]].add(r["option"])
+    assert {s: o for s, o in longs.items() if len(o) > 1} == {}
+
+
+def test_values_read_as_units_or_kinds(rows):
+    """No typer type names (<float>, <int>, <str>, <path>, <list[str]>): a unit (M, M_S,
+    S, DEG, DEG_S), a kind (FILE, DIR, LIST, N, SEED...) or the choices."""
+    for r in rows:
+        value = r["value"]
+        if not value:
+            continue  # a flag
+        if value.startswith("<"):
+            assert "|" in value, (r["command"], r["option"], value)  # the choices
+        else:
+            assert value.upper() == value and "[" not in value, (r["command"], r["option"], value)
+
+
+def test_the_options_table_is_generated(tmp_path: Path):
+    """The script prints a markdown table with one row per option of every command."""
+    res = subprocess.run(
+        [sys.executable, str(ROOT / "scripts/options_table.py")],
+        capture_output=True,
+        text=True,
+        check=True,
+        cwd=tmp_path,
+    )
+    lines = res.stdout.splitlines()
+    assert lines[0] == "| command | option | short | value | default | meaning |"
+    assert any(
+        line.startswith("| sweep tilt-rate | `--runs` | `-n` | `N` | `25` |") for line in lines
+    )
+    assert all(line.count("|") - line.count("\\|") == 7 for line in lines), "a cell holds a |"
+
+
+def _min_time(argv: list[str], n: int = 5) -> tuple[float, str]:
+    times, out = [], ""
+    for _ in range(n):
+        start = time.perf_counter()
+        out = subprocess.run(argv, capture_output=True, text=True, check=True).stdout
+        times.append(time.perf_counter() - start)
+    return min(times), out
+
+
+def test_help_is_quick_and_offers_completion():
+    """Shell completion is on, and --help costs little beyond typer's own import (it
+    imports no numpy, numba or pydantic: see test_startup): measured against
+    ``import typer.main`` in the same moment, so a loaded machine slows both (about
+    0.18 s against 0.12 s on a quiet one); min of 5."""
+    help_s, out = _min_time([sys.executable, "-m", "tiltcli", "--help"])
+    typer_s, _ = _min_time([sys.executable, "-c", "import typer.main"])
+    assert "--install-completion" in out and "--show-completion" in out
+    assert help_s < 2.0 * typer_s, f"--help took {help_s:.2f} s, import typer {typer_s:.2f} s"
