@@ -6,6 +6,7 @@ import doctest
 import json
 import math
 import runpy
+import shlex
 import subprocess
 import sys
 from pathlib import Path
@@ -194,17 +195,7 @@ def test_tune_check_equals_the_command():
 def test_sweep_equals_the_command(tmp_path):
     res = tiltcli.sweep(rate_min_deg_s=6.0, rate_max_deg_s=12.0, count=3)
     out = invoke(
-        "sweep",
-        "tilt-rate",
-        "--min",
-        "6",
-        "--max",
-        "12",
-        "--runs",
-        "3",
-        "--out",
-        str(tmp_path / "s"),
-        "--quiet",
+        *shlex.split("sweep tilt-rate --min 6 --max 12 --runs 3 --quiet -o"), str(tmp_path / "s")
     )
     assert out.exit_code == 0, out.stderr
     data = json.loads((tmp_path / "s" / "sweep.json").read_text())
@@ -234,15 +225,7 @@ def test_campaign_equals_the_command(tmp_path):
 def test_linearise_json_equals_the_command(tmp_path):
     lm = tiltcli.linearise(speed_m_s=0.0, tilt_deg=90.0, altitude_m=300.0)
     res = invoke(
-        "linearise",
-        "--speed-m-s",
-        "0",
-        "--tilt-deg",
-        "90",
-        "--format",
-        "json",
-        "--out",
-        str(tmp_path / "lm"),
+        *shlex.split("linearise --speed-m-s 0 --tilt-deg 90 -f json -o"), str(tmp_path / "lm")
     )
     assert res.exit_code == 0, res.stderr
     assert json.loads(res.stdout) == json.loads(json.dumps(lm.to_dict()))

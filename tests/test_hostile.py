@@ -366,15 +366,15 @@ PROBES = [
     ),
     *(
         _report_probe(name, how, message)
-        for name, how, message in (
-            ("run.json not JSON", "run-json", "run.json: invalid JSON"),
-            ("kind not a string", "kind", "run.json: kind must be a string"),
-            ("runs not a list", "runs", "run.json: runs must be a list"),
-            ("truncated timeseries", "truncated", "timeseries.csv: truncated"),
-            ("binary metrics", "binary-metrics", "metrics.json: cannot read"),
-            ("metrics a list", "metrics-list", "metrics.json: expected a JSON object"),
-            ("short csv line", "fields", "timeseries.csv: line 5 has 3 fields"),
-        )
+        for name, (how, message) in {
+            "run.json not JSON": ("run-json", "run.json: invalid JSON"),
+            "kind not a string": ("kind", "run.json: kind must be a string"),
+            "runs not a list": ("runs", "run.json: runs must be a list"),
+            "truncated timeseries": ("truncated", "timeseries.csv: truncated"),
+            "binary metrics": ("binary-metrics", "metrics.json: cannot read"),
+            "metrics a list": ("metrics-list", "metrics.json: expected a JSON object"),
+            "short csv line": ("fields", "timeseries.csv: line 5 has 3 fields"),
+        }.items()
     ),
     # hostile text that must be drawn as text: a whole campaign, not thrown away (12.4)
     Probe(

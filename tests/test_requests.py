@@ -89,11 +89,11 @@ def test_validate_campaign_is_the_make_spec_entry() -> None:
 @pytest.mark.parametrize(
     ("args", "message"),
     [
-        ((0.0, 20.0, 25), "need 0 < --min <= --max and 1 <= --count <= 10000"),
-        ((2.0, INF, 25), "(got --min 2.0, --max inf, --count 25)"),
+        ((0.0, 20.0, 25), "need 0 < --min <= --max and 1 <= --runs <= 10000"),
+        ((2.0, INF, 25), "(got --min 2.0, --max inf, --runs 25)"),
         ((NAN, 20.0, 25), "--min nan"),
         ((5.0, 2.0, 25), "need 0 < --min <= --max"),
-        ((2.0, 20.0, 0), "--count 0"),
+        ((2.0, 20.0, 0), "--runs 0"),
     ],
 )
 def test_sweep_request_refuses(args: tuple[float, float, int], message: str) -> None:
