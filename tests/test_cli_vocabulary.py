@@ -126,3 +126,25 @@ def test_help_is_quick_and_offers_completion():
     typer_s, _ = _min_time([sys.executable, "-c", "import typer.main"])
     assert "--install-completion" in out and "--show-completion" in out
     assert help_s < 2.0 * typer_s, f"--help took {help_s:.2f} s, import typer {typer_s:.2f} s"
+
+
+def test_quiet_means_the_same_in_the_commands_without_a_table_flown(tmp_path: Path):
+    """tune-check and linearise take -q too: no table, only the verdict (--poly) or the
+    run directory (--out); the exit code still carries the verdict."""
+    from typer.testing import CliRunner
+
+    from tiltcli.cli.main import app
+
+    runner = CliRunner()
+    res = runner.invoke(app, ["tune-check", "--poly", "1,2,3", "-q"])
+    assert res.exit_code == 0 and res.stdout.splitlines() == [
+        "0 root(s) in the right half plane, 0 on the imaginary axis: stable"
+    ]
+    res = runner.invoke(app, ["tune-check", "--poly", "1,-2,3", "-q"])
+    assert res.exit_code == 1 and "UNSTABLE" in res.stdout and len(res.stdout.splitlines()) == 1
+    out = tmp_path / "lm"
+    args = ["linearise", "--speed-m-s", "0", "--tilt-deg", "90", "-q", "-o", str(out)]
+    res = runner.invoke(app, args)
+    assert res.exit_code == 0 and res.stdout.strip() == str(out)
+    res = runner.invoke(app, [*args, "--overwrite"])  # --out DIR takes --overwrite everywhere
+    assert res.exit_code == 0 and res.stdout.strip() == str(out)

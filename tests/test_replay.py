@@ -122,6 +122,25 @@ def test_replay_names_a_file_that_differs(flown: dict[str, Path], tmp_path: Path
     assert f"{file}: DIFFERS" in res.output and "1 of 3 files differ" in res.output
 
 
+def test_replay_as_json(flown: dict[str, Path], tmp_path: Path):
+    import shutil
+
+    res = invoke("replay", str(flown["sweep"]), "-f", "json")
+    assert res.exit_code == 0, res.output
+    data = json.loads(res.stdout)
+    assert data["match"] is True and data["command"] == "tiltcli sweep tilt-rate"
+    assert data["files"] == {"config.toml": None, "sweep.csv": None, "sweep.json": None}
+    copy = tmp_path / "copy"
+    shutil.copytree(flown["conversion"], copy)
+    _bump_metric(copy)
+    res = invoke("replay", str(copy), "-f", "json")
+    assert res.exit_code == 1
+    data = json.loads(res.stdout)
+    assert data["match"] is False and data["files"]["metrics.json"].startswith(
+        "max_altitude_deviation_m:"
+    )
+
+
 def test_replay_keeps_the_reflown_run_with_out(flown: dict[str, Path], tmp_path: Path):
     res = invoke("replay", str(flown["step"]), "--out", str(tmp_path / "kept"))
     assert res.exit_code == 0, res.output

@@ -28,11 +28,13 @@ def linearise(
     out: common.OutOpt = None,
     overwrite: common.OverwriteOpt = False,
     format_: common.TableFormatOpt = TableFormat.table,
+    quiet: common.QuietOpt = False,
 ) -> None:
     """Trim at (speed, tilt, altitude), linearise the plant (states z, u, w, theta, q,
     tau, tau_dot; inputs F1, F2, tilt command) and each loop (altitude, speed, pitch,
     tilt) broken at its controller output, and report the matrices, the open-loop poles
-    and python-control's gain, phase and delay margins of each loop. --out writes
+    and python-control's gain, phase and delay margins of each loop (-q: the exit code
+    alone, and the run directory with --out). --out writes
     linear-model.json and linear-model.mat (scipy.io.savemat) to a run directory. Exit 0
     when every flown loop is stable, 1 when one is not, 2 on bad input or no trim."""
     from tiltcli.config import load
@@ -52,6 +54,9 @@ def linearise(
         path = _write_run_dir(lm, cfg, out, overwrite) if out is not None else None
     if format_ is TableFormat.json:
         typer.echo(json.dumps(lm.to_dict(), indent=2))
+    elif quiet:
+        if path is not None:
+            typer.echo(str(path))
     else:
         _print(lm, cfg.aircraft.name)
         if path is not None:

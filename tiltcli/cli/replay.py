@@ -146,11 +146,17 @@ def _fly(args: list[str]) -> tuple[int, str]:
 
 
 @common.guarded
-def replay(run_dir: RunDirArg, out: KeepOpt = None, quiet: ReplayQuietOpt = False) -> None:
+def replay(
+    run_dir: RunDirArg,
+    out: KeepOpt = None,
+    quiet: ReplayQuietOpt = False,
+    format_: common.TableFormatOpt = common.TableFormat.table,
+) -> None:
     """Fly RUN_DIR again from its own config.toml (the command that made it, nothing but
     --config RUN_DIR/config.toml) and compare every result file: config.toml,
     metrics.json, timeseries.csv, runs.csv, summary.json, max_gust.json, sweep.csv,
-    sweep.json (JSON value by value, the rest byte by byte).
+    sweep.json (JSON value by value, the rest byte by byte). -f json: {"command",
+    "match", "files": {name: null when it matches, else the first difference}}.
 
     Exit codes: 0 every file matches, 1 a file differs, 2 not a run directory or not one
     that can be flown again (corridor, tune-check, fault, linearise)."""
@@ -187,7 +193,14 @@ def replay(run_dir: RunDirArg, out: KeepOpt = None, quiet: ReplayQuietOpt = Fals
         diffs = {n: compare_file(n, run_dir / n, target / n) for n in names}
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
-    _report(diffs, " ".join(["tiltcli", *args]), quiet, out)
+    how = " ".join(["tiltcli", *args])
+    if format_ is common.TableFormat.json:
+        bad = sum(d is not None for d in diffs.values())
+        common.print_json({"command": how, "match": not bad, "files": diffs})
+        if bad:
+            raise typer.Exit(1)
+        return
+    _report(diffs, how, quiet, out)
 
 
 def _report(diffs: dict[str, str | None], how: str, quiet: bool, kept: Path | None) -> None:

@@ -18,6 +18,7 @@ from tiltcli.cli.common import (
     ConfigOpt,
     OutOpt,
     OverwriteOpt,
+    QuietOpt,
     SetOpt,
     TableFormat,
     TableFormatOpt,
@@ -104,7 +105,7 @@ def _fmt(v: Any, digits: int = 4) -> str:
     return str(v)
 
 
-def _check_poly(poly: str, format_: TableFormat) -> None:
+def _check_poly(poly: str, format_: TableFormat, quiet: bool = False) -> None:
     """--poly: the Routh array of one polynomial in s; always exits (0 stable, 1 not, 2 bad)."""
     from tiltcli.controllers.routh import RouthError
     from tiltcli.sim import tunecheck as T
@@ -118,7 +119,8 @@ def _check_poly(poly: str, format_: TableFormat) -> None:
     if format_ is TableFormat.json:
         typer.echo(json.dumps([entry], indent=2))
     else:
-        typer.echo(text)
+        if not quiet:
+            typer.echo(text)
         verdict = "stable" if entry["stable"] else ("marginal" if entry["marginal"] else "UNSTABLE")
         typer.echo(
             f"{entry['sign_changes']} root(s) in the right half plane, "
@@ -165,11 +167,13 @@ def tune_check(
             "and build report.html in it.",
         ),
     ] = False,
+    quiet: QuietOpt = False,
 ) -> None:
     """Routh-Hurwitz stability (paper 5.10) of the ideal error dynamics of Eq. 10 for every
     loop and gain set, and of the nonlinear model's sampled closed loop linearised about trim
     at every design point: spectral radius of its transition matrix and, independently, the
-    Jury test of its characteristic polynomial (both must say stable). Exit 0 when
+    Jury test of its characteristic polynomial (both must say stable); -q prints only the
+    verdict line of --poly, or the run directory of --out / --report. Exit 0 when
     everything is stable, 1 when anything is not, 2 on bad input."""
     from tiltcli.sim import tunecheck as T
 
@@ -177,7 +181,7 @@ def tune_check(
         typer.echo("error: --out/--report apply to the gain schedule, not to --poly", err=True)
         raise typer.Exit(2)
     if poly is not None:
-        _check_poly(poly, format_)
+        _check_poly(poly, format_, quiet)
 
     if not (0.0 <= altitude_m <= 20000.0) or not math.isfinite(altitude_m):
         typer.echo(f"error: --altitude-m must be within 0-20000 m (got {altitude_m})", err=True)
@@ -206,6 +210,10 @@ def tune_check(
         from tiltcli.outputs.writers import dumps_json
 
         typer.echo(dumps_json(entries), nl=False)
+        raise typer.Exit(0 if ok else 1)
+    if quiet:
+        if path is not None:
+            typer.echo(str(path))
         raise typer.Exit(0 if ok else 1)
     _print_tables(entries, cfg.aircraft.name)
     if path is not None:
