@@ -275,47 +275,17 @@ PROBES = [
         "--runs 2000 would fly the same deterministic gust 2000 times (nothing in it is "
         "random): add --turbulence",
     ),
-    Probe(
-        "--turbulence with --amplitude",
-        (*GUST, "--turbulence", "moderate", "--amplitude", "9"),
-        2,
-        "--turbulence and --amplitude contradict each other",
-    ),
-    Probe(
-        "--turbulence with --onset",
-        (*GUST, "--turbulence", "moderate", "--onset", "5"),
-        2,
-        "--turbulence and --onset contradict each other",
-    ),
-    Probe(
-        "--turbulence with --w20",
-        (*GUST, "--turbulence", "light", "--w20", "5"),
-        2,
-        "--turbulence and --w20 contradict each other",
-    ),
-    Probe(
-        "--w20 with --gradient",
-        (*GUST, "--w20", "5", "--gradient", "50"),
-        2,
-        "--w20 and --gradient contradict each other",
-    ),
-    Probe(
-        "--amplitude with --amplitudes",
-        (*GUST, "--amplitude", "9", "--amplitudes", "1,2"),
-        2,
-        "--amplitude and --amplitudes contradict each other",
-    ),
-    Probe(
-        "--amplitude with --design-gust",
-        (*GUST, "--amplitude", "9", "--design-gust"),
-        2,
-        "--amplitude and --design-gust contradict each other",
-    ),
-    Probe(
-        "--max-gust with --amplitude",
-        (*GUST, "--max-gust", "--amplitude", "9"),
-        2,
-        "--max-gust and --amplitude contradict each other",
+    *(
+        Probe(f"{a} with {b}", (*GUST, a, *va, b, *vb), 2, f"{a} and {b} contradict each other")
+        for (a, *va), (b, *vb) in (
+            (("--turbulence", "moderate"), ("--amplitude", "9")),
+            (("--turbulence", "moderate"), ("--onset", "5")),
+            (("--turbulence", "light"), ("--w20", "5")),
+            (("--w20", "5"), ("--gradient", "50")),
+            (("--amplitude", "9"), ("--amplitudes", "1,2")),
+            (("--amplitude", "9"), ("--design-gust",)),
+            (("--max-gust",), ("--amplitude", "9")),
+        )
     ),
     Probe(
         "gust --seed of nothing random",
