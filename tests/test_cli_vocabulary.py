@@ -148,3 +148,17 @@ def test_quiet_means_the_same_in_the_commands_without_a_table_flown(tmp_path: Pa
     assert res.exit_code == 0 and res.stdout.strip() == str(out)
     res = runner.invoke(app, [*args, "--overwrite"])  # --out DIR takes --overwrite everywhere
     assert res.exit_code == 0 and res.stdout.strip() == str(out)
+
+
+def test_every_command_states_its_exit_codes():
+    """Every command's --help names its exit codes, 2 for bad input in each."""
+    from typer.testing import CliRunner
+
+    from tiltcli.cli.main import app
+
+    commands = sorted({r["command"] for r in _table_module().rows()})
+    assert len(commands) >= 14
+    runner = CliRunner()
+    for command in commands:
+        text = " ".join(runner.invoke(app, [*command.split(), "--help"]).stdout.split())
+        assert "Exit codes" in text and "2 bad input" in text, command

@@ -35,8 +35,9 @@ def linearise(
     tilt) broken at its controller output, and report the matrices, the open-loop poles
     and python-control's gain, phase and delay margins of each loop (-q: the exit code
     alone, and the run directory with --out). --out writes
-    linear-model.json and linear-model.mat (scipy.io.savemat) to a run directory. Exit 0
-    when every flown loop is stable, 1 when one is not, 2 on bad input or no trim."""
+    linear-model.json and linear-model.mat (scipy.io.savemat) to a run directory.
+
+    Exit codes: 0 every flown loop is stable, 1 one is not, 2 bad input or no trim."""
     from tiltcli.config import load
     from tiltcli.physics.trim import TrimError
     from tiltcli.sim import linear_model as LM

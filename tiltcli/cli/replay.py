@@ -44,7 +44,12 @@ IGNORED_KEYS = frozenset({"refly"})
 
 RunDirArg = Annotated[
     Path,
-    typer.Argument(help="The run directory to fly again.", file_okay=False, show_default=False),
+    typer.Argument(
+        metavar="RUN_DIR",
+        help="The run directory to fly again.",
+        file_okay=False,
+        show_default=False,
+    ),
 ]
 KeepOpt = Annotated[
     Path | None,
@@ -158,8 +163,8 @@ def replay(
     sweep.json (JSON value by value, the rest byte by byte). -f json: {"command",
     "match", "files": {name: null when it matches, else the first difference}}.
 
-    Exit codes: 0 every file matches, 1 a file differs, 2 not a run directory or not one
-    that can be flown again (corridor, tune-check, fault, linearise)."""
+    Exit codes: 0 every file matches, 1 a file differs, 2 bad input (not a run directory,
+    or not one that can be flown again: corridor, tune-check, fault, linearise)."""
     from tiltcli.outputs.rundir import check_target, read_run_dir
 
     original = read_run_dir(run_dir)

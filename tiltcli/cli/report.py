@@ -62,7 +62,11 @@ def report(
     corridor: CorridorOpt = None,
     label: LabelsOpt = None,
 ) -> None:
-    """Build a self-contained HTML report (plots, metrics, paper claims, configuration)."""
+    """Build a self-contained HTML report (plots, metrics, paper claims, configuration)
+    and print its path.
+
+    Exit codes: 0 written, 2 bad input (not a run directory, a damaged one, or a --html
+    file that belongs to a run directory read)."""
     from tiltcli.outputs.report import build_report
 
     try:

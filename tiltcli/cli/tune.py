@@ -173,8 +173,9 @@ def tune_check(
     loop and gain set, and of the nonlinear model's sampled closed loop linearised about trim
     at every design point: spectral radius of its transition matrix and, independently, the
     Jury test of its characteristic polynomial (both must say stable); -q prints only the
-    verdict line of --poly, or the run directory of --out / --report. Exit 0 when
-    everything is stable, 1 when anything is not, 2 on bad input."""
+    verdict line of --poly, or the run directory of --out / --report.
+
+    Exit codes: 0 everything is stable, 1 something is not, 2 bad input."""
     from tiltcli.sim import tunecheck as T
 
     if poly is not None and (out is not None or report):
