@@ -281,6 +281,7 @@ PROBES = [
             (("--turbulence", "moderate"), ("--amplitude", "9")),
             (("--turbulence", "moderate"), ("--onset", "5")),
             (("--turbulence", "light"), ("--w20", "5")),
+            (("--turbulence", "light"), ("--gust-direction", "horizontal")),
             (("--w20", "5"), ("--gradient", "50")),
             (("--amplitude", "9"), ("--amplitudes", "1,2")),
             (("--amplitude", "9"), ("--design-gust",)),

@@ -255,8 +255,12 @@ CONFLICTS: tuple[tuple[str, str], ...] = (
 """Pairs of ``tiltcli gust`` options that contradict each other when both are given."""
 
 
+_FLAGS = {"direction": "--gust-direction"}
+"""Options whose flag is not their name with dashes."""
+
+
 def _flag(name: str) -> str:
-    return "--" + name.replace("_", "-")
+    return _FLAGS.get(name, "--" + name.replace("_", "-"))
 
 
 def _why(a: str, b: str) -> str:
