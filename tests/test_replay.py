@@ -206,6 +206,7 @@ def test_a_changed_sensor_seed_is_seen_by_replay(flown: dict[str, Path], tmp_pat
         ("gust", ("sweep", "tilt-rate"), "[gust]"),
         ("simulate-ukf", ("gust",), "[simulate]"),
         ("sweep", ("simulate", "transition"), "[sweep]"),
+        ("simulate-ukf", ("fault", "--unit", "wing-engine", "--at", "6"), "[simulate]"),
     ],
 )
 def test_another_commands_settings_are_refused(

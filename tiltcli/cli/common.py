@@ -667,17 +667,7 @@ def command_settings(
     one line, exit 2."""
     if path is None:
         return set()
-    from tiltcli.config.loader import read_config_file
-
-    data = read_config_file(path)[0]
-    for other, how in COMMAND_TABLES.items():
-        if other != table and other in data:
-            this = COMMAND_TABLES[table].removesuffix(" SCENARIO")
-            raise UsageError(
-                f"{path}: holds a [{other}] table (the settings of a {how} run), which "
-                f"{this} would not fly: fly it with {how} --config {path}, or tiltcli "
-                "replay on its run directory"
-            )
+    data = refuse_other_settings(path, table, COMMAND_TABLES[table].removesuffix(" SCENARIO"))
     found = data.get(table)
     if found is None:
         return set()
@@ -701,6 +691,23 @@ def command_settings(
             raise UsageError(f"{path}: {table}.{key}: bad value {shorten(value)}") from None
         taken.add(option)
     return taken
+
+
+def refuse_other_settings(path: Path, table: str | None, command: str) -> dict[str, Any]:
+    """The config file as data (its ``extends`` resolved), refused (one line, exit 2) when
+    it holds the settings table of another command than ``table``'s: ``command`` would
+    fly the run without them."""
+    from tiltcli.config.loader import read_config_file
+
+    data = read_config_file(path)[0]
+    for other, how in COMMAND_TABLES.items():
+        if other != table and other in data:
+            raise UsageError(
+                f"{path}: holds a [{other}] table (the settings of a {how} run), which "
+                f"{command} would not fly: fly it with {how} --config {path}, or tiltcli "
+                "replay on its run directory"
+            )
+    return data
 
 
 def table_checked(from_table: set[str], path: Path | None, fn: Any, **kw: Any) -> Any:

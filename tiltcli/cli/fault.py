@@ -132,6 +132,8 @@ def fault(
     if duration <= 0 or not math.isfinite(duration):
         raise UsageError(f"--duration must be a positive number of seconds (got {duration:g})")
     sets = [*run.sets, f"scenario.duration_s={duration!r}"]
+    if run.config is not None:  # a gust, sweep or estimator run's config.toml: refused
+        common.refuse_other_settings(run.config, None, "tiltcli fault")
     cfg, scn = load(run.config, scenario, sets)
     assert scn is not None
     _threads(workers)
