@@ -1,11 +1,13 @@
 """Generate the README's table of every option of every command, from the typer app.
 
-Usage: python scripts/options_table.py [--format markdown|tsv] [--by-option]
+Usage: python scripts/options_table.py [--format markdown|tsv] [--by-option] [--grouped]
 
 One row per option of every (sub)command: command, option, short flag, value (its
 metavar), default, meaning (the first sentence of its help). ``--by-option`` sorts the
 rows by option name, so an option that appears in several commands can be compared at a
-glance; ``--format tsv`` prints tab-separated rows (for diffs between two versions).
+glance; ``--grouped`` gives one row per option and meaning with the commands that take
+it (the README's table); ``--format tsv`` prints tab-separated rows (for diffs between
+two versions).
 The README's table is this script's output, never typed by hand.
 """
 
@@ -98,32 +100,87 @@ def rows() -> list[dict[str, str]]:
 
 
 COLUMNS = ("command", "option", "short", "value", "default", "meaning")
+NOT_CODE = ("", "-", "(required)", "see commands")
 
 
-def markdown(table: list[dict[str, str]]) -> str:
+def markdown(table: list[dict[str, str]], columns: tuple[str, ...] = COLUMNS) -> str:
     def cell(row: dict[str, str], col: str) -> str:
         v = row[col].replace("|", "\\|")  # a table cell, code span too
-        if col in ("option", "short", "value", "default") and v not in ("", "-", "(required)"):
+        if col in ("option", "short", "value", "default") and v not in NOT_CODE:
             return f"`{v}`"
         return v
 
-    lines = ["| " + " | ".join(COLUMNS) + " |", "|" + "---|" * len(COLUMNS)]
-    lines += ["| " + " | ".join(cell(r, c) for c in COLUMNS) + " |" for r in table]
+    lines = ["| " + " | ".join(columns) + " |", "|" + "---|" * len(columns)]
+    lines += ["| " + " | ".join(cell(r, c) for c in columns) + " |" for r in table]
     return "\n".join(lines)
+
+
+def grouped(table: list[dict[str, str]]) -> list[dict[str, str]]:
+    """One row per option and meaning, naming the commands that take it (with each
+    command's default when they differ): the README's table."""
+    groups: dict[tuple[str, ...], list[dict[str, str]]] = {}
+    for r in table:
+        if not r["option"].startswith("--"):
+            continue  # arguments: in each command's usage line
+        groups.setdefault((r["option"], r["short"], r["value"], r["meaning"]), []).append(r)
+    families: dict[str, set[str]] = {}  # "simulate" -> its subcommands
+    for r in table:
+        head = r["command"].partition(" ")[0]
+        families.setdefault(head, set()).add(r["command"])
+
+    def names(rows_: list[dict[str, str]], with_default: bool) -> str:
+        shown: list[str] = []
+        for r in rows_:
+            head = r["command"].partition(" ")[0]
+            same = [x for x in rows_ if x["command"].partition(" ")[0] == head]
+            whole = len(families[head]) > 1 and {x["command"] for x in same} == families[head]
+            text = f"{head} *" if whole and len({x["default"] for x in same}) == 1 else r["command"]
+            text += f" ({r['default']})" if with_default else ""
+            if text not in shown:
+                shown.append(text)
+        return ", ".join(shown)
+
+    out = []
+    for (option, short, value, meaning), rows_ in sorted(groups.items()):
+        defaults = {r["default"] for r in rows_}
+        if len(defaults) == 1:
+            commands, default = names(rows_, False), defaults.pop()
+        else:
+            commands, default = names(rows_, True), "see commands"
+        out.append(
+            {
+                "option": option,
+                "short": short,
+                "value": value,
+                "default": default,
+                "commands": commands,
+                "meaning": meaning,
+            }
+        )
+    return out
+
+
+GROUPED = ("option", "short", "value", "default", "commands", "meaning")
 
 
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--format", choices=("markdown", "tsv"), default="markdown")
     parser.add_argument("--by-option", action="store_true", help="sort by option name")
+    parser.add_argument(
+        "--grouped", action="store_true", help="one row per option, naming its commands"
+    )
     args = parser.parse_args(argv)
     table = rows()
+    columns = COLUMNS
     if args.by_option:
         table.sort(key=lambda r: (r["option"], r["command"]))
+    if args.grouped:
+        table, columns = grouped(table), GROUPED
     if args.format == "tsv":
-        text = "\n".join("\t".join(r[c] for c in COLUMNS) for r in table)
+        text = "\n".join("\t".join(r[c] for c in columns) for r in table)
     else:
-        text = markdown(table)
+        text = markdown(table, columns)
     sys.stdout.write(text + "\n")
 
 

@@ -107,6 +107,16 @@ def test_the_options_table_is_generated(tmp_path: Path):
         line.startswith("| sweep tilt-rate | `--runs` | `-n` | `N` | `25` |") for line in lines
     )
     assert all(line.count("|") - line.count("\\|") == 7 for line in lines), "a cell holds a |"
+    grouped = subprocess.run(
+        [sys.executable, str(ROOT / "scripts/options_table.py"), "--grouped"],
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout.splitlines()
+    assert grouped[0] == "| option | short | value | default | commands | meaning |"
+    assert all(line.count("|") - line.count("\\|") == 7 for line in grouped)
+    row = next(line for line in grouped if line.startswith("| `--runs` |"))
+    assert "fault (10), gust (1), sweep tilt-rate (25)" in row
 
 
 def _min_time(argv: list[str], env: dict[str, str], n: int = 5) -> tuple[float, str]:
