@@ -153,6 +153,12 @@ def test_config_diff_as_json(tmp_path: Path):
     assert differ["simulate.sensor_seed"] == {"b": 2} and len(differ) == 3
     res = invoke("config", "diff", str(heavy), str(heavy), "-f", "json")
     assert res.exit_code == 0 and json.loads(res.stdout)["differ"] == {}
+    # a run directory stands for its config.toml
+    (tmp_path / "rundir").mkdir()
+    (tmp_path / "rundir" / "config.toml").write_text(heavy.read_text())
+    (tmp_path / "rundir" / "base.toml").write_text(base.read_text())  # its relative base
+    res = invoke("config", "diff", str(heavy), str(tmp_path / "rundir"), "-f", "json")
+    assert res.exit_code == 0, res.stdout + res.stderr
 
 
 def test_config_show_keeps_a_runs_own_settings(tmp_path: Path):

@@ -27,7 +27,9 @@ ScenarioOpt = Annotated[
 ]
 FileArg = Annotated[
     Path,
-    typer.Argument(help="A config TOML file (a run's config.toml too) or a shipped aircraft name."),
+    typer.Argument(
+        help="A config TOML file, a run directory (its config.toml) or a shipped aircraft name."
+    ),
 ]
 
 
@@ -149,6 +151,8 @@ def _flat(path: Path) -> dict[str, Any]:
     from tiltcli.config import load
     from tiltcli.config.loader import COMMAND_TABLES, read_config_file, shipped_aircraft
 
+    if path.is_dir() and (path / "config.toml").is_file():
+        path = path / "config.toml"  # a run directory: the config it flew
     if not path.is_file() and str(path).removesuffix(".toml") in shipped_aircraft():
         cfg, scn = load(None)  # a shipped aircraft named as the base it is
     elif not path.is_file():
