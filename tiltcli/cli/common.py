@@ -28,8 +28,9 @@ Severity = enum.StrEnum("Severity", ["light", "moderate", "severe"])
 Direction = enum.StrEnum("Direction", ["forward", "back"])
 
 # The one vocabulary of the command line: an option that appears in several commands is
-# defined here once (name, short flag, value, meaning); its default is given where used and
-# is the same in every command (scripts/options_table.py lists them all).
+# defined here once (name, short flag, value, meaning); its default is given where used,
+# the same in every command but where the command needs its own (--runs, --scenario:
+# tests/test_cli_vocabulary.py names them and why). scripts/options_table.py lists all.
 
 
 def named(name: str, help: str, *more: str, **kw: Any) -> Any:
@@ -45,8 +46,8 @@ def opt(name: str, metavar: str, help: str, *more: str, **kw: Any) -> Any:
 
 
 CONFIG_HELP = (
-    "Aircraft TOML file, or a run directory's config.toml to fly that run again (default: "
-    "the shipped Kirst-Wang 12 t aircraft)."
+    "Aircraft TOML file, or a run directory's config.toml (simulate, gust and sweep fly "
+    "that run again from it); default: the shipped Kirst-Wang 12 t aircraft."
 )
 SET_HELP = (
     "Override one value: dotted.key=value (TOML literal), repeatable. Keys starting "
@@ -121,7 +122,7 @@ AltitudeOpt = Annotated[
     ),
 ]
 ALTITUDE_M = 300.0
-"""The default of ``--altitude-m`` in every command (the shipped scenarios' altitude)."""
+"""The default of ``--altitude-m`` in every command (the shipped conversion's altitude)."""
 SensorSeedOpt = Annotated[
     int,
     typer.Option(
