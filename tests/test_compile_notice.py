@@ -70,3 +70,60 @@ def test_no_notice_with_quiet_or_help(tmp_path: Path):
     env["XDG_CACHE_HOME"] = str(tmp_path / "cache")
     for args in (("simulate", "transition", "--help"), ("simulate", "transition", "--quiet")):
         assert NOTICE not in _stderr_within(env, 3.0, *args, "--out", str(tmp_path / "q"))
+
+
+def _on_a_terminal(env: dict[str, str], seconds: float, *args: str) -> str:
+    """What the command wrote to its terminal (a pty: stdout and stderr) in its first
+    ``seconds``, or until it ended."""
+    import pty
+    import select
+
+    master, slave = pty.openpty()
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "tiltcli", *args], stdout=slave, stderr=slave, env=env
+    )
+    os.close(slave)
+    chunks: list[bytes] = []
+    end = time.monotonic() + seconds
+    try:
+        while time.monotonic() < end:
+            ready, _, _ = select.select([master], [], [], 0.1)
+            if ready:
+                try:
+                    data = os.read(master, 4096)
+                except OSError:  # the command ended: its side of the pty is closed
+                    break
+                if not data:
+                    break
+                chunks.append(data)
+            elif proc.poll() is not None:
+                break
+    finally:
+        proc.kill()
+        proc.wait()
+        os.close(master)
+    return b"".join(chunks).decode("utf-8", "replace")
+
+
+def test_on_a_terminal_a_spinner_counts_the_seconds(tmp_path: Path):
+    """On a terminal the notice is followed by a spinner with the seconds so far."""
+    import re
+
+    env = {k: v for k, v in os.environ.items() if k != "NUMBA_CACHE_DIR"}
+    env["XDG_CACHE_HOME"] = str(tmp_path / "fresh")
+    text = _on_a_terminal(env, 4.0, "simulate", "transition", "--out", str(tmp_path / "r"))
+    assert NOTICE in text
+    assert re.search(r"\r[|/\\-] +\d+ s", text), repr(text[-300:])
+
+
+def test_the_first_output_stops_the_spinner_and_clears_its_line(tmp_path: Path):
+    """A refusal right after the notice: the spinner's line is cleared before the error
+    line, and nothing of the spinner comes after it."""
+    env = {k: v for k, v in os.environ.items() if k != "NUMBA_CACHE_DIR"}
+    env["XDG_CACHE_HOME"] = str(tmp_path / "fresh")
+    args = ("simulate", "transition", "--set", "aircraft.mass_kg=-1", "--out", str(tmp_path / "r"))
+    text = _on_a_terminal(env, 20.0, *args)
+    assert NOTICE in text and "error: aircraft.mass_kg" in text, repr(text)
+    after = text[text.index("error: aircraft.mass_kg") :]
+    assert "\r|" not in after and "\r/" not in after and " s\r" not in after
+    assert text[: text.index("error: aircraft.mass_kg")].endswith("\r\x1b[K")

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Annotated
+from typing import Annotated, Any
 
 import typer
 
@@ -62,6 +62,50 @@ def announce_compile(command: str | None) -> None:
             "second) ...",
             err=True,
         )
+        if sys.stderr.isatty() and not {"--format", "-f"} & set(argv):
+            spin_while_compiling(NUMBA_CACHE)
+
+
+def spin_while_compiling(cache: Any) -> None:
+    """A spinner with the seconds spent under the compile notice (a terminal only), until
+    the engine is in the cache or the command first writes anything: stdout and stderr are
+    wrapped so that the first write stops the spinner and clears its line."""
+    import sys
+    import threading
+    import time
+
+    from tiltcli._numba_cache import engine_cached
+
+    frames = "|/-\\"
+    err, start, stop = sys.stderr, time.monotonic(), threading.Event()
+
+    def spin() -> None:
+        for i in range(100_000):
+            if stop.wait(0.25) or (i % 4 == 3 and engine_cached(cache)):
+                break
+            err.write(f"\r{frames[i % 4]} {time.monotonic() - start:4.0f} s")
+            err.flush()
+        err.write("\r\033[K")
+        err.flush()
+
+    thread = threading.Thread(target=spin, name="tiltcli-compile-spinner", daemon=True)
+
+    class Stops:
+        """A stream that stops the spinner before its first write."""
+
+        def __init__(self, stream: Any) -> None:
+            self._stream = stream
+
+        def write(self, text: str) -> int:
+            stop.set()
+            thread.join()
+            return int(self._stream.write(text))
+
+        def __getattr__(self, name: str) -> Any:
+            return getattr(self._stream, name)
+
+    sys.stdout, sys.stderr = Stops(sys.stdout), Stops(sys.stderr)
+    thread.start()
 
 
 def check_environment() -> None:
