@@ -128,7 +128,8 @@ def test_missing_and_malformed_files(tmp_path: Path):
     assert info.value.lines == [f"{missing}: file not found"]
     with pytest.raises(ConfigError) as info:
         load(scenario=str(tmp_path / "nope-scenario.toml"))
-    assert "file not found" in info.value.lines[0]
+    assert "nope-scenario.toml" in info.value.lines[0]
+    assert "no such file, and not a shipped scenario" in info.value.lines[0]
     broken = tmp_path / "broken.toml"
     broken.write_text("[aircraft\nmass_kg = 1\n", encoding="utf-8")
     with pytest.raises(ConfigError) as info:

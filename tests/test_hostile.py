@@ -289,6 +289,12 @@ PROBES = [
         )
     ),
     Probe(
+        "--scenario neither a name nor a file",
+        (*GUST, "--scenario", "nowhere"),
+        2,
+        "--scenario 'nowhere': no such file, and not a shipped scenario (helicopter,",
+    ),
+    Probe(
         "gust --seed of nothing random",
         (*GUST, "--seed", "3"),
         2,

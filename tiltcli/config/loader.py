@@ -366,6 +366,13 @@ def load(
             if _same_manoeuvre(embedded, scn_data):
                 scn_data, scn_origin = copy.deepcopy(embedded), f"{cfg_origin} [scenario]"
         else:
+            if not Path(scenario).exists():
+                raise ConfigError(
+                    [
+                        f"--scenario {_short(str(scenario), 200)}: no such file, and not a shipped "
+                        f"scenario ({', '.join(SCENARIOS)})"
+                    ]
+                )
             scn_data, scn_origin = _read_toml(Path(scenario), "scenarios", "")
         scn_data = scn_data.get("scenario", scn_data)
     errors: list[str] = []
