@@ -81,6 +81,18 @@ def _corrupt(how: str) -> Callable[[Path], None]:
     return setup
 
 
+def _report_probe(name: str, how: str, message: str) -> Probe:
+    """``report`` on a run directory corrupted ``how``: refused, no report.html."""
+    return Probe(
+        f"report: {name}",
+        ("report", "{tmp}/run"),
+        2,
+        message,
+        must_not_exist=("run/report.html",),
+        setup=_corrupt(how),
+    )
+
+
 SIM = ("simulate", "transition", "--out", "{out}")
 GUST = ("gust", "--out", "{out}")
 SWEEP = ("sweep", "tilt-rate", "--out", "{out}")
@@ -171,9 +183,9 @@ PROBES = [
     ),
     Probe(
         "sweep of 10000 long recorded runs",
-        (*SWEEP, "--count", "10000", "--set", "scenario.duration_s=600"),
+        (*SWEEP, "--runs", "10000", "--set", "scenario.duration_s=600"),
         2,
-        "--count: 10000 recorded runs of 60001 samples would need about 192 GB; at most 208 fit",
+        "--runs: 10000 recorded runs of 60001 samples would need about 192 GB; at most 208 fit",
     ),
     # runs too short to mean anything (12.5)
     Probe(
@@ -242,7 +254,7 @@ PROBES = [
     ),
     Probe("sweep --max inf", (*SWEEP, "--max", "inf"), 2, "--max inf"),
     Probe("sweep --min nan", (*SWEEP, "--min", "nan"), 2, "--min nan"),
-    Probe("sweep --count 10**30", (*SWEEP, "--count", "1" + "0" * 30), 2, "--count"),
+    Probe("sweep --runs 10**30", (*SWEEP, "--runs", "1" + "0" * 30), 2, "--runs"),
     Probe(
         "simulate --sensor-seed past 64 bits",
         (*SIM, "--sensor-seed", BIG_INT),
@@ -263,47 +275,24 @@ PROBES = [
         "--runs 2000 would fly the same deterministic gust 2000 times (nothing in it is "
         "random): add --turbulence",
     ),
-    Probe(
-        "--turbulence with --amplitude",
-        (*GUST, "--turbulence", "moderate", "--amplitude", "9"),
-        2,
-        "--turbulence and --amplitude contradict each other",
+    *(
+        Probe(f"{a} with {b}", (*GUST, a, *va, b, *vb), 2, f"{a} and {b} contradict each other")
+        for (a, *va), (b, *vb) in (
+            (("--turbulence", "moderate"), ("--amplitude", "9")),
+            (("--turbulence", "moderate"), ("--onset", "5")),
+            (("--turbulence", "light"), ("--w20", "5")),
+            (("--turbulence", "light"), ("--gust-direction", "horizontal")),
+            (("--w20", "5"), ("--gradient", "50")),
+            (("--amplitude", "9"), ("--amplitudes", "1,2")),
+            (("--amplitude", "9"), ("--design-gust",)),
+            (("--max-gust",), ("--amplitude", "9")),
+        )
     ),
     Probe(
-        "--turbulence with --onset",
-        (*GUST, "--turbulence", "moderate", "--onset", "5"),
+        "--scenario neither a name nor a file",
+        (*GUST, "--scenario", "nowhere"),
         2,
-        "--turbulence and --onset contradict each other",
-    ),
-    Probe(
-        "--turbulence with --w20",
-        (*GUST, "--turbulence", "light", "--w20", "5"),
-        2,
-        "--turbulence and --w20 contradict each other",
-    ),
-    Probe(
-        "--w20 with --gradient",
-        (*GUST, "--w20", "5", "--gradient", "50"),
-        2,
-        "--w20 and --gradient contradict each other",
-    ),
-    Probe(
-        "--amplitude with --amplitudes",
-        (*GUST, "--amplitude", "9", "--amplitudes", "1,2"),
-        2,
-        "--amplitude and --amplitudes contradict each other",
-    ),
-    Probe(
-        "--amplitude with --design-gust",
-        (*GUST, "--amplitude", "9", "--design-gust"),
-        2,
-        "--amplitude and --design-gust contradict each other",
-    ),
-    Probe(
-        "--max-gust with --amplitude",
-        (*GUST, "--max-gust", "--amplitude", "9"),
-        2,
-        "--max-gust and --amplitude contradict each other",
+        "--scenario 'nowhere': no such file, and not a shipped scenario (helicopter,",
     ),
     Probe(
         "gust --seed of nothing random",
@@ -352,61 +341,17 @@ PROBES = [
         "run directory {tmp}/nothing does not exist",
         must_not_exist=("nothing",),
     ),
-    Probe(
-        "report: run.json not JSON",
-        ("report", "{tmp}/run"),
-        2,
-        "run.json: invalid JSON",
-        must_not_exist=("run/report.html",),
-        setup=_corrupt("run-json"),
-    ),
-    Probe(
-        "report: kind not a string",
-        ("report", "{tmp}/run"),
-        2,
-        "run.json: kind must be a string",
-        must_not_exist=("run/report.html",),
-        setup=_corrupt("kind"),
-    ),
-    Probe(
-        "report: runs not a list",
-        ("report", "{tmp}/run"),
-        2,
-        "run.json: runs must be a list",
-        must_not_exist=("run/report.html",),
-        setup=_corrupt("runs"),
-    ),
-    Probe(
-        "report: truncated timeseries",
-        ("report", "{tmp}/run"),
-        2,
-        "timeseries.csv: truncated",
-        must_not_exist=("run/report.html",),
-        setup=_corrupt("truncated"),
-    ),
-    Probe(
-        "report: binary metrics",
-        ("report", "{tmp}/run"),
-        2,
-        "metrics.json: cannot read",
-        must_not_exist=("run/report.html",),
-        setup=_corrupt("binary-metrics"),
-    ),
-    Probe(
-        "report: metrics a list",
-        ("report", "{tmp}/run"),
-        2,
-        "metrics.json: expected a JSON object",
-        must_not_exist=("run/report.html",),
-        setup=_corrupt("metrics-list"),
-    ),
-    Probe(
-        "report: short csv line",
-        ("report", "{tmp}/run"),
-        2,
-        "timeseries.csv: line 5 has 3 fields",
-        must_not_exist=("run/report.html",),
-        setup=_corrupt("fields"),
+    *(
+        _report_probe(name, how, message)
+        for name, (how, message) in {
+            "run.json not JSON": ("run-json", "run.json: invalid JSON"),
+            "kind not a string": ("kind", "run.json: kind must be a string"),
+            "runs not a list": ("runs", "run.json: runs must be a list"),
+            "truncated timeseries": ("truncated", "timeseries.csv: truncated"),
+            "binary metrics": ("binary-metrics", "metrics.json: cannot read"),
+            "metrics a list": ("metrics-list", "metrics.json: expected a JSON object"),
+            "short csv line": ("fields", "timeseries.csv: line 5 has 3 fields"),
+        }.items()
     ),
     # hostile text that must be drawn as text: a whole campaign, not thrown away (12.4)
     Probe(
@@ -589,7 +534,7 @@ HANGING_VIEWER_RUNS = {
         ("gust", "--turbulence", "light", "--runs", "4", "--no-plot"),
         ("runs.csv", "summary.json"),
     ),
-    "sweep": (("sweep", "tilt-rate", "--count", "3"), ("sweep.csv", "sweep.json")),
+    "sweep": (("sweep", "tilt-rate", "--runs", "3"), ("sweep.csv", "sweep.json")),
 }
 
 

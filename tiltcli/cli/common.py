@@ -15,48 +15,121 @@ from typing import Annotated, Any
 
 import typer
 
-ConfigOpt = Annotated[
-    Path | None,
-    typer.Option(
-        "--config",
-        "-c",
-        help="Aircraft TOML file (default: the shipped Kirst-Wang 12 t aircraft).",
-        dir_okay=False,
-    ),
-]
-SetOpt = Annotated[
-    list[str] | None,
-    typer.Option(
-        "--set",
-        "-s",
-        help="Override one value: dotted.key=value (TOML literal), repeatable. "
-        "Keys starting 'scenario.' change the scenario.",
-    ),
-]
-OutOpt = Annotated[
-    Path | None,
-    typer.Option(
-        "--out",
-        "-o",
-        help="Run directory to write (default: reports/<command>-<time>-<hex>). An "
-        "existing folder must be empty, or a tiltcli run directory with --overwrite.",
-    ),
-]
+# The choices of the shared options (typer shows their values in --help): where --rerun
+# sends a run; which code runs the estimator (the compiled numba filters or filterpy's);
+# what a command prints on stdout (its table, or the same numbers as JSON); the state fed
+# back (the truth, or an EKF / UKF estimate from noisy sensors); Dryden turbulence
+# severity (MIL-F-8785C); which way a conversion goes (hover to aeroplane, or back).
+RerunMode = enum.StrEnum("RerunMode", ["spawn", "save", "connect", "serve"])
+BackendChoice = enum.StrEnum("BackendChoice", ["compiled", "filterpy"])
+TableFormat = enum.StrEnum("TableFormat", ["table", "json"])
+EstimatorChoice = enum.StrEnum("EstimatorChoice", ["none", "ekf", "ukf"])
+Severity = enum.StrEnum("Severity", ["light", "moderate", "severe"])
+Direction = enum.StrEnum("Direction", ["forward", "back"])
+
+# The one vocabulary of the command line: an option that appears in several commands is
+# defined here once (name, short flag, value, meaning); its default is given where used,
+# the same in every command but where the command needs its own (--runs, --scenario:
+# tests/test_cli_vocabulary.py names them and why). scripts/options_table.py lists all.
+
+
+def named(name: str, help: str, *more: str, **kw: Any) -> Any:
+    """A ``typer.Option`` (a flag, or a choice that shows its values); ``more``: a short
+    flag."""
+    return typer.Option(name, *more, help=help, **kw)
+
+
+def opt(name: str, metavar: str, help: str, *more: str, **kw: Any) -> Any:
+    """A ``typer.Option`` of one value: ``metavar`` reads as its unit (M, M_S, S, DEG_S)
+    or its kind (FILE, DIR, LIST, N); ``more``: a short flag."""
+    return typer.Option(name, *more, metavar=metavar, help=help, **kw)
+
+
+CONFIG_HELP = (
+    "Aircraft TOML file, or a run directory's config.toml (simulate, gust and sweep fly "
+    "that run again from it); default: the shipped Kirst-Wang 12 t aircraft."
+)
+SET_HELP = (
+    "Override one value: dotted.key=value (TOML literal), repeatable. Keys starting "
+    "'scenario.' change the scenario."
+)
+OUT_HELP = (
+    "Run directory to write (default: reports/<command>-<time>-<hex>). An existing folder "
+    "must be empty, or a tiltcli run directory with --overwrite."
+)
+ConfigOpt = Annotated[Path | None, opt("--config", "FILE", CONFIG_HELP, "-c", dir_okay=False)]
+SetOpt = Annotated[list[str] | None, opt("--set", "KEY=VALUE", SET_HELP, "-s")]
+OutOpt = Annotated[Path | None, opt("--out", "DIR", OUT_HELP, "-o")]
 
 OverwriteOpt = Annotated[
     bool,
-    typer.Option(
+    named(
         "--overwrite",
-        help="Replace the files of an existing tiltcli run directory given as --out (a "
+        "Replace the files of an existing tiltcli run directory given as --out (a "
         "folder tiltcli did not write is never touched; other files in it are kept).",
     ),
 ]
-QuietOpt = Annotated[bool, typer.Option("--quiet", "-q", help="Print only the run directory.")]
+QuietOpt = Annotated[
+    bool,
+    typer.Option("--quiet", "-q", help="No table, no progress bar: print only the run directory."),
+]
 ReportOpt = Annotated[
     bool, typer.Option("--report", help="Also build report.html in the run directory.")
 ]
 RerunUrlOpt = Annotated[
-    str | None, typer.Option("--rerun-url", help="gRPC address for --rerun connect.")
+    str | None,
+    typer.Option("--rerun-url", metavar="URL", help="gRPC address for --rerun connect."),
+]
+ScenarioOpt = Annotated[
+    str | None,
+    typer.Option(
+        "--scenario",
+        metavar="NAME|FILE",
+        help="A shipped scenario (transition, back-transition, helicopter, fixed-wing) or a "
+        "scenario TOML file (default: the command's own shipped scenario).",
+    ),
+]
+SeedOpt = Annotated[
+    int,
+    typer.Option(
+        "--seed",
+        metavar="SEED",
+        help="Campaign seed: run i's turbulence (and sensor noise) seed derives from it and i.",
+    ),
+]
+RunsOpt = Annotated[
+    int,
+    typer.Option(
+        "--runs",
+        "-n",
+        metavar="N",
+        help="How many runs to fly: a gust or fault --turbulence campaign flies one per "
+        "seed, a sweep one per tilt rate.",
+    ),
+]
+WorkersOpt = Annotated[
+    int | None,
+    typer.Option(
+        "--workers", metavar="N", help="Threads flying runs at once (default: all cores)."
+    ),
+]
+AltitudeOpt = Annotated[
+    float,
+    typer.Option(
+        "--altitude-m",
+        metavar="M",
+        help="ISA altitude [m], 0-20000 (300 m: the shipped conversion's).",
+    ),
+]
+ALTITUDE_M = 300.0
+"""The default of ``--altitude-m`` in every command (the shipped conversion's altitude)."""
+SensorSeedOpt = Annotated[
+    int,
+    typer.Option(
+        "--sensor-seed",
+        metavar="SEED",
+        help="Seed of the sensor noise of an --estimator run.",
+    ),
 ]
 RERUN_MODES = ("spawn", "save", "connect", "serve")
 
@@ -66,37 +139,14 @@ EXIT_CODES_HELP = (
 """The exit-code rule of every command, as its --help states it."""
 
 
-class RerunMode(str, enum.Enum):
-    """Where ``--rerun`` sends a run."""
-
-    spawn = "spawn"
-    save = "save"
-    connect = "connect"
-    serve = "serve"
-
-
-class BackendChoice(str, enum.Enum):
-    """Which code runs the estimator: the compiled (numba) filters or filterpy's own."""
-
-    compiled = "compiled"
-    filterpy = "filterpy"
-
-
 BackendOpt = Annotated[
     BackendChoice,
-    typer.Option(
+    named(
         "--estimator-backend",
-        help="compiled: the numba EKF/UKF inside the engine (default, fast); filterpy: the "
+        "compiled: the numba EKF/UKF inside the engine (default, fast); filterpy: the "
         "reference filterpy filters (same seeds and noise, about 15x slower).",
     ),
 ]
-
-
-class TableFormat(str, enum.Enum):
-    """What a command prints on stdout: its table, or the same numbers as JSON."""
-
-    table = "table"
-    json = "json"
 
 
 TableFormatOpt = Annotated[
@@ -104,8 +154,8 @@ TableFormatOpt = Annotated[
     typer.Option(
         "--format",
         "-f",
-        help="table: the table (default); json: strict JSON on stdout instead (the keys of "
-        "the files written, and run_directory), nothing else on stdout.",
+        help="table: the table (default); json: the same numbers as strict JSON on stdout "
+        "(with run_directory when a run directory is written), nothing else there.",
     ),
 ]
 
@@ -114,6 +164,7 @@ LabelOpt = Annotated[
     str | None,
     typer.Option(
         "--label",
+        metavar="NAME",
         help="Name of this run in reports and overlays (run.json label; default: the "
         "--set values given, e.g. 'mass_kg=13000').",
     ),
@@ -145,12 +196,42 @@ def print_json(data: Any) -> None:
     typer.echo(dumps_json(data), nl=False)
 
 
-class EstimatorChoice(str, enum.Enum):
-    """State feedback: the truth, or an EKF / UKF estimate from noisy sensors."""
+EstimatorOpt = Annotated[
+    EstimatorChoice,
+    named(
+        "--estimator",
+        "Feed the controller an EKF/UKF estimate from noisy sensors instead of the "
+        "true state (--estimator-backend chooses the code).",
+    ),
+]
+RerunOpt = Annotated[
+    RerunMode | None,
+    named(
+        "--rerun",
+        "Stream to the rerun viewer: spawn, save (run.rrd in the run directory; a "
+        "campaign: its 5 worst runs against its median run, a sweep: its rates, side by "
+        "side in one recording), connect, serve.",
+    ),
+]
 
-    none = "none"
-    ekf = "ekf"
-    ukf = "ukf"
+
+DirectionOpt = Annotated[
+    Direction,
+    named(
+        "--direction",
+        "forward: the conversion, hover to aeroplane; back: the back-conversion, "
+        "aeroplane to hover.",
+    ),
+]
+
+
+TurbulenceOpt = Annotated[
+    Severity | None,
+    named(
+        "--turbulence",
+        "Dryden turbulence (MIL-F-8785C) of this severity (random: each run its own seed).",
+    ),
+]
 
 
 class UsageError(Exception):
@@ -272,10 +353,21 @@ def check_numbers(kwargs: dict[str, Any], skip: frozenset[str] = frozenset()) ->
                 )
 
 
-def check_unused(kwargs: dict[str, Any]) -> None:
+def _estimator_in(config: Path | None) -> bool:
+    """Whether a config file's ``[simulate]`` table (a run's config.toml) names an
+    estimator."""
+    if config is None:
+        return False
+    from tiltcli.config.loader import read_config_file
+
+    table = read_config_file(config)[0].get("simulate")
+    return isinstance(table, dict) and table.get("estimator", "none") != "none"
+
+
+def check_unused(kwargs: dict[str, Any], config: Path | None = None) -> None:
     """Refuse an option given where it has no effect (one line naming it and what it
     needs): ``--rerun-url`` without a viewer to reach, ``--sensor-seed`` without an
-    estimator."""
+    estimator (given, or in the ``[simulate]`` table of ``config``)."""
     given = given_options()
     rerun = getattr(kwargs.get("rerun"), "value", kwargs.get("rerun"))
     if "rerun_url" in given and rerun in (None, "save"):
@@ -284,7 +376,7 @@ def check_unused(kwargs: dict[str, Any]) -> None:
             f"(got --rerun {rerun or 'not given'})"
         )
     estimator = getattr(kwargs.get("estimator"), "value", kwargs.get("estimator"))
-    if "sensor_seed" in given and estimator in (None, "none"):
+    if "sensor_seed" in given and estimator in (None, "none") and not _estimator_in(config):
         raise UsageError(
             "--sensor-seed has no effect without --estimator ekf or ukf (no sensor noise "
             "is drawn when the true state is fed back)"
@@ -356,7 +448,7 @@ def run_command(command: Callable[..., Any]) -> Callable[..., Any]:
         try:
             with user_errors():
                 check_numbers(kwargs, skip)
-                check_unused(kwargs)
+                check_unused(kwargs, run.config)
                 return command(run=run, **kwargs)
         finally:
             _CONTEXT.reset(token)
@@ -554,3 +646,88 @@ def run_identity(kind: str, config: Any, scenario: Any = None, **extra: Any) -> 
     )
     ident.update(extra)
     return ident
+
+
+COMMAND_TABLES = {
+    "gust": "tiltcli gust",
+    "simulate": "tiltcli simulate SCENARIO",
+    "sweep": "tiltcli sweep tilt-rate",
+}
+"""Table of a run directory's config.toml -> the command whose settings it holds (the
+options that shaped the run besides the aircraft and the scenario)."""
+
+Converter = Callable[[Any], Any]
+
+
+def command_settings(
+    path: Path | None,
+    table: str,
+    keys: dict[str, tuple[str, Converter]],
+    values: dict[str, Any],
+    given: set[str],
+) -> set[str]:
+    """Take the ``[table]`` of the config file (a run directory's config.toml) as the
+    values of the options not given on the command line (``keys``: table key -> (option,
+    conversion)); returns the options it set. A key it does not know, a value of the wrong
+    type, or another command's table (its run would be flown without those settings):
+    one line, exit 2."""
+    if path is None:
+        return set()
+    data = refuse_other_settings(path, table, COMMAND_TABLES[table].removesuffix(" SCENARIO"))
+    found = data.get(table)
+    if found is None:
+        return set()
+    if not isinstance(found, dict):
+        raise UsageError(f"{path}: {table} must be a table of {table} settings")
+    taken: set[str] = set()
+    for key, value in found.items():
+        if key == "kind" and "kind" not in keys:
+            continue  # follows from the other keys (gust: severity / w20_m_s is Dryden)
+        if key not in keys:
+            raise UsageError(f"{path}: {table}.{key}: unknown key")
+        option, convert = keys[key]
+        if option in given:
+            continue
+        ok = not isinstance(value, dict | list) or convert not in (str, float, int, bool)
+        if isinstance(value, bool) != (convert is bool) or not ok:
+            raise UsageError(f"{path}: {table}.{key}: wrong type (got {shorten(value)})")
+        try:
+            values[option] = convert(value)
+        except (TypeError, ValueError, OverflowError):
+            raise UsageError(f"{path}: {table}.{key}: bad value {shorten(value)}") from None
+        taken.add(option)
+    return taken
+
+
+def refuse_other_settings(path: Path, table: str | None, command: str) -> dict[str, Any]:
+    """The config file as data (its ``extends`` resolved), refused (one line, exit 2) when
+    it holds the settings table of another command than ``table``'s: ``command`` would
+    fly the run without them."""
+    from tiltcli.config.loader import read_config_file
+
+    data = read_config_file(path)[0]
+    for other, how in COMMAND_TABLES.items():
+        if other != table and other in data:
+            raise UsageError(
+                f"{path}: holds a [{other}] table (the settings of a {how} run), which "
+                f"{command} would not fly: fly it with {how} --config {path}, or tiltcli "
+                "replay on its run directory"
+            )
+    return data
+
+
+def table_checked(from_table: set[str], path: Path | None, fn: Any, **kw: Any) -> Any:
+    """``fn(**kw)``; a refusal that may involve the settings table's values says so."""
+    try:
+        return fn(**kw)
+    except UsageError as exc:
+        if from_table:
+            raise UsageError(f"{exc} (with the settings of {path})") from None
+        raise
+
+
+def settings_toml(table: str, settings: dict[str, Any]) -> str:
+    """``[table]`` of a run directory's config.toml (TOML has no null: None left out)."""
+    import tomli_w
+
+    return tomli_w.dumps({table: {k: v for k, v in settings.items() if v is not None}})

@@ -20,13 +20,16 @@ ScenarioOpt = Annotated[
     str | None,
     typer.Option(
         "--scenario",
+        metavar="NAME|FILE",
         help="Also resolve a scenario: transition, back-transition, helicopter, fixed-wing "
         "or a scenario TOML file (default: none, or the config's own [scenario]).",
     ),
 ]
 FileArg = Annotated[
     Path,
-    typer.Argument(help="A config TOML file (a run's config.toml too) or a shipped aircraft name."),
+    typer.Argument(
+        help="A config TOML file, a run directory (its config.toml) or a shipped aircraft name."
+    ),
 ]
 
 
@@ -73,32 +76,53 @@ def init(path: InitArg) -> None:
 @guarded
 def show(config: ConfigOpt = None, scenario: ScenarioOpt = None, set_: SetOpt = None) -> None:
     """Print the resolved configuration (its base layered under it, --set applied, every
-    key) as TOML on stdout: what a run with the same options flies.
+    key; a run's own [simulate], [gust] or [sweep] settings as written) as TOML on stdout:
+    what a run with the same options flies.
 
     Exit codes: 0 done, 2 bad input."""
     from tiltcli.config import load, to_toml
 
     cfg, scn = load(config, scenario or _embedded_scenario(config), list(set_ or []))
-    typer.echo(to_toml(cfg, scn), nl=False)
+    typer.echo(to_toml(cfg, scn) + _run_settings(config), nl=False)
+
+
+def _run_settings(path: Path | None) -> str:
+    """The run's own settings tables of a config file ([simulate], [gust], [sweep]), as
+    written, so that show prints what the file flies."""
+    from tiltcli.config.loader import COMMAND_TABLES, read_config_file
+
+    if path is None:
+        return ""
+    raw, _ = read_config_file(path)
+    tables = [t for t in COMMAND_TABLES if isinstance(raw.get(t), dict)]
+    return "".join("\n" + common.settings_toml(t, raw[t]) for t in tables)
 
 
 @app.command("diff")
 @guarded
-def diff(a: FileArg, b: FileArg) -> None:
+def diff(a: FileArg, b: FileArg, format_: common.TableFormatOpt = common.TableFormat.table) -> None:
     """List the keys whose resolved values differ between config A and config B (their
-    bases resolved; each [scenario] compared too), one 'key: A -> B' line each.
+    bases resolved; each [scenario] and the run's own settings tables, [simulate],
+    [gust], [sweep], compared too), one 'key: A -> B' line each; -f json: {"a", "b",
+    "differ": {key: {"a": value, "b": value}}} on stdout (a key absent from one side
+    has no entry for it).
 
     Exit codes: 0 the two are the same, 1 they differ, 2 bad input."""
     left, right = _flat(a), _flat(b)
-    changed = []
-    for key in sorted(set(left) | set(right)):
-        va, vb = left.get(key, _MISSING), right.get(key, _MISSING)
-        if va != vb:
-            changed.append(f"{key}: {_show(va)} -> {_show(vb)}")
-    for line in changed:
-        typer.echo(line)
-    if changed:
-        typer.echo(f"{len(changed)} key(s) differ", err=True)
+    keys = [
+        k for k in sorted(set(left) | set(right)) if left.get(k, _MISSING) != right.get(k, _MISSING)
+    ]
+    if format_ is common.TableFormat.json:
+        sides = (("a", left), ("b", right))
+        differ = {k: {n: side[k] for n, side in sides if k in side} for k in keys}
+        common.print_json({"a": str(a), "b": str(b), "differ": differ})
+    else:
+        for key in keys:
+            typer.echo(
+                f"{key}: {_show(left.get(key, _MISSING))} -> {_show(right.get(key, _MISSING))}"
+            )
+    if keys:
+        typer.echo(f"{len(keys)} key(s) differ", err=True)
         raise typer.Exit(1)
     typer.echo("no key differs", err=True)
 
@@ -125,8 +149,10 @@ def _embedded_scenario(path: Path | None) -> Path | None:
 def _flat(path: Path) -> dict[str, Any]:
     """Dotted key -> value of a config file, resolved and validated."""
     from tiltcli.config import load
-    from tiltcli.config.loader import shipped_aircraft
+    from tiltcli.config.loader import COMMAND_TABLES, read_config_file, shipped_aircraft
 
+    if path.is_dir() and (path / "config.toml").is_file():
+        path = path / "config.toml"  # a run directory: the config it flew
     if not path.is_file() and str(path).removesuffix(".toml") in shipped_aircraft():
         cfg, scn = load(None)  # a shipped aircraft named as the base it is
     elif not path.is_file():
@@ -136,6 +162,9 @@ def _flat(path: Path) -> dict[str, Any]:
     data: dict[str, Any] = cfg.model_dump(mode="json")
     if scn is not None:
         data["scenario"] = scn.model_dump(mode="json")
+    if path.is_file():  # a run's own settings ([simulate], [gust], [sweep]) as written
+        raw, _ = read_config_file(path)
+        data.update({t: raw[t] for t in COMMAND_TABLES if isinstance(raw.get(t), dict)})
     out: dict[str, Any] = {}
 
     def walk(node: Any, prefix: str) -> None:

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import enum
 import json
 import math
 from pathlib import Path
@@ -10,37 +9,35 @@ from typing import Annotated, Any
 
 import typer
 
-from tiltcli.cli.common import ConfigOpt, OutOpt, SetOpt, run_identity, user_errors
-
-
-class Format(str, enum.Enum):
-    table = "table"
-    json = "json"
+from tiltcli.cli import common
+from tiltcli.cli.common import TableFormat, run_identity, user_errors
 
 
 def linearise(
     speed_m_s: Annotated[
-        float, typer.Option("--speed-m-s", help="Forward speed of the trim [m/s] (0: hover).")
+        float,
+        common.opt("--speed-m-s", "M_S", "Forward speed of the trim [m/s] (0: hover)."),
     ],
     tilt_deg: Annotated[
-        float, typer.Option("--tilt-deg", help="Nacelle tilt of the trim [deg], 0-90.")
+        float,
+        common.opt("--tilt-deg", "DEG", "Nacelle tilt of the trim [deg], 0-90."),
     ],
-    altitude_m: Annotated[
-        float, typer.Option("--altitude-m", help="Altitude of the trim [m].")
-    ] = 300.0,
-    config: ConfigOpt = None,
-    set_: SetOpt = None,
-    out: OutOpt = None,
-    format_: Annotated[
-        Format, typer.Option("--format", "-f", help="table (default) or json (strict JSON).")
-    ] = Format.table,
+    altitude_m: common.AltitudeOpt = common.ALTITUDE_M,
+    config: common.ConfigOpt = None,
+    set_: common.SetOpt = None,
+    out: common.OutOpt = None,
+    overwrite: common.OverwriteOpt = False,
+    format_: common.TableFormatOpt = TableFormat.table,
+    quiet: common.QuietOpt = False,
 ) -> None:
     """Trim at (speed, tilt, altitude), linearise the plant (states z, u, w, theta, q,
     tau, tau_dot; inputs F1, F2, tilt command) and each loop (altitude, speed, pitch,
     tilt) broken at its controller output, and report the matrices, the open-loop poles
-    and the gain, phase and delay margins of each loop. --out writes
-    linear-model.json and linear-model.mat (scipy.io.savemat) to a run directory. Exit 0
-    when every flown loop is stable, 1 when one is not, 2 on bad input or no trim."""
+    and the gain, phase and delay margins of each loop (-q: the exit code
+    alone, and the run directory with --out). --out writes
+    linear-model.json and linear-model.mat (scipy.io.savemat) to a run directory.
+
+    Exit codes: 0 every flown loop is stable, 1 one is not, 2 bad input or no trim."""
     from tiltcli.config import load
     from tiltcli.physics.trim import TrimError
     from tiltcli.sim import linear_model as LM
@@ -54,9 +51,13 @@ def linearise(
         typer.echo(f"error: {exc}", err=True)
         raise typer.Exit(2) from None
     ok = all(m.closed_loop_stable for m in lm.margins().values() if m.active)
-    path = _write_run_dir(lm, cfg, out) if out is not None else None
-    if format_ is Format.json:
+    with user_errors():
+        path = _write_run_dir(lm, cfg, out, overwrite) if out is not None else None
+    if format_ is TableFormat.json:
         typer.echo(json.dumps(lm.to_dict(), indent=2))
+    elif quiet:
+        if path is not None:
+            typer.echo(str(path))
     else:
         _print(lm, cfg.aircraft.name)
         if path is not None:
@@ -64,21 +65,17 @@ def linearise(
     raise typer.Exit(0 if ok else 1)
 
 
-def _write_run_dir(lm: Any, cfg: Any, out: Path) -> Path:
+def _write_run_dir(lm: Any, cfg: Any, out: Path, overwrite: bool) -> Path:
     from tiltcli.config import to_toml
-    from tiltcli.outputs.writers import RunDir
+    from tiltcli.outputs.rundir import RunDir
 
-    rd = RunDir(out)
-    try:
+    with RunDir(out, overwrite=overwrite, command="linearise") as rd:
         rd.write_json("run.json", run_identity("linearise", cfg, runs=[]))
         rd.write_text("config.toml", to_toml(cfg, None))
-        lm.save_json(rd.tmp / "linear-model.json")
-        lm.save_mat(rd.tmp / "linear-model.mat")
+        lm.save_json(rd.file("linear-model.json"))
+        lm.save_mat(rd.file("linear-model.mat"))
         rd.write_json("metrics.json", {k: m.to_dict() for k, m in lm.margins().items()})
-    except BaseException:
-        rd.abort()
-        raise
-    return rd.commit()
+    return Path(rd.path)
 
 
 def _fmt(v: float | None, digits: int = 4) -> str:

@@ -3,7 +3,6 @@ spectral-radius stability of the linearised sampled closed loop at every design 
 
 from __future__ import annotations
 
-import enum
 import json
 import math
 import re
@@ -14,18 +13,18 @@ from typing import Annotated, Any
 import typer
 
 from tiltcli.cli.common import (
+    ALTITUDE_M,
+    AltitudeOpt,
     ConfigOpt,
     OutOpt,
+    OverwriteOpt,
+    QuietOpt,
     SetOpt,
+    TableFormat,
+    TableFormatOpt,
     run_identity,
     user_errors,
 )
-
-
-class Format(str, enum.Enum):
-    table = "table"
-    json = "json"
-
 
 MAX_POLY_DEGREE = 50
 """Largest --poly degree: the exact Routh table takes about 3 s at degree 50 and grows
@@ -106,7 +105,7 @@ def _fmt(v: Any, digits: int = 4) -> str:
     return str(v)
 
 
-def _check_poly(poly: str, format_: Format) -> None:
+def _check_poly(poly: str, format_: TableFormat, quiet: bool = False) -> None:
     """--poly: the Routh array of one polynomial in s; always exits (0 stable, 1 not, 2 bad)."""
     from tiltcli.controllers.routh import RouthError
     from tiltcli.sim import tunecheck as T
@@ -117,10 +116,11 @@ def _check_poly(poly: str, format_: Format) -> None:
     except RouthError as exc:
         typer.echo(f"error: --poly: {exc}", err=True)
         raise typer.Exit(2) from None
-    if format_ is Format.json:
+    if format_ is TableFormat.json:
         typer.echo(json.dumps([entry], indent=2))
     else:
-        typer.echo(text)
+        if not quiet:
+            typer.echo(text)
         verdict = "stable" if entry["stable"] else ("marginal" if entry["marginal"] else "UNSTABLE")
         typer.echo(
             f"{entry['sign_changes']} root(s) in the right half plane, "
@@ -136,6 +136,7 @@ def tune_check(
         Path | None,
         typer.Option(
             "--gains",
+            metavar="FILE",
             help="TOML with gain sets to check instead of the "
             "shipped ones: [control.gains.helicopter], [control.gains.aeroplane], "
             "[[control.design_points]].",
@@ -146,20 +147,18 @@ def tune_check(
         str | None,
         typer.Option(
             "--poly",
+            metavar="COEFFS",
             help="Check one polynomial, coefficients highest power "
             'first, e.g. "1,2,3,4"; prints its Routh array.',
         ),
     ] = None,
-    format_: Annotated[
-        Format, typer.Option("--format", "-f", help="table (default) or json.")
-    ] = Format.table,
-    altitude_m: Annotated[
-        float, typer.Option("--altitude-m", help="Altitude of the linearised design points [m].")
-    ] = 300.0,
+    format_: TableFormatOpt = TableFormat.table,
+    altitude_m: AltitudeOpt = ALTITUDE_M,
     ideal_only: Annotated[
         bool, typer.Option("--ideal-only", help="Skip the linearised closed loop.")
     ] = False,
     out: OutOpt = None,
+    overwrite: OverwriteOpt = False,
     report: Annotated[
         bool,
         typer.Option(
@@ -168,19 +167,22 @@ def tune_check(
             "and build report.html in it.",
         ),
     ] = False,
+    quiet: QuietOpt = False,
 ) -> None:
     """Routh-Hurwitz stability (paper 5.10) of the ideal error dynamics of Eq. 10 for every
     loop and gain set, and of the nonlinear model's sampled closed loop linearised about trim
     at every design point: spectral radius of its transition matrix and, independently, the
-    Jury test of its characteristic polynomial (both must say stable). Exit 0 when
-    everything is stable, 1 when anything is not, 2 on bad input."""
+    Jury test of its characteristic polynomial (both must say stable); -q prints only the
+    verdict line of --poly, or the run directory of --out / --report.
+
+    Exit codes: 0 everything is stable, 1 something is not, 2 bad input."""
     from tiltcli.sim import tunecheck as T
 
     if poly is not None and (out is not None or report):
         typer.echo("error: --out/--report apply to the gain schedule, not to --poly", err=True)
         raise typer.Exit(2)
     if poly is not None:
-        _check_poly(poly, format_)
+        _check_poly(poly, format_, quiet)
 
     if not (0.0 <= altitude_m <= 20000.0) or not math.isfinite(altitude_m):
         typer.echo(f"error: --altitude-m must be within 0-20000 m (got {altitude_m})", err=True)
@@ -202,11 +204,17 @@ def tune_check(
             typer.echo(f"error: cannot linearise: {exc}", err=True)
             raise typer.Exit(2) from None
     ok = T.all_stable(entries)
-    path = _write_run_dir(entries, cfg, out, report) if (out is not None or report) else None
-    if format_ is Format.json:
+    with user_errors():
+        wanted = out is not None or report
+        path = _write_run_dir(entries, cfg, out, overwrite, report) if wanted else None
+    if format_ is TableFormat.json:
         from tiltcli.outputs.writers import dumps_json
 
         typer.echo(dumps_json(entries), nl=False)
+        raise typer.Exit(0 if ok else 1)
+    if quiet:
+        if path is not None:
+            typer.echo(str(path))
         raise typer.Exit(0 if ok else 1)
     _print_tables(entries, cfg.aircraft.name)
     if path is not None:
@@ -221,30 +229,21 @@ def summary(entries: list[dict[str, Any]]) -> dict[str, Any]:
     return _summary(entries)
 
 
-def _write_run_dir(entries: list[dict[str, Any]], cfg: Any, out: Path | None, report: bool) -> Path:
+def _write_run_dir(
+    entries: list[dict[str, Any]], cfg: Any, out: Path | None, overwrite: bool, report: bool
+) -> Path:
     from tiltcli.config import to_toml
     from tiltcli.outputs.poles_plot import plot_poles
-    from tiltcli.outputs.writers import RunDir, default_run_dir
+    from tiltcli.outputs.rundir import RunDir
 
-    rd = RunDir(out or default_run_dir("tune-check"))
-    try:
-        rd.write_json(
-            "run.json",
-            run_identity("tune-check", cfg, runs=[]),
-        )
+    with RunDir(out, overwrite=overwrite, command="tune-check") as rd:
+        rd.write_json("run.json", run_identity("tune-check", cfg, runs=[]))
         rd.write_text("config.toml", to_toml(cfg, None))
         rd.write_json("tune-check.json", entries)
         rd.write_json("metrics.json", summary(entries))
-        plot_poles(
-            entries,
-            f"{cfg.aircraft.name}: tune-check poles",
-            rd.tmp / "poles.png",
-            rd.tmp / "poles.svg",
-        )
-    except BaseException:
-        rd.abort()
-        raise
-    path = rd.commit()
+        title = f"{cfg.aircraft.name}: tune-check poles"
+        plot_poles(entries, title, rd.file("poles.png"), rd.file("poles.svg"))
+    path = Path(rd.path)
     if report:
         from tiltcli.outputs.report import build_report
 

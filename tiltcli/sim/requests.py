@@ -13,7 +13,7 @@ Entry points
 :class:`GustRequest`
     Everything ``tiltcli gust`` asks, before the config is loaded.
 :class:`SweepRequest` / :func:`validate_sweep`
-    The tilt-rate sweep (``--min``, ``--max``, ``--count``).
+    The tilt-rate sweep (``--min``, ``--max``, ``--runs``).
 :func:`parse_numbers`
     A comma-separated list option (``"2,4,6"``) as finite floats.
 """
@@ -118,6 +118,12 @@ class GustRequest:
     workers: int | None = None
     run_index: int | None = None
     given: frozenset[str] = frozenset()
+
+    def campaign_options(self) -> dict[str, Any]:
+        """The keyword arguments of :func:`tiltcli.sim.campaign.make_spec` this request
+        gives (seed, runs, grid values, estimator)."""
+        names = ("seed", "amplitudes_m_s", "gradients_m", "onsets_s", "estimator")
+        return {"n_runs": self.runs, **{n: getattr(self, n) for n in names}}
 
     @property
     def dryden(self) -> bool:
@@ -249,8 +255,12 @@ CONFLICTS: tuple[tuple[str, str], ...] = (
 """Pairs of ``tiltcli gust`` options that contradict each other when both are given."""
 
 
+_FLAGS = {"direction": "--gust-direction"}
+"""Options whose flag is not their name with dashes."""
+
+
 def _flag(name: str) -> str:
-    return "--" + name.replace("_", "-")
+    return _FLAGS.get(name, "--" + name.replace("_", "-"))
 
 
 def _why(a: str, b: str) -> str:
@@ -340,8 +350,8 @@ class SweepRequest:
         lo, hi, n = self.rate_min_deg_s, self.rate_max_deg_s, self.count
         if not (_finite(lo) and _finite(hi) and 0 < lo <= hi) or not 1 <= n <= SWEEP_COUNT_MAX:
             raise ValueError(
-                f"need 0 < --min <= --max and 1 <= --count <= {SWEEP_COUNT_MAX} "
-                f"(got --min {lo}, --max {hi}, --count {n})"
+                f"need 0 < --min <= --max and 1 <= --runs <= {SWEEP_COUNT_MAX} "
+                f"(got --min {lo}, --max {hi}, --runs {n})"
             )
 
 
