@@ -210,7 +210,8 @@ RerunOpt = Annotated[
         "--rerun",
         "Stream to the rerun viewer: spawn, save (run.rrd in the run directory; a "
         "campaign: its 5 worst runs against its median run, a sweep: its rates, side by "
-        "side in one recording), connect, serve.",
+        "side in one recording; a fault: the failure and its detection marked), connect, "
+        "serve.",
     ),
 ]
 

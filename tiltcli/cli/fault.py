@@ -87,16 +87,6 @@ DurationOpt = Annotated[
 ]
 
 
-FaultRerunOpt = Annotated[
-    common.RerunMode | None,
-    typer.Option(
-        "--rerun",
-        help="A single failure's run to the rerun viewer, the failure and its detection "
-        "marked: spawn, save (run.rrd), connect, serve.",
-    ),
-]
-
-
 @common.run_command
 @common.library_checked("at", "delay", "decay", "every", "after", "duration", "runs", "seed")
 def fault(
@@ -113,7 +103,7 @@ def fault(
     policy: PolicyOpt = "continue",
     decision_speed: DecisionOpt = None,
     map_: MapOpt = False,
-    rerun: FaultRerunOpt = None,
+    rerun: common.RerunOpt = None,
     units: UnitsOpt = None,
     every: EveryOpt = 0.5,
     after: AfterOpt = 5.0,
