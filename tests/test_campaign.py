@@ -104,6 +104,31 @@ def test_summary_probabilities_and_worst_runs():
     assert worst["seed"] == rows[worst["run"]]["seed"]
 
 
+def test_summary_failure_share_is_the_verdict_and_names_only_its_disturbance():
+    """p_fails counts exactly the runs the campaign verdict fails (outside limits or a
+    thrust group held at its limit); a Dryden campaign's disturbance shows no 1-cosine
+    defaults (amplitude 5 m/s, gradient 30 m) that did not shape it."""
+    from tiltcli.sim import claims as CL
+
+    spec, _, _ = _spec(seed=3, n_runs=12)
+    rows = C.run_local(spec, 12, 2)
+    rows[0] = {**rows[0], "f1_saturated_s": 0.3}  # one run held at its limit, say
+    s = C.summarise(rows, spec)
+    failing = [r for r in rows if not CL.run_holds(r)]
+    assert s["p_fails"] == len(failing) / 12 >= 1 / 12
+    assert s["p_thrust_held"] == sum(CL.clipped(r) for r in rows) / 12
+    assert CL.campaign_verdict(rows)[0] == 1
+    assert s["disturbance"] == {"kind": "dryden", "severity": "moderate"}
+    gust, _, _ = _spec(disturbance=C.Disturbance(kind="discrete", amplitude_m_s=4.0))
+    assert C.summarise(C.run_local(gust, 1, 1), gust)["disturbance"] == {
+        "kind": "discrete",
+        "direction": "vertical",
+        "amplitude_m_s": 4.0,
+        "gradient_m": 30.0,
+        "onset_s": 8.0,
+    }
+
+
 def test_grid_campaign_enumerates_cases():
     spec, _, _ = _spec(
         disturbance=C.Disturbance(kind="discrete"),

@@ -708,7 +708,9 @@ def _print_summary(summary: dict[str, Any], aircraft: str, path: Path) -> None:
             return "-"
         return f"{100 * p:.1f} % (95 % CI {100 * ci[0]:.1f}-{100 * ci[1]:.1f} %)"
 
+    console.print(f"P(a run fails its limits): {pct('p_fails')}")
     console.print(f"P(altitude deviation > 10 m or divergence): {pct('p_exceed_altitude_10m')}")
+    console.print(f"P(a thrust group held at its limit): {pct('p_thrust_held')}")
     console.print(f"P(leaving the conversion corridor): {pct('p_left_corridor')}")
     console.print(f"P(divergence): {100 * (summary['p_diverged'] or 0):.1f} %")
     console.print("worst runs (re-fly any one alone):")

@@ -570,7 +570,9 @@ def campaign_stats(run: RunDirectory) -> dict[str, Any] | None:
             rows.append((key, unit_for(key) or "-", values, fmt_value(d.get("count"))))
     probs = []
     for key, text in (
+        ("p_fails", "failed its limits (the campaign verdict: any row below)"),
         ("p_exceed_altitude_10m", "altitude deviation over 10 m, or diverged"),
+        ("p_thrust_held", "a thrust group held at its limit (demand clipped)"),
         ("p_left_corridor", "left the conversion corridor"),
         ("p_diverged", "diverged"),
     ):

@@ -503,9 +503,29 @@ SUMMARY_METRICS = (
     "peak_f1_ratio",
     "peak_f2_ratio",
     "max_thrust_step_ratio",
+    "f1_saturated_s",
+    "f2_saturated_s",
     "transition_time_s",
     "final_airspeed_m_s",
 )
+
+
+def disturbance_fields(d: dict[str, Any]) -> dict[str, Any]:
+    """The fields that shape a disturbance of its kind: a Dryden field's severity or
+    wind at 20 ft, a 1-cosine gust's direction, amplitude, gradient and onset (the other
+    kind's defaults are not part of it and are left out)."""
+    keys: tuple[str, ...] = {
+        "dryden": ("severity", "w20_m_s"),
+        "discrete": ("direction", "amplitude_m_s", "gradient_m", "onset_s"),
+    }.get(d["kind"], ())
+    return {"kind": d["kind"], **{k: d[k] for k in keys if d.get(k) is not None}}
+
+
+def _probability(out: dict[str, Any], name: str, flags: Sequence[bool]) -> None:
+    """``out[name]``: the share of true ``flags``, and ``name_ci95`` its Wilson interval."""
+    k = sum(flags)
+    out[name] = k / len(flags) if flags else None
+    out[name + "_ci95"] = list(_wilson(k, len(flags))) if flags else None
 
 
 def summarise(
@@ -523,7 +543,7 @@ def summarise(
         "runs_total": spec.total_runs,
         "complete": n == spec.total_runs,
         "seed": spec.seed,
-        "disturbance": spec.disturbance,
+        "disturbance": disturbance_fields(spec.disturbance),
         "metrics": {},
     }
     rmse_keys = sorted({k for r in rows for k in r if k.startswith(("rmse_", "meas_rmse_"))})
@@ -545,10 +565,10 @@ def summarise(
         ("exceeds_altitude_limit", "p_exceed_altitude_10m"),
         ("left_corridor", "p_left_corridor"),
     ):
-        flags = [bool(r[flag]) for r in rows if r.get(flag) is not None]
-        k = sum(flags)
-        out[name] = k / len(flags) if flags else None
-        out[name + "_ci95"] = list(_wilson(k, len(flags))) if flags else None
+        _probability(out, name, [bool(r[flag]) for r in rows if r.get(flag) is not None])
+    _probability(out, "p_thrust_held", [CL.clipped(r) for r in rows])
+    kind = str(spec.scenario.get("kind", "transition"))
+    _probability(out, "p_fails", [not CL.run_holds(r, kind) for r in rows])
     k_div = sum(r["status"] != "ok" for r in rows)
     out["p_diverged"] = k_div / n if n else None
     ranked = sorted(rows, key=lambda r: -r["max_altitude_deviation_m"])[:worst]

@@ -231,6 +231,13 @@ def _step_within_limits(row: Mapping[str, Any]) -> bool:
     )
 
 
+def run_holds(row: Mapping[str, Any], kind: str = "transition") -> bool:
+    """A campaign run holds: within limits (:func:`within_limits`; for ``kind`` "step"
+    without the altitude bound) and neither thrust group held at its limit."""
+    inside = _step_within_limits if kind == "step" else within_limits
+    return inside(row) and not clipped(row)
+
+
 def campaign_verdict(
     rows: Sequence[Mapping[str, Any]], kind: str = "transition"
 ) -> tuple[int, str]:
