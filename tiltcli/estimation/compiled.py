@@ -47,6 +47,11 @@ KIND_CODES = {"ukf": UKF, "ekf": EKF}
 SC_DT, SC_N_SUB, SC_WIND_DECAY = range(3)
 N_SCALAR = 3
 
+#: the 1-sigma vector of :func:`state_std`: the filter states (z .. tau_dot, wind_u,
+#: wind_w; NaN where the filter has no wind states), then the airspeed's
+SD_AIRSPEED = FL.N_BASE + 2
+N_SD = SD_AIRSPEED + 1
+
 
 class FilterModel(NamedTuple):
     """What the filters of a batch are. Arrays whose leading axis has length 1 are
@@ -639,6 +644,31 @@ def estimated_state(fw: FilterWork) -> None:
     fw.x_hat[P.X] = fw.x_pos[0]
     for i in range(FL.N_BASE):
         fw.x_hat[i + 1] = fw.x[i]
+
+
+@hot
+def state_std(s: np.ndarray, cov: np.ndarray, out: np.ndarray) -> None:
+    """The filter's 1-sigma of what it estimates, into ``out`` [:data:`N_SD`]: the square
+    roots of the covariance diagonal (filter-state order ``z .. tau_dot``, then the wind
+    states, NaN when the filter does not carry them) and, at :data:`SD_AIRSPEED`, the
+    airspeed's, propagated to first order through V = |(u - wind_u, w - wind_w)|:
+    sigma_V^2 = g P g' with g = dV/ds = (u_a, w_a, -u_a, -w_a) / V on (u, w, wind_u,
+    wind_w), V at least 1 mm/s (the pitot row of :func:`measure_jacobian`). A negative
+    variance from round-off reads as zero. Both backends log this after each update."""
+    n = s.shape[0]
+    for i in range(N_SD - 1):
+        out[i] = math.sqrt(max(cov[i, i], 0.0)) if i < n else math.nan
+    ua, wa = air_relative(s)
+    v = max(math.sqrt(ua * ua + wa * wa), 1e-3)
+    gu, gw = ua / v, wa / v
+    var = gu * gu * cov[FL.FU, FL.FU] + 2.0 * gu * gw * cov[FL.FU, FL.FW]
+    var += gw * gw * cov[FL.FW, FL.FW]
+    if n > FL.N_BASE:  # the wind states enter with the opposite sign: -g on (wind_u, wind_w)
+        iu, iw = FL.FWIND_U, FL.FWIND_W
+        var += gu * gu * cov[iu, iu] + 2.0 * gu * gw * cov[iu, iw] + gw * gw * cov[iw, iw]
+        var -= 2.0 * (gu * gu * cov[FL.FU, iu] + gu * gw * cov[FL.FU, iw])
+        var -= 2.0 * (gw * gu * cov[FL.FW, iu] + gw * gw * cov[FL.FW, iw])
+    out[SD_AIRSPEED] = math.sqrt(max(var, 0.0))
 
 
 @hot

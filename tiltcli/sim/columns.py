@@ -17,8 +17,8 @@ Sources (what the sample step copies from, by index):
 * ``const``: not recorded, a constant of the run (none at present);
 
 ``scale`` turns the recorded SI value into the column's unit (radians to degrees,
-down to up). Columns of the estimator loop (``est_*``, ``meas_*``) are built from
-:data:`ESTIMATED` by :func:`estimate_columns`.
+down to up). Columns of the estimator loop (``est_*``, ``meas_*``, the filter's 1-sigma
+``est_sigma_*``) are built from :data:`ESTIMATED` by :func:`estimate_columns`.
 """
 
 from __future__ import annotations
@@ -143,35 +143,39 @@ MEASURED = tuple(n for n in ESTIMATED if n != "tilt_rate_deg_s")
 WIND_ESTIMATED = ("gust_u_m_s", "gust_w_m_s")
 
 
+def _estimate_column(name: str, unit: str, description: str, rerun: str) -> Column:
+    """A column of the estimator loop (not a slot of the engine's record)."""
+    return Column(name, unit, description, "aux", -1, 1.0, rerun)
+
+
 def estimate_columns() -> tuple[Column, ...]:
-    """The ``est_*`` and ``meas_*`` columns of the estimator loop, after :data:`COLUMNS`."""
+    """The ``est_*`` and ``meas_*`` columns of the estimator loop, after :data:`COLUMNS`,
+    then the filter's 1-sigma of every estimate, ``est_sigma_<name>`` (the estimate's
+    unit; the rerun viewer draws it as a +-sigma band around the estimate's error)."""
     out = []
     for prefix, what, names in (("est_", "estimated", ESTIMATED), ("meas_", "measured", MEASURED)):
         for name in names:
             base = BY_NAME[name]
+            folder = "estimate" if prefix == "est_" else "measurement"
             out.append(
-                Column(
-                    prefix + name,
-                    base.unit,
-                    f"{base.description} ({what})",
-                    "aux",
-                    -1,
-                    1.0,
-                    f"/{'estimate' if prefix == 'est_' else 'measurement'}/{name}",
+                _estimate_column(
+                    prefix + name, base.unit, f"{base.description} ({what})", f"/{folder}/{name}"
                 )
             )
-    for name in WIND_ESTIMATED:
-        wind = "wind_" + name[5:]
-        base = BY_NAME[name]
+    winds = {"wind_" + name[5:]: BY_NAME[name] for name in WIND_ESTIMATED}
+    for wind, base in winds.items():
         out.append(
-            Column(
-                f"est_{wind}",
+            _estimate_column(
+                f"est_{wind}", base.unit, f"{base.description} (estimated)", f"/estimate/{wind}"
+            )
+        )
+    for name, base in (*((n, BY_NAME[n]) for n in ESTIMATED), *winds.items()):
+        out.append(
+            _estimate_column(
+                f"est_sigma_{name}",
                 base.unit,
-                f"{base.description} (estimated)",
-                "aux",
-                -1,
-                1.0,
-                f"/estimate/{wind}",
+                f"{base.description} (estimate 1-sigma)",
+                f"/estimate/sigma/{name}",
             )
         )
     return tuple(out)

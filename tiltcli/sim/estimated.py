@@ -34,8 +34,8 @@ import numpy as np
 
 from tiltcli.config.schema import Config
 from tiltcli.controllers.law import CS_U_PREV
+from tiltcli.estimation import filters as FL
 from tiltcli.estimation import sensors as SN
-from tiltcli.estimation.filters import N_BASE as FL_N_BASE
 from tiltcli.estimation.filters import ProcessNoise, make_estimator
 from tiltcli.physics import params as P
 from tiltcli.physics.dynamics import derivatives_into
@@ -59,6 +59,23 @@ QUANTITIES: dict[str, int | None] = {
 }
 
 
+SD_AIRSPEED = FL.N_BASE + 2  # = tiltcli.estimation.compiled.SD_AIRSPEED (imported lazily)
+#: the filter's 1-sigma columns: ``est_sigma_<name>`` -> (slot of the logged 1-sigma
+#: vector, :func:`tiltcli.estimation.compiled.state_std`; factor to the column's unit)
+SIGMAS: dict[str, tuple[int, float]] = {
+    "altitude_m": (FL.FZ, 1.0),
+    "u_m_s": (FL.FU, 1.0),
+    "w_m_s": (FL.FW, 1.0),
+    "pitch_deg": (FL.FTHETA, COL.DEG),
+    "pitch_rate_deg_s": (FL.FQ, COL.DEG),
+    "tilt_deg": (FL.FTAU, COL.DEG),
+    "tilt_rate_deg_s": (FL.FTAU_DOT, COL.DEG),
+    "airspeed_m_s": (SD_AIRSPEED, 1.0),
+    "wind_u_m_s": (FL.FWIND_U, 1.0),
+    "wind_w_m_s": (FL.FWIND_W, 1.0),
+}
+
+
 @dataclass
 class RunEstimates:
     """What the estimator of one run did.
@@ -68,7 +85,9 @@ class RunEstimates:
     kind : str
         ``"ekf"`` or ``"ukf"``.
     columns : dict
-        ``est_<quantity>`` per recorded sample (aligned with ``SimResult.table(run)``).
+        ``est_<quantity>`` per recorded sample (aligned with ``SimResult.table(run)``),
+        and ``est_sigma_<quantity>``: the filter's 1-sigma of it (:data:`SIGMAS`; the
+        wind's only when the filter estimates the wind), after the sample's update.
     measurements : dict
         ``meas_<quantity>`` per recorded sample: the sensor values the filter was given
         (held between samples; NaN before a channel's first sample).
@@ -282,7 +301,7 @@ def _fly_compiled(
     logs = EE.new_logs(run.x0.shape[0], rec.n_steps)
     EE.run_estimated_batch(run, sched, corr, rec, model, sens, logs)
     fresh = np.broadcast_to(sens.fresh, sens.noise.shape)
-    with_wind = model.p0.shape[0] > FL_N_BASE
+    with_wind = model.p0.shape[0] > FL.N_BASE
     estimates = []
     for k in range(run.x0.shape[0]):
         n = int(logs.last[k]) + 1
@@ -296,6 +315,7 @@ def _fly_compiled(
                 fresh[k, :n],
                 rec.record_every,
                 logs.wind[k, :n] if with_wind else None,
+                logs.sd[k, :n],
             )
         )
     return estimates
@@ -333,10 +353,12 @@ class _EstimatorLoop:
         self.wind_log = np.full((n, 4), np.nan)  # true (forward, down), estimated
         self.z_log = np.full((n, SN.N_MEAS), np.nan)
         self.fresh_log = np.zeros((n, SN.N_MEAS), dtype=bool)
+        self.sd_log = np.full((n, SD_AIRSPEED + 1), np.nan)  # the filter's 1-sigma
         self.held = np.full(SN.N_MEAS, np.nan)  # what the filter is given (after failures)
+        from tiltcli.estimation.compiled import state_std
         from tiltcli.sim.estimator_engine import failed_sensors
 
-        self.failed_sensors = failed_sensors
+        self.failed_sensors, self.state_std = failed_sensors, state_std
 
     def _model_acceleration(self, x_hat: np.ndarray, inputs: np.ndarray) -> float:
         """The speed loop's acceleration from the filter's model at the estimate (wind as
@@ -371,6 +393,7 @@ class _EstimatorLoop:
         self.wind_log[step, 2:] = est.wind
         self.z_log[step] = z
         self.fresh_log[step] = fresh
+        self.state_std(est.s, est.covariance, self.sd_log[step])
         air_hat = est.airspeed
         code = ST.sample_step(
             self.k,
@@ -401,6 +424,7 @@ class _EstimatorLoop:
             self.fresh_log[:n],
             record_every,
             self.wind_log[:n] if self.est.estimate_wind else None,
+            self.sd_log[:n],
         )
 
 
@@ -413,6 +437,7 @@ def _summarise(
     fresh: np.ndarray,
     record_every: int,
     wind: np.ndarray | None = None,
+    sd: np.ndarray | None = None,
 ) -> RunEstimates:
     q_true = _quantities(truth, air[:, 0])
     q_est = _quantities(est, air[:, 1])
@@ -425,6 +450,11 @@ def _summarise(
         for j, name in enumerate(("wind_u_m_s", "wind_w_m_s")):
             columns[f"est_{name}"] = wind[rec, 2 + j].copy()
             rmse[f"rmse_{name}"] = _rms(wind[:, 2 + j] - wind[:, j])
+    if sd is not None:  # the filter's 1-sigma, in the columns' units
+        for name, (slot, factor) in SIGMAS.items():
+            if name.startswith("wind_") and wind is None:
+                continue
+            columns[f"est_sigma_{name}"] = sd[rec, slot] * factor
     meas_rmse = {}
     for name, channel in QUANTITIES.items():
         if channel is None:

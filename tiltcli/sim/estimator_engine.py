@@ -68,13 +68,15 @@ class EstimatorLogs(NamedTuple):
     [N, n + 1, 8] (true state at the start of the sample), est [N, n + 1, 8] (estimate
     handed to the law), air [N, n + 1, 2] (true, estimated airspeed), wind [N, n + 1, 4]
     (true forward, down; estimated forward, down), z [N, n + 1, 7] (the measurements the
-    filter was given), last [N] (the last sample flown)."""
+    filter was given), sd [N, n + 1, EC.N_SD] (the filter's 1-sigma after the update:
+    :func:`tiltcli.estimation.compiled.state_std`), last [N] (the last sample flown)."""
 
     truth: np.ndarray
     est: np.ndarray
     air: np.ndarray
     wind: np.ndarray
     z: np.ndarray
+    sd: np.ndarray
     last: np.ndarray
 
 
@@ -92,6 +94,7 @@ def new_logs(n_runs: int, n_steps: int) -> EstimatorLogs:
         full(2),
         full(4),
         full(SN.N_MEAS),
+        full(EC.N_SD),
         np.zeros(n_runs, dtype=np.int64),
     )
 
@@ -166,7 +169,8 @@ def model_acceleration(fw: EC.FilterWork, inputs: np.ndarray, p: np.ndarray) -> 
 
 @hot(inline=True)
 def log_sample(k: int, step: int, rs: RunState, fw: EC.FilterWork, logs: EstimatorLogs):
-    """The sample's truth (before the plant moves), estimate, winds and measurements."""
+    """The sample's truth (before the plant moves), estimate, winds, measurements and the
+    filter's 1-sigma."""
     for i in range(P.N_STATE):
         logs.truth[k, step, i] = rs.state[i]
         logs.est[k, step, i] = fw.x_hat[i]
@@ -175,6 +179,7 @@ def log_sample(k: int, step: int, rs: RunState, fw: EC.FilterWork, logs: Estimat
     logs.wind[k, step, 2], logs.wind[k, step, 3] = EC.estimated_wind(fw)
     for c in range(SN.N_MEAS):
         logs.z[k, step, c] = fw.held[c]
+    EC.state_std(fw.x, fw.P, logs.sd[k, step])
 
 
 class EstimatedBatch(NamedTuple):
