@@ -503,3 +503,42 @@ def test_wind_state_spread_is_a_config_key():
     assert rmse[0.01] > 2.0 * rmse[3.0]
     with pytest.raises(ConfigError, match=r"estimation\.wind_time_s"):
         load(overrides=["estimation.wind_time_s=0"])
+
+
+def test_prediction_is_the_plant_step_in_the_back_conversions_slow_down():
+    """The filter's one-step prediction from the TRUE state (calm air, wind states zero)
+    is the plant's own next state over the back-conversion's final slow-down (t 54-62 s:
+    airspeed 18 -> 1 m/s, tilt 97.5 deg, pitch 10 deg, the wing 1 deg below stall) to
+    round-off: the calm-air wind bias the estimator shows there (vertical +0.4..+0.6 m/s)
+    is not a process-model mismatch. Measured when written: 1.8e-15 at most."""
+    from tiltcli.estimation.filters import _propagate
+
+    config, scenario = load(scenario="back-transition")
+    table = scenarios.run(config, scenarios.build_batch(config, scenario)).table(0)
+    p = P.pack(config)
+    r = np.radians
+
+    def filter_state(k: int) -> np.ndarray:
+        return np.array(
+            [
+                -table["altitude_m"][k],
+                table["u_m_s"][k],
+                table["w_m_s"][k],
+                r(table["pitch_deg"][k]),
+                r(table["pitch_rate_deg_s"][k]),
+                r(table["tilt_deg"][k]),
+                r(table["tilt_rate_deg_s"][k]),
+            ]
+        )
+
+    t = table["time_s"]
+    window = np.flatnonzero((t >= 54.0) & (t < 62.0))
+    assert np.max(table["tilt_deg"][window]) > 97.0 and np.max(table["pitch_deg"][window]) > 9.5
+    worst, out = 0.0, np.empty(7)
+    for k in window:
+        c = np.zeros(P.N_INPUT)
+        c[P.F1], c[P.F2] = table["f1_n"][k], table["f2_n"][k]
+        c[P.TAU_CMD] = r(table["tilt_cmd_deg"][k])
+        _propagate(filter_state(k), c, p, float(p[P.DT_CTRL]), int(p[P.SUBSTEPS]), out, 1.0)
+        worst = max(worst, float(np.max(np.abs(out - filter_state(k + 1)))))
+    assert worst < 1e-12

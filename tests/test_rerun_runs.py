@@ -231,7 +231,7 @@ def test_estimate_error_panels_and_the_band_when_sigma_is_recorded(tmp_path: Pat
     cols = transition_columns(duration_s=10.0, estimates=True)
     series = RV.estimate_series(cols)
     assert "est_error_altitude_m" in series
-    assert not any(k.endswith("_sigma") for k in series)  # no run records sigma today
+    assert not any(k.endswith("_sigma") for k in series)  # this table records no sigma
     np.testing.assert_allclose(
         series["est_error_altitude_m"],
         np.asarray(cols["est_altitude_m"]) - np.asarray(cols["altitude_m"]),

@@ -501,8 +501,9 @@ ESTIMATE_ERRORS: dict[str, tuple[str, str]] = {
 """Estimate minus truth (name -> (estimate, truth)) for the estimator panels."""
 
 SIGMA_PREFIX = "est_sigma_"
-"""A column ``est_sigma_<truth name>`` (the filter's 1-sigma of that estimate), when a run
-records it, is drawn as a +-sigma band around the estimate error. No run records one yet."""
+"""A column ``est_sigma_<truth name>`` (the filter's 1-sigma of that estimate, recorded by
+every estimator run: :func:`tiltcli.sim.columns.estimate_columns`) is drawn as a +-sigma
+band around the estimate error."""
 
 
 def _with_band(*names: str) -> tuple[str, ...]:
