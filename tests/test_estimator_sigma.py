@@ -35,16 +35,7 @@ from tiltcli.sim import columns as COL
 from tiltcli.sim import scenarios
 from tiltcli.sim.estimated import SIGMAS, run_with_estimator
 
-STATES = (
-    "altitude_m",
-    "u_m_s",
-    "w_m_s",
-    "pitch_deg",
-    "pitch_rate_deg_s",
-    "tilt_deg",
-    "tilt_rate_deg_s",
-    "airspeed_m_s",
-)
+STATES = COL.ESTIMATED  # altitude, u, w, pitch, pitch rate, tilt, tilt rate, airspeed
 
 
 def _batch(duration_s: float):
