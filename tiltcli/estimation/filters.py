@@ -37,9 +37,8 @@ Limitation: the wind states near stall (measured, not fixed)
     states are barely observed (their 1-sigma grows from 0.5 to 2.4 m/s). The UKF's
     predicted mean is the mean of f over that spread: less lift than at the mean (a
     spurious downward acceleration of 0.09-0.3 m/s^2 in the prediction, measured with
-    near-perfect sensors), and
-    the pitot's |v| predicted 0.09-0.27 m/s high (convex in the wind across the flight
-    path). The measurements correct both, and through the wind states' covariance the
+    near-perfect sensors), and the pitot's |v| predicted 0.09-0.27 m/s high (convex in
+    the wind across the flight path). The measurements correct both, and through the wind states' covariance the
     corrections land in the wind. With the stall moved to 25 deg the vertical bias falls
     to 0.08 m/s; the EKF (f at the mean) shows none with near-perfect sensors, and
     +0.30 m/s with the default noise (its real state errors through the same curve).
