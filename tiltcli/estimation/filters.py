@@ -27,24 +27,24 @@ Measurement model
     magnitude has no usable gradient there).
 
 Limitation: the wind states near stall (measured, not fixed)
-    In calm air the process model is the plant to round-off (checked on the true state
-    over the back-conversion's slow-down, ``tests/test_estimation.py``), yet the
-    back-conversion's slow-down (t 54-62 s, airspeed 18 -> 1 m/s) ends with a wind
-    estimate of about +0.2 m/s forward and +0.55 m/s down (UKF, 40 sensor seeds: sd
-    0.07 and 0.05 between seeds; +0.15 and +0.42 m/s with sensor noise 1e-4 of the
-    default). Cause: the wing flies at 13.1-13.8 deg angle of attack there (pitch 10 +
-    incidence 3 deg, stall 14 deg), where the lift curve bends sharply, while the wind
-    states are barely observed (their 1-sigma grows from 0.5 to 2.4 m/s). The UKF's
-    predicted mean is the mean of f over that spread: less lift than at the mean (a
-    spurious downward acceleration of 0.09-0.3 m/s^2 in the prediction, measured with
-    near-perfect sensors), and the pitot's |v| predicted 0.09-0.27 m/s high (convex in
-    the wind across the flight path). The measurements correct both, and through the wind states' covariance the
-    corrections land in the wind. With the stall moved to 25 deg the vertical bias falls
-    to 0.08 m/s; the EKF (f at the mean) shows none with near-perfect sensors, and
-    +0.30 m/s with the default noise (its real state errors through the same curve).
-    The same curve makes the wind two-valued: in 1 of 20 calm forward conversions
-    (UKF, sensor seed 1) the wind states settle on the post-stall branch (-33 m/s down,
-    +8 m/s forward, the pitot still explained) with a 1-sigma under 1 m/s.
+    In calm air the process model is the plant to round-off (checked on the true state over
+    the back-conversion's slow-down, ``tests/test_estimation.py``), yet the back-
+    conversion's slow-down (t 54-62 s, airspeed 18 -> 1 m/s) ends with a wind estimate of
+    about +0.2 m/s forward and +0.55 m/s down (UKF, 40 sensor seeds: sd 0.07 and 0.05
+    between seeds; +0.15 and +0.42 m/s with sensor noise 1e-4 of the default). Cause: the
+    wing flies at 13.1-13.8 deg angle of attack there (pitch 10 + incidence 3 deg, stall 14
+    deg), where the lift curve bends sharply, while the wind states are barely observed
+    (their 1-sigma grows from 0.5 to 2.4 m/s). The UKF's predicted mean is the mean of f
+    over that spread: less lift than at the mean (a spurious downward acceleration of
+    0.09-0.3 m/s^2 in the prediction, measured with near-perfect sensors), and the pitot's
+    |v| predicted 0.09-0.27 m/s high (convex in the wind across the flight path). The
+    measurements correct both, and through the wind states' covariance the corrections land
+    in the wind. With the stall moved to 25 deg the vertical bias falls to 0.08 m/s; the EKF
+    (f at the mean) shows none with near-perfect sensors, and +0.30 m/s with the default
+    noise (its real state errors through the same curve). The same curve makes the wind two-
+    valued: in 1 of 20 calm forward conversions (UKF, sensor seed 1) the wind states settle
+    on the post-stall branch (-33 m/s down, +8 m/s forward, the pitot still explained) with
+    a 1-sigma under 1 m/s.
 
 filterpy is imported inside :func:`make_estimator` (``import filterpy.kalman`` costs about
 0.7 s). These filters are the reference; the estimator loop flies by default their compiled
