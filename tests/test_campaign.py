@@ -6,6 +6,8 @@ from __future__ import annotations
 
 import json
 import re
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -70,6 +72,42 @@ def test_dask_local_cluster_matches_local_summary():
             C.run_dask(spec, chunk_size=3, address=cluster.scheduler_address), spec
         )
     assert json.dumps(local, sort_keys=True) == json.dumps(remote, sort_keys=True)
+
+
+_CLUSTER_SCRIPT = """
+import numba  # imported by __main__: a spawned worker imports it before its env applies
+from distributed import Client
+
+from tiltcli.config import load
+from tiltcli.sim import campaign as C
+
+
+def threads_after_a_chunk(spec):
+    C.fly_chunk(spec, [0])
+    return numba.get_num_threads()
+
+
+if __name__ == "__main__":
+    config, scenario = load(scenario="transition", overrides=["scenario.duration_s=5.0"])
+    dist = C.Disturbance(kind="dryden", severity="moderate")
+    spec = C.make_spec(config, scenario, dist, seed=1, n_runs=1)
+    with C.local_cluster(1, dashboard_address=None) as cluster, Client(cluster) as client:
+        print("threads", client.submit(threads_after_a_chunk, spec, pure=False).result())
+"""
+
+
+def test_local_cluster_workers_fly_one_numba_thread_each(tmp_path: Path):
+    """A Dask worker gets NUMBA_NUM_THREADS=1 only after its process imported numba (a
+    script that imports it, as most do: the spawned worker re-imports the script); a
+    chunk must still fly on one thread, or two workers fight over both cores (measured
+    before the fix: 2 workers 1.04x one)."""
+    pytest.importorskip("distributed")
+    script = tmp_path / "campaign_on_a_cluster.py"
+    script.write_text(_CLUSTER_SCRIPT)
+    out = subprocess.run(
+        [sys.executable, str(script)], capture_output=True, text=True, timeout=300, check=True
+    )
+    assert "threads 1" in out.stdout.splitlines()
 
 
 def test_dask_estimator_campaign_matches_local_rows():

@@ -293,11 +293,29 @@ def run_metrics(
     return row
 
 
+def _threads_as_asked() -> None:
+    """Hold this thread's numba parallelism to ``NUMBA_NUM_THREADS`` when the environment
+    asks for fewer threads than numba started with. A Dask worker gets its environment
+    after its process has imported numba (measured: ``NUMBA_NUM_THREADS=1`` in the
+    worker's environment, 2 threads in numba's config), so without this each of two
+    workers took both cores and two workers flew no faster than one (1.04x)."""
+    import os
+
+    asked = os.environ.get("NUMBA_NUM_THREADS", "")
+    if not asked.isdigit() or int(asked) < 1:
+        return
+    import numba
+
+    if int(asked) < numba.get_num_threads():
+        numba.set_num_threads(int(asked))
+
+
 def fly_chunk(spec: CampaignSpec | Campaign, indices: Sequence[int]) -> list[dict[str, Any]]:
     """Metrics rows of the given runs (the unit of work shipped to a worker): one engine
     call that records nothing but the per-run summary; with an estimator, the runs one by
     one through the filter, each row with the estimation RMSE (compiled backend: the
     chunk as batches flown on every core)."""
+    _threads_as_asked()
     camp = prepare(spec)
     if camp.spec.estimator is not None:
         return estimated_row(camp, [int(i) for i in indices])
