@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from numba import njit
 
 from tiltcli.config import load
 from tiltcli.physics import gusts as G
@@ -92,3 +93,30 @@ def test_turbulence_in_hover_drifts_past_at_the_floor():
         if k + 1 < n:
             G.advance_fields(env, k * dt, dt, 0.3, np.array(G.NO_GUST), turb, *noise[k + 1])
     np.testing.assert_allclose(got, ref, rtol=1e-12, atol=1e-14)
+
+
+@njit(cache=False)
+def _g012_thirty_terms(a: float) -> tuple[float, float, float]:
+    """The series of :func:`tiltcli.physics.gusts.g012` summed to all 30 terms, in the
+    same order and compiled the same way (the reference its early stop must reproduce
+    to the bit; Python's own ``a**3`` differs from numba's in the last bit)."""
+    term, s0, s1, s2 = 1.0, 0.0, 0.0, 0.0
+    for k in range(30):
+        if k:
+            term = term * (-2.0 * a) / k
+        s0 = s0 + term / (k + 1)
+        s1 = s1 + term / (k + 2)
+        s2 = s2 + term / (k + 3)
+    return a * s0, a * a * s1, a**3 * s2
+
+
+def test_compiled_g012_stops_its_series_early_without_changing_a_bit() -> None:
+    """The in-engine g012 stops at the first negligible term; over every step a flight
+    meets (1e-7 to 0.5 scale lengths) it equals the 30-term sum exactly, and it agrees
+    with the vectorised closed form / series of the precomputed path to 1e-13."""
+    rng = np.random.default_rng(4)
+    steps = np.concatenate([10.0 ** rng.uniform(-7, np.log10(0.4999), 2000), [0.4999999]])
+    for a in steps:
+        assert G.g012(float(a)) == _g012_thirty_terms(float(a)), a
+    vec = np.array(G._g012(steps))
+    np.testing.assert_allclose(np.array([G.g012(float(a)) for a in steps]).T, vec, rtol=1e-13)

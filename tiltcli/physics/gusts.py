@@ -771,10 +771,19 @@ ENV_GUST_S, ENV_Z, ENV_X1, ENV_X2 = range(4)
 N_ENV = 4
 
 
+_SERIES_NEGLIGIBLE = 2.0**-60  # 8.7e-19: far under half an ulp of 0.083 (6.9e-18)
+
+
 @hot
 def g012(a: float) -> tuple[float, float, float]:
     """g_n(a) = integral_0^a t^n exp(-2t) dt, n = 0, 1, 2: closed form for a >= 0.5, the
-    series g_n = a^(n+1) sum_k (-2a)^k / (k! (n + k + 1)) below (30 terms, 2a < 1)."""
+    series g_n = a^(n+1) sum_k (-2a)^k / (k! (n + k + 1)) below (at most 30 terms, 2a < 1).
+
+    The series stops at the first term under :data:`_SERIES_NEGLIGIBLE`: the sums are at
+    least 1/3 - a/2 > 0.08 and every later term is smaller still, so it would be below
+    half an ulp of each sum and leave it unchanged to the bit. A Dryden run's step is
+    a ~ 1e-3 scale lengths: 5-6 terms instead of 30 (the turbulence was ~40 % of a
+    campaign run's engine time)."""
     if a >= 0.5:
         e = math.exp(-2.0 * a)
         em1 = -math.expm1(-2.0 * a)
@@ -783,6 +792,8 @@ def g012(a: float) -> tuple[float, float, float]:
     for k in range(30):
         if k:
             term = term * (-2.0 * a) / k
+            if abs(term) < _SERIES_NEGLIGIBLE:
+                break
         s0 = s0 + term / (k + 1)
         s1 = s1 + term / (k + 2)
         s2 = s2 + term / (k + 3)
