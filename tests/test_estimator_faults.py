@@ -87,3 +87,42 @@ def test_compiled_and_filterpy_see_the_same_failure(flights, unit):
         for key, col in ef[k].measurements.items():
             np.testing.assert_allclose(ec[k].measurements[key], col, rtol=1e-8, atol=1e-8)
     np.testing.assert_allclose(rc.data, rf.data, rtol=1e-8, atol=1e-6)
+
+
+def test_fault_command_with_estimator_flies_what_simulate_flies(tmp_path):
+    """``tiltcli fault --unit pitot --at 7 --estimator ukf`` flies the same flight as
+    ``simulate transition --estimator ukf`` with the failure in ``[[scenario.faults]]``
+    (same sensor seed): the same true and estimated airspeed, sample for sample; the run
+    directory carries the est_* columns and the estimation RMSE."""
+    import csv
+    import json
+    import subprocess
+    import sys
+
+    scn = tmp_path / "pitot.toml"
+    scn.write_text(
+        '[scenario]\nname = "pitot"\nkind = "transition"\nmode = "helicopter"\n'
+        "duration_s = 12.0\naltitude_m = 300.0\nspeed_m_s = 0.0\n"
+        '[[scenario.faults]]\nunit = "pitot"\ntime_s = 7.0\n'
+    )
+    common = ["--estimator", "ukf", "--sensor-seed", "3", "-q"]
+    fault_dir, sim_dir = tmp_path / "fault", tmp_path / "sim"
+    for args in (
+        ["fault", "--unit", "pitot", "--at", "7", "--duration", "12", "-o", str(fault_dir)],
+        ["simulate", "transition", "--scenario", str(scn), "-o", str(sim_dir)],
+    ):
+        subprocess.run([sys.executable, "-m", "tiltcli", *args, *common], check=False)
+
+    def columns(path, names):
+        rows = list(csv.DictReader((path / "timeseries.csv").read_text().splitlines()))
+        return {n: np.array([float(r[n]) for r in rows]) for n in names}
+
+    names = ("time_s", "airspeed_m_s", "est_airspeed_m_s", "tilt_deg")
+    flown, reference = columns(fault_dir, names), columns(sim_dir, names)
+    for n in names:
+        np.testing.assert_array_equal(flown[n], reference[n], err_msg=n)
+    after = flown["time_s"] > 9.0
+    assert np.max(np.abs(flown["est_airspeed_m_s"] - flown["airspeed_m_s"])[after]) > 5.0
+    metrics = json.loads((fault_dir / "metrics.json").read_text())
+    assert metrics["rmse_airspeed_m_s"] > 1.0 and metrics["unit"] == "pitot"
+    assert json.loads((fault_dir / "run.json").read_text())["estimator"] == "ukf"

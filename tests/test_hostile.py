@@ -256,6 +256,24 @@ PROBES = [
     Probe("sweep --min nan", (*SWEEP, "--min", "nan"), 2, "--min nan"),
     Probe("sweep --runs 10**30", (*SWEEP, "--runs", "1" + "0" * 30), 2, "--runs"),
     Probe(
+        "simulate --sensor-seed negative",
+        (*SIM, "--estimator", "ukf", "--sensor-seed", "-1"),
+        2,
+        "--sensor-seed: a seed is at least 0 (got -1)",
+    ),
+    Probe(
+        "fault --estimator with --map",
+        ("fault", "--map", "--estimator", "ukf", "--out", "{out}"),
+        2,
+        "--estimator flies a single failure: leave out --map",
+    ),
+    Probe(
+        "fault --map --seed negative",
+        ("fault", "--map", "--turbulence", "light", "-n", "2", "--seed", "-1", "-o", "{out}"),
+        2,
+        "--seed must be within 0-9223372036854775807 (got -1)",
+    ),
+    Probe(
         "simulate --sensor-seed past 64 bits",
         (*SIM, "--sensor-seed", BIG_INT),
         2,

@@ -337,8 +337,8 @@ def library_checked(*names: str) -> Callable[[Callable[..., Any]], Callable[...,
 
 
 def check_numbers(kwargs: dict[str, Any], skip: frozenset[str] = frozenset()) -> None:
-    """Refuse NaN and infinite floats and integers past 64 bits in any option (but those
-    in ``skip``): one line naming the option."""
+    """Refuse NaN and infinite floats, integers past 64 bits and negative seeds in any
+    option (but those in ``skip``): one line naming the option."""
     import math
 
     for name, value in kwargs.items():
@@ -352,6 +352,8 @@ def check_numbers(kwargs: dict[str, Any], skip: frozenset[str] = frozenset()) ->
                 raise UsageError(
                     f"{option_flag(name)}: must fit in a 64-bit integer (got {shorten(v)})"
                 )
+            if name.endswith("seed") and isinstance(v, int) and 0 > v >= -INT64_MAX:
+                raise UsageError(f"{option_flag(name)}: a seed is at least 0 (got {v})")
 
 
 def _estimator_in(config: Path | None) -> bool:

@@ -104,6 +104,9 @@ def fault(
     decision_speed: DecisionOpt = None,
     map_: MapOpt = False,
     rerun: common.RerunOpt = None,
+    estimator: common.EstimatorOpt = common.EstimatorChoice.none,
+    estimator_backend: common.BackendOpt = common.BackendChoice.compiled,
+    sensor_seed: common.SensorSeedOpt = 0,
     units: UnitsOpt = None,
     every: EveryOpt = 0.5,
     after: AfterOpt = 5.0,
@@ -154,6 +157,8 @@ def fault(
             raise UsageError("--turbulence needs --map (the probability of each outcome per cell)")
         if map_ and rerun is not None:
             raise UsageError("--rerun shows a single failure's run: leave out --map")
+        if map_ and estimator.value != "none":
+            raise UsageError("--estimator flies a single failure: leave out --map")
         if map_:
             names = _units(units, unit)
             turb = (turbulence.value, runs, seed) if turbulence is not None else None
@@ -162,7 +167,10 @@ def fault(
         case = _single_case(cfg, scn, template, unit, at, policy, decision_speed)
     except F.FaultError as exc:
         raise UsageError(str(exc)) from None
-    _single(cfg, scn, case, run, quiet, report, as_json, rerun.value if rerun else None)
+    est = None
+    if estimator.value != "none":
+        est = (estimator.value, estimator_backend.value, sensor_seed)
+    _single(cfg, scn, case, run, (quiet, report, as_json), rerun.value if rerun else None, est)
 
 
 def _threads(workers: int | None) -> None:
@@ -230,25 +238,33 @@ def _single(
     scn: Any,
     case: Any,
     run: RunOptions,
-    quiet: bool,
-    report: bool,
-    as_json: bool,
+    show: tuple[bool, bool, bool],
     rerun: str | None = None,
+    estimator: tuple[str, str, int] | None = None,
 ) -> None:
+    """Fly one failure; ``show`` is (quiet, report, as_json); ``estimator`` (kind,
+    backend, sensor seed) or None (the law fed the true state)."""
     from tiltcli.config import to_toml
     from tiltcli.outputs.formats import timeseries_csv
     from tiltcli.sim import faults as F
 
-    flown = F.fly_cases(cfg, scn, [case], record_every=1)
+    quiet, report, as_json = show
+    flown = F.fly_cases(cfg, scn, [case], record_every=1, estimator=estimator)
     row = flown.rows[0]
+    extra: dict[str, Any] = {}
+    if estimator is not None:
+        extra = dict(zip(("estimator", "estimator_backend", "sensor_seed"), estimator, strict=True))
     ident = common.run_identity(
-        "fault", cfg, scn, fault=case.fault.__dict__, policy=case.policy, runs=[]
+        "fault", cfg, scn, fault=case.fault.__dict__, policy=case.policy, runs=[], **extra
     )
     table = flown.result.table(0)
+    if flown.estimates:
+        table = flown.estimates[0].merged(table)
     with common.open_run_dir(run, "fault") as rd:
         ident["runs"] = [{"run": 0, "label": case.label}]
         common.write_identity(rd, ident, to_toml(cfg, scn))
-        rd.write_text("timeseries.csv", timeseries_csv([table]))
+        extra_columns = [c for c in table if c.startswith("est_")]
+        rd.write_text("timeseries.csv", timeseries_csv([table], extra=extra_columns))
         rd.write_json("metrics.json", _jsonable(row))
     if rerun is not None:  # the failure and its detection marked on the time axes
         faults = [case.fault]

@@ -71,6 +71,7 @@ from tiltcli.sim.fault_rows import (  # noqa: F401  (the failure model, re-expor
     scenario_fault_rows,
     threshold,
 )
+from tiltcli.sim.requests import SEED_MAX
 
 OUTCOMES = ("held", "degraded", "lost")
 PITCH_EXCURSION_LIMIT_DEG = CL.BACK_PITCH_MAX_DEG  # the back-conversion's bound (issue 15)
@@ -168,12 +169,14 @@ def fault_batch(
 
 @dataclass
 class Flown:
-    """A flown fault batch: the engine's result, the cases and their rows (metrics)."""
+    """A flown fault batch: the engine's result, the cases and their rows (metrics); with
+    an estimator, each run's estimates (:class:`tiltcli.sim.estimated.RunEstimates`)."""
 
     result: S.SimResult
     cases: list[Case]
     rows: list[dict[str, Any]]
     record_every: int
+    estimates: list[Any] | None = None
 
 
 def fly_cases(
@@ -182,12 +185,31 @@ def fly_cases(
     cases: list[Case],
     record_every: int = 25,
     turbulence: Turbulence | None = None,
+    estimator: tuple[str, str, int] | None = None,
 ) -> Flown:
-    """Fly ``cases`` as ONE batch through the compiled engine (numba threads over runs)."""
+    """Fly ``cases`` as ONE batch through the compiled engine (numba threads over runs).
+
+    ``estimator`` (kind "ekf" or "ukf", backend "compiled" or "filterpy", sensor seed):
+    the controller flies on the filter's estimate from noisy sensors, and a failed pitot
+    or altimeter corrupts what the filter fuses (as ``simulate --estimator`` with the
+    failure in ``[[scenario.faults]]``); each row adds the estimation RMSE."""
     batch = fault_batch(config, scenario, cases, turbulence)
-    result = S.run(config, batch, record_every=record_every)
+    estimates = None
+    if estimator is None:
+        result = S.run(config, batch, record_every=record_every)
+    else:
+        from tiltcli.estimation.sensors import SensorSuite
+        from tiltcli.sim.estimated import run_with_estimator
+
+        kind, backend, seed = estimator
+        suite = SensorSuite.from_mapping(config.estimation.sensors)
+        result, estimates = run_with_estimator(
+            config, batch, kind, suite, seed, record_every=record_every, backend=backend
+        )
     rows = [case_metrics(config, result, k, c, record_every) for k, c in enumerate(cases)]
-    return Flown(result, cases, rows, record_every)
+    for row, est in zip(rows, estimates or (), strict=False):
+        row.update({**est.rmse, **est.measurement_rmse})
+    return Flown(result, cases, rows, record_every, estimates)
 
 
 def _at(rows: np.ndarray, t: float, dt_row: float, slot: int) -> float:
@@ -525,6 +547,8 @@ def turbulence_map(
     p_degraded, p_lost and p_abort (the fraction of runs whose reaction was abort)."""
     if runs < 1:
         raise FaultError(f"--runs must be at least 1 (got {runs})")
+    if not 0 <= seed <= SEED_MAX:
+        raise FaultError(f"--seed must be within 0-{SEED_MAX} (got {seed})")
     pairs = map_cases(np.asarray(times), units, template)
     cases = [*pairs, Case(None)]
     cell = [i // 2 for i in range(len(cases))]  # continue and abort twins share a cell
