@@ -168,6 +168,11 @@ def test_diverged_run_is_returned_not_raised():
         ),
         (lambda: tiltcli.campaign(runs=0), ValueError, r"--runs must be between 1 and 1000000"),
         (lambda: tiltcli.sweep(count=0), ValueError, r"need 0 < --min <= --max"),
+        (
+            lambda: tiltcli.simulate("transition", estimator="ukf", seed=-1),
+            ValueError,
+            r"--sensor-seed: a seed is at least 0 \(got -1\)",
+        ),
     ],
 )
 def test_errors_carry_the_cli_message(call, exc, msg):

@@ -253,7 +253,8 @@ def _single(
     row = flown.rows[0]
     extra: dict[str, Any] = {}
     if estimator is not None:
-        extra = dict(zip(("estimator", "estimator_backend", "sensor_seed"), estimator, strict=True))
+        kind, backend, seed = estimator
+        extra = {"estimator": kind, "estimator_backend": backend, "sensor_seed": seed}
     ident = common.run_identity(
         "fault", cfg, scn, fault=case.fault.__dict__, policy=case.policy, runs=[], **extra
     )

@@ -208,6 +208,8 @@ def run_with_estimator(
         raise ValueError(
             f"unknown estimator backend {backend!r} (expected one of {', '.join(BACKENDS)})"
         )
+    if seed < 0:  # numpy's own words ("expected non-negative integer") name no option
+        raise ValueError(f"--sensor-seed: a seed is at least 0 (got {seed})")
     est_cfg = config.estimation
     estimator_options.setdefault("estimate_wind", est_cfg.estimate_wind)
     estimator_options.setdefault(
