@@ -24,6 +24,8 @@ import sys
 from pathlib import Path
 
 KEEP = 4
+#: the largest batch flown by the (serial) ahead-of-time engine, :mod:`tiltcli.sim.aot`
+AOT_MAX_RUNS = 8
 COMPILED = ("physics", "controllers", "sim", "estimation", "jit.py", "_numba_cache.py")
 PACKAGE_DIR = Path(__file__).parent
 
@@ -67,11 +69,57 @@ def cache_base() -> Path:
     return (Path(xdg) if xdg else Path.home() / ".cache") / "tiltcli"
 
 
-def engine_cached(cache_dir: Path | None) -> bool | None:
-    """Whether the batched engine is already compiled in ``cache_dir`` (its numba index
-    file exists); None when tiltcli does not manage the cache (``NUMBA_CACHE_DIR`` set)."""
+def cpu_key() -> str:
+    """A short hash naming this CPU (model and instruction-set flags): compiled code built
+    for "host" must not be loaded on another CPU sharing the cache directory."""
+    import platform
+
+    text = f"{platform.machine()} {platform.processor()}"
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8", errors="replace") as info:
+            for line in info:
+                if line.startswith(("model name", "flags", "Features", "cpu model")):
+                    text += line
+                if line.strip() == "":  # the first processor is enough
+                    break
+    except OSError:
+        pass
+    return hashlib.sha256(text.encode()).hexdigest()[:8]
+
+
+def aot_path() -> Path | None:
+    """The ahead-of-time compiled engine of this source version, CPU and numpy
+    (:mod:`tiltcli.sim.aot`) in the compile cache; None when there is no cache directory."""
+    import importlib.machinery
+
+    import numpy
+
+    directory = side_cache_dir("aot")
+    if directory is None:
+        return None
+    numpy_tag = "".join(c if c.isalnum() else "_" for c in numpy.__version__)
+    name = f"tiltcli_engine_{package_hash()}_{cpu_key()}_np{numpy_tag}"
+    return directory / (name + importlib.machinery.EXTENSION_SUFFIXES[0])
+
+
+def aot_failure_note(path: Path) -> Path:
+    """Where the reason the ahead-of-time engine ``path`` could not be built is kept."""
+    return path.with_name(path.name.split(".", 1)[0] + ".failed")
+
+
+def engine_cached(cache_dir: Path | None, jit: bool = False) -> bool | None:
+    """Whether the engine a command flies is already compiled in ``cache_dir``: the
+    ahead-of-time engine of a single flight (:func:`aot_path`; when it cannot be built or
+    is switched off, the JIT one instead), or with ``jit`` numba's parallel engine (its
+    index file); None when tiltcli does not manage the cache (``NUMBA_CACHE_DIR`` set)."""
     if cache_dir is None:
         return None
+    if not jit and os.environ.get("TILTCLI_AOT", "1") != "0":
+        aot = aot_path()
+        if aot is not None and aot.exists():
+            return True
+        if aot is None or not aot_failure_note(aot).exists():
+            return False
     return any(cache_dir.rglob("engine.run_batch-*.nbi"))
 
 

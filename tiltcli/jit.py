@@ -33,28 +33,124 @@ process's CPU time went from 1.45 to 1.1 s without it, at load 7, the same bytes
 written). So a cached load here initialises only the runtime; a
 load that fails for any reason falls back to numba's own (full refresh, then load), and
 any compilation still refreshes first (numba's compiler does so itself).
+
+Deferred compilation (:class:`Deferred`): importing tiltcli does not import numba
+(``import numba`` alone is 0.15-0.2 s of a 0.5 s run). :func:`hot` and :func:`njit` return
+a :class:`Deferred` that keeps the Python function; the first call of any of them, or any
+attribute read (``.py_func``, ``.signatures``), runs :func:`activate`: numba is imported,
+every deferred function becomes its numba dispatcher, and every tiltcli module's global
+that held a :class:`Deferred` (or :data:`prange`) is rebound to the dispatcher (numba
+resolves a compiled function's callees from its module's globals when it compiles, so it
+only ever sees dispatchers). A single flight that the ahead-of-time engine flies
+(:mod:`tiltcli.sim.aot`) never activates numba at all.
 """
 
 from __future__ import annotations
 
+import functools
+import sys
 from collections.abc import Callable
 from typing import Any, TypeVar
 
-from numba import njit
-from numba.core import caching
-
 F = TypeVar("F", bound=Callable[..., Any])
+
+_DEFERRED: list[Deferred] = []
+_ACTIVE: list[Any] = []  # [numba] once activated
+
+
+class Deferred:
+    """A function to be compiled by numba with ``options``, compiled (and numba imported)
+    on first use; until then only the Python function is held."""
+
+    def __init__(self, fn: Callable[..., Any], options: dict[str, Any]) -> None:
+        self.__dict__["_fn"] = fn
+        self.__dict__["_options"] = options
+        self.__dict__["_dispatcher"] = None
+        functools.update_wrapper(self, fn)
+
+    @property
+    def dispatcher(self) -> Any:
+        """The numba dispatcher (numba imported and every deferred function made one)."""
+        if self.__dict__["_dispatcher"] is None:
+            activate()
+        return self.__dict__["_dispatcher"]
+
+    def __call__(self, *args: Any, **kwargs: Any) -> Any:
+        return self.dispatcher(*args, **kwargs)
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self.dispatcher, name)
+
+    def __repr__(self) -> str:
+        return f"Deferred({self.__dict__['_fn'].__qualname__}, {self.__dict__['_options']})"
+
+
+class _Prange:
+    """Stands for ``numba.prange`` until :func:`activate` rebinds it (``range`` in Python)."""
+
+    def __call__(self, *args: int) -> range:
+        activate()
+        return range(*args)
+
+
+prange: Any = _Prange()
+
+
+def active() -> bool:
+    """Whether numba has been imported and the deferred functions made dispatchers."""
+    return bool(_ACTIVE)
+
+
+def activate() -> Any:
+    """Import numba, make every deferred function its dispatcher and rebind the tiltcli
+    modules' globals to them (idempotent). Returns the numba module."""
+    if _ACTIVE:
+        return _ACTIVE[0]
+    import numba
+
+    light_cache_loads()
+    for d in _DEFERRED:
+        d.__dict__["_dispatcher"] = numba.njit(**d.__dict__["_options"])(d.__dict__["_fn"])
+    _ACTIVE.append(numba)
+    _rebind(numba)
+    return numba
+
+
+def _rebind(numba: Any) -> None:
+    """Replace every :class:`Deferred` and :data:`prange` in tiltcli's loaded modules."""
+    for name, module in list(sys.modules.items()):
+        if module is None or not (name == "tiltcli" or name.startswith("tiltcli.")):
+            continue
+        namespace = vars(module)
+        for key, value in list(namespace.items()):
+            if isinstance(value, Deferred):
+                namespace[key] = value.__dict__["_dispatcher"]
+            elif isinstance(value, _Prange):
+                namespace[key] = numba.prange
+
+
+def _deferred(fn: Callable[..., Any], options: dict[str, Any]) -> Any:
+    if _ACTIVE:  # numba already imported: a dispatcher at once
+        return _ACTIVE[0].njit(**options)(fn)
+    d = Deferred(fn, options)
+    _DEFERRED.append(d)
+    return d
+
+
+def njit(fn: F | None = None, **options: Any) -> Any:
+    """``numba.njit`` deferred (:class:`Deferred`): ``@njit`` or ``@njit(cache=True, ...)``."""
+    if fn is None:
+        return lambda f: _deferred(f, options)
+    return _deferred(fn, options)
 
 
 def hot(fn: F | None = None, *, inline: bool = False) -> Any:
     """``numba.njit(cache=True)`` for the allocation-free hot path (no runtime reference
-    counting; optionally inlined at every call site)."""
+    counting; optionally inlined at every call site), deferred (:class:`Deferred`)."""
     options: dict[str, Any] = {"cache": True, "_nrt": False}
     if inline:
         options["inline"] = "always"
-    if fn is None:
-        return njit(**options)
-    return njit(**options)(fn)
+    return njit(fn, **options) if fn is not None else njit(**options)
 
 
 def _light_load_overload(self: Any, sig: Any, target_context: Any) -> Any:
@@ -67,23 +163,23 @@ def _light_load_overload(self: Any, sig: Any, target_context: Any) -> Any:
         with self._guard_against_spurious_io_errors():
             return self._load_overload(sig, target_context)
     except Exception:
-        return _numba_load_overload(self, sig, target_context)
+        return _NUMBA_LOAD[0](self, sig, target_context)
 
 
-_numba_load_overload = caching.Cache.load_overload
+_NUMBA_LOAD: list[Any] = []
 
 
 def light_cache_loads() -> bool:
     """Install :func:`_light_load_overload` (once); False when this numba's cache does not
     have the methods it relies on (numba's own loading is then kept)."""
+    from numba.core import caching
+
     cache = caching.Cache
     if cache.load_overload is _light_load_overload:
         return True
     needed = ("_load_overload", "_guard_against_spurious_io_errors")
     if not all(hasattr(cache, name) for name in needed):
         return False
+    _NUMBA_LOAD.append(cache.load_overload)
     cache.load_overload = _light_load_overload  # type: ignore[method-assign]
     return True
-
-
-light_cache_loads()

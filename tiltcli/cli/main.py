@@ -27,6 +27,23 @@ def _version(value: bool) -> None:
 
 #: commands that fly the compiled sample step (and so compile it on a fresh install)
 FLYING = frozenset({"simulate", "gust", "sweep", "tune-check", "linearise", "fault", "replay"})
+#: commands that fly many runs or call the compiled functions from Python: numba's JIT
+#: engine, not the ahead-of-time one of a single flight (:mod:`tiltcli.sim.aot`)
+JIT_FIRST = frozenset({"sweep", "tune-check", "linearise"})
+
+
+def _flies_jit(command: str | None, argv: list[str]) -> bool:
+    """Whether ``command argv`` most likely flies numba's JIT engine (many runs)."""
+    import itertools
+
+    from tiltcli._numba_cache import AOT_MAX_RUNS
+
+    if command in JIT_FIRST or "--map" in argv:
+        return True
+    for flag, value in itertools.pairwise(argv):
+        if flag in ("--runs", "-n") and value.isdigit():
+            return int(value) > AOT_MAX_RUNS
+    return False
 
 
 @app.callback()
@@ -56,17 +73,18 @@ def announce_compile(command: str | None) -> None:
     argv = sys.argv[1:]
     if command not in FLYING or {"--help", "-h", "--quiet", "-q"} & set(argv):
         return
-    if engine_cached(NUMBA_CACHE) is False:
+    jit = _flies_jit(command, argv)
+    if engine_cached(NUMBA_CACHE, jit) is False:
         typer.echo(
             "compiling the flight engine once (about 20-60 s; later runs start in about a "
             "second) ...",
             err=True,
         )
         if sys.stderr.isatty() and not {"--format", "-f"} & set(argv):
-            spin_while_compiling(NUMBA_CACHE)
+            spin_while_compiling(NUMBA_CACHE, jit)
 
 
-def spin_while_compiling(cache: Any) -> None:
+def spin_while_compiling(cache: Any, jit: bool = False) -> None:
     """A spinner with the seconds spent under the compile notice (a terminal only), until
     the engine is in the cache or the command first writes anything: stdout and stderr are
     wrapped so that the first write stops the spinner and clears its line."""
@@ -81,7 +99,7 @@ def spin_while_compiling(cache: Any) -> None:
 
     def spin() -> None:
         for i in range(100_000):
-            if stop.wait(0.25) or (i % 4 == 3 and engine_cached(cache)):
+            if stop.wait(0.25) or (i % 4 == 3 and engine_cached(cache, jit)):
                 break
             err.write(f"\r{frames[i % 4]} {time.monotonic() - start:4.0f} s")
             err.flush()

@@ -60,9 +60,9 @@ from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
-from numba import njit
 
 from tiltcli.estimation import sensors as S
+from tiltcli.jit import njit
 from tiltcli.physics import params as P
 from tiltcli.physics.dynamics import rk4_step
 

@@ -46,9 +46,8 @@ from dataclasses import dataclass
 from typing import Any, Literal
 
 import numpy as np
-from numba import njit
 
-from tiltcli.jit import hot
+from tiltcli.jit import hot, njit
 from tiltcli.physics.atmosphere import RHO0_KG_M3, isa
 
 FT_M = 0.3048
@@ -708,7 +707,7 @@ def dryden_wind(
     for r, seed in enumerate(seeds):
         gust_noise(seed, noise[r])
     wind = np.empty((n_runs, n_samples, 2))
-    _dryden_wind_into(noise, *coefficients, wind)  # type: ignore[call-arg]
+    _dryden_wind_into(noise, *coefficients, wind)
     return wind
 
 

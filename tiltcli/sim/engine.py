@@ -11,9 +11,8 @@ rows are NaN.
 
 from __future__ import annotations
 
-from numba import njit, prange
-
 from tiltcli.controllers import law
+from tiltcli.jit import njit, prange
 from tiltcli.sim import summary as SM
 from tiltcli.sim.step import (
     GROUND,

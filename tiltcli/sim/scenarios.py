@@ -20,6 +20,7 @@ from tiltcli.controllers.law import MODE_NAMES, Schedule
 from tiltcli.physics import gusts as G
 from tiltcli.physics import params as P
 from tiltcli.physics import trim as trim_mod
+from tiltcli.sim import aot
 from tiltcli.sim import columns as COL
 from tiltcli.sim import engine as E
 from tiltcli.sim import summary as SM
@@ -240,7 +241,7 @@ def run(
     highest safe tilt [deg], NaN where none) lets the engine check every sample against the
     conversion corridor (summary column ``S_LEFT_CORRIDOR``)."""
     rec = new_recording(batch, record_every, buffer)
-    E.run_batch(batch.inputs(), law_schedule(config, batch), SM.corridor_arrays(corridor), rec)
+    aot.fly(batch.inputs(), law_schedule(config, batch), SM.corridor_arrays(corridor), rec)
     return result_of(config, batch, rec)
 
 

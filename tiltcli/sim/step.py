@@ -30,10 +30,9 @@ import math
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit
 
 from tiltcli.controllers import law
-from tiltcli.jit import hot
+from tiltcli.jit import hot, njit
 from tiltcli.physics import gusts as G
 from tiltcli.physics import params as P
 from tiltcli.physics.dynamics import rk4_step

@@ -22,9 +22,8 @@ import math
 from typing import Any, NamedTuple
 
 import numpy as np
-from numba import njit
 
-from tiltcli.jit import hot
+from tiltcli.jit import hot, njit
 from tiltcli.sim import columns as COL
 
 (

@@ -1,0 +1,214 @@
+"""The flight engine compiled ahead of time: a single flight without numba's start-up.
+
+A cached ``tiltcli simulate transition`` spent about 0.25 s of its 0.65 s in numba
+before flying: ``import numba`` (0.15-0.2 s) and loading the cached engine (0.08 s),
+against 5 ms of flight. Here the same engine (:func:`tiltcli.sim.step.fly_run` and all it
+calls, unchanged) is compiled once by ``numba.pycc`` into a small CPython extension in the
+compile cache (:func:`tiltcli._numba_cache.aot_path`: per source version, per CPU), which
+later processes import in about 10 ms without importing numba at all
+(:mod:`tiltcli.jit` defers numba until a compiled function is called from Python).
+
+It flies the runs of a batch one after the other, so it is used for small batches
+(:data:`MAX_RUNS` or fewer: single flights, the step responses, a one-run gust); larger
+ones go to the parallel JIT engine, :func:`tiltcli.sim.engine.run_batch`. Both compile
+the same functions for the same CPU ("host"), and fly bit-identical results (a test flies
+the conversion, the back-conversion, the step responses, a gust and an engine failure both
+ways and compares every recorded value).
+
+The extension is built the first time a small batch is flown with no extension for this
+source version (about 15-40 s, the cost numba's JIT paid before; the per-function numba
+cache is filled on the way, so the JIT engine compiles faster later). When it cannot be
+built (no C compiler, no setuptools), the reason is kept next to it (``*.failed``), the
+JIT engine flies instead, and the build is not tried again for this source version.
+``TILTCLI_AOT=0`` switches it off.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import importlib.machinery
+import importlib.util
+import os
+import tempfile
+import warnings
+from pathlib import Path
+from types import ModuleType
+from typing import Any
+
+import numpy as np
+
+from tiltcli import _numba_cache
+from tiltcli.controllers.law import Schedule
+from tiltcli.sim import engine as E
+from tiltcli.sim.step import BatchInputs, Recording, fly_run, new_run_state
+from tiltcli.sim.summary import Corridor
+
+MAX_RUNS = _numba_cache.AOT_MAX_RUNS
+
+_F = np.dtype(np.float64)
+_I = np.dtype(np.int64)
+
+#: dtype and dimensions of every array the flat entry point takes, in its argument order
+#: (the fields of BatchInputs, law.Schedule, summary.Corridor, Recording)
+ARRAYS: tuple[tuple[np.dtype[Any], int], ...] = (
+    *((_F, n) for n in (2, 2, 2, 2, 2, 1, 1, 1, 3, 3, 2, 2, 2, 3)),  # BatchInputs
+    (_F, 1),  # Schedule.knot_tilt
+    (_F, 2),  # Schedule.knot_gains
+    (_F, 1),  # Schedule.speed
+    (_F, 1),  # Schedule.tilt
+    (_F, 1),  # Corridor.speed
+    (_F, 1),  # Corridor.lo
+    (_F, 1),  # Corridor.hi
+    (_F, 3),  # Recording.out
+    (_I, 1),  # Recording.status
+    (_F, 1),  # Recording.t_stop
+    (_F, 2),  # Recording.summary
+)
+
+
+def fly_batch(
+    x0: Any,
+    params: Any,
+    ref_alt: Any,
+    ref_theta: Any,
+    ref_speed: Any,
+    conversion_dir: Any,
+    conversion_start_s: Any,
+    altitude_hold: Any,
+    wind: Any,
+    delta: Any,
+    fault: Any,
+    gust: Any,
+    turbulence: Any,
+    noise: Any,
+    knot_tilt: Any,
+    knot_gains: Any,
+    schedule_speed: Any,
+    schedule_tilt: Any,
+    corridor_speed: Any,
+    corridor_lo: Any,
+    corridor_hi: Any,
+    out: Any,
+    status: Any,
+    t_stop: Any,
+    summary: Any,
+    n_steps: int,
+    record_every: int,
+) -> None:
+    """Every run of a batch, one after the other (:func:`tiltcli.sim.engine.run_batch`
+    flattened to arrays and integers, the only arguments an exported function takes)."""
+    run = BatchInputs(
+        x0,
+        params,
+        ref_alt,
+        ref_theta,
+        ref_speed,
+        conversion_dir,
+        conversion_start_s,
+        altitude_hold,
+        wind,
+        delta,
+        fault,
+        gust,
+        turbulence,
+        noise,
+    )
+    schedule = Schedule(knot_tilt, knot_gains, schedule_speed, schedule_tilt)
+    corr = Corridor(corridor_speed, corridor_lo, corridor_hi)
+    rec = Recording(out, status, t_stop, summary, n_steps, record_every)
+    for k in range(x0.shape[0]):
+        fly_run(k, run, schedule, corr, new_run_state(), rec)
+
+
+def _signature() -> str:
+    kinds = {_F: "f8", _I: "i8"}
+    arrays = [f"{kinds[dt]}[{', '.join([':'] * (n - 1) + ['::1'])}]" for dt, n in ARRAYS]
+    return f"void({', '.join([*arrays, 'i8', 'i8'])})"
+
+
+_LOADED: dict[Path, ModuleType | None] = {}
+
+
+def _import(path: Path) -> ModuleType:
+    name = path.name.split(".", 1)[0]
+    loader = importlib.machinery.ExtensionFileLoader(name, str(path))
+    spec = importlib.util.spec_from_file_location(name, path, loader=loader)
+    assert spec is not None
+    module = importlib.util.module_from_spec(spec)
+    loader.exec_module(module)
+    return module
+
+
+def build(path: Path) -> None:
+    """Compile :func:`fly_batch` with ``numba.pycc`` into the extension ``path`` (written
+    to a temporary directory beside it, then moved into place whole)."""
+    from tiltcli import jit
+
+    jit.activate()  # fly_batch's callees must be numba dispatchers, not Deferred
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # pycc's deprecation notice
+        from numba.pycc import CC
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(dir=path.parent, prefix=".build-") as tmp:
+        cc = CC(path.name.split(".", 1)[0])
+        cc.output_dir = tmp
+        cc.target_cpu = "host"  # as numba's JIT compiles: the same code, the same bits
+        cc.verbose = False
+        cc.export("fly_batch", _signature())(fly_batch)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            cc.compile()
+        built = Path(tmp) / cc.output_file
+        os.replace(built, path)
+
+
+def engine() -> ModuleType | None:
+    """The ahead-of-time engine of this source version and CPU: imported, built first if
+    missing; None when switched off (``TILTCLI_AOT=0``), when there is no cache directory,
+    or when it cannot be built (the reason kept in ``<extension>.failed``)."""
+    if os.environ.get("TILTCLI_AOT", "1") == "0":
+        return None
+    path = _numba_cache.aot_path()
+    if path is None:
+        return None
+    if path in _LOADED:
+        return _LOADED[path]
+    failed = _numba_cache.aot_failure_note(path)
+    module: ModuleType | None = None
+    try:
+        if not path.exists() and not failed.exists():
+            build(path)
+        if path.exists():
+            module = _import(path)
+    except Exception as exc:  # no compiler, no setuptools, a broken file: the JIT flies
+        with contextlib.suppress(OSError):
+            failed.write_text(f"{type(exc).__name__}: {exc}\n")
+        module = None
+    _LOADED[path] = module
+    return module
+
+
+def _flat_arrays(run: BatchInputs, schedule: Any, corr: Any, rec: Recording) -> list[Any]:
+    return [*run, *schedule, *corr, *rec[:4]]
+
+
+def fly(run: BatchInputs, schedule: Any, corr: Any, rec: Recording) -> None:
+    """Fly a batch: small ones through the ahead-of-time engine when it is there and the
+    arrays are as it was compiled for, everything else through the JIT engine."""
+    if run.x0.shape[0] <= MAX_RUNS:
+        arrays = _flat_arrays(run, schedule, corr, rec)
+        if all(
+            isinstance(a, np.ndarray) and a.dtype == dt and a.ndim == n and a.flags.c_contiguous
+            for a, (dt, n) in zip(arrays, ARRAYS, strict=True)
+        ):
+            module = engine()
+            if module is not None:
+                module.fly_batch(*arrays, int(rec.n_steps), int(rec.record_every))
+                return
+    E.run_batch(run, schedule, corr, rec)
+
+
+def forget() -> None:
+    """Forget the extensions this process loaded or failed to build (tests)."""
+    _LOADED.clear()
