@@ -1,0 +1,221 @@
+"""The ahead-of-time engine (tiltcli.sim.aot) and numba deferred until it is needed
+(tiltcli.jit): the same flights, bit for bit, without numba's start-up."""
+
+from __future__ import annotations
+
+import inspect
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tiltcli import _numba_cache
+from tiltcli.config import load
+from tiltcli.controllers.law import Schedule
+from tiltcli.sim import aot
+from tiltcli.sim import campaign as C
+from tiltcli.sim import faults as F
+from tiltcli.sim import scenarios as S
+from tiltcli.sim.step import BatchInputs, Recording
+from tiltcli.sim.summary import Corridor
+
+
+_REAL_ENGINE = aot.engine
+
+
+@pytest.fixture(scope="module")
+def engine():
+    """The ahead-of-time engine of these sources (built here on a fresh cache)."""
+    module = aot.engine()
+    if module is None:
+        path = _numba_cache.aot_path()
+        note = _numba_cache.aot_failure_note(path) if path is not None else None
+        reason = note.read_text() if note is not None and note.exists() else "no cache dir"
+        pytest.fail(f"the ahead-of-time engine was not built: {reason}")
+    return module
+
+
+def _both(config, batch, corridor=None):
+    """``batch`` flown by the ahead-of-time engine and by numba's JIT engine."""
+    inputs = batch.inputs()
+    schedule = S.law_schedule(config, batch)
+    from tiltcli.sim import summary as SM
+    from tiltcli.sim.engine import run_batch
+
+    corr = SM.corridor_arrays(corridor)
+    recordings = []
+    for fly in ("aot", "jit"):
+        rec = S.new_recording(batch)
+        if fly == "aot":
+            aot.engine().fly_batch(*inputs, *schedule, *corr, *rec[:4], rec.n_steps, 1)
+        else:
+            run_batch(inputs, schedule, corr, rec)
+        recordings.append(rec)
+    return recordings
+
+
+def _identical(a: Recording, b: Recording) -> None:
+    for name in ("out", "status", "t_stop", "summary"):
+        x, y = getattr(a, name), getattr(b, name)
+        assert x.shape == y.shape
+        assert np.array_equal(x, y, equal_nan=True), f"{name} differs"
+
+
+@pytest.mark.parametrize(
+    ("scenario", "sets"),
+    [
+        ("transition", []),
+        ("transition", ['scenario.direction="back"']),
+        ("helicopter", []),
+        ("fixed-wing", []),
+    ],
+)
+def test_the_paper_flights_are_bit_identical_to_the_jit_engine(engine, scenario, sets):
+    config, sc = load(None, scenario, sets)
+    batch = S.build_batch(config, sc)
+    flown = _both(config, batch)
+    _identical(*flown)
+    assert np.isfinite(flown[0].out[0, -1, :3]).all()  # a flight, not an empty table
+
+
+@pytest.mark.parametrize(
+    "disturbance",
+    [
+        C.Disturbance(kind="discrete", amplitude_m_s=8.0, onset_s=6.0),
+        C.Disturbance(kind="dryden", severity="severe"),
+    ],
+)
+def test_gusts_turbulence_and_the_corridor_check_are_bit_identical(engine, disturbance):
+    config, scenario = load(None, "transition", [])
+    grid = {"amplitudes_m_s": [4.0, 8.0, -6.0]} if disturbance.kind == "discrete" else {}
+    runs = 1 if grid else 3  # a grid: one run per amplitude
+    spec = C.make_spec(config, scenario, disturbance, seed=7, n_runs=runs, **grid)
+    camp = C.prepare(spec)
+    import dataclasses
+
+    idx = np.arange(3)
+    batch = dataclasses.replace(camp.base, x0=np.repeat(camp.base.x0[:1], 3, axis=0))
+    batch.labels = [f"run {i}" for i in idx]
+    C.disturb(camp.spec, batch, camp.config, idx)
+    assert camp.limits is not None
+    flown = _both(camp.config, batch, camp.limits)
+    _identical(*flown)
+    assert not np.array_equal(flown[0].out[0], flown[0].out[1])  # the runs differ
+
+
+def test_an_engine_failure_and_its_abort_are_bit_identical(engine):
+    config, scenario = load(None, "transition", [])
+    fault = F.Fault("wing-engine", 6.0)
+    cases = [F.Case(fault, "continue"), F.Case(fault, "abort"), F.Case(None, "continue")]
+    batch = F.fault_batch(config, scenario, cases)
+    _identical(*_both(config, batch))
+
+
+def test_small_batches_fly_ahead_of_time_and_large_ones_on_the_jit(engine, monkeypatch):
+    config, scenario = load(None, "transition", [])
+    batch = S.build_batch(config, scenario)
+    calls: list[str] = []
+    monkeypatch.setattr(aot, "engine", lambda: calls.append("aot") or engine)
+    S.run(config, batch)
+    assert calls == ["aot"]
+    monkeypatch.setenv("TILTCLI_AOT", "0")
+    monkeypatch.setattr(aot, "engine", _REAL_ENGINE)
+    assert aot.engine() is None  # switched off: the JIT flies
+    monkeypatch.delenv("TILTCLI_AOT")
+    big = S.transition_batch(config, scenario, n_runs=aot.MAX_RUNS + 1)
+    calls.clear()
+    monkeypatch.setattr(aot, "engine", lambda: calls.append("aot") or engine)
+    S.run(config, big)
+    assert calls == []
+
+
+def test_the_flat_entry_point_takes_the_named_tuples_fields_in_order():
+    params = list(inspect.signature(aot.fly_batch).parameters)
+    expected = [
+        *BatchInputs._fields,
+        *(f"schedule_{f}" if f in ("speed", "tilt") else f for f in Schedule._fields),
+        *(f"corridor_{f}" for f in Corridor._fields),
+        *Recording._fields,
+    ]
+    assert params == expected
+    assert len(aot.ARRAYS) == len(expected) - 2  # all but n_steps and record_every
+
+
+def test_the_declared_array_types_are_what_a_batch_passes():
+    config, scenario = load(None, "transition", [])
+    batch = S.build_batch(config, scenario)
+    rec = S.new_recording(batch)
+    arrays = [*batch.inputs(), *S.law_schedule(config, batch), *Corridor(*[np.zeros(0)] * 3)]
+    arrays += list(rec[:4])
+    assert [(a.dtype, a.ndim) for a in arrays] == list(aot.ARRAYS)
+    assert all(a.flags.c_contiguous for a in arrays)
+
+
+def test_a_failed_build_is_noted_and_the_jit_flies(tmp_path, monkeypatch):
+    """No C compiler (here: the build raises): the reason is kept, nothing is retried, and
+    the flight is the JIT engine's."""
+    target = tmp_path / "tiltcli_engine_test.so"
+    monkeypatch.setattr(_numba_cache, "aot_path", lambda: target)
+
+    def broken(path: Path) -> None:
+        raise OSError("no C compiler here")
+
+    monkeypatch.setattr(aot, "build", broken)
+    aot.forget()
+    try:
+        assert aot.engine() is None
+        note = _numba_cache.aot_failure_note(target)
+        assert "no C compiler here" in note.read_text()
+        monkeypatch.setattr(aot, "build", lambda p: pytest.fail("build retried"))
+        aot.forget()
+        assert aot.engine() is None
+        config, scenario = load(None, "transition", [])
+        result = S.run(config, S.build_batch(config, scenario))
+        assert result.ok(0)
+    finally:
+        aot.forget()
+
+
+def _python(code: str, tmp_path: Path) -> str:
+    env = {**os.environ}
+    done = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, env=env, cwd=tmp_path
+    )
+    assert done.returncode == 0, done.stderr
+    return done.stdout
+
+
+def test_importing_tiltcli_and_flying_a_cached_single_flight_never_imports_numba(
+    engine, tmp_path
+):
+    code = (
+        "import sys\n"
+        "from tiltcli.config import load\n"
+        "from tiltcli.sim import flight\n"
+        "print('numba' in sys.modules)\n"
+        "c, s = load(None, 'transition', [])\n"
+        "f = flight.fly(c, s)\n"
+        "print('numba' in sys.modules, f.metrics['status'])\n"
+    )
+    out = _python(code, tmp_path).split("\n")
+    assert out[0] == "False"
+    assert out[1] == "False ok"
+
+
+def test_a_deferred_function_becomes_its_dispatcher_everywhere_on_first_call(tmp_path):
+    code = (
+        "import sys\n"
+        "from tiltcli.physics import atmosphere, aero\n"
+        "from tiltcli import jit\n"
+        "before = type(atmosphere.density_scalar).__name__\n"
+        "rho = atmosphere.density_scalar(0.0)\n"
+        "after = type(atmosphere.density_scalar).__name__\n"
+        "print(before, after, 'numba' in sys.modules, jit.active(), round(rho, 4))\n"
+        "print(type(aero.aero_forces).__name__)\n"
+    )
+    out = _python(code, tmp_path).split("\n")
+    assert out[0] == "Deferred CPUDispatcher True True 1.225"  # ISA sea level, kg/m^3
+    assert out[1] == "CPUDispatcher"
