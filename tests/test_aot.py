@@ -179,8 +179,8 @@ def test_a_failed_build_is_noted_and_the_jit_flies(tmp_path, monkeypatch):
         aot.forget()
 
 
-def _python(code: str, tmp_path: Path) -> str:
-    env = {**os.environ}
+def _python(code: str, tmp_path: Path, **env_vars: str) -> str:
+    env = {**os.environ, **env_vars}
     done = subprocess.run(
         [sys.executable, "-c", code], capture_output=True, text=True, env=env, cwd=tmp_path
     )
@@ -188,9 +188,7 @@ def _python(code: str, tmp_path: Path) -> str:
     return done.stdout
 
 
-def test_importing_tiltcli_and_flying_a_cached_single_flight_never_imports_numba(
-    engine, tmp_path
-):
+def test_importing_tiltcli_and_flying_a_cached_single_flight_never_imports_numba(engine, tmp_path):
     code = (
         "import sys\n"
         "from tiltcli.config import load\n"
@@ -206,6 +204,7 @@ def test_importing_tiltcli_and_flying_a_cached_single_flight_never_imports_numba
 
 
 def test_a_deferred_function_becomes_its_dispatcher_everywhere_on_first_call(tmp_path):
+    """(Without the ahead-of-time exports, which would answer the call without numba.)"""
     code = (
         "import sys\n"
         "from tiltcli.physics import atmosphere, aero\n"
@@ -216,6 +215,54 @@ def test_a_deferred_function_becomes_its_dispatcher_everywhere_on_first_call(tmp
         "print(before, after, 'numba' in sys.modules, jit.active(), round(rho, 4))\n"
         "print(type(aero.aero_forces).__name__)\n"
     )
-    out = _python(code, tmp_path).split("\n")
+    out = _python(code, tmp_path, TILTCLI_AOT="0").split("\n")
     assert out[0] == "Deferred CPUDispatcher True True 1.225"  # ISA sea level, kg/m^3
     assert out[1] == "CPUDispatcher"
+
+
+def test_the_scalar_exports_return_what_numba_s_dispatchers_return(engine):
+    from tiltcli import jit
+    from tiltcli.physics import aero, atmosphere, params
+
+    jit.activate()  # the module globals are dispatchers from here on
+    config, _ = load(None, "transition", [])
+    p = params.pack(config)
+    rng = np.random.default_rng(3)
+    for _ in range(200):
+        theta, q, u, w = rng.normal([0.0, 0.0, 40.0, 0.0], [0.3, 0.2, 30.0, 8.0])
+        altitude = float(rng.uniform(-100.0, 6000.0))
+        args = (float(theta), float(q), float(u), float(w), altitude)
+        assert engine.aero_forces(*args, p) == aero.aero_forces(*args, p)
+        assert engine.density_scalar(altitude) == atmosphere.density_scalar(altitude)
+        coefficients = (float(theta) * 3, 0.2, 5.5, 0.25, 40.0, 0.02, 0.8, 9.0)
+        got = engine.lift_drag_coefficients(*coefficients)
+        assert got == aero.lift_drag_coefficients(*coefficients)
+
+
+def test_the_corridor_command_is_the_same_without_numba(engine, tmp_path):
+    code = (
+        "import sys\n"
+        "from tiltcli.cli.main import main\n"
+        "sys.argv = ['tiltcli', 'corridor', '-q', '-o', sys.argv[1]]\n"
+        "try:\n"
+        "    main()\n"
+        "except SystemExit as exc:\n"
+        "    assert not exc.code, exc.code\n"
+        "print('numba' in sys.modules)\n"
+    )
+    outputs = {}
+    for aot_on in ("1", "0"):
+        out_dir = tmp_path / f"aot-{aot_on}"
+        env = {**os.environ, "TILTCLI_AOT": aot_on}
+        done = subprocess.run(
+            [sys.executable, "-c", code, str(out_dir)],
+            capture_output=True,
+            text=True,
+            env=env,
+            cwd=tmp_path,
+        )
+        assert done.returncode == 0, done.stderr
+        outputs[aot_on] = (done.stdout.split()[-1], (out_dir / "corridor.json").read_bytes())
+    assert outputs["1"][0] == "False"  # flown ahead of time: numba never imported
+    assert outputs["0"][0] == "True"
+    assert outputs["1"][1] == outputs["0"][1]

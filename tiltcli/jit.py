@@ -48,14 +48,30 @@ only ever sees dispatchers). A single flight that the ahead-of-time engine flies
 from __future__ import annotations
 
 import functools
+import os
 import sys
 from collections.abc import Callable
+from pathlib import Path
+from types import ModuleType
 from typing import Any, TypeVar
+
+import numpy as np
 
 F = TypeVar("F", bound=Callable[..., Any])
 
 _DEFERRED: list[Deferred] = []
 _ACTIVE: list[Any] = []  # [numba] once activated
+
+#: compiled functions called from Python one value at a time (the corridor's bisections):
+#: exported beside the ahead-of-time engine (:mod:`tiltcli.sim.aot`) under their names and
+#: called there until numba is activated; (module, name): (argument types, result type)
+AOT_SCALAR_EXPORTS: dict[tuple[str, str], tuple[tuple[str, ...], str]] = {
+    ("tiltcli.physics.atmosphere", "density_scalar"): (("f8",), "f8"),
+    ("tiltcli.physics.aero", "lift_drag_coefficients"): (("f8",) * 8, "UniTuple(f8, 2)"),
+    ("tiltcli.physics.aero", "aero_forces"): ((*("f8",) * 5, "f8[::1]"), "UniTuple(f8, 5)"),
+}
+_UNRESOLVED = object()
+_AOT_MODULE: list[ModuleType | None] = []
 
 
 class Deferred:
@@ -66,6 +82,7 @@ class Deferred:
         self.__dict__["_fn"] = fn
         self.__dict__["_options"] = options
         self.__dict__["_dispatcher"] = None
+        self.__dict__["_route"] = _UNRESOLVED
         functools.update_wrapper(self, fn)
 
     @property
@@ -76,13 +93,86 @@ class Deferred:
         return self.__dict__["_dispatcher"]
 
     def __call__(self, *args: Any, **kwargs: Any) -> Any:
-        return self.dispatcher(*args, **kwargs)
+        dispatcher = self.__dict__["_dispatcher"]
+        if dispatcher is None:  # numba not imported yet: the ahead-of-time export, if any
+            route = self.__dict__["_route"]
+            if route is _UNRESOLVED:
+                route = self.__dict__["_route"] = _aot_route(self.__dict__["_fn"])
+            if route is not None and not kwargs and _fits(args, route[1]):
+                return route[0](*args)
+            dispatcher = self.dispatcher
+        return dispatcher(*args, **kwargs)
 
     def __getattr__(self, name: str) -> Any:
         return getattr(self.dispatcher, name)
 
     def __repr__(self) -> str:
         return f"Deferred({self.__dict__['_fn'].__qualname__}, {self.__dict__['_options']})"
+
+
+def _aot_route(fn: Callable[..., Any]) -> tuple[Callable[..., Any], tuple[str, ...]] | None:
+    """The ahead-of-time export of ``fn`` and its argument types (None: none)."""
+    export = AOT_SCALAR_EXPORTS.get((fn.__module__, fn.__name__))
+    if export is None:
+        return None
+    module = aot_module()
+    compiled = getattr(module, fn.__name__, None) if module is not None else None
+    return None if compiled is None else (compiled, export[0])
+
+
+def _fits(args: tuple[Any, ...], types: tuple[str, ...]) -> bool:
+    """Whether ``args`` are what the export was compiled for (numbers, float64 C arrays)."""
+    if len(args) != len(types):
+        return False
+    for a, t in zip(args, types, strict=True):
+        if t == "f8":
+            if not isinstance(a, float | int):
+                return False
+        elif not (
+            isinstance(a, np.ndarray)
+            and a.dtype == np.float64
+            and a.ndim == t.count(",") + 1
+            and a.flags.c_contiguous
+        ):
+            return False
+    return True
+
+
+def aot_module() -> ModuleType | None:
+    """The ahead-of-time compiled extension of this source version and CPU, imported
+    (once) if it has been built; None otherwise (:mod:`tiltcli.sim.aot` builds it)."""
+    if not _AOT_MODULE:
+        from tiltcli import _numba_cache
+
+        path = _numba_cache.aot_path()
+        module = None
+        if path is not None and path.exists() and os.environ.get("TILTCLI_AOT", "1") != "0":
+            try:
+                module = import_extension(path)
+            except ImportError:
+                module = None
+        _AOT_MODULE.append(module)
+    return _AOT_MODULE[0]
+
+
+def forget_aot() -> None:
+    """Forget the imported ahead-of-time extension (it is looked for again on next use)."""
+    _AOT_MODULE.clear()
+
+
+def import_extension(path: Path) -> ModuleType:
+    """Import the compiled extension module file ``path`` (its name: the file's stem)."""
+    import importlib.machinery
+    import importlib.util
+
+    name = path.name.split(".", 1)[0]
+    loader = importlib.machinery.ExtensionFileLoader(name, str(path))
+    spec = importlib.util.spec_from_file_location(name, path, loader=loader)
+    if spec is None:
+        raise ImportError(f"cannot import {path}")
+    module = importlib.util.module_from_spec(spec)
+    loader.exec_module(module)
+    return module
 
 
 class _Prange:

@@ -26,10 +26,10 @@ JIT engine flies instead, and the build is not tried again for this source versi
 from __future__ import annotations
 
 import contextlib
-import importlib.machinery
-import importlib.util
+import importlib
 import os
 import tempfile
+import threading
 import warnings
 from pathlib import Path
 from types import ModuleType
@@ -37,13 +37,14 @@ from typing import Any
 
 import numpy as np
 
-from tiltcli import _numba_cache
+from tiltcli import _numba_cache, jit
 from tiltcli.controllers.law import Schedule
 from tiltcli.sim import engine as E
 from tiltcli.sim.step import BatchInputs, Recording, fly_run, new_run_state
 from tiltcli.sim.summary import Corridor
 
 MAX_RUNS = _numba_cache.AOT_MAX_RUNS
+_BUILDING = threading.Lock()
 
 _F = np.dtype(np.float64)
 _I = np.dtype(np.int64)
@@ -126,24 +127,9 @@ def _signature() -> str:
     return f"void({', '.join([*arrays, 'i8', 'i8'])})"
 
 
-_LOADED: dict[Path, ModuleType | None] = {}
-
-
-def _import(path: Path) -> ModuleType:
-    name = path.name.split(".", 1)[0]
-    loader = importlib.machinery.ExtensionFileLoader(name, str(path))
-    spec = importlib.util.spec_from_file_location(name, path, loader=loader)
-    assert spec is not None
-    module = importlib.util.module_from_spec(spec)
-    loader.exec_module(module)
-    return module
-
-
 def build(path: Path) -> None:
     """Compile :func:`fly_batch` with ``numba.pycc`` into the extension ``path`` (written
     to a temporary directory beside it, then moved into place whole)."""
-    from tiltcli import jit
-
     jit.activate()  # fly_batch's callees must be numba dispatchers, not Deferred
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # pycc's deprecation notice
@@ -156,6 +142,9 @@ def build(path: Path) -> None:
         cc.target_cpu = "host"  # as numba's JIT compiles: the same code, the same bits
         cc.verbose = False
         cc.export("fly_batch", _signature())(fly_batch)
+        for (module_name, name), (args, result) in jit.AOT_SCALAR_EXPORTS.items():
+            fn = getattr(importlib.import_module(module_name), name).py_func
+            cc.export(name, f"{result}({', '.join(args)})")(fn)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             cc.compile()
@@ -169,24 +158,20 @@ def engine() -> ModuleType | None:
     or when it cannot be built (the reason kept in ``<extension>.failed``)."""
     if os.environ.get("TILTCLI_AOT", "1") == "0":
         return None
+    module = jit.aot_module()
     path = _numba_cache.aot_path()
-    if path is None:
-        return None
-    if path in _LOADED:
-        return _LOADED[path]
+    if module is not None or path is None:
+        return module
     failed = _numba_cache.aot_failure_note(path)
-    module: ModuleType | None = None
-    try:
-        if not path.exists() and not failed.exists():
-            build(path)
-        if path.exists():
-            module = _import(path)
-    except Exception as exc:  # no compiler, no setuptools, a broken file: the JIT flies
-        with contextlib.suppress(OSError):
-            failed.write_text(f"{type(exc).__name__}: {exc}\n")
-        module = None
-    _LOADED[path] = module
-    return module
+    with _BUILDING:
+        if not failed.exists() and not path.exists():
+            try:
+                build(path)
+            except Exception as exc:  # no compiler, no setuptools: the JIT flies
+                with contextlib.suppress(OSError):
+                    failed.write_text(f"{type(exc).__name__}: {exc}\n")
+        jit.forget_aot()
+        return jit.aot_module()
 
 
 def _flat_arrays(run: BatchInputs, schedule: Any, corr: Any, rec: Recording) -> list[Any]:
@@ -210,5 +195,5 @@ def fly(run: BatchInputs, schedule: Any, corr: Any, rec: Recording) -> None:
 
 
 def forget() -> None:
-    """Forget the extensions this process loaded or failed to build (tests)."""
-    _LOADED.clear()
+    """Forget the extension this process loaded (tests)."""
+    jit.forget_aot()
