@@ -22,7 +22,6 @@ from tiltcli.sim import scenarios as S
 from tiltcli.sim.step import BatchInputs, Recording
 from tiltcli.sim.summary import Corridor
 
-
 _REAL_ENGINE = aot.engine
 
 
