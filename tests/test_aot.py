@@ -12,9 +12,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from tiltcli import _aot_exports as X
 from tiltcli import _numba_cache
 from tiltcli.config import load
-from tiltcli.controllers.law import Schedule
+from tiltcli.controllers.law import Command, Schedule
 from tiltcli.sim import aot
 from tiltcli.sim import campaign as C
 from tiltcli.sim import faults as F
@@ -140,17 +141,43 @@ def test_the_flat_entry_point_takes_the_named_tuples_fields_in_order():
         *Recording._fields,
     ]
     assert params == expected
-    assert len(aot.ARRAYS) == len(expected) - 2  # all but n_steps and record_every
+    assert len(X.flat_kinds(aot.FLY_BATCH)) == len(expected)
 
 
-def test_the_declared_array_types_are_what_a_batch_passes():
+def _layouts(kinds):
+    for kind in kinds:
+        if isinstance(kind, tuple):
+            yield kind
+            yield from _layouts(kind[1:])
+
+
+def test_every_named_tuple_layout_is_the_named_tuple_s_and_fits_what_is_passed():
+    """Each layout names its class and one kind per field; the objects a batch, a run
+    state and a command really are fit them (what the exports are called with)."""
+    import importlib
+
+    from tiltcli import jit
+    from tiltcli.sim import step
+
+    layouts = {k[0]: k for kinds, _ in X.EXPORTS.values() for k in _layouts(kinds)}
+    layouts.update({k[0]: k for k in aot.FLY_BATCH})
+    for name, layout in layouts.items():
+        module, cls = name.split(":")
+        assert len(getattr(importlib.import_module(module), cls)._fields) == len(layout) - 1
     config, scenario = load(None, "transition", [])
     batch = S.build_batch(config, scenario)
     rec = S.new_recording(batch)
-    arrays = [*batch.inputs(), *S.law_schedule(config, batch), *Corridor(*[np.zeros(0)] * 3)]
-    arrays += list(rec[:4])
-    assert [(a.dtype, a.ndim) for a in arrays] == list(aot.ARRAYS)
-    assert all(a.flags.c_contiguous for a in arrays)
+    real = {
+        X.BATCH_INPUTS: batch.inputs(),
+        X.SCHEDULE: S.law_schedule(config, batch),
+        X.CORRIDOR: Corridor(*[np.zeros(0)] * 3),
+        X.RECORDING: rec,
+        X.RUN_STATE: step.new_run_state(),
+        X.COMMAND: Command(300.0, 0.0, 0.0, 1.0, 1.0, 1.0e5, 1.0e5),
+    }
+    for layout, obj in real.items():
+        assert jit.flatten((obj,), (layout,)) is not None, layout[0]
+    assert jit.flatten((rec,), (X.BATCH_INPUTS,)) is None  # and a wrong one does not
 
 
 def test_a_failed_build_is_noted_and_the_jit_flies(tmp_path, monkeypatch):
@@ -238,30 +265,41 @@ def test_the_scalar_exports_return_what_numba_s_dispatchers_return(engine):
         assert got == aero.lift_drag_coefficients(*coefficients)
 
 
-def test_the_corridor_command_is_the_same_without_numba(engine, tmp_path):
+@pytest.mark.parametrize(
+    ("command", "files"),
+    [
+        (["corridor"], ["corridor.json"]),
+        (["tune-check"], ["tune-check.json"]),
+        (["linearise", "--speed-m-s", "30", "--tilt-deg", "70"], ["linear-model.json"]),
+        (["simulate", "helicopter"], ["timeseries.csv", "metrics.json"]),
+    ],
+)
+def test_a_cached_command_is_the_same_without_numba(engine, tmp_path, command, files):
+    """Every compiled function these commands call from Python is answered by the
+    ahead-of-time extension (numba never imported), with the bytes numba's JIT writes."""
     code = (
         "import sys\n"
         "from tiltcli.cli.main import main\n"
-        "sys.argv = ['tiltcli', 'corridor', '-q', '-o', sys.argv[1]]\n"
+        "sys.argv = ['tiltcli', *sys.argv[2:], '-q', '-o', sys.argv[1]]\n"
         "try:\n"
         "    main()\n"
         "except SystemExit as exc:\n"
-        "    assert not exc.code, exc.code\n"
+        "    assert exc.code in (None, 0, 1), exc.code\n"
         "print('numba' in sys.modules)\n"
     )
     outputs = {}
-    for aot_on in ("1", "0"):
-        out_dir = tmp_path / f"aot-{aot_on}"
+    for run, aot_on in (("warm", "1"), ("aot", "1"), ("jit", "0")):  # warm: the trims
+        out_dir = tmp_path / run
         env = {**os.environ, "TILTCLI_AOT": aot_on}
         done = subprocess.run(
-            [sys.executable, "-c", code, str(out_dir)],
+            [sys.executable, "-c", code, str(out_dir), *command],
             capture_output=True,
             text=True,
             env=env,
             cwd=tmp_path,
         )
         assert done.returncode == 0, done.stderr
-        outputs[aot_on] = (done.stdout.split()[-1], (out_dir / "corridor.json").read_bytes())
-    assert outputs["1"][0] == "False"  # flown ahead of time: numba never imported
-    assert outputs["0"][0] == "True"
-    assert outputs["1"][1] == outputs["0"][1]
+        outputs[run] = (done.stdout.split()[-1], [(out_dir / f).read_bytes() for f in files])
+    assert outputs["aot"][0] == "False"  # flown ahead of time: numba never imported
+    assert outputs["jit"][0] == "True"
+    assert outputs["aot"][1] == outputs["jit"][1]

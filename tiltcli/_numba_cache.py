@@ -26,7 +26,15 @@ from pathlib import Path
 KEEP = 4
 #: the largest batch flown by the (serial) ahead-of-time engine, :mod:`tiltcli.sim.aot`
 AOT_MAX_RUNS = 8
-COMPILED = ("physics", "controllers", "sim", "estimation", "jit.py", "_numba_cache.py")
+COMPILED = (
+    "physics",
+    "controllers",
+    "sim",
+    "estimation",
+    "jit.py",
+    "_numba_cache.py",
+    "_aot_exports.py",
+)
 PACKAGE_DIR = Path(__file__).parent
 
 _hashes: dict[Path, str] = {}

@@ -57,19 +57,13 @@ from typing import Any, TypeVar
 
 import numpy as np
 
+from tiltcli import _aot_exports
+
 F = TypeVar("F", bound=Callable[..., Any])
 
 _DEFERRED: list[Deferred] = []
 _ACTIVE: list[Any] = []  # [numba] once activated
 
-#: compiled functions called from Python one value at a time (the corridor's bisections):
-#: exported beside the ahead-of-time engine (:mod:`tiltcli.sim.aot`) under their names and
-#: called there until numba is activated; (module, name): (argument types, result type)
-AOT_SCALAR_EXPORTS: dict[tuple[str, str], tuple[tuple[str, ...], str]] = {
-    ("tiltcli.physics.atmosphere", "density_scalar"): (("f8",), "f8"),
-    ("tiltcli.physics.aero", "lift_drag_coefficients"): (("f8",) * 8, "UniTuple(f8, 2)"),
-    ("tiltcli.physics.aero", "aero_forces"): ((*("f8",) * 5, "f8[::1]"), "UniTuple(f8, 5)"),
-}
 _UNRESOLVED = object()
 _AOT_MODULE: list[ModuleType | None] = []
 
@@ -98,8 +92,10 @@ class Deferred:
             route = self.__dict__["_route"]
             if route is _UNRESOLVED:
                 route = self.__dict__["_route"] = _aot_route(self.__dict__["_fn"])
-            if route is not None and not kwargs and _fits(args, route[1]):
-                return route[0](*args)
+            if route is not None and not kwargs:
+                flat = flatten(args, route[1])
+                if flat is not None:
+                    return route[0](*flat)
             dispatcher = self.dispatcher
         return dispatcher(*args, **kwargs)
 
@@ -110,9 +106,14 @@ class Deferred:
         return f"Deferred({self.__dict__['_fn'].__qualname__}, {self.__dict__['_options']})"
 
 
-def _aot_route(fn: Callable[..., Any]) -> tuple[Callable[..., Any], tuple[str, ...]] | None:
-    """The ahead-of-time export of ``fn`` and its argument types (None: none)."""
-    export = AOT_SCALAR_EXPORTS.get((fn.__module__, fn.__name__))
+def _aot_route(fn: Callable[..., Any]) -> tuple[Callable[..., Any], Any] | None:
+    """What answers a call of ``fn`` before numba is imported: its ahead-of-time export
+    and argument kinds (:mod:`tiltcli._aot_exports`), its own Python body for a function
+    that only allocates, or nothing (None)."""
+    key = (fn.__module__, fn.__name__)
+    if key in _aot_exports.PYTHON_UNTIL_NUMBA:
+        return fn, None
+    export = _aot_exports.EXPORTS.get(key)
     if export is None:
         return None
     module = aot_module()
@@ -120,22 +121,47 @@ def _aot_route(fn: Callable[..., Any]) -> tuple[Callable[..., Any], tuple[str, .
     return None if compiled is None else (compiled, export[0])
 
 
-def _fits(args: tuple[Any, ...], types: tuple[str, ...]) -> bool:
-    """Whether ``args`` are what the export was compiled for (numbers, float64 C arrays)."""
-    if len(args) != len(types):
-        return False
-    for a, t in zip(args, types, strict=True):
-        if t == "f8":
-            if not isinstance(a, float | int):
-                return False
-        elif not (
-            isinstance(a, np.ndarray)
-            and a.dtype == np.float64
-            and a.ndim == t.count(",") + 1
-            and a.flags.c_contiguous
-        ):
-            return False
-    return True
+def flatten(args: tuple[Any, ...], kinds: Any) -> list[Any] | None:
+    """``args`` with every named tuple flattened into its fields, if they are what the
+    export was compiled for (numbers; arrays of the type, dimension and C layout); None
+    otherwise. ``kinds`` None: any arguments (a Python body)."""
+    if kinds is None:
+        return list(args)
+    if len(args) != len(kinds):
+        return None
+    flat: list[Any] = []
+    for a, kind in zip(args, kinds, strict=True):
+        if isinstance(kind, tuple):
+            fields = flatten(tuple(a), kind[1:]) if isinstance(a, tuple) else None
+            if fields is None:
+                return None
+            flat.extend(fields)
+        elif _fits(a, kind):
+            flat.append(a)
+        else:
+            return None
+    return flat
+
+
+_SCALARS: dict[str, tuple[type, ...]] = {
+    "f8": (float, int, np.floating, np.integer),
+    "i8": (int, np.integer),
+    "b1": (bool, np.bool_),
+}
+_DTYPES = {"f8": np.dtype(np.float64), "i8": np.dtype(np.int64), "c16": np.dtype(np.complex128)}
+
+
+def _fits(a: Any, kind: str) -> bool:
+    """Whether ``a`` is what an argument of ``kind`` was compiled for."""
+    if kind in _SCALARS:
+        return isinstance(a, _SCALARS[kind])
+    dtype = _DTYPES[kind.split("[", 1)[0]]
+    return (
+        isinstance(a, np.ndarray)
+        and a.dtype == dtype
+        and a.ndim == kind.count(",") + 1
+        and bool(a.flags.c_contiguous)
+    )
 
 
 def aot_module() -> ModuleType | None:

@@ -35,8 +35,7 @@ from pathlib import Path
 from types import ModuleType
 from typing import Any
 
-import numpy as np
-
+from tiltcli import _aot_exports as X
 from tiltcli import _numba_cache, jit
 from tiltcli.controllers.law import Schedule
 from tiltcli.sim import engine as E
@@ -46,25 +45,8 @@ from tiltcli.sim.summary import Corridor
 MAX_RUNS = _numba_cache.AOT_MAX_RUNS
 _BUILDING = threading.Lock()
 
-_F = np.dtype(np.float64)
-_I = np.dtype(np.int64)
-
-#: dtype and dimensions of every array the flat entry point takes, in its argument order
-#: (the fields of BatchInputs, law.Schedule, summary.Corridor, Recording)
-ARRAYS: tuple[tuple[np.dtype[Any], int], ...] = (
-    *((_F, n) for n in (2, 2, 2, 2, 2, 1, 1, 1, 3, 3, 2, 2, 2, 3)),  # BatchInputs
-    (_F, 1),  # Schedule.knot_tilt
-    (_F, 2),  # Schedule.knot_gains
-    (_F, 1),  # Schedule.speed
-    (_F, 1),  # Schedule.tilt
-    (_F, 1),  # Corridor.speed
-    (_F, 1),  # Corridor.lo
-    (_F, 1),  # Corridor.hi
-    (_F, 3),  # Recording.out
-    (_I, 1),  # Recording.status
-    (_F, 1),  # Recording.t_stop
-    (_F, 2),  # Recording.summary
-)
+#: what :func:`fly_batch` takes: the batch, the law's schedule, the corridor, the recording
+FLY_BATCH = (X.BATCH_INPUTS, X.SCHEDULE, X.CORRIDOR, X.RECORDING)
 
 
 def fly_batch(
@@ -121,10 +103,24 @@ def fly_batch(
         fly_run(k, run, schedule, corr, new_run_state(), rec)
 
 
-def _signature() -> str:
-    kinds = {_F: "f8", _I: "i8"}
-    arrays = [f"{kinds[dt]}[{', '.join([':'] * (n - 1) + ['::1'])}]" for dt, n in ARRAYS]
-    return f"void({', '.join([*arrays, 'i8', 'i8'])})"
+def flat_wrapper(target: Any, kinds: tuple[Any, ...]) -> Any:
+    """A Python function of the flattened arguments of ``kinds`` that rebuilds the named
+    tuples and calls ``target`` (what ``numba.pycc`` exports: numbers and arrays only)."""
+    params: list[str] = []
+    namespace: dict[str, Any] = {"_target": target}
+
+    def rebuilt(kind: Any) -> str:
+        if isinstance(kind, tuple):
+            module_name, class_name = kind[0].split(":")
+            alias = f"_{class_name}"
+            namespace[alias] = getattr(importlib.import_module(module_name), class_name)
+            return f"{alias}({', '.join(rebuilt(k) for k in kind[1:])})"
+        params.append(f"a{len(params)}")
+        return params[-1]
+
+    call = ", ".join(rebuilt(k) for k in kinds)
+    exec(f"def flat({', '.join(params)}):\n    return _target({call})\n", namespace)
+    return namespace["flat"]
 
 
 def build(path: Path) -> None:
@@ -141,10 +137,10 @@ def build(path: Path) -> None:
         cc.output_dir = tmp
         cc.target_cpu = "host"  # as numba's JIT compiles: the same code, the same bits
         cc.verbose = False
-        cc.export("fly_batch", _signature())(fly_batch)
-        for (module_name, name), (args, result) in jit.AOT_SCALAR_EXPORTS.items():
-            fn = getattr(importlib.import_module(module_name), name).py_func
-            cc.export(name, f"{result}({', '.join(args)})")(fn)
+        cc.export("fly_batch", X.signature(FLY_BATCH, "void"))(fly_batch)
+        for (module_name, name), (kinds, result) in X.EXPORTS.items():
+            fn = getattr(importlib.import_module(module_name), name)
+            cc.export(name, X.signature(kinds, result))(flat_wrapper(fn, kinds))
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             cc.compile()
@@ -174,22 +170,15 @@ def engine() -> ModuleType | None:
         return jit.aot_module()
 
 
-def _flat_arrays(run: BatchInputs, schedule: Any, corr: Any, rec: Recording) -> list[Any]:
-    return [*run, *schedule, *corr, *rec[:4]]
-
-
 def fly(run: BatchInputs, schedule: Any, corr: Any, rec: Recording) -> None:
     """Fly a batch: small ones through the ahead-of-time engine when it is there and the
     arrays are as it was compiled for, everything else through the JIT engine."""
     if run.x0.shape[0] <= MAX_RUNS:
-        arrays = _flat_arrays(run, schedule, corr, rec)
-        if all(
-            isinstance(a, np.ndarray) and a.dtype == dt and a.ndim == n and a.flags.c_contiguous
-            for a, (dt, n) in zip(arrays, ARRAYS, strict=True)
-        ):
+        flat = jit.flatten((run, schedule, corr, rec), FLY_BATCH)
+        if flat is not None:
             module = engine()
             if module is not None:
-                module.fly_batch(*arrays, int(rec.n_steps), int(rec.record_every))
+                module.fly_batch(*flat)
                 return
     E.run_batch(run, schedule, corr, rec)
 
