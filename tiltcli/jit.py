@@ -50,6 +50,7 @@ from __future__ import annotations
 import functools
 import os
 import sys
+import threading
 from collections.abc import Callable
 from pathlib import Path
 from types import ModuleType
@@ -66,6 +67,7 @@ _ACTIVE: list[Any] = []  # [numba] once activated
 
 _UNRESOLVED = object()
 _AOT_MODULE: list[ModuleType | None] = []
+_AOT_LOCK = threading.RLock()
 
 
 class Deferred:
@@ -165,20 +167,32 @@ def _fits(a: Any, kind: str) -> bool:
 
 
 def aot_module() -> ModuleType | None:
-    """The ahead-of-time compiled extension of this source version and CPU, imported
-    (once) if it has been built; None otherwise (:mod:`tiltcli.sim.aot` builds it)."""
-    if not _AOT_MODULE:
-        from tiltcli import _numba_cache
+    """The ahead-of-time compiled extension of this source version and CPU, imported once
+    per process, built first (:func:`tiltcli.sim.aot.build_or_note`) when it is missing
+    and has not failed before; None when switched off (``TILTCLI_AOT=0``), with no cache
+    directory, or when it cannot be built."""
+    with _AOT_LOCK:
+        if not _AOT_MODULE:
+            _AOT_MODULE.append(_load_or_build())
+        return _AOT_MODULE[0]
 
-        path = _numba_cache.aot_path()
-        module = None
-        if path is not None and path.exists() and os.environ.get("TILTCLI_AOT", "1") != "0":
-            try:
-                module = import_extension(path)
-            except ImportError:
-                module = None
-        _AOT_MODULE.append(module)
-    return _AOT_MODULE[0]
+
+def _load_or_build() -> ModuleType | None:
+    from tiltcli import _numba_cache
+
+    path = _numba_cache.aot_path()
+    if path is None or os.environ.get("TILTCLI_AOT", "1") == "0":
+        return None
+    if not path.exists() and not _numba_cache.aot_failure_note(path).exists():
+        # the one import of the engine by the infrastructure (a declared exception to
+        # the layers, tests/test_layers.py): the extension is the engine, compiled
+        from tiltcli.sim import aot
+
+        aot.build_or_note(path)
+    try:
+        return import_extension(path) if path.exists() else None
+    except ImportError:
+        return None
 
 
 def forget_aot() -> None:

@@ -26,10 +26,13 @@ def _version(value: bool) -> None:
 
 
 #: commands that fly the compiled sample step (and so compile it on a fresh install)
-FLYING = frozenset({"simulate", "gust", "sweep", "tune-check", "linearise", "fault", "replay"})
-#: commands that fly many runs or call the compiled functions from Python: numba's JIT
-#: engine, not the ahead-of-time one of a single flight (:mod:`tiltcli.sim.aot`)
-JIT_FIRST = frozenset({"sweep", "tune-check", "linearise"})
+FLYING = frozenset(
+    {"simulate", "gust", "sweep", "tune-check", "linearise", "fault", "replay", "corridor"}
+)
+#: commands that fly many runs: numba's JIT engine, not the ahead-of-time compiled one
+#: the others use (:mod:`tiltcli.sim.aot`; corridor, tune-check and linearise call its
+#: exports, and build it when it is missing)
+JIT_FIRST = frozenset({"sweep"})
 
 
 def _flies_jit(command: str | None, argv: list[str]) -> bool:

@@ -29,7 +29,6 @@ import contextlib
 import importlib
 import os
 import tempfile
-import threading
 import warnings
 from pathlib import Path
 from types import ModuleType
@@ -43,7 +42,6 @@ from tiltcli.sim.step import BatchInputs, Recording, fly_run, new_run_state
 from tiltcli.sim.summary import Corridor
 
 MAX_RUNS = _numba_cache.AOT_MAX_RUNS
-_BUILDING = threading.Lock()
 
 #: what :func:`fly_batch` takes: the batch, the law's schedule, the corridor, the recording
 FLY_BATCH = (X.BATCH_INPUTS, X.SCHEDULE, X.CORRIDOR, X.RECORDING)
@@ -148,26 +146,23 @@ def build(path: Path) -> None:
         os.replace(built, path)
 
 
+def build_or_note(path: Path) -> None:
+    """:func:`build` ``path``; on failure (no C compiler, no setuptools) keep the reason in
+    its failure note instead (:func:`tiltcli._numba_cache.aot_failure_note`), so that it
+    is not tried again for this source version."""
+    try:
+        build(path)
+    except Exception as exc:  # the JIT engine flies instead
+        with contextlib.suppress(OSError):
+            _numba_cache.aot_failure_note(path).write_text(f"{type(exc).__name__}: {exc}\n")
+
+
 def engine() -> ModuleType | None:
-    """The ahead-of-time engine of this source version and CPU: imported, built first if
-    missing; None when switched off (``TILTCLI_AOT=0``), when there is no cache directory,
-    or when it cannot be built (the reason kept in ``<extension>.failed``)."""
-    if os.environ.get("TILTCLI_AOT", "1") == "0":
-        return None
-    module = jit.aot_module()
-    path = _numba_cache.aot_path()
-    if module is not None or path is None:
-        return module
-    failed = _numba_cache.aot_failure_note(path)
-    with _BUILDING:
-        if not failed.exists() and not path.exists():
-            try:
-                build(path)
-            except Exception as exc:  # no compiler, no setuptools: the JIT flies
-                with contextlib.suppress(OSError):
-                    failed.write_text(f"{type(exc).__name__}: {exc}\n")
-        jit.forget_aot()
-        return jit.aot_module()
+    """The ahead-of-time engine of this source version and CPU, built first if missing
+    (:func:`tiltcli.jit.aot_module`); None when switched off (``TILTCLI_AOT=0``), when
+    there is no cache directory, or when it cannot be built (the reason kept in
+    ``<extension>.failed``)."""
+    return jit.aot_module()
 
 
 def fly(run: BatchInputs, schedule: Any, corr: Any, rec: Recording) -> None:

@@ -22,8 +22,10 @@ from typing import Any, Literal, overload
 
 import numpy as np
 
+from tiltcli import jit
 from tiltcli.config.schema import Config, Scenario
 from tiltcli.physics import gusts as G
+from tiltcli.sim import aot
 from tiltcli.sim import claims as CL
 from tiltcli.sim import scenarios as S
 from tiltcli.sim import summary as SM
@@ -223,6 +225,10 @@ def prepare(spec: CampaignSpec | Campaign) -> Campaign:
     """The :class:`Campaign` of ``spec`` (a prepared campaign is returned as it is)."""
     if isinstance(spec, Campaign):
         return spec
+    if spec.total_runs > aot.MAX_RUNS or spec.estimator is not None:
+        # flown by numba's JIT engine: import numba now, so that the corridor below is
+        # not the call that builds the ahead-of-time engine this campaign does not fly
+        jit.activate()
     config = Config.model_validate(spec.config)
     scenario = Scenario.model_validate(spec.scenario)
     if scenario.kind == "transition":
