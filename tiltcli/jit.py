@@ -171,6 +171,8 @@ def aot_module() -> ModuleType | None:
     per process, built first (:func:`tiltcli.sim.aot.build_or_note`) when it is missing
     and has not failed before; None when switched off (``TILTCLI_AOT=0``), with no cache
     directory, or when it cannot be built."""
+    if os.environ.get("TILTCLI_AOT", "1") == "0":
+        return None
     with _AOT_LOCK:
         if not _AOT_MODULE:
             _AOT_MODULE.append(_load_or_build())
