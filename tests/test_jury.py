@@ -18,6 +18,7 @@ from _jury_matrices import clustered_matrix, defective_matrix  # next to this fi
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
+from tiltcli.controllers import jury as jury_module
 from tiltcli.controllers.jury import (
     JuryError,
     JuryResult,
@@ -316,3 +317,95 @@ def test_defective_stable_matrix_jury_right_where_eigenvalues_are_not(seed: int)
     assert sum(c * z ** (10 - i) for i, c in enumerate(coefficients)) == 0
     result = jury_test(coefficients)
     assert result.stable and result.roots_outside == 0
+
+
+# --------------------------------------------------------------------------------------
+# the certified fixed-precision signs never change a verdict
+# --------------------------------------------------------------------------------------
+
+
+def _everything(result: JuryResult) -> tuple[object, ...]:
+    return (
+        result.verdict,
+        result.roots_outside,
+        result.roots_inside,
+        result.degree,
+        result.zero_roots,
+        result.conditions,
+        result.deltas,
+        [list(row) for row in result.rows],
+        result.singular_row,
+        result.notes,
+    )
+
+
+def _exact_signs(coefficients: list[int]) -> list[int]:
+    deltas = jury_module._schur_cohn(coefficients).deltas
+    return [(d > 0) - (d < 0) for d in deltas]
+
+
+@PROPERTY
+@given(
+    st.lists(st.integers(-(2**80), 2**80), min_size=2, max_size=12).filter(lambda c: c[0] != 0),
+    st.integers(4, 64),
+)
+def test_certified_signs_are_the_exact_signs_or_none(coefficients: list[int], bits: int) -> None:
+    """At low precision (4-64 bits, so that truncation matters), any sign the error bound
+    certifies is the exact sign of ``delta_j`` (exact integer Schur-Cohn recursion)."""
+    signs = jury_module._certified_signs(coefficients, bits)
+    if signs is not None:
+        assert signs == _exact_signs(coefficients)
+
+
+@PROPERTY
+@given(st.integers(1, 16), st.integers(0, 2**32 - 1), st.integers(6, 40))
+def test_certified_signs_near_the_circle(degree: int, seed: int, bits: int) -> None:
+    """The same near the boundary: integer polynomials with a root pair at radius
+    ``1 +- 2^-k`` (tiny deltas), at low precision; certified signs are the exact ones."""
+    rng = np.random.default_rng(seed)
+    radius = Fraction(1) + Fraction(int(rng.choice([-1, 1])), 2 ** int(rng.integers(1, 40)))
+    poly = [Fraction(1), -2 * radius * Fraction(int(rng.integers(-9, 10)), 10), radius**2]
+    for _ in range(degree):
+        root = Fraction(int(rng.integers(-999, 1000)), 1000)
+        poly = [
+            a - root * b for a, b in zip([*poly, Fraction(0)], [Fraction(0), *poly], strict=True)
+        ]
+    first = jury_module._integer_row(poly)
+    signs = jury_module._certified_signs(first, bits)
+    if signs is not None:
+        assert signs == _exact_signs(first)
+
+
+def _shipped_like_polynomials() -> list[list[Fraction]]:
+    matrices = [clustered_matrix(1.0 + d) for d in (1e-4, -1e-4, 1e-8, -1e-8, 1e-12, -1e-12)]
+    matrices += [defective_matrix(seed) for seed in range(3)]
+    return [characteristic_polynomial(m) for m in matrices]
+
+
+def test_certified_path_equals_the_exact_path_on_clustered_and_defective_loops() -> None:
+    """Every field of the result, the certified path against the exact table alone."""
+    for coefficients in _shipped_like_polynomials():
+        assert _everything(jury_test(coefficients)) == _everything(
+            jury_module._jury(coefficients, ())
+        )
+
+
+@PROPERTY
+@given(st.lists(st.floats(-10.0, 10.0), min_size=1, max_size=12))
+def test_certified_path_equals_the_exact_path_on_random_coefficients(coeffs: list[float]) -> None:
+    assume(coeffs[0] != 0.0)
+    assert _everything(jury_test(coeffs)) == _everything(jury_module._jury(coeffs, ()))
+
+
+def test_the_exact_table_decides_where_the_signs_are_not_certain() -> None:
+    """Roots on the circle (a zero delta) are never certified: the exact table reports
+    them singular; and a 17-state clustered loop at 64 bits falls back to the exact
+    table with the same result."""
+    first = jury_module._integer_row([Fraction(1), Fraction(0), Fraction(1)])  # z^2 + 1
+    assert jury_module._certified_signs(first, 2048) is None
+    assert jury_test([1.0, 0.0, 1.0]).verdict == "inconclusive"
+    coefficients = characteristic_polynomial(clustered_matrix(1.0 - 1e-8))
+    assert jury_module._certified_signs(jury_module._integer_row(coefficients), 64) is None
+    low = jury_module._jury(coefficients, (64,))
+    assert _everything(low) == _everything(jury_module._jury(coefficients, ()))
+    assert low.stable

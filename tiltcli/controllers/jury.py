@@ -55,6 +55,20 @@ decides which side of the circle it is on. For a defective eigenvalue (a Jordan 
 of size 6 at ``1 - 2^-10``, stored exactly) LAPACK puts it outside the circle by
 ``~1e-2`` while the exact Jury test is right.
 
+*Certified fast path.* Only the signs of the ``delta_j`` decide (the verdict, the counts
+and every textbook condition below are functions of them), and the exact integers grow
+to ~30 000 bits for a 17-state loop (7-54 ms a table in CPython's quadratic long
+division). :func:`jury_test` therefore runs the same recursion first with every row
+truncated to ``p`` bits (``p`` = 512, then 2048) and a rigorous bound on the truncation
+error carried along (:func:`_certified_signs`): a ``delta_j`` whose magnitude exceeds its
+bound has the sign of the exact one. Only when every sign is certified is that path
+used; otherwise (a ``delta`` near or at zero: roots near the circle or in pairs
+``z, 1/z``) the exact recursion decides, as before. The verdict is the exact verdict
+either way, never changed by the shortcut (``tests/test_jury.py`` compares both paths on
+the clustered, defective and random cases); the scaled rows for display are computed
+exactly when first asked for. Measured on the shipped loops: 0.1-0.2 ms instead of
+7-54 ms a table, 512 bits certified all ten.
+
 *Jury table (Ogata, section 4-3).* For ``P(z) = a_0 z^n + a_1 z^(n-1) + ... + a_n`` with
 ``a_0 > 0`` the rows are ``a_n ... a_0`` and its reverse, then
 ``b_k = det[[a_n, a_(n-1-k)], [a_0, a_(k+1)]]``, ``c_k = det[[b_(n-1), b_(n-2-k)],
@@ -134,16 +148,17 @@ class JuryResult:
     conditions : list of (str, bool)
         The textbook conditions (Ogata, section 4-3) with their outcome, in order; a
         condition that could not be evaluated (below a singular row) is left out.
-    deltas : list of float
-        ``delta_1 ... delta_m`` of the Schur-Cohn recursion, each row scaled to a largest
-        magnitude of 1 (for display; the signs are exact).
-    rows : list of numpy.ndarray
-        The reduced polynomials ``f_0, f_1, ...`` highest power first (Ogata's rows ``a``,
-        ``b``, ``c``, ... as printed in his table, each scaled to a largest magnitude of 1).
     singular_row : int or None
         Index ``j`` of the first ``delta_j = 0`` (1-based), ``None`` if none.
     notes : list of str
         Sign normalisation, factored roots at the origin, singular rows.
+    deltas : list of float
+        (Property.) ``delta_1 ... delta_m`` of the Schur-Cohn recursion, each row scaled
+        to a largest magnitude of 1 (for display; the signs are exact).
+    rows : list of numpy.ndarray
+        (Property.) The reduced polynomials ``f_0, f_1, ...`` highest power first
+        (Ogata's rows ``a``, ``b``, ``c``, ... as printed in his table, each scaled to a
+        largest magnitude of 1). Both are computed from the exact table on first access.
     """
 
     verdict: Verdict
@@ -152,15 +167,28 @@ class JuryResult:
     degree: int
     zero_roots: int = 0
     conditions: list[tuple[str, bool]] = field(default_factory=list)
-    deltas: list[float] = field(default_factory=list)
-    rows: list[npt.NDArray[np.float64]] = field(default_factory=list)
     singular_row: int | None = None
     notes: list[str] = field(default_factory=list)
+    table: _Table | None = field(default=None, repr=False)
 
     @property
     def stable(self) -> bool:
         """``verdict == "stable"``."""
         return self.verdict == "stable"
+
+    @property
+    def rows(self) -> list[npt.NDArray[np.float64]]:
+        """The scaled rows ``f_0, f_1, ...`` (exact table, computed on first access)."""
+        if self.table is None:
+            return []
+        return [np.array(_scaled(row)) for row in self.table.recursion().rows]
+
+    @property
+    def deltas(self) -> list[float]:
+        """``delta_1 ... delta_m``, each row scaled to a largest magnitude of 1."""
+        if self.table is None:
+            return []
+        return [_scaled(row)[-1] for row in self.table.recursion().rows[1:]]
 
 
 # --------------------------------------------------------------------------------------
@@ -330,16 +358,21 @@ class _Recursion:
     singular_row: int | None
 
 
-def _schur_cohn(values: list[Fraction]) -> _Recursion:
+def _integer_row(values: list[Fraction]) -> list[int]:
+    """The coefficients times the least common multiple of their denominators (a positive
+    constant: it changes no condition and no sign)."""
+    common = math.lcm(*(v.denominator for v in values))
+    return [v.numerator * (common // v.denominator) for v in values]
+
+
+def _schur_cohn(first: list[int]) -> _Recursion:
     """Rows ``f_0 .. f_n`` and ``delta_1 .. delta_n``, stopping at the first zero delta.
 
-    Exact in integers: the coefficients are first multiplied by the least common multiple
-    of their denominators (a positive constant).
+    Exact in integers (``first``: the coefficients as integers, :func:`_integer_row`).
     """
-    common = math.lcm(*(v.denominator for v in values))
-    rows = [[int(v * common) for v in values]]
+    rows = [first]
     deltas: list[int] = []
-    for j in range(1, len(values)):
+    for j in range(1, len(first)):
         divisor = deltas[-2] if len(deltas) >= 2 else 1
         following = _next_row(rows[-1], divisor)
         rows.append(following)
@@ -349,23 +382,82 @@ def _schur_cohn(values: list[Fraction]) -> _Recursion:
     return _Recursion(rows, deltas, None)
 
 
-def _textbook_conditions(values: list[Fraction], recursion: _Recursion) -> list[tuple[str, bool]]:
-    """Ogata's conditions (section 4-3) that the table (up to a singular row) decides."""
-    n = len(values) - 1
+class _Table:
+    """The integer coefficients of a table and, once asked for, its exact recursion."""
+
+    def __init__(self, first: list[int], recursion: _Recursion | None = None) -> None:
+        self.first = first
+        self._recursion = recursion
+
+    def recursion(self) -> _Recursion:
+        if self._recursion is None:
+            self._recursion = _schur_cohn(self.first)
+        return self._recursion
+
+
+#: bits kept per row by :func:`_certified_signs`, tried in turn before the exact table
+CERTIFIED_PRECISIONS = (512, 2048)
+
+
+def _truncated(row: list[int], bits: int) -> tuple[list[int], int]:
+    """``row // 2^s`` (floor) with the largest magnitude kept to ``bits`` bits, and ``s``."""
+    shift = max(0, max(abs(v) for v in row).bit_length() - bits)
+    return [v >> shift for v in row], shift
+
+
+def _certified_signs(first: list[int], bits: int) -> list[int] | None:
+    """Signs (+1/-1) of ``delta_1 .. delta_n`` from the recursion in ``bits``-bit precision,
+    or None when any of them is not certain.
+
+    Every row is a positive multiple ``2^-e`` of the exact one (of the same positive
+    multiple of it as :func:`_schur_cohn`'s, up to the positive factors of its exact
+    divisions), up to an error of at most ``err`` in each entry: entries ``r_i + eps_i``,
+    ``|eps_i| <= err``. One step ``f_i = c r_(i+1) - l r_(m-1-i)`` (``c``, ``l`` the last and
+    first entries) then errs by at most
+    ``err (|c| + |l| + |r_(i+1)| + |r_(m-1-i)|) + 2 err^2 <= 4 A err + 2 err^2`` with
+    ``A = max |r_i|``; a floor division by ``2^s`` divides that bound by ``2^s`` and adds
+    less than 1 (rounded up: ``(E >> s) + 2``). A computed ``delta`` with ``|delta| > E``
+    has the exact one's sign (positive scaling keeps every sign: ``f_(j+1)`` of ``a f_j``
+    is ``a^2 f_(j+1)``). Integers only, no floating point.
+    """
+    row, shift = _truncated(first, bits)
+    err = 1 if shift else 0
+    signs = []
+    for _ in range(len(first) - 1):
+        lead, const = row[0], row[-1]
+        m = len(row) - 1
+        following = [const * row[i + 1] - lead * row[m - 1 - i] for i in range(m)]
+        largest = max(abs(v) for v in row)
+        bound = 4 * largest * err + 2 * err * err
+        delta = following[-1]
+        if abs(delta) <= bound:
+            return None
+        signs.append(1 if delta > 0 else -1)
+        row, shift = _truncated(following, bits)
+        err = (bound >> shift) + 2 if shift else bound
+    return signs
+
+
+def _textbook_conditions(first: list[int], deltas: Sequence[int]) -> list[tuple[str, bool]]:
+    """Ogata's conditions (section 4-3) that the table (up to a singular row) decides,
+    from the integer coefficients ``first`` (a positive multiple of ``P``) and the signs of
+    ``delta_1 ..`` (up to the singular one)."""
+    n = len(first) - 1
     if n == 0:
         return []  # a non-zero constant: no roots, nothing to check
+    at_one = sum(first)
+    at_minus_one = sum(v if (n - i) % 2 == 0 else -v for i, v in enumerate(first))
     sign_minus_one = 1 if n % 2 == 0 else -1
     conditions = [
-        ("|a_n| < a_0", abs(values[-1]) < values[0]),
-        ("P(1) > 0", _evaluate(values, 1) > 0),
-        (f"(-1)^{n} P(-1) > 0", sign_minus_one * _evaluate(values, -1) > 0),
+        ("|a_n| < a_0", abs(first[-1]) < first[0]),
+        ("P(1) > 0", at_one > 0),
+        (f"(-1)^{n} P(-1) > 0", sign_minus_one * at_minus_one > 0),
     ]
-    # delta_(j+1) > 0  <=>  |const(f_j)| > |lead(f_j)|, for the rows b .. q (degree >= 2)
+    # |const(f_j)| > |lead(f_j)|  <=>  delta_(j+1) = const^2 - lead^2 > 0, rows b .. q
     for j in range(1, n - 1):
-        if j >= len(recursion.rows) - 1:
+        if j >= len(deltas):
             break  # below the singular row
-        row = recursion.rows[j]
-        conditions.append((_row_condition(j, n), abs(row[-1]) > abs(row[0])))
+        conditions.append((_row_condition(j, n), deltas[j] > 0))
     return conditions
 
 
@@ -394,7 +486,8 @@ def jury_test(coeffs: Sequence[float | Fraction] | npt.ArrayLike) -> JuryResult:
     Ogata, *Discrete-Time Control Systems*, 2nd ed., section 4-3 (Jury stability test);
     counts from the same table by Marden's theorem (module notes). Kirst & Wang check
     their loops for stability before flying them (section 5.10); this is the test for the
-    sampled closed loop.
+    sampled closed loop. The signs are certified in fixed precision where they can be,
+    exact otherwise (module notes: the verdict is the exact one either way).
 
     Examples
     --------
@@ -403,6 +496,13 @@ def jury_test(coeffs: Sequence[float | Fraction] | npt.ArrayLike) -> JuryResult:
     >>> jury_test([1.0, 0.0, -4.0]).roots_outside  # z^2 - 4
     2
     """
+    return _jury(coeffs, CERTIFIED_PRECISIONS)
+
+
+def _jury(
+    coeffs: Sequence[float | Fraction] | npt.ArrayLike, precisions: Sequence[int]
+) -> JuryResult:
+    """:func:`jury_test`, trying the certified signs at ``precisions`` (none: exact)."""
     values = _validated(coeffs)
     notes: list[str] = []
     if values[0] < 0:
@@ -415,8 +515,18 @@ def jury_test(coeffs: Sequence[float | Fraction] | npt.ArrayLike) -> JuryResult:
         zero_roots += 1
     if zero_roots:
         notes.append(f"factored out z^{zero_roots}: {zero_roots} root(s) at z = 0 (inside)")
-    recursion = _schur_cohn(values)
-    conditions = _textbook_conditions(values, recursion)
+    first = _integer_row(values)
+    signs = next(
+        (s for s in (_certified_signs(first, bits) for bits in precisions) if s is not None),
+        None,
+    )
+    if signs is not None:
+        table = _Table(first)
+        recursion = _Recursion([], signs, None)
+    else:
+        recursion = _schur_cohn(first)
+        table = _Table(first, recursion)
+    conditions = _textbook_conditions(first, recursion.deltas)
     verdict, outside, inside = _decide(values, recursion, conditions, notes)
     return JuryResult(
         verdict=verdict,
@@ -425,10 +535,9 @@ def jury_test(coeffs: Sequence[float | Fraction] | npt.ArrayLike) -> JuryResult:
         degree=degree,
         zero_roots=zero_roots,
         conditions=conditions,
-        deltas=[_scaled(row)[-1] for row in recursion.rows[1:]],
-        rows=[np.array(_scaled(row)) for row in recursion.rows],
         singular_row=recursion.singular_row,
         notes=notes,
+        table=table,
     )
 
 
