@@ -1,6 +1,6 @@
 """Whole-process start-up benchmark: prints its figures (not a test).
 
-    python benchmarks/bench_startup.py [--repeat 5] [--no-imports]
+    python benchmarks/bench_startup.py [--repeat 5] [--no-imports] [--only LABEL ...]
 
 Each command runs as a fresh ``python -m tiltcli`` process (what a user pays: the
 interpreter, the imports, numba loading its cached engine, the work, the files), once as
@@ -62,17 +62,19 @@ def _run(args: list[str], scratch: Path, k: int) -> tuple[float, float]:
     return dt, dc
 
 
-def whole_process(repeat: int) -> None:
+def whole_process(repeat: int, only: list[str] | None = None) -> None:
     """Median and minimum wall time, and median CPU time, of each command (after one
-    warm-up run)."""
+    warm-up run); ``only``: the labels to run (all when None)."""
     print(
         f"whole process, python -m tiltcli ..., after a warm-up, {repeat} runs: "
-        "wall median (min), CPU median"
+        "wall median (min), CPU median (min)"
     )
     with tempfile.TemporaryDirectory(prefix="tiltcli-bench-") as tmp:
         scratch = Path(tmp)
         k = 0
         for label, args, target in COMMANDS:
+            if only and label not in only:
+                continue
             _run(args, scratch, k)
             k += 1
             runs = []
@@ -84,7 +86,7 @@ def whole_process(repeat: int) -> None:
             goal = "" if target is None else f"  (target <= {target:.2f} s)"
             print(
                 f"  {label:22s} {statistics.median(wall):6.3f} s ({min(wall):.3f})  "
-                f"CPU {cpu:.3f} s{goal}"
+                f"CPU {cpu:.3f} s ({min(c for _, c in runs):.3f}){goal}"
             )
 
 
@@ -123,6 +125,12 @@ def main() -> None:
     parser.add_argument(
         "--as-is", action="store_true", help="keep PYTHONDONTWRITEBYTECODE if it is set"
     )
+    parser.add_argument(
+        "--only",
+        nargs="+",
+        metavar="LABEL",
+        help="run only these commands (labels as printed: --help, corridor, tune-check, ...)",
+    )
     args = parser.parse_args()
     if not args.as_is:
         ENV.pop("PYTHONDONTWRITEBYTECODE", None)
@@ -135,7 +143,7 @@ def main() -> None:
         print(f"load average (1 min) at start: {load:.2f} on {os.cpu_count()} cores")
     except OSError:
         pass
-    whole_process(args.repeat)
+    whole_process(args.repeat, args.only)
     if not args.no_imports:
         import_breakdown()
 

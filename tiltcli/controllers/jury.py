@@ -104,6 +104,7 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from fractions import Fraction
+from operator import mul
 from typing import Literal
 
 import numpy as np
@@ -198,8 +199,15 @@ class JuryResult:
 
 def _binary_places(value: float) -> int:
     """Smallest ``k >= 0`` with ``value * 2^k`` an integer (``value`` finite)."""
-    denominator = Fraction(value).denominator
+    denominator = value.as_integer_ratio()[1]  # a power of two, in lowest terms
     return denominator.bit_length() - 1
+
+
+def _scaled_integer(value: float, scale: int) -> int:
+    """``value * scale`` exactly, for a power of two ``scale`` at least the denominator
+    of ``value``."""
+    numerator, denominator = value.as_integer_ratio()
+    return numerator * (scale // denominator)
 
 
 def _berkowitz(matrix: list[list[int]]) -> list[int]:
@@ -213,22 +221,19 @@ def _berkowitz(matrix: list[list[int]]) -> list[int]:
     """
     poly = [1]
     for k in range(len(matrix)):
-        column = [matrix[i][k] for i in range(k)]
+        block = [r[:k] for r in matrix[:k]]  # M_k, rows
+        vector = [matrix[i][k] for i in range(k)]  # c
         row = matrix[k][:k]
         moments: list[int] = []  # r M_k^j c, j = 0 .. k-1
-        vector = column
         for _ in range(k):
-            moments.append(sum(x * y for x, y in zip(row, vector, strict=True)))
-            vector = [
-                sum(x * y for x, y in zip(matrix[i][:k], vector, strict=True)) for i in range(k)
-            ]
+            moments.append(sum(map(mul, row, vector)))
+            vector = [sum(map(mul, r, vector)) for r in block]
         diagonal = matrix[k][k]
         grown = [*poly, 0]
         for j, coefficient in enumerate(poly):
             grown[j + 1] -= diagonal * coefficient
-        for i in range(k):
-            correction = sum(poly[m] * moments[i - m] for m in range(i + 1))
-            grown[i + 2] -= correction
+        for i in range(k):  # sum over m <= i of p_k,m (r M_k^(i-m) c)
+            grown[i + 2] -= sum(map(mul, poly[: i + 1], reversed(moments[: i + 1])))
         poly = grown
     return poly
 
@@ -260,7 +265,7 @@ def characteristic_polynomial(matrix: npt.ArrayLike) -> list[Fraction]:
     n = floats.shape[0]
     places = max((_binary_places(float(v)) for v in floats.ravel()), default=0)
     scale = 1 << places
-    integers = [[int(Fraction(float(v)) * scale) for v in row] for row in floats]
+    integers = [[_scaled_integer(float(v), scale) for v in row] for row in floats]
     coefficients = _berkowitz(integers)
     return [Fraction(c, scale**j) for j, c in zip(range(n + 1), coefficients, strict=True)]
 
