@@ -66,7 +66,7 @@ used; otherwise (a ``delta`` near or at zero: roots near the circle or in pairs
 ``z, 1/z``) the exact recursion decides, as before. The verdict is the exact verdict
 either way, never changed by the shortcut (``tests/test_jury.py`` compares both paths on
 the clustered, defective and random cases); the scaled rows for display are computed
-exactly when first asked for. Measured on the shipped loops: 0.1-0.2 ms instead of
+exactly when first asked for. Measured on the shipped loops: 0.1-0.3 ms instead of
 7-54 ms a table, 512 bits certified all ten.
 
 *Jury table (Ogata, section 4-3).* For ``P(z) = a_0 z^n + a_1 z^(n-1) + ... + a_n`` with
@@ -414,11 +414,12 @@ def _certified_signs(first: list[int], bits: int) -> list[int] | None:
     """Signs (+1/-1) of ``delta_1 .. delta_n`` from the recursion in ``bits``-bit precision,
     or None when any of them is not certain.
 
-    Every row is a positive multiple ``2^-e`` of the exact one (of the same positive
-    multiple of it as :func:`_schur_cohn`'s, up to the positive factors of its exact
-    divisions), up to an error of at most ``err`` in each entry: entries ``r_i + eps_i``,
-    ``|eps_i| <= err``. One step ``f_i = c r_(i+1) - l r_(m-1-i)`` (``c``, ``l`` the last and
-    first entries) then errs by at most
+    Each computed row ``r`` approximates, entry by entry within ``err``, a positive
+    multiple of the exact row ``f_j`` (it differs from :func:`_schur_cohn`'s row by
+    positive factors only: that one's exact divisions, the shifts here): the exact
+    entries are ``r_i + eps_i`` with ``|eps_i| <= err``. One step
+    ``f_i = c r_(i+1) - l r_(m-1-i)`` (``c``, ``l`` the last and first entries) then errs
+    by at most
     ``err (|c| + |l| + |r_(i+1)| + |r_(m-1-i)|) + 2 err^2 <= 4 A err + 2 err^2`` with
     ``A = max |r_i|``; a floor division by ``2^s`` divides that bound by ``2^s`` and adds
     less than 1 (rounded up: ``(E >> s) + 2``). A computed ``delta`` with ``|delta| > E``
