@@ -180,7 +180,7 @@ def draw_corridor(
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    from tiltcli.outputs.plots import legend_beside
+    from tiltcli.outputs.plots import PNG_PIL_KWARGS, legend_beside
 
     rc: Any = _RC
     with mpl.rc_context(rc):
@@ -215,7 +215,9 @@ def draw_corridor(
 
             handles.append(Line2D([], [], color="#111111", lw=1.6, label="flown (airspeed, tilt)"))
         legend_beside(fig, handles, anchor=(0.72, 0.91))
-        fig.savefig(png_path, format="png", metadata={"Software": None})
+        fig.savefig(
+            png_path, format="png", metadata={"Software": None}, pil_kwargs=dict(PNG_PIL_KWARGS)
+        )
         fig.savefig(svg_path, format="svg", metadata={"Date": None})
 
 

@@ -32,6 +32,11 @@ PNG_POINT_BUDGET = 24_000
 
 PNG_DPI = 110
 
+PNG_PIL_KWARGS: Mapping[str, Any] = {"compress_level": 1}
+"""Pillow's PNG options for the figures tiltcli writes: zlib level 1 instead of 6, the same
+pixels (measured on the corridor figure, 1100 x 836 RGBA: 24 ms instead of 50 ms to
+encode, 180 kB instead of 173 kB)."""
+
 MODE_COLORS: dict[str, str] = {
     "helicopter": "#dbe9f6",
     "transition": "#fde7c8",
@@ -267,7 +272,13 @@ def render(fig: Any, key: str, title: str, fmt: Literal["svg", "png"], note: str
             text = buf.getvalue().decode("utf-8")
             content = text[text.index("<svg") :].strip()
         else:
-            fig.savefig(buf, format="png", dpi=PNG_DPI, metadata={"Software": None})
+            fig.savefig(
+                buf,
+                format="png",
+                dpi=PNG_DPI,
+                metadata={"Software": None},
+                pil_kwargs=dict(PNG_PIL_KWARGS),
+            )
             content = base64.b64encode(buf.getvalue()).decode("ascii")
     return Plot(key=key, title=title, fmt=fmt, content=content, note=note)
 

@@ -69,6 +69,8 @@ def plot_poles(entries: Sequence[dict[str, Any]], title: str, png: Path, svg: Pa
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
+    from tiltcli.outputs.plots import PNG_PIL_KWARGS
+
     ideal = [e for e in entries if e["kind"] == "ideal" and e.get("active", True)]
     closed = [e for e in entries if e["kind"] == "closed-loop"]
     with matplotlib.rc_context({"svg.hashsalt": "tiltcli", "font.size": 9}):
@@ -126,5 +128,5 @@ def plot_poles(entries: Sequence[dict[str, Any]], title: str, png: Path, svg: Pa
         ax2.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.13), ncol=1)
         ax2.grid(alpha=0.25)
         fig.suptitle(title, fontsize=10)
-        fig.savefig(png, dpi=130)
+        fig.savefig(png, dpi=130, pil_kwargs=dict(PNG_PIL_KWARGS))
         fig.savefig(svg, metadata={"Date": None})
