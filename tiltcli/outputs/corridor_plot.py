@@ -9,7 +9,7 @@ matplotlib is imported lazily.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 if TYPE_CHECKING:  # pragma: no cover
     from tiltcli.config.schema import Config
@@ -66,11 +66,77 @@ def _tilt_grid(cor: Corridor) -> Any:
     return np.broadcast_to(cor.tilt_deg[None, :], cor.safe.shape)
 
 
+class _PowerContours(NamedTuple):
+    """The max-power region (slack < 0, filled) and its boundary (slack = 0) with and
+    without the margin, as paths in data coordinates (None: not drawn)."""
+
+    region: Any
+    margin: Any
+    raw: Any
+
+
+def _power_contours(cor: Corridor) -> _PowerContours:
+    """The contours of ``power_slack`` (and ``power_slack_raw``) on the (speed, tilt) grid,
+    computed once for both panels with contourpy, as ``Axes.contourf`` / ``Axes.contour``
+    compute them (algorithm ``mpl2014``, corner mask, masked where not finite): the filled
+    band ``-1.01 <= slack <= 0`` when the slack goes negative, the zero line when it
+    changes sign."""
+    import contourpy
+    import numpy as np
+    from matplotlib.path import Path as MplPath
+
+    V, T = np.meshgrid(cor.speed_m_s, cor.tilt_deg, indexing="ij")
+
+    def generator(slack: Any) -> Any:
+        return contourpy.contour_generator(
+            V,
+            T,
+            np.ma.masked_invalid(np.asarray(slack, np.float64)),
+            name="mpl2014",
+            corner_mask=True,
+            line_type=contourpy.LineType.SeparateCode,
+            fill_type=contourpy.FillType.OuterCode,
+            chunk_size=0,
+        )
+
+    def joined(vertices_and_codes: Any) -> Any:
+        vertices, codes = vertices_and_codes
+        if not len(vertices):
+            return MplPath(np.empty((0, 2)))
+        return MplPath(np.concatenate(vertices), np.concatenate(codes))
+
+    region = None
+    slack = cor.power_slack
+    if np.nanmin(np.where(np.isfinite(slack), slack, np.inf)) < 0.0:
+        region = joined(generator(slack).create_filled_contour(-1.01, 0.0))
+    lines = []
+    for slack in (cor.power_slack, cor.power_slack_raw):
+        finite = slack[np.isfinite(slack)]
+        changes = finite.size and finite.min() < 0.0 < finite.max()
+        lines.append(joined(generator(slack).create_contour(0.0)) if changes else None)
+    return _PowerContours(region, *lines)
+
+
+def _path_collection(path: Any, antialiaseds: bool | None = False, **kw: Any) -> Any:
+    """One path as a matplotlib ``Collection``, drawn as a ``ContourSet`` draws it."""
+    from matplotlib.collections import Collection
+
+    collection = Collection(antialiaseds=antialiaseds, **kw)
+    collection.set_paths([path])
+    return collection
+
+
 def _draw_regions_and_lines(
-    ax: Any, cor: Corridor, cfg: Config, derived: Schedule | None, main: bool
+    ax: Any,
+    cor: Corridor,
+    cfg: Config,
+    derived: Schedule | None,
+    main: bool,
+    power: _PowerContours | None = None,
 ) -> None:
     """Shaded regions, the three boundaries (margined solid, un-margined dashed), the trim
-    line and the schedules, onto ``ax``."""
+    line and the schedules, onto ``ax`` (``power``: :func:`_power_contours`, computed here
+    when not given)."""
     import numpy as np
 
     c = _COLORS
@@ -108,30 +174,26 @@ def _draw_regions_and_lines(
             ls=style,
             zorder=4,
         )
-    V, T = np.meshgrid(v, tau, indexing="ij")
-    slack = cor.power_slack
-    if np.nanmin(np.where(np.isfinite(slack), slack, np.inf)) < 0.0:
-        ax.contourf(
-            V,
-            T,
-            np.ma.masked_invalid(slack),
-            levels=[-1.01, 0.0],
-            colors=[c["power_region"]],
-            zorder=0,
+    power = power or _power_contours(cor)
+    if power.region is not None:
+        ax.add_collection(
+            _path_collection(
+                power.region, facecolors=[c["power_region"]], edgecolors="none", zorder=0
+            ),
+            autolim=False,
         )
-    for slack, style, lw in ((cor.power_slack, "solid", 1.8), (cor.power_slack_raw, "dashed", 1.1)):
-        finite = slack[np.isfinite(slack)]
-        if finite.size and finite.min() < 0.0 < finite.max():
-            ax.contour(
-                V,
-                T,
-                np.ma.masked_invalid(slack),
-                levels=[0.0],
-                colors=[c["power"]],
+    for path, style, lw in ((power.margin, "solid", 1.8), (power.raw, "dashed", 1.1)):
+        if path is not None:
+            collection = _path_collection(
+                path,
+                facecolors="none",
+                edgecolors=[c["power"]],
                 linewidths=lw,
                 linestyles=style,
+                antialiaseds=None,
                 zorder=4,
             )
+            ax.add_collection(collection, autolim=False)
     ax.plot(vmax, tau, color=c["velocity"], lw=1.8, zorder=4)
     trim_v, trim_t = v, cor.trim_tilt_deg
     v0 = cor.parameters.get("trim_zero_tilt_speed_m_s", float("nan"))
@@ -188,8 +250,9 @@ def draw_corridor(
         FigureCanvasAgg(fig)
         ax = fig.add_axes((0.075, 0.075, 0.63, 0.64))
         zoom = fig.add_axes((0.075, 0.765, 0.63, 0.145), sharex=ax)
-        _draw_regions_and_lines(zoom, cor, cfg, derived, main=False)
-        _draw_regions_and_lines(ax, cor, cfg, derived, main=True)
+        power = _power_contours(cor)
+        _draw_regions_and_lines(zoom, cor, cfg, derived, main=False, power=power)
+        _draw_regions_and_lines(ax, cor, cfg, derived, main=True, power=power)
         if flown is not None:
             for a, lw in ((ax, 1.6), (zoom, 1.2)):
                 a.plot(flown[0], flown[1], color="#111111", lw=lw, zorder=10)
