@@ -73,7 +73,7 @@ def whole_process(repeat: int, only: list[str] | None = None) -> None:
         scratch = Path(tmp)
         k = 0
         for label, args, target in COMMANDS:
-            if only and label not in only:
+            if only and label.lstrip("-") not in {o.lstrip("-") for o in only}:
                 continue
             _run(args, scratch, k)
             k += 1
@@ -129,7 +129,8 @@ def main() -> None:
         "--only",
         nargs="+",
         metavar="LABEL",
-        help="run only these commands (labels as printed: --help, corridor, tune-check, ...)",
+        help="run only these commands (labels as printed, '--help' as 'help': help, corridor, "
+        "tune-check, ...)",
     )
     args = parser.parse_args()
     if not args.as_is:
