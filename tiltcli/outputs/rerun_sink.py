@@ -400,21 +400,64 @@ def log_tables(
         On malformed columns or an unusable save path.
     """
     _quiet_rerun()
-    runs = _labelled(tables, labels)
-    names = list(dict.fromkeys(c for table in tables for c in table))
-    layout = RE.layout_for(
-        [c for _, c in runs],
-        corridor=corridor,
-        geometry=geometry,
-        rate_hz=aircraft_rate_hz,
-        config=config,
-        events=events,
-    )
-    blueprint = default_blueprint(RE.panel_columns(runs, names), layout)
-    sent = [(label, cols, RE.RunStyle()) for label, cols in runs]
-    where = {"mode": mode, "url": url, "save_path": save_path, "run_dir": run_dir}
-    how = {"name": title, "flush_timeout_s": flush_timeout_s, "serve_block": serve_block}
-    return _log_runs(sent, layout, blueprint, **where, **how)
+    with pandas_deferred():
+        runs = _labelled(tables, labels)
+        names = list(dict.fromkeys(c for table in tables for c in table))
+        layout = RE.layout_for(
+            [c for _, c in runs],
+            corridor=corridor,
+            geometry=geometry,
+            rate_hz=aircraft_rate_hz,
+            config=config,
+            events=events,
+        )
+        blueprint = default_blueprint(RE.panel_columns(runs, names), layout)
+        sent = [(label, cols, RE.RunStyle()) for label, cols in runs]
+        where = {"mode": mode, "url": url, "save_path": save_path, "run_dir": run_dir}
+        how = {"name": title, "flush_timeout_s": flush_timeout_s}
+        result = _log_runs(sent, layout, blueprint, **where, **how)
+    return _serve_if(result, serve_block)
+
+
+@contextlib.contextmanager
+def pandas_deferred() -> Iterator[None]:
+    """Within the block, pyarrow does not import pandas, when nothing has imported it yet
+    and no other Python thread runs (none could import it meanwhile).
+
+    A recording is numpy arrays only, yet rerun's first ``pa.array`` call makes pyarrow's
+    lazy pandas shim (``pyarrow.lib._pandas_api``) import pandas: about 0.3 s of a CLI
+    process that never uses it. For the block only, a finder first on ``sys.meta_path``
+    answers ``import pandas`` with an ImportError, which the shim takes as "no pandas" (a
+    None in ``sys.modules`` would not do: Cython's import hands the None back). After the
+    block the finder is removed and the shim is put back to its never-tried state, so a
+    later ``import pandas`` and pyarrow's pandas integration (``Table.to_pandas``,
+    ``pa.array(series)``) work as if nothing had happened. Otherwise (pandas imported
+    already, other threads running) the block runs unchanged.
+    """
+    import threading
+
+    import pyarrow.lib
+    import rerun  # noqa: F401 - imported outside the block (it never asks for pandas)
+
+    shim = getattr(pyarrow.lib, "_pandas_api", None)
+    if "pandas" in sys.modules or threading.active_count() > 1 or shim is None:
+        yield
+        return
+    blocker = _NoPandas()
+    sys.meta_path.insert(0, blocker)
+    try:
+        yield
+    finally:
+        sys.meta_path.remove(blocker)
+        shim.__init__()  # untried again: its next use imports pandas
+
+
+class _NoPandas:
+    """A meta path finder refusing ``pandas`` and its submodules (:func:`pandas_deferred`)."""
+
+    def find_spec(self, name: str, path: object = None, target: object = None) -> None:
+        if name == "pandas" or name.startswith("pandas."):
+            raise ModuleNotFoundError(f"pandas deferred while a recording is made: {name}")
 
 
 def _quiet_rerun() -> None:
@@ -475,34 +518,40 @@ def log_comparison(
         One recording id.
     """
     _quiet_rerun()
-    runs = _labelled(tables, labels)
-    slugs = [RE.slug(label) for label, _ in runs]
-    if len(set(slugs)) != len(slugs):
-        raise ValueError(f"run labels must be distinct as entity paths (got {slugs})")
-    palette = list(colors or RE.RUN_COLORS)
-    styles = [
-        RE.RunStyle(f"/runs/{slug}", palette[k % len(palette)], label)
-        for k, (slug, (label, _)) in enumerate(zip(slugs, runs, strict=True))
-    ]
-    layout = RE.layout_for(
-        [c for _, c in runs],
-        corridor=options.pop("corridor", None),
-        geometry=options.pop("geometry", None),
-        rate_hz=options.pop("aircraft_rate_hz", 10.0),
-        config=options.pop("config", None),
-        events=options.pop("events", ()),
-        panels=RV.COMPARE_PANELS,
-    )
-    names = list(dict.fromkeys(c for table in tables for c in table))
-    blueprint = RE.comparison_blueprint(styles, layout, RE.panel_columns(runs, names), side)
-    sent = [(label, cols, style) for (label, cols), style in zip(runs, styles, strict=True)]
-    sent.insert(0, sent.pop(side))  # the run the side view shows loads first in a viewer
-    layout.key = RE.color_key(styles, note)
-    where = {"mode": mode, "save_path": save_path, "url": options.pop("url", None)}
-    where["run_dir"] = options.pop("run_dir", None)
-    how = {"name": title, "together": True, "flush_timeout_s": options.pop("flush_timeout_s", 10.0)}
-    how["serve_block"] = options.pop("serve_block", True)
-    return _log_runs(sent, layout, blueprint, **where, **how, **options)
+    with pandas_deferred():
+        runs = _labelled(tables, labels)
+        slugs = [RE.slug(label) for label, _ in runs]
+        if len(set(slugs)) != len(slugs):
+            raise ValueError(f"run labels must be distinct as entity paths (got {slugs})")
+        palette = list(colors or RE.RUN_COLORS)
+        styles = [
+            RE.RunStyle(f"/runs/{slug}", palette[k % len(palette)], label)
+            for k, (slug, (label, _)) in enumerate(zip(slugs, runs, strict=True))
+        ]
+        layout = RE.layout_for(
+            [c for _, c in runs],
+            corridor=options.pop("corridor", None),
+            geometry=options.pop("geometry", None),
+            rate_hz=options.pop("aircraft_rate_hz", 10.0),
+            config=options.pop("config", None),
+            events=options.pop("events", ()),
+            panels=RV.COMPARE_PANELS,
+        )
+        names = list(dict.fromkeys(c for table in tables for c in table))
+        blueprint = RE.comparison_blueprint(styles, layout, RE.panel_columns(runs, names), side)
+        sent = [(label, cols, style) for (label, cols), style in zip(runs, styles, strict=True)]
+        sent.insert(0, sent.pop(side))  # the run the side view shows loads first in a viewer
+        layout.key = RE.color_key(styles, note)
+        where = {"mode": mode, "save_path": save_path, "url": options.pop("url", None)}
+        where["run_dir"] = options.pop("run_dir", None)
+        how = {
+            "name": title,
+            "together": True,
+            "flush_timeout_s": options.pop("flush_timeout_s", 10.0),
+        }
+        serve_block = options.pop("serve_block", True)
+        result = _log_runs(sent, layout, blueprint, **where, **how, **options)
+    return _serve_if(result, serve_block)
 
 
 STALLED = False
@@ -589,7 +638,6 @@ def _send_runs(
     run_dir: Path | None,
     name: str | None,
     flush_timeout_s: float,
-    serve_block: bool,
     together: bool = False,
 ) -> RerunResult:
     """Open one stream per (label, columns, style) run on the sink (one for them all when
@@ -648,19 +696,26 @@ def _send_runs(
             f"rerun: could not deliver the recording to {mode} sink: {failures[0]}"
         )
     result.streams = streams
-    if mode == "serve" and serve_block:
-        sys.stderr.write(
-            f"rerun: serving {len(runs)} recording(s) at {result.url}; "
-            f"view with `rerun {result.url}`; press Ctrl-C to stop\n"
-        )
-        sys.stderr.flush()
-        try:
-            while True:
-                time.sleep(0.5)
-        except KeyboardInterrupt:
-            pass
-        finally:
-            result.close()
+    return result
+
+
+def _serve_if(result: RerunResult, block: bool) -> RerunResult:
+    """In ``serve`` mode with ``block``: keep serving until Ctrl-C (a note goes to stderr),
+    then close. Otherwise ``result`` as it is."""
+    if result.mode != "serve" or not block:
+        return result
+    sys.stderr.write(
+        f"rerun: serving {len(result.recording_ids)} recording(s) at {result.url}; "
+        f"view with `rerun {result.url}`; press Ctrl-C to stop\n"
+    )
+    sys.stderr.flush()
+    try:
+        while True:
+            time.sleep(0.5)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        result.close()
     return result
 
 
