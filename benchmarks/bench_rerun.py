@@ -9,7 +9,9 @@ shared, so timings are noisy):
 
 * whole process: ``python -m tiltcli simulate transition`` with and without
   ``--rerun save``, each in a fresh subprocess (imports and numba cache load included,
-  as a user pays them), run alternately; the figure is the difference of the medians;
+  as a user pays them), run alternately; the figure is the difference of the medians
+  (and of the minima), of wall time and of the child's CPU time (user + system, less
+  sensitive to other sessions' load than wall time, but also not counting waits);
 * in process: the call the command makes after flying
   (:func:`tiltcli.cli.common.stream_to_rerun`: geometry, live corridor, entities,
   blueprint, the .rrd written) on the flown run, after one warm-up call (rerun's import
@@ -20,6 +22,7 @@ shared, so timings are noisy):
 from __future__ import annotations
 
 import argparse
+import resource
 import statistics
 import subprocess
 import sys
@@ -30,15 +33,20 @@ from pathlib import Path
 ISSUE_BUDGET_S = 0.44
 
 
-def _process_s(rerun: bool) -> float:
+def _process_s(rerun: bool) -> tuple[float, float]:
+    """Wall and CPU (user + system) seconds of one ``simulate transition`` process."""
     with tempfile.TemporaryDirectory() as tmp:
         cmd = [sys.executable, "-m", "tiltcli", "simulate", "transition"]
         cmd += ["--out", str(Path(tmp) / "run"), "-q"]
         if rerun:
             cmd += ["--rerun", "save"]
+        before = resource.getrusage(resource.RUSAGE_CHILDREN)
         t0 = time.perf_counter()
         subprocess.run(cmd, check=True, capture_output=True)
-        return time.perf_counter() - t0
+        wall = time.perf_counter() - t0
+        after = resource.getrusage(resource.RUSAGE_CHILDREN)
+        cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+        return wall, cpu
 
 
 def _in_process(repeat: int) -> tuple[float, list[float]]:
@@ -60,7 +68,8 @@ def _in_process(repeat: int) -> tuple[float, list[float]]:
 
 
 def _stats(values: list[float]) -> str:
-    return f"median {statistics.median(values):.3f} s (min {min(values):.3f}, max {max(values):.3f})"
+    med, low, high = statistics.median(values), min(values), max(values)
+    return f"median {med:.3f} s (min {low:.3f}, max {high:.3f})"
 
 
 def main() -> None:
@@ -73,11 +82,18 @@ def main() -> None:
         plain.append(_process_s(False))
         saved.append(_process_s(True))
     first, warm = _in_process(args.repeat)
-    added = statistics.median(saved) - statistics.median(plain)
     print(f"simulate transition, whole process ({args.repeat} each, alternating):")
-    print(f"  without --rerun:        {_stats(plain)}")
-    print(f"  with --rerun save:      {_stats(saved)}")
-    print(f"  added (medians):        {added:+.3f} s (issue 19 budget {ISSUE_BUDGET_S:.2f} s)")
+    for k, what in enumerate(("wall", "CPU (user + system)")):
+        without, with_ = [p[k] for p in plain], [p[k] for p in saved]
+        added = statistics.median(with_) - statistics.median(without)
+        least = min(with_) - min(without)
+        print(f"  {what}:")
+        print(f"    without --rerun:      {_stats(without)}")
+        print(f"    with --rerun save:    {_stats(with_)}")
+        print(
+            f"    added:                {added:+.3f} s (medians), {least:+.3f} s (minima); "
+            f"issue 19 budget {ISSUE_BUDGET_S:.2f} s"
+        )
     print("stream_to_rerun in process (the flown run, .rrd written):")
     print(f"  first call:             {first:.3f} s (rerun import, first lift evaluation)")
     print(f"  warm calls:             {_stats(warm)}")

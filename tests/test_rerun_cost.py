@@ -120,3 +120,24 @@ def test_cli_conversion_with_rerun_save_never_imports_pandas(tmp_path: Path) -> 
     assert "rerun" in imported
     # an import refused while the recording is made still has its line (a few us)
     assert not [name for name in imported if name.startswith("pandas.")]
+
+
+def test_gc_paused_puts_the_collector_back() -> None:
+    import gc
+
+    from tiltcli.outputs import rerun_sink as sink
+
+    assert gc.isenabled()
+    with sink.gc_paused():
+        assert not gc.isenabled()
+    assert gc.isenabled()
+    gc.disable()
+    try:
+        with sink.gc_paused():
+            assert not gc.isenabled()
+        assert not gc.isenabled()  # a caller's disabled collector stays disabled
+    finally:
+        gc.enable()
+    with pytest.raises(RuntimeError), sink.gc_paused():
+        raise RuntimeError("inside")
+    assert gc.isenabled()

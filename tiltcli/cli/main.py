@@ -181,9 +181,15 @@ def main() -> None:
 def _exit(code: int) -> None:
     """``sys.exit``, or ``os._exit`` after flushing when a rerun viewer stalled: rerun's
     clean-up at interpreter exit would wait on its stream for ever (the run directory is
-    complete and closed by then)."""
+    complete and closed by then). The objects alive at this point are frozen out of the
+    garbage collector first (``gc.freeze``): the interpreter's collections at exit would
+    otherwise walk all of them (numba, scipy, rerun: 0.1 to 0.25 s) for memory the OS
+    takes back anyway; exit handlers still run and every file was closed by the command."""
+    import gc
     import os
     import sys
+
+    gc.freeze()
 
     rerun_sink = sys.modules.get("tiltcli.outputs.rerun_sink")
     if rerun_sink is not None and getattr(rerun_sink, "STALLED", False):

@@ -400,7 +400,7 @@ def log_tables(
         On malformed columns or an unusable save path.
     """
     _quiet_rerun()
-    with pandas_deferred():
+    with gc_paused(), pandas_deferred():
         runs = _labelled(tables, labels)
         names = list(dict.fromkeys(c for table in tables for c in table))
         layout = RE.layout_for(
@@ -450,6 +450,23 @@ def pandas_deferred() -> Iterator[None]:
     finally:
         sys.meta_path.remove(blocker)
         shim.__init__()  # untried again: its next use imports pandas
+
+
+@contextlib.contextmanager
+def gc_paused() -> Iterator[None]:
+    """Python's cyclic garbage collector paused for the block, and put back as it was
+    after: rerun's import and a recording allocate some 35 000 tracked objects, hardly any
+    of them garbage, which set off about 90 collections (one of them full) that cost a
+    conversion's recording 0.05 to 0.09 s."""
+    import gc
+
+    enabled = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if enabled:
+            gc.enable()
 
 
 class _NoPandas:
@@ -518,7 +535,7 @@ def log_comparison(
         One recording id.
     """
     _quiet_rerun()
-    with pandas_deferred():
+    with gc_paused(), pandas_deferred():
         runs = _labelled(tables, labels)
         slugs = [RE.slug(label) for label, _ in runs]
         if len(set(slugs)) != len(slugs):
