@@ -45,6 +45,46 @@ def test_legend_goes_to_the_corner_without_data() -> None:
     assert corner in ("LeftBottom", "RightTop")
 
 
+def test_legends_sit_beside_the_data_and_their_panels_fit_them() -> None:
+    """Every time axis reaches past the data's end by the room the widest legend takes
+    (estimated from its labels), the legend goes to a right corner, in that empty room,
+    and a panel with more legend names gets more height; a comparison (no legends) keeps
+    its axes to the data."""
+    cols = transition_columns(duration_s=30.0)
+    layout = RE.layout_for([cols])
+    start, end = layout.time_span_s
+    assert end == pytest.approx(float(cols["time_s"][-1]))
+    room = layout.legend_room_s
+    assert room > 0.0
+    full = RE.derived(cols)
+    for panel in RV.PANELS:
+        labels = RE.legend_labels([full], panel)
+        assert RE.MODE_MARK_NAME in labels
+        assert layout.entries[panel.key] == len(labels)
+        # the data end left of where a legend this wide starts
+        assert (end - start) / (end + room - start) <= 1.0 - RV.legend_share(labels) + 1e-12
+        assert layout.corners[panel.key].startswith("Right")
+    thrust, error = layout.entries["thrust"], layout.entries["altitude_error"]
+    assert thrust > error and RV.row_share(thrust) > RV.row_share(error)
+    assert RV.legend_share(["x" * 29]) > RV.legend_share(["x" * 10]) > 0.0
+    assert RV.legend_share([]) == 0.0
+    assert RV.legend_share(["x" * 500]) == RV.LEGEND_SHARE_MAX
+    assert RE.layout_for([cols], panels=RV.COMPARE_PANELS, legends=False).legend_room_s == 0.0
+
+
+def test_blueprint_time_axes_reach_the_legend_room() -> None:
+    cols = transition_columns(duration_s=30.0)
+    layout = RE.layout_for([cols])
+    with_room, without = RE._time_axis(layout, True), RE._time_axis(layout, False)
+
+    def end_s(axis) -> float:
+        batch = axis.view_range.as_arrow_array().to_pylist()[0]
+        return batch["end"] / 1e9  # the boundary [ns]
+
+    assert end_s(with_room) == pytest.approx(layout.time_span_s[1] + layout.legend_room_s)
+    assert end_s(without) == pytest.approx(layout.time_span_s[1])
+
+
 def test_limits_are_lighter_than_their_signal() -> None:
     for signal, limit in (("f1_n", "f1_max_n"), ("f2_n", "f2_max_n")):
         a, b = RE._SERIES_COLORS[signal], RE._SERIES_COLORS[limit]

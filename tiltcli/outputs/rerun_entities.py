@@ -157,6 +157,8 @@ class Layout:
     config: Any = None
     events: list[RV.Event] = field(default_factory=list)
     time_span_s: tuple[float, float] | None = None
+    legend_room_s: float = 0.0  # time axes go on this far past the data, for the legends
+    entries: dict[str, int] = field(default_factory=dict)  # legend names per panel
     key: str | None = None  # markdown colour key of a comparison recording (``/key``)
 
 
@@ -173,10 +175,13 @@ def layout_for(
     config: Any = None,
     events: Sequence[RV.Event] = (),
     panels: Sequence[RV.Panel] = SINGLE_PANELS,
+    legends: bool = True,
 ) -> Layout:
     """The :class:`Layout` of these runs (each a table of contract columns), with the
     ranges of ``panels`` (:data:`SINGLE_PANELS`, or :data:`RV.COMPARE_PANELS` for a
-    comparison recording)."""
+    comparison recording). With ``legends`` the time axes reach past the data's end by
+    the room the widest panel legend takes (:func:`RV.legend_room_s`), which is where the
+    legends go: beside the data, not over the flat end of a converged signal."""
     full = [derived(c) for c in tables]
     layout = Layout(
         corridor=corridor,
@@ -187,14 +192,41 @@ def layout_for(
         config=config,
         events=list(events),
     )
+    ends = [float(np.nanmax(np.asarray(c["time_s"], float))) for c in tables if len(c["time_s"])]
+    layout.time_span_s = (0.0, max(ends)) if ends else None
+    labels = {p.key: legend_labels(full, p, layout.events) for p in panels}
+    layout.entries = {key: len(names) for key, names in labels.items()}
+    if legends and layout.time_span_s is not None:
+        share = max((RV.legend_share(v) for v in labels.values()), default=0.0)
+        layout.legend_room_s = RV.legend_room_s(layout.time_span_s[1], share)
+    t_end = layout.time_span_s[1] + layout.legend_room_s if layout.time_span_s else None
     for panel in panels:
         y = RV.panel_range(full, panel)
         if y is not None:
             layout.ranges[panel.key] = y
-            layout.corners[panel.key] = RV.legend_corner(full, panel, y)
-    ends = [float(np.nanmax(np.asarray(c["time_s"], float))) for c in tables if len(c["time_s"])]
-    layout.time_span_s = (0.0, max(ends)) if ends else None
+            width = max(RV.legend_share(labels[panel.key]), 0.2)
+            layout.corners[panel.key] = RV.legend_corner(full, panel, y, t_end, width)
     return layout
+
+
+MODE_MARK_NAME = "mode change"
+"""The legend's name of the mode-change marks (the mode log names the modes)."""
+
+
+def legend_labels(
+    runs: Sequence[Mapping[str, np.ndarray]], panel: RV.Panel, events: Sequence[RV.Event] = ()
+) -> list[str]:
+    """The names a panel's legend lists for a recording of one run: its series the runs
+    have, the mode-change marks, one per kind of marked event."""
+    labels = [series_label(c) for c in panel.columns if any(c in cols for cols in runs)]
+    modes = [RV.mode_change_times(c["time_s"], c["mode"])[0] for c in runs if "mode" in c]
+    if any(times.size for times in modes):
+        labels.append(MODE_MARK_NAME)
+    for kind in RV.EVENT_STYLE:
+        texts = [e.text for e in events if e.kind == kind]
+        if texts:
+            labels.append("; ".join(texts))
+    return labels
 
 
 def slug(label: str) -> str:
@@ -205,13 +237,15 @@ def slug(label: str) -> str:
 
 
 # --- the blueprints ----------------------------------------------------------------------------
-def _time_axis(layout: Layout) -> Any:
+def _time_axis(layout: Layout, legend: bool = True) -> Any:
     import rerun as rr
     import rerun.blueprint as rrb
 
     if layout.time_span_s is None:
         return None
-    start, end = (rr.TimeRangeBoundary.absolute(seconds=v) for v in layout.time_span_s)
+    first, last = layout.time_span_s
+    last += layout.legend_room_s if legend else 0.0
+    start, end = (rr.TimeRangeBoundary.absolute(seconds=v) for v in (first, last))
     return rrb.TimeAxis(view_range=rr.TimeRange(start=start, end=end))
 
 
@@ -223,7 +257,7 @@ def _series_view(panel: RV.Panel, paths: list[str], layout: Layout, legend: bool
         name=panel.title,
         origin="/",
         contents=paths,
-        axis_x=_time_axis(layout),
+        axis_x=_time_axis(layout, legend),
         axis_y=rrb.ScalarAxis(range=axis, zoom_lock=False) if axis else None,
         plot_legend=rrb.PlotLegend(
             corner=layout.corners.get(panel.key, "RightTop"),  # type: ignore[arg-type]
@@ -299,9 +333,10 @@ def _shares(layout: Layout) -> list[float]:
 
 def default_blueprint(columns: Sequence[str] = (), layout: Layout | None = None) -> Any:
     """The layout of a recording of one run: time series on the left (:data:`RV.PANELS`,
-    each with its unit, a y range from the data, its legend in the emptiest corner, the
-    mode changes and any failure marked; the estimator panels for an estimator run), the
-    live corridor, the side view, the flight path and the mode log on the right.
+    each with its unit, a y range from the data, its legend beside the data's end and
+    the panel as high as its legend needs, the mode changes and any failure marked; the
+    estimator panels for an estimator run), the live corridor, the side view, the flight
+    path and the mode log on the right.
 
     Returns
     -------
@@ -314,14 +349,18 @@ def default_blueprint(columns: Sequence[str] = (), layout: Layout | None = None)
     if any(c.startswith("est_") for c in columns):
         panels += RV.ESTIMATE_PANELS
     series = [_series_view(p, _panel_paths(p) + _marks(p.key, "", layout), layout) for p in panels]
+    heights = [RV.row_share(layout.entries.get(p.key, 0)) for p in panels]
     if any(c.startswith("gust_") for c in columns):
         series.append(rrb.TimeSeriesView(name="Gust [m/s]", origin="/gust"))
+        heights.append(RV.row_share(2))
     side = _spatial_views(layout, [RunStyle()], "")
     side.append(rrb.TextLogView(name="Mode and events", origin="/mode"))
     shares = _shares(layout)
     return rrb.Blueprint(
         rrb.Horizontal(
-            rrb.Vertical(*series), rrb.Vertical(*side, row_shares=shares), column_shares=[3, 2]
+            rrb.Vertical(*series, row_shares=heights),
+            rrb.Vertical(*side, row_shares=shares),
+            column_shares=[3, 2],
         ),
         collapse_panels=True,
     )
@@ -480,11 +519,10 @@ def log_one_run(
     if "mode" in cols:
         modes = np.asarray(cols["mode"]).astype(str)
         _log_modes(rec, t, modes, style.prefix)
-        times, names = RV.mode_change_times(t, modes)
-        marks = "mode change (" + ", ".join(names) + ")"
+        times, _ = RV.mode_change_times(t, modes)
         where = style.prefix + "/mode_marks/{key}"
         _log_marks(rec, where, times, layout, 0.04)
-        _style_marks(rec, where, marks, (90, 90, 90), "down", layout)
+        _style_marks(rec, where, MODE_MARK_NAME, (90, 90, 90), "down", layout)
     _log_events(rec, layout, style.prefix)
     if all(k in cols for k in ("x_m", "altitude_m", "pitch_deg", "tilt_deg")):
         idx = decimation_indices(t, layout.rate_hz)

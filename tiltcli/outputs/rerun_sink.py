@@ -553,6 +553,7 @@ def log_comparison(
             config=options.pop("config", None),
             events=options.pop("events", ()),
             panels=RV.COMPARE_PANELS,
+            legends=False,
         )
         names = list(dict.fromkeys(c for table in tables for c in table))
         blueprint = RE.comparison_blueprint(styles, layout, RE.panel_columns(runs, names), side)

@@ -119,29 +119,80 @@ def panel_range(
 
 
 def legend_corner(
-    runs: Sequence[Mapping[str, np.ndarray]], panel: Panel, y_range: tuple[float, float]
+    runs: Sequence[Mapping[str, np.ndarray]],
+    panel: Panel,
+    y_range: tuple[float, float],
+    t_end: float | None = None,
+    width: float = 0.35,
 ) -> str:
     """The corner of ``panel`` its legend hides the fewest samples in: the count of samples
-    in each corner box (35 % of the time span by 45 % of ``y_range``), least wins; ties go
-    to the right top. Names as rerun's ``Corner2D`` (``RightTop``, ...)."""
+    in each corner box (``width`` of the time axis, which runs from the first sample to
+    ``t_end``, default the last sample, by 45 % of ``y_range``), least wins; ties go to the
+    right top. Names as rerun's ``Corner2D`` (``RightTop``, ...)."""
     lo, hi = y_range
     counts = {"RightTop": 0, "LeftTop": 0, "RightBottom": 0, "LeftBottom": 0}
     for cols in runs:
         t = np.asarray(cols.get("time_s", ()), float)
         if t.size < 2:
             continue
-        u = (t - t[0]) / max(t[-1] - t[0], 1e-12)
+        end = t[-1] if t_end is None else max(t_end, t[-1])
+        u = (t - t[0]) / max(end - t[0], 1e-12)
         for name in panel.columns:
             if name not in cols:
                 continue
             v = (np.asarray(cols[name], float) - lo) / max(hi - lo, 1e-12)
-            left, right = u < 0.35, u > 0.65  # a legend box: about a third across,
+            left, right = u < width, u > 1.0 - width  # a legend box
             top, bottom = v > 0.55, v < 0.45  # nearly half the panel's height
             counts["RightTop"] += int(np.count_nonzero(right & top))
             counts["LeftTop"] += int(np.count_nonzero(left & top))
             counts["RightBottom"] += int(np.count_nonzero(right & bottom))
             counts["LeftBottom"] += int(np.count_nonzero(left & bottom))
     return min(counts, key=lambda corner: counts[corner])
+
+
+LEGEND_CHAR_PX = 7.0
+LEGEND_PAD_PX = 44.0
+"""A legend's width in the viewer [px]: this pad (colour dot, margins, frame) and this
+much per character of its longest label (rerun's legend font; measured on a screenshot:
+240 px for a 29-character label)."""
+SERIES_PLOT_PX = 1000.0
+"""Width of a time-series panel's plot area [px] the legend room is sized for: the
+default blueprint's time-series column (3/5) of a 1800 px wide viewer, less its y axis.
+In a narrower viewer a legend again covers the last samples."""
+LEGEND_SHARE_MAX = 0.4
+"""The most of a panel's width kept free for its legend."""
+
+
+LEGEND_ROW_PX = 23.0
+PANEL_FRAME_PX = 70.0
+"""A time-series panel's height [px]: its title bar, time axis labels and margins, and
+this much per legend entry (measured on screenshots of the web viewer)."""
+
+
+def row_share(entries: int) -> float:
+    """The height share of a time-series panel whose legend lists ``entries`` names (at
+    least two): what the panel needs [px] for that legend to show whole. The transition's
+    seven panels need about 1020 px, what a 1100 px high viewer has for them; with the
+    estimator's panels too the legends are cut again."""
+    return PANEL_FRAME_PX + LEGEND_ROW_PX * max(entries, 2)
+
+
+def legend_share(labels: Sequence[str], plot_px: float = SERIES_PLOT_PX) -> float:
+    """The share of a time-series panel's width a legend of these labels takes (0 when
+    there are none), at most :data:`LEGEND_SHARE_MAX`."""
+    if not labels:
+        return 0.0
+    width_px = LEGEND_PAD_PX + LEGEND_CHAR_PX * max(len(label) for label in labels)
+    return min(LEGEND_SHARE_MAX, width_px / plot_px)
+
+
+def legend_room_s(span_s: float, share: float) -> float:
+    """Seconds the time axes go on past the last sample so that a legend taking ``share``
+    of the panel's width sits beside the data, not on it (the data then fill ``1 -
+    share`` of the width)."""
+    if span_s <= 0.0 or share <= 0.0:
+        return 0.0
+    return span_s * share / (1.0 - share)
 
 
 def lighter(color: tuple[int, int, int], amount: float = 0.55) -> tuple[int, int, int]:
