@@ -153,6 +153,23 @@ def test_a_comparison_recording_holds_each_run_under_its_own_path(tmp_path: Path
         sink.log_comparison(tables[:2], ["run 1 (a)", "run 1 (b)"], mode="save", save_path=path)
 
 
+def test_corridor_labels_drawn_for_one_run_on_hover_in_a_comparison(tmp_path: Path) -> None:
+    """The runs of a comparison fly on top of one another in the corridor: their names
+    would be drawn over each other, so only a recording of one run draws them."""
+    config = load()[0]
+    tables = [transition_columns(duration_s=10.0, seed=k) for k in range(2)]
+    view = RV.corridor_for_run(config, tables[0])
+    sink.log_comparison(
+        tables, ["run 1 (median)", "run 2 (worst 1)"], mode="save",
+        save_path=tmp_path / "two.rrd", corridor=view,
+    )  # fmt: skip
+    sink.log_run(tables[0], mode="save", save_path=tmp_path / "one.rrd", corridor=view)
+    two, one = _chunks(tmp_path / "two.rrd"), _chunks(tmp_path / "one.rrd")
+    for entity in ("corridor/flown", "corridor/aircraft"):
+        assert _column(two[f"/runs/run_1/{entity}"], "show_labels", temporal=False)[0] == [False]
+        assert _column(one[f"/{entity}"], "show_labels", temporal=False)[0] == [True]
+
+
 def test_comparison_blueprint_overlays_every_run() -> None:
     tables = [transition_columns(duration_s=5.0, seed=k) for k in range(2)]
     styles = [RE.RunStyle("/runs/a", (0, 0, 0), "a"), RE.RunStyle("/runs/b", (255, 0, 0), "b")]

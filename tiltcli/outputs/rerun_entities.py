@@ -744,17 +744,23 @@ def _log_corridor_run(
     rec: Any, t: np.ndarray, cols: Mapping[str, np.ndarray], layout: Layout, style: RunStyle
 ) -> None:
     """The run's flown (airspeed, tilt) path (static) and its point moving on the corridor
-    (decimated to the layout's rate)."""
+    (decimated to the layout's rate); their labels drawn for a recording of one run, shown
+    on hover only in a comparison (the colour key names the runs)."""
     import rerun as rr
 
     speed = np.asarray(cols["airspeed_m_s"], float)
     tilt = np.asarray(cols["tilt_deg"], float)
     flown = np.stack([speed, tilt], -1)
     label = style.label or "flown"
+    shown = not style.prefix  # the runs of a comparison sit on one another: named on hover
     rec.log(
         f"{style.prefix}/corridor/flown",
         rr.LineStrips2D(
-            RV.strips(flown), colors=[style.color or (60, 60, 60)], radii=[-1.0], labels=[label]
+            RV.strips(flown),
+            colors=[style.color or (60, 60, 60)],
+            radii=[-1.0],
+            labels=[label],
+            show_labels=shown,
         ),
         static=True,
     )
@@ -767,7 +773,10 @@ def _log_corridor_run(
     rec.log(
         f"{style.prefix}/corridor/aircraft",
         rr.Points2D.from_fields(
-            colors=[style.color or (214, 39, 40)], radii=[-7.0], labels=[style.label or "aircraft"]
+            colors=[style.color or (214, 39, 40)],
+            radii=[-7.0],
+            labels=[style.label or "aircraft"],
+            show_labels=shown,
         ),
         static=True,
     )
