@@ -22,6 +22,7 @@ shared, so timings are noisy):
 from __future__ import annotations
 
 import argparse
+import os
 import resource
 import statistics
 import subprocess
@@ -82,7 +83,8 @@ def main() -> None:
         plain.append(_process_s(False))
         saved.append(_process_s(True))
     first, warm = _in_process(args.repeat)
-    print(f"simulate transition, whole process ({args.repeat} each, alternating):")
+    load = ", ".join(f"{v:.2f}" for v in os.getloadavg())
+    print(f"simulate transition, whole process ({args.repeat} each, alternating; load {load}):")
     for k, what in enumerate(("wall", "CPU (user + system)")):
         without, with_ = [p[k] for p in plain], [p[k] for p in saved]
         added = statistics.median(with_) - statistics.median(without)
