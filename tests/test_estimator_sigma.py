@@ -26,8 +26,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from _rrd import chunks_by_entity, column_values
 
-from tests._rrd import chunks_by_entity, column_values
 from tiltcli.config import load
 from tiltcli.estimation import compiled as EC
 from tiltcli.estimation import default_suite

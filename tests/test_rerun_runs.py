@@ -8,10 +8,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from _rrd import chunks_by_entity as _chunks
+from _rrd import column_values
+from _rundir import transition_columns
 
-from tests._rrd import chunks_by_entity as _chunks
-from tests._rrd import column_values
-from tests._rundir import transition_columns
 from tiltcli.config import load
 from tiltcli.outputs import geometry as G
 from tiltcli.outputs import rerun_entities as RE
