@@ -23,6 +23,7 @@ conversion: UKF 3.2e-10, 5.3e-10, 6.3e-10; EKF 4.9e-5, 5e-7, 3.8e-7.
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 import pytest
@@ -113,7 +114,11 @@ def test_noise_and_schedule_drawn_ahead_are_the_measure_calls():
 def _filters(kind: str, config, x0: np.ndarray, wind: bool = True):
     p = P.pack(config)
     suite = default_suite()
-    opts = {"estimate_wind": wind, "process_noise": ProcessNoise(), "airspeed_min_m_s": 5.0}
+    opts: dict[str, Any] = {
+        "estimate_wind": wind,
+        "process_noise": ProcessNoise(),
+        "airspeed_min_m_s": 5.0,
+    }
     ref = make_estimator(kind, p, float(p[P.DT_CTRL]), suite, x0, **opts)
     model = EC.filter_model(kind, p[None, :], suite, **opts)
     fw = EC.new_filter_work(model.p0.shape[0])

@@ -8,6 +8,7 @@ import json
 import os
 import sys
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -43,11 +44,11 @@ def heli(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return out
 
 
-def _csv_frame(path: Path) -> pd.DataFrame:
+def _csv_frame(path: Path) -> Any:  # a pandas DataFrame
     return pd.read_csv(path, keep_default_na=False, na_values=[""])
 
 
-def _assert_same_values(a: pd.DataFrame, b: pd.DataFrame) -> None:
+def _assert_same_values(a: Any, b: Any) -> None:  # pandas DataFrames
     assert list(a.columns) == list(b.columns)
     assert len(a) == len(b)
     for name in a.columns:

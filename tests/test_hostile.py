@@ -526,7 +526,8 @@ class _SilentViewer:
         self.sock.bind(("127.0.0.1", 0))
         self.sock.listen(64)
         self.port = self.sock.getsockname()[1]
-        self.handshake, self.conns, self.accepted = handshake, [], 0
+        self.conns: list[socket.socket] = []
+        self.handshake, self.accepted = handshake, 0
         threading.Thread(target=self._serve, daemon=True).start()
 
     def _serve(self) -> None:

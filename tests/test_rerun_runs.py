@@ -83,7 +83,8 @@ def test_wing_lift_carries_the_weight_in_level_cruise() -> None:
         cfg.aircraft.mass_kg * cfg.aircraft.gravity_m_s2
     )
     np.testing.assert_allclose(lift / geo.weight_n, 1.0, atol=0.05)
-    assert G.wing_lift_n(cfg, table, np.array([0]))[0] == pytest.approx(0.0, abs=1.0)
+    at_start = G.wing_lift_n(cfg, table, np.array([0]))
+    assert at_start is not None and at_start[0] == pytest.approx(0.0, abs=1.0)
     assert G.wing_lift_n(None, table, idx) is None
 
 

@@ -21,13 +21,19 @@ from tiltcli.physics.corridor import compute_corridor
 rr = pytest.importorskip("rerun")
 
 
+def _range(runs, panel) -> tuple[float, float]:
+    span = RV.panel_range(runs, panel)
+    assert span is not None
+    return span
+
+
 def test_panel_range_covers_the_data_with_margin_and_a_minimum_span() -> None:
     t = np.linspace(0.0, 10.0, 101)
     flat = {"time_s": t, "altitude_error_m": np.zeros_like(t)}
-    lo, hi = RV.panel_range([flat], RV.PANELS[1])
+    lo, hi = _range([flat], RV.PANELS[1])
     assert hi - lo == pytest.approx(RV.MIN_SPAN["altitude_error"] * 1.16)
     wave = {"time_s": t, "altitude_error_m": 0.3 * np.sin(t)}
-    lo, hi = RV.panel_range([flat, wave], RV.PANELS[1])
+    lo, hi = _range([flat, wave], RV.PANELS[1])
     w = wave["altitude_error_m"]
     assert lo < w.min() and hi > w.max()
     assert hi - lo == pytest.approx((w.max() - w.min()) * 1.16)
@@ -38,10 +44,10 @@ def test_legend_goes_to_the_corner_without_data() -> None:
     t = np.linspace(0.0, 10.0, 101)
     rising = {"time_s": t, "altitude_error_m": t}  # bottom-left to top-right
     panel = RV.PANELS[1]
-    corner = RV.legend_corner([rising], panel, RV.panel_range([rising], panel))
+    corner = RV.legend_corner([rising], panel, _range([rising], panel))
     assert corner in ("LeftTop", "RightBottom")
     falling = {"time_s": t, "altitude_error_m": -t}
-    corner = RV.legend_corner([falling], panel, RV.panel_range([falling], panel))
+    corner = RV.legend_corner([falling], panel, _range([falling], panel))
     assert corner in ("LeftBottom", "RightTop")
 
 
@@ -52,6 +58,7 @@ def test_legends_sit_beside_the_data_and_their_panels_fit_them() -> None:
     its axes to the data."""
     cols = transition_columns(duration_s=30.0)
     layout = RE.layout_for([cols])
+    assert layout.time_span_s is not None
     start, end = layout.time_span_s
     assert end == pytest.approx(float(cols["time_s"][-1]))
     room = layout.legend_room_s
@@ -81,6 +88,7 @@ def test_blueprint_time_axes_reach_the_legend_room() -> None:
         batch = axis.view_range.as_arrow_array().to_pylist()[0]
         return batch["end"] / 1e9  # the boundary [ns]
 
+    assert layout.time_span_s is not None
     assert end_s(with_room) == pytest.approx(layout.time_span_s[1] + layout.legend_room_s)
     assert end_s(without) == pytest.approx(layout.time_span_s[1])
 

@@ -12,7 +12,7 @@ import math
 import tomllib
 from importlib import resources
 from pathlib import Path
-from typing import Any
+from typing import Any, overload
 
 import tomli_w
 from pydantic import BaseModel, ValidationError
@@ -338,6 +338,26 @@ def _validate(model: type[BaseModel], data: dict[str, Any], prefix: str) -> Any:
         return model.model_validate(data)
     except ValidationError as exc:
         raise ConfigError(_format_errors(exc, prefix, data)) from None
+
+
+@overload
+def load(
+    config_path: Path | None, scenario: str | Path, overrides: list[str] | None = None
+) -> tuple[Config, Scenario]: ...
+
+
+@overload
+def load(
+    config_path: Path | None = None, *, scenario: str | Path, overrides: list[str] | None = None
+) -> tuple[Config, Scenario]: ...
+
+
+@overload
+def load(
+    config_path: Path | None = None,
+    scenario: None = None,
+    overrides: list[str] | None = None,
+) -> tuple[Config, Scenario | None]: ...
 
 
 def load(
