@@ -23,8 +23,6 @@ from tiltcli.sim import scenarios as S
 from tiltcli.sim.step import BatchInputs, Recording
 from tiltcli.sim.summary import Corridor
 
-_REAL_ENGINE = aot.engine
-
 
 @pytest.fixture(scope="module")
 def engine():
@@ -115,21 +113,19 @@ def test_an_engine_failure_and_its_abort_are_bit_identical(engine):
 
 
 def test_small_batches_fly_ahead_of_time_and_large_ones_on_the_jit(engine, monkeypatch):
+    from tiltcli import jit
+
     config, scenario = load(None, "transition", [])
-    batch = S.build_batch(config, scenario)
-    calls: list[str] = []
-    monkeypatch.setattr(aot, "engine", lambda: calls.append("aot") or engine)
-    S.run(config, batch)
-    assert calls == ["aot"]
+    asked: list[bool] = []
+    monkeypatch.setattr(jit, "aot_module", lambda build=True: asked.append(build) or engine)
+    S.run(config, S.build_batch(config, scenario))
+    assert asked == [not jit.active()]  # numba imported already: no build asked for
+    asked.clear()
+    S.run(config, S.transition_batch(config, scenario, n_runs=aot.MAX_RUNS + 1))
+    assert asked == []
+    monkeypatch.undo()
     monkeypatch.setenv("TILTCLI_AOT", "0")
-    monkeypatch.setattr(aot, "engine", _REAL_ENGINE)
     assert aot.engine() is None  # switched off: the JIT flies
-    monkeypatch.delenv("TILTCLI_AOT")
-    big = S.transition_batch(config, scenario, n_runs=aot.MAX_RUNS + 1)
-    calls.clear()
-    monkeypatch.setattr(aot, "engine", lambda: calls.append("aot") or engine)
-    S.run(config, big)
-    assert calls == []
 
 
 def test_the_flat_entry_point_takes_the_named_tuples_fields_in_order():

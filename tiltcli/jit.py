@@ -166,26 +166,26 @@ def _fits(a: Any, kind: str) -> bool:
     )
 
 
-def aot_module() -> ModuleType | None:
+def aot_module(build: bool = True) -> ModuleType | None:
     """The ahead-of-time compiled extension of this source version and CPU, imported once
-    per process, built first (:func:`tiltcli.sim.aot.build_or_note`) when it is missing
-    and has not failed before; None when switched off (``TILTCLI_AOT=0``), with no cache
-    directory, or when it cannot be built."""
+    per process; built first (:func:`tiltcli.sim.aot.build_or_note`) when it is missing,
+    has not failed before and ``build`` is true. None when switched off
+    (``TILTCLI_AOT=0``), with no cache directory, or when it is not (or cannot be) built."""
     if os.environ.get("TILTCLI_AOT", "1") == "0":
         return None
     with _AOT_LOCK:
-        if not _AOT_MODULE:
-            _AOT_MODULE.append(_load_or_build())
+        if not _AOT_MODULE or (_AOT_MODULE[0] is None and build):
+            _AOT_MODULE[:] = [_load_or_build(build)]
         return _AOT_MODULE[0]
 
 
-def _load_or_build() -> ModuleType | None:
+def _load_or_build(build: bool) -> ModuleType | None:
     from tiltcli import _numba_cache
 
     path = _numba_cache.aot_path()
     if path is None or os.environ.get("TILTCLI_AOT", "1") == "0":
         return None
-    if not path.exists() and not _numba_cache.aot_failure_note(path).exists():
+    if build and not path.exists() and not _numba_cache.aot_failure_note(path).exists():
         # the one import of the engine by the infrastructure (a declared exception to
         # the layers, tests/test_layers.py): the extension is the engine, compiled
         from tiltcli.sim import aot

@@ -15,9 +15,12 @@ the same functions for the same CPU ("host"), and fly bit-identical results (a t
 the conversion, the back-conversion, the step responses, a gust and an engine failure both
 ways and compares every recorded value).
 
-The extension is built the first time a small batch is flown with no extension for this
-source version (about 15-40 s, the cost numba's JIT paid before; the per-function numba
-cache is filled on the way, so the JIT engine compiles faster later). When it cannot be
+The extension is built the first time a process that has not imported numba flies a small
+batch or calls an exported function (:mod:`tiltcli._aot_exports`) with no extension for
+this source version (about 15-50 s, what numba's JIT compile took before; the
+per-function numba cache is filled on the way, so the JIT engine compiles faster later).
+A process that has imported numba already (a campaign, the fault map) flies its small
+batches on the JIT engine rather than build it then. When it cannot be
 built (no C compiler, no setuptools), the reason is kept next to it (``*.failed``), the
 JIT engine flies instead, and the build is not tried again for this source version.
 ``TILTCLI_AOT=0`` switches it off.
@@ -171,7 +174,9 @@ def fly(run: BatchInputs, schedule: Any, corr: Any, rec: Recording) -> None:
     if run.x0.shape[0] <= MAX_RUNS:
         flat = jit.flatten((run, schedule, corr, rec), FLY_BATCH)
         if flat is not None:
-            module = engine()
+            # a process that has imported numba already (a campaign, the fault map) flies
+            # the JIT engine rather than build this one now; one that has not, builds it
+            module = jit.aot_module(build=not jit.active())
             if module is not None:
                 module.fly_batch(*flat)
                 return
