@@ -299,3 +299,39 @@ def test_a_cached_command_is_the_same_without_numba(engine, tmp_path, command, f
     assert outputs["aot"][0] == "False"  # flown ahead of time: numba never imported
     assert outputs["jit"][0] == "True"
     assert outputs["aot"][1] == outputs["jit"][1]
+
+
+def test_the_build_leaves_nothing_in_the_temporary_directory(tmp_path, monkeypatch):
+    """pycc's compiler probe leaves a directory behind in the system's temporary
+    directory (numba 0.68); a build keeps everything pycc makes in its own directory,
+    removed after. (A stand-in compiler that leaks the same way; the real build is the
+    module fixture's.)"""
+    import tempfile
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # pycc's pending deprecation
+        import numba.pycc
+
+    system_tmp = tmp_path / "system-tmp"
+    system_tmp.mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", str(system_tmp))
+
+    class LeakyCC:
+        def __init__(self, name: str) -> None:
+            tempfile.mkdtemp()  # the compiler probe, never removed
+            self.output_file = name + ".so"
+
+        def export(self, name, signature):
+            return lambda fn: fn
+
+        def compile(self) -> None:
+            tempfile.mkdtemp()
+            (Path(self.output_dir) / self.output_file).write_bytes(b"not really")
+
+    monkeypatch.setattr(numba.pycc, "CC", LeakyCC)
+    target = tmp_path / "cache" / "tiltcli_engine_x.so"
+    aot.build(target)
+    assert target.read_bytes() == b"not really"
+    assert list(system_tmp.iterdir()) == []
+    assert [p.name for p in target.parent.iterdir()] == [target.name]

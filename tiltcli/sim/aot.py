@@ -125,8 +125,10 @@ def flat_wrapper(target: Any, kinds: tuple[Any, ...]) -> Any:
 
 
 def build(path: Path) -> None:
-    """Compile :func:`fly_batch` with ``numba.pycc`` into the extension ``path`` (written
-    to a temporary directory beside it, then moved into place whole)."""
+    """Compile :func:`fly_batch` and the exports of :mod:`tiltcli._aot_exports` with
+    ``numba.pycc`` into the extension ``path``: written in a temporary directory beside
+    it, then moved into place whole. Everything pycc makes goes into that directory (its
+    build files, and the probe file its compiler check leaves behind in numba 0.68)."""
     jit.activate()  # fly_batch's callees must be numba dispatchers, not Deferred
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # pycc's deprecation notice
@@ -134,19 +136,28 @@ def build(path: Path) -> None:
 
     path.parent.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(dir=path.parent, prefix=".build-") as tmp:
-        cc = CC(path.name.split(".", 1)[0])
-        cc.output_dir = tmp
-        cc.target_cpu = "host"  # as numba's JIT compiles: the same code, the same bits
-        cc.verbose = False
-        cc.export("fly_batch", X.signature(FLY_BATCH, "void"))(fly_batch)
-        for (module_name, name), (kinds, result) in X.EXPORTS.items():
-            fn = getattr(importlib.import_module(module_name), name)
-            cc.export(name, X.signature(kinds, result))(flat_wrapper(fn, kinds))
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            cc.compile()
-        built = Path(tmp) / cc.output_file
-        os.replace(built, path)
+        saved, tempfile.tempdir = tempfile.tempdir, tmp
+        try:
+            output = _compile(CC(path.name.split(".", 1)[0]), tmp)
+        finally:
+            tempfile.tempdir = saved
+        os.replace(output, path)
+
+
+def _compile(cc: Any, out_dir: str) -> Path:
+    """Export the engine and :data:`tiltcli._aot_exports.EXPORTS` on ``cc`` and compile
+    them into ``out_dir``; returns the extension file made."""
+    cc.output_dir = out_dir
+    cc.target_cpu = "host"  # as numba's JIT compiles: the same code, the same bits
+    cc.verbose = False
+    cc.export("fly_batch", X.signature(FLY_BATCH, "void"))(fly_batch)
+    for (module_name, name), (kinds, result) in X.EXPORTS.items():
+        fn = getattr(importlib.import_module(module_name), name)
+        cc.export(name, X.signature(kinds, result))(flat_wrapper(fn, kinds))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        cc.compile()
+    return Path(out_dir) / cc.output_file
 
 
 def build_or_note(path: Path) -> None:
