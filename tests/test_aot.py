@@ -335,3 +335,34 @@ def test_the_build_leaves_nothing_in_the_temporary_directory(tmp_path, monkeypat
     assert target.read_bytes() == b"not really"
     assert list(system_tmp.iterdir()) == []
     assert [p.name for p in target.parent.iterdir()] == [target.name]
+
+
+def test_the_compile_notice_asks_for_the_engine_the_command_flies(tmp_path, monkeypatch):
+    """A single flight (and corridor, tune-check, linearise) needs the ahead-of-time
+    engine; a campaign of more than 8 runs, a sweep and the fault map need numba's JIT
+    one. The notice is shown when that one is missing, and only then."""
+    from tiltcli.cli.main import _flies_jit
+
+    assert not _flies_jit("simulate", ["simulate", "transition"])
+    assert not _flies_jit("tune-check", ["tune-check"])
+    assert not _flies_jit("gust", ["gust", "--runs", "8"])
+    assert _flies_jit("gust", ["gust", "--turbulence", "moderate", "-n", "1000"])
+    assert _flies_jit("fault", ["fault", "--map"])
+    assert _flies_jit("sweep", ["sweep", "tilt-rate"])
+
+    cache = tmp_path / "numba-cache"
+    cache.mkdir()
+    extension = cache / "tiltcli-aot" / "tiltcli_engine_x.so"
+    monkeypatch.setattr(_numba_cache, "aot_path", lambda: extension)
+    monkeypatch.delenv("TILTCLI_AOT", raising=False)
+    assert _numba_cache.engine_cached(cache) is False  # nothing compiled yet
+    extension.parent.mkdir()
+    extension.write_bytes(b"")
+    assert _numba_cache.engine_cached(cache) is True
+    assert _numba_cache.engine_cached(cache, jit=True) is False  # the JIT engine is not
+    (cache / "engine.run_batch-43.py311.nbi").write_bytes(b"")
+    assert _numba_cache.engine_cached(cache, jit=True) is True
+    extension.unlink()
+    _numba_cache.aot_failure_note(extension).write_text("no compiler")
+    assert _numba_cache.engine_cached(cache) is True  # it cannot be built: the JIT flies
+    assert _numba_cache.engine_cached(None) is None  # the user's NUMBA_CACHE_DIR
