@@ -40,10 +40,10 @@ from tiltcli.controllers.allocation import allocate
 from tiltcli.controllers.pid import filter_rate, pid_update
 from tiltcli.jit import hot
 from tiltcli.physics import params as P
-from tiltcli.physics.aero import aero_forces_rho
+from tiltcli.physics.aero import aero_forces_trig
 from tiltcli.physics.atmosphere import density_scalar
 from tiltcli.physics.dynamics import tilt_acceleration
-from tiltcli.physics.propulsion import lever_arms
+from tiltcli.physics.propulsion import lever_arms_trig, thrust_line
 
 # controller state
 (
@@ -461,6 +461,38 @@ def altitude_speed_boost(
 
 
 @hot
+def attitude_trig(
+    meas: np.ndarray, p: np.ndarray
+) -> tuple[float, float, float, float, float, float]:
+    """(sin theta, cos theta, sin tau, cos tau, sin i_w, cos i_w) of the measured state:
+    the one set of sines and cosines the law's model evaluations (Eq. 1, 2, 9) share."""
+    theta, tau, inc_w = meas[P.THETA], meas[P.TAU], p[P.INC_W]
+    return (
+        math.sin(theta),
+        math.cos(theta),
+        math.sin(tau),
+        math.cos(tau),
+        math.sin(inc_w),
+        math.cos(inc_w),
+    )
+
+
+@hot(inline=True)
+def _aero(
+    meas: np.ndarray,
+    w: float,
+    rho: float,
+    trig: tuple[float, float, float, float, float, float],
+    p: np.ndarray,
+) -> tuple[float, float, float, float, float]:
+    """Eq. 1 at the measured attitude, pitch rate and forward speed with vertical speed
+    ``w`` [m/s] (no wind knowledge), the attitude's sines and cosines ``trig`` shared."""
+    return aero_forces_trig(
+        meas[P.THETA], trig[0], trig[1], meas[P.Q], meas[P.U], w, rho, trig[4], trig[5], p
+    )
+
+
+@hot
 def row_lift(
     meas: np.ndarray,
     lam: float,
@@ -468,21 +500,31 @@ def row_lift(
     hdot_filtered: float,
     fza: float,
     rho: float,
+    trig: tuple[float, float, float, float, float, float],
     p: np.ndarray,
 ) -> float:
     """F_LZ for the vertical row of Eq. 9: the lift at the measured state ``fza``, except
     while the vertical row counts (lambda < 1, and always in the back-conversion), when it
     is evaluated with the filtered climb rate the altitude loop uses: late in the handover
     the row is divided by sin(theta + tau) ~ 0.1, and the lift's dependence on the flight
-    path would pass noise on w ten times over into the thrust."""
+    path would pass noise on w ten times over into the thrust. ``trig``: see
+    :func:`attitude_trig`."""
     if lam < 1.0 or back:
-        return aero_forces_rho(meas[P.THETA], meas[P.Q], meas[P.U], -hdot_filtered, rho, p)[1]
+        return _aero(meas, -hdot_filtered, rho, trig, p)[1]
     return fza
 
 
 @hot
 def thrust_demand(
-    meas: np.ndarray, a_h: float, a_x: float, lam: float, fxa: float, fza_z: float, p: np.ndarray
+    meas: np.ndarray,
+    a_h: float,
+    a_x: float,
+    lam: float,
+    fxa: float,
+    fza_z: float,
+    sin_phi: float,
+    cos_phi: float,
+    p: np.ndarray,
 ) -> float:
     """Thrust magnitude along the thrust line from Eq. 9 (4 with the error dynamics):
 
@@ -491,14 +533,13 @@ def thrust_demand(
 
     with phi = theta + tau, blended T = (1 - lambda) T_z + lambda T_x (5.3) and floored at
     0 (assumption 3). ``fxa``: the aerodynamic force of Eq. 1 at the measured state (no
-    wind knowledge); ``fza_z`` the vertical row's lift (:func:`row_lift`).
+    wind knowledge); ``fza_z`` the vertical row's lift (:func:`row_lift`); sin and cos of
+    phi given (:func:`tiltcli.physics.propulsion.thrust_line`).
     """
-    theta, tau = meas[P.THETA], meas[P.TAU]
     m = p[P.MASS]
     weight = m * p[P.GRAV]
-    phi = theta + tau
-    sphi = max(math.sin(phi), 0.05)
-    cphi = max(math.cos(phi), 0.05)
+    sphi = max(sin_phi, 0.05)
+    cphi = max(cos_phi, 0.05)
     thrust_z = (weight + m * a_h + fza_z) / sphi
     thrust_x = (m * a_x - fxa) / cphi
     thrust = (1.0 - lam) * thrust_z + lam * thrust_x
@@ -507,7 +548,15 @@ def thrust_demand(
 
 @hot
 def back_thrust_demand(
-    meas: np.ndarray, a_h: float, a_x: float, lam: float, fxa: float, fza_z: float, p: np.ndarray
+    meas: np.ndarray,
+    a_h: float,
+    a_x: float,
+    lam: float,
+    fxa: float,
+    fza_z: float,
+    sin_phi: float,
+    cos_phi: float,
+    p: np.ndarray,
 ) -> float:
     """Back-conversion thrust magnitude: the thrust along the line phi = theta + tau
     (past 90 deg: aft of vertical) that best meets both rows of Eq. 9, weighted by the
@@ -522,10 +571,8 @@ def back_thrust_demand(
     row carries the lift at the measured state (:func:`row_lift`), so as the wing unloads
     with the speed the thrust rises in the same sample (the handover's feed-forward), the
     altitude loop only trimming what the model misses. Floored at 0 (assumption 3)."""
-    theta, tau = meas[P.THETA], meas[P.TAU]
     m = p[P.MASS]
-    phi = theta + tau
-    s, c = math.sin(phi), math.cos(phi)
+    s, c = sin_phi, cos_phi
     x_row = m * a_x - fxa
     z_row = m * p[P.GRAV] + m * a_h + fza_z
     den = max(lam * c * c + (1.0 - lam) * s * s, 0.0025)
@@ -575,6 +622,8 @@ def pitch_command(
     fxa: float,
     fza: float,
     rho: float,
+    trig: tuple[float, float, float, float, float, float],
+    sin_phi: float,
     p: np.ndarray,
 ) -> float:
     """Pitch command theta_cmd [rad], limited to +/- pitch_command_limit_deg.
@@ -588,9 +637,10 @@ def pitch_command(
       makes up the lift the thrust leaves, added to an attitude blended from the reference
       (lambda = 0) to the present pitch (lambda = 1). The lift of level flight at this
       pitch is used (the flight-path part of alpha left out, so the natural damping of
-      the flight path, dL/dalpha gamma, stays).
+      the flight path, dL/dalpha gamma, stays). ``trig``: :func:`attitude_trig`; ``sin_phi``
+    sin(theta + tau).
     """
-    theta, tau, u, w = meas[P.THETA], meas[P.TAU], meas[P.U], meas[P.W]
+    theta, u, w = meas[P.THETA], meas[P.U], meas[P.W]
     m = p[P.MASS]
     weight = m * p[P.GRAV]
     back = cmd.conversion < 0.0
@@ -599,8 +649,8 @@ def pitch_command(
         theta_cmd = back_pitch_attitude(meas, cmd, a_h, a_x, fxa, fza, p)
     base = theta_cmd
     if cmd.altitude_hold > 0.5 and lam > 0.0 and not paper_structure(cmd, p):
-        _, fza_level, _, _, _ = aero_forces_rho(theta, meas[P.Q], u, 0.0, rho, p)
-        lift_missing = weight + m * a_h + fza_level - thrust * math.sin(theta + tau)
+        fza_level = _aero(meas, 0.0, rho, trig, p)[1]
+        lift_missing = weight + m * a_h + fza_level - thrust * sin_phi
         slope = lift_slope(0.5 * rho * (u * u + w * w), p)
         if slope > 1.0:
             d_alpha = lift_missing / slope
@@ -701,22 +751,24 @@ def control_step(
     a_h = altitude_loop(cs, gains, cmd.altitude_m - (-meas[P.Z]), p)
     a_h = _output(diag, D_ALTITUDE_OUT, a_h, cmd, BROKEN_ALTITUDE)
     rho = density_scalar(-meas[P.Z])
+    trig = attitude_trig(meas, p)
+    sin_phi, cos_phi = thrust_line(trig[0], trig[1], trig[2], trig[3])
     boost = 0.0
     if paper_structure(cmd, p) and cmd.altitude_hold > 0.5:
-        _, fza_level, _, _, _ = aero_forces_rho(meas[P.THETA], meas[P.Q], meas[P.U], 0.0, rho, p)
+        fza_level = _aero(meas, 0.0, rho, trig, p)[1]
         boost = altitude_speed_boost(cs, a_h, airspeed, -fza_level, lam, p)
     a_x = speed_loop(cs, gains, meas[P.U], cmd.speed_m_s, lam, cmd.conversion, p, boost, margin)
     a_x = _output(diag, D_SPEED_OUT, a_x, cmd, BROKEN_SPEED)
-    fxa, fza, ma, _, _ = aero_forces_rho(meas[P.THETA], meas[P.Q], meas[P.U], meas[P.W], rho, p)
-    fza_z = row_lift(meas, lam, back, cs[CS_HDOT_F], fza, rho, p)
+    fxa, fza, ma, _, _ = _aero(meas, meas[P.W], rho, trig, p)
+    fza_z = row_lift(meas, lam, back, cs[CS_HDOT_F], fza, rho, trig, p)
     if back:
-        thrust = back_thrust_demand(meas, a_h, a_x, lam, fxa, fza_z, p)
+        thrust = back_thrust_demand(meas, a_h, a_x, lam, fxa, fza_z, sin_phi, cos_phi, p)
     else:
-        thrust = thrust_demand(meas, a_h, a_x, lam, fxa, fza_z, p)
-    theta_cmd = pitch_command(meas, cmd, lam, thrust, a_h, a_x, fxa, fza, rho, p)
+        thrust = thrust_demand(meas, a_h, a_x, lam, fxa, fza_z, sin_phi, cos_phi, p)
+    theta_cmd = pitch_command(meas, cmd, lam, thrust, a_h, a_x, fxa, fza, rho, trig, sin_phi, p)
     qdd = _output(diag, D_PITCH_OUT, pitch_loop(cs, gains, meas, theta_cmd, p), cmd, BROKEN_PITCH)
     moment = moment_demand(qdd, meas, ma, tau_c, p)
-    g, hh = lever_arms(tau, p)
+    g, hh = lever_arms_trig(tau, trig[2], trig[3], p)
     f1, f2, sat = allocate(thrust, moment, g, hh, cmd.f1_max_n, cmd.f2_max_n)
     controls[P.F1] = f1
     controls[P.F2] = f2

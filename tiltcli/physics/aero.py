@@ -73,11 +73,45 @@ def _coefficients(
         alpha -= 2.0 * math.pi
     while alpha <= -math.pi:
         alpha += 2.0 * math.pi
+    return _coefficients_sc(
+        alpha,
+        math.sin(alpha),
+        math.cos(alpha),
+        cl0,
+        cla,
+        exp_stall,
+        sharpness,
+        cd0,
+        oswald,
+        aspect_ratio,
+    )
+
+
+@hot
+def _coefficients_sc(
+    alpha: float,
+    sin_alpha: float,
+    cos_alpha: float,
+    cl0: float,
+    cla: float,
+    exp_stall: float,
+    sharpness: float,
+    cd0: float,
+    oswald: float,
+    aspect_ratio: float,
+) -> tuple[float, float]:
+    """:func:`_coefficients` with sin(alpha) and cos(alpha) given (Beard & McLain Eq.
+    4.9-4.10); ``alpha`` [rad] is wrapped into (-pi, pi] for the attached-flow line and
+    the blend (sine and cosine are periodic)."""
+    while alpha > math.pi:
+        alpha -= 2.0 * math.pi
+    while alpha <= -math.pi:
+        alpha += 2.0 * math.pi
     s = _stall_blend(alpha, sharpness, exp_stall)
     cl_lin = cl0 + cla * alpha
-    sa = math.sin(alpha)
+    sa = sin_alpha
     sa2 = sa * sa
-    cl_fp = 2.0 * math.copysign(1.0, alpha) * sa2 * math.cos(alpha)
+    cl_fp = 2.0 * math.copysign(1.0, alpha) * sa2 * cos_alpha
     cl = (1.0 - s) * cl_lin + s * cl_fp
     cd = (1.0 - s) * (cd0 + cl_lin * cl_lin / (math.pi * oswald * aspect_ratio)) + s * (
         cd0 + 2.0 * sa2 * abs(sa)
@@ -110,17 +144,69 @@ def aero_forces_rho(
 ) -> tuple[float, float, float, float, float]:
     """:func:`aero_forces` at a given air density ``rho`` [kg/m^3] (the controller
     evaluates the model twice per sample at one altitude)."""
+    inc_w = p[P.INC_W]
+    return aero_forces_trig(
+        theta,
+        math.sin(theta),
+        math.cos(theta),
+        q_rate,
+        u_air,
+        w_air,
+        rho,
+        math.sin(inc_w),
+        math.cos(inc_w),
+        p,
+    )
+
+
+@hot(inline=True)
+def flight_path(
+    u_air: float, w_air: float, p: np.ndarray
+) -> tuple[float, float, float, float, float]:
+    """(V^2 [m^2/s^2], V [m/s], gamma [rad], sin gamma, cos gamma) of the air-relative
+    velocity;
+    with the paper's zero-flight-path assumption only the horizontal airspeed counts and
+    gamma = 0. sin and cos come straight from the velocity (no trigonometry), and level
+    flight (w = 0, u > 0) needs no atan2: it would return -0.0, which leaves theta -
+    gamma unchanged, as 0.0 does."""
     if p[P.PAPER_AOA] > 0.5:
-        v2 = u_air * u_air  # gamma = 0: only the horizontal airspeed counts
-        gamma = 0.0
-    else:
-        v2 = u_air * u_air + w_air * w_air
-        gamma = math.atan2(-w_air, u_air) if v2 > 1e-12 else 0.0
+        return u_air * u_air, abs(u_air), 0.0, 0.0, 1.0
+    v2 = u_air * u_air + w_air * w_air
+    v = math.sqrt(v2)
+    if v2 <= 1e-12:
+        return v2, v, 0.0, 0.0, 1.0
+    gamma = 0.0 if (w_air == 0.0 and u_air > 0.0) else math.atan2(-w_air, u_air)
+    return v2, v, gamma, -w_air / v, u_air / v
+
+
+@hot(inline=True)
+def aero_forces_trig(
+    theta: float,
+    sin_theta: float,
+    cos_theta: float,
+    q_rate: float,
+    u_air: float,
+    w_air: float,
+    rho: float,
+    sin_inc_w: float,
+    cos_inc_w: float,
+    p: np.ndarray,
+) -> tuple[float, float, float, float, float]:
+    """:func:`aero_forces_rho` with sin(theta), cos(theta) and sin, cos of the wing
+    incidence i_w given (Eq. 1): the body and wing angles of attack alpha = theta - gamma
+    and alpha + i_w get their sine and cosine from the angle-sum formulas (gamma's from
+    the velocity), so one evaluation calls only atan2, the tail's sine and cosine and the
+    two stall blends' exponentials. Callers that know sin(theta) already (the RK4 stages,
+    the control law's three evaluations at one attitude) share it."""
+    v2, v, gamma, sg, cg = flight_path(u_air, w_air, p)
     qbar = 0.5 * rho * v2
     alpha_body = theta - gamma
-    alpha_w = alpha_body + p[P.INC_W]
-    cl_w, cd_w = _coefficients(
-        alpha_w,
+    sin_ab = sin_theta * cg - cos_theta * sg  # sin(theta - gamma)
+    cos_ab = cos_theta * cg + sin_theta * sg
+    cl_w, cd_w = _coefficients_sc(
+        alpha_body + p[P.INC_W],
+        sin_ab * cos_inc_w + cos_ab * sin_inc_w,
+        cos_ab * cos_inc_w - sin_ab * sin_inc_w,
         p[P.CL0_W],
         p[P.CLA_W],
         p[P.EXP_STALL_W],
@@ -131,9 +217,9 @@ def aero_forces_rho(
     )
     # downwash eps = (d eps / d alpha) sin(alpha): the linear law for small alpha, and
     # 2 pi periodic so reversed flow (helicopter mode flying backwards) stays continuous
-    alpha_t = alpha_body - p[P.DOWNWASH] * math.sin(alpha_body) + p[P.INC_T]
+    alpha_t = alpha_body - p[P.DOWNWASH] * sin_ab + p[P.INC_T]
     if p[P.PAPER_AOA] < 0.5 and v2 > 1.0:
-        alpha_t += q_rate * p[P.X_T] / math.sqrt(v2)  # tail pitch damping (relaxed model only)
+        alpha_t += q_rate * p[P.X_T] / v  # tail pitch damping (relaxed model only)
     cl_t, cd_t = _coefficients(
         alpha_t, 0.0, p[P.CLA_T], p[P.EXP_STALL_T], p[P.MSTALL], p[P.CD0_T], p[P.E_W], p[P.AR_T]
     )
@@ -145,13 +231,7 @@ def aero_forces_rho(
         fx = -drag * math.copysign(1.0, u_air) if u_air != 0.0 else 0.0
         fz = -lift
     else:
-        # sin and cos of the flight-path angle straight from the velocity (no trigonometry)
-        if v2 > 1e-12:
-            v = math.sqrt(v2)
-            sg, cg = -w_air / v, u_air / v
-        else:
-            sg, cg = 0.0, 1.0
         fx = -lift * sg - drag * cg
         fz = -lift * cg + drag * sg
     moment = lift_w * p[P.X_W] - lift_t * p[P.X_T] + drag * p[P.Y_D]
-    return fx, fz, moment, lift, alpha_w
+    return fx, fz, moment, lift, alpha_body + p[P.INC_W]

@@ -42,7 +42,31 @@ def isa_scalar(altitude_m: float) -> tuple[float, float, float]:
 
 @hot
 def density_scalar(altitude_m: float) -> float:
+    """ISA density [kg/m^3] at one geopotential altitude [m]."""
     return isa_scalar(altitude_m)[2]
+
+
+# density ratio across a small climb in the troposphere: rho(h)/rho(h0) = (1 + x)^m with
+# x = -L (h - h0) / T(h0) and m = g0 / (R L) - 1; its binomial series to x^3 is used for
+# |x| <= DENSITY_SERIES_MAX, where the first term left out, m (m-1) (m-2) (m-3) / 24 x^4,
+# is under 2e-20: far below half an ulp of the ratio (1.1e-16)
+_M = _EXP - 1.0
+_C2 = _M * (_M - 1.0) / 2.0
+_C3 = _C2 * (_M - 2.0) / 3.0
+DENSITY_SERIES_MAX = 1e-5
+
+
+@hot
+def density_near(altitude_m: float, altitude0_m: float, rho0: float) -> float:
+    """ISA density [kg/m^3] at ``altitude_m`` from ``rho0`` = density at the nearby
+    ``altitude0_m``: rho0 (T/T0)^m as a binomial series in the temperature change (the
+    RK4 stages of one step lie within a metre of its start); :func:`density_scalar`
+    itself for larger steps or above the tropopause. Equal to it within an ulp or two."""
+    t0 = T0_K - LAPSE_K_M * altitude0_m
+    x = -LAPSE_K_M * (altitude_m - altitude0_m) / t0
+    if abs(x) > DENSITY_SERIES_MAX or max(altitude_m, altitude0_m) > H_TROPOPAUSE_M:
+        return density_scalar(altitude_m)
+    return rho0 * (1.0 + x * (_M + x * (_C2 + x * _C3)))
 
 
 def isa(altitude_m: np.ndarray | float) -> dict[str, np.ndarray]:

@@ -17,12 +17,15 @@ without fixing the sign of tau; here tau grows towards helicopter mode.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from tiltcli.jit import hot
 from tiltcli.physics import params as P
-from tiltcli.physics.aero import aero_forces
-from tiltcli.physics.propulsion import thrust_forces
+from tiltcli.physics.aero import aero_forces_trig
+from tiltcli.physics.atmosphere import density_near, density_scalar
+from tiltcli.physics.propulsion import thrust_forces_trig
 
 
 @hot
@@ -35,11 +38,38 @@ def tilt_acceleration(tau: float, tau_dot: float, tau_cmd: float, p: np.ndarray)
 @hot(inline=True)
 def derivatives_into(state: np.ndarray, inputs: np.ndarray, p: np.ndarray, out: np.ndarray) -> None:
     """Write d(state)/dt of one run into ``out`` (Eq. 4)."""
+    theta, tau, inc_w = state[P.THETA], state[P.TAU], p[P.INC_W]
+    derivatives_trig(
+        state,
+        inputs,
+        p,
+        out,
+        (math.sin(theta), math.cos(theta), math.sin(tau), math.cos(tau)),
+        (math.sin(inc_w), math.cos(inc_w)),
+        density_scalar(-state[P.Z]),
+    )
+
+
+@hot(inline=True)
+def derivatives_trig(
+    state: np.ndarray,
+    inputs: np.ndarray,
+    p: np.ndarray,
+    out: np.ndarray,
+    trig: tuple[float, float, float, float],
+    trig_inc_w: tuple[float, float],
+    rho: float,
+) -> None:
+    """:func:`derivatives_into` with ``trig`` = (sin theta, cos theta, sin tau, cos tau)
+    of ``state``, (sin, cos) of the wing incidence and the air density ``rho`` given."""
     theta, q, tau, tau_dot = state[P.THETA], state[P.Q], state[P.TAU], state[P.TAU_DOT]
+    st, ct, sta, cta = trig
     u_air = state[P.U] - inputs[P.WIND_U]
     w_air = state[P.W] - inputs[P.WIND_W]
-    fxa, fza, ma, _, _ = aero_forces(theta, q, u_air, w_air, -state[P.Z], p)
-    fxt, fzt, mt = thrust_forces(inputs[P.F1], inputs[P.F2], theta, tau, p)
+    fxa, fza, ma, _, _ = aero_forces_trig(
+        theta, st, ct, q, u_air, w_air, rho, trig_inc_w[0], trig_inc_w[1], p
+    )
+    fxt, fzt, mt = thrust_forces_trig(inputs[P.F1], inputs[P.F2], tau, st, ct, sta, cta, p)
     tau_dd = tilt_acceleration(tau, tau_dot, inputs[P.TAU_CMD], p)
     m = p[P.MASS]
     out[P.X] = state[P.U]
@@ -52,25 +82,72 @@ def derivatives_into(state: np.ndarray, inputs: np.ndarray, p: np.ndarray, out: 
     out[P.TAU_DOT] = tau_dd
 
 
+#: largest angle step [rad] for which :func:`sincos_near` uses its series: the first term
+#: left out, d^9 / 9!, is then under 1.5e-21
+SINCOS_SERIES_MAX = 0.02
+
+
+@hot(inline=True)
+def sincos_near(x: float, x0: float, sin0: float, cos0: float) -> tuple[float, float]:
+    """(sin x, cos x) from sin0 = sin x0, cos0 = cos x0 of a nearby angle: the angle-sum
+    formulas with the Taylor series of sin d and cos d - 1, d = x - x0, to d^8 (the RK4
+    stages of one step turn theta and tau by ~1e-3 rad); the library's sin and cos when
+    |d| > :data:`SINCOS_SERIES_MAX`. Equal to them within an ulp."""
+    d = x - x0
+    if abs(d) > SINCOS_SERIES_MAX:
+        return math.sin(x), math.cos(x)
+    d2 = d * d
+    sin_d = d * (1.0 - d2 / 6.0 * (1.0 - d2 / 20.0 * (1.0 - d2 / 42.0)))
+    cos_d_m1 = -0.5 * d2 * (1.0 - d2 / 12.0 * (1.0 - d2 / 30.0 * (1.0 - d2 / 56.0)))
+    return sin0 + (sin0 * cos_d_m1 + cos0 * sin_d), cos0 + (cos0 * cos_d_m1 - sin0 * sin_d)
+
+
+@hot(inline=True)
+def _stage(
+    tmp: np.ndarray,
+    inputs: np.ndarray,
+    p: np.ndarray,
+    out: np.ndarray,
+    anchor: tuple[float, float, float, float, float, float, float, float],
+    trig_inc_w: tuple[float, float],
+) -> None:
+    """One later RK4 stage at ``tmp``: its trigonometry and density from the step's start
+    ``anchor`` = (theta0, sin, cos, tau0, sin, cos, altitude0, rho0)."""
+    theta0, st0, ct0, tau0, sta0, cta0, alt0, rho0 = anchor
+    st, ct = sincos_near(tmp[P.THETA], theta0, st0, ct0)
+    sta, cta = sincos_near(tmp[P.TAU], tau0, sta0, cta0)
+    rho = density_near(-tmp[P.Z], alt0, rho0)
+    derivatives_trig(tmp, inputs, p, out, (st, ct, sta, cta), trig_inc_w, rho)
+
+
 @hot
 def rk4_step(
     state: np.ndarray, inputs: np.ndarray, p: np.ndarray, dt: float, work: np.ndarray
 ) -> None:
     """Advance ``state`` in place by one classical RK4 step with inputs held.
 
-    ``work`` is scratch of shape (5, N_STATE)."""
+    ``work`` is scratch of shape (5, N_STATE). The first stage is
+    :func:`derivatives_into` itself; the three later ones, within one step of it, take
+    sin and cos of theta and tau and the density from it (:func:`sincos_near`,
+    :func:`tiltcli.physics.atmosphere.density_near`: the same values within an ulp,
+    without the library calls)."""
     k1, k2, k3, k4, tmp = work[0], work[1], work[2], work[3], work[4]
     n = state.shape[0]
-    derivatives_into(state, inputs, p, k1)
+    theta0, tau0, alt0, inc_w = state[P.THETA], state[P.TAU], -state[P.Z], p[P.INC_W]
+    st0, ct0, sta0, cta0 = math.sin(theta0), math.cos(theta0), math.sin(tau0), math.cos(tau0)
+    rho0 = density_scalar(alt0)
+    trig_inc_w = (math.sin(inc_w), math.cos(inc_w))
+    anchor = (theta0, st0, ct0, tau0, sta0, cta0, alt0, rho0)
+    derivatives_trig(state, inputs, p, k1, (st0, ct0, sta0, cta0), trig_inc_w, rho0)
     for i in range(n):
         tmp[i] = state[i] + 0.5 * dt * k1[i]
-    derivatives_into(tmp, inputs, p, k2)
+    _stage(tmp, inputs, p, k2, anchor, trig_inc_w)
     for i in range(n):
         tmp[i] = state[i] + 0.5 * dt * k2[i]
-    derivatives_into(tmp, inputs, p, k3)
+    _stage(tmp, inputs, p, k3, anchor, trig_inc_w)
     for i in range(n):
         tmp[i] = state[i] + dt * k3[i]
-    derivatives_into(tmp, inputs, p, k4)
+    _stage(tmp, inputs, p, k4, anchor, trig_inc_w)
     for i in range(n):
         state[i] += dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
 

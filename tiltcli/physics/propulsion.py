@@ -28,13 +28,29 @@ from tiltcli.physics import params as P
 @hot
 def lever_arms(tau: float, p: np.ndarray) -> tuple[float, float]:
     """g(tau), h(tau) [m] of the wing and tail thrust groups (Eq. 2)."""
+    return lever_arms_trig(tau, math.sin(tau), math.cos(tau), p)
+
+
+@hot
+def lever_arms_trig(
+    tau: float, sin_tau: float, cos_tau: float, p: np.ndarray
+) -> tuple[float, float]:
+    """:func:`lever_arms` with sin(tau) and cos(tau) given (the linear form uses tau)."""
     if p[P.LINEAR_ARMS] > 0.5:
         frac = tau / (0.5 * math.pi)
         g0, g90 = p[P.Z1], p[P.X1]
         h0, h90 = -p[P.Z2], -p[P.X2]
         return g0 + (g90 - g0) * frac, h0 + (h90 - h0) * frac
-    s, c = math.sin(tau), math.cos(tau)
-    return p[P.X1] * s + p[P.Z1] * c, -p[P.X2] * s - p[P.Z2] * c
+    return p[P.X1] * sin_tau + p[P.Z1] * cos_tau, -p[P.X2] * sin_tau - p[P.Z2] * cos_tau
+
+
+@hot
+def thrust_line(
+    sin_theta: float, cos_theta: float, sin_tau: float, cos_tau: float
+) -> tuple[float, float]:
+    """(sin phi, cos phi) of the thrust line phi = theta + tau from the angle-sum
+    formulas (Eq. 2)."""
+    return sin_theta * cos_tau + cos_theta * sin_tau, cos_theta * cos_tau - sin_theta * sin_tau
 
 
 @hot
@@ -42,10 +58,26 @@ def thrust_forces(
     f1: float, f2: float, theta: float, tau: float, p: np.ndarray
 ) -> tuple[float, float, float]:
     """(F_TX, F_TZ, M_T) of Eq. 2, earth axes z down."""
-    g, h = lever_arms(tau, p)
+    st, ct = math.sin(theta), math.cos(theta)
+    return thrust_forces_trig(f1, f2, tau, st, ct, math.sin(tau), math.cos(tau), p)
+
+
+@hot
+def thrust_forces_trig(
+    f1: float,
+    f2: float,
+    tau: float,
+    sin_theta: float,
+    cos_theta: float,
+    sin_tau: float,
+    cos_tau: float,
+    p: np.ndarray,
+) -> tuple[float, float, float]:
+    """:func:`thrust_forces` with the sines and cosines of theta and tau given."""
+    g, h = lever_arms_trig(tau, sin_tau, cos_tau, p)
     total = f1 + f2
-    phi = theta + tau
-    return total * math.cos(phi), -total * math.sin(phi), f1 * g - f2 * h
+    sphi, cphi = thrust_line(sin_theta, cos_theta, sin_tau, cos_tau)
+    return total * cphi, -total * sphi, f1 * g - f2 * h
 
 
 def induced_velocity(thrust_n, v_axial_m_s, v_edge_m_s, rho, disk_area_m2, iterations: int = 60):

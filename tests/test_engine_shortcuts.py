@@ -1,0 +1,109 @@
+"""The engine's shortcuts against the library functions they stand in for.
+
+The RK4 stages after the first take sin/cos of theta and tau and the air density from the
+step's start (:func:`tiltcli.physics.dynamics.sincos_near`,
+:func:`tiltcli.physics.atmosphere.density_near`); the aerodynamics take the angle of
+attack's sine and cosine from the angle-sum formulas. Each is checked here against
+``math.sin`` / ``math.cos``, the ISA formula, and a plain RK4 step built from the batched
+derivatives, to rounding.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from tiltcli.config import load
+from tiltcli.physics import params as P
+from tiltcli.physics.aero import aero_forces_rho, lift_drag_coefficients
+from tiltcli.physics.atmosphere import (
+    DENSITY_SERIES_MAX,
+    H_TROPOPAUSE_M,
+    density_near,
+    density_scalar,
+    isa,
+)
+from tiltcli.physics.dynamics import SINCOS_SERIES_MAX, derivatives, rk4_step, sincos_near
+
+PARAMS = P.pack(load()[0])
+
+
+def test_sincos_near_matches_the_library_to_rounding() -> None:
+    rng = np.random.default_rng(16)
+    for _ in range(5000):
+        x0 = rng.uniform(-4.0, 4.0)
+        d = rng.uniform(-1.0, 1.0) * SINCOS_SERIES_MAX * 10.0 ** rng.uniform(-5.0, 0.0)
+        s, c = sincos_near(x0 + d, x0, math.sin(x0), math.cos(x0))
+        assert abs(s - math.sin(x0 + d)) <= 4.5e-16
+        assert abs(c - math.cos(x0 + d)) <= 4.5e-16
+
+
+def test_sincos_near_calls_the_library_for_large_steps() -> None:
+    x0, x = 0.3, 0.3 + 2.0 * SINCOS_SERIES_MAX
+    assert sincos_near(x, x0, math.sin(x0), math.cos(x0)) == (math.sin(x), math.cos(x))
+
+
+def test_density_near_matches_the_isa_to_rounding() -> None:
+    rng = np.random.default_rng(17)
+    for _ in range(5000):
+        h0 = rng.uniform(-500.0, 10900.0)
+        h = h0 + rng.uniform(-1.0, 1.0)
+        rho = density_near(h, h0, density_scalar(h0))
+        assert rho == pytest.approx(float(isa(h)["density_kg_m3"][0]), rel=1e-15, abs=0.0)
+
+
+@pytest.mark.parametrize(("h0", "dh"), [(300.0, 100.0), (H_TROPOPAUSE_M - 0.1, 0.3)])
+def test_density_near_falls_back_outside_its_series(h0: float, dh: float) -> None:
+    # a step too large for the series, or one crossing the tropopause: the ISA itself
+    assert dh * 0.0065 / 288.15 > DENSITY_SERIES_MAX or h0 + dh > H_TROPOPAUSE_M
+    assert density_near(h0 + dh, h0, density_scalar(h0)) == density_scalar(h0 + dh)
+
+
+def test_aero_forces_match_the_angle_of_attack_computed_directly() -> None:
+    """Eq. 1 with alpha's sine and cosine from the angle-sum formulas against the wing's
+    lift and drag at alpha = theta - atan2(-w, u) + i_w from
+    :func:`lift_drag_coefficients` (math.sin and math.cos of alpha itself)."""
+    p = PARAMS.copy()
+    p[P.S_T] = 0.0  # the wing alone
+    p[P.F_FUS] = 0.0
+    alpha_stall = math.log(p[P.EXP_STALL_W]) / p[P.MSTALL]
+    rho = density_scalar(300.0)
+    for theta, u, w in ((0.05, 60.0, 1.0), (0.2, 30.0, -4.0), (-0.1, 15.0, 6.0), (0.4, 20.0, -9.0)):
+        fx, fz, _, lift, alpha_w = aero_forces_rho(theta, 0.0, u, w, rho, p)
+        alpha = theta - math.atan2(-w, u) + p[P.INC_W]
+        cl, cd = lift_drag_coefficients(
+            alpha, p[P.CL0_W], p[P.CLA_W], alpha_stall, p[P.MSTALL], p[P.CD0_W], p[P.E_W], p[P.AR_W]
+        )
+        qbar_s = 0.5 * rho * (u * u + w * w) * p[P.S_W]
+        v = math.hypot(u, w)
+        sg, cg = -w / v, u / v
+        assert alpha_w == pytest.approx(alpha, rel=1e-15)
+        assert lift == pytest.approx(qbar_s * cl, rel=1e-13)
+        assert fx == pytest.approx(-qbar_s * (cl * sg + cd * cg), rel=1e-13)
+        assert fz == pytest.approx(-qbar_s * (cl * cg - cd * sg), rel=1e-13)
+
+
+def test_rk4_step_matches_plain_rk4_on_the_derivatives() -> None:
+    """One RK4 step of the engine (later stages from the step's start) against RK4 built
+    from :func:`derivatives` (every stage with the library's trigonometry and the ISA)."""
+    state = np.array([0.0, -300.0, 45.0, 1.5, 0.06, 0.03, 0.9, -0.12])
+    inputs = np.zeros(P.N_INPUT)
+    inputs[P.F1], inputs[P.F2], inputs[P.TAU_CMD] = 6.0e4, 3.0e4, 0.8
+    inputs[P.WIND_U], inputs[P.WIND_W] = 2.0, -1.0
+    dt = 0.01
+
+    def f(x: np.ndarray) -> np.ndarray:
+        return derivatives(x, inputs, PARAMS)[0]
+
+    k1 = f(state)
+    k2 = f(state + 0.5 * dt * k1)
+    k3 = f(state + 0.5 * dt * k2)
+    k4 = f(state + dt * k3)
+    expected = state + dt / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    got = state.copy()
+    rk4_step(got, inputs, PARAMS, dt, np.zeros((5, P.N_STATE)))
+    increment, expected_increment = got - state, expected - state
+    scale = np.abs(expected_increment).max()
+    assert np.abs(increment - expected_increment).max() <= 1e-13 * scale
