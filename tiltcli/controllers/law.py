@@ -726,7 +726,7 @@ def control_step(
     gains: np.ndarray,
     controls: np.ndarray,
     diag: np.ndarray,
-) -> None:
+) -> tuple[float, float, float]:
     """One controller sample: writes F1, F2 and the tilt command into ``controls``.
 
     Parameters
@@ -737,7 +737,45 @@ def control_step(
     cmd : the sample's references (:class:`Command`); sched : the tables (:class:`Schedule`)
     cs : controller state [N_CS], updated in place; gains : scratch [9]
     controls : plant inputs, F1, F2, TAU_CMD written; diag : the D_* diagnostics written
+
+    Returns
+    -------
+    (F_LX, F_LZ, M_L) of Eq. 1 at the measured state (no wind knowledge): the sample
+    step hands them to the plant's first RK4 stage when that is the same evaluation.
     """
+    return control_step_shared(
+        meas,
+        airspeed,
+        accel_meas,
+        cmd,
+        sched,
+        cs,
+        p,
+        gains,
+        controls,
+        diag,
+        density_scalar(-meas[P.Z]),
+        attitude_trig(meas, p),
+    )
+
+
+@hot
+def control_step_shared(
+    meas: np.ndarray,
+    airspeed: float,
+    accel_meas: float,
+    cmd: Command,
+    sched: Schedule,
+    cs: np.ndarray,
+    p: np.ndarray,
+    gains: np.ndarray,
+    controls: np.ndarray,
+    diag: np.ndarray,
+    rho: float,
+    trig: tuple[float, float, float, float, float, float],
+) -> tuple[float, float, float]:
+    """:func:`control_step` with the density at the measured altitude and
+    :func:`attitude_trig` of ``meas`` given (the sample step has them for the plant)."""
     tau = meas[P.TAU]
     back = cmd.conversion < 0.0
     margin = thrust_margin(cmd, p) if back else 1.0
@@ -750,8 +788,6 @@ def control_step(
     filter_measured_rates(cs, meas, accel_meas, p)
     a_h = altitude_loop(cs, gains, cmd.altitude_m - (-meas[P.Z]), p)
     a_h = _output(diag, D_ALTITUDE_OUT, a_h, cmd, BROKEN_ALTITUDE)
-    rho = density_scalar(-meas[P.Z])
-    trig = attitude_trig(meas, p)
     sin_phi, cos_phi = thrust_line(trig[0], trig[1], trig[2], trig[3])
     boost = 0.0
     if paper_structure(cmd, p) and cmd.altitude_hold > 0.5:
@@ -780,3 +816,4 @@ def control_step(
     diag[D_LAMBDA] = lam
     diag[D_SATURATED] = float(sat)
     diag[D_MODE] = cs[CS_MODE]
+    return fxa, fza, ma

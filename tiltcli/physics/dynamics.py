@@ -62,13 +62,29 @@ def derivatives_trig(
 ) -> None:
     """:func:`derivatives_into` with ``trig`` = (sin theta, cos theta, sin tau, cos tau)
     of ``state``, (sin, cos) of the wing incidence and the air density ``rho`` given."""
-    theta, q, tau, tau_dot = state[P.THETA], state[P.Q], state[P.TAU], state[P.TAU_DOT]
-    st, ct, sta, cta = trig
     u_air = state[P.U] - inputs[P.WIND_U]
     w_air = state[P.W] - inputs[P.WIND_W]
-    fxa, fza, ma, _, _ = aero_forces_trig(
-        theta, st, ct, q, u_air, w_air, rho, trig_inc_w[0], trig_inc_w[1], p
+    st, ct = trig[0], trig[1]
+    aero = aero_forces_trig(
+        state[P.THETA], st, ct, state[P.Q], u_air, w_air, rho, trig_inc_w[0], trig_inc_w[1], p
     )
+    derivatives_aero(state, inputs, p, out, trig, (aero[0], aero[1], aero[2]))
+
+
+@hot(inline=True)
+def derivatives_aero(
+    state: np.ndarray,
+    inputs: np.ndarray,
+    p: np.ndarray,
+    out: np.ndarray,
+    trig: tuple[float, float, float, float],
+    aero: tuple[float, float, float],
+) -> None:
+    """:func:`derivatives_trig` with the aerodynamic force and moment (F_LX, F_LZ, M_L)
+    of Eq. 1 at ``state`` given: the thrust (Eq. 2), the tilt servo and Eq. 4."""
+    q, tau, tau_dot = state[P.Q], state[P.TAU], state[P.TAU_DOT]
+    st, ct, sta, cta = trig
+    fxa, fza, ma = aero
     fxt, fzt, mt = thrust_forces_trig(inputs[P.F1], inputs[P.F2], tau, st, ct, sta, cta, p)
     tau_dd = tilt_acceleration(tau, tau_dot, inputs[P.TAU_CMD], p)
     m = p[P.MASS]
@@ -121,6 +137,20 @@ def _stage(
 
 
 @hot
+def state_trig(state: np.ndarray, p: np.ndarray) -> tuple[float, float, float, float, float, float]:
+    """(sin theta, cos theta, sin tau, cos tau, sin i_w, cos i_w) of ``state``."""
+    theta, tau, inc_w = state[P.THETA], state[P.TAU], p[P.INC_W]
+    return (
+        math.sin(theta),
+        math.cos(theta),
+        math.sin(tau),
+        math.cos(tau),
+        math.sin(inc_w),
+        math.cos(inc_w),
+    )
+
+
+@hot
 def rk4_step(
     state: np.ndarray, inputs: np.ndarray, p: np.ndarray, dt: float, work: np.ndarray
 ) -> None:
@@ -131,14 +161,34 @@ def rk4_step(
     sin and cos of theta and tau and the density from it (:func:`sincos_near`,
     :func:`tiltcli.physics.atmosphere.density_near`: the same values within an ulp,
     without the library calls)."""
+    rho0 = density_scalar(-state[P.Z])
+    rk4_step_shared(state, inputs, p, dt, work, state_trig(state, p), rho0, (0.0, 0.0, 0.0), False)
+
+
+@hot
+def rk4_step_shared(
+    state: np.ndarray,
+    inputs: np.ndarray,
+    p: np.ndarray,
+    dt: float,
+    work: np.ndarray,
+    trig0: tuple[float, float, float, float, float, float],
+    rho0: float,
+    aero0: tuple[float, float, float],
+    have_aero0: bool,
+) -> None:
+    """:func:`rk4_step` with :func:`state_trig` and the density of ``state`` given and,
+    when ``have_aero0``, its Eq. 1 force and moment ``aero0`` (the control law evaluated
+    them at the same state and air-relative velocity in this sample)."""
     k1, k2, k3, k4, tmp = work[0], work[1], work[2], work[3], work[4]
     n = state.shape[0]
-    theta0, tau0, alt0, inc_w = state[P.THETA], state[P.TAU], -state[P.Z], p[P.INC_W]
-    st0, ct0, sta0, cta0 = math.sin(theta0), math.cos(theta0), math.sin(tau0), math.cos(tau0)
-    rho0 = density_scalar(alt0)
-    trig_inc_w = (math.sin(inc_w), math.cos(inc_w))
-    anchor = (theta0, st0, ct0, tau0, sta0, cta0, alt0, rho0)
-    derivatives_trig(state, inputs, p, k1, (st0, ct0, sta0, cta0), trig_inc_w, rho0)
+    st0, ct0, sta0, cta0, siw, ciw = trig0
+    trig_inc_w = (siw, ciw)
+    anchor = (state[P.THETA], st0, ct0, state[P.TAU], sta0, cta0, -state[P.Z], rho0)
+    if have_aero0:
+        derivatives_aero(state, inputs, p, k1, (st0, ct0, sta0, cta0), aero0)
+    else:
+        derivatives_trig(state, inputs, p, k1, (st0, ct0, sta0, cta0), trig_inc_w, rho0)
     for i in range(n):
         tmp[i] = state[i] + 0.5 * dt * k1[i]
     _stage(tmp, inputs, p, k2, anchor, trig_inc_w)

@@ -36,7 +36,8 @@ from tiltcli.controllers import law
 from tiltcli.jit import hot
 from tiltcli.physics import gusts as G
 from tiltcli.physics import params as P
-from tiltcli.physics.dynamics import rk4_step
+from tiltcli.physics.atmosphere import density_scalar
+from tiltcli.physics.dynamics import rk4_step, rk4_step_shared, state_trig
 from tiltcli.sim import columns as COL
 from tiltcli.sim import summary as SM
 
@@ -192,6 +193,12 @@ def load_disturbance(
 def true_airspeed(state: np.ndarray, inputs: np.ndarray) -> float:
     """|velocity - wind| [m/s] of the true state in the wind of ``inputs``."""
     return math.sqrt((state[P.U] - inputs[P.WIND_U]) ** 2 + (state[P.W] - inputs[P.WIND_W]) ** 2)
+
+
+@hot(inline=True)
+def _same(a: np.ndarray, b: np.ndarray, i: int) -> bool:
+    """Whether slot ``i`` of ``a`` and ``b`` hold the same number (NaN: never)."""
+    return a[i] == b[i]
 
 
 @hot(inline=True)
@@ -392,6 +399,93 @@ def start_run(k: int, run: BatchInputs, rs: RunState) -> None:
 
 
 @hot(inline=True)
+def _control(
+    run: BatchInputs,
+    k: int,
+    t: float,
+    sched: law.Schedule,
+    rs: RunState,
+    p: np.ndarray,
+    cmd: law.Command,
+    feedback: np.ndarray,
+    air_feedback: float,
+    accel: float,
+) -> tuple:
+    """The law's sample (the abort's command and schedule once the reaction is to abort).
+    Returns (the command flown, :func:`~tiltcli.physics.dynamics.state_trig` and density
+    of the true state, the law's Eq. 1 force and moment, whether those are the plant's
+    first RK4 stage's). The law's sines, cosines and density are the plant's when it
+    sees the true attitude and altitude, and its Eq. 1 evaluation too when it sees the
+    true velocity and there is no wind (the law knows none): computed once, bit for bit."""
+    trig0, rho0 = state_trig(rs.state, p), density_scalar(-rs.state[P.Z])
+    same = _same(feedback, rs.state, P.THETA) and _same(feedback, rs.state, P.TAU)
+    same = same and _same(feedback, rs.state, P.Z)
+    trig = trig0 if same else state_trig(feedback, p)
+    rho = rho0 if same else density_scalar(-feedback[P.Z])
+    if react(run, k, t, air_feedback, rs.aux):
+        cmd = aborted(cmd)
+        flown = abort_schedule(run, k, sched)
+        aero0 = law.control_step_shared(
+            feedback,
+            air_feedback,
+            accel,
+            cmd,
+            flown,
+            rs.cs,
+            p,
+            rs.gains,
+            rs.inputs,
+            rs.diag,
+            rho,
+            trig,
+        )
+    else:
+        aero0 = law.control_step_shared(
+            feedback,
+            air_feedback,
+            accel,
+            cmd,
+            sched,
+            rs.cs,
+            p,
+            rs.gains,
+            rs.inputs,
+            rs.diag,
+            rho,
+            trig,
+        )
+    same = same and _same(feedback, rs.state, P.Q) and _same(feedback, rs.state, P.U)
+    same = same and _same(feedback, rs.state, P.W)
+    no_wind = rs.inputs[P.WIND_U] == 0.0 and rs.inputs[P.WIND_W] == 0.0
+    return cmd, trig0, rho0, aero0, same and no_wind
+
+
+@hot(inline=True)
+def _plant(
+    run: BatchInputs,
+    k: int,
+    t: float,
+    rs: RunState,
+    p: np.ndarray,
+    trig0: tuple,
+    rho0: float,
+    aero0: tuple,
+    shared: bool,
+) -> None:
+    """``plant_substeps`` RK4 steps with the controls held, the first from the sample's
+    sines, cosines, density and (``shared``) Eq. 1 evaluation (:func:`_control`)."""
+    n_sub = int(p[P.SUBSTEPS])
+    h_sub = p[P.DT_CTRL] / n_sub
+    for i in range(n_sub):
+        before = rs.state[P.TAU]
+        if i == 0:
+            rk4_step_shared(rs.state, rs.inputs, p, h_sub, rs.work, trig0, rho0, aero0, shared)
+        else:
+            rk4_step(rs.state, rs.inputs, p, h_sub, rs.work)
+        tilt_actuator(run, k, t, before, rs, h_sub)
+
+
+@hot(inline=True)
 def sample_step(
     k: int,
     step: int,
@@ -421,24 +515,9 @@ def sample_step(
     if truth_feedback:  # an estimator loop corrupts the measurements its filter is given
         feedback, air_feedback = sensed(run, k, t, feedback, air_feedback, rs)
     tilt_known(run, k, t, feedback[P.TAU], rs, p)
-    if react(run, k, t, air_feedback, rs.aux):
-        cmd = aborted(cmd)
-        law.control_step(
-            feedback,
-            air_feedback,
-            accel,
-            cmd,
-            abort_schedule(run, k, sched),
-            rs.cs,
-            p,
-            rs.gains,
-            rs.inputs,
-            rs.diag,
-        )
-    else:
-        law.control_step(
-            feedback, air_feedback, accel, cmd, sched, rs.cs, p, rs.gains, rs.inputs, rs.diag
-        )
+    cmd, trig0, rho0, aero0, shared = _control(
+        run, k, t, sched, rs, p, cmd, feedback, air_feedback, accel
+    )
     # a failed engine gives nothing: the group delivers at most what is left of it
     f1_left, f2_left = group_limits(run, k, t, p, False)
     rs.inputs[P.F1] = min(rs.inputs[P.F1], f1_left)
@@ -473,12 +552,7 @@ def sample_step(
         _noise(run, k, nxt, 1),
         _noise(run, k, nxt, 2),
     )
-    n_sub = int(p[P.SUBSTEPS])
-    h_sub = p[P.DT_CTRL] / n_sub
-    for _ in range(n_sub):
-        before = rs.state[P.TAU]
-        rk4_step(rs.state, rs.inputs, p, h_sub, rs.work)
-        tilt_actuator(run, k, t, before, rs, h_sub)
+    _plant(run, k, t, rs, p, trig0, rho0, aero0, shared)
     return OK
 
 
