@@ -90,9 +90,11 @@ def minimal_flight(n_steps: int, dt: float, out: np.ndarray) -> float:
     return -s[1]
 
 
-def engine_against_minimal(config, batch, repeat: int = 21) -> None:
+def engine_against_minimal(config, batch, repeat: int = 41) -> None:
     """One 60 s conversion through the engine (the compiled call only) against the
-    minimal model, interleaved, in the same run."""
+    minimal model, interleaved, in the same run. Wall time and the process's CPU time
+    (``time.process_time``: on a shared machine the time the process was not scheduled
+    is left out, so its minimum is the steadier figure) are both printed."""
     from tiltcli.sim import engine as E
     from tiltcli.sim import summary as SM
 
@@ -110,20 +112,28 @@ def engine_against_minimal(config, batch, repeat: int = 21) -> None:
         minimal_flight(batch.n_steps, 1.0 / rate, out)
 
     engine(), minimal()  # compile or load
-    t_engine, t_minimal = [], []
+    wall: dict[str, list[float]] = {"engine": [], "minimal": []}
+    cpu: dict[str, list[float]] = {"engine": [], "minimal": []}
     for _ in range(repeat):
-        for fn, times in ((engine, t_engine), (minimal, t_minimal)):
-            t0 = time.perf_counter()
+        for name, fn in (("engine", engine), ("minimal", minimal)):
+            t0, c0 = time.perf_counter(), time.process_time()
             fn()
-            times.append(time.perf_counter() - t0)
-    e, m = statistics.median(t_engine), statistics.median(t_minimal)
+            wall[name].append(time.perf_counter() - t0)
+            cpu[name].append(time.process_time() - c0)
+    e, m = statistics.median(wall["engine"]), statistics.median(wall["minimal"])
+    ce, cm = min(cpu["engine"]), min(cpu["minimal"])
     alt = minimal_flight(batch.n_steps, 1.0 / rate, out)
     print(
-        f"one 60 s conversion, engine call only: {e * 1e3:.2f} ms (min {min(t_engine) * 1e3:.2f}); "
+        f"one 60 s conversion, engine call only: {e * 1e3:.2f} ms "
+        f"(min {min(wall['engine']) * 1e3:.2f}); "
         f"minimal numba 3-DOF + RK4 + PID at {rate:.0f} Hz: {m * 1e3:.2f} ms "
-        f"(min {min(t_minimal) * 1e3:.2f}); ratio {e / m:.2f} "
-        f"(of the minima {min(t_engine) / min(t_minimal):.2f}; target <= 2); "
+        f"(min {min(wall['minimal']) * 1e3:.2f}); ratio {e / m:.2f} "
+        f"(of the minima {min(wall['engine']) / min(wall['minimal']):.2f}; target <= 2); "
         f"minimal model's final altitude {alt:.1f} m"
+    )
+    print(
+        f"  process CPU time, min of {repeat}: engine {ce * 1e3:.2f} ms, "
+        f"minimal {cm * 1e3:.2f} ms, ratio {ce / cm:.2f} (target <= 2)"
     )
 
 
