@@ -163,20 +163,20 @@ def aero_forces_rho(
 def flight_path(
     u_air: float, w_air: float, p: np.ndarray
 ) -> tuple[float, float, float, float, float]:
-    """(V^2 [m^2/s^2], V [m/s], gamma [rad], sin gamma, cos gamma) of the air-relative
-    velocity;
+    """(V^2 [m^2/s^2], 1/V [s/m] (0 where the tail damping does not use it), gamma [rad],
+    sin gamma, cos gamma) of the air-relative velocity;
     with the paper's zero-flight-path assumption only the horizontal airspeed counts and
     gamma = 0. sin and cos come straight from the velocity (no trigonometry), and level
     flight (w = 0, u > 0) needs no atan2: it would return -0.0, which leaves theta -
     gamma unchanged, as 0.0 does."""
     if p[P.PAPER_AOA] > 0.5:
-        return u_air * u_air, abs(u_air), 0.0, 0.0, 1.0
+        return u_air * u_air, 0.0, 0.0, 0.0, 1.0
     v2 = u_air * u_air + w_air * w_air
-    v = math.sqrt(v2)
     if v2 <= 1e-12:
-        return v2, v, 0.0, 0.0, 1.0
+        return v2, 0.0, 0.0, 0.0, 1.0
+    inv_v = 1.0 / math.sqrt(v2)  # one division for sin, cos gamma and the damping
     gamma = 0.0 if (w_air == 0.0 and u_air > 0.0) else math.atan2(-w_air, u_air)
-    return v2, v, gamma, -w_air / v, u_air / v
+    return v2, inv_v, gamma, -w_air * inv_v, u_air * inv_v
 
 
 @hot(inline=True)
@@ -198,7 +198,7 @@ def aero_forces_trig(
     the velocity), so one evaluation calls only atan2, the tail's sine and cosine and the
     two stall blends' exponentials. Callers that know sin(theta) already (the RK4 stages,
     the control law's three evaluations at one attitude) share it."""
-    v2, v, gamma, sg, cg = flight_path(u_air, w_air, p)
+    v2, inv_v, gamma, sg, cg = flight_path(u_air, w_air, p)
     qbar = 0.5 * rho * v2
     alpha_body = theta - gamma
     sin_ab = sin_theta * cg - cos_theta * sg  # sin(theta - gamma)
@@ -219,7 +219,7 @@ def aero_forces_trig(
     # 2 pi periodic so reversed flow (helicopter mode flying backwards) stays continuous
     alpha_t = alpha_body - p[P.DOWNWASH] * sin_ab + p[P.INC_T]
     if p[P.PAPER_AOA] < 0.5 and v2 > 1.0:
-        alpha_t += q_rate * p[P.X_T] / v  # tail pitch damping (relaxed model only)
+        alpha_t += q_rate * p[P.X_T] * inv_v  # tail pitch damping (relaxed model only)
     cl_t, cd_t = _coefficients(
         alpha_t, 0.0, p[P.CLA_T], p[P.EXP_STALL_T], p[P.MSTALL], p[P.CD0_T], p[P.E_W], p[P.AR_T]
     )

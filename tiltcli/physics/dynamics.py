@@ -90,8 +90,9 @@ def derivatives_aero(
     m = p[P.MASS]
     out[P.X] = state[P.U]
     out[P.Z] = state[P.W]
-    out[P.U] = (fxa + fxt + inputs[P.DELTA_X]) / m
-    out[P.W] = (fza + fzt + m * p[P.GRAV] + inputs[P.DELTA_Z]) / m
+    inv_m = 1.0 / m
+    out[P.U] = (fxa + fxt + inputs[P.DELTA_X]) * inv_m
+    out[P.W] = (fza + fzt + m * p[P.GRAV] + inputs[P.DELTA_Z]) * inv_m
     out[P.THETA] = q
     out[P.Q] = (ma + mt - p[P.J_R] * tau_dd + inputs[P.DELTA_THETA]) / p[P.IYY]
     out[P.TAU] = tau_dot
