@@ -102,6 +102,10 @@ def derivatives_aero(
 #: largest angle step [rad] for which :func:`sincos_near` uses its series: the first term
 #: left out, d^9 / 9!, is then under 1.5e-21
 SINCOS_SERIES_MAX = 0.02
+# the series' coefficients, -1/3!, 1/5!, -1/7! and -1/2!, 1/4!, -1/6!, 1/8! (multiplied,
+# not divided by: a division by a constant is a division in the compiled code)
+_S3, _S5, _S7 = -1.0 / 6.0, 1.0 / 120.0, -1.0 / 5040.0
+_C2, _C4, _C6, _C8 = -0.5, 1.0 / 24.0, -1.0 / 720.0, 1.0 / 40320.0
 
 
 @hot(inline=True)
@@ -114,8 +118,8 @@ def sincos_near(x: float, x0: float, sin0: float, cos0: float) -> tuple[float, f
     if abs(d) > SINCOS_SERIES_MAX:
         return math.sin(x), math.cos(x)
     d2 = d * d
-    sin_d = d * (1.0 - d2 / 6.0 * (1.0 - d2 / 20.0 * (1.0 - d2 / 42.0)))
-    cos_d_m1 = -0.5 * d2 * (1.0 - d2 / 12.0 * (1.0 - d2 / 30.0 * (1.0 - d2 / 56.0)))
+    sin_d = d + d * d2 * (_S3 + d2 * (_S5 + d2 * _S7))
+    cos_d_m1 = d2 * (_C2 + d2 * (_C4 + d2 * (_C6 + d2 * _C8)))
     return sin0 + (sin0 * cos_d_m1 + cos0 * sin_d), cos0 + (cos0 * cos_d_m1 - sin0 * sin_d)
 
 
