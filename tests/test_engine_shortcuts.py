@@ -17,7 +17,12 @@ import pytest
 
 from tiltcli.config import load
 from tiltcli.physics import params as P
-from tiltcli.physics.aero import aero_forces_rho, lift_drag_coefficients
+from tiltcli.physics.aero import (
+    aero_forces_rho,
+    flight_path,
+    flight_path_near,
+    lift_drag_coefficients,
+)
 from tiltcli.physics.atmosphere import (
     DENSITY_SERIES_MAX,
     H_TROPOPAUSE_M,
@@ -107,3 +112,42 @@ def test_rk4_step_matches_plain_rk4_on_the_derivatives() -> None:
     increment, expected_increment = got - state, expected - state
     scale = np.abs(expected_increment).max()
     assert np.abs(increment - expected_increment).max() <= 1e-13 * scale
+
+
+def test_flight_path_near_matches_atan2_to_rounding() -> None:
+    """The later RK4 stages' flight-path angle, gamma0 + atan(r) by its series, against
+    atan2 of the stage's own velocity: within two ulps of the angle, or of 0.05 rad near
+    level flight (gamma enters as part of the angle of attack, ~0.05 rad), also across
+    atan2's branch cut (flying backwards)."""
+    rng = np.random.default_rng(18)
+    for _ in range(5000):
+        speed, g = rng.uniform(1.0, 90.0), rng.uniform(-math.pi, math.pi)
+        u0, w0 = speed * math.cos(g), -speed * math.sin(g)
+        u, w = u0 + rng.normal(0.0, 0.05), w0 + rng.normal(0.0, 0.05)
+        gamma0 = flight_path(u0, w0, PARAMS)[2]
+        near, direct = flight_path_near(u, w, u0, w0, gamma0, PARAMS), flight_path(u, w, PARAMS)
+        d = abs(near[2] - direct[2])
+        assert min(d, abs(d - 2.0 * math.pi)) <= 2.0 * math.ulp(max(abs(direct[2]), 0.05))
+        assert near[0] == direct[0] and near[3:] == direct[3:]
+
+
+def test_flight_path_near_calls_atan2_for_large_turns() -> None:
+    u0, w0, u, w = 40.0, 0.0, 40.0, -2.0  # 2.9 deg: beyond the series' range
+    gamma0 = flight_path(u0, w0, PARAMS)[2]
+    assert flight_path_near(u, w, u0, w0, gamma0, PARAMS) == flight_path(u, w, PARAMS)
+
+
+@pytest.mark.parametrize(
+    ("u0", "w0", "u", "w"),
+    [
+        (0.0, 0.0, 0.0, -0.01),
+        (0.0, -1e-7, 0.0, -0.01),
+        (1e-7, 0.0, 0.0, 3.0),
+        (-5.0, 0.0, 5.0, 0.0),
+    ],
+)
+def test_flight_path_near_at_hover_and_reversal(u0: float, w0: float, u: float, w: float) -> None:
+    """A nearby velocity at or under flight_path's floor (its gamma is 0 by convention, not
+    the velocity's direction) or pointing the other way: atan2 itself, no division."""
+    gamma0 = flight_path(u0, w0, PARAMS)[2]
+    assert flight_path_near(u, w, u0, w0, gamma0, PARAMS) == flight_path(u, w, PARAMS)

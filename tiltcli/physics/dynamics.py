@@ -23,7 +23,7 @@ import numpy as np
 
 from tiltcli.jit import hot
 from tiltcli.physics import params as P
-from tiltcli.physics.aero import aero_forces_trig
+from tiltcli.physics.aero import aero_forces_path, aero_forces_trig, flight_path, flight_path_near
 from tiltcli.physics.atmosphere import density_near, density_scalar
 from tiltcli.physics.propulsion import thrust_forces_trig
 
@@ -131,14 +131,29 @@ def _stage(
     out: np.ndarray,
     anchor: tuple[float, float, float, float, float, float, float, float],
     trig_inc_w: tuple[float, float],
-) -> None:
+    path0: tuple[float, float, float],
+    direct: bool,
+) -> tuple[float, float, float]:
     """One later RK4 stage at ``tmp``: its trigonometry and density from the step's start
-    ``anchor`` = (theta0, sin, cos, tau0, sin, cos, altitude0, rho0)."""
+    ``anchor`` = (theta0, sin, cos, tau0, sin, cos, altitude0, rho0), its flight-path
+    angle from ``path0`` = (u, w air-relative, gamma) of an earlier stage
+    (:func:`tiltcli.physics.aero.flight_path_near`; ``direct``: atan2 itself). Returns
+    this stage's (u, w, gamma)."""
     theta0, st0, ct0, tau0, sta0, cta0, alt0, rho0 = anchor
     st, ct = sincos_near(tmp[P.THETA], theta0, st0, ct0)
     sta, cta = sincos_near(tmp[P.TAU], tau0, sta0, cta0)
     rho = density_near(-tmp[P.Z], alt0, rho0)
-    derivatives_trig(tmp, inputs, p, out, (st, ct, sta, cta), trig_inc_w, rho)
+    u_air = tmp[P.U] - inputs[P.WIND_U]
+    w_air = tmp[P.W] - inputs[P.WIND_W]
+    if direct:
+        path = flight_path(u_air, w_air, p)
+    else:
+        path = flight_path_near(u_air, w_air, path0[0], path0[1], path0[2], p)
+    aero = aero_forces_path(
+        tmp[P.THETA], st, ct, tmp[P.Q], u_air, path, rho, trig_inc_w[0], trig_inc_w[1], p
+    )
+    derivatives_aero(tmp, inputs, p, out, (st, ct, sta, cta), (aero[0], aero[1], aero[2]))
+    return u_air, w_air, path[2]
 
 
 @hot
@@ -190,19 +205,31 @@ def rk4_step_shared(
     st0, ct0, sta0, cta0, siw, ciw = trig0
     trig_inc_w = (siw, ciw)
     anchor = (state[P.THETA], st0, ct0, state[P.TAU], sta0, cta0, -state[P.Z], rho0)
+    # the flight-path angle of the first stage that computes one with atan2 (the second
+    # when the law's evaluation stands for the first) seeds the later stages' series
+    u0_air = state[P.U] - inputs[P.WIND_U]
+    w0_air = state[P.W] - inputs[P.WIND_W]
+    path0 = (u0_air, w0_air, 0.0)
     if have_aero0:
         derivatives_aero(state, inputs, p, k1, (st0, ct0, sta0, cta0), aero0)
     else:
-        derivatives_trig(state, inputs, p, k1, (st0, ct0, sta0, cta0), trig_inc_w, rho0)
+        fp0 = flight_path(u0_air, w0_air, p)
+        aero = aero_forces_path(
+            state[P.THETA], st0, ct0, state[P.Q], u0_air, fp0, rho0, siw, ciw, p
+        )
+        derivatives_aero(state, inputs, p, k1, (st0, ct0, sta0, cta0), (aero[0], aero[1], aero[2]))
+        path0 = (u0_air, w0_air, fp0[2])
     for i in range(n):
         tmp[i] = state[i] + 0.5 * dt * k1[i]
-    _stage(tmp, inputs, p, k2, anchor, trig_inc_w)
+    path2 = _stage(tmp, inputs, p, k2, anchor, trig_inc_w, path0, have_aero0)
+    if have_aero0:
+        path0 = path2
     for i in range(n):
         tmp[i] = state[i] + 0.5 * dt * k2[i]
-    _stage(tmp, inputs, p, k3, anchor, trig_inc_w)
+    _stage(tmp, inputs, p, k3, anchor, trig_inc_w, path0, False)
     for i in range(n):
         tmp[i] = state[i] + dt * k3[i]
-    _stage(tmp, inputs, p, k4, anchor, trig_inc_w)
+    _stage(tmp, inputs, p, k4, anchor, trig_inc_w, path0, False)
     for i in range(n):
         state[i] += dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
 
