@@ -178,9 +178,11 @@ def rk4_step(
 
     ``work`` is scratch of shape (5, N_STATE). The first stage is
     :func:`derivatives_into` itself; the three later ones, within one step of it, take
-    sin and cos of theta and tau and the density from it (:func:`sincos_near`,
-    :func:`tiltcli.physics.atmosphere.density_near`: the same values within an ulp,
-    without the library calls)."""
+    sin and cos of theta and tau, the density and the flight-path angle from it
+    (:func:`sincos_near`, :func:`tiltcli.physics.atmosphere.density_near`,
+    :func:`tiltcli.physics.aero.flight_path_near`: the same values within an ulp or two,
+    without the library calls). Classical RK4 (Eq. 4 integrated with the controls held
+    over the step)."""
     rho0 = density_scalar(-state[P.Z])
     rk4_step_shared(state, inputs, p, dt, work, state_trig(state, p), rho0, (0.0, 0.0, 0.0), False)
 
