@@ -102,11 +102,10 @@ def test_rk4_step_matches_plain_rk4_on_the_derivatives() -> None:
     def f(x: np.ndarray) -> np.ndarray:
         return derivatives(x, inputs, PARAMS)[0]
 
-    k1 = f(state)
-    k2 = f(state + 0.5 * dt * k1)
-    k3 = f(state + 0.5 * dt * k2)
-    k4 = f(state + dt * k3)
-    expected = state + dt / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    ks = [f(state)]
+    for c in (0.5, 0.5, 1.0):  # the later stages, each from the one before
+        ks.append(f(state + c * dt * ks[-1]))
+    expected = state + dt / 6.0 * (ks[0] + 2.0 * ks[1] + 2.0 * ks[2] + ks[3])
     got = state.copy()
     rk4_step(got, inputs, PARAMS, dt, np.zeros((5, P.N_STATE)))
     increment, expected_increment = got - state, expected - state

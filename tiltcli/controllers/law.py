@@ -42,7 +42,7 @@ from tiltcli.jit import hot
 from tiltcli.physics import params as P
 from tiltcli.physics.aero import aero_forces_trig
 from tiltcli.physics.atmosphere import density_scalar
-from tiltcli.physics.dynamics import tilt_acceleration
+from tiltcli.physics.dynamics import state_trig, tilt_acceleration
 from tiltcli.physics.propulsion import lever_arms_trig, thrust_line
 
 # controller state
@@ -460,23 +460,6 @@ def altitude_speed_boost(
     return boost
 
 
-@hot
-def attitude_trig(
-    meas: np.ndarray, p: np.ndarray
-) -> tuple[float, float, float, float, float, float]:
-    """(sin theta, cos theta, sin tau, cos tau, sin i_w, cos i_w) of the measured state:
-    the one set of sines and cosines the law's model evaluations (Eq. 1, 2, 9) share."""
-    theta, tau, inc_w = meas[P.THETA], meas[P.TAU], p[P.INC_W]
-    return (
-        math.sin(theta),
-        math.cos(theta),
-        math.sin(tau),
-        math.cos(tau),
-        math.sin(inc_w),
-        math.cos(inc_w),
-    )
-
-
 @hot(inline=True)
 def _aero(
     meas: np.ndarray,
@@ -508,7 +491,7 @@ def row_lift(
     is evaluated with the filtered climb rate the altitude loop uses: late in the handover
     the row is divided by sin(theta + tau) ~ 0.1, and the lift's dependence on the flight
     path would pass noise on w ten times over into the thrust. ``trig``: see
-    :func:`attitude_trig`."""
+    :func:`tiltcli.physics.dynamics.state_trig`."""
     if lam < 1.0 or back:
         return _aero(meas, -hdot_filtered, rho, trig, p)[1]
     return fza
@@ -516,15 +499,7 @@ def row_lift(
 
 @hot
 def thrust_demand(
-    meas: np.ndarray,
-    a_h: float,
-    a_x: float,
-    lam: float,
-    fxa: float,
-    fza_z: float,
-    sin_phi: float,
-    cos_phi: float,
-    p: np.ndarray,
+    a_h: float, a_x: float, lam: float, fxa: float, fza_z: float, phi: tuple, p: np.ndarray
 ) -> float:
     """Thrust magnitude along the thrust line from Eq. 9 (4 with the error dynamics):
 
@@ -533,13 +508,13 @@ def thrust_demand(
 
     with phi = theta + tau, blended T = (1 - lambda) T_z + lambda T_x (5.3) and floored at
     0 (assumption 3). ``fxa``: the aerodynamic force of Eq. 1 at the measured state (no
-    wind knowledge); ``fza_z`` the vertical row's lift (:func:`row_lift`); sin and cos of
-    phi given (:func:`tiltcli.physics.propulsion.thrust_line`).
+    wind knowledge); ``fza_z`` the vertical row's lift (:func:`row_lift`); ``phi``: (sin
+    phi, cos phi) of the measured state (:func:`tiltcli.physics.propulsion.thrust_line`).
     """
     m = p[P.MASS]
     weight = m * p[P.GRAV]
-    sphi = max(sin_phi, 0.05)
-    cphi = max(cos_phi, 0.05)
+    sphi = max(phi[0], 0.05)
+    cphi = max(phi[1], 0.05)
     thrust_z = (weight + m * a_h + fza_z) / sphi
     thrust_x = (m * a_x - fxa) / cphi
     thrust = (1.0 - lam) * thrust_z + lam * thrust_x
@@ -548,15 +523,7 @@ def thrust_demand(
 
 @hot
 def back_thrust_demand(
-    meas: np.ndarray,
-    a_h: float,
-    a_x: float,
-    lam: float,
-    fxa: float,
-    fza_z: float,
-    sin_phi: float,
-    cos_phi: float,
-    p: np.ndarray,
+    a_h: float, a_x: float, lam: float, fxa: float, fza_z: float, phi: tuple, p: np.ndarray
 ) -> float:
     """Back-conversion thrust magnitude: the thrust along the line phi = theta + tau
     (past 90 deg: aft of vertical) that best meets both rows of Eq. 9, weighted by the
@@ -572,7 +539,7 @@ def back_thrust_demand(
     with the speed the thrust rises in the same sample (the handover's feed-forward), the
     altitude loop only trimming what the model misses. Floored at 0 (assumption 3)."""
     m = p[P.MASS]
-    s, c = sin_phi, cos_phi
+    s, c = phi
     x_row = m * a_x - fxa
     z_row = m * p[P.GRAV] + m * a_h + fza_z
     den = max(lam * c * c + (1.0 - lam) * s * s, 0.0025)
@@ -637,8 +604,8 @@ def pitch_command(
       makes up the lift the thrust leaves, added to an attitude blended from the reference
       (lambda = 0) to the present pitch (lambda = 1). The lift of level flight at this
       pitch is used (the flight-path part of alpha left out, so the natural damping of
-      the flight path, dL/dalpha gamma, stays). ``trig``: :func:`attitude_trig`; ``sin_phi``
-    sin(theta + tau).
+      the flight path, dL/dalpha gamma, stays). ``trig``: sines and cosines of the measured
+    state (:func:`tiltcli.physics.dynamics.state_trig`); ``sin_phi`` sin(theta + tau).
     """
     theta, u, w = meas[P.THETA], meas[P.U], meas[P.W]
     m = p[P.MASS]
@@ -755,7 +722,7 @@ def control_step(
         controls,
         diag,
         density_scalar(-meas[P.Z]),
-        attitude_trig(meas, p),
+        state_trig(meas, p),
     )
 
 
@@ -774,8 +741,9 @@ def control_step_shared(
     rho: float,
     trig: tuple[float, float, float, float, float, float],
 ) -> tuple[float, float, float]:
-    """:func:`control_step` with the density at the measured altitude and
-    :func:`attitude_trig` of ``meas`` given (the sample step has them for the plant)."""
+    """:func:`control_step` with the density at the measured altitude and the sines and
+    cosines of ``meas`` (:func:`tiltcli.physics.dynamics.state_trig`) given (the sample
+    step has them for the plant)."""
     tau = meas[P.TAU]
     back = cmd.conversion < 0.0
     margin = thrust_margin(cmd, p) if back else 1.0
@@ -798,9 +766,9 @@ def control_step_shared(
     fxa, fza, ma, _, _ = _aero(meas, meas[P.W], rho, trig, p)
     fza_z = row_lift(meas, lam, back, cs[CS_HDOT_F], fza, rho, trig, p)
     if back:
-        thrust = back_thrust_demand(meas, a_h, a_x, lam, fxa, fza_z, sin_phi, cos_phi, p)
+        thrust = back_thrust_demand(a_h, a_x, lam, fxa, fza_z, (sin_phi, cos_phi), p)
     else:
-        thrust = thrust_demand(meas, a_h, a_x, lam, fxa, fza_z, sin_phi, cos_phi, p)
+        thrust = thrust_demand(a_h, a_x, lam, fxa, fza_z, (sin_phi, cos_phi), p)
     theta_cmd = pitch_command(meas, cmd, lam, thrust, a_h, a_x, fxa, fza, rho, trig, sin_phi, p)
     qdd = _output(diag, D_PITCH_OUT, pitch_loop(cs, gains, meas, theta_cmd, p), cmd, BROKEN_PITCH)
     moment = moment_demand(qdd, meas, ma, tau_c, p)

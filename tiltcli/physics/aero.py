@@ -73,18 +73,8 @@ def _coefficients(
         alpha -= 2.0 * math.pi
     while alpha <= -math.pi:
         alpha += 2.0 * math.pi
-    return _coefficients_sc(
-        alpha,
-        math.sin(alpha),
-        math.cos(alpha),
-        cl0,
-        cla,
-        exp_stall,
-        sharpness,
-        cd0,
-        oswald,
-        aspect_ratio,
-    )
+    surface = (cl0, cla, exp_stall, sharpness, cd0, oswald, aspect_ratio)
+    return _coefficients_sc(alpha, math.sin(alpha), math.cos(alpha), surface)
 
 
 @hot
@@ -92,17 +82,13 @@ def _coefficients_sc(
     alpha: float,
     sin_alpha: float,
     cos_alpha: float,
-    cl0: float,
-    cla: float,
-    exp_stall: float,
-    sharpness: float,
-    cd0: float,
-    oswald: float,
-    aspect_ratio: float,
+    surface: tuple[float, float, float, float, float, float, float],
 ) -> tuple[float, float]:
     """:func:`_coefficients` with sin(alpha) and cos(alpha) given (Beard & McLain Eq.
     4.9-4.10); ``alpha`` [rad] is wrapped into (-pi, pi] for the attached-flow line and
-    the blend (sine and cosine are periodic)."""
+    the blend (sine and cosine are periodic). ``surface``: (C_L0, C_La, e^{M alpha_stall},
+    M, C_D0, Oswald e, aspect ratio)."""
+    cl0, cla, exp_stall, sharpness, cd0, oswald, aspect_ratio = surface
     while alpha > math.pi:
         alpha -= 2.0 * math.pi
     while alpha <= -math.pi:
@@ -260,13 +246,7 @@ def aero_forces_path(
         alpha_body + p[P.INC_W],
         sin_ab * cos_inc_w + cos_ab * sin_inc_w,
         cos_ab * cos_inc_w - sin_ab * sin_inc_w,
-        p[P.CL0_W],
-        p[P.CLA_W],
-        p[P.EXP_STALL_W],
-        p[P.MSTALL],
-        p[P.CD0_W],
-        p[P.E_W],
-        p[P.AR_W],
+        (p[P.CL0_W], p[P.CLA_W], p[P.EXP_STALL_W], p[P.MSTALL], p[P.CD0_W], p[P.E_W], p[P.AR_W]),
     )
     # downwash eps = (d eps / d alpha) sin(alpha): the linear law for small alpha, and
     # 2 pi periodic so reversed flow (helicopter mode flying backwards) stays continuous

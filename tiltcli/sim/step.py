@@ -399,6 +399,24 @@ def start_run(k: int, run: BatchInputs, rs: RunState) -> None:
 
 
 @hot(inline=True)
+def _law(
+    feedback: np.ndarray,
+    air_feedback: float,
+    accel: float,
+    cmd: law.Command,
+    sched: law.Schedule,
+    rs: RunState,
+    p: np.ndarray,
+    rho: float,
+    trig: tuple,
+) -> tuple:
+    """:func:`tiltcli.controllers.law.control_step_shared` on run state ``rs``."""
+    return law.control_step_shared(
+        feedback, air_feedback, accel, cmd, sched, rs.cs, p, rs.gains, rs.inputs, rs.diag, rho, trig
+    )
+
+
+@hot(inline=True)
 def _control(
     run: BatchInputs,
     k: int,
@@ -424,36 +442,11 @@ def _control(
     rho = rho0 if same else density_scalar(-feedback[P.Z])
     if react(run, k, t, air_feedback, rs.aux):
         cmd = aborted(cmd)
-        flown = abort_schedule(run, k, sched)
-        aero0 = law.control_step_shared(
-            feedback,
-            air_feedback,
-            accel,
-            cmd,
-            flown,
-            rs.cs,
-            p,
-            rs.gains,
-            rs.inputs,
-            rs.diag,
-            rho,
-            trig,
+        aero0 = _law(
+            feedback, air_feedback, accel, cmd, abort_schedule(run, k, sched), rs, p, rho, trig
         )
     else:
-        aero0 = law.control_step_shared(
-            feedback,
-            air_feedback,
-            accel,
-            cmd,
-            sched,
-            rs.cs,
-            p,
-            rs.gains,
-            rs.inputs,
-            rs.diag,
-            rho,
-            trig,
-        )
+        aero0 = _law(feedback, air_feedback, accel, cmd, sched, rs, p, rho, trig)
     same = same and _same(feedback, rs.state, P.Q) and _same(feedback, rs.state, P.U)
     same = same and _same(feedback, rs.state, P.W)
     no_wind = rs.inputs[P.WIND_U] == 0.0 and rs.inputs[P.WIND_W] == 0.0
