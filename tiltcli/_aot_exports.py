@@ -39,7 +39,7 @@ EXPORTS: dict[tuple[str, str], tuple[tuple[Any, ...], str]] = {
     ("tiltcli.physics.aero", "aero_forces"): ((*("f8",) * 5, F1), "UniTuple(f8, 5)"),
     ("tiltcli.controllers.law", "control_step"): (
         (F1, "f8", "f8", COMMAND, SCHEDULE, F1, F1, F1, F1, F1),
-        "void",
+        "UniTuple(f8, 3)",
     ),
     ("tiltcli.sim.step", "start_run"): (("i8", BATCH_INPUTS, RUN_STATE), "void"),
     ("tiltcli.sim.step", "sample_step"): (

@@ -19,6 +19,9 @@ machine, one 60 s conversion per run, compile excluded:
     + aero_forces, derivatives inlined    3.5-3.7    1.8-1.9    16-20  (shipped)
     everything inlined into the engine    3.1-3.2    1.6        140
 
+(Measured before the engine shared its sines and density between the law and the RK4
+stages, which took it from 4.0 to 3.0-3.1 ms a run on one core: ``bench_engine.py``.)
+
 numba's on-disk cache does not notice edits in the functions a cached function calls or
 inlines; :mod:`tiltcli._numba_cache` keys the cache directory by a hash of all sources.
 
