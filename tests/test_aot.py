@@ -321,6 +321,7 @@ def test_the_build_leaves_nothing_in_the_temporary_directory(tmp_path, monkeypat
         def __init__(self, name: str) -> None:
             tempfile.mkdtemp()  # the compiler probe, never removed
             self.output_file = name + ".so"
+            self.output_dir = ""
 
         def export(self, name, signature):
             return lambda fn: fn
