@@ -402,26 +402,3 @@ def test_printed_refly_command_reproduces_the_campaign_row(tmp_path: Path):
     metrics = json.loads((again / "metrics.json").read_text())
     assert metrics["max_altitude_deviation_m"] == worst["max_altitude_deviation_m"]
     assert metrics["max_pitch_deviation_deg"] == worst["max_pitch_deviation_deg"]
-
-
-def test_dryden_noise_is_the_same_drawn_on_one_thread_or_several(monkeypatch):
-    """The campaign's noise streams do not depend on how many threads draw them."""
-    from tiltcli import jit
-
-    indices = np.array([3, 0, 7, 12, 5])
-    numba = jit.activate()
-    previous = numba.get_num_threads()
-    try:
-        numba.set_num_threads(1)
-        one = C._dryden_noise(2026, indices, 500)
-        numba.set_num_threads(min(2, numba.config.NUMBA_NUM_THREADS))
-        several = C._dryden_noise(2026, indices, 500)
-    finally:
-        numba.set_num_threads(previous)
-    assert np.array_equal(one, several)
-    assert not np.array_equal(one[0], one[1])  # each run its own stream
-    from tiltcli.physics import gusts as G
-
-    alone = np.empty((500, 3))
-    G.gust_noise(G.run_seeds(2026, 1, start_index=7)[0], alone)
-    assert np.array_equal(several[2], alone)  # run 7's stream, wherever it is drawn

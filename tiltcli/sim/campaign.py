@@ -112,33 +112,6 @@ def make_spec(
     )
 
 
-def _dryden_noise(seed: int, indices: np.ndarray, n_samples: int) -> np.ndarray:
-    """Each run's own stream of unit normals [runs, n_samples, 3] (run ``i`` of the
-    campaign from its own seed, :func:`tiltcli.physics.gusts.run_seeds`), drawn on as
-    many threads as the engine flies on: numpy's generators fill arrays without holding
-    the GIL, and each run's rows come from its own generator alone, so the bits do not
-    depend on the threads (measured: 0.21 s of a 1000-run moderate-Dryden campaign drawn
-    on one core while the other waited)."""
-    from concurrent.futures import ThreadPoolExecutor
-
-    noise = np.empty((len(indices), n_samples, 3))
-    seeds = [G.run_seeds(seed, 1, start_index=int(i))[0] for i in indices]
-
-    def draw(r: int) -> None:
-        G.gust_noise(seeds[r], noise[r])
-
-    # as many threads as numba flies on; a small campaign that has not imported numba
-    # (the ahead-of-time engine flies it) draws its few runs here, in sequence
-    threads = min(len(seeds), jit.activate().get_num_threads() if jit.active() else 1)
-    if threads <= 1:
-        for r in range(len(seeds)):
-            draw(r)
-    else:
-        with ThreadPoolExecutor(threads) as pool:
-            list(pool.map(draw, range(len(seeds))))
-    return noise
-
-
 def disturb(spec: CampaignSpec, batch: S.Batch, config: Config, indices: np.ndarray) -> None:
     """Set the disturbance of the campaign's runs ``indices`` on ``batch`` (whose runs
     they are, in order): a 1-cosine gust per run or Dryden turbulence with each run's own
@@ -152,7 +125,11 @@ def disturb(spec: CampaignSpec, batch: S.Batch, config: Config, indices: np.ndar
         batch.turbulence = np.array(
             [[par.sigma_u_m_s, par.sigma_w_m_s, par.length_u_m, par.length_w_m, floor]], float
         )
-        batch.noise = _dryden_noise(spec.seed, indices, n)
+        noise = np.empty((len(indices), n, 3))
+        for r, i in enumerate(indices):
+            seed = G.run_seeds(spec.seed, 1, start_index=int(i))[0]
+            G.gust_noise(seed, noise[r])
+        batch.noise = noise
     elif d["kind"] == "discrete":
         cases = spec.grid() if spec.is_grid else None
         rows = []
