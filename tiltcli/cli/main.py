@@ -79,8 +79,8 @@ def announce_compile(command: str | None) -> None:
     jit = _flies_jit(command, argv)
     if engine_cached(NUMBA_CACHE, jit) is False:
         typer.echo(
-            "compiling the flight engine once (about 20-60 s; later runs start in about a "
-            "second) ...",
+            "compiling the flight engine once (about 20-60 s; later runs start in well "
+            "under a second) ...",
             err=True,
         )
         if sys.stderr.isatty() and not {"--format", "-f"} & set(argv):
