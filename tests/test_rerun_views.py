@@ -27,17 +27,49 @@ def _range(runs, panel) -> tuple[float, float]:
     return span
 
 
-def test_panel_range_covers_the_data_with_margin_and_a_minimum_span() -> None:
+def _decade_labels(lo: float, hi: float) -> list[float]:
+    """The multiples of the power of ten that divides (lo, hi) into at most four."""
+    step = 10.0 ** np.ceil(np.log10((hi - lo) / 4.0))
+    return [k * step for k in range(int(np.ceil(lo / step)), int(np.floor(hi / step)) + 1)]
+
+
+def test_panel_range_covers_the_data_with_margin_a_minimum_span_and_two_labels() -> None:
     t = np.linspace(0.0, 10.0, 101)
     flat = {"time_s": t, "altitude_error_m": np.zeros_like(t)}
     lo, hi = _range([flat], RV.PANELS[1])
-    assert hi - lo == pytest.approx(RV.MIN_SPAN["altitude_error"] * 1.16)
-    wave = {"time_s": t, "altitude_error_m": 0.3 * np.sin(t)}
+    assert hi - lo >= RV.MIN_SPAN["altitude_error"] * 1.16
+    assert len(_decade_labels(lo, hi)) >= 2  # the flat line does not leave one label
+    wave = {"time_s": t, "altitude_error_m": 0.1 * np.sin(t)}
     lo, hi = _range([flat, wave], RV.PANELS[1])
     w = wave["altitude_error_m"]
     assert lo < w.min() and hi > w.max()
-    assert hi - lo == pytest.approx((w.max() - w.min()) * 1.16)
+    assert hi - lo == pytest.approx((w.max() - w.min()) * 1.16)  # -0.1, 0, 0.1 inside
+    big = {"time_s": t, "altitude_error_m": 0.3 * np.sin(t)}
+    lo, hi = _range([big], RV.PANELS[1])
+    assert lo < -0.29 and hi > 0.29 and len(_decade_labels(lo, hi)) >= 2
     assert RV.panel_range([{"time_s": t}], RV.PANELS[1]) is None
+
+
+@pytest.mark.parametrize(
+    ("lo", "hi", "expected"),
+    [
+        (-5.6, 75.6, (-5.6, 100.0)),  # speed 0-70 m/s: "0" alone before, now 0 and 100
+        (299.42, 300.58, (299.42, 301.0)),  # the altitude at 300 m: 300 and 301
+        (-0.058, 0.058, (-0.058, 0.1)),  # a pitch error of 0.05 deg: 0 and 0.1
+        (-0.12, 0.12, (-0.12, 0.12)),  # -0.1, 0, 0.1 already: unchanged
+        (-9.0e3, 1.3e5, (-9.0e3, 1.3e5)),  # thrust: 0 and 100 000 already
+    ],
+)
+def test_a_panel_holds_two_labels_of_the_viewer_s_decades(lo, hi, expected) -> None:
+    got = RV.two_labels(lo, hi)
+    assert got == pytest.approx(expected)
+    assert got[0] <= lo and got[1] >= hi  # only ever widened
+    assert got[1] - got[0] <= 2.0 * (hi - lo)  # the data keeps half the panel at least
+    assert len(_decade_labels(*got)) >= 2
+
+
+def test_a_panel_is_not_widened_to_more_than_twice_its_span() -> None:
+    assert RV.two_labels(0.05, 0.09) == (0.05, 0.09)  # the next 0.1 would more than double
 
 
 def test_legend_goes_to_the_corner_without_data() -> None:

@@ -12,6 +12,7 @@ axes of its own, so the axes and their ticks are drawn as line strips and labell
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
@@ -26,7 +27,7 @@ TILT_SCALE = 1.0
 
 MIN_SPAN: dict[str, float] = {
     "altitude": 1.0,
-    "altitude_error": 0.05,
+    "altitude_error": 0.1,
     "pitch": 0.2,
     "pitch_error": 0.02,
     "speed": 1.0,
@@ -115,7 +116,26 @@ def panel_range(
     span = max(hi - lo, MIN_SPAN.get(panel.key, 0.0))
     mid = 0.5 * (lo + hi)
     half = 0.5 * span * (1.0 + 2.0 * margin)
-    return mid - half, mid + half
+    return two_labels(mid - half, mid + half)
+
+
+def two_labels(lo: float, hi: float) -> tuple[float, float]:
+    """``(lo, hi)`` widened, if needed, to hold two multiples of the power of ten ``D``
+    that divides it into at most four. The viewer labels a time-series axis at powers of
+    ten only, and only where they are far enough apart: a panel 80 px high over 0-75 m/s,
+    or 299.4-300.6 m, showed the one label "0" or "300". Widened on the side that takes
+    less (to the next multiple of ``D``), and never to more than twice the span: the
+    data keeps at least half the panel's height."""
+    span = hi - lo
+    if not span > 0.0:
+        return lo, hi
+    step = 10.0 ** math.ceil(math.log10(span / 4.0))
+    first, last = math.ceil(lo / step - 1e-9), math.floor(hi / step + 1e-9)
+    if last > first:
+        return lo, hi
+    below, above = (first - 1) * step, (last + 1) * step  # the multiples just outside
+    widened = (below, hi) if lo - below < above - hi else (lo, above)
+    return widened if widened[1] - widened[0] <= 2.0 * span else (lo, hi)
 
 
 def legend_corner(
