@@ -45,27 +45,29 @@ def test_panel_range_covers_the_data_with_margin_a_minimum_span_and_two_labels()
     assert lo < w.min() and hi > w.max()
     assert hi - lo == pytest.approx((w.max() - w.min()) * 1.16)  # -0.1, 0, 0.1 inside
     big = {"time_s": t, "altitude_error_m": 0.3 * np.sin(t)}
-    lo, hi = _range([big], RV.PANELS[1])
-    assert lo < -0.29 and hi > 0.29 and len(_decade_labels(lo, hi)) >= 2
+    lo, hi = _range([big], RV.PANELS[1])  # the next label (1 m) would double the span:
+    b = big["altitude_error_m"]
+    assert hi - lo == pytest.approx((b.max() - b.min()) * 1.16)  # kept
     assert RV.panel_range([{"time_s": t}], RV.PANELS[1]) is None
 
 
 @pytest.mark.parametrize(
-    ("lo", "hi", "expected"),
+    ("lo", "hi", "labels"),
     [
-        (-5.6, 75.6, (-5.6, 100.0)),  # speed 0-70 m/s: "0" alone before, now 0 and 100
-        (299.42, 300.58, (299.42, 301.0)),  # the altitude at 300 m: 300 and 301
-        (-0.058, 0.058, (-0.058, 0.1)),  # a pitch error of 0.05 deg: 0 and 0.1
-        (-0.12, 0.12, (-0.12, 0.12)),  # -0.1, 0, 0.1 already: unchanged
-        (-9.0e3, 1.3e5, (-9.0e3, 1.3e5)),  # thrust: 0 and 100 000 already
+        (-5.6, 75.6, [0.0, 100.0]),  # speed 0-70 m/s: "0" alone before
+        (299.42, 300.58, [300.0, 301.0]),  # the altitude at 300 m: "300" alone before
+        (-0.058, 0.058, [0.0, 0.1]),  # a pitch error of 0.05 deg: "0" alone before
+        (-0.12, 0.12, [-0.1, 0.0, 0.1]),  # unchanged
+        (-9.0e3, 1.3e5, [0.0, 1.0e5]),  # thrust: unchanged
     ],
 )
-def test_a_panel_holds_two_labels_of_the_viewer_s_decades(lo, hi, expected) -> None:
+def test_a_panel_holds_two_labels_of_the_viewer_s_decades(lo, hi, labels) -> None:
     got = RV.two_labels(lo, hi)
-    assert got == pytest.approx(expected)
     assert got[0] <= lo and got[1] >= hi  # only ever widened
     assert got[1] - got[0] <= 2.0 * (hi - lo)  # the data keeps half the panel at least
-    assert len(_decade_labels(*got)) >= 2
+    assert _decade_labels(*got) == pytest.approx(labels)
+    edge = 0.03 * (got[1] - got[0])
+    assert all(got[0] + edge < v < got[1] - edge for v in labels)  # not on the very edge
 
 
 def test_a_panel_is_not_widened_to_more_than_twice_its_span() -> None:

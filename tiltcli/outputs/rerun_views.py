@@ -125,7 +125,8 @@ def two_labels(lo: float, hi: float) -> tuple[float, float]:
     ten only, and only where they are far enough apart: a panel 80 px high over 0-75 m/s,
     or 299.4-300.6 m, showed the one label "0" or "300". Widened on the side that takes
     less (to the next multiple of ``D``), and never to more than twice the span: the
-    data keeps at least half the panel's height."""
+    data keeps at least half the panel's height. The label is kept :data:`LABEL_PAD` of
+    the span inside the edge, where the viewer draws it."""
     span = hi - lo
     if not span > 0.0:
         return lo, hi
@@ -134,8 +135,13 @@ def two_labels(lo: float, hi: float) -> tuple[float, float]:
     if last > first:
         return lo, hi
     below, above = (first - 1) * step, (last + 1) * step  # the multiples just outside
-    widened = (below, hi) if lo - below < above - hi else (lo, above)
+    pad = LABEL_PAD * (span + step)  # the viewer draws no label on the very edge
+    widened = (below - pad, hi) if lo - below < above - hi else (lo, above + pad)
     return widened if widened[1] - widened[0] <= 2.0 * span else (lo, hi)
+
+
+#: room kept beyond a label the range was widened to, as a share of the span
+LABEL_PAD = 0.06
 
 
 def legend_corner(
