@@ -176,9 +176,9 @@ def test_every_named_tuple_layout_is_the_named_tuple_s_and_fits_what_is_passed()
     assert jit.flatten((rec,), (X.BATCH_INPUTS,)) is None  # and a wrong one does not
 
 
-def test_a_failed_build_is_noted_and_the_jit_flies(tmp_path, monkeypatch):
-    """No C compiler (here: the build raises): the reason is kept, nothing is retried, and
-    the flight is the JIT engine's."""
+def test_a_failed_build_is_noted_and_the_jit_flies(tmp_path, monkeypatch, capsys):
+    """No C compiler (here: the build raises): the reason is kept and said once on stderr,
+    nothing is retried, and the flight is the JIT engine's."""
     target = tmp_path / "tiltcli_engine_test.so"
     monkeypatch.setattr(_numba_cache, "aot_path", lambda: target)
 
@@ -191,9 +191,12 @@ def test_a_failed_build_is_noted_and_the_jit_flies(tmp_path, monkeypatch):
         assert aot.engine() is None
         note = _numba_cache.aot_failure_note(target)
         assert "no C compiler here" in note.read_text()
+        said = capsys.readouterr().err.splitlines()
+        assert len(said) == 1 and "no C compiler here" in said[0] and str(note) in said[0]
         monkeypatch.setattr(aot, "build", lambda p: pytest.fail("build retried"))
         aot.forget()
         assert aot.engine() is None
+        assert capsys.readouterr().err == ""  # said once, not on every run
         config, scenario = load(None, "transition", [])
         result = S.run(config, S.build_batch(config, scenario))
         assert result.ok(0)

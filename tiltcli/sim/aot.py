@@ -31,6 +31,7 @@ from __future__ import annotations
 import contextlib
 import importlib
 import os
+import sys
 import tempfile
 import warnings
 from pathlib import Path
@@ -163,12 +164,18 @@ def _compile(cc: Any, out_dir: str) -> Path:
 def build_or_note(path: Path) -> None:
     """:func:`build` ``path``; on failure (no C compiler, no setuptools) keep the reason in
     its failure note instead (:func:`tiltcli._numba_cache.aot_failure_note`), so that it
-    is not tried again for this source version."""
+    is not tried again for this source version, and say so once on stderr."""
     try:
         build(path)
     except Exception as exc:  # the JIT engine flies instead
+        note = _numba_cache.aot_failure_note(path)
+        reason = f"{type(exc).__name__}: {exc}".splitlines()[0][:200]
         with contextlib.suppress(OSError):
-            _numba_cache.aot_failure_note(path).write_text(f"{type(exc).__name__}: {exc}\n")
+            note.write_text(f"{type(exc).__name__}: {exc}\n")
+        sys.stderr.write(
+            f"tiltcli: the ahead-of-time engine could not be built ({reason}); numba's JIT "
+            f"engine flies instead, about 0.3 s slower to start (said once: {note})\n"
+        )
 
 
 def engine() -> ModuleType | None:
