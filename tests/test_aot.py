@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from tiltcli import _aot_exports as X
-from tiltcli import _numba_cache
+from tiltcli import _numba_cache, jit
 from tiltcli.config import load
 from tiltcli.controllers.law import Command, Schedule
 from tiltcli.sim import aot
@@ -113,7 +113,6 @@ def test_an_engine_failure_and_its_abort_are_bit_identical(engine):
 
 
 def test_small_batches_fly_ahead_of_time_and_large_ones_on_the_jit(engine, monkeypatch):
-    from tiltcli import jit
 
     config, scenario = load(None, "transition", [])
     asked: list[bool] = []
@@ -152,7 +151,6 @@ def test_every_named_tuple_layout_is_the_named_tuple_s_and_fits_what_is_passed()
     state and a command really are fit them (what the exports are called with)."""
     import importlib
 
-    from tiltcli import jit
     from tiltcli.sim import step
 
     layouts = {k[0]: k for kinds, _ in X.EXPORTS.values() for k in _layouts(kinds)}
@@ -186,7 +184,7 @@ def test_a_failed_build_is_noted_and_the_jit_flies(tmp_path, monkeypatch, capsys
         raise OSError("no C compiler here")
 
     monkeypatch.setattr(aot, "build", broken)
-    aot.forget()
+    jit.forget_aot()
     try:
         assert aot.engine() is None
         note = _numba_cache.aot_failure_note(target)
@@ -194,14 +192,14 @@ def test_a_failed_build_is_noted_and_the_jit_flies(tmp_path, monkeypatch, capsys
         said = capsys.readouterr().err.splitlines()
         assert len(said) == 1 and "no C compiler here" in said[0] and str(note) in said[0]
         monkeypatch.setattr(aot, "build", lambda p: pytest.fail("build retried"))
-        aot.forget()
+        jit.forget_aot()
         assert aot.engine() is None
         assert capsys.readouterr().err == ""  # said once, not on every run
         config, scenario = load(None, "transition", [])
         result = S.run(config, S.build_batch(config, scenario))
         assert result.ok(0)
     finally:
-        aot.forget()
+        jit.forget_aot()
 
 
 def _python(code: str, tmp_path: Path, **env_vars: str) -> str:
@@ -246,7 +244,6 @@ def test_a_deferred_function_becomes_its_dispatcher_everywhere_on_first_call(tmp
 
 
 def test_the_scalar_exports_return_what_numba_s_dispatchers_return(engine):
-    from tiltcli import jit
     from tiltcli.physics import aero, atmosphere, params
 
     jit.activate()  # the module globals are dispatchers from here on

@@ -199,8 +199,3 @@ def fly(run: BatchInputs, schedule: Any, corr: Any, rec: Recording) -> None:
                 module.fly_batch(*flat)
                 return
     E.run_batch(run, schedule, corr, rec)
-
-
-def forget() -> None:
-    """Forget the extension this process loaded (tests)."""
-    jit.forget_aot()
