@@ -179,6 +179,9 @@ def main() -> None:
     every other refusal, instead of a usage block."""
     import sys
 
+    from tiltcli.outputs import mpl
+
+    mpl.lean_imports()  # a CLI process never shows matplotlib's property docstrings
     try:
         code = app(prog_name="tiltcli", standalone_mode=False)
     except Exception as exc:  # typer's own click copy is private: duck-typed

@@ -75,8 +75,10 @@ def plot_campaign(
     max pitch deviation and the peak thrust ratio max(F1/F1max, F2/F2max), each on a log
     axis down to one run in N (the lowest step) (a diverged run counts as exceeding every x)."""
     import matplotlib
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
+
+    from tiltcli.outputs.mpl import agg, save_png_and_svg
+
+    Figure, FigureCanvasAgg = agg()
 
     alt = _values(rows, "max_altitude_deviation_m")
     pitch = _values(rows, "max_pitch_deviation_deg")
@@ -113,5 +115,5 @@ def plot_campaign(
         note = f"\n{diverged} of {len(rows)} runs diverged (they exceed every x)"
         # names are text, not mathtext
         fig.suptitle(f"{title}{note if diverged else ''}", parse_math=False)
-        fig.savefig(png, format="png", dpi=120, metadata={"Software": None})
-        fig.savefig(svg, format="svg", metadata={"Date": None})
+        png_kwargs = {"format": "png", "dpi": 120, "metadata": {"Software": None}}
+        save_png_and_svg(fig, png, svg, png_kwargs, {"format": "svg", "metadata": {"Date": None}})

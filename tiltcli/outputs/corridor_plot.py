@@ -238,9 +238,10 @@ def draw_corridor(
     operating modes and labels), a zoom strip on the helicopter end (the max-power and
     trim lines run within a few degrees of 90 deg), the legend and a parameter note.
     """
+    from tiltcli.outputs.mpl import agg, save_png_and_svg
+
+    Figure, FigureCanvasAgg = agg()
     import matplotlib as mpl
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
 
     from tiltcli.outputs.plots import PNG_PIL_KWARGS, legend_beside
 
@@ -278,10 +279,13 @@ def draw_corridor(
 
             handles.append(Line2D([], [], color="#111111", lw=1.6, label="flown (airspeed, tilt)"))
         legend_beside(fig, handles, anchor=(0.72, 0.91))
-        fig.savefig(
-            png_path, format="png", metadata={"Software": None}, pil_kwargs=dict(PNG_PIL_KWARGS)
+        save_png_and_svg(
+            fig,
+            png_path,
+            svg_path,
+            {"format": "png", "metadata": {"Software": None}, "pil_kwargs": dict(PNG_PIL_KWARGS)},
+            {"format": "svg", "metadata": {"Date": None}},
         )
-        fig.savefig(svg_path, format="svg", metadata={"Date": None})
 
 
 def draw_flown_path(

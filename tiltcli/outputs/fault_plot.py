@@ -35,9 +35,9 @@ def plot_decision(
     svg: Path | None = None,
 ) -> None:
     """Draw the chart of ``rows`` (faults.csv records) into ``png`` (and ``svg``)."""
-    import matplotlib
+    from tiltcli.outputs.mpl import agg, save_png_and_svg
 
-    matplotlib.use("Agg")
+    agg(pyplot=True)
     import matplotlib.pyplot as plt
     from matplotlib.patches import Patch, Rectangle
 
@@ -90,9 +90,7 @@ def plot_decision(
     fig.legend(handles=handles, loc="lower center", ncol=4, frameon=False)
     ax.set_title(title, fontsize=10)
     fig.tight_layout(rect=(0.0, 0.45 / fig_h, 1.0, 1.0))
-    fig.savefig(png, dpi=110)
-    if svg is not None:
-        fig.savefig(svg)
+    save_png_and_svg(fig, png, svg, {"dpi": 110}, {})
     plt.close(fig)
 
 
@@ -161,9 +159,9 @@ def plot_probability(
     """P(held) per cell of a turbulence fault map (``probabilities.csv`` rows): failure
     time across, unit and policy (continue, abort and auto when flown) down, red (0) to
     green (1), the value printed in each cell."""
-    import matplotlib
+    from tiltcli.outputs.mpl import agg
 
-    matplotlib.use("Agg")
+    agg(pyplot=True)
     import matplotlib.pyplot as plt
 
     units = list(dict.fromkeys(c["unit"] for c in cells))

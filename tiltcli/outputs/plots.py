@@ -226,8 +226,9 @@ def _new_figure(
     bottom_in: float = 0.5,
 ) -> tuple[Any, list[Any]]:
     """A figure with fixed margins (not constrained layout): axes line up across figures."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
+    from tiltcli.outputs.mpl import agg
+
+    Figure, FigureCanvasAgg = agg()
 
     gap_in = 0.25
     height_in = top_in + bottom_in + rows * panel_height_in + (rows - 1) * gap_in
@@ -724,8 +725,9 @@ def aircraft_snapshots_plot(
     }
     key = "aircraft"
     with _style(key):
-        from matplotlib.backends.backend_agg import FigureCanvasAgg
-        from matplotlib.figure import Figure
+        from tiltcli.outputs.mpl import agg
+
+        Figure, FigureCanvasAgg = agg()
 
         fig = Figure(figsize=(FIG_WIDTH_IN, 2.1))
         FigureCanvasAgg(fig)

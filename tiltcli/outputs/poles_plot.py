@@ -66,8 +66,10 @@ def plot_poles(entries: Sequence[dict[str, Any]], title: str, png: Path, svg: Pa
     verdicts (spectral radius of Phi and Jury test of det(zI - Phi)). The red line is the
     imaginary axis: a pole right of it is unstable."""
     import matplotlib
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
+
+    from tiltcli.outputs.mpl import agg, save_png_and_svg
+
+    Figure, FigureCanvasAgg = agg()
 
     from tiltcli.outputs.plots import PNG_PIL_KWARGS
 
@@ -128,5 +130,5 @@ def plot_poles(entries: Sequence[dict[str, Any]], title: str, png: Path, svg: Pa
         ax2.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.13), ncol=1)
         ax2.grid(alpha=0.25)
         fig.suptitle(title, fontsize=10)
-        fig.savefig(png, dpi=130, pil_kwargs=dict(PNG_PIL_KWARGS))
-        fig.savefig(svg, metadata={"Date": None})
+        png_kwargs = {"dpi": 130, "pil_kwargs": dict(PNG_PIL_KWARGS)}
+        save_png_and_svg(fig, png, svg, png_kwargs, {"metadata": {"Date": None}})

@@ -24,8 +24,10 @@ def plot_tilt_rate_sweep(rows: Sequence[dict[str, Any]], title: str, png: Path, 
     each other rate marked by why it is not: diverged, outside the limits, or not done
     converting when the run ended."""
     import matplotlib
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
+
+    from tiltcli.outputs.mpl import agg, save_png_and_svg
+
+    Figure, FigureCanvasAgg = agg()
 
     rate = [r["tilt_rate_deg_s"] for r in rows]
     time = [
@@ -72,5 +74,5 @@ def plot_tilt_rate_sweep(rows: Sequence[dict[str, Any]], title: str, png: Path, 
                 fontsize=8,
             )
         fig.suptitle(title, parse_math=False)  # an aircraft name is text, not mathtext
-        fig.savefig(png, format="png", dpi=130, metadata={"Software": None})
-        fig.savefig(svg, format="svg", metadata={"Date": None})
+        png_kwargs = {"format": "png", "dpi": 130, "metadata": {"Software": None}}
+        save_png_and_svg(fig, png, svg, png_kwargs, {"format": "svg", "metadata": {"Date": None}})
