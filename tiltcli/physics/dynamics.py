@@ -81,22 +81,43 @@ def derivatives_aero(
     aero: tuple[float, float, float],
 ) -> None:
     """:func:`derivatives_trig` with the aerodynamic force and moment (F_LX, F_LZ, M_L)
-    of Eq. 1 at ``state`` given: the thrust (Eq. 2), the tilt servo and Eq. 4."""
+    of Eq. 1 at ``state`` given: the thrust (Eq. 2), the tilt servo and Eq. 4, written
+    into ``out`` (:func:`derivative_values`)."""
+    d = derivative_values(state, inputs, p, trig, aero)
+    for i in range(P.N_STATE):
+        out[i] = d[i]
+
+
+@hot(inline=True)
+def derivative_values(
+    state: np.ndarray,
+    inputs: np.ndarray,
+    p: np.ndarray,
+    trig: tuple[float, float, float, float],
+    aero: tuple[float, float, float],
+) -> tuple[float, float, float, float, float, float, float, float]:
+    """d(state)/dt as a tuple in state order (x, z, u, w, theta, q, tau, tau_dot): Eq. 4
+    with the thrust (Eq. 2), the tilt servo and the aerodynamic force and moment
+    ``aero`` = (F_LX, F_LZ, M_L) of Eq. 1 at ``state``. A tuple stays in registers: the
+    RK4 stages combine it without storing it first (eight scalar stores read back as two
+    vector loads stall the load, store forwarding failing, in every stage)."""
     q, tau, tau_dot = state[P.Q], state[P.TAU], state[P.TAU_DOT]
     st, ct, sta, cta = trig
     fxa, fza, ma = aero
     fxt, fzt, mt = thrust_forces_trig(inputs[P.F1], inputs[P.F2], tau, st, ct, sta, cta, p)
     tau_dd = tilt_acceleration(tau, tau_dot, inputs[P.TAU_CMD], p)
     m = p[P.MASS]
-    out[P.X] = state[P.U]
-    out[P.Z] = state[P.W]
     inv_m = 1.0 / m
-    out[P.U] = (fxa + fxt + inputs[P.DELTA_X]) * inv_m
-    out[P.W] = (fza + fzt + m * p[P.GRAV] + inputs[P.DELTA_Z]) * inv_m
-    out[P.THETA] = q
-    out[P.Q] = (ma + mt - p[P.J_R] * tau_dd + inputs[P.DELTA_THETA]) / p[P.IYY]
-    out[P.TAU] = tau_dot
-    out[P.TAU_DOT] = tau_dd
+    return (
+        state[P.U],  # x
+        state[P.W],  # z
+        (fxa + fxt + inputs[P.DELTA_X]) * inv_m,  # u
+        (fza + fzt + m * p[P.GRAV] + inputs[P.DELTA_Z]) * inv_m,  # w
+        q,  # theta
+        (ma + mt - p[P.J_R] * tau_dd + inputs[P.DELTA_THETA]) / p[P.IYY],  # q
+        tau_dot,  # tau
+        tau_dd,  # tau_dot
+    )
 
 
 #: largest angle step [rad] for which :func:`sincos_near` uses its series: the first term
@@ -128,17 +149,18 @@ def _stage(
     tmp: np.ndarray,
     inputs: np.ndarray,
     p: np.ndarray,
-    out: np.ndarray,
     anchor: tuple[float, float, float, float, float, float, float, float],
     trig_inc_w: tuple[float, float],
     path0: tuple[float, float, float],
     direct: bool,
-) -> tuple[float, float, float]:
+) -> tuple[
+    tuple[float, float, float, float, float, float, float, float], tuple[float, float, float]
+]:
     """One later RK4 stage at ``tmp``: its trigonometry and density from the step's start
     ``anchor`` = (theta0, sin, cos, tau0, sin, cos, altitude0, rho0), its flight-path
     angle from ``path0`` = (u, w air-relative, gamma) of an earlier stage
     (:func:`tiltcli.physics.aero.flight_path_near`; ``direct``: atan2 itself). Returns
-    this stage's (u, w, gamma)."""
+    this stage's derivative (:func:`derivative_values`) and its (u, w, gamma)."""
     theta0, st0, ct0, tau0, sta0, cta0, alt0, rho0 = anchor
     st, ct = sincos_near(tmp[P.THETA], theta0, st0, ct0)
     sta, cta = sincos_near(tmp[P.TAU], tau0, sta0, cta0)
@@ -152,8 +174,8 @@ def _stage(
     aero = aero_forces_path(
         tmp[P.THETA], st, ct, tmp[P.Q], u_air, path, rho, trig_inc_w[0], trig_inc_w[1], p
     )
-    derivatives_aero(tmp, inputs, p, out, (st, ct, sta, cta), (aero[0], aero[1], aero[2]))
-    return u_air, w_air, path[2]
+    d = derivative_values(tmp, inputs, p, (st, ct, sta, cta), (aero[0], aero[1], aero[2]))
+    return d, (u_air, w_air, path[2])
 
 
 @hot
@@ -176,7 +198,8 @@ def rk4_step(
 ) -> None:
     """Advance ``state`` in place by one classical RK4 step with inputs held.
 
-    ``work`` is scratch of shape (5, N_STATE). The first stage is
+    ``work`` is scratch of shape (5, N_STATE) (its last row holds the stage input; the
+    stage derivatives are tuples). The first stage is
     :func:`derivatives_into` itself; the three later ones, within one step of it, take
     sin and cos of theta and tau, the density and the flight-path angle from it
     (:func:`sincos_near`, :func:`tiltcli.physics.atmosphere.density_near`,
@@ -202,8 +225,7 @@ def rk4_step_shared(
     """:func:`rk4_step` with :func:`state_trig` and the density of ``state`` given and,
     when ``have_aero0``, its Eq. 1 force and moment ``aero0`` (the control law evaluated
     them at the same state and air-relative velocity in this sample)."""
-    k1, k2, k3, k4, tmp = work[0], work[1], work[2], work[3], work[4]
-    n = state.shape[0]
+    tmp = work[4]  # the stage input; the stage derivatives are tuples (in registers)
     st0, ct0, sta0, cta0, siw, ciw = trig0
     trig_inc_w = (siw, ciw)
     anchor = (state[P.THETA], st0, ct0, state[P.TAU], sta0, cta0, -state[P.Z], rho0)
@@ -213,26 +235,28 @@ def rk4_step_shared(
     w0_air = state[P.W] - inputs[P.WIND_W]
     path0 = (u0_air, w0_air, 0.0)
     if have_aero0:
-        derivatives_aero(state, inputs, p, k1, (st0, ct0, sta0, cta0), aero0)
+        k1 = derivative_values(state, inputs, p, (st0, ct0, sta0, cta0), aero0)
     else:
         fp0 = flight_path(u0_air, w0_air, p)
         aero = aero_forces_path(
             state[P.THETA], st0, ct0, state[P.Q], u0_air, fp0, rho0, siw, ciw, p
         )
-        derivatives_aero(state, inputs, p, k1, (st0, ct0, sta0, cta0), (aero[0], aero[1], aero[2]))
+        k1 = derivative_values(
+            state, inputs, p, (st0, ct0, sta0, cta0), (aero[0], aero[1], aero[2])
+        )
         path0 = (u0_air, w0_air, fp0[2])
-    for i in range(n):
+    for i in range(P.N_STATE):
         tmp[i] = state[i] + 0.5 * dt * k1[i]
-    path2 = _stage(tmp, inputs, p, k2, anchor, trig_inc_w, path0, have_aero0)
+    k2, path2 = _stage(tmp, inputs, p, anchor, trig_inc_w, path0, have_aero0)
     if have_aero0:
         path0 = path2
-    for i in range(n):
+    for i in range(P.N_STATE):
         tmp[i] = state[i] + 0.5 * dt * k2[i]
-    _stage(tmp, inputs, p, k3, anchor, trig_inc_w, path0, False)
-    for i in range(n):
+    k3 = _stage(tmp, inputs, p, anchor, trig_inc_w, path0, False)[0]
+    for i in range(P.N_STATE):
         tmp[i] = state[i] + dt * k3[i]
-    _stage(tmp, inputs, p, k4, anchor, trig_inc_w, path0, False)
-    for i in range(n):
+    k4 = _stage(tmp, inputs, p, anchor, trig_inc_w, path0, False)[0]
+    for i in range(P.N_STATE):
         state[i] += dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
 
 
