@@ -52,7 +52,7 @@ def main() -> None:
         ],
         repeat=3,
     )
-    print(f"  Dryden wind for 1000 runs: {t_wind:.2f} s (one core)")
+    print(f"  Dryden noise for 1000 runs: {t_wind:.2f} s (two threads)")
     t_ukf = median_s(lambda: fly(config, scenario, "ukf", 0), repeat=3)
     print(f"one 60 s conversion with the UKF in the loop: {t_ukf:.2f} s (target < 2 s)")
 

@@ -402,3 +402,20 @@ def test_printed_refly_command_reproduces_the_campaign_row(tmp_path: Path):
     metrics = json.loads((again / "metrics.json").read_text())
     assert metrics["max_altitude_deviation_m"] == worst["max_altitude_deviation_m"]
     assert metrics["max_pitch_deviation_deg"] == worst["max_pitch_deviation_deg"]
+
+
+@pytest.mark.parametrize("cores", [1, 2])
+def test_noise_drawn_on_threads_is_each_runs_own_stream(cores: int, monkeypatch) -> None:
+    """draw_noise (two threads on two cores) fills row r with exactly the stream of run
+    indices[r], drawn alone: the numbers do not depend on the split or the thread."""
+    from tiltcli.physics import gusts as G
+
+    monkeypatch.setattr(C.os, "cpu_count", lambda: cores)
+    indices = np.array([7, 0, 12, 3, 5])
+    noise = np.full((5, 40, 3), np.nan)
+    C.draw_noise(11, indices, noise)
+    for r, i in enumerate(indices):
+        alone = np.empty((40, 3))
+        G.gust_noise(G.run_seeds(11, 1, start_index=int(i))[0], alone)
+        assert np.array_equal(noise[r], alone), i
+    assert len({noise[r, 0, 0] for r in range(5)}) == 5  # five different streams

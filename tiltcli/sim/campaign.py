@@ -16,6 +16,7 @@ from __future__ import annotations
 import dataclasses
 import itertools
 import math
+import os
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import asdict, dataclass, field
 from typing import Any, Literal, overload
@@ -126,9 +127,7 @@ def disturb(spec: CampaignSpec, batch: S.Batch, config: Config, indices: np.ndar
             [[par.sigma_u_m_s, par.sigma_w_m_s, par.length_u_m, par.length_w_m, floor]], float
         )
         noise = np.empty((len(indices), n, 3))
-        for r, i in enumerate(indices):
-            seed = G.run_seeds(spec.seed, 1, start_index=int(i))[0]
-            G.gust_noise(seed, noise[r])
+        draw_noise(spec.seed, indices, noise)
         batch.noise = noise
     elif d["kind"] == "discrete":
         cases = spec.grid() if spec.is_grid else None
@@ -142,6 +141,28 @@ def disturb(spec: CampaignSpec, batch: S.Batch, config: Config, indices: np.ndar
             axis = 1.0 if d["direction"] == "horizontal" else 0.0
             rows.append((onset, grad, amp, axis, floor))
         batch.gust = np.array(rows, float)
+
+
+def draw_noise(campaign_seed: int, indices: np.ndarray, noise: np.ndarray) -> None:
+    """Run ``indices[r]``'s unit normals (:func:`tiltcli.physics.gusts.gust_noise`, its own
+    stream from :func:`~tiltcli.physics.gusts.run_seeds`) into ``noise[r]``, on two
+    threads where there are two cores: numpy draws without holding the GIL, and the
+    numbers do not depend on which thread draws them (test)."""
+
+    def draw(rows: range) -> None:
+        for r in rows:
+            seed = G.run_seeds(campaign_seed, 1, start_index=int(indices[r]))[0]
+            G.gust_noise(seed, noise[r])
+
+    n = len(indices)
+    workers = min(2, os.cpu_count() or 1, n)
+    if workers < 2:
+        draw(range(n))
+        return
+    from concurrent.futures import ThreadPoolExecutor
+
+    with ThreadPoolExecutor(workers) as pool:
+        list(pool.map(draw, [range(w, n, workers) for w in range(workers)]))
 
 
 SETTINGS_TABLE = "gust"
