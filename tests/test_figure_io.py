@@ -75,9 +75,13 @@ class _Figure:
 
 
 @pytest.fixture
-def single_threaded() -> None:
-    if threading.active_count() > 1 or not hasattr(os, "fork"):
-        pytest.skip("the forked path needs fork and a single Python thread")
+def single_threaded(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The forked path, whatever threads earlier tests left running in this process (the
+    child here only writes a file and leaves with ``os._exit``)."""
+    if not hasattr(os, "fork"):
+        pytest.skip("no fork on this platform")
+    monkeypatch.setattr(mpl.threading, "active_count", lambda: 1)
+    monkeypatch.delenv("TILTCLI_FIGURE_FORK", raising=False)
 
 
 def _lines(log: Path) -> list[str]:
@@ -111,6 +115,7 @@ def test_an_svg_that_cannot_be_written_raises_in_the_parent(tmp_path: Path) -> N
 def test_no_fork_with_another_thread_running_or_when_switched_off(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
+    monkeypatch.delenv("TILTCLI_FIGURE_FORK", raising=False)
     stop = threading.Event()
     worker = threading.Thread(target=stop.wait)
     worker.start()

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import os
 import sys
+import threading
 from pathlib import Path
 from typing import Any
 
@@ -110,8 +111,6 @@ def save_png_and_svg(
 def _fork_for_figure() -> int | None:
     """``os.fork()`` where it is safe to (POSIX, this the only Python thread, not switched
     off by ``TILTCLI_FIGURE_FORK=0``), else None."""
-    import threading
-
     if not hasattr(os, "fork") or threading.active_count() > 1:
         return None
     if os.environ.get("TILTCLI_FIGURE_FORK", "1") == "0":
