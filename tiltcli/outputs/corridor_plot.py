@@ -228,11 +228,12 @@ def draw_corridor(
     cor: Corridor,
     cfg: Config,
     png_path: Path,
-    svg_path: Path,
+    svg_path: Path | None,
     derived: Schedule | None = None,
     flown: Path2 | None = None,
 ) -> None:
-    """Draw the corridor in the manner of the paper's Figure 2 (PNG and SVG).
+    """Draw the corridor in the manner of the paper's Figure 2 (PNG and, unless
+    ``svg_path`` is None, SVG).
 
     A main panel (speed against tilt: regions, boundaries, trim line, schedules, the two
     operating modes and labels), a zoom strip on the helicopter end (the max-power and
@@ -289,7 +290,12 @@ def draw_corridor(
 
 
 def draw_flown_path(
-    cor: Corridor, cfg: Config, airspeed_m_s: Any, tilt_deg: Any, png_path: Path, svg_path: Path
+    cor: Corridor,
+    cfg: Config,
+    airspeed_m_s: Any,
+    tilt_deg: Any,
+    png_path: Path,
+    svg_path: Path | None,
 ) -> None:
     """The (airspeed, tilt) path a conversion flew over the corridor of its direction (the
     paper's Figure 2 with the flight on it): :func:`draw_corridor` with ``flown``."""
@@ -539,9 +545,9 @@ def flown_path_plot(run: Any, columns: Any) -> Any:
     alt = np.asarray(columns.get("altitude_m", [0.0]), float)
     altitude = float(min(max(alt[0] if alt.size and np.isfinite(alt[0]) else 0.0, 0.0), 20000.0))
     cor = compute_corridor(cfg, altitude, direction="back" if back else "forward")
-    with tempfile.TemporaryDirectory() as tmp:
-        png, svg = Path(tmp) / "flown.png", Path(tmp) / "flown.svg"
-        draw_flown_path(cor, cfg, columns["airspeed_m_s"], columns["tilt_deg"], png, svg)
+    with tempfile.TemporaryDirectory() as tmp:  # the report embeds the PNG alone
+        png = Path(tmp) / "flown.png"
+        draw_flown_path(cor, cfg, columns["airspeed_m_s"], columns["tilt_deg"], png, None)
         data = base64.b64encode(png.read_bytes()).decode("ascii")
     what = "back-conversion" if back else "conversion"
     return Plot(
