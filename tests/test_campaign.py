@@ -419,3 +419,18 @@ def test_noise_drawn_on_threads_is_each_runs_own_stream(cores: int, monkeypatch)
         G.gust_noise(G.run_seeds(11, 1, start_index=int(i))[0], alone)
         assert np.array_equal(noise[r], alone), i
     assert len({noise[r, 0, 0] for r in range(5)}) == 5  # five different streams
+
+
+def test_the_chunk_size_default_is_one_number_everywhere() -> None:
+    """The CLI's --chunk-size, the API's and the request's defaults agree (100: the
+    fastest of 50/100/250/1000 for 1000 Dryden runs on 2 cores, by benchmark)."""
+    import inspect
+
+    from tiltcli import api
+    from tiltcli.cli import gust
+    from tiltcli.sim.requests import GustRequest
+
+    cli = inspect.signature(gust.gust).parameters["chunk_size"].default
+    assert cli == inspect.signature(api.campaign).parameters["chunk_size"].default == 100
+    assert cli == GustRequest.__dataclass_fields__["chunk_size"].default
+    assert f"default {cli};" in str(gust.ChunkSizeOpt.__metadata__[0].help)

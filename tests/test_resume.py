@@ -72,7 +72,9 @@ def test_interrupted_twice_then_resumed_is_byte_identical(
     out = tmp_path / "run"
     with monkeypatch.context() as m:
         _stop_after(m, 7, KeyboardInterrupt())
-        res = invoke(*DRYDEN, "--runs", "2000", "--no-plot", "--out", str(out))
+        res = invoke(
+            *DRYDEN, "--runs", "2000", "--chunk-size", "50", "--no-plot", "--out", str(out)
+        )
     assert res.exit_code == 130
     assert "350 of 2000 runs written" in res.output and "--resume" in res.output
     s = _summary(out)
@@ -99,7 +101,7 @@ def test_error_mid_campaign_keeps_the_flown_runs(tmp_path: Path, monkeypatch: py
     with monkeypatch.context() as m:
         _stop_after(m, 3, RuntimeError("a bug in chunk 4"))
         with pytest.raises(RuntimeError, match="a bug in chunk 4"):
-            invoke(*DRYDEN, "--runs", "400", "--no-plot", "--out", str(out))
+            invoke(*DRYDEN, "--runs", "400", "--chunk-size", "50", "--no-plot", "--out", str(out))
     s = _summary(out)
     assert (s["complete"], s["runs"]) == (False, 150)
     res = invoke("gust", "--resume", str(out), "-q")

@@ -476,7 +476,7 @@ def campaign(
     gradients_m: Sequence[float] = (),
     onsets_s: Sequence[float] = (),
     workers: int = 1,
-    chunk_size: int = 50,
+    chunk_size: int = 100,
 ) -> CampaignResult:
     """A gust campaign, as ``tiltcli gust``: a discrete 1-cosine gust (CS-25.341), a
     grid of them (``amplitudes_m_s`` x ``gradients_m`` x ``onsets_s``) or Dryden

@@ -83,7 +83,7 @@ ChunkSizeOpt = Annotated[
     common.opt(
         "--chunk-size",
         "N",
-        "Runs per engine call / cluster task (default 50; with --estimator, twice the "
+        "Runs per engine call / cluster task (default 100; with --estimator, twice the "
         "workers, so the progress moves per run or two). The results do not depend on it.",
     ),
 ]
@@ -165,7 +165,7 @@ def gust(
     run_index: RunIndexOpt = None,
     workers: common.WorkersOpt = None,
     scheduler: SchedulerOpt = None,
-    chunk_size: ChunkSizeOpt = 50,
+    chunk_size: ChunkSizeOpt = 100,
     estimator: common.EstimatorOpt = EstimatorChoice.none,
     estimator_backend: common.BackendOpt = common.BackendChoice.compiled,
     quiet: common.QuietOpt = False,
@@ -492,7 +492,7 @@ class _CampaignRun:
         prefix = _refly_prefix(self.ident["command"])
         return C.summarise(rows, self.spec, command_prefix=prefix)
 
-    def publish(self, rows: list[dict[str, Any]], chunk_size: int = 50) -> Path:
+    def publish(self, rows: list[dict[str, Any]], chunk_size: int = 100) -> Path:
         """Write the run directory of ``rows`` (partial when not every run): run.json,
         config.toml, runs.csv, summary.json, metrics.json, then the figures (a whole
         campaign, unless --no-plot) and the per-run recordings (--rerun)."""

@@ -114,7 +114,7 @@ class GustRequest:
     max_gust: bool = False
     estimator: str | None = None
     rerun: bool = False
-    chunk_size: int = 50
+    chunk_size: int = 100
     workers: int | None = None
     run_index: int | None = None
     given: frozenset[str] = frozenset()
