@@ -78,8 +78,8 @@ class _Figure:
 def single_threaded(monkeypatch: pytest.MonkeyPatch) -> None:
     """The forked path, whatever threads earlier tests left running in this process (the
     child here only writes a file and leaves with ``os._exit``)."""
-    if not hasattr(os, "fork"):
-        pytest.skip("no fork on this platform")
+    if not sys.platform.startswith("linux"):
+        pytest.skip("the figure is forked on Linux only")
     monkeypatch.setattr(mpl.threading, "active_count", lambda: 1)
     monkeypatch.delenv("TILTCLI_FIGURE_FORK", raising=False)
 

@@ -80,7 +80,7 @@ def save_png_and_svg(
 ) -> None:
     """Write ``fig`` to ``png`` and (unless None) ``svg``, both whole when this returns.
 
-    Where the process can fork and runs no other Python thread, a child process writes
+    On Linux, in a process that runs no other Python thread, a child process writes
     the SVG while this one writes the PNG (the two renderers share nothing but the figure,
     which the child has as a copy): on two cores the SVG's 0.07-0.1 s of the corridor
     leaves the command's wall time. The child's result is trusted only on a clean exit
@@ -109,9 +109,11 @@ def save_png_and_svg(
 
 
 def _fork_for_figure() -> int | None:
-    """``os.fork()`` where it is safe to (POSIX, this the only Python thread, not switched
-    off by ``TILTCLI_FIGURE_FORK=0``), else None."""
-    if not hasattr(os, "fork") or threading.active_count() > 1:
+    """``os.fork()`` where it is safe to (Linux, this the only Python thread, not switched
+    off by ``TILTCLI_FIGURE_FORK=0``), else None. Not on macOS: a forked child there may
+    be stopped by the Objective-C runtime (the SVG would be written again, after a
+    message on stderr)."""
+    if not sys.platform.startswith("linux") or threading.active_count() > 1:
         return None
     if os.environ.get("TILTCLI_FIGURE_FORK", "1") == "0":
         return None
