@@ -256,7 +256,8 @@ def test_replay_refuses_an_interrupted_campaign(tmp_path: Path, monkeypatch):
 
     monkeypatch.setattr(C, "fly_chunk", fly)
     out = tmp_path / "run"
-    assert invoke(*LIGHT, "--runs", "100", "-q", "--out", str(out)).exit_code == 130
+    args = ("--runs", "100", "--chunk-size", "50", "-q", "--out", str(out))  # two chunks
+    assert invoke(*LIGHT, *args).exit_code == 130
     monkeypatch.undo()
     res = runner.invoke(app, ["replay", str(out)])
     assert res.exit_code == 2 and "interrupted campaign" in res.output
