@@ -8,12 +8,12 @@ In a CLI process (:func:`lean_imports`, called by ``tiltcli``'s entry point) the
 skips matplotlib's per-artist property listing. matplotlib builds a text table of every
 settable property of every Artist subclass as it defines the class (``artist.kwdoc``: the
 docstring of each class's ``set()`` and of the drawing functions that take its keywords).
-That is 0.15-0.2 s of its 0.5 s import on the reference machine, for docstrings a
-command-line process never shows. While the import runs the table is an empty string; the
-original function is put back as soon as the import ends. Classes defined later, and
-every docstring in a Python session that imports tiltcli (the CLI alone opts in), keep
-the full text. Nothing a figure draws depends on it: the figures' pixels are the same
-(test).
+That is 0.08 s of its 0.35 s import on the reference machine (medians of 8 alternating
+runs), for docstrings a command-line process never shows. While the import runs the
+table is an empty string; the original function is put back as soon as the import ends.
+Classes defined later, and every docstring in a Python session that imports tiltcli (the
+CLI alone opts in), keep the full text. Nothing a figure draws depends on it: the PNG
+and SVG files are byte-identical (test).
 """
 
 from __future__ import annotations
@@ -50,8 +50,8 @@ def _import(pyplot: bool) -> None:
 
 
 def agg(pyplot: bool = False) -> tuple[Any, Any]:
-    """(``matplotlib.figure.Figure``, ``matplotlib.backends.backend_agg.FigureCanvasAgg``),
-    ``pyplot`` selects the Agg backend and imports ``matplotlib.pyplot`` too.
+    """(``matplotlib.figure.Figure``, ``matplotlib.backends.backend_agg.FigureCanvasAgg``);
+    with ``pyplot`` the Agg backend is selected and ``matplotlib.pyplot`` imported too.
     The first call of a CLI process imports them leanly (see the module docstring)."""
     lean = _LEAN and "matplotlib.figure" not in sys.modules
     if lean:
