@@ -10,6 +10,10 @@ quadratic drag and a pitch-damping moment, ISA density at every stage, RK4, and 
 loops (altitude on thrust, pitch on the thrust moment) at 100 Hz, 60 s, every sample
 recorded (time, state, commands). It is timed in the same run as one 60 s conversion of
 the engine on one thread (``NUMBA_NUM_THREADS=1`` to compare like with like).
+
+For information (not the target): :func:`minimal_aero_flight`, the same minimal model
+with the paper model's aerodynamics (tiltcli's Eq. 1, two stall-blended surfaces) in
+place of its linear lift and quadratic drag, called plainly at every RK4 stage.
 """
 
 from __future__ import annotations
@@ -24,7 +28,10 @@ import numpy as np
 from _timing import median_s
 from numba import njit
 
+import tiltcli.physics.aero as AERO
+from tiltcli import jit
 from tiltcli.config import load
+from tiltcli.physics.params import pack
 from tiltcli.sim import scenarios as S
 
 
@@ -90,6 +97,65 @@ def minimal_flight(n_steps: int, dt: float, out: np.ndarray) -> float:
     return -s[1]
 
 
+@njit(cache=True)
+def _minimal_aero_derivatives(
+    s: np.ndarray, thrust: float, moment: float, p: np.ndarray, out: np.ndarray
+) -> None:
+    """:func:`_minimal_derivatives` with the paper model's aerodynamics in place of its
+    linear lift and quadratic drag: tiltcli's Eq. 1 (two stall-blended surfaces, the tail's
+    downwash and pitch damping, :func:`tiltcli.physics.aero.aero_forces_rho`)."""
+    mass, iyy = 12000.0, 156000.0
+    rho = 1.225 * math.exp(s[1] / 8500.0)
+    fx, fz, m_aero, _, _ = AERO.aero_forces_rho(s[4], s[5], s[2], s[3], rho, p)
+    out[0], out[1] = s[2], s[3]
+    out[2] = (fx + thrust * math.cos(s[4])) / mass
+    out[3] = (fz - thrust * math.sin(s[4])) / mass + 9.80665
+    out[4] = s[5]
+    out[5] = (moment + m_aero - 2.0e5 * s[5]) / iyy
+
+
+@njit(cache=True)
+def minimal_aero_flight(n_steps: int, dt: float, p: np.ndarray, out: np.ndarray) -> float:
+    """:func:`minimal_flight` on :func:`_minimal_aero_derivatives` (same loops, same
+    recording): the second anchor, the minimal model with the same aerodynamics."""
+    s = np.zeros(6)
+    s[1], s[2], s[4] = -300.0, 80.0, 0.047
+    k = np.zeros((5, 6))
+    i_speed = i_pitch = 0.0
+    e_alt_prev = e_pitch_prev = 0.0
+    for n in range(n_steps + 1):
+        t = n * dt
+        alt_ref = 300.0 + (10.0 if t > 5.0 else 0.0)
+        e_speed = 80.0 - s[2]
+        i_speed += e_speed * dt
+        thrust = min(max(6000.0 + 3000.0 * e_speed + 300.0 * i_speed, 0.0), 1.5e5)
+        e_alt = alt_ref - (-s[1])
+        pitch_ref = 0.047 + min(max(0.004 * e_alt + 0.01 * (e_alt - e_alt_prev) / dt, -0.1), 0.1)
+        e_pitch = pitch_ref - s[4]
+        i_pitch += e_pitch * dt
+        moment = 4.0e6 * e_pitch + 1.0e5 * i_pitch + 1.5e6 * (e_pitch - e_pitch_prev) / dt
+        e_alt_prev, e_pitch_prev = e_alt, e_pitch
+        out[n, 0] = t
+        out[n, 1:7] = s
+        out[n, 7], out[n, 8], out[n, 9] = thrust, moment, alt_ref
+        if n == n_steps:
+            break
+        k1, k2, k3, k4, tmp = k[0], k[1], k[2], k[3], k[4]
+        _minimal_aero_derivatives(s, thrust, moment, p, k1)
+        for i in range(6):
+            tmp[i] = s[i] + 0.5 * dt * k1[i]
+        _minimal_aero_derivatives(tmp, thrust, moment, p, k2)
+        for i in range(6):
+            tmp[i] = s[i] + 0.5 * dt * k2[i]
+        _minimal_aero_derivatives(tmp, thrust, moment, p, k3)
+        for i in range(6):
+            tmp[i] = s[i] + dt * k3[i]
+        _minimal_aero_derivatives(tmp, thrust, moment, p, k4)
+        for i in range(6):
+            s[i] += dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+    return -s[1]
+
+
 def engine_against_minimal(config, batch, repeat: int = 41) -> None:
     """One 60 s conversion through the engine (the compiled call only) against the
     minimal model, interleaved, in the same run. Wall time and the process's CPU time
@@ -111,11 +177,17 @@ def engine_against_minimal(config, batch, repeat: int = 41) -> None:
     def minimal() -> None:
         minimal_flight(batch.n_steps, 1.0 / rate, out)
 
-    engine(), minimal()  # compile or load
-    wall: dict[str, list[float]] = {"engine": [], "minimal": []}
-    cpu: dict[str, list[float]] = {"engine": [], "minimal": []}
+    p_aero = pack(config)
+
+    def minimal_aero() -> None:
+        minimal_aero_flight(batch.n_steps, 1.0 / rate, p_aero, out)
+
+    jit.activate()  # the aero anchor calls tiltcli's compiled Eq. 1 from numba
+    engine(), minimal(), minimal_aero()  # compile or load
+    wall: dict[str, list[float]] = {"engine": [], "minimal": [], "aero": []}
+    cpu: dict[str, list[float]] = {"engine": [], "minimal": [], "aero": []}
     for _ in range(repeat):
-        for name, fn in (("engine", engine), ("minimal", minimal)):
+        for name, fn in (("engine", engine), ("minimal", minimal), ("aero", minimal_aero)):
             t0, c0 = time.perf_counter(), time.process_time()
             fn()
             wall[name].append(time.perf_counter() - t0)
@@ -134,6 +206,13 @@ def engine_against_minimal(config, batch, repeat: int = 41) -> None:
     print(
         f"  process CPU time, min of {repeat}: engine {ce * 1e3:.2f} ms, "
         f"minimal {cm * 1e3:.2f} ms, ratio {ce / cm:.2f} (target <= 2)"
+    )
+    ca = min(cpu["aero"])
+    alt_aero = minimal_aero_flight(batch.n_steps, 1.0 / rate, p_aero, out)
+    print(
+        f"  information, not the target: the minimal model with the paper model's Eq. 1 "
+        f"(two stall-blended surfaces): CPU {ca * 1e3:.2f} ms; engine / it {ce / ca:.2f}; "
+        f"its final altitude {alt_aero:.1f} m"
     )
 
 
