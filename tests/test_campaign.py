@@ -425,6 +425,7 @@ def test_the_chunk_size_default_is_one_number_everywhere() -> None:
     """The CLI's --chunk-size, the API's and the request's defaults agree (100: the
     fastest of 50/100/250/1000 for 1000 Dryden runs on 2 cores, by benchmark)."""
     import inspect
+    import typing
 
     from tiltcli import api
     from tiltcli.cli import gust
@@ -433,4 +434,5 @@ def test_the_chunk_size_default_is_one_number_everywhere() -> None:
     cli = inspect.signature(gust.gust).parameters["chunk_size"].default
     assert cli == inspect.signature(api.campaign).parameters["chunk_size"].default == 100
     assert cli == GustRequest.__dataclass_fields__["chunk_size"].default
-    assert f"default {cli};" in str(gust.ChunkSizeOpt.__metadata__[0].help)
+    option = typing.get_args(gust.ChunkSizeOpt)[1]  # Annotated[int, typer.Option(...)]
+    assert f"default {cli};" in str(option.help)
