@@ -117,7 +117,9 @@ def _minimal_aero_derivatives(
 @njit(cache=True)
 def minimal_aero_flight(n_steps: int, dt: float, p: np.ndarray, out: np.ndarray) -> float:
     """:func:`minimal_flight` on :func:`_minimal_aero_derivatives` (same loops, same
-    recording): the second anchor, the minimal model with the same aerodynamics."""
+    recording): the second anchor, the minimal model with the same aerodynamics. Written
+    out, not shared with :func:`minimal_flight` through a function argument: numba then
+    cannot cache either, and the anchor must stay the plain model it was measured as."""
     s = np.zeros(6)
     s[1], s[2], s[4] = -300.0, 80.0, 0.047
     k = np.zeros((5, 6))
