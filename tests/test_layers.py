@@ -2,7 +2,7 @@
 
 Layers, top to bottom (a module may import its own layer or a lower one)::
 
-    cli -> outputs -> sim -> controllers | estimation -> physics -> config
+    cli -> app -> outputs -> optimal -> sim -> controllers | estimation -> physics -> config
 
 Infrastructure any layer may use: ``tiltcli/jit.py``, ``tiltcli/_numba_cache.py`` and the
 package ``__init__.py`` files (``tiltcli/__main__.py`` is the entry point, above ``cli``).
@@ -27,9 +27,11 @@ LAYERS = {
     "controllers": 2,
     "estimation": 2,
     "sim": 3,
-    "outputs": 4,
-    "cli": 5,
-    "api": 6,  # tiltcli/api.py: the Python API, beside the CLI and on top of everything
+    "optimal": 4,  # minimum-time conversion (CasADi + IPOPT) on the same model; re-flies in sim
+    "outputs": 5,
+    "app": 6,  # one typed function per command: config + options -> a result with .write()
+    "cli": 7,
+    "api": 8,  # tiltcli/api.py: the Python API, beside the CLI and on top of everything
 }
 ENTRY = {"tiltcli.__main__"}
 INFRASTRUCTURE = {
