@@ -1,0 +1,673 @@
+"""The minimum-time conversion by direct collocation (Radau), solved by IPOPT.
+
+The plant is tiltcli's own (:mod:`tiltcli.optimal.model`, the reference equations of
+paper Eq. 1-4 smoothed where the optimiser needs it) with the tilt actuator as the
+engine flies it: the law's command tau_c moves at a bounded rate within the tilt range
+(:func:`tiltcli.controllers.law.tilt_loop`) and the second-order servo follows it. States
+(scaled to O(1)): altitude change, u, w, theta, q, tau, tau_dot, tau_c; controls: F1 / W,
+F2 / W and the command's rate / the rate limit, piecewise constant per mesh interval.
+
+Phases split at the events of the metric, each with its own free duration:
+
+forward (hover trim -> aeroplane; ``transition_time_s`` of :mod:`tiltcli.sim.summary`)
+    ``pre``: the tilt from 90 deg until it leaves the 0.5 deg band (not counted, at most
+    :data:`PRE_MAX_S`); ``main``: from 89.5 deg to first within 0.5 deg of 0 (the
+    objective); ``hold``: ``hold_s`` with the tilt kept within the band, ending steady
+    (level, no pitch rate, servo at rest, every acceleration zero).
+back (aeroplane trim at the zero-pitch speed -> hover; ``time_to_hover_s`` of
+    :func:`tiltcli.sim.flight.back_metrics`)
+    ``main``: from the start to airspeed 1 m/s with the tilt within 0.5 deg of 90 deg (the
+    objective); ``hold``: ``hold_s`` inside that set, ending in a steady hover.
+
+The constraints (:class:`Limits`) are each switchable; their defaults are the config's
+(tilt rate and range, thrust limits, stall angles, the corridor's velocity table, ground)
+and the claims' (altitude and pitch bands: :mod:`tiltcli.sim.claims`). They are imposed
+at every collocation point; :mod:`tiltcli.optimal.refly` checks them on the flown run,
+between the nodes too.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from tiltcli.config.schema import Config
+from tiltcli.optimal import model as OM
+from tiltcli.physics import params as P
+from tiltcli.physics import trim as trim_mod
+from tiltcli.sim import claims as CL
+from tiltcli.sim import summary as SM
+
+#: states of the transcription, their scales and units (value = scaled * scale)
+STATES = ("altitude_change_m", "u_m_s", "w_m_s", "theta_rad", "q_rad_s", "tau_rad",
+          "tau_dot_rad_s", "tau_cmd_rad")  # fmt: skip
+CONTROLS = ("f1_per_weight", "f2_per_weight", "tilt_cmd_rate_per_limit")
+DH, U, W, TH, Q, TAU, TAUD, TAUC = range(8)
+F1, F2, RATE = range(3)
+NX, NU = 8, 3
+#: the end bands of the metrics (:mod:`tiltcli.sim.summary`, :mod:`tiltcli.sim.flight`)
+TILT_BAND_RAD = math.radians(SM.TILT_BAND_DEG)
+HOVER_SPEED_M_S = 1.0
+#: the forward problem's uncounted start (the tilt leaving its band) lasts at most this
+PRE_MAX_S = 1.0
+#: the stall limits apply above this airspeed [m/s] (below it the dynamic pressure is
+#: under 15 Pa: a wing at C_L 1.3 lifts under 1 % of the weight)
+STALL_SPEED_M_S = 5.0
+#: the corridor's velocity table is smoothed at its knots over this tilt [rad]
+CORRIDOR_KNOT_RAD = math.radians(0.2)
+
+
+@dataclass(frozen=True)
+class Limits:
+    """The constraints of the conversion; None (or False) switches one off.
+
+    Attributes
+    ----------
+    tilt_rate_deg_s : the tilt command's rate limit (``aircraft.tilt.rate_max_deg_s``)
+    tilt_range_deg : (min, max) of the command and the tilt (``aircraft.tilt``)
+    altitude_band_m : largest altitude change from the start (the claims' 2 m forward,
+        5 m back)
+    pitch_band_deg : (lowest, highest) pitch [deg] (forward: the start's pitch +-0.1 deg,
+        paper 7.4; back: -5 .. +12 deg, the back-conversion's claims)
+    thrust_ratio : each group within this fraction of its limit (1: the limits)
+    stall : wing and tail angles of attack within +-their stall angles (above
+        :data:`STALL_SPEED_M_S`)
+    min_altitude_m : no ground contact (``divergence.min_altitude_m``)
+    corridor : airspeed within the envelope's velocity table V_max(tilt) (paper 4.4; it
+        stands for whirl flutter)
+    pitch_rate_deg_s : ride limit |q| (off by default)
+    load_factor_g : ride limit |n - 1| of the vertical load factor n = (g - wdot) / g
+        (earth vertical; off by default)
+    """
+
+    tilt_rate_deg_s: float | None
+    tilt_range_deg: tuple[float, float] | None
+    altitude_band_m: float | None
+    pitch_band_deg: tuple[float, float] | None
+    thrust_ratio: float | None
+    stall: bool
+    min_altitude_m: float | None
+    corridor: bool
+    pitch_rate_deg_s: float | None = None
+    load_factor_g: float | None = None
+
+    @classmethod
+    def defaults(cls, config: Config, direction: str, pitch0_deg: float = 0.0) -> Limits:
+        """The shipped limits of ``config`` for ``direction`` (forward or back)."""
+        tl = config.aircraft.tilt
+        if direction == "forward":
+            band = min(c.target for c in CL.TRANSITION_CLAIMS
+                       if c.metric == "max_altitude_deviation_m")  # fmt: skip
+            pitch = next(c.target for c in CL.TRANSITION_CLAIMS
+                         if c.metric == "max_pitch_deviation_deg")  # fmt: skip
+            pitch_band = (pitch0_deg - pitch, pitch0_deg + pitch)
+        else:
+            band = CL.BACK_ALTITUDE_LIMIT_M
+            pitch_band = (CL.BACK_PITCH_MIN_DEG, CL.BACK_PITCH_MAX_DEG)
+        return cls(
+            tilt_rate_deg_s=tl.rate_max_deg_s,
+            tilt_range_deg=(tl.min_deg, tl.max_deg),
+            altitude_band_m=band,
+            pitch_band_deg=pitch_band,
+            thrust_ratio=1.0,
+            stall=True,
+            min_altitude_m=config.divergence.min_altitude_m,
+            corridor=True,
+        )
+
+    def with_ride(self, pitch_rate_deg_s: float = 5.0, load_factor_g: float = 0.3) -> Limits:
+        """These limits with the ride limits of issue 29 (5 deg/s, 0.3 g)."""
+        return replace(self, pitch_rate_deg_s=pitch_rate_deg_s, load_factor_g=load_factor_g)
+
+    def as_dict(self) -> dict[str, Any]:
+        return {
+            "tilt_rate_deg_s": self.tilt_rate_deg_s,
+            "tilt_range_deg": None if self.tilt_range_deg is None else list(self.tilt_range_deg),
+            "altitude_band_m": self.altitude_band_m,
+            "pitch_band_deg": None if self.pitch_band_deg is None else list(self.pitch_band_deg),
+            "thrust_ratio": self.thrust_ratio,
+            "stall": self.stall,
+            "min_altitude_m": self.min_altitude_m,
+            "corridor": self.corridor,
+            "pitch_rate_deg_s": self.pitch_rate_deg_s,
+            "load_factor_g": self.load_factor_g,
+        }
+
+
+@dataclass(frozen=True)
+class Mesh:
+    """Collocation mesh: Radau collocation of ``degree`` on ``intervals`` equal intervals
+    in the counted phase, ``hold_intervals`` in the hold, ``pre_intervals`` in the forward
+    start."""
+
+    intervals: int = 60
+    degree: int = 3
+    hold_intervals: int = 8
+    pre_intervals: int = 4
+
+    def refined(self, factor: float = 1.5) -> Mesh:
+        return replace(
+            self,
+            intervals=int(round(self.intervals * factor)),
+            hold_intervals=int(round(self.hold_intervals * factor)),
+            pre_intervals=int(round(self.pre_intervals * factor)),
+        )
+
+
+@dataclass
+class Progress:
+    """One IPOPT iteration: number, objective [s], largest constraint violation (scaled)."""
+
+    iteration: int
+    objective: float
+    infeasibility: float
+
+
+@dataclass
+class PhaseSolution:
+    """One phase's solution: start time [s from the start of the problem], duration,
+    interval boundary states [NX, N+1] and collocation states [NX, N d] (physical units,
+    the order of :data:`STATES`), controls [NU, N] (F1, F2 [N], tilt-command rate
+    [rad/s])."""
+
+    name: str
+    t0: float
+    duration: float
+    x_bounds: np.ndarray
+    x_colloc: np.ndarray
+    controls: np.ndarray
+    tau_points: np.ndarray  # collocation points in (0, 1], degree d
+
+    @property
+    def intervals(self) -> int:
+        return int(self.controls.shape[1])
+
+    def node_times(self) -> np.ndarray:
+        n, d = self.intervals, len(self.tau_points)
+        h = self.duration / n
+        return (self.t0 + (np.arange(n)[:, None] + self.tau_points[None, :]) * h).ravel()
+
+
+@dataclass
+class Solution:
+    """The solved conversion: its phases, the bound, the solver's report."""
+
+    direction: str
+    phases: list[PhaseSolution]
+    bound_s: float
+    status: str
+    converged: bool
+    iterations: int
+    solve_time_s: float
+    objective: float
+    binding: list[dict[str, Any]] = field(default_factory=list)
+    violated: list[dict[str, Any]] = field(default_factory=list)
+    weight_n: float = 0.0
+
+    @property
+    def total_s(self) -> float:
+        return float(sum(ph.duration for ph in self.phases))
+
+    def phase(self, name: str) -> PhaseSolution:
+        return next(ph for ph in self.phases if ph.name == name)
+
+    def sample(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """States [len(t), NX] (Lagrange interpolation on each interval's points) and
+        controls [len(t), NU] (piecewise constant) at times ``t`` [s from the start]."""
+        t = np.asarray(t, float)
+        xs = np.empty((t.size, NX))
+        us = np.empty((t.size, NU))
+        for i, ti in enumerate(t):
+            ph = self.phases[-1]
+            for cand in self.phases:
+                if ti <= cand.t0 + cand.duration:
+                    ph = cand
+                    break
+            n = ph.intervals
+            s = min(max((ti - ph.t0) / ph.duration, 0.0), 1.0) * n
+            k = min(int(s), n - 1)
+            r = s - k
+            pts = np.concatenate(([0.0], ph.tau_points))
+            vals = np.column_stack(
+                (
+                    ph.x_bounds[:, k],
+                    ph.x_colloc[:, k * len(ph.tau_points) :][:, : len(ph.tau_points)],
+                )
+            )
+            xs[i] = vals @ _lagrange_weights(pts, r)
+            us[i] = ph.controls[:, k]
+        return xs, us
+
+
+def _lagrange_weights(pts: np.ndarray, r: float) -> np.ndarray:
+    w = np.ones(len(pts))
+    for j in range(len(pts)):
+        for m in range(len(pts)):
+            if m != j:
+                w[j] *= (r - pts[m]) / (pts[j] - pts[m])
+    return w
+
+
+def collocation_matrices(degree: int) -> tuple[np.ndarray, np.ndarray]:
+    """Radau points tau_1..tau_d in (0, 1] and the derivative matrix C [d+1, d+1]:
+    C[r, j] = dL_r/dtau at tau_j of the Lagrange basis on (0, tau_1, .., tau_d)."""
+    tau = np.array(ca.collocation_points(degree, "radau"))
+    pts = np.concatenate(([0.0], tau))
+    c = np.zeros((degree + 1, degree + 1))
+    for r in range(degree + 1):
+        coeff = np.poly1d([1.0])
+        for m in range(degree + 1):
+            if m != r:
+                coeff *= np.poly1d([1.0, -pts[m]]) / (pts[r] - pts[m])
+        der = np.polyder(coeff)
+        for j in range(degree + 1):
+            c[r, j] = der(pts[j])
+    return tau, c
+
+
+@dataclass(frozen=True)
+class Problem:
+    """A conversion to solve: config, direction, limits, mesh, the hold after the end
+    event [s], the model's smoothing, IPOPT's iteration limit."""
+
+    config: Config
+    direction: str
+    limits: Limits
+    mesh: Mesh = Mesh()
+    hold_s: float = 3.0
+    smoothing: OM.Smoothing = OM.Smoothing()
+    max_iter: int = 3000
+    altitude_m: float = 300.0
+    regularisation: float = 1e-4
+
+
+class _Groups:
+    """Constraint groups by name, to say afterwards which bind and which are broken."""
+
+    def __init__(self) -> None:
+        self.items: list[tuple[str, Any, float, float, float, np.ndarray]] = []
+
+    def add(self, name: str, expr: Any, lb: float, ub: float, scale: float, times: Any) -> None:
+        self.items.append((name, expr, lb, ub, scale, times))
+
+
+def _smooth_relu(x: Any, width: float) -> Any:
+    return 0.5 * (x + ca.sqrt(x * x + width * width))
+
+
+def corridor_speed(tau_rad: Any, config: Config, smooth: bool = True) -> Any:
+    """V_max(tau) [m/s] of the envelope's velocity table (held beyond its ends), smoothed
+    at its knots over :data:`CORRIDOR_KNOT_RAD` (numbers in, numbers out when not
+    symbolic and ``smooth`` is False)."""
+    env = config.aircraft.envelope
+    knots = np.radians(env.max_speed_tilt_deg)
+    speeds = np.asarray(env.max_speed_m_s, float)
+    if not smooth:
+        return np.interp(np.asarray(tau_rad, float), knots, speeds)
+    slopes = np.diff(speeds) / np.diff(knots)
+    slopes = np.concatenate(([0.0], slopes, [0.0]))
+    out = speeds[0]
+    for k, tk in enumerate(knots):
+        out = out + (slopes[k + 1] - slopes[k]) * _smooth_relu(tau_rad - tk, CORRIDOR_KNOT_RAD)
+    return out
+
+
+def end_trims(config: Config, direction: str, altitude_m: float) -> tuple[trim_mod.Trim, float]:
+    """The trim the problem starts from (as the simulator's scenario) and the end speed."""
+    from tiltcli.config.loader import load
+    from tiltcli.sim.scenarios import final_speed
+
+    scenario = load(None, scenario="transition" if direction == "forward" else "back-transition")[1]
+    scenario = scenario.model_copy(update={"altitude_m": altitude_m})
+    v_end = final_speed(config, scenario)
+    if direction == "forward":
+        return trim_mod.trim_hover(config, altitude_m), v_end
+    return trim_mod.trim_level(config, v_end, altitude_m), v_end
+
+
+def solve(
+    problem: Problem,
+    guess: Solution | dict[str, Any] | None = None,
+    progress: Callable[[Progress], None] | None = None,
+) -> Solution:
+    """Transcribe and solve ``problem``; ``guess`` a previous :class:`Solution` or a
+    closed-loop table (:func:`tiltcli.optimal.guess.closed_loop_guess`); ``progress``
+    is called at every IPOPT iteration."""
+    cfg, lim, mesh = problem.config, problem.limits, problem.mesh
+    p = P.pack(cfg)
+    weight = cfg.aircraft.weight_n
+    start, _ = end_trims(cfg, problem.direction, problem.altitude_m)
+    h0 = problem.altitude_m
+    rate_ref = math.radians(lim.tilt_rate_deg_s or cfg.aircraft.tilt.rate_max_deg_s)
+    xscale = np.array([1.0, 10.0, 1.0, 0.05, 0.05, 1.0, rate_ref, 1.0])
+    uscale = np.array([weight, weight, rate_ref])
+    tau_pts, cmat = collocation_matrices(mesh.degree)
+    d = mesh.degree
+
+    # --- the scaled dynamics and path quantities (SX) ---------------------------------
+    xs = ca.SX.sym("x", NX)
+    us = ca.SX.sym("u", NU)
+    x = xs * xscale
+    u = us * uscale
+    state = ca.vertcat(0.0, -(h0 + x[DH]), x[U], x[W], x[TH], x[Q], x[TAU], x[TAUD])
+    inputs = ca.vertcat(u[F1], u[F2], x[TAUC], 0.0, 0.0, 0.0, 0.0, 0.0)
+    xdot, aero = OM.derivatives(state, inputs, p, problem.smoothing)
+    dx = ca.vertcat(-xdot[P.Z], xdot[P.U], xdot[P.W], xdot[P.THETA], xdot[P.Q], xdot[P.TAU],
+                    xdot[P.TAU_DOT], u[RATE])  # fmt: skip
+    f_dyn = ca.Function("f", [xs, us], [dx / xscale])
+    v2 = x[U] * x[U] + x[W] * x[W]
+    airspeed = ca.sqrt(v2 + 1e-4)
+    stall_w = ca.fmax(0.0, airspeed - STALL_SPEED_M_S) ** 2 / STALL_SPEED_M_S**2
+    path = ca.vertcat(
+        (aero.alpha_wing - p[P.ASTALL_W]) * stall_w,
+        (-aero.alpha_wing - p[P.ASTALL_W]) * stall_w,
+        (aero.alpha_tail - p[P.ASTALL_T]) * stall_w,
+        (-aero.alpha_tail - p[P.ASTALL_T]) * stall_w,
+        airspeed - corridor_speed(x[TAU], cfg),
+        -xdot[P.W] / p[P.GRAV],  # n - 1 of the vertical load factor
+        v2,
+        xdot[P.U],
+        xdot[P.W],
+        xdot[P.Q],
+    )
+    f_path = ca.Function("path", [xs, us], [path])
+    STALL_WU, STALL_WL, STALL_TU, STALL_TL, CORR, LOAD, V2, UDOT, WDOT, QDOT = range(10)
+
+    # --- phases ------------------------------------------------------------------------
+    if problem.direction == "forward":
+        phases = [("pre", mesh.pre_intervals), ("main", mesh.intervals),
+                  ("hold", mesh.hold_intervals)]  # fmt: skip
+    else:
+        phases = [("main", mesh.intervals), ("hold", mesh.hold_intervals)]
+    opti = ca.Opti()
+    groups = _Groups()
+    vars_: list[dict[str, Any]] = []
+    t_start: Any = 0.0
+    for name, n in phases:
+        xb = opti.variable(NX, n + 1)
+        xc = opti.variable(NX, n * d)
+        uc = opti.variable(NU, n)
+        if name == "hold":
+            dur: Any = problem.hold_s
+        else:
+            dur = opti.variable()
+            opti.subject_to(opti.bounded(0.05 if name == "pre" else 1.0, dur,
+                                         PRE_MAX_S if name == "pre" else 400.0))  # fmt: skip
+        hstep = dur / n
+        u_rep = ca.reshape(ca.repmat(uc, d, 1), NU, n * d)
+        fx = f_dyn.map(n * d)(xc, u_rep)
+        for j in range(d):
+            lhs = cmat[0, j + 1] * xb[:, :n]
+            for r in range(1, d + 1):
+                lhs = lhs + cmat[r, j + 1] * xc[:, r - 1 :: d]
+            opti.subject_to(lhs == hstep * fx[:, j::d])
+        opti.subject_to(xb[:, 1:] == xc[:, d - 1 :: d])
+        pth = f_path.map(n * d)(xc, u_rep)
+        node_t = (t_start, dur, n)
+        vars_.append({"name": name, "xb": xb, "xc": xc, "u": uc, "dur": dur, "path": pth,
+                      "n": n, "t": node_t, "urep": u_rep})  # fmt: skip
+        t_start = t_start + dur
+    for a, b in zip(vars_[:-1], vars_[1:], strict=False):
+        opti.subject_to(b["xb"][:, 0] == a["xb"][:, -1])
+
+    # --- start: the trim the simulator starts from -------------------------------------
+    x0 = np.array([0.0, start.state[P.U], start.state[P.W], start.state[P.THETA],
+                   start.state[P.Q], start.state[P.TAU], start.state[P.TAU_DOT],
+                   start.state[P.TAU]])  # fmt: skip
+    opti.subject_to(vars_[0]["xb"][:, 0] == x0 / xscale)
+
+    # --- constraints at every node ------------------------------------------------------
+    def every(fn: Callable[[dict[str, Any]], tuple[Any, float, float]], gname: str, scale: float):
+        for v in vars_:
+            expr, lb, ub = fn(v)
+            opti.subject_to(opti.bounded(lb, expr, ub))
+            groups.add(gname, expr, lb, ub, scale, v)
+
+    def row(v: dict[str, Any], i: int) -> Any:
+        return v["xc"][i, :]
+
+    if lim.tilt_rate_deg_s is not None:
+        r = math.radians(lim.tilt_rate_deg_s) / rate_ref
+        for v in vars_:
+            opti.subject_to(opti.bounded(-r, v["u"][RATE, :], r))
+            groups.add("tilt rate", v["u"][RATE, :], -r, r, r, {**v, "control": True})
+    if lim.tilt_range_deg is not None:
+        lo, hi = (math.radians(t) for t in lim.tilt_range_deg)
+        every(lambda v: (row(v, TAUC), lo, hi), "tilt range (command)", hi - lo)
+        every(lambda v: (row(v, TAU), lo, hi), "tilt range", hi - lo)
+    if lim.altitude_band_m is not None:
+        b = lim.altitude_band_m
+        every(lambda v: (row(v, DH), -b, b), "altitude band", b)
+    if lim.min_altitude_m is not None:
+        g0 = lim.min_altitude_m - h0
+        every(lambda v: (row(v, DH), g0, ca.inf), "ground", 1.0)
+    if lim.pitch_band_deg is not None:
+        lo, hi = (math.radians(t) / xscale[TH] for t in lim.pitch_band_deg)
+        every(lambda v: (row(v, TH), lo, hi), "pitch band", hi - lo)
+    if lim.thrust_ratio is not None:
+        r1 = lim.thrust_ratio * p[P.F1_MAX] / weight
+        r2 = lim.thrust_ratio * p[P.F2_MAX] / weight
+        for v in vars_:
+            opti.subject_to(opti.bounded(0.0, v["u"][F1, :], r1))
+            opti.subject_to(opti.bounded(0.0, v["u"][F2, :], r2))
+            groups.add("F1 limit", v["u"][F1, :], 0.0, r1, r1, {**v, "control": True})
+            groups.add("F2 limit", v["u"][F2, :], 0.0, r2, r2, {**v, "control": True})
+    else:
+        for v in vars_:
+            opti.subject_to(v["u"][F1, :] >= 0.0)
+            opti.subject_to(v["u"][F2, :] >= 0.0)
+    if lim.stall:
+        for gname, i in (("wing stall", STALL_WU), ("wing stall (negative)", STALL_WL),
+                         ("tail stall", STALL_TU), ("tail stall (negative)", STALL_TL)):  # fmt: skip
+            every(lambda v, i=i: (v["path"][i, :], -ca.inf, 0.0), gname, 0.05)
+    if lim.corridor:
+        every(lambda v: (v["path"][CORR, :], -ca.inf, 0.0), "corridor", 5.0)
+    if lim.pitch_rate_deg_s is not None:
+        qr = math.radians(lim.pitch_rate_deg_s) / xscale[Q]
+        every(lambda v: (row(v, Q), -qr, qr), "pitch rate (ride)", qr)
+    if lim.load_factor_g is not None:
+        nl = lim.load_factor_g
+        every(lambda v: (v["path"][LOAD, :], -nl, nl), "vertical load (ride)", nl)
+
+    # --- the events of the metric and the steady end ------------------------------------
+    by = {v["name"]: v for v in vars_}
+    if problem.direction == "forward":
+        up = math.pi / 2 - TILT_BAND_RAD
+        opti.subject_to(by["pre"]["xc"][TAU, :] >= up)
+        opti.subject_to(by["pre"]["xb"][TAU, -1] == up)
+        opti.subject_to(by["main"]["xb"][TAU, -1] == TILT_BAND_RAD)
+        opti.subject_to(by["hold"]["xc"][TAU, :] <= TILT_BAND_RAD)
+        groups.add("end band held (tilt)", by["hold"]["xc"][TAU, :], -ca.inf, TILT_BAND_RAD,
+                   TILT_BAND_RAD, by["hold"])  # fmt: skip
+        objective = by["main"]["dur"]
+    else:
+        mid = math.pi / 2
+        end = by["main"]["xb"][:, -1]
+        opti.subject_to((end[U] * xscale[U]) ** 2 + end[W] ** 2 <= HOVER_SPEED_M_S**2)
+        opti.subject_to(opti.bounded(mid - TILT_BAND_RAD, end[TAU], mid + TILT_BAND_RAD))
+        hold = by["hold"]
+        opti.subject_to(hold["path"][V2, :] <= HOVER_SPEED_M_S**2)
+        opti.subject_to(opti.bounded(mid - TILT_BAND_RAD, hold["xc"][TAU, :], mid + TILT_BAND_RAD))
+        groups.add("end band held (airspeed)", hold["path"][V2, :], -ca.inf, 1.0, 1.0, hold)
+        objective = by["main"]["dur"]
+    last = vars_[-1]
+    xe = last["xb"][:, -1]
+    opti.subject_to(xe[W] == 0.0)
+    opti.subject_to(xe[Q] == 0.0)
+    opti.subject_to(xe[TAUD] == 0.0)
+    opti.subject_to(xe[TAU] == xe[TAUC])
+    if problem.direction == "back":
+        opti.subject_to(xe[U] == 0.0)
+    pe = last["path"][:, -1]
+    opti.subject_to(ca.vertcat(pe[UDOT], pe[WDOT], pe[QDOT]) == 0.0)
+
+    # --- objective: the counted time, and a small penalty on control steps -------------
+    reg = 0.0
+    for v in vars_:
+        du = ca.diff(v["u"], 1, 1)
+        reg = reg + ca.sumsqr(du[:2, :]) + 0.01 * ca.sumsqr(du[2, :])
+    opti.minimize(objective + problem.regularisation * reg)
+
+    # --- initial guess --------------------------------------------------------------------
+    _set_guess(opti, vars_, guess, problem, start, xscale, uscale, tau_pts)
+
+    history: list[Progress] = []
+
+    def _callback(it: int) -> None:
+        try:
+            f = float(opti.debug.value(objective))
+            g = np.asarray(opti.debug.value(opti.g)).ravel()
+            lbg = np.asarray(opti.debug.value(opti.lbg)).ravel()
+            ubg = np.asarray(opti.debug.value(opti.ubg)).ravel()
+            inf = float(np.max(np.maximum(lbg - g, 0.0) + np.maximum(g - ubg, 0.0), initial=0.0))
+        except RuntimeError:  # pragma: no cover - a debug read outside an iterate
+            return
+        item = Progress(it, f, inf)
+        history.append(item)
+        if progress is not None:
+            progress(item)
+
+    opti.callback(_callback)
+    opti.solver(
+        "ipopt",
+        {"print_time": False, "ipopt.print_level": 0, "ipopt.sb": "yes"},
+        {
+            "max_iter": problem.max_iter,
+            "tol": 1e-8,
+            "acceptable_tol": 1e-6,
+            "mu_strategy": "adaptive",
+        },  # fmt: skip
+    )
+    t0 = time.perf_counter()
+    try:
+        sol: Any = opti.solve()
+        value = sol.value
+    except RuntimeError:
+        value = opti.debug.value
+    elapsed = time.perf_counter() - t0
+    stats = opti.stats()
+    status = str(stats.get("return_status", "unknown"))
+    converged = bool(stats.get("success", False)) and status in (
+        "Solve_Succeeded",
+        "Solved_To_Acceptable_Level",
+    )
+    out_phases = []
+    t_acc = 0.0
+    for v in vars_:
+        duration = float(value(v["dur"])) if not isinstance(v["dur"], float) else v["dur"]
+        xb = np.asarray(value(v["xb"])).reshape(NX, -1) * xscale[:, None]
+        xc = np.asarray(value(v["xc"])).reshape(NX, -1) * xscale[:, None]
+        uu = np.asarray(value(v["u"])).reshape(NU, -1) * uscale[:, None]
+        xb[DH] += 0.0
+        out_phases.append(PhaseSolution(v["name"], t_acc, duration, xb, xc, uu, tau_pts))
+        t_acc += duration
+    solution = Solution(
+        problem.direction,
+        out_phases,
+        float(value(objective)),
+        status,
+        converged,
+        int(stats.get("iter_count", len(history))),
+        elapsed,
+        float(value(opti.f)),
+        weight_n=weight,
+    )
+    solution.binding, solution.violated = _activity(groups, value, out_phases)
+    return solution
+
+
+def _set_guess(opti, vars_, guess, problem, start, xscale, uscale, tau_pts) -> None:
+    """Initial values: a previous solution, a closed-loop table, or the start trim held."""
+    for v in vars_:
+        n = v["n"]
+        if isinstance(guess, Solution):
+            ph = next((q for q in guess.phases if q.name == v["name"]), None)
+            if ph is None:
+                continue
+            t0, dur = ph.t0, ph.duration
+            sample = guess.sample
+        elif isinstance(guess, dict):
+            t0, dur = guess["phases"][v["name"]]
+            sample = guess["sample"]
+        else:
+            continue
+        if not isinstance(v["dur"], float):
+            opti.set_initial(v["dur"], dur)
+        tb = t0 + np.linspace(0.0, dur, n + 1)
+        tc = t0 + ((np.arange(n)[:, None] + tau_pts[None, :]) * dur / n).ravel()
+        tm = t0 + (np.arange(n) + 0.5) * dur / n
+        xb, _ = sample(tb)
+        xc, _ = sample(tc)
+        _, um = sample(tm)
+        opti.set_initial(v["xb"], (xb / xscale).T)
+        opti.set_initial(v["xc"], (xc / xscale).T)
+        opti.set_initial(v["u"], (um / uscale).T)
+    if guess is None:
+        x0 = np.array([0.0, start.state[P.U], 0.0, start.state[P.THETA], 0.0,
+                       start.state[P.TAU], 0.0, start.state[P.TAU]])  # fmt: skip
+        for v in vars_:
+            opti.set_initial(v["xb"], np.tile((x0 / xscale)[:, None], (1, v["n"] + 1)))
+            opti.set_initial(v["xc"], np.tile((x0 / xscale)[:, None], (1, v["n"] * len(tau_pts))))
+            u0 = np.array([start.f1_n, start.f2_n, 0.0]) / uscale
+            opti.set_initial(v["u"], np.tile(u0[:, None], (1, v["n"])))
+
+
+def _activity(groups: _Groups, value, phases: list[PhaseSolution]):
+    """(binding, violated): for each constraint group, the times where it lies within
+    1e-4 of its scale of a bound (binding) or beyond it by more than 1e-6 (violated)."""
+    times = {}
+    for ph in phases:
+        times[ph.name] = ph.node_times()
+        n = ph.intervals
+        times[ph.name + ":control"] = ph.t0 + (np.arange(n) + 0.5) * ph.duration / n
+    found: dict[tuple[str, str], list[float]] = {}
+    broken: dict[tuple[str, str], list[tuple[float, float]]] = {}
+    for name, expr, lb, ub, scale, v in groups.items:
+        vals = np.asarray(value(expr)).ravel()
+        key = v["name"] + (":control" if v.get("control") else "")
+        ts = times[key][: vals.size]
+        for side, bound, sign in (("upper", ub, 1.0), ("lower", lb, -1.0)):
+            if not np.isfinite(bound):
+                continue
+            excess = sign * (vals - bound)
+            near = excess > -1e-4 * scale
+            if np.any(near):
+                found.setdefault((name, side), []).extend(ts[near].tolist())
+            bad = excess > 1e-6 * max(scale, 1.0)
+            if np.any(bad):
+                broken.setdefault((name, side), []).extend(
+                    zip(ts[bad].tolist(), excess[bad].tolist(), strict=True)
+                )
+    binding = [
+        {"constraint": k[0], "bound": k[1], "where_s": _spans(sorted(v)), "nodes": len(v)}
+        for k, v in found.items()
+    ]
+    violated = [
+        {
+            "constraint": k[0],
+            "bound": k[1],
+            "worst_excess": max(e for _, e in v),
+            "where_s": _spans(sorted(t for t, _ in v)),
+            "nodes": len(v),
+        }  # fmt: skip
+        for k, v in broken.items()
+    ]
+    violated.sort(key=lambda r: -r["nodes"])
+    return binding, violated
+
+
+def _spans(ts: list[float], gap: float = 0.5) -> list[list[float]]:
+    """Node times grouped into [start, end] spans (a gap over ``gap`` s splits)."""
+    spans: list[list[float]] = []
+    for t in ts:
+        if spans and t - spans[-1][1] <= gap:
+            spans[-1][1] = t
+        else:
+            spans.append([t, t])
+    return [[round(a, 3), round(b, 3)] for a, b in spans]

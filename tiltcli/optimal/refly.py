@@ -1,0 +1,380 @@
+"""The optimal inputs flown again in tiltcli's own plant, and every constraint checked on
+the flown run (issue 28, deliver 3).
+
+The plant is the engine's: :func:`tiltcli.physics.dynamics.rk4_step` (the reference Eq.
+1-4, not the optimiser's smoothed expression) at the config's control rate and plant
+substeps, the inputs sampled and held over each control sample as the engine holds the
+law's. Before the problem's start the start trim is held for ``start_s`` (the scenario's
+``transition_start_s``), so the metrics fold exactly as the simulator's.
+
+The held inputs are the solution's at the middle of each sample: its thrust (piecewise
+constant) and its tilt command (the state tau_c). On top of them, optionally, a small
+time-varying tracking feedback on the two thrust groups: a discrete LQR on the
+linearised plant along the optimum (the airframe is unstable in pitch at low speed, and
+the back-conversion's 40 s drift open loop). Its size is reported in units of the
+weight: the largest |dF1| + |dF2| over W of the whole flight.
+
+Checked on every control sample of the flown run (not only at the collocation nodes) with
+the tolerances of :data:`TOLERANCES`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from tiltcli.config.schema import Config
+from tiltcli.controllers import layout as LY
+from tiltcli.optimal import problem as OP
+from tiltcli.physics import params as P
+from tiltcli.physics.dynamics import derivatives, rk4_step
+from tiltcli.sim import columns as COL
+from tiltcli.sim import summary as SM
+
+#: how far past a limit the flown run may go and still meet it (the collocation meets
+#: them at its nodes; between them, and with the held inputs, the flown run may not)
+TOLERANCES = {
+    "tilt rate": "1e-6 relative",
+    "tilt range": "0.01 deg",
+    "altitude band": "2 % of the band",
+    "ground": "0.01 m",
+    "pitch band": "2 % of the band's width",
+    "thrust": "0.1 % of each group's limit (demand before clipping)",
+    "stall": "0.1 deg above 5 m/s airspeed",
+    "corridor": "0.5 m/s",
+    "pitch rate (ride)": "2 % of the limit",
+    "vertical load (ride)": "2 % of the limit",
+    "end condition": "reached, and held to the end of the hold",
+}
+
+
+@dataclass
+class Reflight:
+    """A flown solution: the column table, its metrics, the checks."""
+
+    table: dict[str, np.ndarray]
+    metrics: dict[str, Any]
+    checks: list[dict[str, Any]]
+    feedback: str
+    feedback_peak_weight: float
+    flown_time_s: float | None
+    status: str = "ok"
+    rows: np.ndarray = field(default_factory=lambda: np.zeros((0, COL.N_REC)))
+
+    @property
+    def ok(self) -> bool:
+        return self.status == "ok" and all(c["ok"] for c in self.checks)
+
+    def failed(self) -> list[dict[str, Any]]:
+        return [c for c in self.checks if not c["ok"]]
+
+
+def _plant_state(x: np.ndarray, h0: float) -> np.ndarray:
+    """Plant states [n, 8] from the transcription's [n, NX] (x = 0: not a state there)."""
+    out = np.zeros((x.shape[0], P.N_STATE))
+    out[:, P.Z] = -(h0 + x[:, OP.DH])
+    out[:, P.U], out[:, P.W] = x[:, OP.U], x[:, OP.W]
+    out[:, P.THETA], out[:, P.Q] = x[:, OP.TH], x[:, OP.Q]
+    out[:, P.TAU], out[:, P.TAU_DOT] = x[:, OP.TAU], x[:, OP.TAUD]
+    return out
+
+
+#: feedback states (plant indices): altitude, speeds, pitch, pitch rate
+FB_STATES = (P.Z, P.U, P.W, P.THETA, P.Q, P.TAU, P.TAU_DOT)
+
+
+def tracking_gains(
+    p: np.ndarray, x_ref: np.ndarray, u_ref: np.ndarray, dt: float, weight: float
+) -> np.ndarray:
+    """Discrete time-varying LQR gains K[k] [n, 2, 7] (dF1, dF2 = -K (x - x_ref) on the
+    states :data:`FB_STATES`) along the reference: Jacobians of the reference equations
+    (:mod:`tiltcli.optimal.model`, exact expression) at each sample, Riccati backwards.
+    Weights: 0.5 m, 1 m/s, 0.5 m/s, 0.05 deg, 0.2 deg/s; inputs 1 % of the weight."""
+    import casadi as ca
+
+    from tiltcli.optimal import model as OM
+
+    xs = ca.SX.sym("x", P.N_STATE)
+    us = ca.SX.sym("u", P.N_INPUT)
+    f, _ = OM.derivatives(xs, us, p, OM.Smoothing())
+    jac = ca.Function("tracking_jacobian", [xs, us], [ca.jacobian(f, xs), ca.jacobian(f, us)])
+    n = x_ref.shape[0]
+    ins = np.zeros((n, P.N_INPUT))
+    ins[:, P.F1], ins[:, P.F2], ins[:, P.TAU_CMD] = u_ref[:, 0], u_ref[:, 1], u_ref[:, 2]
+    ja, jb = jac.map(n)(x_ref.T, ins.T)
+    ja = np.asarray(ja).reshape(P.N_STATE, n, P.N_STATE)
+    jb = np.asarray(jb).reshape(P.N_STATE, n, P.N_INPUT)
+    idx = list(FB_STATES)
+    q_diag = np.array([1 / 0.5**2, 1.0, 1 / 0.5**2, 1 / math.radians(0.05) ** 2,
+                       1 / math.radians(0.2) ** 2, 0.0, 0.0])  # fmt: skip
+    qm = np.diag(q_diag)
+    rm = np.eye(2) / (0.01 * weight) ** 2
+    pm = qm.copy()
+    gains = np.zeros((n, 2, len(idx)))
+    eye = np.eye(len(idx))
+    for k in range(n - 1, -1, -1):
+        a = ja[:, k, :][np.ix_(idx, idx)]
+        b = jb[:, k, :][np.ix_(idx, [P.F1, P.F2])]
+        ad = eye + a * dt + a @ a * (dt * dt / 2.0)
+        bd = b * dt
+        s = rm + bd.T @ pm @ bd
+        kk = np.linalg.solve(s, bd.T @ pm @ ad)
+        gains[k] = kk
+        pm = qm + ad.T @ pm @ (ad - bd @ kk)
+        pm = 0.5 * (pm + pm.T)
+    return gains
+
+
+def fly(
+    config: Config,
+    solution: OP.Solution,
+    limits: OP.Limits,
+    altitude_m: float = 300.0,
+    start_s: float = 2.0,
+    feedback: bool = True,
+) -> Reflight:
+    """Fly ``solution`` in the engine's plant and check ``limits`` on every sample."""
+    p = P.pack(config)
+    dt = float(p[P.DT_CTRL])
+    substeps = int(p[P.SUBSTEPS])
+    weight = config.aircraft.weight_n
+    start, _ = OP.end_trims(config, solution.direction, altitude_m)
+    total = solution.total_s
+    n = int(math.ceil((start_s + total) / dt - 1e-9))
+    t = np.arange(n + 1) * dt
+    tp = t - start_s  # the problem's clock
+    x_opt, u_opt = solution.sample(np.clip(tp, 0.0, total))
+    x_mid, u_mid = solution.sample(np.clip(tp + 0.5 * dt, 0.0, total))
+    before = tp < 0.0
+    nominal = np.column_stack((u_mid[:, OP.F1], u_mid[:, OP.F2], x_mid[:, OP.TAUC]))
+    # the start trim held before the problem's start (and for the sample that straddles it)
+    held = tp + dt <= 0.0
+    nominal[held] = (start.f1_n, start.f2_n, start.state[P.TAU])
+    x_ref = _plant_state(x_opt, altitude_m)
+    x_ref[before] = start.state
+    gains = tracking_gains(p, x_ref, nominal, dt, weight) if feedback else None
+
+    f_max = np.array([p[P.F1_MAX], p[P.F2_MAX]])
+    state = start.state.astype(float).copy()
+    work = np.zeros((5, P.N_STATE))
+    states = np.full((n + 1, P.N_STATE), np.nan)
+    inputs = np.zeros((n + 1, P.N_INPUT))
+    demand = np.zeros((n + 1, 2))
+    dfb = np.zeros(n + 1)
+    status = "ok"
+    idx = list(FB_STATES)
+    for k in range(n + 1):
+        states[k] = state
+        u = nominal[k].copy()
+        if gains is not None and not before[k]:
+            du = -gains[k] @ (state[idx] - x_ref[k, idx])
+            u[:2] += du
+            dfb[k] = float(np.abs(du).sum() / weight)
+        demand[k] = u[:2]
+        inp = np.zeros(P.N_INPUT)
+        inp[P.F1], inp[P.F2] = np.clip(u[:2], 0.0, f_max)
+        inp[P.TAU_CMD] = u[2]
+        inputs[k] = inp
+        if not np.all(np.isfinite(state)):
+            status = f"state became NaN at t = {t[k]:.2f} s"
+            break
+        if abs(state[P.THETA]) > p[P.PITCH_LIMIT]:
+            status = f"pitch past divergence.pitch_limit_deg at t = {t[k]:.2f} s"
+            break
+        if k == n:
+            break
+        for _ in range(substeps):
+            rk4_step(state, inp, p, dt / substeps, work)
+    m = k + 1
+    states, inputs, demand, dfb, t = states[:m], inputs[:m], demand[:m], dfb[:m], t[:m]
+    rows = _rows(config, t, states, inputs, x_ref[:m], nominal[:m])
+    table = _table(rows)
+    sm = SM.fold_rows(rows, 1.0 if solution.direction == "forward" else -1.0)
+    metrics: dict[str, Any] = SM.summary_metrics(sm, "transition", f_max[0], f_max[1])
+    if solution.direction == "back":
+        from tiltcli.sim.flight import back_metrics
+
+        metrics.update(back_metrics(table, start_s))
+        flown = metrics.get("time_to_hover_s")
+    else:
+        flown = metrics.get("transition_time_s")
+    checks = _checks(config, limits, solution, t, tp[:m], states, inputs, demand, altitude_m)
+    checks.append(_end_check(solution, table, start_s, flown))
+    return Reflight(
+        table,
+        metrics,
+        checks,
+        "tracking LQR on F1, F2" if feedback else "open loop",
+        float(dfb.max(initial=0.0)),
+        None if flown is None else float(flown),
+        status,
+        rows,
+    )
+
+
+def _rows(config, t, states, inputs, x_ref, nominal) -> np.ndarray:
+    """The record layout of :mod:`tiltcli.sim.columns` for the flown samples."""
+    n = t.size
+    diag = np.zeros((n, LY.N_DIAG))
+    diag[:, LY.D_TAU_DES] = nominal[:, 2]
+    diag[:, LY.D_THETA_CMD] = x_ref[:, P.THETA]
+    tilt = states[:, P.TAU]
+    p = P.pack(config)
+    diag[:, LY.D_MODE] = np.where(
+        tilt >= p[P.TAU_HELI], LY.HELICOPTER, np.where(tilt <= p[P.TAU_AERO], LY.AEROPLANE,
+                                                        LY.TRANSITION)
+    )  # fmt: skip
+    aux = np.zeros((n, COL.N_AUX))
+    aux[:, COL.AUX_TIME] = t
+    aux[:, COL.AUX_AIRSPEED] = np.hypot(states[:, P.U], states[:, P.W])
+    aux[:, COL.AUX_ALT_REF] = -x_ref[:, P.Z]
+    aux[:, COL.AUX_SPEED_REF] = x_ref[:, P.U]
+    aux[:, COL.AUX_F1_MAX] = p[P.F1_MAX]
+    aux[:, COL.AUX_F2_MAX] = p[P.F2_MAX]
+    sources = (states, inputs, diag, aux)
+    rows = np.zeros((n, COL.N_REC))
+    for j, col in enumerate(COL.RECORDED):
+        rows[:, j] = sources[COL.SOURCES.index(col.source)][:, col.index]
+    return rows
+
+
+def _table(rows: np.ndarray) -> dict[str, np.ndarray]:
+    out: dict[str, np.ndarray] = {}
+    for col in COL.COLUMNS:
+        v = rows[:, COL.SLOT[col.name]]
+        if col.name == "mode":
+            out[col.name] = np.array([LY.MODE_NAMES[int(m)] for m in v])
+        else:
+            out[col.name] = v * col.scale
+    return out
+
+
+def angles_of_attack(states: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Wing and tail angles of attack [rad] of flown states (no wind), re-derived here
+    from Eq. 1's definitions: alpha = theta - gamma (+ i_w); alpha_t = alpha - (d eps /
+    d alpha) sin alpha + i_t (+ q X_t / V above 1 m/s, relaxed model)."""
+    u, w = states[:, P.U], states[:, P.W]
+    v2 = u * u + w * w
+    if p[P.PAPER_AOA] > 0.5:
+        gamma = np.zeros_like(u)
+        damping = np.zeros_like(u)
+    else:
+        gamma = np.where(v2 > 1e-12, np.arctan2(-w, u), 0.0)
+        damping = np.where(v2 > 1.0, states[:, P.Q] * p[P.X_T] / np.sqrt(np.maximum(v2, 1.0)), 0.0)
+    ab = states[:, P.THETA] - gamma
+    return ab + p[P.INC_W], ab - p[P.DOWNWASH] * np.sin(ab) + p[P.INC_T] + damping
+
+
+def _check(name: str, limit: str, value: float, ok: bool, tol: str, where: Any = None):
+    return {"constraint": name, "limit": limit, "flown": value, "tolerance": tol, "ok": bool(ok),
+            "where_s": where}  # fmt: skip
+
+
+def _where(t: np.ndarray, mask: np.ndarray) -> list[float] | None:
+    if not np.any(mask):
+        return None
+    return [round(float(t[mask][0]), 3), round(float(t[mask][-1]), 3)]
+
+
+def _checks(config, lim: OP.Limits, solution, t, tp, states, inputs, demand, h0):
+    p = P.pack(config)
+    out = []
+    deg = math.degrees
+    during = tp >= 0.0
+    if lim.tilt_rate_deg_s is not None:
+        rate = np.abs(np.diff(inputs[:, P.TAU_CMD])) / p[P.DT_CTRL]
+        worst = deg(float(rate.max(initial=0.0)))
+        out.append(_check("tilt rate", f"<= {lim.tilt_rate_deg_s:g} deg/s (command)", worst,
+                          worst <= lim.tilt_rate_deg_s * (1 + 1e-6), TOLERANCES["tilt rate"]))  # fmt: skip
+    if lim.tilt_range_deg is not None:
+        lo, hi = lim.tilt_range_deg
+        tilt = np.degrees(states[:, P.TAU])
+        cmd = np.degrees(inputs[:, P.TAU_CMD])
+        bad = (np.minimum(tilt, cmd) < lo - 0.01) | (np.maximum(tilt, cmd) > hi + 0.01)
+        out.append(_check("tilt range", f"{lo:g} .. {hi:g} deg",
+                          [float(min(tilt.min(), cmd.min())), float(max(tilt.max(), cmd.max()))],
+                          not bad.any(), TOLERANCES["tilt range"], _where(t, bad)))  # fmt: skip
+    alt = -states[:, P.Z]
+    if lim.altitude_band_m is not None:
+        dev = np.abs(alt - h0)
+        ok = dev <= lim.altitude_band_m * 1.02
+        out.append(_check("altitude band", f"|change| <= {lim.altitude_band_m:g} m",
+                          float(dev.max()), ok.all(), TOLERANCES["altitude band"],
+                          _where(t, ~ok)))  # fmt: skip
+    if lim.min_altitude_m is not None:
+        ok = alt >= lim.min_altitude_m - 0.01
+        out.append(_check("ground", f">= {lim.min_altitude_m:g} m", float(alt.min()), ok.all(),
+                          TOLERANCES["ground"], _where(t, ~ok)))  # fmt: skip
+    if lim.pitch_band_deg is not None:
+        lo, hi = lim.pitch_band_deg
+        tol = 0.02 * (hi - lo)
+        pitch = np.degrees(states[:, P.THETA])
+        ok = (pitch >= lo - tol) & (pitch <= hi + tol)
+        out.append(_check("pitch band", f"{lo:g} .. {hi:g} deg",
+                          [float(pitch.min()), float(pitch.max())], ok.all(),
+                          TOLERANCES["pitch band"], _where(t, ~ok)))  # fmt: skip
+    if lim.thrust_ratio is not None:
+        for g, name, fmax in ((0, "F1 limit", p[P.F1_MAX]), (1, "F2 limit", p[P.F2_MAX])):
+            ratio = demand[:, g] / fmax
+            limit = lim.thrust_ratio
+            ok = (ratio <= limit + 1e-3) & (ratio >= -1e-3)
+            out.append(_check(name, f"0 .. {limit:g} of the group limit (demand)",
+                              [float(ratio.min()), float(ratio.max())], ok.all(),
+                              TOLERANCES["thrust"], _where(t, ~ok)))  # fmt: skip
+    if lim.stall:
+        aw, at = angles_of_attack(states, p)
+        fast = np.hypot(states[:, P.U], states[:, P.W]) >= OP.STALL_SPEED_M_S
+        for name, a, stall in (
+            ("wing stall", aw, p[P.ASTALL_W]),
+            ("tail stall", at, p[P.ASTALL_T]),
+        ):
+            excess = np.where(fast, np.abs(a) - stall, -np.inf)
+            ok = excess <= math.radians(0.1)
+            peak = float(np.max(np.where(fast, np.abs(a), 0.0)))
+            out.append(_check(name, f"|alpha| <= {deg(stall):g} deg above 5 m/s", deg(peak),
+                              ok.all(), TOLERANCES["stall"], _where(t, ~ok)))  # fmt: skip
+    if lim.corridor:
+        vmax = OP.corridor_speed(states[:, P.TAU], config, smooth=False)
+        air = np.hypot(states[:, P.U], states[:, P.W])
+        margin = air - vmax
+        ok = margin <= 0.5
+        out.append(_check("corridor", "airspeed <= V_max(tilt) (velocity table)",
+                          float(margin.max()), ok.all(), TOLERANCES["corridor"],
+                          _where(t, ~ok)))  # fmt: skip
+    if lim.pitch_rate_deg_s is not None:
+        q = np.degrees(np.abs(states[:, P.Q]))
+        ok = q <= lim.pitch_rate_deg_s * 1.02
+        out.append(_check("pitch rate (ride)", f"|q| <= {lim.pitch_rate_deg_s:g} deg/s",
+                          float(q.max()), ok.all(), TOLERANCES["pitch rate (ride)"],
+                          _where(t, ~ok)))  # fmt: skip
+    if lim.load_factor_g is not None:
+        wdot = derivatives(states, inputs, p)[:, P.W]
+        nz = np.abs(wdot) / p[P.GRAV]
+        nz = np.where(during, nz, 0.0)
+        ok = nz <= lim.load_factor_g * 1.02
+        out.append(_check("vertical load (ride)", f"|n - 1| <= {lim.load_factor_g:g} g",
+                          float(nz.max()), ok.all(), TOLERANCES["vertical load (ride)"],
+                          _where(t, ~ok)))  # fmt: skip
+    return out
+
+
+def _end_check(solution: OP.Solution, table, start_s: float, flown: float | None):
+    """The metric's end condition reached on the flown run and held to the end."""
+    tilt = np.asarray(table["tilt_deg"])
+    t = np.asarray(table["time_s"])
+    if flown is None:
+        return _check("end condition", "reached and held", None, False, TOLERANCES["end condition"])
+    if solution.direction == "forward":
+        after = t >= t[np.argmax(np.abs(tilt) <= SM.TILT_BAND_DEG)]
+        held = bool(np.all(np.abs(tilt[after]) <= SM.TILT_BAND_DEG))
+        what = "tilt within 0.5 deg of 0 from the event to the end"
+    else:
+        air = np.asarray(table["airspeed_m_s"])
+        inside = (air < OP.HOVER_SPEED_M_S) & (np.abs(tilt - 90.0) <= SM.TILT_BAND_DEG)
+        after = t >= start_s + flown
+        held = bool(np.all(inside[after]))
+        what = "airspeed under 1 m/s, tilt within 0.5 deg of 90, from the event to the end"
+    return _check("end condition", what, flown, held, TOLERANCES["end condition"])
