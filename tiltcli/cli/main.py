@@ -169,6 +169,7 @@ def _register() -> None:
     app.command("replay")(__import__("tiltcli.cli.replay", fromlist=["_"]).replay)
     app.command("linearise")(__import__("tiltcli.cli.linearise", fromlist=["_"]).linearise)
     app.command("export")(__import__("tiltcli.cli.export", fromlist=["_"]).export)
+    app.command("optimize")(__import__("tiltcli.cli.optimize", fromlist=["_"]).optimize)
 
 
 _register()

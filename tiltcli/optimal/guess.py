@@ -39,10 +39,12 @@ def closed_loop_guess(
             return None
         t_end = t[reached[0]]
         pre = min(max(t_left - origin, 0.06), OP.PRE_MAX_S * 0.99)
+        main = t_end - t_left
         phases = {
             "pre": (0.0, pre),
-            "main": (pre, t_end - t_left),
-            "hold": (pre + t_end - t_left, hold_s),
+            "main": (pre, 0.9 * main),
+            "finish": (pre + 0.9 * main, 0.1 * main),
+            "hold": (pre + main, hold_s),
         }
         # the closed loop's clock: pre on the problem's clock ends at t_left
         shift = [(0.0, origin), (pre, t_left)]
@@ -55,7 +57,12 @@ def closed_loop_guess(
         if hover.size == 0:
             return None
         t_end = t[hover[0]]
-        phases = {"main": (0.0, t_end - origin), "hold": (t_end - origin, hold_s)}
+        main = t_end - origin
+        phases = {
+            "main": (0.0, 0.9 * main),
+            "finish": (0.9 * main, 0.1 * main),
+            "hold": (main, hold_s),
+        }
         shift = [(0.0, origin)]
     cmd = np.radians(np.asarray(tb["tilt_cmd_deg"], float))
     rate = np.gradient(cmd, t)

@@ -28,6 +28,7 @@ between the nodes too.
 
 from __future__ import annotations
 
+import itertools
 import math
 import time
 from collections.abc import Callable
@@ -45,8 +46,16 @@ from tiltcli.sim import claims as CL
 from tiltcli.sim import summary as SM
 
 #: states of the transcription, their scales and units (value = scaled * scale)
-STATES = ("altitude_change_m", "u_m_s", "w_m_s", "theta_rad", "q_rad_s", "tau_rad",
-          "tau_dot_rad_s", "tau_cmd_rad")  # fmt: skip
+STATES = (
+    "altitude_change_m",
+    "u_m_s",
+    "w_m_s",
+    "theta_rad",
+    "q_rad_s",
+    "tau_rad",
+    "tau_dot_rad_s",
+    "tau_cmd_rad",
+)
 CONTROLS = ("f1_per_weight", "f2_per_weight", "tilt_cmd_rate_per_limit")
 DH, U, W, TH, Q, TAU, TAUD, TAUC = range(8)
 F1, F2, RATE = range(3)
@@ -54,6 +63,9 @@ NX, NU = 8, 3
 #: the end bands of the metrics (:mod:`tiltcli.sim.summary`, :mod:`tiltcli.sim.flight`)
 TILT_BAND_RAD = math.radians(SM.TILT_BAND_DEG)
 HOVER_SPEED_M_S = 1.0
+#: inside the hold the end bands are kept this fraction of their width (the flown run, not
+#: the nodes, is checked against the full bands)
+HOLD_MARGIN = 0.9
 #: the forward problem's uncounted start (the tilt leaving its band) lasts at most this
 PRE_MAX_S = 1.0
 #: the stall limits apply above this airspeed [m/s] (below it the dynamic pressure is
@@ -102,10 +114,12 @@ class Limits:
         """The shipped limits of ``config`` for ``direction`` (forward or back)."""
         tl = config.aircraft.tilt
         if direction == "forward":
-            band = min(c.target for c in CL.TRANSITION_CLAIMS
-                       if c.metric == "max_altitude_deviation_m")  # fmt: skip
-            pitch = next(c.target for c in CL.TRANSITION_CLAIMS
-                         if c.metric == "max_pitch_deviation_deg")  # fmt: skip
+            band = min(
+                c.target for c in CL.TRANSITION_CLAIMS if c.metric == "max_altitude_deviation_m"
+            )
+            pitch = next(
+                c.target for c in CL.TRANSITION_CLAIMS if c.metric == "max_pitch_deviation_deg"
+            )
             pitch_band = (pitch0_deg - pitch, pitch0_deg + pitch)
         else:
             band = CL.BACK_ALTITUDE_LIMIT_M
@@ -142,21 +156,23 @@ class Limits:
 
 @dataclass(frozen=True)
 class Mesh:
-    """Collocation mesh: Radau collocation of ``degree`` on ``intervals`` equal intervals
-    in the counted phase, ``hold_intervals`` in the hold, ``pre_intervals`` in the forward
-    start."""
+    """Collocation mesh: Radau collocation of ``degree`` on ``intervals`` intervals in the
+    counted time (``finish_intervals`` of them after its free knot), ``hold_intervals`` in
+    the hold, ``pre_intervals`` in the forward start."""
 
     intervals: int = 60
     degree: int = 3
     hold_intervals: int = 8
     pre_intervals: int = 4
+    finish_intervals: int = 6
 
     def refined(self, factor: float = 1.5) -> Mesh:
         return replace(
             self,
-            intervals=int(round(self.intervals * factor)),
-            hold_intervals=int(round(self.hold_intervals * factor)),
-            pre_intervals=int(round(self.pre_intervals * factor)),
+            intervals=round(self.intervals * factor),
+            hold_intervals=round(self.hold_intervals * factor),
+            pre_intervals=round(self.pre_intervals * factor),
+            finish_intervals=round(self.finish_intervals * factor),
         )
 
 
@@ -189,7 +205,7 @@ class PhaseSolution:
         return int(self.controls.shape[1])
 
     def node_times(self) -> np.ndarray:
-        n, d = self.intervals, len(self.tau_points)
+        n, _d = self.intervals, len(self.tau_points)
         h = self.duration / n
         return (self.t0 + (np.arange(n)[:, None] + self.tau_points[None, :]) * h).ravel()
 
@@ -281,10 +297,10 @@ class Problem:
     limits: Limits
     mesh: Mesh = Mesh()
     hold_s: float = 3.0
-    smoothing: OM.Smoothing = OM.Smoothing()
+    smoothing: OM.Smoothing = field(default_factory=OM.Smoothing)
     max_iter: int = 3000
     altitude_m: float = 300.0
-    regularisation: float = 1e-4
+    regularisation: float = 1e-2
 
 
 class _Groups:
@@ -358,8 +374,16 @@ def solve(
     state = ca.vertcat(0.0, -(h0 + x[DH]), x[U], x[W], x[TH], x[Q], x[TAU], x[TAUD])
     inputs = ca.vertcat(u[F1], u[F2], x[TAUC], 0.0, 0.0, 0.0, 0.0, 0.0)
     xdot, aero = OM.derivatives(state, inputs, p, problem.smoothing)
-    dx = ca.vertcat(-xdot[P.Z], xdot[P.U], xdot[P.W], xdot[P.THETA], xdot[P.Q], xdot[P.TAU],
-                    xdot[P.TAU_DOT], u[RATE])  # fmt: skip
+    dx = ca.vertcat(
+        -xdot[P.Z],
+        xdot[P.U],
+        xdot[P.W],
+        xdot[P.THETA],
+        xdot[P.Q],
+        xdot[P.TAU],
+        xdot[P.TAU_DOT],
+        u[RATE],
+    )
     f_dyn = ca.Function("f", [xs, us], [dx / xscale])
     v2 = x[U] * x[U] + x[W] * x[W]
     airspeed = ca.sqrt(v2 + 1e-4)
@@ -380,11 +404,15 @@ def solve(
     STALL_WU, STALL_WL, STALL_TU, STALL_TL, CORR, LOAD, V2, UDOT, WDOT, QDOT = range(10)
 
     # --- phases ------------------------------------------------------------------------
-    if problem.direction == "forward":
-        phases = [("pre", mesh.pre_intervals), ("main", mesh.intervals),
-                  ("hold", mesh.hold_intervals)]  # fmt: skip
-    else:
-        phases = [("main", mesh.intervals), ("hold", mesh.hold_intervals)]
+    phases = [("pre", mesh.pre_intervals)] if problem.direction == "forward" else []
+    # the counted time in two phases with a free knot between them: a control that
+    # switches near the end (the tilt command reaching its stop) switches at the knot
+    # instead of inside an interval, and the bound converges with the mesh
+    phases += [
+        ("main", mesh.intervals - mesh.finish_intervals),
+        ("finish", mesh.finish_intervals),
+        ("hold", mesh.hold_intervals),
+    ]
     opti = ca.Opti()
     groups = _Groups()
     vars_: list[dict[str, Any]] = []
@@ -397,8 +425,11 @@ def solve(
             dur: Any = problem.hold_s
         else:
             dur = opti.variable()
-            opti.subject_to(opti.bounded(0.05 if name == "pre" else 1.0, dur,
-                                         PRE_MAX_S if name == "pre" else 400.0))  # fmt: skip
+            opti.subject_to(
+                opti.bounded(
+                    0.05 if name == "pre" else 1.0, dur, PRE_MAX_S if name == "pre" else 400.0
+                )
+            )
         hstep = dur / n
         u_rep = ca.reshape(ca.repmat(uc, d, 1), NU, n * d)
         fx = f_dyn.map(n * d)(xc, u_rep)
@@ -410,16 +441,36 @@ def solve(
         opti.subject_to(xb[:, 1:] == xc[:, d - 1 :: d])
         pth = f_path.map(n * d)(xc, u_rep)
         node_t = (t_start, dur, n)
-        vars_.append({"name": name, "xb": xb, "xc": xc, "u": uc, "dur": dur, "path": pth,
-                      "n": n, "t": node_t, "urep": u_rep})  # fmt: skip
+        vars_.append(
+            {
+                "name": name,
+                "xb": xb,
+                "xc": xc,
+                "u": uc,
+                "dur": dur,
+                "path": pth,
+                "n": n,
+                "t": node_t,
+                "urep": u_rep,
+            }
+        )
         t_start = t_start + dur
-    for a, b in zip(vars_[:-1], vars_[1:], strict=False):
+    for a, b in itertools.pairwise(vars_):
         opti.subject_to(b["xb"][:, 0] == a["xb"][:, -1])
 
     # --- start: the trim the simulator starts from -------------------------------------
-    x0 = np.array([0.0, start.state[P.U], start.state[P.W], start.state[P.THETA],
-                   start.state[P.Q], start.state[P.TAU], start.state[P.TAU_DOT],
-                   start.state[P.TAU]])  # fmt: skip
+    x0 = np.array(
+        [
+            0.0,
+            start.state[P.U],
+            start.state[P.W],
+            start.state[P.THETA],
+            start.state[P.Q],
+            start.state[P.TAU],
+            start.state[P.TAU_DOT],
+            start.state[P.TAU],
+        ]
+    )
     opti.subject_to(vars_[0]["xb"][:, 0] == x0 / xscale)
 
     # --- constraints at every node ------------------------------------------------------
@@ -463,8 +514,12 @@ def solve(
             opti.subject_to(v["u"][F1, :] >= 0.0)
             opti.subject_to(v["u"][F2, :] >= 0.0)
     if lim.stall:
-        for gname, i in (("wing stall", STALL_WU), ("wing stall (negative)", STALL_WL),
-                         ("tail stall", STALL_TU), ("tail stall (negative)", STALL_TL)):  # fmt: skip
+        for gname, i in (
+            ("wing stall", STALL_WU),
+            ("wing stall (negative)", STALL_WL),
+            ("tail stall", STALL_TU),
+            ("tail stall (negative)", STALL_TL),
+        ):
             every(lambda v, i=i: (v["path"][i, :], -ca.inf, 0.0), gname, 0.05)
     if lim.corridor:
         every(lambda v: (v["path"][CORR, :], -ca.inf, 0.0), "corridor", 5.0)
@@ -479,23 +534,32 @@ def solve(
     by = {v["name"]: v for v in vars_}
     if problem.direction == "forward":
         up = math.pi / 2 - TILT_BAND_RAD
-        opti.subject_to(by["pre"]["xc"][TAU, :] >= up)
+        # the metric's clock starts when the tilt leaves the band on either side
+        opti.subject_to(opti.bounded(up, by["pre"]["xc"][TAU, :], math.pi / 2 + TILT_BAND_RAD))
         opti.subject_to(by["pre"]["xb"][TAU, -1] == up)
-        opti.subject_to(by["main"]["xb"][TAU, -1] == TILT_BAND_RAD)
-        opti.subject_to(by["hold"]["xc"][TAU, :] <= TILT_BAND_RAD)
-        groups.add("end band held (tilt)", by["hold"]["xc"][TAU, :], -ca.inf, TILT_BAND_RAD,
-                   TILT_BAND_RAD, by["hold"])  # fmt: skip
-        objective = by["main"]["dur"]
+        opti.subject_to(by["finish"]["xb"][TAU, -1] == TILT_BAND_RAD)
+        opti.subject_to(by["hold"]["xc"][TAU, :] <= HOLD_MARGIN * TILT_BAND_RAD)
+        groups.add(
+            "end band held (tilt)",
+            by["hold"]["xc"][TAU, :],
+            -ca.inf,
+            HOLD_MARGIN * TILT_BAND_RAD,
+            TILT_BAND_RAD,
+            by["hold"],
+        )
     else:
         mid = math.pi / 2
-        end = by["main"]["xb"][:, -1]
+        end = by["finish"]["xb"][:, -1]
         opti.subject_to((end[U] * xscale[U]) ** 2 + end[W] ** 2 <= HOVER_SPEED_M_S**2)
         opti.subject_to(opti.bounded(mid - TILT_BAND_RAD, end[TAU], mid + TILT_BAND_RAD))
         hold = by["hold"]
-        opti.subject_to(hold["path"][V2, :] <= HOVER_SPEED_M_S**2)
-        opti.subject_to(opti.bounded(mid - TILT_BAND_RAD, hold["xc"][TAU, :], mid + TILT_BAND_RAD))
-        groups.add("end band held (airspeed)", hold["path"][V2, :], -ca.inf, 1.0, 1.0, hold)
-        objective = by["main"]["dur"]
+        opti.subject_to(hold["path"][V2, :] <= (HOLD_MARGIN * HOVER_SPEED_M_S) ** 2)
+        band = HOLD_MARGIN * TILT_BAND_RAD
+        opti.subject_to(opti.bounded(mid - band, hold["xc"][TAU, :], mid + band))
+        groups.add(
+            "end band held (airspeed)", hold["path"][V2, :], -ca.inf, HOLD_MARGIN**2, 1.0, hold
+        )
+    objective = by["main"]["dur"] + by["finish"]["dur"]
     last = vars_[-1]
     xe = last["xb"][:, -1]
     opti.subject_to(xe[W] == 0.0)
@@ -533,16 +597,17 @@ def solve(
         if progress is not None:
             progress(item)
 
-    opti.callback(_callback)
+    if progress is not None:
+        opti.callback(_callback)
     opti.solver(
         "ipopt",
-        {"print_time": False, "ipopt.print_level": 0, "ipopt.sb": "yes"},
+        {"print_time": False, "ipopt.print_level": 0, "ipopt.sb": "yes", "expand": True},
         {
             "max_iter": problem.max_iter,
             "tol": 1e-8,
             "acceptable_tol": 1e-6,
             "mu_strategy": "adaptive",
-        },  # fmt: skip
+        },
     )
     t0 = time.perf_counter()
     try:
@@ -609,8 +674,18 @@ def _set_guess(opti, vars_, guess, problem, start, xscale, uscale, tau_pts) -> N
         opti.set_initial(v["xc"], (xc / xscale).T)
         opti.set_initial(v["u"], (um / uscale).T)
     if guess is None:
-        x0 = np.array([0.0, start.state[P.U], 0.0, start.state[P.THETA], 0.0,
-                       start.state[P.TAU], 0.0, start.state[P.TAU]])  # fmt: skip
+        x0 = np.array(
+            [
+                0.0,
+                start.state[P.U],
+                0.0,
+                start.state[P.THETA],
+                0.0,
+                start.state[P.TAU],
+                0.0,
+                start.state[P.TAU],
+            ]
+        )
         for v in vars_:
             opti.set_initial(v["xb"], np.tile((x0 / xscale)[:, None], (1, v["n"] + 1)))
             opti.set_initial(v["xc"], np.tile((x0 / xscale)[:, None], (1, v["n"] * len(tau_pts))))
@@ -637,6 +712,8 @@ def _activity(groups: _Groups, value, phases: list[PhaseSolution]):
                 continue
             excess = sign * (vals - bound)
             near = excess > -1e-4 * scale
+            if "stall" in name:  # weighted by the airspeed: exactly 0 below 5 m/s (off)
+                near &= vals != 0.0
             if np.any(near):
                 found.setdefault((name, side), []).extend(ts[near].tolist())
             bad = excess > 1e-6 * max(scale, 1.0)
@@ -655,14 +732,14 @@ def _activity(groups: _Groups, value, phases: list[PhaseSolution]):
             "worst_excess": max(e for _, e in v),
             "where_s": _spans(sorted(t for t, _ in v)),
             "nodes": len(v),
-        }  # fmt: skip
+        }
         for k, v in broken.items()
     ]
     violated.sort(key=lambda r: -r["nodes"])
     return binding, violated
 
 
-def _spans(ts: list[float], gap: float = 0.5) -> list[list[float]]:
+def _spans(ts: list[float], gap: float = 1.0) -> list[list[float]]:
     """Node times grouped into [start, end] spans (a gap over ``gap`` s splits)."""
     spans: list[list[float]] = []
     for t in ts:

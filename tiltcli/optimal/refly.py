@@ -31,6 +31,7 @@ from tiltcli.controllers import layout as LY
 from tiltcli.optimal import problem as OP
 from tiltcli.physics import params as P
 from tiltcli.physics.dynamics import derivatives, rk4_step
+from tiltcli.physics.propulsion import lever_arms
 from tiltcli.sim import columns as COL
 from tiltcli.sim import summary as SM
 
@@ -72,6 +73,24 @@ class Reflight:
         return [c for c in self.checks if not c["ok"]]
 
 
+def _pitch_priority(f: np.ndarray, arms: np.ndarray, f_max: np.ndarray) -> np.ndarray:
+    """Thrust demand (F1, F2) within 0 .. the limits, the pitching moment F1 g - F2 h kept:
+    a group asked below zero (or past its limit) gives what it can and the other group
+    makes up the moment (g, h the lever arms, Eq. 2); the total force is what gives."""
+    f1, f2 = float(f[0]), float(f[1])
+    g, h = float(arms[0]), float(arms[1])
+    for _ in range(2):
+        if f1 < 0.0 and h > 1e-6:
+            f2, f1 = f2 - f1 * g / h, 0.0
+        elif f1 > f_max[0] and h > 1e-6:
+            f2, f1 = f2 - (f1 - f_max[0]) * g / h, f_max[0]
+        if f2 < 0.0 and g > 1e-6:
+            f1, f2 = f1 - f2 * h / g, 0.0
+        elif f2 > f_max[1] and g > 1e-6:
+            f1, f2 = f1 - (f2 - f_max[1]) * h / g, f_max[1]
+    return np.array([f1, f2])
+
+
 def _plant_state(x: np.ndarray, h0: float) -> np.ndarray:
     """Plant states [n, 8] from the transcription's [n, NX] (x = 0: not a state there)."""
     out = np.zeros((x.shape[0], P.N_STATE))
@@ -108,8 +127,17 @@ def tracking_gains(
     ja = np.asarray(ja).reshape(P.N_STATE, n, P.N_STATE)
     jb = np.asarray(jb).reshape(P.N_STATE, n, P.N_INPUT)
     idx = list(FB_STATES)
-    q_diag = np.array([1 / 0.5**2, 1.0, 1 / 0.5**2, 1 / math.radians(0.05) ** 2,
-                       1 / math.radians(0.2) ** 2, 0.0, 0.0])  # fmt: skip
+    q_diag = np.array(
+        [
+            1 / 0.5**2,
+            1.0,
+            1 / 0.5**2,
+            1 / math.radians(0.05) ** 2,
+            1 / math.radians(0.2) ** 2,
+            0.0,
+            0.0,
+        ]
+    )
     qm = np.diag(q_diag)
     rm = np.eye(2) / (0.01 * weight) ** 2
     pm = qm.copy()
@@ -143,10 +171,10 @@ def fly(
     weight = config.aircraft.weight_n
     start, _ = OP.end_trims(config, solution.direction, altitude_m)
     total = solution.total_s
-    n = int(math.ceil((start_s + total) / dt - 1e-9))
+    n = math.ceil((start_s + total) / dt - 1e-9)
     t = np.arange(n + 1) * dt
     tp = t - start_s  # the problem's clock
-    x_opt, u_opt = solution.sample(np.clip(tp, 0.0, total))
+    x_opt, _u_opt = solution.sample(np.clip(tp, 0.0, total))
     x_mid, u_mid = solution.sample(np.clip(tp + 0.5 * dt, 0.0, total))
     before = tp < 0.0
     nominal = np.column_stack((u_mid[:, OP.F1], u_mid[:, OP.F2], x_mid[:, OP.TAUC]))
@@ -158,6 +186,7 @@ def fly(
     gains = tracking_gains(p, x_ref, nominal, dt, weight) if feedback else None
 
     f_max = np.array([p[P.F1_MAX], p[P.F2_MAX]])
+    arms = np.array([lever_arms(float(a), p) for a in x_ref[:, P.TAU]])
     state = start.state.astype(float).copy()
     work = np.zeros((5, P.N_STATE))
     states = np.full((n + 1, P.N_STATE), np.nan)
@@ -173,6 +202,8 @@ def fly(
             du = -gains[k] @ (state[idx] - x_ref[k, idx])
             u[:2] += du
             dfb[k] = float(np.abs(du).sum() / weight)
+        if gains is not None:
+            u[:2] = _pitch_priority(u[:2], arms[k], f_max)
         demand[k] = u[:2]
         inp = np.zeros(P.N_INPUT)
         inp[P.F1], inp[P.F2] = np.clip(u[:2], 0.0, f_max)
@@ -224,9 +255,10 @@ def _rows(config, t, states, inputs, x_ref, nominal) -> np.ndarray:
     tilt = states[:, P.TAU]
     p = P.pack(config)
     diag[:, LY.D_MODE] = np.where(
-        tilt >= p[P.TAU_HELI], LY.HELICOPTER, np.where(tilt <= p[P.TAU_AERO], LY.AEROPLANE,
-                                                        LY.TRANSITION)
-    )  # fmt: skip
+        tilt >= p[P.TAU_HELI],
+        LY.HELICOPTER,
+        np.where(tilt <= p[P.TAU_AERO], LY.AEROPLANE, LY.TRANSITION),
+    )
     aux = np.zeros((n, COL.N_AUX))
     aux[:, COL.AUX_TIME] = t
     aux[:, COL.AUX_AIRSPEED] = np.hypot(states[:, P.U], states[:, P.W])
@@ -269,8 +301,14 @@ def angles_of_attack(states: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.
 
 
 def _check(name: str, limit: str, value: float, ok: bool, tol: str, where: Any = None):
-    return {"constraint": name, "limit": limit, "flown": value, "tolerance": tol, "ok": bool(ok),
-            "where_s": where}  # fmt: skip
+    return {
+        "constraint": name,
+        "limit": limit,
+        "flown": value,
+        "tolerance": tol,
+        "ok": bool(ok),
+        "where_s": where,
+    }
 
 
 def _where(t: np.ndarray, mask: np.ndarray) -> list[float] | None:
@@ -287,43 +325,86 @@ def _checks(config, lim: OP.Limits, solution, t, tp, states, inputs, demand, h0)
     if lim.tilt_rate_deg_s is not None:
         rate = np.abs(np.diff(inputs[:, P.TAU_CMD])) / p[P.DT_CTRL]
         worst = deg(float(rate.max(initial=0.0)))
-        out.append(_check("tilt rate", f"<= {lim.tilt_rate_deg_s:g} deg/s (command)", worst,
-                          worst <= lim.tilt_rate_deg_s * (1 + 1e-6), TOLERANCES["tilt rate"]))  # fmt: skip
+        out.append(
+            _check(
+                "tilt rate",
+                f"<= {lim.tilt_rate_deg_s:g} deg/s (command)",
+                worst,
+                worst <= lim.tilt_rate_deg_s * (1 + 1e-6),
+                TOLERANCES["tilt rate"],
+            )
+        )
     if lim.tilt_range_deg is not None:
         lo, hi = lim.tilt_range_deg
         tilt = np.degrees(states[:, P.TAU])
         cmd = np.degrees(inputs[:, P.TAU_CMD])
         bad = (np.minimum(tilt, cmd) < lo - 0.01) | (np.maximum(tilt, cmd) > hi + 0.01)
-        out.append(_check("tilt range", f"{lo:g} .. {hi:g} deg",
-                          [float(min(tilt.min(), cmd.min())), float(max(tilt.max(), cmd.max()))],
-                          not bad.any(), TOLERANCES["tilt range"], _where(t, bad)))  # fmt: skip
+        out.append(
+            _check(
+                "tilt range",
+                f"{lo:g} .. {hi:g} deg",
+                [float(min(tilt.min(), cmd.min())), float(max(tilt.max(), cmd.max()))],
+                not bad.any(),
+                TOLERANCES["tilt range"],
+                _where(t, bad),
+            )
+        )
     alt = -states[:, P.Z]
     if lim.altitude_band_m is not None:
         dev = np.abs(alt - h0)
         ok = dev <= lim.altitude_band_m * 1.02
-        out.append(_check("altitude band", f"|change| <= {lim.altitude_band_m:g} m",
-                          float(dev.max()), ok.all(), TOLERANCES["altitude band"],
-                          _where(t, ~ok)))  # fmt: skip
+        out.append(
+            _check(
+                "altitude band",
+                f"|change| <= {lim.altitude_band_m:g} m",
+                float(dev.max()),
+                ok.all(),
+                TOLERANCES["altitude band"],
+                _where(t, ~ok),
+            )
+        )
     if lim.min_altitude_m is not None:
         ok = alt >= lim.min_altitude_m - 0.01
-        out.append(_check("ground", f">= {lim.min_altitude_m:g} m", float(alt.min()), ok.all(),
-                          TOLERANCES["ground"], _where(t, ~ok)))  # fmt: skip
+        out.append(
+            _check(
+                "ground",
+                f">= {lim.min_altitude_m:g} m",
+                float(alt.min()),
+                ok.all(),
+                TOLERANCES["ground"],
+                _where(t, ~ok),
+            )
+        )
     if lim.pitch_band_deg is not None:
         lo, hi = lim.pitch_band_deg
         tol = 0.02 * (hi - lo)
         pitch = np.degrees(states[:, P.THETA])
         ok = (pitch >= lo - tol) & (pitch <= hi + tol)
-        out.append(_check("pitch band", f"{lo:g} .. {hi:g} deg",
-                          [float(pitch.min()), float(pitch.max())], ok.all(),
-                          TOLERANCES["pitch band"], _where(t, ~ok)))  # fmt: skip
+        out.append(
+            _check(
+                "pitch band",
+                f"{lo:g} .. {hi:g} deg",
+                [float(pitch.min()), float(pitch.max())],
+                ok.all(),
+                TOLERANCES["pitch band"],
+                _where(t, ~ok),
+            )
+        )
     if lim.thrust_ratio is not None:
         for g, name, fmax in ((0, "F1 limit", p[P.F1_MAX]), (1, "F2 limit", p[P.F2_MAX])):
             ratio = demand[:, g] / fmax
             limit = lim.thrust_ratio
             ok = (ratio <= limit + 1e-3) & (ratio >= -1e-3)
-            out.append(_check(name, f"0 .. {limit:g} of the group limit (demand)",
-                              [float(ratio.min()), float(ratio.max())], ok.all(),
-                              TOLERANCES["thrust"], _where(t, ~ok)))  # fmt: skip
+            out.append(
+                _check(
+                    name,
+                    f"0 .. {limit:g} of the group limit (demand)",
+                    [float(ratio.min()), float(ratio.max())],
+                    ok.all(),
+                    TOLERANCES["thrust"],
+                    _where(t, ~ok),
+                )
+            )
     if lim.stall:
         aw, at = angles_of_attack(states, p)
         fast = np.hypot(states[:, P.U], states[:, P.W]) >= OP.STALL_SPEED_M_S
@@ -334,30 +415,59 @@ def _checks(config, lim: OP.Limits, solution, t, tp, states, inputs, demand, h0)
             excess = np.where(fast, np.abs(a) - stall, -np.inf)
             ok = excess <= math.radians(0.1)
             peak = float(np.max(np.where(fast, np.abs(a), 0.0)))
-            out.append(_check(name, f"|alpha| <= {deg(stall):g} deg above 5 m/s", deg(peak),
-                              ok.all(), TOLERANCES["stall"], _where(t, ~ok)))  # fmt: skip
+            out.append(
+                _check(
+                    name,
+                    f"|alpha| <= {deg(stall):g} deg above 5 m/s",
+                    deg(peak),
+                    ok.all(),
+                    TOLERANCES["stall"],
+                    _where(t, ~ok),
+                )
+            )
     if lim.corridor:
         vmax = OP.corridor_speed(states[:, P.TAU], config, smooth=False)
         air = np.hypot(states[:, P.U], states[:, P.W])
         margin = air - vmax
         ok = margin <= 0.5
-        out.append(_check("corridor", "airspeed <= V_max(tilt) (velocity table)",
-                          float(margin.max()), ok.all(), TOLERANCES["corridor"],
-                          _where(t, ~ok)))  # fmt: skip
+        out.append(
+            _check(
+                "corridor",
+                "airspeed <= V_max(tilt) (velocity table)",
+                float(margin.max()),
+                ok.all(),
+                TOLERANCES["corridor"],
+                _where(t, ~ok),
+            )
+        )
     if lim.pitch_rate_deg_s is not None:
         q = np.degrees(np.abs(states[:, P.Q]))
         ok = q <= lim.pitch_rate_deg_s * 1.02
-        out.append(_check("pitch rate (ride)", f"|q| <= {lim.pitch_rate_deg_s:g} deg/s",
-                          float(q.max()), ok.all(), TOLERANCES["pitch rate (ride)"],
-                          _where(t, ~ok)))  # fmt: skip
+        out.append(
+            _check(
+                "pitch rate (ride)",
+                f"|q| <= {lim.pitch_rate_deg_s:g} deg/s",
+                float(q.max()),
+                ok.all(),
+                TOLERANCES["pitch rate (ride)"],
+                _where(t, ~ok),
+            )
+        )
     if lim.load_factor_g is not None:
         wdot = derivatives(states, inputs, p)[:, P.W]
         nz = np.abs(wdot) / p[P.GRAV]
         nz = np.where(during, nz, 0.0)
         ok = nz <= lim.load_factor_g * 1.02
-        out.append(_check("vertical load (ride)", f"|n - 1| <= {lim.load_factor_g:g} g",
-                          float(nz.max()), ok.all(), TOLERANCES["vertical load (ride)"],
-                          _where(t, ~ok)))  # fmt: skip
+        out.append(
+            _check(
+                "vertical load (ride)",
+                f"|n - 1| <= {lim.load_factor_g:g} g",
+                float(nz.max()),
+                ok.all(),
+                TOLERANCES["vertical load (ride)"],
+                _where(t, ~ok),
+            )
+        )
     return out
 
 

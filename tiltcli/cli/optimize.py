@@ -1,0 +1,347 @@
+"""``tiltcli optimize``: the minimum-time conversion (parse, call
+:func:`tiltcli.app.optimize.optimize`, print)."""
+
+from __future__ import annotations
+
+import json
+from enum import Enum
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+
+
+class Direction(str, Enum):
+    forward = "forward"
+    back = "back"
+
+
+class ModelVariant(str, Enum):
+    default = "default"
+    paper = "paper"
+
+
+def _o(*names: str, help: str, metavar: str | None = None) -> Any:
+    return typer.Option(*names, help=help, metavar=metavar)
+
+
+def optimize(
+    direction: Annotated[Direction, _o("--direction", help="forward or back.")] = Direction.forward,
+    config: Annotated[
+        Path | None,
+        _o(
+            "--config",
+            "-c",
+            help="Aircraft TOML file (default: the shipped aircraft).",
+            metavar="FILE",
+        ),
+    ] = None,
+    set_: Annotated[
+        list[str] | None,
+        _o(
+            "--set",
+            "-s",
+            help="Override a config value (dotted.key=value), repeatable.",
+            metavar="KEY=VALUE",
+        ),
+    ] = None,
+    model: Annotated[
+        ModelVariant,
+        _o(
+            "--model",
+            help="default or paper (the paper's linear lever arms and zero flight-path angle).",
+        ),
+    ] = ModelVariant.default,
+    tilt_rate_deg_s: Annotated[
+        float | None,
+        _o(
+            "--tilt-rate-deg-s",
+            help="Tilt-command rate limit [deg/s] (default: aircraft.tilt.rate_max_deg_s).",
+            metavar="DEG_S",
+        ),
+    ] = None,
+    no_tilt_rate: Annotated[bool, _o("--no-tilt-rate", help="No tilt-rate limit.")] = False,
+    no_tilt_range: Annotated[
+        bool, _o("--no-tilt-range", help="No tilt range (aircraft.tilt.min_deg .. max_deg).")
+    ] = False,
+    altitude_band_m: Annotated[
+        float | None,
+        _o(
+            "--altitude-band-m",
+            help="Largest altitude change [m] (default: the claims' 2 m forward, 5 m back).",
+            metavar="M",
+        ),
+    ] = None,
+    no_altitude_band: Annotated[bool, _o("--no-altitude-band", help="No altitude band.")] = False,
+    pitch_min_deg: Annotated[
+        float | None,
+        _o(
+            "--pitch-min-deg",
+            help="Lowest pitch [deg] (default: -0.1 forward, -5 back).",
+            metavar="DEG",
+        ),
+    ] = None,
+    pitch_max_deg: Annotated[
+        float | None,
+        _o(
+            "--pitch-max-deg",
+            help="Highest pitch [deg] (default: +0.1 forward, +12 back).",
+            metavar="DEG",
+        ),
+    ] = None,
+    no_pitch_band: Annotated[bool, _o("--no-pitch-band", help="No pitch band.")] = False,
+    thrust_ratio: Annotated[
+        float | None,
+        _o(
+            "--thrust-ratio",
+            help="Each group within this fraction of its limit (default 1).",
+            metavar="RATIO",
+        ),
+    ] = None,
+    no_thrust_limit: Annotated[
+        bool, _o("--no-thrust-limit", help="No upper thrust limit (thrust stays >= 0).")
+    ] = False,
+    no_stall: Annotated[bool, _o("--no-stall", help="Wing and tail may stall.")] = False,
+    no_ground: Annotated[bool, _o("--no-ground", help="No ground-contact limit.")] = False,
+    corridor: Annotated[
+        bool,
+        typer.Option(
+            "--corridor/--no-corridor",
+            help="Airspeed within the envelope's velocity table V_max(tilt) (whirl flutter).",
+        ),
+    ] = True,
+    ride: Annotated[
+        bool,
+        _o("--ride", help="Ride limits: pitch rate 5 deg/s, vertical load 0.3 g (or as given)."),
+    ] = False,
+    pitch_rate_deg_s: Annotated[
+        float | None,
+        _o("--pitch-rate-deg-s", help="Ride limit on |pitch rate| [deg/s].", metavar="DEG_S"),
+    ] = None,
+    load_factor_g: Annotated[
+        float | None,
+        _o(
+            "--load-factor-g",
+            help="Ride limit on |n - 1| of the vertical load factor [g].",
+            metavar="G",
+        ),
+    ] = None,
+    intervals: Annotated[
+        int, _o("--intervals", help="Mesh intervals in the counted time.", metavar="N")
+    ] = 60,
+    degree: Annotated[int, _o("--degree", help="Radau collocation degree.", metavar="D")] = 3,
+    hold_s: Annotated[
+        float,
+        _o("--hold-s", help="The end condition is held this long, ending steady [s].", metavar="S"),
+    ] = 3.0,
+    refine: Annotated[
+        bool,
+        typer.Option(
+            "--refine/--no-refine",
+            help="Solve again on a 1.5x finer mesh; the bound must change by < 0.1 %.",
+        ),
+    ] = True,
+    open_loop: Annotated[
+        bool, _o("--open-loop", help="Re-fly without the tracking feedback.")
+    ] = False,
+    max_iter: Annotated[int, _o("--max-iter", help="IPOPT iteration limit.", metavar="N")] = 3000,
+    pareto: Annotated[
+        bool,
+        _o(
+            "--pareto",
+            help="The front: minimum time against the tilt-rate limit (4-12 deg/s), "
+            "the thrust ratio and the altitude band.",
+        ),
+    ] = False,
+    out: Annotated[
+        Path | None,
+        _o(
+            "--out",
+            "-o",
+            help="Run directory to write (default: reports/optimize-...).",
+            metavar="DIR",
+        ),
+    ] = None,
+    overwrite: Annotated[
+        bool, _o("--overwrite", help="Replace the tiltcli files of an existing run directory.")
+    ] = False,
+    json_: Annotated[bool, _o("--json", help="Print the result as JSON.")] = False,
+    quiet: Annotated[bool, _o("--quiet", "-q", help="No progress lines.")] = False,
+) -> None:
+    """The minimum-time conversion (direct collocation, CasADi + IPOPT) on the aircraft's
+    own model, from the simulator's start trim to the end condition of its metric
+    (forward: transition_time_s; back: time_to_hover_s) held steady, under the config's
+    limits; re-flown in the engine's plant and checked at every sample.
+
+    Exit codes: 0 converged, the mesh check and every re-flown check hold; 1 the solve did
+    not converge or a check fails (what binds or breaks is named); 2 bad input."""
+    import dataclasses
+    import sys
+
+    from tiltcli.app import optimize as AO
+    from tiltcli.config.loader import ConfigError, load
+    from tiltcli.optimal import problem as OP
+    from tiltcli.outputs.rundir import RunDirError
+    from tiltcli.sim.flight import PAPER_MODEL
+
+    def bad(message: str) -> None:
+        typer.echo(f"error: {message}", err=True)
+        raise typer.Exit(2)
+
+    overrides = list(set_ or [])
+    if model is ModelVariant.paper:
+        overrides += [f'{k}="{v}"' for k, v in PAPER_MODEL]
+    try:
+        cfg, _ = load(config, None, overrides)
+    except ConfigError as exc:
+        for line in exc.lines:
+            typer.echo(f"error: {line}", err=True)
+        raise typer.Exit(2) from None
+    d = direction.value
+    lim = OP.Limits.defaults(cfg, d)
+    lo, hi = lim.pitch_band_deg or (0.0, 0.0)
+    lim = dataclasses.replace(
+        lim,
+        tilt_rate_deg_s=None if no_tilt_rate else (tilt_rate_deg_s or lim.tilt_rate_deg_s),
+        tilt_range_deg=None if no_tilt_range else lim.tilt_range_deg,
+        altitude_band_m=None if no_altitude_band else (altitude_band_m or lim.altitude_band_m),
+        pitch_band_deg=None
+        if no_pitch_band
+        else (
+            lo if pitch_min_deg is None else pitch_min_deg,
+            hi if pitch_max_deg is None else pitch_max_deg,
+        ),
+        thrust_ratio=None if no_thrust_limit else (thrust_ratio or 1.0),
+        stall=not no_stall,
+        min_altitude_m=None if no_ground else lim.min_altitude_m,
+        corridor=corridor,
+    )
+    for name, value in (
+        ("--tilt-rate-deg-s", tilt_rate_deg_s),
+        ("--altitude-band-m", altitude_band_m),
+        ("--thrust-ratio", thrust_ratio),
+    ):
+        if value is not None and not value > 0:
+            bad(f"{name} must be a positive number (got {value})")
+    if ride or pitch_rate_deg_s is not None or load_factor_g is not None:
+        lim = dataclasses.replace(
+            lim,
+            pitch_rate_deg_s=pitch_rate_deg_s
+            if pitch_rate_deg_s is not None
+            else (5.0 if ride else None),
+            load_factor_g=load_factor_g if load_factor_g is not None else (0.3 if ride else None),
+        )
+    if not 1 <= max_iter <= 100000:
+        bad(f"--max-iter must be 1 .. 100000 (got {max_iter})")
+    if not 8 <= intervals <= 2000:
+        bad(f"--intervals must be 8 .. 2000 (got {intervals})")
+    mesh = OP.Mesh(intervals=intervals, degree=degree)
+    try:
+        AO.check_inputs(d, lim, mesh, hold_s)
+    except ValueError as exc:
+        bad(str(exc))
+    command = "tiltcli " + " ".join(sys.argv[1:])
+
+    def progress(p: Any, what: str = "") -> None:
+        if quiet or p is None or p.iteration % 25:
+            return
+        typer.echo(
+            f"{what}iteration {p.iteration:5d}  objective {p.objective:10.5f} s  "
+            f"infeasibility {p.infeasibility:.2e}",
+            err=True,
+        )
+
+    try:
+        if pareto:
+            front = AO.pareto(
+                cfg, d, lim, mesh, hold_s, progress=lambda what, p: progress(p, f"[{what}] ")
+            )
+            path = front.write(out, overwrite, command)
+            _print_pareto(front, json_)
+            typer.echo(f"run directory: {path}")
+            bad_points = [p for p in front.points if not p.converged]
+            for p in bad_points:
+                typer.echo(f"not converged: {p.sweep} = {p.value:g} (IPOPT: {p.status})", err=True)
+            raise typer.Exit(front.exit_code)
+        result = AO.optimize(
+            cfg,
+            d,
+            lim,
+            mesh,
+            hold_s,
+            refine=refine,
+            feedback=not open_loop,
+            progress=progress,
+            max_iter=max_iter,
+        )
+        path = result.write(out, overwrite, command)
+    except RunDirError as exc:
+        bad(str(exc))
+    if json_:
+        typer.echo(json.dumps(result.to_dict(), indent=2, default=str))
+    else:
+        _print_result(result)
+    typer.echo(f"run directory: {path}")
+    problems = result.problems()
+    for line in problems:
+        typer.echo(f"FAIL: {line}", err=True)
+    if problems:
+        typer.echo(f"binding: {result.binding_text() or 'none'}", err=True)
+    raise typer.Exit(result.exit_code)
+
+
+def _print_result(result: Any) -> None:
+    sol = result.solution
+    metric = "transition_time_s" if result.direction == "forward" else "time_to_hover_s"
+    state = "converged" if sol.converged else "NOT converged"
+    typer.echo(
+        f"minimum {metric} ({result.direction}): {sol.bound_s:.4f} s  [{state}, IPOPT "
+        f"{sol.status}, {sol.iterations} iterations, {sol.solve_time_s:.1f} s]"
+    )
+    if result.refined is not None:
+        change = result.refinement_change
+        typer.echo(
+            f"mesh refinement: {result.refined.bound_s:.4f} s on "
+            f"{result.refined_mesh.intervals} intervals"
+            + ("" if change is None else f" (change {100 * change:.3g} %, limit 0.1 %)")
+        )
+    if result.guess_metrics is not None:
+        cl = result.guess_metrics.get(metric)
+        if cl is not None:
+            typer.echo(
+                f"closed loop of the same config: {cl:.4f} s ({cl / sol.bound_s:.3f}x the bound)"
+            )
+    typer.echo(f"binding: {result.binding_text() or 'none'}")
+    rf = result.reflight
+    if rf is not None:
+        flown = "-" if rf.flown_time_s is None else f"{rf.flown_time_s:.2f} s"
+        typer.echo(
+            f"re-flown ({rf.feedback}, feedback at most {100 * rf.feedback_peak_weight:.3g} % "
+            f"of the weight): {metric} {flown}"
+        )
+        for c in rf.checks:
+            mark = "ok  " if c["ok"] else "FAIL"
+            typer.echo(
+                f"  {mark} {c['constraint']}: {c['limit']}; flown {_fmt(c['flown'])} "
+                f"(tolerance {c['tolerance']})"
+            )
+
+
+def _fmt(value: Any) -> str:
+    if isinstance(value, list):
+        return " .. ".join(_fmt(v) for v in value)
+    if isinstance(value, float):
+        return f"{value:.4g}"
+    return str(value)
+
+
+def _print_pareto(front: Any, as_json: bool) -> None:
+    if as_json:
+        typer.echo(json.dumps(front.to_dict(), indent=2))
+        return
+    typer.echo(f"{'sweep':<18}{'value':>8}{'bound [s]':>12}  converged  binding")
+    for p in front.points:
+        b = "-" if p.bound_s is None else f"{p.bound_s:.4f}"
+        typer.echo(
+            f"{p.sweep:<18}{p.value:>8g}{b:>12}  {'yes' if p.converged else 'NO ':<9}  {p.binding}"
+        )

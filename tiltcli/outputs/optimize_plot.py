@@ -1,0 +1,110 @@
+"""Figures of ``tiltcli optimize``: the Pareto front (minimum time against each limit
+swept) and the optimal conversion's history."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+SWEEPS = (
+    ("tilt_rate_deg_s", "tilt-rate limit [deg/s]"),
+    ("thrust_ratio", "peak thrust ratio allowed [-]"),
+    ("altitude_band_m", "altitude band [m]"),
+)
+
+
+def pareto_figure(points: Sequence[Any], direction: str) -> Any:
+    """Three panels, the minimum time against the tilt-rate limit, the thrust ratio and
+    the altitude band; converged points filled, the others as red crosses at the top of
+    the axis (no bound). The tilt-rate panel carries the servo's full-rate ramp from
+    89.5 to 0.5 deg (89 deg / rate) for scale."""
+    import matplotlib
+
+    from tiltcli.outputs.mpl import agg
+
+    Figure, FigureCanvasAgg = agg()
+    with matplotlib.rc_context({"svg.hashsalt": "tiltcli", "font.size": 9}):
+        fig = Figure(figsize=(10.0, 3.6), layout="constrained")
+        FigureCanvasAgg(fig)
+        axes = fig.subplots(1, 3, sharey=True)
+        for ax, (sweep, label) in zip(axes, SWEEPS, strict=True):
+            pts = [p for p in points if p.sweep == sweep]
+            ok = [p for p in pts if p.converged and p.bound_s is not None]
+            bad = [p for p in pts if not (p.converged and p.bound_s is not None)]
+            if ok:
+                ax.plot(
+                    [p.value for p in ok],
+                    [p.bound_s for p in ok],
+                    "o-",
+                    color="#1f5fa8",
+                    ms=5,
+                    label="minimum time (converged)",
+                )
+                for p in ok:
+                    ax.annotate(
+                        f"{p.bound_s:.4g}",
+                        (p.value, p.bound_s),
+                        fontsize=7,
+                        textcoords="offset points",
+                        xytext=(3, 4),
+                    )
+            if bad:
+                top = max((p.bound_s for p in ok), default=1.0) * 1.05
+                ax.plot(
+                    [p.value for p in bad],
+                    [top] * len(bad),
+                    "x",
+                    color="#b03a2e",
+                    ms=8,
+                    ls="none",
+                    label="not converged",
+                )
+            if sweep == "tilt_rate_deg_s" and direction == "forward" and pts:
+                import numpy as np
+
+                r = np.linspace(min(p.value for p in pts), max(p.value for p in pts), 50)
+                ax.plot(r, 89.0 / r, ":", color="0.4", lw=1, label="89 deg / rate")
+            ax.set_xlabel(label)
+            ax.grid(alpha=0.3)
+            ax.legend(fontsize=7, loc="upper right")
+        metric = "transition_time_s" if direction == "forward" else "time_to_hover_s"
+        axes[0].set_ylabel(f"minimum {metric} [s]")
+        fig.suptitle(f"tiltcli optimize --pareto: the {direction} conversion's bound")
+    return fig
+
+
+def conversion_figure(table: Mapping[str, Any], title: str) -> Any:
+    """The re-flown optimal conversion: tilt and command, airspeed, pitch, altitude
+    change and thrust ratios against time."""
+    import matplotlib
+    import numpy as np
+
+    from tiltcli.outputs.mpl import agg
+
+    Figure, FigureCanvasAgg = agg()
+    t = np.asarray(table["time_s"], float)
+    with matplotlib.rc_context({"svg.hashsalt": "tiltcli", "font.size": 9}):
+        fig = Figure(figsize=(8.0, 8.0), layout="constrained")
+        FigureCanvasAgg(fig)
+        ax = fig.subplots(4, 1, sharex=True)
+        ax[0].plot(t, table["tilt_deg"], label="tilt")
+        ax[0].plot(t, table["tilt_cmd_deg"], "--", label="command")
+        ax[0].set_ylabel("tilt [deg]")
+        ax[0].legend(fontsize=7)
+        ax[1].plot(t, table["airspeed_m_s"], color="#1e8449")
+        ax[1].set_ylabel("airspeed [m/s]")
+        ax[2].plot(t, table["pitch_deg"], color="#7d3c98", label="pitch [deg]")
+        alt = np.asarray(table["altitude_m"], float)
+        ax[2].plot(t, alt - alt[0], color="#d68910", label="altitude change [m]")
+        ax[2].legend(fontsize=7)
+        f1 = np.asarray(table["f1_n"], float) / np.asarray(table["f1_max_n"], float)
+        f2 = np.asarray(table["f2_n"], float) / np.asarray(table["f2_max_n"], float)
+        ax[3].plot(t, f1, label="F1 / F1 max")
+        ax[3].plot(t, f2, label="F2 / F2 max")
+        ax[3].set_ylabel("thrust ratio [-]")
+        ax[3].set_xlabel("time [s]")
+        ax[3].legend(fontsize=7)
+        for a in ax:
+            a.grid(alpha=0.3)
+        fig.suptitle(title)
+    return fig
