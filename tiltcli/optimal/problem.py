@@ -534,8 +534,11 @@ def solve(
     by = {v["name"]: v for v in vars_}
     if problem.direction == "forward":
         up = math.pi / 2 - TILT_BAND_RAD
-        # the metric's clock starts when the tilt leaves the band on either side
+        # the metric's clock starts when the tilt leaves the band on either side; before it
+        # starts the command moves only towards the end (no wind-up: swung up inside the
+        # band and back, the nacelles would pass 89.5 deg already moving, ~0.03 s sooner)
         opti.subject_to(opti.bounded(up, by["pre"]["xc"][TAU, :], math.pi / 2 + TILT_BAND_RAD))
+        opti.subject_to(by["pre"]["u"][RATE, :] <= 0.0)
         opti.subject_to(by["pre"]["xb"][TAU, -1] == up)
         opti.subject_to(by["finish"]["xb"][TAU, -1] == TILT_BAND_RAD)
         opti.subject_to(by["hold"]["xc"][TAU, :] <= HOLD_MARGIN * TILT_BAND_RAD)

@@ -74,9 +74,10 @@ class Reflight:
 
 
 def _pitch_priority(f: np.ndarray, arms: np.ndarray, f_max: np.ndarray) -> np.ndarray:
-    """Thrust demand (F1, F2) within 0 .. the limits, the pitching moment F1 g - F2 h kept:
-    a group asked below zero (or past its limit) gives what it can and the other group
-    makes up the moment (g, h the lever arms, Eq. 2); the total force is what gives."""
+    """Thrust demand (F1, F2) within 0 .. the limits, the pitching moment F1 g - F2 h kept
+    where the groups can make it: a group asked below zero (or past its limit) gives what
+    it can and the other group makes up the moment (g, h the lever arms, Eq. 2); the total
+    force is what gives. A moment beyond both groups is clipped."""
     f1, f2 = float(f[0]), float(f[1])
     g, h = float(arms[0]), float(arms[1])
     for _ in range(2):
@@ -88,7 +89,8 @@ def _pitch_priority(f: np.ndarray, arms: np.ndarray, f_max: np.ndarray) -> np.nd
             f1, f2 = f1 - f2 * h / g, 0.0
         elif f2 > f_max[1] and g > 1e-6:
             f1, f2 = f1 - (f2 - f_max[1]) * h / g, f_max[1]
-    return np.array([f1, f2])
+    # a moment neither group can make up: clipped (the plant gets what the groups give)
+    return np.clip(np.array([f1, f2]), 0.0, f_max)
 
 
 def _plant_state(x: np.ndarray, h0: float) -> np.ndarray:
