@@ -213,21 +213,23 @@ def test_bad_input_exits_2_with_one_line(args, says, tmp_path):
     assert not out.exists()
 
 
-@pytest.mark.slow
 def test_back_with_a_pitch_band_too_narrow_exits_1_naming_what_binds(tmp_path):
-    """A pitch band of 0.5 .. 1 deg: the aeroplane trim (pitch 0) and the hover lie
-    outside it, so no conversion exists; the command exits 1 and names the pitch band."""
+    """A pitch band of 0.5 .. 1 deg: the aeroplane trim the back-conversion starts from
+    (pitch 0) and the steady hover it must end in (tilt within 0.45 deg of 90, so pitch
+    within 0.45 deg of 0) both lie outside it: no conversion exists. The command exits 1
+    and names the pitch band, before any solve."""
     result = CliRunner().invoke(
         app,
         ["optimize", "--direction", "back", "--pitch-min-deg", "0.5", "--pitch-max-deg", "1",
-         "--intervals", "20", "--no-refine", "--max-iter", "300", "-q", "--out",
-         str(tmp_path / "narrow")],
+         "-q", "--out", str(tmp_path / "narrow")],
         env=ENV,
         prog_name="tiltcli",
     )  # fmt: skip
     assert result.exit_code == 1, result.output
-    assert "did not converge" in result.output
-    assert "pitch band" in result.output
+    assert "infeasible" in result.output
+    assert "outside the pitch band 0.5 .. 1 deg" in result.output
+    data = json.loads((tmp_path / "narrow" / "optimize.json").read_text())
+    assert not data["converged"] and data["problems"]
 
 
 @pytest.mark.slow

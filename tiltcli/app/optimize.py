@@ -101,7 +101,10 @@ class OptimizeResult:
         """Why the result is not a bound that holds, one line each (empty: it holds)."""
         out = []
         sol = self.solution
-        if not sol.converged:
+        whys = [v["why"] for v in sol.violated if v.get("why")]
+        if whys:
+            out.append("the limits are infeasible before any solve: " + "; ".join(whys))
+        elif not sol.converged:
             what = (
                 _violated_text(sol.violated)
                 or "no constraint group is violated at the last iterate"
@@ -260,6 +263,76 @@ def _violated_text(violated: Sequence[dict[str, Any]]) -> str:
     )
 
 
+def start_conflicts(
+    config: Config, direction: str, limits: Limits, altitude_m: float
+) -> list[dict[str, Any]]:
+    """The limits the problem's fixed ends break before any solve: the start trim (the
+    simulator's) outside a band, and the back-conversion's steady hover (tilt within 0.5
+    deg of 90, so pitch within about 0.5 deg of 0) outside the pitch band. Each as a
+    ``violated`` row naming the constraint."""
+    from tiltcli.optimal import problem as OP
+    from tiltcli.physics import params as P
+
+    start, _ = OP.end_trims(config, direction, altitude_m)
+    out: list[dict[str, Any]] = []
+    what = "the start trim" if direction == "back" else "the start (hover trim)"
+
+    def row(name: str, bound: str, text: str) -> None:
+        out.append(
+            {
+                "constraint": name,
+                "bound": bound,
+                "worst_excess": math.nan,
+                "where_s": [[0.0, 0.0]],
+                "nodes": 0,
+                "why": text,
+            }
+        )
+
+    pitch0 = math.degrees(start.state[P.THETA])
+    if limits.pitch_band_deg is not None:
+        lo, hi = limits.pitch_band_deg
+        if not lo <= pitch0 <= hi:
+            row(
+                "pitch band",
+                "lower" if pitch0 < lo else "upper",
+                f"{what} has pitch {pitch0 + 0.0:.2f} deg, "
+                f"outside the pitch band {lo:g} .. {hi:g} deg",
+            )
+        band = math.degrees(OP.HOLD_MARGIN * OP.TILT_BAND_RAD)
+        if direction == "back" and (hi < -band or lo > band):
+            row(
+                "pitch band",
+                "lower" if lo > band else "upper",
+                f"a steady hover with the tilt within {band:.2g} deg of 90 deg needs pitch "
+                f"within {band:.2g} deg of 0, outside the pitch band {lo:g} .. {hi:g} deg",
+            )
+    if limits.thrust_ratio is not None:
+        for name, f, fmax in (
+            ("F1 limit", start.f1_n, config.aircraft.f1_max_n),
+            ("F2 limit", start.f2_n, config.aircraft.f2_max_n),
+        ):
+            if f > limits.thrust_ratio * fmax:
+                row(
+                    name,
+                    "upper",
+                    f"{what} needs {name[:2]} at {f / fmax:.3g} of its limit, "
+                    f"above the thrust ratio {limits.thrust_ratio:g}",
+                )
+    if limits.tilt_range_deg is not None:
+        lo, hi = limits.tilt_range_deg
+        tilt0 = math.degrees(start.state[P.TAU])
+        end = 90.0 if direction == "back" else 0.0
+        if not (lo <= tilt0 <= hi and lo - 0.5 <= end <= hi + 0.5):
+            row(
+                "tilt range",
+                "upper" if hi < max(tilt0, end) else "lower",
+                f"the tilt range {lo:g} .. {hi:g} deg does not hold the start and the end "
+                "of the conversion",
+            )
+    return out
+
+
 def optimize(
     config: Config,
     direction: str = "forward",
@@ -288,6 +361,23 @@ def optimize(
     if limits is None:
         limits = OP.Limits.defaults(config, direction)
     t0 = time.perf_counter()
+    blocked = start_conflicts(config, direction, limits, altitude_m)
+    if blocked:
+        sol = OP.Solution(
+            direction,
+            [],
+            math.nan,
+            "Infeasible_Limits",
+            False,
+            0,
+            0.0,
+            math.nan,
+            violated=blocked,
+            weight_n=config.aircraft.weight_n,
+        )
+        return OptimizeResult(
+            config, direction, limits, mesh, sol, None, None, None, hold_s, time.perf_counter() - t0
+        )
     g = OG.closed_loop_guess(config, direction, hold_s, altitude_m)
     problem = OP.Problem(
         config, direction, limits, mesh, hold_s, altitude_m=altitude_m, max_iter=max_iter
@@ -297,7 +387,9 @@ def optimize(
     if refine and sol.converged:
         refined_mesh = mesh.refined(REFINE_FACTOR)
         refined = OP.solve(dataclasses.replace(problem, mesh=refined_mesh), sol, progress)
-    flown = RF.fly(config, sol, limits, altitude_m, feedback=feedback) if reflight else None
+    flown = None
+    if reflight and sol.converged:  # an unconverged iterate is no conversion to fly
+        flown = RF.fly(config, sol, limits, altitude_m, feedback=feedback)
     return OptimizeResult(
         config,
         direction,

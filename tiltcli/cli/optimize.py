@@ -295,7 +295,7 @@ def _print_result(result: Any) -> None:
     metric = "transition_time_s" if result.direction == "forward" else "time_to_hover_s"
     state = "converged" if sol.converged else "NOT converged"
     typer.echo(
-        f"minimum {metric} ({result.direction}): {sol.bound_s:.4f} s  [{state}, IPOPT "
+        f"minimum {metric} ({result.direction}): {sol.bound_s:.4f} s  [{state}, status "
         f"{sol.status}, {sol.iterations} iterations, {sol.solve_time_s:.1f} s]"
     )
     if result.refined is not None:

@@ -47,7 +47,7 @@ class Smoothing:
         paper variant's horizontal airspeed in m/s).
     """
 
-    speed_m_s: float = 1.0
+    speed_m_s: float = 0.3
     sign: float = 1e-3
 
 

@@ -103,6 +103,11 @@ def _plant_state(x: np.ndarray, h0: float) -> np.ndarray:
     return out
 
 
+#: the tracking LQR's weights: the deviations that cost as much as TRACKING_INPUT of the
+#: weight on a group: altitude [m], u [m/s], w [m/s], pitch [deg], pitch rate [deg/s]
+TRACKING_WEIGHTS = (0.2, 1.0, 0.2, 0.05, 0.2)
+TRACKING_INPUT = 0.01
+
 #: feedback states (plant indices): altitude, speeds, pitch, pitch rate
 FB_STATES = (P.Z, P.U, P.W, P.THETA, P.Q, P.TAU, P.TAU_DOT)
 
@@ -113,7 +118,7 @@ def tracking_gains(
     """Discrete time-varying LQR gains K[k] [n, 2, 7] (dF1, dF2 = -K (x - x_ref) on the
     states :data:`FB_STATES`) along the reference: Jacobians of the reference equations
     (:mod:`tiltcli.optimal.model`, exact expression) at each sample, Riccati backwards.
-    Weights: 0.5 m, 1 m/s, 0.5 m/s, 0.05 deg, 0.2 deg/s; inputs 1 % of the weight."""
+    Weights: :data:`TRACKING_WEIGHTS` against :data:`TRACKING_INPUT` of the weight."""
     import casadi as ca
 
     from tiltcli.optimal import model as OM
@@ -129,19 +134,13 @@ def tracking_gains(
     ja = np.asarray(ja).reshape(P.N_STATE, n, P.N_STATE)
     jb = np.asarray(jb).reshape(P.N_STATE, n, P.N_INPUT)
     idx = list(FB_STATES)
+    dz, du, dw, dth, dq = TRACKING_WEIGHTS
     q_diag = np.array(
-        [
-            1 / 0.5**2,
-            1.0,
-            1 / 0.5**2,
-            1 / math.radians(0.05) ** 2,
-            1 / math.radians(0.2) ** 2,
-            0.0,
-            0.0,
-        ]
+        [1 / dz**2, 1 / du**2, 1 / dw**2, 1 / math.radians(dth) ** 2,
+         1 / math.radians(dq) ** 2, 0.0, 0.0]
     )
     qm = np.diag(q_diag)
-    rm = np.eye(2) / (0.01 * weight) ** 2
+    rm = np.eye(2) / (TRACKING_INPUT * weight) ** 2
     pm = qm.copy()
     gains = np.zeros((n, 2, len(idx)))
     eye = np.eye(len(idx))
