@@ -307,10 +307,15 @@ class _Groups:
     """Constraint groups by name, to say afterwards which bind and which are broken."""
 
     def __init__(self) -> None:
-        self.items: list[tuple[str, Any, float, float, float, np.ndarray]] = []
+        self.items: list[tuple[str, Any, float, float, float, dict[str, Any]]] = []
 
     def add(self, name: str, expr: Any, lb: float, ub: float, scale: float, times: Any) -> None:
         self.items.append((name, expr, lb, ub, scale, times))
+
+
+def _path_row(i: int) -> Callable[[dict[str, Any]], tuple[Any, float, float]]:
+    """Row ``i`` of a phase's path quantities, at most 0 (the stall rows)."""
+    return lambda v: (v["path"][i, :], -math.inf, 0.0)
 
 
 def _smooth_relu(x: Any, width: float) -> Any:
@@ -484,17 +489,19 @@ def solve(
         return v["xc"][i, :]
 
     if lim.tilt_rate_deg_s is not None:
-        r = math.radians(lim.tilt_rate_deg_s) / rate_ref
+        rate_lim = math.radians(lim.tilt_rate_deg_s) / rate_ref
         for v in vars_:
-            opti.subject_to(opti.bounded(-r, v["u"][RATE, :], r))
-            groups.add("tilt rate", v["u"][RATE, :], -r, r, r, {**v, "control": True})
+            opti.subject_to(opti.bounded(-rate_lim, v["u"][RATE, :], rate_lim))
+            groups.add(
+                "tilt rate", v["u"][RATE, :], -rate_lim, rate_lim, rate_lim, {**v, "control": True}
+            )
     if lim.tilt_range_deg is not None:
         lo, hi = (math.radians(t) for t in lim.tilt_range_deg)
         every(lambda v: (row(v, TAUC), lo, hi), "tilt range (command)", hi - lo)
         every(lambda v: (row(v, TAU), lo, hi), "tilt range", hi - lo)
     if lim.altitude_band_m is not None:
-        b = lim.altitude_band_m
-        every(lambda v: (row(v, DH), -b, b), "altitude band", b)
+        alt_band = lim.altitude_band_m
+        every(lambda v: (row(v, DH), -alt_band, alt_band), "altitude band", alt_band)
     if lim.min_altitude_m is not None:
         g0 = lim.min_altitude_m - h0
         every(lambda v: (row(v, DH), g0, ca.inf), "ground", 1.0)
@@ -520,7 +527,7 @@ def solve(
             ("tail stall", STALL_TU),
             ("tail stall (negative)", STALL_TL),
         ):
-            every(lambda v, i=i: (v["path"][i, :], -ca.inf, 0.0), gname, 0.05)
+            every(_path_row(i), gname, 0.05)
     if lim.corridor:
         every(lambda v: (v["path"][CORR, :], -ca.inf, 0.0), "corridor", 5.0)
     if lim.pitch_rate_deg_s is not None:
@@ -728,7 +735,7 @@ def _activity(groups: _Groups, value, phases: list[PhaseSolution]):
         {"constraint": k[0], "bound": k[1], "where_s": _spans(sorted(v)), "nodes": len(v)}
         for k, v in found.items()
     ]
-    violated = [
+    violated: list[dict[str, Any]] = [
         {
             "constraint": k[0],
             "bound": k[1],

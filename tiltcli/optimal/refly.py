@@ -136,8 +136,15 @@ def tracking_gains(
     idx = list(FB_STATES)
     dz, du, dw, dth, dq = TRACKING_WEIGHTS
     q_diag = np.array(
-        [1 / dz**2, 1 / du**2, 1 / dw**2, 1 / math.radians(dth) ** 2,
-         1 / math.radians(dq) ** 2, 0.0, 0.0]
+        [
+            1 / dz**2,
+            1 / du**2,
+            1 / dw**2,
+            1 / math.radians(dth) ** 2,
+            1 / math.radians(dq) ** 2,
+            0.0,
+            0.0,
+        ]
     )
     qm = np.diag(q_diag)
     rm = np.eye(2) / (TRACKING_INPUT * weight) ** 2
@@ -301,7 +308,7 @@ def angles_of_attack(states: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.
     return ab + p[P.INC_W], ab - p[P.DOWNWASH] * np.sin(ab) + p[P.INC_T] + damping
 
 
-def _check(name: str, limit: str, value: float, ok: bool, tol: str, where: Any = None):
+def _check(name: str, limit: str, value: Any, ok: Any, tol: str, where: Any = None):
     return {
         "constraint": name,
         "limit": limit,
