@@ -356,7 +356,7 @@ def optimize(
     from tiltcli.optimal import problem as OP
     from tiltcli.optimal import refly as RF
 
-    mesh = mesh or OP.Mesh()
+    mesh = mesh or OP.Mesh.default(direction)
     check_inputs(direction, limits, mesh, hold_s)
     if limits is None:
         limits = OP.Limits.defaults(config, direction)
@@ -487,7 +487,7 @@ def pareto(
     from tiltcli.optimal import guess as OG
     from tiltcli.optimal import problem as OP
 
-    mesh = mesh or OP.Mesh()
+    mesh = mesh or OP.Mesh.default(direction)
     check_inputs(direction, limits, mesh, hold_s)
     base = limits or OP.Limits.defaults(config, direction)
     out = ParetoResult(config, direction)

@@ -127,8 +127,13 @@ def optimize(
         ),
     ] = None,
     intervals: Annotated[
-        int, _o("--intervals", help="Mesh intervals in the counted time.", metavar="N")
-    ] = 60,
+        int | None,
+        _o(
+            "--intervals",
+            help="Mesh intervals in the counted time (default 60 forward, 160 back).",
+            metavar="N",
+        ),
+    ] = None,
     degree: Annotated[int, _o("--degree", help="Radau collocation degree.", metavar="D")] = 3,
     hold_s: Annotated[
         float,
@@ -233,6 +238,8 @@ def optimize(
         )
     if not 1 <= max_iter <= 100000:
         bad(f"--max-iter must be 1 .. 100000 (got {max_iter})")
+    if intervals is None:
+        intervals = OP.Mesh.default(d).intervals
     if not 8 <= intervals <= 2000:
         bad(f"--intervals must be 8 .. 2000 (got {intervals})")
     mesh = OP.Mesh(intervals=intervals, degree=degree)

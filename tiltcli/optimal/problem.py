@@ -166,6 +166,12 @@ class Mesh:
     pre_intervals: int = 4
     finish_intervals: int = 6
 
+    @classmethod
+    def default(cls, direction: str) -> Mesh:
+        """The shipped mesh: 60 intervals forward (the bound changes by under 1e-8 on
+        refining), 160 back (its bang-bang thrust and stall arcs need them)."""
+        return cls(intervals=60 if direction == "forward" else 160)
+
     def refined(self, factor: float = 1.5) -> Mesh:
         return replace(
             self,
@@ -392,7 +398,10 @@ def solve(
     f_dyn = ca.Function("f", [xs, us], [dx / xscale])
     v2 = x[U] * x[U] + x[W] * x[W]
     airspeed = ca.sqrt(v2 + 1e-4)
-    stall_w = ca.fmax(0.0, airspeed - STALL_SPEED_M_S) ** 2 / STALL_SPEED_M_S**2
+    # the stall rows weighted by the airspeed: 0 below STALL_SPEED_M_S - 1 m/s (off), a
+    # half at STALL_SPEED_M_S (where the re-flown run is checked), towards 1 above
+    ramp = ca.fmax(0.0, airspeed - (STALL_SPEED_M_S - 1.0)) ** 2
+    stall_w = ramp / (1.0 + ramp)
     path = ca.vertcat(
         (aero.alpha_wing - p[P.ASTALL_W]) * stall_w,
         (-aero.alpha_wing - p[P.ASTALL_W]) * stall_w,
@@ -722,7 +731,7 @@ def _activity(groups: _Groups, value, phases: list[PhaseSolution]):
                 continue
             excess = sign * (vals - bound)
             near = excess > -1e-4 * scale
-            if "stall" in name:  # weighted by the airspeed: exactly 0 below 5 m/s (off)
+            if "stall" in name:  # weighted by the airspeed: exactly 0 below 4 m/s (off)
                 near &= vals != 0.0
             if np.any(near):
                 found.setdefault((name, side), []).extend(ts[near].tolist())

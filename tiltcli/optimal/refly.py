@@ -105,7 +105,7 @@ def _plant_state(x: np.ndarray, h0: float) -> np.ndarray:
 
 #: the tracking LQR's weights: the deviations that cost as much as TRACKING_INPUT of the
 #: weight on a group: altitude [m], u [m/s], w [m/s], pitch [deg], pitch rate [deg/s]
-TRACKING_WEIGHTS = (0.2, 1.0, 0.2, 0.05, 0.2)
+TRACKING_WEIGHTS = (0.1, 1.0, 0.1, 0.05, 0.2)
 TRACKING_INPUT = 0.01
 
 #: feedback states (plant indices): altitude, speeds, pitch, pitch rate
