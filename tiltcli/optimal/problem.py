@@ -454,12 +454,16 @@ def solve(
             opti.subject_to(lhs == hstep * fx[:, j::d])
         opti.subject_to(xb[:, 1:] == xc[:, d - 1 :: d])
         pth = f_path.map(n * d)(xc, u_rep)
+        # the quantities that jump with the control (the load factor) also at each
+        # interval's left end, with that interval's control (not a Radau point)
+        pth_left = f_path.map(n)(xb[:, :n], uc)
         node_t = (t_start, dur, n)
         vars_.append(
             {
                 "name": name,
                 "xb": xb,
                 "xc": xc,
+                "path_left": pth_left,
                 "u": uc,
                 "dur": dur,
                 "path": pth,
@@ -545,6 +549,11 @@ def solve(
     if lim.load_factor_g is not None:
         nl = lim.load_factor_g
         every(lambda v: (v["path"][LOAD, :], -nl, nl), "vertical load (ride)", nl)
+        for v in vars_:
+            opti.subject_to(opti.bounded(-nl, v["path_left"][LOAD, :], nl))
+            groups.add(
+                "vertical load (ride)", v["path_left"][LOAD, :], -nl, nl, nl, {**v, "left": True}
+            )
 
     # --- the events of the metric and the steady end ------------------------------------
     by = {v["name"]: v for v in vars_}
@@ -720,11 +729,12 @@ def _activity(groups: _Groups, value, phases: list[PhaseSolution]):
         times[ph.name] = ph.node_times()
         n = ph.intervals
         times[ph.name + ":control"] = ph.t0 + (np.arange(n) + 0.5) * ph.duration / n
+        times[ph.name + ":left"] = ph.t0 + np.arange(n) * ph.duration / n
     found: dict[tuple[str, str], list[float]] = {}
     broken: dict[tuple[str, str], list[tuple[float, float]]] = {}
     for name, expr, lb, ub, scale, v in groups.items:
         vals = np.asarray(value(expr)).ravel()
-        key = v["name"] + (":control" if v.get("control") else "")
+        key = v["name"] + (":control" if v.get("control") else ":left" if v.get("left") else "")
         ts = times[key][: vals.size]
         for side, bound, sign in (("upper", ub, 1.0), ("lower", lb, -1.0)):
             if not np.isfinite(bound):
