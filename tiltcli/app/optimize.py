@@ -30,8 +30,8 @@ REFINE_TOLERANCE = 1e-3
 REFINE_FACTOR = 1.5
 #: the Pareto sweeps (tilt-rate limits of issue 28; thrust ratios; altitude bands)
 PARETO_TILT_RATES_DEG_S = (4.0, 6.0, 8.0, 10.0, 12.0)
-PARETO_THRUST_RATIOS = (0.8, 0.85, 0.9, 0.95, 1.0)
-PARETO_ALTITUDE_BANDS_M = (0.25, 0.5, 1.0, 2.0, 5.0)
+PARETO_THRUST_RATIOS = (0.7, 0.75, 0.8, 0.9, 1.0)
+PARETO_ALTITUDE_BANDS_M = (0.02, 0.05, 0.1, 0.5, 2.0)
 
 
 def check_inputs(direction: str, limits: Limits | None, mesh: Mesh | None, hold_s: float) -> None:
