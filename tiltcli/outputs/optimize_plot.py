@@ -26,7 +26,7 @@ def pareto_figure(points: Sequence[Any], direction: str) -> Any:
     with matplotlib.rc_context({"svg.hashsalt": "tiltcli", "font.size": 9}):
         fig = Figure(figsize=(10.0, 3.6), layout="constrained")
         FigureCanvasAgg(fig)
-        axes = fig.subplots(1, 3, sharey=True)
+        axes = fig.subplots(1, 3)
         for ax, (sweep, label) in zip(axes, SWEEPS, strict=True):
             pts = [p for p in points if p.sweep == sweep]
             ok = [p for p in pts if p.converged and p.bound_s is not None]
@@ -64,11 +64,14 @@ def pareto_figure(points: Sequence[Any], direction: str) -> Any:
 
                 r = np.linspace(min(p.value for p in pts), max(p.value for p in pts), 50)
                 ax.plot(r, 89.0 / r, ":", color="0.4", lw=1, label="89 deg / rate")
+            if sweep == "altitude_band_m":
+                ax.set_xscale("log")
             ax.set_xlabel(label)
             ax.grid(alpha=0.3)
-            ax.legend(fontsize=7, loc="upper right")
+            ax.legend(fontsize=7, loc="best")
         metric = "transition_time_s" if direction == "forward" else "time_to_hover_s"
-        axes[0].set_ylabel(f"minimum {metric} [s]")
+        for ax in axes:
+            ax.set_ylabel(f"minimum {metric} [s]")
         fig.suptitle(f"tiltcli optimize --pareto: the {direction} conversion's bound")
     return fig
 
