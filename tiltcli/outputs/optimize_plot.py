@@ -64,6 +64,11 @@ def pareto_figure(points: Sequence[Any], direction: str) -> Any:
 
                 r = np.linspace(min(p.value for p in pts), max(p.value for p in pts), 50)
                 ax.plot(r, 89.0 / r, ":", color="0.4", lw=1, label="89 deg / rate")
+            ax.ticklabel_format(axis="y", useOffset=False)
+            vals = [p.bound_s for p in ok]
+            if vals and max(vals) - min(vals) < 0.05 * max(vals):  # flat: show it flat
+                mid = 0.5 * (max(vals) + min(vals))
+                ax.set_ylim(0.95 * mid, 1.05 * mid)
             if sweep == "altitude_band_m":
                 ax.set_xscale("log")
             ax.set_xlabel(label)
