@@ -4,21 +4,13 @@
 from __future__ import annotations
 
 import json
-from enum import Enum
-from pathlib import Path
 from typing import Annotated, Any
 
 import typer
 
-
-class Direction(str, Enum):
-    forward = "forward"
-    back = "back"
-
-
-class ModelVariant(str, Enum):
-    default = "default"
-    paper = "paper"
+from tiltcli.cli import common
+from tiltcli.cli.common import Direction, TableFormat
+from tiltcli.cli.simulate import ModelChoice, ModelOpt
 
 
 def _o(*names: str, help: str, metavar: str | None = None) -> Any:
@@ -26,32 +18,10 @@ def _o(*names: str, help: str, metavar: str | None = None) -> Any:
 
 
 def optimize(
-    direction: Annotated[Direction, _o("--direction", help="forward or back.")] = Direction.forward,
-    config: Annotated[
-        Path | None,
-        _o(
-            "--config",
-            "-c",
-            help="Aircraft TOML file (default: the shipped aircraft).",
-            metavar="FILE",
-        ),
-    ] = None,
-    set_: Annotated[
-        list[str] | None,
-        _o(
-            "--set",
-            "-s",
-            help="Override a config value (dotted.key=value), repeatable.",
-            metavar="KEY=VALUE",
-        ),
-    ] = None,
-    model: Annotated[
-        ModelVariant,
-        _o(
-            "--model",
-            help="default or paper (the paper's linear lever arms and zero flight-path angle).",
-        ),
-    ] = ModelVariant.default,
+    direction: common.DirectionOpt = Direction.forward,
+    config: common.ConfigOpt = None,
+    set_: common.SetOpt = None,
+    model: ModelOpt = ModelChoice.exact,
     tilt_rate_deg_s: Annotated[
         float | None,
         _o(
@@ -158,20 +128,10 @@ def optimize(
             "the thrust ratio and the altitude band.",
         ),
     ] = False,
-    out: Annotated[
-        Path | None,
-        _o(
-            "--out",
-            "-o",
-            help="Run directory to write (default: reports/optimize-...).",
-            metavar="DIR",
-        ),
-    ] = None,
-    overwrite: Annotated[
-        bool, _o("--overwrite", help="Replace the tiltcli files of an existing run directory.")
-    ] = False,
-    json_: Annotated[bool, _o("--json", help="Print the result as JSON.")] = False,
-    quiet: Annotated[bool, _o("--quiet", "-q", help="No progress lines.")] = False,
+    out: common.OutOpt = None,
+    overwrite: common.OverwriteOpt = False,
+    format_: common.TableFormatOpt = TableFormat.table,
+    quiet: common.QuietOpt = False,
 ) -> None:
     """The minimum-time conversion (direct collocation, CasADi + IPOPT) on the aircraft's
     own model, from the simulator's start trim to the end condition of its metric
@@ -194,7 +154,7 @@ def optimize(
         raise typer.Exit(2)
 
     overrides = list(set_ or [])
-    if model is ModelVariant.paper:
+    if model is ModelChoice.paper:
         overrides += [f'{k}="{v}"' for k, v in PAPER_MODEL]
     try:
         cfg, _ = load(config, None, overrides)
@@ -264,8 +224,13 @@ def optimize(
                 cfg, d, lim, mesh, hold_s, progress=lambda what, p: progress(p, f"[{what}] ")
             )
             path = front.write(out, overwrite, command)
-            _print_pareto(front, json_)
-            typer.echo(f"run directory: {path}")
+            if format_ is TableFormat.json:
+                typer.echo(json.dumps({**front.to_dict(), "run_directory": str(path)}))
+            elif quiet:
+                typer.echo(str(path))
+            else:
+                _print_pareto(front, False)
+                typer.echo(f"run directory: {path}")
             bad_points = [p for p in front.points if not p.converged]
             for p in bad_points:
                 typer.echo(f"not converged: {p.sweep} = {p.value:g} (IPOPT: {p.status})", err=True)
@@ -284,11 +249,13 @@ def optimize(
         path = result.write(out, overwrite, command)
     except RunDirError as exc:
         bad(str(exc))
-    if json_:
-        typer.echo(json.dumps(result.to_dict(), indent=2, default=str))
+    if format_ is TableFormat.json:
+        typer.echo(json.dumps({**result.to_dict(), "run_directory": str(path)}, default=str))
+    elif quiet:
+        typer.echo(str(path))
     else:
         _print_result(result)
-    typer.echo(f"run directory: {path}")
+        typer.echo(f"run directory: {path}")
     problems = result.problems()
     for line in problems:
         typer.echo(f"FAIL: {line}", err=True)
