@@ -6,8 +6,9 @@
 Prints, for the forward problem at the shipped limits on the default mesh (60 intervals,
 Radau degree 3): the solve time (IPOPT's, warm-started from the closed-loop run of the
 same config; median of ``--repeats``), its iterations, the bound and the bound on the
-mesh refined 1.5x (target: the change under 0.1 %, the solve under 30 s on this 2-core
-machine). With ``--back`` the same for the back problem (one solve and its refinement;
+mesh refined 1.5x, warm-started from the same closed-loop run (target: the change under
+0.1 %, the solve under 30 s on this 2-core machine). Wall and CPU time both: on a shared
+machine the wall time moves with the others' load. With ``--back`` the same for the back problem (one solve and its refinement;
 target under 120 s). With ``--variants`` the three back variants of issue 28 (physical
 limits only; ride limits; corridor and ride limits), each solved on ``--back-intervals``
 and refined, re-flown and checked: the bounds to four significant figures.
@@ -17,6 +18,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import os
 import statistics
 import time
 
@@ -27,9 +29,11 @@ from tiltcli.optimal import problem as OP
 
 
 def _solve(cfg, direction, lim, mesh, guess):
-    t0 = time.perf_counter()
+    """(solution, wall [s], CPU of this process [s]): on a shared machine the CPU time
+    is the figure that does not move with the others' load."""
+    t0, c0 = time.perf_counter(), time.process_time()
     sol = OP.solve(OP.Problem(cfg, direction, lim, mesh), guess)
-    return sol, time.perf_counter() - t0
+    return sol, time.perf_counter() - t0, time.process_time() - c0
 
 
 def _timed(cfg, direction: str, mesh: OP.Mesh, repeats: int) -> None:
@@ -39,20 +43,24 @@ def _timed(cfg, direction: str, mesh: OP.Mesh, repeats: int) -> None:
     t_guess = time.perf_counter() - t0
     runs = [_solve(cfg, direction, lim, mesh, guess) for _ in range(repeats)]
     sol = runs[0][0]
-    times = [s.solve_time_s for s, _ in runs]
-    walls = [w for _, w in runs]
+    times = [s.solve_time_s for s, _, _ in runs]
+    walls = [w for _, w, _ in runs]
+    cpus = [c for _, _, c in runs]
     print(
         f"{direction}: bound {sol.bound_s:.4f} s ({sol.status}), {sol.iterations} iterations; "
-        f"IPOPT solve median {statistics.median(times):.1f} s of {repeats} "
+        f"IPOPT solve median {statistics.median(times):.1f} s wall of {repeats} "
         f"(min {min(times):.1f}, max {max(times):.1f}); with transcription "
-        f"{statistics.median(walls):.1f} s; closed-loop guess {t_guess:.2f} s"
+        f"{statistics.median(walls):.1f} s wall, {statistics.median(cpus):.1f} s CPU; "
+        f"closed-loop guess {t_guess:.2f} s; load average {os.getloadavg()[0]:.1f} on "
+        f"{os.cpu_count()} cores"
     )
     fine = mesh.refined(AO.REFINE_FACTOR)
-    ref, wall = _solve(cfg, direction, lim, fine, sol)
+    ref, wall, cpu = _solve(cfg, direction, lim, fine, guess)
     change = abs(ref.bound_s - sol.bound_s) / sol.bound_s
     print(
         f"  refined to {fine.intervals} intervals: {ref.bound_s:.4f} s ({ref.status}, "
-        f"{ref.iterations} iterations, {wall:.1f} s): change {100 * change:.4f} % "
+        f"{ref.iterations} iterations, {wall:.1f} s wall, {cpu:.1f} s CPU): change "
+        f"{100 * change:.4f} % "
         f"({'within' if change < AO.REFINE_TOLERANCE else 'OVER'} the 0.1 %)"
     )
 
