@@ -8,10 +8,11 @@ Radau degree 3): the solve time (IPOPT's, warm-started from the closed-loop run 
 same config; median of ``--repeats``), its iterations, the bound and the bound on the
 mesh refined 1.5x, warm-started from the same closed-loop run (target: the change under
 0.1 %, the solve under 30 s on this 2-core machine). Wall and CPU time both: on a shared
-machine the wall time moves with the others' load. With ``--back`` the same for the back problem (one solve and its refinement;
-target under 120 s). With ``--variants`` the three back variants of issue 28 (physical
-limits only; ride limits; corridor and ride limits), each solved on ``--back-intervals``
-and refined, re-flown and checked: the bounds to four significant figures.
+machine the wall time moves with the others' load. With ``--back`` the same for the back
+problem (one solve and its refinement; target under 120 s). With ``--variants`` the three
+back variants of issue 28 (physical limits only; ride limits; corridor and ride
+limits), each solved on ``--back-intervals`` and refined, re-flown and checked: the
+bounds to four significant figures.
 """
 
 from __future__ import annotations
