@@ -133,10 +133,12 @@ def optimize(
     format_: common.TableFormatOpt = TableFormat.table,
     quiet: common.QuietOpt = False,
 ) -> None:
-    """The minimum-time conversion (direct collocation, CasADi + IPOPT) on the aircraft's
-    own model, from the simulator's start trim to the end condition of its metric
-    (forward: transition_time_s; back: time_to_hover_s) held steady, under the config's
-    limits; re-flown in the engine's plant and checked at every sample.
+    """The minimum-time conversion and its bound (CasADi + IPOPT).
+
+    Direct collocation on the aircraft's own model, from the simulator's start trim to
+    the end condition of its metric (forward: transition_time_s; back: time_to_hover_s)
+    held steady, under the config's limits; re-flown in the engine's plant and checked
+    at every sample.
 
     Exit codes: 0 converged, the mesh check and every re-flown check hold; 1 the solve did
     not converge or a check fails (what binds or breaks is named); 2 bad input."""
