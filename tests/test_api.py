@@ -47,10 +47,14 @@ def test_import_is_light():
 
 
 def test_doctests():
+    import importlib
+
     from tiltcli import api
     from tiltcli.sim import linear_model
 
-    for mod in (api, linear_model):
+    commands = ("campaign", "config", "corridor", "export", "linearise", "simulate")
+    apps = [importlib.import_module(f"tiltcli.app.{name}") for name in (*commands, "sweep", "tune")]
+    for mod in (api, linear_model, *apps):
         res = doctest.testmod(mod, optionflags=doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE)
         assert res.failed == 0, mod.__name__
         assert res.attempted > 0
@@ -118,7 +122,14 @@ def test_claims_and_status():
     run = tiltcli.simulate("transition")
     assert run.status == "ok" and run.ok
     assert {c["metric"] for c in run.claims} >= {"transition_time_s", "peak_f1_ratio"}
-    assert tiltcli.simulate("helicopter").claims == []
+    # the API judges a run by the claims the CLI prints (the step claims too; the back
+    # conversion by its own), from the one claims module
+    from tiltcli.sim.claims import judge
+
+    heli = tiltcli.simulate("helicopter")
+    assert heli.claims == judge(heli.raw_metrics, "step") and len(heli.claims) == 4
+    back = tiltcli.simulate("transition", direction="back")
+    assert back.claims == judge(back.raw_metrics, "transition", "back") != run.claims
 
 
 def test_diverged_run_is_returned_not_raised():
@@ -255,3 +266,42 @@ def test_corridor_equals_the_command(tmp_path):
     out = invoke("corridor", "--altitude-m", "500", "--out", str(tmp_path / "c"))
     assert out.exit_code == 0, out.stderr
     assert res.to_dict() == json.loads((tmp_path / "c" / "corridor.json").read_text())
+
+
+def test_api_names_are_the_api():
+    """``tiltcli.<name>`` (the package's lazy names) reaches exactly the API's ``__all__``."""
+    from tiltcli import api
+    from tiltcli._api_names import API_NAMES
+
+    assert sorted(API_NAMES) == sorted(api.__all__)
+    assert all(hasattr(api, name) for name in api.__all__)
+
+
+def test_the_library_runs_without_typer_and_rich(tmp_path):
+    """``import tiltcli`` and every API call work with typer and rich unimportable (the
+    commands are a library, :mod:`tiltcli.app`; only the CLI needs them)."""
+    code = f"""
+import sys
+class Refuse:
+    def find_spec(self, name, path=None, target=None):
+        if name.split(".")[0] in ("typer", "rich", "click"):
+            raise ImportError("refused: " + name)
+        return None
+sys.meta_path.insert(0, Refuse())
+import tiltcli
+run = tiltcli.simulate("helicopter")
+run.save({str(tmp_path / "run")!r})
+tiltcli.export({str(tmp_path / "run")!r}, "csv-per-run")
+tiltcli.corridor()
+tiltcli.tune_check(ideal_only=True)
+tiltcli.campaign(amplitudes_m_s=[2.0])
+tiltcli.sweep(rate_min_deg_s=8.0, rate_max_deg_s=8.0, count=1)
+tiltcli.linearise(speed_m_s=0.0, tilt_deg=90.0, altitude_m=300.0)
+tiltcli.load_config(scenario="transition")
+print(sorted(m for m in sys.modules if m.split(".")[0] in ("typer", "rich", "click")))
+"""
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, timeout=600, cwd=tmp_path
+    )
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert out.stdout.strip().splitlines()[-1] == "[]"

@@ -8,6 +8,7 @@ API_NAMES = (
     "Setup",
     "SweepResult",
     "TuneCheck",
+    "UsageError",
     "campaign",
     "corridor",
     "export",

@@ -5,15 +5,25 @@ from __future__ import annotations
 import enum
 import functools
 import inspect
-import sys
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from contextvars import ContextVar
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Annotated, Any
 
 import typer
+
+from tiltcli.app.common import (  # noqa: F401  (the commands' shared names, re-exported)
+    RunOptions,
+    check_out,
+    command_line,
+    open_run_dir,
+    run_identity,
+    settings_toml,
+    utc_now,
+    write_identity,
+)
+from tiltcli.app.errors import UsageError
 
 # The choices of the shared options (typer shows their values in --help): where --rerun
 # sends a run; which code runs the estimator (the compiled numba filters or filterpy's);
@@ -235,10 +245,6 @@ TurbulenceOpt = Annotated[
 ]
 
 
-class UsageError(Exception):
-    """Bad input detected outside the config schema (exit code 2)."""
-
-
 def fail(message: str, code: int = 2) -> None:
     """Print one clear line on stderr and exit."""
     typer.echo(f"error: {message}", err=True)
@@ -406,17 +412,6 @@ def guarded(command: Callable[..., Any]) -> Callable[..., Any]:
     return wrapper
 
 
-@dataclass(frozen=True)
-class RunOptions:
-    """The options every run-directory command takes: ``--config``, ``--set``, ``--out``,
-    ``--overwrite``."""
-
-    config: Path | None
-    sets: list[str]
-    out: Path | None
-    overwrite: bool
-
-
 def keyword_parameters(*specs: tuple[str, Any, Any]) -> list[inspect.Parameter]:
     """(name, typer annotation, default) -> keyword-only parameters of a command signature."""
     kind = inspect.Parameter.KEYWORD_ONLY
@@ -469,27 +464,6 @@ def run_command(command: Callable[..., Any]) -> Callable[..., Any]:
 def check_rerun_mode(mode: str | None) -> None:
     if mode is not None and mode not in RERUN_MODES:
         raise UsageError(f"--rerun must be spawn, save, connect or serve (got {mode!r})")
-
-
-def check_out(run: RunOptions) -> None:
-    """Refuse a bad ``--out`` before any work (the same check :class:`RunDir` repeats)."""
-    if run.out is not None:
-        from tiltcli.outputs.rundir import check_target
-
-        check_target(run.out, run.overwrite)
-
-
-def open_run_dir(run: RunOptions, command: str) -> Any:
-    """The :class:`tiltcli.outputs.rundir.RunDir` of a command (use it in ``with``)."""
-    from tiltcli.outputs.rundir import RunDir
-
-    return RunDir(run.out, overwrite=run.overwrite, command=command)
-
-
-def write_identity(rd: Any, identity: dict[str, Any], config_text: str) -> None:
-    """``run.json`` and ``config.toml``, the two files every run directory holds."""
-    rd.write_json("run.json", identity)
-    rd.write_text("config.toml", config_text)
 
 
 def finish(path: Path, report: bool, quiet: bool) -> None:
@@ -602,53 +576,9 @@ def progress(total: int, quiet: bool, done: int = 0, what: str = "runs") -> Iter
         yield lambda n: bar.advance(task, n)
 
 
-def command_line() -> str:
-    """The command as typed (shell-quoted), for run.json and re-fly commands: from the
-    ``tiltcli`` script or ``python -m tiltcli``; just ``tiltcli`` when called otherwise."""
-    import shlex
-
-    return (
-        shlex.join(["tiltcli", *sys.argv[1:]])
-        if sys.argv and "tiltcli" in str(Path(sys.argv[0]))
-        else "tiltcli"
-    )
-
-
 def run(fn: Callable[..., Any], *args: Any, **kwargs: Any) -> Any:
     with user_errors():
         return fn(*args, **kwargs)
-
-
-def utc_now() -> str:
-    """Creation time of a run directory (ISO 8601, UTC, seconds)."""
-    from datetime import UTC, datetime
-
-    return datetime.now(UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
-
-
-def run_identity(kind: str, config: Any, scenario: Any = None, **extra: Any) -> dict[str, Any]:
-    """The identity block of a run.json: command, kind, mode (and direction) of the
-    scenario, config hash, tiltcli version, creation time, aircraft name, then ``extra``."""
-    from tiltcli._version import __version__
-    from tiltcli.config import config_hash
-
-    ident: dict[str, Any] = {
-        "command": command_line(),
-        "kind": kind,
-        "mode": scenario.mode if scenario is not None else None,
-    }
-    if scenario is not None:
-        ident["direction"] = scenario.direction
-    ident.update(
-        {
-            "config_hash": config_hash(config, scenario),
-            "tiltcli_version": __version__,
-            "created_utc": utc_now(),
-            "aircraft_name": config.aircraft.name,
-        }
-    )
-    ident.update(extra)
-    return ident
 
 
 COMMAND_TABLES = {
@@ -727,10 +657,3 @@ def table_checked(from_table: set[str], path: Path | None, fn: Any, **kw: Any) -
         if from_table:
             raise UsageError(f"{exc} (with the settings of {path})") from None
         raise
-
-
-def settings_toml(table: str, settings: dict[str, Any]) -> str:
-    """``[table]`` of a run directory's config.toml (TOML has no null: None left out)."""
-    import tomli_w
-
-    return tomli_w.dumps({table: {k: v for k, v in settings.items() if v is not None}})

@@ -19,9 +19,6 @@ if TYPE_CHECKING:  # pragma: no cover
     from tiltcli.config.schema import Config
     from tiltcli.physics.corridor import Corridor, ScheduleViolation
 
-DERIVE_FRACTION = 0.5
-"""--derive-schedule: how far from tilt_min towards min(tilt_max, trim line) the schedule lies."""
-
 
 class Format(enum.StrEnum):
     table = "table"
@@ -78,148 +75,43 @@ def corridor(
     derived one), 1 done and the configured schedule leaves it, 2 bad input or an empty
     corridor.
     """
-    from tiltcli.config import load, to_toml
-    from tiltcli.outputs.corridor_plot import draw_corridor
+    from tiltcli.app import corridor as app
+    from tiltcli.config import load
     from tiltcli.outputs.formats import dumps_json
-    from tiltcli.physics import corridor as phys
 
     with common.user_errors():
         common.check_out(run)
         cfg, _ = load(run.config, None, run.sets)
-        if not (math.isfinite(altitude_m) and 0.0 <= altitude_m <= 20000.0):
-            raise UsageError(f"--altitude-m must be within 0-20000 m (got {altitude_m})")
-        back = direction.value == "back"
-        if back and derive_schedule is not None:
-            raise UsageError("--derive-schedule derives the forward schedule only")
+        app.check_altitude(altitude_m)
         if format is Format.toml and derive_schedule is None:
             raise UsageError("--format toml prints the --derive-schedule table: give both")
-        cor = phys.compute_corridor(cfg, altitude_m, direction="back" if back else "forward")
-        try:
-            phys.check_not_empty(cor, cfg)
-        except ValueError as exc:
-            raise UsageError(str(exc)) from None
-        violations = phys.schedule_inside(cor, cfg)
-        derived: tuple[list[float], list[float]] | None = None
-        if derive_schedule is not None:
-            try:
-                derived = phys.derive_schedule(cor, derive_schedule, DERIVE_FRACTION)
-            except ValueError as exc:
-                raise UsageError(str(exc)) from None
+        res = app.corridor(
+            cfg, altitude_m, direction=direction.value, derive_segments=derive_schedule
+        )
 
-    data = corridor_json(cor, cfg, violations, derived)
-    if back:
-        data["deceleration"] = deceleration_json(cfg, cor, altitude_m)
+    data = res.data()
     with common.open_run_dir(run, "corridor") as rd:
-        rd.write_json("corridor.json", data)
-        common.write_identity(rd, common.run_identity("corridor", cfg, runs=[]), to_toml(cfg))
-        draw_corridor(cor, cfg, rd.file("corridor.png"), rd.file("corridor.svg"), derived)
+        res.write(rd, data)
     final = rd.path
     common.finish(final, report, quiet=quiet and format is Format.table)
 
-    leaves = bool(violations) and derived is None  # the configured schedule is the verdict
-    if violations and not leaves:
-        typer.echo(f"warning: {_violation_text(violations)}", err=True)
+    violations = res.violations
+    if violations and not res.leaves:
+        typer.echo(f"warning: {app.violation_text(violations)}", err=True)
     if format is Format.json:
         typer.echo(dumps_json(data), nl=False)
         typer.echo(f"run directory: {final}", err=True)
     elif not quiet:
         decel = data.get("deceleration")
-        _summary(cor, cfg, violations, final, decel, err=format is Format.toml)
-    if derived is not None:
-        block = schedule_toml(derived, derive_schedule or 0, cfg, altitude_m)
+        _summary(res.corridor, cfg, violations, final, decel, err=format is Format.toml)
+    block = res.schedule_toml()
+    if block is not None:
         typer.echo(
             block, err=format is not Format.toml and (quiet or format is Format.json), nl=False
         )
-    if leaves:
-        typer.echo(f"verdict: {_violation_text(violations)}", err=True)
+    if res.leaves:
+        typer.echo(f"verdict: {app.violation_text(violations)}", err=True)
         raise typer.Exit(1)
-
-
-def deceleration_json(cfg: Config, cor: Corridor, altitude_m: float) -> dict[str, Any]:
-    """The back corridor's deceleration table: the largest steady deceleration at each
-    speed (:func:`tiltcli.physics.corridor.deceleration_available`), the planned profile's
-    deceleration there (at that reference speed, before its jerk limit), and the least time
-    from the zero-pitch trim speed to hover the available deceleration allows."""
-    import numpy as np
-
-    from tiltcli.controllers.law import planned_deceleration
-    from tiltcli.physics import corridor as phys
-    from tiltcli.physics import params as P
-    from tiltcli.physics import trim as trim_mod
-
-    v_trim = trim_mod.zero_pitch_trim_speed(cfg, altitude_m)
-    speeds = np.append(np.arange(1.0, v_trim, 1.0), v_trim)
-    avail = phys.deceleration_available(cfg, speeds, altitude_m, cor)
-    p = P.pack(cfg)
-    p[P.BACK_JERK] = 1e9  # the profile's plateau, without the jerk-limited arrival
-    planned = [float(planned_deceleration(float(v), p)) for v in speeds]
-    return {
-        "speed_m_s": [float(v) for v in speeds],
-        "available_m_s2": phys.nan_to_none(avail),
-        "planned_m_s2": planned,
-        "trim_speed_m_s": float(v_trim),
-        "minimum_time_to_hover_s": phys.minimum_time_to_hover_s(speeds, avail),
-    }
-
-
-def _violation_text(violations: list[ScheduleViolation]) -> str:
-    text = violations[0].message()
-    if len(violations) > 1:
-        text += (
-            f"; {len(violations)} grid speeds in all, {violations[0].speed_m_s:.1f}-"
-            f"{violations[-1].speed_m_s:.1f} m/s (tiltcli corridor --derive-schedule 7 "
-            "prints one inside)"
-        )
-    return text
-
-
-def corridor_json(
-    cor: Corridor,
-    cfg: Config,
-    violations: list[ScheduleViolation],
-    derived: tuple[list[float], list[float]] | None = None,
-) -> dict[str, Any]:
-    """The content of ``corridor.json`` (the schedule of the corridor's direction)."""
-    from tiltcli.physics.corridor import nan_to_none
-
-    sch = cfg.schedule
-    speeds, tilts = sch.speed_m_s, sch.tilt_deg
-    if cor.direction == "back":
-        speeds, tilts = sch.back_speed_m_s, sch.back_tilt_deg
-    data: dict[str, Any] = {
-        "direction": cor.direction,
-        "speed_m_s": nan_to_none(cor.speed_m_s),
-        "tilt_min_deg": nan_to_none(cor.tilt_min_deg),
-        "tilt_max_deg": nan_to_none(cor.tilt_max_deg),
-        "boundaries": cor.boundaries(),
-        "trim_tilt_deg": nan_to_none(cor.trim_tilt_deg),
-        "schedule": [{"speed_m_s": v, "tilt_deg": t} for v, t in zip(speeds, tilts, strict=True)],
-        "schedule_inside": not violations,
-        "violations": [v.to_dict() for v in violations],
-        "parameters": {"aircraft_name": cfg.aircraft.name, **cor.parameters},
-    }
-    if derived is not None:
-        data["derived_schedule"] = [
-            {"speed_m_s": v, "tilt_deg": t} for v, t in zip(*derived, strict=True)
-        ]
-    return data
-
-
-def schedule_toml(
-    derived: tuple[list[float], list[float]], segments: int, cfg: Config, altitude_m: float
-) -> str:
-    """A ``[schedule]`` TOML block to paste into the aircraft file."""
-    speeds = ", ".join(f"{v:g}" if v != int(v) else f"{v:.1f}" for v in derived[0])
-    tilts = ", ".join(f"{t:g}" if t != int(t) else f"{t:.1f}" for t in derived[1])
-    return (
-        f"# tiltcli corridor --derive-schedule {segments}: {segments} linear segments "
-        f"{DERIVE_FRACTION:g} of the way from the stall bound\n"
-        f"# to the lower of tilt_max and the trim line (margin {cfg.corridor.safety_margin:g}, "
-        f"pitch {cfg.corridor.design_pitch_deg:g} deg, ISA {altitude_m:g} m)\n"
-        "[schedule]\n"
-        f"speed_m_s = [{speeds}]\n"
-        f"tilt_deg = [{tilts}]\n"
-    )
 
 
 def _fmt(value: float | None, unit: str, digits: int = 1) -> str:

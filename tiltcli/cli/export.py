@@ -9,6 +9,7 @@ from typing import Annotated
 
 import typer
 
+from tiltcli.app.common import check_parquet, parquet_beside  # noqa: F401  (re-exported)
 from tiltcli.cli import common
 from tiltcli.cli.common import UsageError, guarded
 
@@ -65,23 +66,3 @@ ParquetOpt = Annotated[
     ),
 ]
 """``--parquet`` of the commands that write run tables (simulate, gust, sweep)."""
-
-
-def check_parquet(parquet: bool) -> None:
-    """Refuse ``--parquet`` before any work when pyarrow is missing (one line, exit 2)."""
-    if parquet:
-        from tiltcli.outputs.formats import FormatError, require_pyarrow
-
-        try:
-            require_pyarrow()
-        except FormatError as exc:
-            raise UsageError(f"--parquet: {exc}") from None
-
-
-def parquet_beside(parquet: bool, rd: object, labels: list[str] | tuple[str, ...] = ()) -> None:
-    """With ``--parquet``, the Parquet forms of the CSV tables just written into the
-    run directory's partial folder ``rd`` (a :class:`tiltcli.outputs.rundir.RunDir`)."""
-    if parquet:
-        from tiltcli.outputs.export import write_parquet_beside
-
-        write_parquet_beside(rd.tmp, labels)  # type: ignore[attr-defined]

@@ -10,6 +10,7 @@ from typing import Annotated, Any
 
 import typer
 
+from tiltcli.app.simulate import TABLE, settings_text  # noqa: F401  (re-exported)
 from tiltcli.cli import common
 from tiltcli.cli.common import (
     EXIT_CODES_HELP,
@@ -20,7 +21,7 @@ from tiltcli.cli.common import (
     RunOptions,
     UsageError,
 )
-from tiltcli.cli.export import ParquetOpt, check_parquet, parquet_beside
+from tiltcli.cli.export import ParquetOpt, check_parquet
 
 app = typer.Typer(
     help="Fly the paper's simulations from one config-driven model: the helicopter and "
@@ -62,10 +63,9 @@ FLIGHT_OPTIONS = (
 def _execute(kind: str, scenario_name: str, o: dict[str, Any]) -> None:
     """Load, fly, write the run directory, then stream, report and print (options ``o``:
     the command's keyword arguments)."""
-    from tiltcli.config import load, to_toml
-    from tiltcli.outputs.formats import timeseries_csv
-    from tiltcli.sim.claims import exit_code, judge
-    from tiltcli.sim.flight import PAPER_MODEL, control_samples, fly
+    from tiltcli.app.simulate import fly_run, paper_overrides
+    from tiltcli.config import load
+    from tiltcli.sim.flight import control_samples
 
     run: RunOptions = o["run"]
     common.check_out(run)
@@ -76,47 +76,24 @@ def _execute(kind: str, scenario_name: str, o: dict[str, Any]) -> None:
     scenario_name = _scenario_name(o["scenario"], scenario_name, given)
     overrides = list(run.sets)
     if o["model"] is ModelChoice.paper:
-        overrides += [f'{k}="{v}"' for k, v in PAPER_MODEL]
+        overrides += paper_overrides()
     config, scenario = load(run.config, o["scenario"] or scenario_name, overrides)
     assert scenario is not None
-    if scenario.kind != kind:
-        raise UsageError(f"scenario.kind is {scenario.kind!r} but this command flies {kind!r}")
-    from tiltcli.physics.trim import TrimError
-
     # the filterpy loop takes seconds per simulated minute: a bar of control samples
-    slow = o["estimator"].value != "none" and o["estimator_backend"].value == "filterpy"
+    estimator, backend = o["estimator"].value, o["estimator_backend"].value
+    slow = estimator != "none" and backend == "filterpy"
     samples = control_samples(config, scenario) if slow else 0
-    try:
-        with common.progress(samples, o["quiet"], what="samples") as advance:
-            flight = fly(
-                config,
-                scenario,
-                o["estimator"].value,
-                o["sensor_seed"],
-                estimator_backend=o["estimator_backend"].value,
-                progress=advance,
-            )
-    except (TrimError, ValueError) as exc:
-        raise UsageError(str(exc)) from None
-    metrics = flight.metrics
-    claims = judge(metrics, scenario.kind, scenario.direction)
+    with common.progress(samples, o["quiet"], what="samples") as advance:
+        flown = fly_run(kind, config, scenario, estimator, o["sensor_seed"], backend, advance)
+    metrics, claims = flown.raw_metrics, flown.claims
     with common.open_run_dir(run, f"simulate-{scenario_name}") as rd:
-        runs = [{"run": k, "label": lab} for k, lab in enumerate(flight.labels)]
-        ident = common.run_identity(scenario.kind, config, scenario, runs=runs)
-        if label is not None:
-            ident["label"] = label
-        common.write_identity(rd, ident, to_toml(config, scenario) + _settings_text(o))
-        extra = [c for c in flight.tables[0] if c.startswith("est_")]
-        rd.write_text("timeseries.csv", timeseries_csv(flight.tables, extra=extra))
-        parquet_beside(o["parquet"], rd, flight.labels)
-        rd.write_json("metrics.json", metrics)
+        flown.write(rd, label=label, parquet=o["parquet"])
     final = rd.path
     if o["rerun"] is not None:
-        mode = o["rerun"].value
         common.stream_to_rerun(
-            flight.tables,
-            flight.labels,
-            mode,
+            flown.tables,
+            flown.labels,
+            o["rerun"].value,
             o["rerun_url"],
             final / "run.rrd",
             config,
@@ -133,9 +110,9 @@ def _execute(kind: str, scenario_name: str, o: dict[str, Any]) -> None:
         typer.echo(str(final))
     else:
         _summary(metrics, claims, config.aircraft.name, scenario.name, final)
-    if not flight.ok:
+    if not flown.ok:
         typer.echo(f"diverged: {metrics['diverged_reason']}", err=True)
-    code = exit_code(not flight.ok, claims)
+    code = flown.exit_code
     if code == 1:
         failed = [str(r["claim"]) for r in claims if not r["pass"]]
         typer.echo(f"claims: {len(failed)} of {len(claims)} fail: {'; '.join(failed)}", err=True)
@@ -143,27 +120,12 @@ def _execute(kind: str, scenario_name: str, o: dict[str, Any]) -> None:
         raise typer.Exit(code)
 
 
-TABLE = "simulate"
-"""config.toml table of a simulate run's own settings (written for an --estimator run)."""
 _TABLE_OPTIONS: dict[str, tuple[str, Any]] = {
     "estimator": ("estimator", EstimatorChoice),
     "estimator_backend": ("estimator_backend", common.BackendChoice),
     "sensor_seed": ("sensor_seed", int),
 }
 """``[simulate]`` key of a config.toml -> (simulate option, conversion)."""
-
-
-def settings_text(estimator: str, backend: str, sensor_seed: int) -> str:
-    """The ``[simulate]`` table of config.toml: what an --estimator run was flown with, so
-    ``--config RUN/config.toml`` flies it again (none for a run fed the true state)."""
-    if estimator == "none":
-        return ""
-    table = {"estimator": estimator, "estimator_backend": backend, "sensor_seed": sensor_seed}
-    return "\n" + common.settings_toml(TABLE, table)
-
-
-def _settings_text(o: dict[str, Any]) -> str:
-    return settings_text(o["estimator"].value, o["estimator_backend"].value, o["sensor_seed"])
 
 
 def _scenario_name(given_name: str | None, own: str, given: set[str]) -> str:
