@@ -29,7 +29,7 @@ from _timing import median_s
 from numba import njit
 
 import tiltcli.physics.aero as AERO
-from tiltcli import jit
+from tiltcli._runtime import jit
 from tiltcli.config import load
 from tiltcli.physics.params import pack
 from tiltcli.sim import scenarios as S

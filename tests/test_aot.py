@@ -1,5 +1,5 @@
 """The ahead-of-time engine (tiltcli.sim.aot) and numba deferred until it is needed
-(tiltcli.jit): the same flights, bit for bit, without numba's start-up."""
+(tiltcli._runtime.jit): the same flights, bit for bit, without numba's start-up."""
 
 from __future__ import annotations
 
@@ -12,8 +12,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tiltcli import _aot_exports as X
-from tiltcli import _numba_cache, jit
+from tiltcli._runtime import aot_build, jit
+from tiltcli._runtime import cache as _numba_cache
+from tiltcli._runtime import exports as X
 from tiltcli.config import load
 from tiltcli.controllers.law import Command, Schedule
 from tiltcli.sim import aot
@@ -231,7 +232,7 @@ def test_a_deferred_function_becomes_its_dispatcher_everywhere_on_first_call(tmp
     code = (
         "import sys\n"
         "from tiltcli.physics import atmosphere, aero\n"
-        "from tiltcli import jit\n"
+        "from tiltcli._runtime import jit\n"
         "before = type(atmosphere.density_scalar).__name__\n"
         "rho = atmosphere.density_scalar(0.0)\n"
         "after = type(atmosphere.density_scalar).__name__\n"
@@ -332,7 +333,7 @@ def test_the_build_leaves_nothing_in_the_temporary_directory(tmp_path, monkeypat
 
     monkeypatch.setattr(numba.pycc, "CC", LeakyCC)
     target = tmp_path / "cache" / "tiltcli_engine_x.so"
-    aot.build(target)
+    aot_build.build(target, jit.activate)
     assert target.read_bytes() == b"not really"
     assert list(system_tmp.iterdir()) == []
     assert [p.name for p in target.parent.iterdir()] == [target.name]

@@ -230,7 +230,7 @@ def test_faults_csv_has_one_plain_cell_per_column():
     import csv
     import io
 
-    from tiltcli.cli.fault import COLUMNS, faults_csv
+    from tiltcli.app.fault import COLUMNS, faults_csv
 
     rows, _ = _small_map(1)
     parsed = list(csv.DictReader(io.StringIO(faults_csv(rows))))

@@ -54,7 +54,7 @@ def test_lean_import_and_forked_svg_write_the_same_bytes(tmp_path: Path) -> None
 
 
 def test_the_lean_import_is_opt_in() -> None:
-    code = "from tiltcli.outputs import mpl; print(mpl._LEAN)"
+    code = "from tiltcli._runtime.state import FLAGS; print(FLAGS.lean_matplotlib)"
     out = subprocess.run([sys.executable, "-c", code], check=True, capture_output=True)
     assert out.stdout.strip() == b"False"  # a Python session keeps matplotlib's docstrings
 

@@ -4,8 +4,12 @@ Layers, top to bottom (a module may import its own layer or a lower one)::
 
     cli -> app -> outputs -> optimal -> sim -> controllers | estimation -> physics -> config
 
-Infrastructure any layer may use: ``tiltcli/jit.py``, ``tiltcli/_numba_cache.py`` and the
-package ``__init__.py`` files (``tiltcli/__main__.py`` is the entry point, above ``cli``).
+Below them all, the start-up room ``tiltcli/_runtime/`` (compilation, caches, the
+ahead-of-time extension): every layer may import it, it imports none. Besides it only the
+package ``__init__.py`` files and two modules of constants (``_version``, ``_api_names``)
+stand outside the layers (``tiltcli/__main__.py`` is the entry point, above ``cli``).
+There is no list of allowed exceptions. Module-level mutable state lives in the runtime
+room only (:func:`test_no_module_level_state_outside_the_runtime_room`).
 Every import counts, at module level or inside a function (both run); imports under
 ``if TYPE_CHECKING:`` count for the layers but not for cycles (they never run).
 """
@@ -22,6 +26,7 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1] / "tiltcli"
 
 LAYERS = {
+    "_runtime": -1,  # start-up machinery: imports no layer (compiles what its table names)
     "config": 0,
     "physics": 1,
     "controllers": 2,
@@ -34,22 +39,7 @@ LAYERS = {
     "api": 8,  # tiltcli/api.py: the Python API, beside the CLI and on top of everything
 }
 ENTRY = {"tiltcli.__main__"}
-INFRASTRUCTURE = {
-    "tiltcli",
-    "tiltcli.jit",
-    "tiltcli._numba_cache",
-    "tiltcli._version",
-    "tiltcli._api_names",
-    "tiltcli._aot_exports",
-}
-
-KNOWN_EXCEPTIONS: set[tuple[str, str]] = {
-    # the compiled-code infrastructure builds the ahead-of-time extension, which is the
-    # engine compiled, on first need (inside tiltcli.jit._load_or_build, never at import,
-    # so not a cycle either: tiltcli.sim.aot imports tiltcli.jit at its top)
-    ("tiltcli.jit", "tiltcli.sim.aot"),
-}
-"""(importer, imported) pairs that break the layers, each with a comment saying why."""
+INFRASTRUCTURE = {"tiltcli", "tiltcli._version", "tiltcli._api_names"}
 
 
 @dataclass(frozen=True)
@@ -141,10 +131,7 @@ def layer_violations(root: Path) -> list[str]:
     _, imports = scan(root)
     bad = []
     for imp in imports:
-        if (
-            imp.importer in ENTRY | INFRASTRUCTURE
-            or (imp.importer, imp.imported) in KNOWN_EXCEPTIONS
-        ):
+        if imp.importer in ENTRY | INFRASTRUCTURE:
             continue
         if is_package_init(imp.importer, root) and imp.imported.startswith(imp.importer + "."):
             continue
@@ -160,7 +147,7 @@ def import_cycles(root: Path) -> list[list[str]]:
     modules, imports = scan(root)
     graph: dict[str, set[str]] = {m: set() for m in modules}
     for imp in imports:
-        if not imp.type_checking and (imp.importer, imp.imported) not in KNOWN_EXCEPTIONS:
+        if not imp.type_checking:
             graph[imp.importer].add(imp.imported)
     index: dict[str, int] = {}
     low: dict[str, int] = {}
@@ -246,7 +233,7 @@ def _tree(tmp_path: Path, files: dict[str, str]) -> Path:
 SYNTHETIC = {
     # upward imports: inside a function, relative, under TYPE_CHECKING
     "physics/aero.py": "def f():\n    import tiltcli.cli.main\n",
-    "cli/main.py": "from tiltcli.physics import aero\nfrom tiltcli import jit\n",
+    "cli/main.py": "from tiltcli.physics import aero\nfrom tiltcli._runtime import jit\n",
     "sim/engine.py": "from . import engine2\nfrom ..outputs.plots import draw\n",
     "sim/engine2.py": "",
     "config/schema.py": "from typing import TYPE_CHECKING\nif TYPE_CHECKING:\n"
@@ -276,6 +263,84 @@ def test_checker_catches_a_cycle_hidden_in_functions(tmp_path: Path) -> None:
     ]
 
 
-@pytest.mark.parametrize("module", ["tiltcli.jit", "tiltcli._numba_cache", "tiltcli"])
+@pytest.mark.parametrize("module", ["tiltcli._version", "tiltcli._api_names", "tiltcli"])
 def test_infrastructure_has_no_layer(module: str) -> None:
     assert layer_of(module) is None
+
+
+def test_the_runtime_room_is_the_lowest_layer() -> None:
+    assert layer_of("tiltcli._runtime.jit") == min(LAYERS.values())
+
+
+# ------------------------------------------------------------------ module-level state
+
+MUTATORS = {
+    "append", "extend", "insert", "remove", "pop", "popitem", "clear", "update",
+    "setdefault", "add", "discard", "appendleft", "extendleft", "sort", "reverse",
+}  # fmt: skip
+
+
+def module_state(path: Path) -> list[str]:
+    """``module.NAME (line n): how`` for every module-level name that the module's code
+    changes after import: rebound under ``global``, item-assigned or deleted, or given to
+    a mutating method (``append``, ``update``, ...)."""
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    names: set[str] = set()
+    for stmt in tree.body:
+        targets: list[ast.expr] = list(stmt.targets) if isinstance(stmt, ast.Assign) else []
+        if isinstance(stmt, ast.AnnAssign | ast.AugAssign):
+            targets = [stmt.target]
+        names |= {t.id for t in targets if isinstance(t, ast.Name)}
+    found = []
+    for fn in ast.walk(tree):
+        if not isinstance(fn, ast.FunctionDef | ast.AsyncFunctionDef):
+            continue
+        local = {a.arg for a in [*fn.args.args, *fn.args.kwonlyargs, *fn.args.posonlyargs]}
+        for node in ast.walk(fn):
+            how: str | None = None
+            if isinstance(node, ast.Global):
+                hits = [n for n in node.names if n in names]
+                how = f"global {', '.join(hits)}" if hits else None
+                name = hits[0] if hits else ""
+            elif isinstance(node, ast.Subscript) and isinstance(node.ctx, ast.Store | ast.Del):
+                name = node.value.id if isinstance(node.value, ast.Name) else ""
+                how = "item assigned" if name in names and name not in local else None
+            elif (
+                isinstance(node, ast.Call)
+                and isinstance(node.func, ast.Attribute)
+                and node.func.attr in MUTATORS
+                and isinstance(node.func.value, ast.Name)
+            ):
+                name = node.func.value.id
+                how = f".{node.func.attr}()" if name in names and name not in local else None
+            if how:
+                found.append(f"{name} (line {getattr(node, 'lineno', 0)}): {how}")
+    return found
+
+
+def test_no_module_level_state_outside_the_runtime_room() -> None:
+    """Caches, registries and memos are start-up machinery: they live in ``_runtime/``
+    (where the process's compiled code and its caches are), so the layers are plain
+    functions of their arguments and two calls in one process cannot see each other."""
+    found = {
+        module_name(path, ROOT): hits
+        for path in sorted(ROOT.rglob("*.py"))
+        if "_runtime" not in path.parts and (hits := module_state(path))
+    }
+    assert found == {}
+
+
+def test_the_state_checker_sees_what_it_must(tmp_path: Path) -> None:
+    path = tmp_path / "m.py"
+    path.write_text(
+        "MEMO = {}\nSEEN = []\nN = 0\nTABLE = {'a': 1}\n"
+        "def f(x):\n    MEMO[x] = 1\n    SEEN.append(x)\n    return TABLE[x]\n"
+        "def g():\n    global N\n    N += 1\n"
+        "def h(SEEN):\n    SEEN.append(1)\n",
+        encoding="utf-8",
+    )
+    assert module_state(path) == [
+        "MEMO (line 6): item assigned",
+        "SEEN (line 7): .append()",
+        "N (line 10): global N",
+    ]

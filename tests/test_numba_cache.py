@@ -10,7 +10,7 @@ from pathlib import Path
 import numba.core.config as numba_config
 import pytest
 
-from tiltcli import _numba_cache as NC
+from tiltcli._runtime import cache as NC
 
 
 def _package(root: Path) -> Path:

@@ -12,6 +12,7 @@ from _rrd import chunks_by_entity as _chunks
 from _rrd import column_values as _column
 from _rundir import transition_columns
 
+from tiltcli._runtime.state import FLAGS
 from tiltcli.config import load
 from tiltcli.outputs import rerun_entities as RE
 from tiltcli.outputs import rerun_sink as sink
@@ -218,7 +219,7 @@ def test_a_connect_sink_that_hangs_anywhere_is_given_up(monkeypatch) -> None:
     never = threading.Event()
     monkeypatch.setattr(sink, "_send_runs", lambda *a, **k: never.wait())
     monkeypatch.setattr(sink, "WATCHDOG_EXTRA_S", 0.5)
-    monkeypatch.setattr(sink, "STALLED", False)
+    monkeypatch.setattr(FLAGS, "rerun_stalled", False)
     cols = transition_columns(duration_s=1.0)
     start = time.monotonic()
     with pytest.raises(sink.RerunUnavailable, match="did not take the recording"):
@@ -226,5 +227,5 @@ def test_a_connect_sink_that_hangs_anywhere_is_given_up(monkeypatch) -> None:
             cols, mode="connect", url="rerun+http://127.0.0.1:9/proxy", flush_timeout_s=0.5
         )
     assert time.monotonic() - start < 5.0
-    assert sink.STALLED
+    assert FLAGS.rerun_stalled
     never.set()

@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from tiltcli._runtime.state import clear_memos
 from tiltcli.config import load
 from tiltcli.physics import trim as TR
 
@@ -21,7 +22,7 @@ def trim_cache(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
     """An empty on-disk trim cache and an empty in-process memo."""
     directory = tmp_path / "tiltcli-trims"
     monkeypatch.setattr(TR, "side_cache_dir", lambda kind: directory)
-    monkeypatch.setattr(TR, "_memo", {})
+    clear_memos()
     return directory
 
 
@@ -43,7 +44,7 @@ def test_cached_trims_equal_solved_ones(trim_cache: Path, config, monkeypatch):
     solved_level = TR.trim_level(config, solved_v, 300.0)
     solved_hover = TR.trim_hover(config, 300.0)
     assert len(list(trim_cache.glob("*.json"))) == 3
-    monkeypatch.setattr(TR, "_memo", {})  # a new process: only the disk
+    clear_memos()  # a new process: only the disk
     _no_solver(monkeypatch)
     v = TR.zero_pitch_trim_speed(config, 300.0)
     level = TR.trim_level(config, solved_v, 300.0)
@@ -61,7 +62,7 @@ def test_free_tilt_trims_and_their_failures_are_cached(trim_cache: Path, config,
     solved = TR.trim_free_tilt(config, 40.0, 0.0, 2.0)
     with pytest.raises(TR.TrimError) as failed:
         TR.trim_free_tilt(config, 400.0, 0.0, 2.0)  # far past the power limit: no trim
-    monkeypatch.setattr(TR, "_memo", {})
+    clear_memos()
     _no_solver(monkeypatch)
     again = TR.trim_free_tilt(config, 40.0, 0.0, 2.0)
     np.testing.assert_array_equal(again.state, solved.state)
@@ -103,7 +104,7 @@ def test_a_corrupt_or_foreign_cache_file_is_solved_again(
     solved = TR.trim_hover(config, 300.0)
     (path,) = trim_cache.glob("*.json")
     path.write_text(content.replace("KEY", path.stem))
-    monkeypatch.setattr(TR, "_memo", {})
+    clear_memos()
     again = TR.trim_hover(config, 300.0)
     np.testing.assert_array_equal(again.state, solved.state)
     assert again.f1_n == solved.f1_n
@@ -115,7 +116,7 @@ def test_an_unwritable_cache_still_solves(tmp_path: Path, config, monkeypatch):
     blocker = tmp_path / "file"
     blocker.write_text("")
     monkeypatch.setattr(TR, "side_cache_dir", lambda kind: blocker / "trims")
-    monkeypatch.setattr(TR, "_memo", {})
+    clear_memos()
     assert TR.trim_hover(config, 300.0).f1_n > 0
 
 

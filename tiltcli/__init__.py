@@ -9,15 +9,11 @@ python-control::
     df = run.to_pandas()
 """
 
-from pathlib import Path as _Path
 from typing import TYPE_CHECKING as _TYPE_CHECKING
 from typing import Any as _Any
 
 from tiltcli._api_names import API_NAMES as _API_NAMES
-from tiltcli._numba_cache import configure as _configure_numba_cache
 from tiltcli._version import __version__ as __version__
-
-NUMBA_CACHE = _configure_numba_cache(_Path(__file__).parent)
 
 #: names of :mod:`tiltcli.api` available as ``tiltcli.<name>``
 API = _API_NAMES

@@ -3,10 +3,20 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+import shlex
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from tiltcli.app.common import (
+    RunOptions,
+    command_line,
+    open_run_dir,
+    parquet_beside,
+    utc_now,
+    write_identity,
+)
 from tiltcli.app.config import config_and_scenario
 from tiltcli.app.errors import UsageError
 from tiltcli.app.simulate import check_choice
@@ -116,3 +126,189 @@ def campaign(
     )
     rows = C.run_local(spec, chunk_size, workers)
     return CampaignResult(rows, C.summarise(rows, spec), spec)
+
+
+@dataclass(frozen=True)
+class Partial:
+    """An interrupted campaign's run directory: its run.json and the rows flown."""
+
+    meta: dict[str, Any]
+    rows: list[dict[str, Any]]
+
+
+def read_partial(path: Path) -> Partial:
+    """The interrupted campaign in run directory ``path`` (refused, a :class:`UsageError`
+    naming why, if it is not one or is complete)."""
+    from tiltcli.outputs.rundir import RunDirError, read_rows_csv, read_run_dir
+
+    rd = read_run_dir(path)
+    summary_path = path / "summary.json"
+    if rd.meta.get("kind") != "gust" or not summary_path.is_file():
+        raise UsageError(f"{path} is not a gust campaign's run directory: nothing to resume")
+    import json
+
+    try:
+        summary = json.loads(summary_path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError):
+        raise RunDirError(f"{summary_path}: cannot read it as JSON") from None
+    if not isinstance(summary, dict) or summary.get("complete") is not False:
+        runs = summary.get("runs") if isinstance(summary, dict) else "?"
+        raise UsageError(f"{path}: the campaign is complete ({runs} runs): nothing to resume")
+    _, rows = read_rows_csv(path / "runs.csv")
+    return Partial(rd.meta, rows)
+
+
+def check_resumed(partial: Partial, ident: dict[str, Any], spec: Any, path: Path) -> None:
+    """The resumed campaign is the one that was interrupted: same configuration (its
+    hash in run.json), same number of runs, rows of distinct runs within it."""
+    if partial.meta.get("config_hash") != ident["config_hash"]:
+        raise UsageError(
+            f"{path}/config.toml does not hash to the run.json config_hash (edited since?): "
+            "not resumed"
+        )
+    runs = [r["run"] for r in partial.rows]
+    total = spec.total_runs
+    if partial.meta.get("campaign_runs") != total or len(set(runs)) != len(runs):
+        raise UsageError(f"{path}: runs.csv does not match the campaign in config.toml")
+    if any(not 0 <= i < total for i in runs):
+        raise UsageError(f"{path}/runs.csv: a run outside 0-{total - 1}")
+    ident["command"] = partial.meta.get("command", ident["command"])
+    ident["created_utc"] = partial.meta.get("created_utc", ident["created_utc"])
+    resumed = list(partial.meta.get("resumed") or [])
+    ident["resumed"] = [
+        *resumed,
+        {"command": command_line(), "utc": utc_now(), "runs_before": len(runs)},
+    ]
+
+
+def config_text(cfg: Any, scn: Any, spec: Any, **extra: Any) -> str:
+    """config.toml: the resolved aircraft and scenario and the ``[gust]`` settings, so
+    ``tiltcli gust --config RUN/config.toml`` flies the run again."""
+    import tomli_w
+
+    from tiltcli.config import to_toml
+    from tiltcli.sim import campaign as C
+
+    table = {"scenario": shipped_name(scn), **C.settings(spec), **extra}
+    return to_toml(cfg, scn) + "\n" + tomli_w.dumps({C.SETTINGS_TABLE: table})
+
+
+def shipped_name(scn: Any) -> str:
+    """The shipped scenario flying the same manoeuvre (its values come from the file's
+    own [scenario], see :func:`tiltcli.config.loader.load`)."""
+    if scn.kind == "transition":
+        return "back-transition" if scn.direction == "back" else "transition"
+    return "helicopter" if scn.mode == "helicopter" else "fixed-wing"
+
+
+def describe(spec: Any) -> str:
+    """What a campaign flew through, for titles."""
+    d = spec.disturbance
+    if d["kind"] == "dryden":
+        what = (
+            f"{d['severity']} Dryden turbulence"
+            if d.get("severity")
+            else f"Dryden turbulence, W20 = {d['w20_m_s']:g} m/s"
+        )
+    elif spec.is_grid:
+        what = f"1-cosine {d['direction']} gust grid"
+    else:
+        what = (
+            f"1-cosine {d['direction']} gust {d['amplitude_m_s']:g} m/s, H = {d['gradient_m']:g} m"
+        )
+    estimator = spec.estimator.upper() + " in the loop" if spec.estimator else "true state fed back"
+    return f"{what}, {estimator}"
+
+
+def refly_prefix(command: str) -> str:
+    """The campaign's own command line without the campaign-only options (shell-quoted,
+    so it can be pasted back)."""
+    toks = shlex.split(command)
+    out: list[str] = []
+    skip = {"--runs", "-n", "--workers", "--scheduler", "--chunk-size", "--out", "-o"}
+    i = 0
+    while i < len(toks):
+        name = toks[i].split("=", 1)[0]
+        if name in skip:
+            i += 1 if "=" in toks[i] else 2
+            continue
+        if toks[i] in ("--quiet", "-q", "--overwrite"):
+            i += 1
+            continue
+        out.append(toks[i])
+        i += 1
+    return shlex.join(out) if out and out[0] == "tiltcli" else "tiltcli gust"
+
+
+@dataclass
+class CampaignPublisher:
+    """Writes a campaign's run directory (whole, or the rows flown before it stopped, for
+    ``--resume``): where (``run``), with Parquet, figures and recordings as asked;
+    ``warn`` takes the one-line warnings (a missing rerun viewer)."""
+
+    spec: Any
+    cfg: Any
+    scn: Any
+    ident: dict[str, Any]
+    run: RunOptions
+    parquet: bool = False
+    plot: bool = True
+    sink: tuple[str, str | None] | None = None
+    warn: Callable[[str], None] = print
+
+    def summary(self, rows: list[dict[str, Any]]) -> dict[str, Any]:
+        from tiltcli.sim import campaign as C
+
+        prefix = refly_prefix(self.ident["command"])
+        return C.summarise(rows, self.spec, command_prefix=prefix)
+
+    def publish(self, rows: list[dict[str, Any]], chunk_size: int = 100) -> Path:
+        """Write the run directory of ``rows`` (partial when not every run): run.json,
+        config.toml, runs.csv, summary.json, metrics.json, then the figures (a whole
+        campaign, unless ``plot`` is off) and the per-run recordings (``sink``)."""
+        from tiltcli.outputs.campaign_plot import plot_campaign
+        from tiltcli.outputs.formats import rows_csv
+
+        total = self.spec.total_runs
+        summary = self.summary(rows)
+        cols = sorted({k for r in rows for k in r}, key=lambda k: (k != "run", k != "seed", k))
+        meta = {**self.ident, "kind": "gust", "runs": [], "campaign_runs": total}
+        with open_run_dir(self.run, "gust-campaign") as rd:
+            write_identity(rd, meta, config_text(self.cfg, self.scn, self.spec))
+            rd.write_text("runs.csv", rows_csv(rows, cols))
+            parquet_beside(self.parquet, rd)
+            rd.write_json("summary.json", summary)
+            rd.write_json("metrics.json", {k: v for k, v in summary.items() if k != "worst_runs"})
+        sink = self.sink if summary["complete"] else None
+        plot = summary["complete"] and self.plot
+        if plot or (sink is not None and sink[0] == "save"):  # the results are safe first
+            from tiltcli.outputs.rundir import RunDir
+
+            with RunDir(rd.path, overwrite=True, add=True) as more:
+                if plot:
+                    title = f"{self.cfg.aircraft.name}: {total} runs, {describe(self.spec)}"
+                    png, svg = more.file("campaign.png"), more.file("campaign.svg")
+                    plot_campaign(rows, summary, title, png, svg)
+                if sink is not None and sink[0] == "save":  # recordings: files of the run
+                    path = more.file("run.rrd")
+                    self.to_rerun(path, rows, summary, self.cfg)
+        if sink is not None and sink[0] != "save":  # a viewer gets them after publishing
+            self.to_rerun(None, rows, summary, self.cfg)
+        return Path(rd.path)
+
+    def to_rerun(
+        self, path: Path | None, rows: list[dict[str, Any]], summary: dict[str, Any], cfg: Any
+    ) -> None:
+        """The campaign's median and worst runs in one recording (re-flown: they are
+        deterministic), saved as ``path`` (``--rerun save``) or streamed to a viewer; a
+        viewer that is not there is one line to ``warn``."""
+        from tiltcli.outputs import rerun_runs, rerun_sink
+
+        assert self.sink is not None
+        mode, url = self.sink
+        try:
+            rerun_runs.log_campaign(
+                self.spec, rows, summary, cfg, mode=mode, url=url, save_path=path
+            )
+        except rerun_sink.RerunUnavailable as exc:
+            self.warn(f"warning: {exc}; the run directory is complete without it")

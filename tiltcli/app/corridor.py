@@ -105,11 +105,13 @@ def corridor(
 
     cfg = as_config(config)
     check_altitude(altitude_m)
-    if direction not in ("forward", "back"):
+    if direction != "forward" and direction != "back":
         raise UsageError(f"unknown direction {direction!r} (expected one of forward, back)")
     if direction == "back" and derive_segments is not None:
         raise UsageError("--derive-schedule derives the forward schedule only")
-    cor = phys.compute_corridor(cfg, altitude_m, direction=direction)
+    cor = phys.compute_corridor(
+        cfg, altitude_m, direction="back" if direction == "back" else "forward"
+    )
     try:
         phys.check_not_empty(cor, cfg)
     except ValueError as exc:

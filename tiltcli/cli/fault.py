@@ -2,13 +2,17 @@
 
 from __future__ import annotations
 
-import csv
-import io
 import math
 from typing import Annotated, Any
 
 import typer
 
+from tiltcli.app.fault import (  # noqa: F401  (COLUMNS, faults_csv re-exported)
+    COLUMNS,
+    faults_csv,
+    jsonable,
+    probabilities_csv,
+)
 from tiltcli.cli import common
 from tiltcli.cli.common import QuietOpt, ReportOpt, RunOptions, UsageError
 
@@ -266,13 +270,13 @@ def _single(
         common.write_identity(rd, ident, to_toml(cfg, scn))
         extra_columns = [c for c in table if c.startswith("est_")]
         rd.write_text("timeseries.csv", timeseries_csv([table], extra=extra_columns))
-        rd.write_json("metrics.json", _jsonable(row))
+        rd.write_json("metrics.json", jsonable(row))
     if rerun is not None:  # the failure and its detection marked on the time axes
         faults = [case.fault]
         common.stream_to_rerun([table], [case.label], rerun, None, rd.path / "run.rrd", cfg, faults)
     common.finish(rd.path, report, quiet and not as_json)
     if as_json:
-        common.print_json({"run_directory": str(rd.path), "metrics": _jsonable(row)})
+        common.print_json({"run_directory": str(rd.path), "metrics": jsonable(row)})
     elif not quiet:
         typer.echo(
             f"{case.label}: {row['outcome']} ({row['reason']}); reaction {row['reaction']}, "
@@ -285,54 +289,6 @@ def _single(
         raise typer.Exit(3)
     if row["outcome"] == "degraded":
         raise typer.Exit(1)
-
-
-COLUMNS = (
-    "unit",
-    "failure_time_s",
-    "policy",
-    "reaction",
-    "airspeed_at_detection_m_s",
-    "outcome",
-    "reason",
-    "altitude_loss_m",
-    "max_altitude_deviation_m",
-    "max_pitch_deviation_deg",
-    "time_at_thrust_limit_s",
-    "f1_at_limit_s",
-    "f2_at_limit_s",
-    "final_tilt_deg",
-    "final_airspeed_m_s",
-    "status",
-)
-
-
-def faults_csv(rows: list[dict[str, Any]]) -> str:
-    """``faults.csv``: one row per case (floats to 6 significant digits)."""
-    buf = io.StringIO()
-    w = csv.writer(buf, lineterminator="\n")
-    w.writerow(COLUMNS)
-    for r in rows:
-        w.writerow([_cell(r.get(c)) for c in COLUMNS])
-    return buf.getvalue()
-
-
-def _cell(value: Any) -> Any:
-    """A CSV cell: None empty, floats to 6 significant digits."""
-    if value is None:
-        return ""
-    return f"{value:.6g}" if isinstance(value, float) else value
-
-
-def _jsonable(data: Any) -> Any:
-    """Non-finite floats as None (strict JSON)."""
-    if isinstance(data, dict):
-        return {k: _jsonable(v) for k, v in data.items()}
-    if isinstance(data, list | tuple):
-        return [_jsonable(v) for v in data]
-    if isinstance(data, float) and not math.isfinite(data):
-        return None
-    return data
 
 
 def _map(
@@ -366,7 +322,7 @@ def _map(
         )
         summary["turbulence"] = F.turbulence_summary(probs, summary, severity, n_runs, seed)
     summary["trim"] = F.trim_table(cfg, scn.altitude_m, template.lateral, template.cross_shaft)
-    summary = _jsonable(summary)
+    summary = jsonable(summary)
     ident = common.run_identity("fault", cfg, scn, fault=summary["fault"], runs=[])
     worst = _worst_cases(cfg, scn, rows, summary) if report else None
     with common.open_run_dir(run, "fault-map") as rd:
@@ -384,7 +340,7 @@ def _map(
         )
         plot_decision(rows, summary, title, rd.file("decision.png"), rd.file("decision.svg"))
         if probs is not None:
-            rd.write_text("probabilities.csv", _probs_csv(probs))
+            rd.write_text("probabilities.csv", probabilities_csv(probs))
             cells = [p for p in probs if p["unit"] != "none"]
             sev, n = summary["turbulence"]["severity"], summary["turbulence"]["runs"]
             plot_probability(
@@ -403,16 +359,6 @@ def _map(
         if not quiet and not as_json:
             typer.echo("verdict: the auto rule does not hold every cell of the map", err=True)
         raise typer.Exit(1)
-
-
-def _probs_csv(probs: list[dict[str, Any]]) -> str:
-    cols = ["unit", "failure_time_s", "policy", "runs", "p_held", "p_degraded", "p_lost", "p_abort"]
-    buf = io.StringIO()
-    w = csv.writer(buf, lineterminator="\n")
-    w.writerow(cols)
-    for p in probs:
-        w.writerow([_cell(p[c]) for c in cols])
-    return buf.getvalue()
 
 
 def _worst_cases(

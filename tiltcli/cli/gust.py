@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import enum
+import functools
 import os
 import shlex
 from dataclasses import dataclass
@@ -11,6 +12,14 @@ from typing import Annotated, Any
 
 import typer
 
+from tiltcli.app.campaign import (
+    CampaignPublisher,
+    Partial,
+    check_resumed,
+    config_text,
+    read_partial,
+    shipped_name,
+)
 from tiltcli.cli import common
 from tiltcli.cli.common import (
     EstimatorChoice,
@@ -294,7 +303,7 @@ def _execute(
         # a filtered run takes ~0.1-1 s: small chunks let the progress move per run or two
         chunk_size = 2 * (workers or os.cpu_count() or 1)
     if partial is not None and resume is not None:
-        _check_resumed(partial, ident, spec, resume)
+        check_resumed(partial, ident, spec, resume)
     if request.max_gust:
         _max_gust(cfg, scn, dist, ident, output)
     elif spec.total_runs == 1 or run_index is not None:
@@ -379,7 +388,7 @@ def _single(spec: Any, index: int, cfg: Any, scn: Any, ident: dict[str, Any], o:
     with common.open_run_dir(o.run, "gust") as rd:
         runs = [{"run": 0, "label": label}]
         meta = {**ident, "kind": scn.kind, "runs": runs, "run_index": index}
-        common.write_identity(rd, meta, _config_text(cfg, scn, spec, **at))
+        common.write_identity(rd, meta, config_text(cfg, scn, spec, **at))
         columns = extra.get("columns") or {}
         rd.write_text("timeseries.csv", timeseries_csv([table], extra=columns))
         parquet_beside(o.parquet, rd, [label])
@@ -442,7 +451,15 @@ class _CampaignRun:
     scn: Any
     ident: dict[str, Any]
     out: _Output
-    partial: _Partial | None = None
+    partial: Partial | None = None
+
+    @property
+    def publisher(self) -> CampaignPublisher:
+        o = self.out
+        warn = functools.partial(typer.echo, err=True)
+        return CampaignPublisher(
+            self.spec, self.cfg, self.scn, self.ident, o.run, o.parquet, o.plot, o.sink, warn
+        )
 
     def fly(self, workers: int | None, scheduler: str | None, chunk_size: int) -> None:
         """Fly the runs not flown yet, publish, print and exit with the verdict."""
@@ -487,46 +504,13 @@ class _CampaignRun:
         _verdict(rows, self.scn.kind)
 
     def summary(self, rows: list[dict[str, Any]]) -> dict[str, Any]:
-        from tiltcli.sim import campaign as C
-
-        prefix = _refly_prefix(self.ident["command"])
-        return C.summarise(rows, self.spec, command_prefix=prefix)
+        return self.publisher.summary(rows)
 
     def publish(self, rows: list[dict[str, Any]], chunk_size: int = 100) -> Path:
-        """Write the run directory of ``rows`` (partial when not every run): run.json,
-        config.toml, runs.csv, summary.json, metrics.json, then the figures (a whole
-        campaign, unless --no-plot) and the per-run recordings (--rerun)."""
-        from tiltcli.outputs.campaign_plot import plot_campaign
-        from tiltcli.outputs.formats import rows_csv
-
-        total = self.spec.total_runs
-        summary = self.summary(rows)
-        cols = sorted({k for r in rows for k in r}, key=lambda k: (k != "run", k != "seed", k))
-        meta = {**self.ident, "kind": "gust", "runs": [], "campaign_runs": total}
-        with common.open_run_dir(self.out.run, "gust-campaign") as rd:
-            common.write_identity(rd, meta, _config_text(self.cfg, self.scn, self.spec))
-            rd.write_text("runs.csv", rows_csv(rows, cols))
-            parquet_beside(self.out.parquet, rd)
-            rd.write_json("summary.json", summary)
-            rd.write_json("metrics.json", {k: v for k, v in summary.items() if k != "worst_runs"})
-        sink = self.out.sink if summary["complete"] else None
-        plot = summary["complete"] and self.out.plot
-        if plot or (sink is not None and sink[0] == "save"):  # the results are safe first
-            from tiltcli.outputs.rundir import RunDir
-
-            with RunDir(rd.path, overwrite=True, add=True) as more:
-                if plot:
-                    title = f"{self.cfg.aircraft.name}: {total} runs, {_describe(self.spec)}"
-                    png, svg = more.file("campaign.png"), more.file("campaign.svg")
-                    plot_campaign(rows, summary, title, png, svg)
-                if sink is not None and sink[0] == "save":  # recordings: files of the run
-                    path = more.file("run.rrd")
-                    _campaign_to_rerun(self.spec, sink, path, rows, summary, self.cfg)
-        if sink is not None and sink[0] != "save":  # a viewer gets them after publishing
-            _campaign_to_rerun(self.spec, sink, None, rows, summary, self.cfg)
-        if summary["complete"]:
-            common.finish(rd.path, self.out.report, self.out.quiet and not self.out.json)
-        return rd.path
+        path = self.publisher.publish(rows, chunk_size)
+        if self.summary(rows)["complete"]:
+            common.finish(path, self.out.report, self.out.quiet and not self.out.json)
+        return path
 
     def _stopped(self, rows: list[dict[str, Any]], why: str) -> None:
         """Publish the rows flown before ``why`` stopped the campaign, and say so."""
@@ -547,19 +531,9 @@ class _CampaignRun:
             typer.echo(str(path))
 
 
-@dataclass(frozen=True)
-class _Partial:
-    """An interrupted campaign's run directory: its run.json and the rows flown."""
-
-    meta: dict[str, Any]
-    rows: list[dict[str, Any]]
-
-
-def _resumable(path: Path, given: set[str]) -> _Partial:
+def _resumable(path: Path, given: set[str]) -> Partial:
     """The partial campaign in ``path`` (refused, exit 2, if it is not one, or if an
     option that defines the campaign is given alongside --resume)."""
-    from tiltcli.outputs.rundir import RunDirError, read_rows_csv, read_run_dir
-
     clash = sorted(n for n in given if n in CAMPAIGN_DEFINING)
     if clash:
         flag = common.option_flag(clash[0])
@@ -567,64 +541,7 @@ def _resumable(path: Path, given: set[str]) -> _Partial:
             f"--resume takes the campaign from {path}/config.toml: drop {flag} (give only "
             "--workers, --scheduler, --chunk-size, --quiet, --report, --no-plot, --rerun)"
         )
-    rd = read_run_dir(path)
-    summary_path = path / "summary.json"
-    if rd.meta.get("kind") != "gust" or not summary_path.is_file():
-        raise UsageError(f"{path} is not a gust campaign's run directory: nothing to resume")
-    import json
-
-    try:
-        summary = json.loads(summary_path.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError):
-        raise RunDirError(f"{summary_path}: cannot read it as JSON") from None
-    if not isinstance(summary, dict) or summary.get("complete") is not False:
-        runs = summary.get("runs") if isinstance(summary, dict) else "?"
-        raise UsageError(f"{path}: the campaign is complete ({runs} runs): nothing to resume")
-    _, rows = read_rows_csv(path / "runs.csv")
-    return _Partial(rd.meta, rows)
-
-
-def _check_resumed(partial: _Partial, ident: dict[str, Any], spec: Any, path: Path) -> None:
-    """The resumed campaign is the one that was interrupted: same configuration (its
-    hash in run.json), same number of runs, rows of distinct runs within it."""
-    if partial.meta.get("config_hash") != ident["config_hash"]:
-        raise UsageError(
-            f"{path}/config.toml does not hash to the run.json config_hash (edited since?): "
-            "not resumed"
-        )
-    runs = [r["run"] for r in partial.rows]
-    total = spec.total_runs
-    if partial.meta.get("campaign_runs") != total or len(set(runs)) != len(runs):
-        raise UsageError(f"{path}: runs.csv does not match the campaign in config.toml")
-    if any(not 0 <= i < total for i in runs):
-        raise UsageError(f"{path}/runs.csv: a run outside 0-{total - 1}")
-    ident["command"] = partial.meta.get("command", ident["command"])
-    ident["created_utc"] = partial.meta.get("created_utc", ident["created_utc"])
-    resumed = list(partial.meta.get("resumed") or [])
-    ident["resumed"] = [
-        *resumed,
-        {"command": common.command_line(), "utc": common.utc_now(), "runs_before": len(runs)},
-    ]
-
-
-def _config_text(cfg: Any, scn: Any, spec: Any, **extra: Any) -> str:
-    """config.toml: the resolved aircraft and scenario and the ``[gust]`` settings, so
-    ``tiltcli gust --config RUN/config.toml`` flies the run again."""
-    import tomli_w
-
-    from tiltcli.config import to_toml
-    from tiltcli.sim import campaign as C
-
-    table = {"scenario": _shipped_name(scn), **C.settings(spec), **extra}
-    return to_toml(cfg, scn) + "\n" + tomli_w.dumps({C.SETTINGS_TABLE: table})
-
-
-def _shipped_name(scn: Any) -> str:
-    """The shipped scenario flying the same manoeuvre (its values come from the file's
-    own [scenario], see :func:`tiltcli.config.loader.load`)."""
-    if scn.kind == "transition":
-        return "back-transition" if scn.direction == "back" else "transition"
-    return "helicopter" if scn.mode == "helicopter" else "fixed-wing"
+    return read_partial(path)
 
 
 _TABLE_OPTIONS: dict[str, tuple[str, Any]] = {
@@ -646,45 +563,6 @@ _TABLE_OPTIONS: dict[str, tuple[str, Any]] = {
     "max_gust": ("max_gust", bool),
 }
 """``[gust]`` key of a config.toml -> (gust option, conversion)."""
-
-
-def _describe(spec: Any) -> str:
-    """What a campaign flew through, for titles."""
-    d = spec.disturbance
-    if d["kind"] == "dryden":
-        what = (
-            f"{d['severity']} Dryden turbulence"
-            if d.get("severity")
-            else f"Dryden turbulence, W20 = {d['w20_m_s']:g} m/s"
-        )
-    elif spec.is_grid:
-        what = f"1-cosine {d['direction']} gust grid"
-    else:
-        what = (
-            f"1-cosine {d['direction']} gust {d['amplitude_m_s']:g} m/s, H = {d['gradient_m']:g} m"
-        )
-    estimator = spec.estimator.upper() + " in the loop" if spec.estimator else "true state fed back"
-    return f"{what}, {estimator}"
-
-
-def _refly_prefix(command: str) -> str:
-    """The campaign's own command line without the campaign-only options (shell-quoted,
-    so it can be pasted back)."""
-    toks = shlex.split(command)
-    out: list[str] = []
-    skip = {"--runs", "-n", "--workers", "--scheduler", "--chunk-size", "--out", "-o"}
-    i = 0
-    while i < len(toks):
-        name = toks[i].split("=", 1)[0]
-        if name in skip:
-            i += 1 if "=" in toks[i] else 2
-            continue
-        if toks[i] in ("--quiet", "-q", "--overwrite"):
-            i += 1
-            continue
-        out.append(toks[i])
-        i += 1
-    return shlex.join(out) if out and out[0] == "tiltcli" else "tiltcli gust"
 
 
 def _print_summary(summary: dict[str, Any], aircraft: str, path: Path) -> None:
@@ -737,7 +615,7 @@ def _max_gust(cfg: Any, scn: Any, dist: Any, ident: dict[str, Any], o: _Output) 
         onsets = np.linspace(scn.step_time_s, scn.step_time_s + 20.0, 11)
     result = C.max_gust(cfg, scn, dist, onsets)
     with common.open_run_dir(o.run, "gust-max") as rd:
-        table = {"scenario": _shipped_name(scn), "kind": "discrete", "max_gust": True}
+        table = {"scenario": shipped_name(scn), "kind": "discrete", "max_gust": True}
         table |= {"direction": dist.direction, "gradient_m": dist.gradient_m}
         text = to_toml(cfg, scn) + "\n" + tomli_w.dumps({C.SETTINGS_TABLE: table})
         common.write_identity(rd, {**ident, "kind": "gust", "runs": []}, text)
@@ -771,22 +649,3 @@ def _max_gust(cfg: Any, scn: Any, dist: Any, ident: dict[str, Any], o: _Output) 
     typer.echo(f"run directory: {rd.path}")
     if failed:
         raise typer.Exit(1)
-
-
-def _campaign_to_rerun(
-    spec: Any,
-    sink: tuple[str, str | None],
-    path: Path | None,
-    rows: list[dict[str, Any]],
-    summary: dict[str, Any],
-    cfg: Any,
-) -> None:
-    """The campaign's median and worst runs in one recording (re-flown: they are
-    deterministic), saved as ``path`` (``--rerun save``) or streamed to a viewer; a
-    viewer that is not there is one warning line."""
-    from tiltcli.outputs import rerun_runs, rerun_sink
-
-    try:
-        rerun_runs.log_campaign(spec, rows, summary, cfg, mode=sink[0], url=sink[1], save_path=path)
-    except rerun_sink.RerunUnavailable as exc:
-        typer.echo(f"warning: {exc}; the run directory is complete without it", err=True)

@@ -39,7 +39,7 @@ def _flies_jit(command: str | None, argv: list[str]) -> bool:
     """Whether ``command argv`` most likely flies numba's JIT engine (many runs)."""
     import itertools
 
-    from tiltcli._numba_cache import AOT_MAX_RUNS
+    from tiltcli._runtime.cache import AOT_MAX_RUNS
 
     if command in JIT_FIRST or "--map" in argv:
         return True
@@ -70,21 +70,21 @@ def announce_compile(command: str | None) -> None:
     with --help or --quiet."""
     import sys
 
-    from tiltcli import NUMBA_CACHE
-    from tiltcli._numba_cache import engine_cached
+    from tiltcli._runtime.cache import cache_dir, engine_cached
 
     argv = sys.argv[1:]
     if command not in FLYING or {"--help", "-h", "--quiet", "-q"} & set(argv):
         return
     jit = _flies_jit(command, argv)
-    if engine_cached(NUMBA_CACHE, jit) is False:
+    cache = cache_dir()
+    if engine_cached(cache, jit) is False:
         typer.echo(
             "compiling the flight engine once (about 20-60 s; later runs start in well "
             "under a second) ...",
             err=True,
         )
         if sys.stderr.isatty() and not {"--format", "-f"} & set(argv):
-            spin_while_compiling(NUMBA_CACHE, jit)
+            spin_while_compiling(cache, jit)
 
 
 def spin_while_compiling(cache: Any, jit: bool = False) -> None:
@@ -95,7 +95,7 @@ def spin_while_compiling(cache: Any, jit: bool = False) -> None:
     import threading
     import time
 
-    from tiltcli._numba_cache import engine_cached
+    from tiltcli._runtime.cache import engine_cached
 
     frames = "|/-\\"
     err, start, stop = sys.stderr, time.monotonic(), threading.Event()
@@ -216,7 +216,9 @@ def _exit(code: int) -> None:
     gc.freeze()
 
     rerun_sink = sys.modules.get("tiltcli.outputs.rerun_sink")
-    if rerun_sink is not None and getattr(rerun_sink, "STALLED", False):
+    from tiltcli._runtime.state import FLAGS
+
+    if rerun_sink is not None and FLAGS.rerun_stalled:
         sys.stdout.flush()
         sys.stderr.flush()
         os._exit(code)

@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from tiltcli.jit import hot
+from tiltcli._runtime.jit import hot
 
 
 @hot

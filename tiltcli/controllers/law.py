@@ -36,9 +36,9 @@ from typing import NamedTuple
 
 import numpy as np
 
+from tiltcli._runtime.jit import hot
 from tiltcli.controllers.allocation import allocate
 from tiltcli.controllers.pid import filter_rate, pid_update
-from tiltcli.jit import hot
 from tiltcli.physics import params as P
 from tiltcli.physics.aero import aero_forces_trig
 from tiltcli.physics.atmosphere import density_scalar

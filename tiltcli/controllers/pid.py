@@ -13,7 +13,7 @@ clipped and the error would drive it further into the limit; it is also clamped.
 
 from __future__ import annotations
 
-from tiltcli.jit import hot
+from tiltcli._runtime.jit import hot
 
 
 @hot

@@ -32,9 +32,9 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
+from tiltcli._runtime.jit import hot, njit
 from tiltcli.estimation import filters as FL
 from tiltcli.estimation import sensors as S
-from tiltcli.jit import hot, njit
 from tiltcli.physics import params as P
 from tiltcli.physics.dynamics import rk4_step
 

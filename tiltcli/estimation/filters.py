@@ -61,8 +61,8 @@ from typing import Any
 
 import numpy as np
 
+from tiltcli._runtime.jit import njit
 from tiltcli.estimation import sensors as S
-from tiltcli.jit import njit
 from tiltcli.physics import params as P
 from tiltcli.physics.dynamics import rk4_step
 

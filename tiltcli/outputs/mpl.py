@@ -24,13 +24,12 @@ import threading
 from pathlib import Path
 from typing import Any
 
-_LEAN = False
+from tiltcli._runtime.state import FLAGS
 
 
 def lean_imports() -> None:
     """Let :func:`agg` import matplotlib without its property docstrings (CLI only)."""
-    global _LEAN
-    _LEAN = True
+    FLAGS.lean_matplotlib = True
 
 
 def _no_property_table(artist: Any) -> str:
@@ -53,7 +52,7 @@ def agg(pyplot: bool = False) -> tuple[Any, Any]:
     """(``matplotlib.figure.Figure``, ``matplotlib.backends.backend_agg.FigureCanvasAgg``);
     with ``pyplot`` the Agg backend is selected and ``matplotlib.pyplot`` imported too.
     The first call of a CLI process imports them leanly (see the module docstring)."""
-    lean = _LEAN and "matplotlib.figure" not in sys.modules
+    lean = FLAGS.lean_matplotlib and "matplotlib.figure" not in sys.modules
     if lean:
         import matplotlib.artist
 

@@ -38,6 +38,7 @@ from urllib.parse import urlsplit
 
 import numpy as np
 
+from tiltcli._runtime.state import FLAGS
 from tiltcli.outputs import rerun_entities as RE
 from tiltcli.outputs import rerun_views as RV
 from tiltcli.outputs.geometry import AircraftGeometry, SideView, geometry_for_run, side_view
@@ -158,8 +159,7 @@ def _disconnect_all(streams: Sequence[Any], timeout_s: float) -> str | None:
     import rerun as rr
 
     rr.unregister_shutdown()  # its flush at exit would wait on the same stalled stream
-    global STALLED
-    STALLED = True
+    FLAGS.rerun_stalled = True
     return f"the viewer did not take the recording within {timeout_s:g} s"
 
 
@@ -572,11 +572,6 @@ def log_comparison(
     return _serve_if(result, serve_block)
 
 
-STALLED = False
-"""True once a connect sink was given up while rerun still held the stream: the process
-must then end with ``os._exit`` (:func:`tiltcli.cli.main.main` does), because rerun's
-clean-up at interpreter exit would wait on the stalled stream for ever."""
-
 WATCHDOG_EXTRA_S = 30.0
 """How long a ``connect`` sink may take beyond its flush budget before it is given up."""
 
@@ -602,8 +597,8 @@ def _log_runs(*args: Any, **kwargs: Any) -> RerunResult:
     budget_s = float(kwargs.get("flush_timeout_s", 10.0)) + WATCHDOG_EXTRA_S
     worker.join(budget_s)
     if worker.is_alive():
-        global STALLED
-        STALLED = True
+        FLAGS.rerun_stalled = True  # the process must end with os._exit (cli.main does):
+        # rerun's clean-up at interpreter exit would wait on the stalled stream for ever
         import rerun as rr
 
         rr.unregister_shutdown()

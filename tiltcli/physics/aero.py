@@ -20,7 +20,7 @@ import math
 
 import numpy as np
 
-from tiltcli.jit import hot
+from tiltcli._runtime.jit import hot
 from tiltcli.physics import params as P
 from tiltcli.physics.atmosphere import density_scalar
 

@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 
-from tiltcli.jit import hot
+from tiltcli._runtime.jit import hot
 
 T0_K = 288.15
 P0_PA = 101325.0

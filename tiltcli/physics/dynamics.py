@@ -21,7 +21,7 @@ import math
 
 import numpy as np
 
-from tiltcli.jit import hot
+from tiltcli._runtime.jit import hot
 from tiltcli.physics import params as P
 from tiltcli.physics.aero import aero_forces_path, aero_forces_trig, flight_path, flight_path_near
 from tiltcli.physics.atmosphere import density_near, density_scalar

@@ -47,7 +47,7 @@ from typing import Any, Literal
 
 import numpy as np
 
-from tiltcli.jit import hot, njit
+from tiltcli._runtime.jit import hot, njit
 from tiltcli.physics.atmosphere import RHO0_KG_M3, isa
 
 FT_M = 0.3048

@@ -21,7 +21,7 @@ import math
 
 import numpy as np
 
-from tiltcli.jit import hot
+from tiltcli._runtime.jit import hot
 from tiltcli.physics import params as P
 
 

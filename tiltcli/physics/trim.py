@@ -4,7 +4,7 @@ A trim is a state and thrust pair at which the accelerations of Eq. 4 vanish:
 udot = wdot = qdot = 0 (level, unaccelerated, no pitch acceleration), tilt steady.
 
 The hover, level and zero-pitch-speed trims are cached on disk (:func:`cached`), next to
-the compiled code (:func:`tiltcli._numba_cache.side_cache_dir`): a command whose trims
+the compiled code (:func:`tiltcli._runtime.cache.side_cache_dir`): a command whose trims
 were solved before imports neither scipy nor the residual's compiled code. The key is a
 SHA-256 of tiltcli's version, the hash of its compiled sources (this module included),
 the trim's kind and arguments and the whole resolved config, so any change to what a
@@ -27,7 +27,8 @@ from typing import Any, TypeVar
 
 import numpy as np
 
-from tiltcli._numba_cache import package_hash, side_cache_dir
+from tiltcli._runtime.cache import package_hash, side_cache_dir
+from tiltcli._runtime.state import memo
 from tiltcli._version import __version__
 from tiltcli.config.schema import Config
 from tiltcli.physics import params as P
@@ -60,10 +61,11 @@ class Trim:
 
 
 CACHE_KIND = "trims"
-"""Sub-directory name of the trim cache (:func:`tiltcli._numba_cache.side_cache_dir`)."""
+"""Sub-directory name of the trim cache (:func:`tiltcli._runtime.cache.side_cache_dir`)."""
 
 T = TypeVar("T", "Trim", float)
-_memo: dict[str, dict[str, Any]] = {}
+TRIM_MEMO = "trim"
+"""The name of the trims' in-memory memo (:func:`tiltcli._runtime.state.memo`, bounded)."""
 
 
 def cache_key(kind: str, config: Config, args: tuple[float, ...]) -> str:
@@ -146,14 +148,15 @@ def cached(
     key = cache_key(kind, config, args)
     directory = side_cache_dir(CACHE_KIND)
     path = None if directory is None else directory / f"{key}.json"
-    for data in (_memo.get(key), None if path is None else _read(path, key)):
+    cache = memo(TRIM_MEMO)
+    for data in (cache.get(key), None if path is None else _read(path, key)):
         if data is None:
             continue
         try:
             value = _decode(data, like)
         except (KeyError, TypeError, ValueError):
             continue
-        _memo[key] = data
+        cache.put(key, data)
         return value
     error: TrimError | None = None
     try:
@@ -162,7 +165,7 @@ def cached(
     except TrimError as exc:
         error = exc
         data = {"error": str(exc)}
-    _memo[key] = data
+    cache.put(key, data)
     if path is not None:
         _write(path, key, data)
     if error is not None:

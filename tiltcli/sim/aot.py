@@ -4,9 +4,9 @@ A cached ``tiltcli simulate transition`` spent about 0.25 s of its 0.65 s in num
 before flying: ``import numba`` (0.15-0.2 s) and loading the cached engine (0.08 s),
 against 5 ms of flight. Here the same engine (:func:`tiltcli.sim.step.fly_run` and all it
 calls, unchanged) is compiled once by ``numba.pycc`` into a small CPython extension in the
-compile cache (:func:`tiltcli._numba_cache.aot_path`: per source version, per CPU), which
+compile cache (:func:`tiltcli._runtime.cache.aot_path`: per source version, per CPU), which
 later processes import in about 10 ms without importing numba at all
-(:mod:`tiltcli.jit` defers numba until a compiled function is called from Python).
+(:mod:`tiltcli._runtime.jit` defers numba until a compiled function is called from Python).
 
 It flies the runs of a batch one after the other, so it is used for small batches
 (:data:`MAX_RUNS` or fewer: single flights, the step responses, a one-run gust); larger
@@ -15,8 +15,10 @@ the same functions for the same CPU ("host"), and fly bit-identical results (a t
 the conversion, the back-conversion, the step responses, a gust and an engine failure both
 ways and compares every recorded value).
 
-The extension is built the first time a process that has not imported numba flies a small
-batch or calls an exported function (:mod:`tiltcli._aot_exports`) with no extension for
+The extension is built (by :mod:`tiltcli._runtime.aot_build`, from the export table
+:mod:`tiltcli._runtime.exports`, which names this module's :func:`fly_batch` as the
+engine) the first time a process that has not imported numba flies a small
+batch or calls an exported function (:mod:`tiltcli._runtime.exports`) with no extension for
 this source version (about 15-50 s, what numba's JIT compile took before; the
 per-function numba cache is filled on the way, so the JIT engine compiles faster later).
 A process that has imported numba already (a campaign, the fault map) flies its small
@@ -28,18 +30,12 @@ JIT engine flies instead, and the build is not tried again for this source versi
 
 from __future__ import annotations
 
-import contextlib
-import importlib
-import os
-import sys
-import tempfile
-import warnings
-from pathlib import Path
 from types import ModuleType
 from typing import Any
 
-from tiltcli import _aot_exports as X
-from tiltcli import _numba_cache, jit
+from tiltcli._runtime import cache as _numba_cache
+from tiltcli._runtime import exports as X
+from tiltcli._runtime import jit
 from tiltcli.controllers.law import Schedule
 from tiltcli.sim import engine as E
 from tiltcli.sim.step import BatchInputs, Recording, fly_run, new_run_state
@@ -48,7 +44,7 @@ from tiltcli.sim.summary import Corridor
 MAX_RUNS = _numba_cache.AOT_MAX_RUNS
 
 #: what :func:`fly_batch` takes: the batch, the law's schedule, the corridor, the recording
-FLY_BATCH = (X.BATCH_INPUTS, X.SCHEDULE, X.CORRIDOR, X.RECORDING)
+FLY_BATCH = X.ENGINE[1]
 
 
 def fly_batch(
@@ -105,82 +101,9 @@ def fly_batch(
         fly_run(k, run, schedule, corr, new_run_state(), rec)
 
 
-def flat_wrapper(target: Any, kinds: tuple[Any, ...]) -> Any:
-    """A Python function of the flattened arguments of ``kinds`` that rebuilds the named
-    tuples and calls ``target`` (what ``numba.pycc`` exports: numbers and arrays only)."""
-    params: list[str] = []
-    namespace: dict[str, Any] = {"_target": target}
-
-    def rebuilt(kind: Any) -> str:
-        if isinstance(kind, tuple):
-            module_name, class_name = kind[0].split(":")
-            alias = f"_{class_name}"
-            namespace[alias] = getattr(importlib.import_module(module_name), class_name)
-            return f"{alias}({', '.join(rebuilt(k) for k in kind[1:])})"
-        params.append(f"a{len(params)}")
-        return params[-1]
-
-    call = ", ".join(rebuilt(k) for k in kinds)
-    exec(f"def flat({', '.join(params)}):\n    return _target({call})\n", namespace)
-    return namespace["flat"]
-
-
-def build(path: Path) -> None:
-    """Compile :func:`fly_batch` and the exports of :mod:`tiltcli._aot_exports` with
-    ``numba.pycc`` into the extension ``path``: written in a temporary directory beside
-    it, then moved into place whole. Everything pycc makes goes into that directory (its
-    build files, and the probe file its compiler check leaves behind in numba 0.68)."""
-    jit.activate()  # fly_batch's callees must be numba dispatchers, not Deferred
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")  # pycc's deprecation notice
-        from numba.pycc import CC
-
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with tempfile.TemporaryDirectory(dir=path.parent, prefix=".build-") as tmp:
-        saved, tempfile.tempdir = tempfile.tempdir, tmp
-        try:
-            output = _compile(CC(path.name.split(".", 1)[0]), tmp)
-        finally:
-            tempfile.tempdir = saved
-        os.replace(output, path)
-
-
-def _compile(cc: Any, out_dir: str) -> Path:
-    """Export the engine and :data:`tiltcli._aot_exports.EXPORTS` on ``cc`` and compile
-    them into ``out_dir``; returns the extension file made."""
-    cc.output_dir = out_dir
-    cc.target_cpu = "host"  # as numba's JIT compiles: the same code, the same bits
-    cc.verbose = False
-    cc.export("fly_batch", X.signature(FLY_BATCH, "void"))(fly_batch)
-    for (module_name, name), (kinds, result) in X.EXPORTS.items():
-        fn = getattr(importlib.import_module(module_name), name)
-        cc.export(name, X.signature(kinds, result))(flat_wrapper(fn, kinds))
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        cc.compile()
-    return Path(out_dir) / cc.output_file
-
-
-def build_or_note(path: Path) -> None:
-    """:func:`build` ``path``; on failure (no C compiler, no setuptools) keep the reason in
-    its failure note instead (:func:`tiltcli._numba_cache.aot_failure_note`), so that it
-    is not tried again for this source version, and say so once on stderr."""
-    try:
-        build(path)
-    except Exception as exc:  # the JIT engine flies instead
-        note = _numba_cache.aot_failure_note(path)
-        reason = f"{type(exc).__name__}: {exc}".splitlines()[0][:200]
-        with contextlib.suppress(OSError):
-            note.write_text(f"{type(exc).__name__}: {exc}\n")
-        sys.stderr.write(
-            f"tiltcli: the ahead-of-time engine could not be built ({reason}); numba's JIT "
-            f"engine flies instead, about 0.3 s slower to start (said once: {note})\n"
-        )
-
-
 def engine() -> ModuleType | None:
     """The ahead-of-time engine of this source version and CPU, built first if missing
-    (:func:`tiltcli.jit.aot_module`); None when switched off (``TILTCLI_AOT=0``), when
+    (:func:`tiltcli._runtime.jit.aot_module`); None when switched off (``TILTCLI_AOT=0``), when
     there is no cache directory, or when it cannot be built (the reason kept in
     ``<extension>.failed``)."""
     return jit.aot_module()

@@ -23,7 +23,7 @@ from typing import Any, Literal, overload
 
 import numpy as np
 
-from tiltcli import jit
+from tiltcli._runtime import jit
 from tiltcli.config.schema import Config, Scenario
 from tiltcli.physics import gusts as G
 from tiltcli.sim import aot

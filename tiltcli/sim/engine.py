@@ -11,8 +11,8 @@ rows are NaN.
 
 from __future__ import annotations
 
+from tiltcli._runtime.jit import njit, prange
 from tiltcli.controllers import law
-from tiltcli.jit import njit, prange
 from tiltcli.sim import summary as SM
 from tiltcli.sim.step import (
     GROUND,

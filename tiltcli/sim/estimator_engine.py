@@ -38,10 +38,10 @@ from typing import NamedTuple
 
 import numpy as np
 
+from tiltcli._runtime.jit import hot, njit, prange
 from tiltcli.controllers import law
 from tiltcli.estimation import compiled as EC
 from tiltcli.estimation import sensors as SN
-from tiltcli.jit import hot, njit, prange
 from tiltcli.physics import params as P
 from tiltcli.physics.dynamics import derivatives_into
 from tiltcli.sim import columns as COL

@@ -49,8 +49,8 @@ from typing import Any
 
 import numpy as np
 
+from tiltcli._runtime.jit import hot
 from tiltcli.config.schema import Config
-from tiltcli.jit import hot
 from tiltcli.physics import params as P
 from tiltcli.physics import trim as trim_mod
 

@@ -31,8 +31,8 @@ from typing import NamedTuple
 
 import numpy as np
 
+from tiltcli._runtime.jit import hot, njit
 from tiltcli.controllers import law
-from tiltcli.jit import hot, njit
 from tiltcli.physics import gusts as G
 from tiltcli.physics import params as P
 from tiltcli.physics.atmosphere import density_scalar

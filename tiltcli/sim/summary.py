@@ -23,7 +23,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from tiltcli.jit import hot, njit
+from tiltcli._runtime.jit import hot, njit
 from tiltcli.sim import columns as COL
 
 (

@@ -4,13 +4,13 @@ Besides the engine itself (``fly_batch``), the extension carries the compiled fu
 that commands call from Python one sample or one value at a time (the corridor's
 bisections, ``tune-check`` and ``linearise`` stepping the sample step about a trim), so
 that those commands never import numba either: until numba is imported,
-:class:`tiltcli.jit.Deferred` calls the export instead of compiling the function.
+:class:`tiltcli._runtime.jit.Deferred` calls the export instead of compiling the function.
 
 Kinds of argument: ``"f8"``, ``"i8"``, ``"b1"`` a number, integer, boolean;
 ``"f8[::1]"``, ``"f8[:, ::1]"``, ... a C-contiguous array of that type and dimension; a
 tuple ``("module:NamedTuple", kind, kind, ...)`` a named tuple of those fields, passed
 flattened (an exported function takes numbers and arrays only). This module imports
-nothing of tiltcli's: :mod:`tiltcli.jit` reads it before anything is compiled;
+nothing of tiltcli's: :mod:`tiltcli._runtime.jit` reads it before anything is compiled;
 ``tests/test_aot.py`` checks every layout against the named tuples themselves.
 """
 
@@ -31,6 +31,13 @@ CORRIDOR: tuple[Any, ...] = ("tiltcli.sim.summary:Corridor", F1, F1, F1)
 RECORDING: tuple[Any, ...] = ("tiltcli.sim.step:Recording", F3, I1, F1, F2, "i8", "i8")
 RUN_STATE: tuple[Any, ...] = ("tiltcli.sim.step:RunState", F1, F1, F2, *(F1,) * 7)
 COMMAND: tuple[Any, ...] = ("tiltcli.controllers.law:Command", *("f8",) * 7, "i8", "f8")
+
+#: the engine: (module, function), its argument kinds (it returns nothing): the batch, the
+#: law's schedule, the corridor, the recording
+ENGINE: tuple[tuple[str, str], tuple[Any, ...]] = (
+    ("tiltcli.sim.aot", "fly_batch"),
+    (BATCH_INPUTS, SCHEDULE, CORRIDOR, RECORDING),
+)
 
 #: (module, function): (argument kinds, result type)
 EXPORTS: dict[tuple[str, str], tuple[tuple[Any, ...], str]] = {

@@ -23,7 +23,7 @@ machine, one 60 s conversion per run, compile excluded:
 stages, which took it from 4.0 to 3.0-3.1 ms a run on one core: ``bench_engine.py``.)
 
 numba's on-disk cache does not notice edits in the functions a cached function calls or
-inlines; :mod:`tiltcli._numba_cache` keys the cache directory by a hash of all sources.
+inlines; :mod:`tiltcli._runtime.cache` keys the cache directory by a hash of all sources.
 
 Loading from that cache (:func:`light_cache_loads`): before it reads a cached function,
 numba "refreshes" its compiler context, importing and registering every lowering and
@@ -61,7 +61,7 @@ from typing import Any, TypeVar
 
 import numpy as np
 
-from tiltcli import _aot_exports
+from tiltcli._runtime import exports as _aot_exports
 
 F = TypeVar("F", bound=Callable[..., Any])
 
@@ -113,7 +113,7 @@ class Deferred:
 
 def _aot_route(fn: Callable[..., Any]) -> tuple[Callable[..., Any], Any] | None:
     """What answers a call of ``fn`` before numba is imported: its ahead-of-time export
-    and argument kinds (:mod:`tiltcli._aot_exports`), its own Python body for a function
+    and argument kinds (:mod:`tiltcli._runtime.exports`), its own Python body for a function
     that only allocates, or nothing (None)."""
     key = (fn.__module__, fn.__name__)
     if key in _aot_exports.PYTHON_UNTIL_NUMBA:
@@ -171,7 +171,7 @@ def _fits(a: Any, kind: str) -> bool:
 
 def aot_module(build: bool = True) -> ModuleType | None:
     """The ahead-of-time compiled extension of this source version and CPU, imported once
-    per process; built first (:func:`tiltcli.sim.aot.build_or_note`) when it is missing,
+    per process; built first (:func:`tiltcli._runtime.aot_build.build_or_note`) when it is missing,
     has not failed before and ``build`` is true. None when switched off
     (``TILTCLI_AOT=0``), with no cache directory, or when it is not (or cannot be) built."""
     if os.environ.get("TILTCLI_AOT", "1") == "0":
@@ -183,17 +183,15 @@ def aot_module(build: bool = True) -> ModuleType | None:
 
 
 def _load_or_build(build: bool) -> ModuleType | None:
-    from tiltcli import _numba_cache
+    from tiltcli._runtime import cache as _numba_cache
 
     path = _numba_cache.aot_path()
     if path is None or os.environ.get("TILTCLI_AOT", "1") == "0":
         return None
     if build and not path.exists() and not _numba_cache.aot_failure_note(path).exists():
-        # the one import of the engine by the infrastructure (a declared exception to
-        # the layers, tests/test_layers.py): the extension is the engine, compiled
-        from tiltcli.sim import aot
+        from tiltcli._runtime import aot_build  # compiles what the export table names
 
-        aot.build_or_note(path)
+        aot_build.build_or_note(path, activate)
     try:
         return import_extension(path) if path.exists() else None
     except ImportError:
@@ -241,6 +239,9 @@ def activate() -> Any:
     modules' globals to them (idempotent). Returns the numba module."""
     if _ACTIVE:
         return _ACTIVE[0]
+    from tiltcli._runtime import cache
+
+    cache.cache_dir()  # numba's cache directory, chosen before numba reads it
     import numba
 
     light_cache_loads()

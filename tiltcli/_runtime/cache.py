@@ -7,7 +7,9 @@ the sources compiled code is made of (:data:`COMPILED`: every module with numba 
 constants that numba freezes into it): any edit there starts a fresh cache, and a fresh
 clone compiles once (about 20 s) and reuses it afterwards; edits to the CLI, the outputs
 or the config schema do not. The four most recently used directories are kept.
-``NUMBA_CACHE_DIR`` set by the user wins.
+``NUMBA_CACHE_DIR`` set by the user wins. Nothing happens at import: the directory is
+chosen (and older ones pruned) on first use, by :func:`cache_dir`, before numba is
+imported or an ahead-of-time engine is looked for.
 
 Other caches of derived results (the trims, :mod:`tiltcli.physics.trim`) live in a
 sub-directory of the same directory (:func:`side_cache_dir`), so they are pruned with it;
@@ -26,16 +28,8 @@ from pathlib import Path
 KEEP = 4
 #: the largest batch flown by the (serial) ahead-of-time engine, :mod:`tiltcli.sim.aot`
 AOT_MAX_RUNS = 8
-COMPILED = (
-    "physics",
-    "controllers",
-    "sim",
-    "estimation",
-    "jit.py",
-    "_numba_cache.py",
-    "_aot_exports.py",
-)
-PACKAGE_DIR = Path(__file__).parent
+COMPILED = ("physics", "controllers", "sim", "estimation", "_runtime")
+PACKAGE_DIR = Path(__file__).resolve().parents[1]
 
 _hashes: dict[Path, str] = {}
 
@@ -62,10 +56,24 @@ def package_hash(package_dir: Path = PACKAGE_DIR) -> str:
     return _hashes[package_dir]
 
 
+_CONFIGURED: list[Path | None] = []
+
+
+def cache_dir() -> Path | None:
+    """tiltcli's compile cache directory of this source version, chosen on first use
+    (:func:`configure`, once per process: importing tiltcli neither sets
+    ``NUMBA_CACHE_DIR`` nor prunes anything); None when the user's ``NUMBA_CACHE_DIR``
+    is in charge or no directory can be made."""
+    if not _CONFIGURED:
+        _CONFIGURED.append(configure(PACKAGE_DIR))
+    return _CONFIGURED[0]
+
+
 def side_cache_dir(kind: str) -> Path | None:
     """Directory ``<numba cache>/tiltcli-<kind>`` for another cache of derived results
     (created on demand by the writer), next to the compiled code: tiltcli's per-source
     directory, or the user's ``NUMBA_CACHE_DIR``; None when there is neither."""
+    cache_dir()
     root = os.environ.get("NUMBA_CACHE_DIR")
     if not root:
         return None
