@@ -104,10 +104,21 @@ def test_step_report_claims(runs: dict[str, Path]) -> None:
     assert "Helicopter mode overshoots less" not in html  # needs two runs
 
 
-def test_step_claim_fails_on_large_steady_state_error(tmp_path: Path) -> None:
+def test_step_claim_fails_when_the_step_does_not_settle(tmp_path: Path) -> None:
+    """The report judges by the claims module (the CLI's verdicts): a step whose error
+    never enters the 2 % band has no settling time (tiltcli.sim.metrics), and fails."""
+    import json
+
+    from tiltcli.sim.claims import judge
+
     run = make_step_run(tmp_path / "bad", sse_altitude_m=7.0)
+    metrics = json.loads((run / "metrics.json").read_text(encoding="utf-8"))
+    metrics["altitude"]["settling_time_s"] = None
+    (run / "metrics.json").write_text(json.dumps(metrics), encoding="utf-8")
     html = build_report([run]).read_text(encoding="utf-8")
     assert "2 passed, 1 failed" in html
+    verdicts = {r["metric"]: r["pass"] for r in judge(metrics, "step")}
+    assert verdicts["altitude.settling_time_s"] is False
 
 
 def test_diverged_transition_fails_claims(tmp_path: Path) -> None:
@@ -125,7 +136,10 @@ def test_diverged_transition_fails_claims(tmp_path: Path) -> None:
     run = make_transition_run(tmp_path / "div", metrics=metrics)
     html = build_report([run]).read_text(encoding="utf-8")
     assert "pitch past 30 deg at t=8.2 s" in html
-    assert "1 passed, 5 failed, 5 not available" in html
+    # as the CLI judges (tiltcli.sim.claims): a metric held as null (no transition time, no
+    # thrust step: the run diverged first) fails its claim; only a metric the directory
+    # does not hold at all (f1/f2_saturated_s here) is "not available"
+    assert "1 passed, 8 failed, 2 not available" in html
 
 
 def test_back_conversion_report_uses_the_back_claims(tmp_path: Path) -> None:

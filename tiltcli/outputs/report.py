@@ -22,12 +22,11 @@ build time). jinja2 and matplotlib are imported lazily.
 
 from __future__ import annotations
 
-import functools
 import math
 import os
 import tempfile
-from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, field
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -99,19 +98,6 @@ def _number(metrics: Mapping[str, Any] | None, dotted: str) -> float | None:
 
 
 @dataclass(frozen=True)
-class Claim:
-    """One checked statement: a paper claim, or a stretch target."""
-
-    key: str
-    text: str
-    source: str
-    target: str
-    metric: str
-    check: Callable[[float], bool] = field(repr=False)
-    unit: str = ""
-
-
-@dataclass(frozen=True)
 class ClaimCell:
     """The outcome of a claim for one run: value text and pass / fail / n/a."""
 
@@ -119,54 +105,33 @@ class ClaimCell:
     status: str  # pass | fail | n/a
 
 
-def transition_claims(direction: str = "forward") -> tuple[Claim, ...]:
-    """The report's view of the conversion claims of :mod:`tiltcli.sim.claims` (the one
-    set the printed table and the exit code judge by): forward or back."""
-    from tiltcli.sim import claims as CL
-
-    out = []
-    for c in CL.claims_for("transition", direction):
-        where, sep, text = c.source.partition(": ")
-        if not sep:
-            where, text = "—", c.source
-        source = where.replace("paper ", "paper §") if where.startswith("paper") else where
-        source = "stretch" if where == "past the paper" else source  # the note's word
-        unit = next((u for suffix, u in _UNITS if c.metric.endswith(suffix)), "")
-        if c.op == "exists":
-            target, unit = "has a value", ""
-        else:
-            target = f"{c.op.replace('<=', '≤')} {c.target:g}"
-        out.append(
-            Claim(
-                c.metric,
-                text[:1].upper() + text[1:],
-                source,
-                target + unit,
-                c.metric,
-                functools.partial(_claim_holds, c),
-                unit,
-            )
-        )
-    return tuple(out)
+_UNITS = (("_pct", " %"), ("_m_s", " m/s"), ("_s", " s"), ("_m", " m"), ("_deg", " deg"))
 
 
-_UNITS = (("_m_s", " m/s"), ("_s", " s"), ("_m", " m"), ("_deg", " deg"))
+def _presented(claim: Any) -> tuple[str, str, str, str]:
+    """(text, source, target, unit) of a claim of :mod:`tiltcli.sim.claims` as the report
+    words it (the claim's own source line, split at its colon)."""
+    where, sep, text = claim.source.partition(": ")
+    if not sep:
+        where, text = "—", claim.source
+    source = where.replace("paper ", "paper §") if where.startswith("paper") else where
+    source = "stretch" if where == "past the paper" else source  # the note's word
+    unit = next((u for suffix, u in _UNITS if claim.metric.endswith(suffix)), "")
+    if claim.op == "exists":
+        target, unit = "has a value", ""
+    else:
+        target = f"{claim.op.replace('<=', '≤').replace('>=', '≥')} {claim.target:g}" + unit
+    return text[:1].upper() + text[1:], source, target, unit
 
 
-def _claim_holds(claim: Any, value: float) -> bool:
-    from tiltcli.sim import claims as CL
-
-    return bool(CL.check_claims({claim.metric: value}, (claim,))[0]["pass"])
-
-
-TRANSITION_CLAIMS: tuple[Claim, ...] = transition_claims("forward")
-"""The forward conversion's claims, as the report shows them."""
-
-STEP_TOLERANCE_FRACTION = 0.02
-"""A step response 'settles' when |steady-state error| ≤ 2 % of the step size."""
-
-PAPER_STEP_SIZES = {"altitude": 100.0, "pitch": 6.0}
-"""Paper §6.1: 100 m altitude step and 6 deg pitch step (fallback step sizes)."""
+def _holds_key(metrics: Mapping[str, Any] | None, key: str) -> bool:
+    """Whether ``metrics`` has the (dotted) key at all, whatever its value."""
+    node: Any = metrics or {}
+    for part in key.split("."):
+        if not isinstance(node, Mapping) or part not in node:
+            return False
+        node = node[part]
+    return True
 
 
 def _status_cell(metrics: Mapping[str, Any] | None) -> ClaimCell:
@@ -178,18 +143,9 @@ def _status_cell(metrics: Mapping[str, Any] | None) -> ClaimCell:
     return ClaimCell(text, "pass" if status == "ok" else "fail")
 
 
-def _step_size(run: RunDirectory, axis: str) -> float:
-    column = {"altitude": "altitude_ref_m", "pitch": "pitch_ref_deg"}[axis]
-    size = 0.0
-    for _, _, cols in run.batch_runs():
-        ref = cols.get(column)
-        if ref is not None and ref.dtype.kind == "f" and np.isfinite(ref).any():
-            size = max(size, float(np.nanmax(ref) - np.nanmin(ref)))
-    return size if size > 0 else PAPER_STEP_SIZES[axis]
-
-
 def claim_rows(run: RunDirectory) -> list[tuple[str, str, str, ClaimCell]]:
-    """Claims for one run: (claim text, source, target, outcome) rows.
+    """Claims for one run: (claim text, source, target, outcome) rows, the verdicts of
+    :func:`tiltcli.sim.claims.judge` (the ones the printed table and the exit code give).
 
     Parameters
     ----------
@@ -200,51 +156,29 @@ def claim_rows(run: RunDirectory) -> list[tuple[str, str, str, ClaimCell]]:
     -------
     list of (text, source, target, ClaimCell)
     """
+    from tiltcli.sim import claims as CL
+
     m = run.metrics
-    rows: list[tuple[str, str, str, ClaimCell]] = []
-    if run.kind == "transition":
-        rows.append(("Run completed (no divergence)", "—", "status ok", _status_cell(m)))
-        for c in transition_claims(str(run.meta.get("direction") or "forward")):
-            v = _number(m, c.metric)
-            cell = (
-                ClaimCell("—", "n/a")
-                if v is None
-                else ClaimCell(f"{fmt_value(v)}{c.unit}", "pass" if c.check(v) else "fail")
-            )
-            rows.append((c.text, c.source, c.target, cell))
-    elif run.kind == "step":
-        status = _status_cell(m)
-        rows.append(("Run completed (no divergence)", "—", "status ok", status))
-        for axis, unit in (("altitude", "m"), ("pitch", "deg")):
-            size = _step_size(run, axis)
-            tol = STEP_TOLERANCE_FRACTION * size
-            sse = _number(m, f"{axis}.steady_state_error")
-            settle = _number(m, f"{axis}.settling_time_s")
-            if sse is None and settle is None:
-                cell = ClaimCell("—", "n/a")
-            else:
-                ok = (
-                    status.status == "pass"
-                    and sse is not None
-                    and abs(sse) <= tol
-                    and settle is not None
-                    and math.isfinite(settle)
-                )
-                value = f"error {fmt_value(sse)} {unit}, settles at {fmt_value(settle)} s"
-                cell = ClaimCell(value, "pass" if ok else "fail")
-            rows.append(
-                (
-                    f"{axis.capitalize()} step settles",
-                    "paper §7.1",
-                    f"settles, |error| ≤ {fmt_value(tol)} {unit}",
-                    cell,
-                )
-            )
+    if run.kind not in ("transition", "step"):
+        return []
+    direction = str(run.meta.get("direction") or "forward")
+    rows = [("Run completed (no divergence)", "—", "status ok", _status_cell(m))]
+    verdicts = CL.judge(m or {}, run.kind, direction)
+    for claim, verdict in zip(CL.claims_for(run.kind, direction), verdicts, strict=True):
+        text, source, target, unit = _presented(claim)
+        v = _number(m, claim.metric)
+        status = "pass" if verdict["pass"] else "fail"
+        if CL.metric_value(m or {}, claim.metric) is None and not _holds_key(m, claim.metric):
+            cell = ClaimCell("—", "n/a")  # a run directory that does not hold the metric
+        else:
+            cell = ClaimCell("—" if v is None else f"{fmt_value(v)}{unit}", status)
+        rows.append((text, source, target, cell))
     return rows
 
 
 def comparison_rows(runs: Sequence[RunDirectory]) -> list[tuple[str, str, str, ClaimCell]]:
-    """Claims that need two runs: helicopter altitude overshoot below aeroplane's.
+    """Claims that need two runs (:func:`tiltcli.sim.claims.compare_step_overshoot`): the
+    helicopter altitude overshoot below the aeroplane's.
 
     Parameters
     ----------
@@ -256,27 +190,24 @@ def comparison_rows(runs: Sequence[RunDirectory]) -> list[tuple[str, str, str, C
     list of (text, source, target, ClaimCell)
         One row when there is a helicopter and an aeroplane step run, else none.
     """
+    from tiltcli.sim import claims as CL
+
     heli = [r for r in runs if r.kind == "step" and r.meta.get("mode") == "helicopter"]
     plane = [r for r in runs if r.kind == "step" and r.meta.get("mode") == "aeroplane"]
     if not heli or not plane:
         return []
-    h = _number(heli[0].metrics, "altitude.overshoot_pct")
-    a = _number(plane[0].metrics, "altitude.overshoot_pct")
-    if h is None or a is None:
+    verdict = CL.compare_step_overshoot(heli[0].metrics or {}, plane[0].metrics or {})
+    h, a = verdict["helicopter"], verdict["aeroplane"]
+    if verdict["pass"] is None:
         cell = ClaimCell("—", "n/a")
     else:
         cell = ClaimCell(
             f"{fmt_value(h)} % vs {fmt_value(a)} % ({heli[0].name} vs {plane[0].name})",
-            "pass" if h < a else "fail",
+            "pass" if verdict["pass"] else "fail",
         )
-    return [
-        (
-            "Helicopter mode overshoots less than aeroplane mode (altitude step)",
-            "paper §7.1, Fig. 4",
-            "overshoot heli < aeroplane",
-            cell,
-        )
-    ]
+    where, _, text = CL.OVERSHOOT_COMPARISON.partition(": ")
+    source = where.replace("paper ", "paper §")
+    return [(text[:1].upper() + text[1:], source, "overshoot heli < aeroplane", cell)]
 
 
 # --------------------------------------------------------------------------------------

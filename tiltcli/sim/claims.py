@@ -131,6 +131,23 @@ def claims_for(kind: str, direction: str = "forward") -> tuple[Claim, ...]:
     return ()
 
 
+OVERSHOOT_COMPARISON = (
+    "paper 6.1, Fig. 4: helicopter mode overshoots less than aeroplane mode (altitude step)"
+)
+"""The claim that needs two runs (a helicopter and an aeroplane step response)."""
+
+
+def compare_step_overshoot(
+    helicopter: Mapping[str, Any], aeroplane: Mapping[str, Any]
+) -> dict[str, Any]:
+    """:data:`OVERSHOOT_COMPARISON` judged on the metrics of the two step runs: the two
+    altitude overshoots [%] and ``pass`` (None when either run lacks the metric)."""
+    h = metric_value(helicopter, "altitude.overshoot_pct")
+    a = metric_value(aeroplane, "altitude.overshoot_pct")
+    ok = None if not (_number(h) and _number(a)) else bool(h < a)
+    return {"claim": OVERSHOOT_COMPARISON, "helicopter": h, "aeroplane": a, "pass": ok}
+
+
 def _number(value: object) -> bool:
     import math
 
