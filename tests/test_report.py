@@ -393,3 +393,39 @@ def test_report_in_headless_chromium(transition_report: Path, tmp_path: Path) ->
 def test_template_ships_next_to_the_module() -> None:
     template = Path(plots.__file__).parent / "templates" / "report.html.j2"
     assert template.is_file()
+
+
+@pytest.mark.parametrize("name", ["notes.html", "data.csv", "paper.tex", "comparison-report.html"])
+def test_report_never_replaces_a_file_it_did_not_write(runs: dict[str, Path], tmp_path, name):
+    """Issue 31: ``report --html`` replaced any file (the user's notes, another run's
+    metrics.json). Only a name that does not exist, or a report tiltcli wrote, is written."""
+    from tiltcli.outputs.report import ReportError
+
+    mine = tmp_path / name
+    mine.write_text("mine\n", encoding="utf-8")
+    with pytest.raises(ReportError, match="not a report tiltcli wrote"):
+        build_report([runs["heli"]], mine)
+    assert mine.read_text(encoding="utf-8") == "mine\n"
+    other = runs["plane"] / "metrics.json"
+    before = other.read_bytes()
+    with pytest.raises(ReportError):
+        build_report([runs["heli"]], other)
+    assert other.read_bytes() == before
+    fresh = build_report([runs["heli"]], tmp_path / "fresh.html")
+    assert build_report([runs["heli"]], fresh) == fresh  # its own report: rebuilt
+
+
+def test_the_default_comparison_report_keeps_a_users_file(runs: dict[str, Path]) -> None:
+    from tiltcli.outputs.report import ReportError
+
+    target = runs["heli"].parent / "comparison-report.html"
+    saved = target.read_bytes() if target.exists() else None
+    target.write_text("mine\n", encoding="utf-8")
+    try:
+        with pytest.raises(ReportError, match="not a report tiltcli wrote"):
+            build_report([runs["heli"], runs["plane"]])
+        assert target.read_text(encoding="utf-8") == "mine\n"
+    finally:
+        target.unlink()
+        if saved is not None:
+            target.write_bytes(saved)

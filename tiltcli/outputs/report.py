@@ -639,14 +639,35 @@ def render_html(runs: Sequence[RunDirectory], labels: Sequence[str] | None = Non
     )
 
 
+REPORT_MARK = '<meta name="generator" content="tiltcli '
+"""What every report tiltcli writes carries near its top (the template's generator tag)."""
+
+
+def is_tiltcli_report(path: Path) -> bool:
+    """Whether the file ``path`` is an HTML report tiltcli wrote: only those may be
+    replaced by a new one (never a file of the user's, whatever its name)."""
+    try:
+        with open(path, "rb") as f:
+            head = f.read(4096).decode("utf-8", errors="replace")
+    except OSError:
+        return False
+    return head.lstrip().lower().startswith("<!doctype html>") and REPORT_MARK in head
+
+
 def _check_report_target(out: Path, runs: Sequence[RunDirectory], corridor: Path | None) -> None:
-    """Refuse an output that is a folder, has no folder, or is a file the report reads."""
+    """Refuse an output that is a folder, has no folder, is a file the report reads, or
+    exists and is not a report tiltcli wrote (see :func:`is_tiltcli_report`)."""
     if out.exists() and out.is_dir():
         raise ReportError(f"output {out} is a directory")
     if not out.parent.is_dir():
         raise ReportError(f"output folder {out.parent} does not exist")
     if not out.exists():
         return
+    if not is_tiltcli_report(out):
+        raise ReportError(
+            f"output {out} exists and is not a report tiltcli wrote: not replaced (give "
+            "another --html, or move it away)"
+        )
     target = out.resolve()
     inputs = {corridor.resolve()} if corridor is not None else set()
     for run in runs:
