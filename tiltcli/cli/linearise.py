@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
 from typing import Annotated, Any
@@ -10,7 +9,7 @@ from typing import Annotated, Any
 import typer
 
 from tiltcli.cli import common
-from tiltcli.cli.common import TableFormat, run_identity, user_errors
+from tiltcli.cli.common import TableFormat, print_json, run_identity, user_errors
 
 
 def linearise(
@@ -54,7 +53,8 @@ def linearise(
     with user_errors():
         path = _write_run_dir(lm, cfg, out, overwrite) if out is not None else None
     if format_ is TableFormat.json:
-        typer.echo(json.dumps(lm.to_dict(), indent=2))
+        where = {} if path is None else {"run_directory": str(path)}
+        print_json({**where, **lm.to_dict()})
     elif quiet:
         if path is not None:
             typer.echo(str(path))

@@ -151,6 +151,23 @@ def check_environment() -> None:
         raise typer.Exit(2)
 
 
+SHORT_HELP = {
+    "simulate": "Fly the step responses (6.1) or the conversion (7.3).",
+    "corridor": "The conversion corridor (section 4) and the tilt schedule.",
+    "tune-check": "Routh-Hurwitz and Jury stability of every gain set (5.10).",
+    "gust": "Discrete gusts, Dryden turbulence, Monte Carlo campaigns (7.9).",
+    "fault": "One engine, tilt or sensor failure, or the fault map.",
+    "sweep": "Parameter studies flown as one batched engine call (8.3).",
+    "linearise": "The trimmed linear plant and the margins of each loop.",
+    "report": "An HTML report of one run, or a comparison of several.",
+    "replay": "Fly a run directory again from its config.toml; compare files.",
+    "export": "A run's tables as Parquet, one CSV per run, or MATLAB .mat.",
+    "config": "Show, create and check the configuration a run flies.",
+}
+"""The one-line summaries ``tiltcli --help`` lists (whole at 80 columns; each command's
+own ``--help`` says the rest)."""
+
+
 def _register() -> None:
     from tiltcli.cli import config_cmd, report, simulate, sweep
     from tiltcli.cli.common import guarded
@@ -158,17 +175,23 @@ def _register() -> None:
     from tiltcli.cli.gust import gust
     from tiltcli.cli.tune import tune_check
 
-    app.add_typer(simulate.app, name="simulate")
-    app.add_typer(sweep.app, name="sweep")
-    app.add_typer(config_cmd.app, name="config")
-    app.command("report")(report.report)
-    app.command("corridor")(corridor)
-    app.command("tune-check")(guarded(tune_check))  # a refused --out: one line, exit 2
-    app.command("gust")(gust)
-    app.command("fault")(__import__("tiltcli.cli.fault", fromlist=["_"]).fault)
-    app.command("replay")(__import__("tiltcli.cli.replay", fromlist=["_"]).replay)
-    app.command("linearise")(__import__("tiltcli.cli.linearise", fromlist=["_"]).linearise)
-    app.command("export")(__import__("tiltcli.cli.export", fromlist=["_"]).export)
+    short = SHORT_HELP
+    app.add_typer(simulate.app, name="simulate", short_help=short["simulate"])
+    app.add_typer(sweep.app, name="sweep", short_help=short["sweep"])
+    app.add_typer(config_cmd.app, name="config", short_help=short["config"])
+    app.command("report", short_help=short["report"])(report.report)
+    app.command("corridor", short_help=short["corridor"])(corridor)
+    # a refused --out: one line, exit 2
+    app.command("tune-check", short_help=short["tune-check"])(guarded(tune_check))
+    app.command("gust", short_help=short["gust"])(gust)
+    for name, module in (
+        ("fault", "fault"),
+        ("replay", "replay"),
+        ("linearise", "linearise"),
+        ("export", "export"),
+    ):
+        command = getattr(__import__(f"tiltcli.cli.{module}", fromlist=["_"]), module)
+        app.command(name, short_help=short[name])(command)
 
 
 _register()

@@ -12,6 +12,7 @@ from typing import Annotated, Any
 
 import typer
 
+from tiltcli.cli import common
 from tiltcli.cli.common import (
     ALTITUDE_M,
     AltitudeOpt,
@@ -111,13 +112,21 @@ def _check_poly(poly: str, format_: TableFormat, quiet: bool = False) -> None:
     from tiltcli.sim import tunecheck as T
 
     coeffs = _parse_poly(poly)
+    scaled = [c / coeffs[0] for c in coeffs] if coeffs[0] != 0.0 else coeffs
+    if not all(math.isfinite(c) for c in scaled):
+        typer.echo(
+            "error: --poly: the coefficients span too many decades (divided by the leading "
+            "one they overflow): rescale them",
+            err=True,
+        )
+        raise typer.Exit(2)
     try:
         entry, text = T.poly_entry(coeffs)
     except RouthError as exc:
         typer.echo(f"error: --poly: {exc}", err=True)
         raise typer.Exit(2) from None
     if format_ is TableFormat.json:
-        typer.echo(json.dumps([entry], indent=2))
+        common.print_json([entry])  # strict JSON: an infinite time constant is null
     else:
         if not quiet:
             typer.echo(text)
@@ -208,9 +217,10 @@ def tune_check(
         wanted = out is not None or report
         path = _write_run_dir(entries, cfg, out, overwrite, report) if wanted else None
     if format_ is TableFormat.json:
-        from tiltcli.outputs.writers import dumps_json
-
-        typer.echo(dumps_json(entries), nl=False)
+        # the entries; with a run directory written, {"run_directory": ..., "entries": ...}
+        common.print_json(
+            entries if path is None else {"run_directory": str(path), "entries": entries}
+        )
         raise typer.Exit(0 if ok else 1)
     if quiet:
         if path is not None:
