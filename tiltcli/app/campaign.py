@@ -312,3 +312,29 @@ class CampaignPublisher:
             )
         except rerun_sink.RerunUnavailable as exc:
             self.warn(f"warning: {exc}; the run directory is complete without it")
+
+
+def check_scheduler(address: str, timeout_s: float = 5.0) -> None:
+    """Refuse a ``--scheduler`` address that is malformed or where nothing listens (a
+    :class:`UsageError` within ``timeout_s``, before any run is flown): ``tcp://HOST:PORT``
+    (the port defaults to Dask's 8786)."""
+    import socket
+    from urllib.parse import urlsplit
+
+    parts = urlsplit(address if "://" in address else f"tcp://{address}")
+    if parts.scheme not in ("tcp", "tls") or not parts.hostname:
+        raise UsageError(f"--scheduler: expected tcp://HOST:PORT (got {address!r})")
+    try:
+        port = parts.port or 8786
+    except ValueError:
+        raise UsageError(f"--scheduler: bad port in {address!r}") from None
+    try:
+        with socket.create_connection((parts.hostname, port), timeout=timeout_s):
+            pass
+    except OSError as exc:
+        why = exc.strerror or exc.__class__.__name__
+        raise UsageError(
+            f"--scheduler {address}: no Dask scheduler answers there ({why}); start one with "
+            "'dask scheduler' and its workers with 'dask worker ADDRESS'"
+        ) from None
+

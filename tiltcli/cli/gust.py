@@ -16,6 +16,7 @@ from tiltcli.app.campaign import (
     CampaignPublisher,
     Partial,
     check_resumed,
+    check_scheduler,
     config_text,
     read_partial,
     shipped_name,
@@ -304,6 +305,8 @@ def _execute(
         chunk_size = 2 * (workers or os.cpu_count() or 1)
     if partial is not None and resume is not None:
         check_resumed(partial, ident, spec, resume)
+    if scheduler and not (request.max_gust or spec.total_runs == 1 or run_index is not None):
+        check_scheduler(scheduler)
     if request.max_gust:
         _max_gust(cfg, scn, dist, ident, output)
     elif spec.total_runs == 1 or run_index is not None:

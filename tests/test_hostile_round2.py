@@ -1,0 +1,59 @@
+"""Issue 31, round two of the hostile probes: each probe with its expected, honest answer
+(one line on stderr, exit 2, nothing of the user's touched)."""
+
+from __future__ import annotations
+
+import socket
+import time
+from pathlib import Path
+
+from typer.testing import CliRunner
+
+from tiltcli.cli.main import app
+
+runner = CliRunner()
+
+
+def invoke(*args: str):
+    return runner.invoke(app, list(args), prog_name="tiltcli", env={"COLUMNS": "200"})
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def test_an_unreachable_scheduler_is_bad_input_within_seconds(tmp_path: Path) -> None:
+    """Was exit 1 (the code for "a claim fails") after Dask's own 10 s timeout."""
+    start = time.monotonic()
+    out = tmp_path / "camp"
+    res = invoke(
+        "gust", "--turbulence", "light", "--runs", "20", "--out", str(out),
+        "--scheduler", f"tcp://127.0.0.1:{_free_port()}",
+    )  # fmt: skip
+    assert res.exit_code == 2
+    assert res.stderr.strip().startswith("error: --scheduler tcp://127.0.0.1:")
+    assert "no Dask scheduler answers there" in res.stderr
+    assert time.monotonic() - start < 10.0
+    assert not out.exists()
+    res = invoke("gust", "--turbulence", "light", "--runs", "20", "--scheduler", "http://x")
+    assert res.exit_code == 2 and "expected tcp://HOST:PORT" in res.stderr
+
+
+def test_report_html_leaves_a_users_file_alone(tmp_path: Path) -> None:
+    run = tmp_path / "run"
+    assert invoke("simulate", "helicopter", "--out", str(run), "-q").exit_code in (0, 1)
+    for name in ("notes.html", "data.csv", "paper.tex"):
+        mine = tmp_path / name
+        mine.write_text("mine\n", encoding="utf-8")
+        res = invoke("report", str(run), "--html", str(mine))
+        assert res.exit_code == 2, res.stdout
+        assert "not a report tiltcli wrote" in res.stderr
+        assert mine.read_text(encoding="utf-8") == "mine\n"
+    mine = run / "myown.html"
+    mine.write_text("mine\n", encoding="utf-8")
+    assert invoke("report", str(run), "--html", str(mine)).exit_code == 2
+    assert mine.read_text(encoding="utf-8") == "mine\n"
+    assert invoke("report", str(run)).exit_code == 0  # its own report.html: written
+    assert invoke("report", str(run)).exit_code == 0  # and rebuilt
