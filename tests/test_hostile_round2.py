@@ -7,6 +7,7 @@ import socket
 import time
 from pathlib import Path
 
+import pytest
 from typer.testing import CliRunner
 
 from tiltcli.cli.main import app
@@ -57,3 +58,28 @@ def test_report_html_leaves_a_users_file_alone(tmp_path: Path) -> None:
     assert mine.read_text(encoding="utf-8") == "mine\n"
     assert invoke("report", str(run)).exit_code == 0  # its own report.html: written
     assert invoke("report", str(run)).exit_code == 0  # and rebuilt
+
+
+@pytest.mark.slow
+def test_sigterm_leaves_no_partial_folder(tmp_path: Path) -> None:
+    """SIGTERM while a run directory is written: exit 143 and nothing half-written (the
+    partial folder was left behind; SIGINT already cleaned up)."""
+    import os
+    import signal
+    import subprocess
+    import sys
+
+    out = tmp_path / "x" / "long"
+    out.parent.mkdir()
+    cmd = [sys.executable, "-m", "tiltcli", "simulate", "transition", "--out", str(out)]
+    cmd += ["--set", "scenario.duration_s=20000"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 240
+    while not any(p.name.endswith(".partial") for p in out.parent.iterdir()):
+        assert proc.poll() is None and time.monotonic() < deadline, "no partial folder seen"
+        time.sleep(0.05)
+    os.kill(proc.pid, signal.SIGTERM)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 143, err
+    assert "interrupted (SIGTERM)" in err
+    assert list(out.parent.iterdir()) == []

@@ -205,8 +205,24 @@ def main() -> None:
     from tiltcli.outputs import mpl
 
     mpl.lean_imports()  # a CLI process never shows matplotlib's property docstrings
+    import signal
+
+    from tiltcli.cli.common import Terminated
+
+    terminated: list[bool] = []
+
+    def on_sigterm(signum: int, frame: object) -> None:
+        terminated.append(True)
+        raise Terminated("SIGTERM")
+
+    # SIGTERM unwinds like Ctrl-C (typer answers both with 130; SIGTERM is then 143): a
+    # run directory being written is removed whole, as on Ctrl-C
+    previous = signal.signal(signal.SIGTERM, on_sigterm)
     try:
         code = app(prog_name="tiltcli", standalone_mode=False)
+        if terminated and code == 130:
+            typer.echo("interrupted (SIGTERM): nothing half-written was left", err=True)
+            code = 143
     except Exception as exc:  # typer's own click copy is private: duck-typed
         name = type(exc).__name__
         if name == "NoArgsIsHelpError":
@@ -222,6 +238,8 @@ def main() -> None:
             typer.echo("Aborted!", err=True)
             sys.exit(1)
         raise
+    finally:
+        signal.signal(signal.SIGTERM, previous)
     _exit(code if isinstance(code, int) else 0)
 
 
