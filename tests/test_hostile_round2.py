@@ -83,3 +83,22 @@ def test_sigterm_leaves_no_partial_folder(tmp_path: Path) -> None:
     assert proc.returncode == 143, err
     assert "interrupted (SIGTERM)" in err
     assert list(out.parent.iterdir()) == []
+
+
+@pytest.mark.parametrize(
+    ("command", "table"),
+    [
+        (["gust", "--turbulence", "light"], "[gust]\nseed = 3.7\n"),
+        (["gust", "--turbulence", "light"], "[gust]\nruns = 2.9\n"),
+        (["simulate", "transition"], '[simulate]\nestimator = "ukf"\nsensor_seed = 4.5\n'),
+        (["sweep", "tilt-rate"], '[sweep]\nruns = "3"\n'),
+    ],
+)
+def test_settings_of_the_wrong_type_are_refused_not_truncated(tmp_path, command, table):
+    """A run directory's settings table with 3.7 runs was flown as 3 (int() truncated)."""
+    cfg = tmp_path / "config.toml"
+    cfg.write_text('extends = "kirst-wang-12t"\n\n' + table, encoding="utf-8")
+    res = invoke(*command, "--config", str(cfg), "--out", str(tmp_path / "out"))
+    assert res.exit_code == 2, res.stdout
+    assert "wrong type" in res.stderr and res.stderr.count("\n") == 1
+    assert not (tmp_path / "out").exists()

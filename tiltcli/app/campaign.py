@@ -337,4 +337,3 @@ def check_scheduler(address: str, timeout_s: float = 5.0) -> None:
             f"--scheduler {address}: no Dask scheduler answers there ({why}); start one with "
             "'dask scheduler' and its workers with 'dask worker ADDRESS'"
         ) from None
-

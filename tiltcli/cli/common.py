@@ -621,8 +621,7 @@ def command_settings(
         option, convert = keys[key]
         if option in given:
             continue
-        ok = not isinstance(value, dict | list) or convert not in (str, float, int, bool)
-        if isinstance(value, bool) != (convert is bool) or not ok:
+        if not _toml_type_fits(value, convert):  # 3.7 runs is refused, not flown as 3
             raise UsageError(f"{path}: {table}.{key}: wrong type (got {shorten(value)})")
         try:
             values[option] = convert(value)
@@ -630,6 +629,22 @@ def command_settings(
             raise UsageError(f"{path}: {table}.{key}: bad value {shorten(value)}") from None
         taken.add(option)
     return taken
+
+
+def _toml_type_fits(value: Any, convert: Converter) -> bool:
+    """Whether a settings-table value has the TOML type its option takes: an integer for
+    an ``int`` option (never a float or a string: they were truncated or parsed), a number
+    for a ``float``, a boolean for a ``bool``, a string for a ``str`` or a choice, and for
+    a list-valued option (a converter of its own) a list."""
+    if isinstance(value, bool) or convert is bool:
+        return isinstance(value, bool) and convert is bool
+    if convert is int:
+        return isinstance(value, int)
+    if convert is float:
+        return isinstance(value, int | float)
+    if convert is str or isinstance(convert, type):  # str, or an Enum of choices
+        return isinstance(value, str)
+    return isinstance(value, list)
 
 
 def refuse_other_settings(path: Path, table: str | None, command: str) -> dict[str, Any]:
