@@ -102,3 +102,37 @@ def test_settings_of_the_wrong_type_are_refused_not_truncated(tmp_path, command,
     assert res.exit_code == 2, res.stdout
     assert "wrong type" in res.stderr and res.stderr.count("\n") == 1
     assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize(
+    ("args", "says"),
+    [
+        (["gust", "--amplitudes", "2,2,2"], "--amplitudes: 2 is given more than once"),
+        (["gust", "--gradients", "30,30"], "--gradients: 30 is given more than once"),
+        (["gust", "--w20", "1e-300", "--runs", "5"], "--w20 must be at least 0.5 m/s"),
+        (["sweep", "tilt-rate", "--min", "5", "--max", "5", "--runs", "4"], "same rate"),
+        (["sweep", "tilt-rate", "--min", "5", "--max", "8", "--runs", "1"], "--max 8 unused"),
+    ],
+)
+def test_degenerate_studies_are_refused(tmp_path: Path, args: list[str], says: str) -> None:
+    """A campaign of identical runs reported p_fails_ci95 [0, 0.56] as if it were evidence;
+    a sweep flew one rate four times, or ignored --max."""
+    res = invoke(*args, "--out", str(tmp_path / "out"))
+    assert res.exit_code == 2, res.stdout
+    assert says in res.stderr and res.stderr.count("\n") == 1
+    assert not (tmp_path / "out").exists()
+
+
+def test_the_api_refuses_what_the_cli_refuses() -> None:
+    import tiltcli
+
+    with pytest.raises(ValueError, match="3 is given more than once"):
+        tiltcli.campaign(amplitudes_m_s=[3, 3, 3])
+    with pytest.raises(ValueError, match="--chunk-size must be within"):
+        tiltcli.campaign(chunk_size=0)
+    with pytest.raises(ValueError, match="--workers must be within"):
+        tiltcli.campaign(workers=0)
+    with pytest.raises(TypeError, match="--runs must be a whole number"):
+        tiltcli.sweep(count=2.5)  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match="same rate"):
+        tiltcli.sweep(rate_min_deg_s=5.0, rate_max_deg_s=5.0, count=4)

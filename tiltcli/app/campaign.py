@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 import shlex
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -41,22 +40,6 @@ class CampaignResult:
         return pd.DataFrame(self.rows)
 
 
-def check_campaign(
-    runs: int, gradient_m: float, amplitude_m_s: float, w20_m_s: float | None, seed: int
-) -> None:
-    """The ``tiltcli gust`` argument checks, with its messages."""
-    if runs < 1 or runs > 1_000_000:
-        raise UsageError(f"--runs must be between 1 and 1000000 (got {runs})")
-    if not 9.0 <= gradient_m <= 107.0:
-        raise UsageError(f"--gradient must be within 9-107 m (CS-25.341) (got {gradient_m})")
-    if not math.isfinite(amplitude_m_s) or abs(amplitude_m_s) > 100.0:
-        raise UsageError(f"--amplitude must be finite and within +-100 m/s (got {amplitude_m_s})")
-    if w20_m_s is not None and not (0.0 < w20_m_s <= 60.0):
-        raise UsageError(f"--w20 must be within 0-60 m/s (got {w20_m_s})")
-    if seed < 0:
-        raise UsageError(f"--seed must be non-negative (got {seed})")
-
-
 def campaign(
     config: Any = None,
     *,
@@ -90,21 +73,33 @@ def campaign(
     (2, 0.0)
     """
     from tiltcli.sim import campaign as C
+    from tiltcli.sim.requests import GustRequest
 
-    check_campaign(runs, gradient_m, amplitude_m_s, w20_m_s, seed)
-    if any(not 9.0 <= h <= 107.0 for h in gradients_m):
-        raise UsageError("--gradients must all be within 9-107 m (CS-25.341)")
     dryden = turbulence is not None or w20_m_s is not None
     grid = (tuple(amplitudes_m_s), tuple(gradients_m), tuple(onsets_s))
-    if dryden and any(grid):
-        raise UsageError(
-            "--amplitudes/--gradients/--onsets make a discrete-gust grid; "
-            "they do not combine with --turbulence"
+    try:  # the checks and messages of tiltcli gust
+        request = GustRequest(
+            runs=runs,
+            seed=seed,
+            amplitude_m_s=amplitude_m_s,
+            gradient_m=gradient_m,
+            onset_s=onset_s,
+            w20_m_s=w20_m_s,
+            turbulence=turbulence,
+            amplitudes_m_s=grid[0],
+            gradients_m=grid[1],
+            onsets_s=grid[2],
+            chunk_size=chunk_size,
+            workers=workers,
         )
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
     check_choice("direction", direction, ("vertical", "horizontal"))
     cfg, scn = config_and_scenario(config, scenario)
-    if onset_s < 0 or onset_s > scn.duration_s:
-        raise UsageError(f"--onset must be within the run, 0-{scn.duration_s:g} s (got {onset_s})")
+    try:
+        request.check_scenario(scn.duration_s)
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
     dist = C.Disturbance(
         kind="dryden" if dryden else "discrete",
         direction=direction,  # type: ignore[arg-type]

@@ -45,13 +45,13 @@ def sweep(
     """
     import numpy as np
 
+    from tiltcli.sim.requests import validate_sweep
     from tiltcli.sim.sweep import tilt_rate_sweep
 
-    if not (0 < rate_min_deg_s <= rate_max_deg_s) or count < 1 or count > 10000:
-        raise UsageError(
-            f"need 0 < --min <= --max and 1 <= --runs <= 10000 "
-            f"(got --min {rate_min_deg_s}, --max {rate_max_deg_s}, --runs {count})"
-        )
+    try:
+        validate_sweep(rate_min_deg_s, rate_max_deg_s, count)
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
     cfg, scn = config_and_scenario(config, "transition")
     res = tilt_rate_sweep(cfg, scn, np.linspace(rate_min_deg_s, rate_max_deg_s, count))
     return SweepResult(res.rates_deg_s, res.rows, res.fastest_within_limits)

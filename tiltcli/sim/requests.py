@@ -30,6 +30,7 @@ GRADIENT_RANGE_M = (9.0, 107.0)
 AMPLITUDE_MAX_M_S = 100.0
 """Largest gust amplitude accepted [m/s, TAS]."""
 W20_MAX_M_S = 60.0
+W20_MIN_M_S = 0.5  # about 1 kt: below it a Dryden campaign flies every run alike
 """Largest Dryden wind speed at 20 ft [m/s]."""
 RUNS_MAX = 1_000_000
 SEVERITIES = ("light", "moderate", "severe")
@@ -174,6 +175,22 @@ class GustRequest:
         bad = [a for a in self.amplitudes_m_s if not _amplitude_ok(a)]
         if bad:
             raise ValueError(f"--amplitudes must all be finite and within +-100 m/s (got {bad[0]})")
+        for name, values in (
+            ("--amplitudes", self.amplitudes_m_s),
+            ("--gradients", self.gradients_m),
+            ("--onsets", self.onsets_s),
+        ):
+            twice = sorted({v for v in values if values.count(v) > 1})
+            if twice:  # the grid would fly identical runs and count them as evidence
+                raise ValueError(
+                    f"{name}: {twice[0]:g} is given more than once (the grid would fly "
+                    "identical runs): give each value once"
+                )
+        if w20 is not None and w20 < W20_MIN_M_S:
+            raise ValueError(
+                f"--w20 must be at least {W20_MIN_M_S:g} m/s (got {w20:g}): weaker turbulence "
+                "flies every run the same to the printed digits"
+            )
 
     def _check_conflicts(self) -> None:
         """Options given together that cannot both hold: one line naming both."""
@@ -348,10 +365,22 @@ class SweepRequest:
 
     def __post_init__(self) -> None:
         lo, hi, n = self.rate_min_deg_s, self.rate_max_deg_s, self.count
+        if isinstance(n, bool) or not isinstance(n, int):
+            raise TypeError(f"--runs must be a whole number (got {_short(n)})")
         if not (_finite(lo) and _finite(hi) and 0 < lo <= hi) or not 1 <= n <= SWEEP_COUNT_MAX:
             raise ValueError(
                 f"need 0 < --min <= --max and 1 <= --runs <= {SWEEP_COUNT_MAX} "
                 f"(got --min {lo}, --max {hi}, --runs {n})"
+            )
+        if lo == hi and n > 1:
+            raise ValueError(
+                f"--min and --max are both {lo:g} deg/s: --runs {n} would fly the same rate "
+                f"{n} times (give --runs 1, or a wider range)"
+            )
+        if n == 1 and lo != hi:
+            raise ValueError(
+                f"--runs 1 flies --min alone ({lo:g} deg/s) and leaves --max {hi:g} unused: "
+                "give --runs 2 or more, or --max equal to --min"
             )
 
 
