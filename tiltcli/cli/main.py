@@ -39,7 +39,7 @@ def _flies_jit(command: str | None, argv: list[str]) -> bool:
     """Whether ``command argv`` most likely flies numba's JIT engine (many runs)."""
     import itertools
 
-    from tiltcli._numba_cache import AOT_MAX_RUNS
+    from tiltcli._runtime.cache import AOT_MAX_RUNS
 
     if command in JIT_FIRST or "--map" in argv:
         return True
@@ -70,21 +70,21 @@ def announce_compile(command: str | None) -> None:
     with --help or --quiet."""
     import sys
 
-    from tiltcli import NUMBA_CACHE
-    from tiltcli._numba_cache import engine_cached
+    from tiltcli._runtime.cache import cache_dir, engine_cached
 
     argv = sys.argv[1:]
     if command not in FLYING or {"--help", "-h", "--quiet", "-q"} & set(argv):
         return
     jit = _flies_jit(command, argv)
-    if engine_cached(NUMBA_CACHE, jit) is False:
+    cache = cache_dir()
+    if engine_cached(cache, jit) is False:
         typer.echo(
             "compiling the flight engine once (about 20-60 s; later runs start in well "
             "under a second) ...",
             err=True,
         )
         if sys.stderr.isatty() and not {"--format", "-f"} & set(argv):
-            spin_while_compiling(NUMBA_CACHE, jit)
+            spin_while_compiling(cache, jit)
 
 
 def spin_while_compiling(cache: Any, jit: bool = False) -> None:
@@ -95,7 +95,7 @@ def spin_while_compiling(cache: Any, jit: bool = False) -> None:
     import threading
     import time
 
-    from tiltcli._numba_cache import engine_cached
+    from tiltcli._runtime.cache import engine_cached
 
     frames = "|/-\\"
     err, start, stop = sys.stderr, time.monotonic(), threading.Event()
@@ -151,6 +151,23 @@ def check_environment() -> None:
         raise typer.Exit(2)
 
 
+SHORT_HELP = {
+    "simulate": "Fly the step responses (6.1) or the conversion (7.3).",
+    "corridor": "The conversion corridor (section 4) and the tilt schedule.",
+    "tune-check": "Routh-Hurwitz and Jury stability of every gain set (5.10).",
+    "gust": "Discrete gusts, Dryden turbulence, Monte Carlo campaigns (7.9).",
+    "fault": "One engine, tilt or sensor failure, or the fault map.",
+    "sweep": "Parameter studies flown as one batched engine call (8.3).",
+    "linearise": "The trimmed linear plant and the margins of each loop.",
+    "report": "An HTML report of one run, or a comparison of several.",
+    "replay": "Fly a run directory again from its config.toml; compare files.",
+    "export": "A run's tables as Parquet, one CSV per run, or MATLAB .mat.",
+    "config": "Show, create and check the configuration a run flies.",
+}
+"""The one-line summaries ``tiltcli --help`` lists (whole at 80 columns; each command's
+own ``--help`` says the rest)."""
+
+
 def _register() -> None:
     from tiltcli.cli import config_cmd, report, simulate, sweep
     from tiltcli.cli.common import guarded
@@ -158,17 +175,23 @@ def _register() -> None:
     from tiltcli.cli.gust import gust
     from tiltcli.cli.tune import tune_check
 
-    app.add_typer(simulate.app, name="simulate")
-    app.add_typer(sweep.app, name="sweep")
-    app.add_typer(config_cmd.app, name="config")
-    app.command("report")(report.report)
-    app.command("corridor")(corridor)
-    app.command("tune-check")(guarded(tune_check))  # a refused --out: one line, exit 2
-    app.command("gust")(gust)
-    app.command("fault")(__import__("tiltcli.cli.fault", fromlist=["_"]).fault)
-    app.command("replay")(__import__("tiltcli.cli.replay", fromlist=["_"]).replay)
-    app.command("linearise")(__import__("tiltcli.cli.linearise", fromlist=["_"]).linearise)
-    app.command("export")(__import__("tiltcli.cli.export", fromlist=["_"]).export)
+    short = SHORT_HELP
+    app.add_typer(simulate.app, name="simulate", short_help=short["simulate"])
+    app.add_typer(sweep.app, name="sweep", short_help=short["sweep"])
+    app.add_typer(config_cmd.app, name="config", short_help=short["config"])
+    app.command("report", short_help=short["report"])(report.report)
+    app.command("corridor", short_help=short["corridor"])(corridor)
+    # a refused --out: one line, exit 2
+    app.command("tune-check", short_help=short["tune-check"])(guarded(tune_check))
+    app.command("gust", short_help=short["gust"])(gust)
+    for name, module in (
+        ("fault", "fault"),
+        ("replay", "replay"),
+        ("linearise", "linearise"),
+        ("export", "export"),
+    ):
+        command = getattr(__import__(f"tiltcli.cli.{module}", fromlist=["_"]), module)
+        app.command(name, short_help=short[name])(command)
     app.command("optimize")(__import__("tiltcli.cli.optimize", fromlist=["_"]).optimize)
 
 
@@ -183,8 +206,24 @@ def main() -> None:
     from tiltcli.outputs import mpl
 
     mpl.lean_imports()  # a CLI process never shows matplotlib's property docstrings
+    import signal
+
+    from tiltcli.cli.common import Terminated
+
+    terminated: list[bool] = []
+
+    def on_sigterm(signum: int, frame: object) -> None:
+        terminated.append(True)
+        raise Terminated("SIGTERM")
+
+    # SIGTERM unwinds like Ctrl-C (typer answers both with 130; SIGTERM is then 143): a
+    # run directory being written is removed whole, as on Ctrl-C
+    previous = signal.signal(signal.SIGTERM, on_sigterm)
     try:
         code = app(prog_name="tiltcli", standalone_mode=False)
+        if terminated and code == 130:
+            typer.echo("interrupted (SIGTERM): nothing half-written was left", err=True)
+            code = 143
     except Exception as exc:  # typer's own click copy is private: duck-typed
         name = type(exc).__name__
         if name == "NoArgsIsHelpError":
@@ -200,6 +239,8 @@ def main() -> None:
             typer.echo("Aborted!", err=True)
             sys.exit(1)
         raise
+    finally:
+        signal.signal(signal.SIGTERM, previous)
     _exit(code if isinstance(code, int) else 0)
 
 
@@ -217,7 +258,9 @@ def _exit(code: int) -> None:
     gc.freeze()
 
     rerun_sink = sys.modules.get("tiltcli.outputs.rerun_sink")
-    if rerun_sink is not None and getattr(rerun_sink, "STALLED", False):
+    from tiltcli._runtime.state import FLAGS
+
+    if rerun_sink is not None and FLAGS.rerun_stalled:
         sys.stdout.flush()
         sys.stderr.flush()
         os._exit(code)
