@@ -163,6 +163,7 @@ SHORT_HELP = {
     "replay": "Fly a run directory again from its config.toml; compare files.",
     "export": "A run's tables as Parquet, one CSV per run, or MATLAB .mat.",
     "config": "Show, create and check the configuration a run flies.",
+    "optimize": "The minimum-time conversion of this aircraft (CasADi + IPOPT).",
 }
 """The one-line summaries ``tiltcli --help`` lists (whole at 80 columns; each command's
 own ``--help`` says the rest)."""
@@ -189,10 +190,10 @@ def _register() -> None:
         ("replay", "replay"),
         ("linearise", "linearise"),
         ("export", "export"),
+        ("optimize", "optimize"),
     ):
         command = getattr(__import__(f"tiltcli.cli.{module}", fromlist=["_"]), module)
         app.command(name, short_help=short[name])(command)
-    app.command("optimize")(__import__("tiltcli.cli.optimize", fromlist=["_"]).optimize)
 
 
 _register()

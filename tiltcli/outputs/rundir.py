@@ -80,6 +80,21 @@ TILTCLI_FILES = frozenset(
         "poles.svg",
         "report.html",
         "run.rrd",
+        # fault, linearise and optimize runs
+        "faults.csv",
+        "probabilities.csv",
+        "decision.png",
+        "decision.svg",
+        "decision_turbulence.png",
+        "decision_turbulence.svg",
+        "linear-model.json",
+        "linear-model.mat",
+        "optimize.json",
+        "optimize.png",
+        "pareto.json",
+        "pareto.csv",
+        "pareto.png",
+        "pareto.svg",
     }
 )
 """Files a tiltcli command writes at the top of a run directory (``--overwrite`` replaces
