@@ -59,7 +59,7 @@ def _compiled_cycles(model, p, x0, controls, z, reps):  # type: ignore[no-untype
         EC.predict(fw, model, 0, p, controls)
         for c in range(z.shape[0]):
             fw.held[c] = z[c]
-        EC.update(fw, model, fresh)
+        EC.update(fw, model, fresh, p)
     return fw.x[0]
 
 

@@ -166,7 +166,7 @@ def test_one_filter_step_by_step_matches_filterpy(kind, speed, wind):
         for f, e in ((fw, ref), (fw_free, ref_free)):
             e.update(z, suite.fresh)
             f.held[:] = z
-            EC.update(f, model, suite.fresh)
+            EC.update(f, model, suite.fresh, p)
         per_step = max(per_step, _difference(fw, ref))
         _sync(fw, model, ref)
         controls[P.F1] *= 1.0 + 1e-3 * math.sin(step)

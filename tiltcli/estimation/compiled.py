@@ -60,7 +60,10 @@ class FilterModel(NamedTuple):
     r [7, 7] measurement noise (all channels); p0 [n, n] initial covariance; wm, wc
     [2n + 1] Merwe weights of the mean and covariance (UKF); scalars [N|1, N_SCALAR]
     (control sample [s], RK4 steps per sample, wind decay per sample); airspeed_min
-    [m/s] below which the pitot is not fused; sigma_scale = n + lambda (UKF)."""
+    [m/s] below which the pitot is not fused; sigma_scale = n + lambda (UKF); gate,
+    cusum_k, cusum_h of :func:`tiltcli.estimation.filters.screen_channels`;
+    freeze_sigmas, freeze_margin of :func:`tiltcli.estimation.filters.wind_w_frozen`
+    (floats, not tuples: a parallel loop takes no tuple inside a named tuple)."""
 
     kind: int
     q: np.ndarray
@@ -71,13 +74,21 @@ class FilterModel(NamedTuple):
     scalars: np.ndarray
     airspeed_min: float
     sigma_scale: float
+    gate: float
+    cusum_k: float
+    cusum_h: float
+    freeze_sigmas: float
+    freeze_margin: float
 
 
 class FilterWork(NamedTuple):
     """One run's filter: state ``x`` [n] and covariance ``P`` [n, n], dead-reckoned
     forward position ``x_pos`` [1], the prior's sigma points ``sig`` [2n + 1, n] (UKF),
     the estimated tiltcli state ``x_hat`` [8] handed to the law, the held measurements
-    ``held`` [7], and scratch for the predict and update (no allocation in the loop)."""
+    ``held`` [7], scratch for the predict and update (no allocation in the loop), and
+    what the monitoring keeps: the last update's normalised innovations ``nis``
+    [:data:`~tiltcli.estimation.filters.N_NIS`], each channel's CUSUM, failed flag (1:
+    isolated) and count of gated samples [7]."""
 
     x: np.ndarray
     P: np.ndarray
@@ -104,6 +115,12 @@ class FilterWork(NamedTuple):
     full: np.ndarray
     inputs: np.ndarray
     rk: np.ndarray
+    nis: np.ndarray
+    cusum: np.ndarray
+    failed: np.ndarray
+    gated: np.ndarray
+    keep: np.ndarray
+    d: np.ndarray
 
 
 @njit(cache=True)
@@ -136,6 +153,12 @@ def new_filter_work(n: int) -> FilterWork:
         np.zeros(P.N_STATE),
         np.zeros(P.N_INPUT),
         np.zeros((5, P.N_STATE)),
+        np.full(FL.N_NIS, np.nan),
+        np.zeros(m),
+        np.zeros(m),
+        np.zeros(m),
+        np.zeros(m, dtype=np.bool_),
+        np.zeros(m),
     )
 
 
@@ -185,6 +208,11 @@ def filter_model(
         np.array([[e.dt, float(e.n_sub), e.wind_decay] for e in base]),
         float(opts.airspeed_min_m_s),
         scale,
+        float(opts.gate_nis),
+        float(opts.fault_cusum_k),
+        float(opts.fault_cusum_h),
+        float(opts.wind_freeze_sigmas),
+        float(opts.wind_freeze_margin),
     )
 
 
@@ -365,11 +393,11 @@ def measure_jacobian(s: np.ndarray, idx: np.ndarray, m: int, H: np.ndarray) -> N
 def select_channels(fw: FilterWork, fresh: np.ndarray, airspeed_min: float) -> int:
     """The channels to fuse into ``fw.idx`` and their samples into ``fw.zsel``; returns
     how many: the fresh, finite samples, less the pitot below ``airspeed_min`` of
-    estimated airspeed."""
+    estimated airspeed and the channels declared failed."""
     too_slow = airspeed(fw.x) < airspeed_min
     m = 0
     for c in range(S.N_MEAS):
-        if not fresh[c] or not math.isfinite(fw.held[c]):
+        if not fresh[c] or not math.isfinite(fw.held[c]) or fw.failed[c] > 0.5:
             continue
         if c == S.AIRSPEED and too_slow:
             continue
@@ -449,8 +477,9 @@ def _unscented_moments(
 
 
 @hot
-def ukf_update(fw: FilterWork, model: FilterModel, m: int) -> None:
-    """UKF update with the ``m`` channels of ``fw.idx`` / ``fw.zsel``."""
+def ukf_update(fw: FilterWork, model: FilterModel, m: int, p: np.ndarray) -> None:
+    """UKF update with the ``m`` candidate channels of ``fw.idx`` / ``fw.zsel``: gated
+    and screened (:func:`screen`), the vertical wind a consider state when frozen."""
     x, cov, sig, zh, zp = fw.x, fw.P, fw.sig, fw.sig_h, fw.zp
     s, si, K, pxz, idx = fw.s, fw.si, fw.k, fw.pxz, fw.idx
     n, ns, wm, wc = x.shape[0], sig.shape[0], model.wm, model.wc
@@ -463,6 +492,11 @@ def ukf_update(fw: FilterWork, model: FilterModel, m: int) -> None:
     for a in range(m):
         for b in range(m):
             s[a, b] += model.r[idx[a], idx[b]]
+    m = screen(fw, model, m, zh, ns)
+    if m == 0:
+        return
+    frozen = FL.wind_w_frozen(x, cov, p, model.freeze_sigmas, model.freeze_margin)
+    wind_w, var_w = x[n - 1], cov[n - 1, n - 1]
     # cross covariance   Pxz = sum Wc_i (X_i - x-)(Z_i - zp)'
     for a in range(n):
         for b in range(m):
@@ -481,6 +515,9 @@ def ukf_update(fw: FilterWork, model: FilterModel, m: int) -> None:
         for b in range(n):
             cov[a, b] -= fw.a[a, b]
     symmetrise(cov, n)
+    _joint_nis(fw, m)
+    if frozen:  # Schmidt: the consider state's mean and variance as before the update
+        x[n - 1], cov[n - 1, n - 1] = wind_w, var_w
 
 
 @hot
@@ -556,23 +593,33 @@ def ekf_predict(
 
 
 @hot
-def ekf_update(fw: FilterWork, model: FilterModel, m: int) -> None:
-    """EKF update (Joseph form) with the ``m`` channels of ``fw.idx`` / ``fw.zsel``."""
+def ekf_update(fw: FilterWork, model: FilterModel, m: int, p: np.ndarray) -> None:
+    """EKF update (Joseph form) with the ``m`` candidate channels of ``fw.idx`` /
+    ``fw.zsel``: gated and screened (:func:`screen`), the vertical wind a consider state
+    when frozen."""
     x, cov, H, s, si, K, pht, idx = fw.x, fw.P, fw.h, fw.s, fw.si, fw.k, fw.pxz, fw.idx
     ikh, tmp, r_ = fw.a, fw.b, model.r
     n = x.shape[0]
     # H = dh/dx at x-   (linear rows; pitot row (u_a, w_a) / V)
     measure_jacobian(x, idx, m, H)
-    # S = H P- H' + R,   K = P- H' S^-1
+    # S = H P- H' + R,   zp = h(x-)
     _mul(cov, H.T, pht, n, n, m)
     _mul(H, pht, s, m, n, m)
     for a in range(m):
         for b in range(m):
             s[a, b] += r_[idx[a], idx[b]]
+    measure_model(x, idx, m, fw.zp)
+    m_all, m = m, screen(fw, model, m, H, n)
+    if m == 0:
+        return
+    if m < m_all:
+        _mul(cov, H.T, pht, n, n, m)  # P- H' of the kept rows
+    frozen = FL.wind_w_frozen(x, cov, p, model.freeze_sigmas, model.freeze_margin)
+    wind_w, var_w = x[n - 1], cov[n - 1, n - 1]
+    # K = P- H' S^-1
     spd_inverse(s, m, fw.low, si)
     _mul(pht, si, K, n, m, m)
     # x = x- + K (z - h(x-))
-    measure_model(x, idx, m, fw.zp)
     _correct(fw, m, fw.zp)
     # P = (I - K H) P- (I - K H)' + K R K'
     _mul(K, H, ikh, n, m, n)
@@ -592,6 +639,65 @@ def ekf_update(fw: FilterWork, model: FilterModel, m: int) -> None:
         for b in range(n):
             cov[a, b] = fw.c[a, b] + cov[a, b]
     symmetrise(cov, n)
+    _joint_nis(fw, m)
+    if frozen:  # Schmidt: the consider state's mean and variance as before the update
+        x[n - 1], cov[n - 1, n - 1] = wind_w, var_w
+
+
+# --- monitoring: gating, fault screening, NIS ------------------------------------------------
+@hot
+def screen(fw: FilterWork, model: FilterModel, m: int, rows: np.ndarray, n_other: int) -> int:
+    """Normalised innovations of the ``m`` candidates, d = (z - zp)^2 / S_cc, into
+    ``fw.nis``; the gate and each channel's CUSUM
+    (:func:`tiltcli.estimation.filters.screen_channels`); the refused samples removed from
+    ``fw.idx``, ``fw.zsel``, ``fw.zp``, ``fw.s`` and from ``rows``: its columns (the
+    UKF's Z_i - zp, [2n + 1, m]: ``n_other`` = 2n + 1) or its rows (the EKF's H, [m, n]:
+    ``n_other`` = n).
+    Returns how many channels are kept."""
+    s, zp, idx = fw.s, fw.zp, fw.idx
+    for r in range(m):
+        y = fw.zsel[r] - zp[r]
+        fw.d[r] = y * y / s[r, r]
+        fw.nis[idx[r]] = fw.d[r]
+    gains = (model.gate, model.cusum_k, model.cusum_h)
+    kept = FL.screen_channels(fw.d, idx, m, fw.cusum, fw.failed, gains, fw.keep)
+    for r in range(m):
+        if not fw.keep[r] and fw.failed[idx[r]] < 0.5:
+            fw.gated[idx[r]] += 1.0
+    if kept == m:
+        return m
+    j = 0
+    for r in range(m):
+        if not fw.keep[r]:
+            continue
+        idx[j], fw.zsel[j], zp[j] = idx[r], fw.zsel[r], zp[r]
+        jj = 0
+        for r2 in range(m):
+            if fw.keep[r2]:
+                fw.low[j, jj] = s[r, r2]
+                jj += 1
+        if model.kind == UKF:
+            for i in range(n_other):
+                rows[i, j] = rows[i, r]
+        else:
+            for i in range(n_other):
+                rows[j, i] = rows[r, i]
+        j += 1
+    for a in range(kept):
+        for b in range(kept):
+            s[a, b] = fw.low[a, b]
+    return kept
+
+
+@hot
+def _joint_nis(fw: FilterWork, m: int) -> None:
+    """The joint NIS y' S^-1 y of the ``m`` fused channels (``fw.y``, ``fw.si``) and m."""
+    acc = 0.0
+    for a in range(m):
+        for b in range(m):
+            acc += fw.y[a] * fw.si[a, b] * fw.y[b]
+    fw.nis[FL.NIS_JOINT] = acc
+    fw.nis[FL.NIS_DOF] = float(m)
 
 
 # --- one filter step, as the loop calls it ---------------------------------------------------
@@ -626,15 +732,20 @@ def predict(fw: FilterWork, model: FilterModel, k: int, p: np.ndarray, c: np.nda
 
 
 @hot
-def update(fw: FilterWork, model: FilterModel, fresh: np.ndarray) -> None:
-    """Fuse the held samples of the ``fresh`` channels (see :func:`select_channels`)."""
+def update(fw: FilterWork, model: FilterModel, fresh: np.ndarray, p: np.ndarray) -> None:
+    """Fuse the held samples of the ``fresh`` channels (see :func:`select_channels`) of
+    a run flying parameters ``p``; ``fw.nis`` holds the update's normalised innovations
+    (NaN and a count of 0 when nothing is fused)."""
+    for c in range(FL.N_NIS):
+        fw.nis[c] = math.nan
+    fw.nis[FL.NIS_DOF] = 0.0
     m = select_channels(fw, fresh, model.airspeed_min)
     if m == 0:
         return
     if model.kind == UKF:
-        ukf_update(fw, model, m)
+        ukf_update(fw, model, m, p)
     else:
-        ekf_update(fw, model, m)
+        ekf_update(fw, model, m, p)
 
 
 @hot

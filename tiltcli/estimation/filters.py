@@ -69,6 +69,10 @@ from tiltcli.physics.dynamics import rk4_step
 # filter state layout
 FZ, FU, FW, FTHETA, FQ, FTAU, FTAU_DOT, FWIND_U, FWIND_W = range(9)
 N_BASE = 7  # filter states without the wind
+#: the normalised-innovation vector of an update: one slot per channel (sensors.CHANNELS
+#: order), then the joint NIS of the fused channels and how many were fused
+NIS_JOINT, NIS_DOF = S.N_MEAS, S.N_MEAS + 1
+N_NIS = S.N_MEAS + 2
 KINDS = ("ekf", "ukf")
 
 
@@ -150,6 +154,26 @@ class FilterOptions:
         vector when None.
     ukf_alpha, ukf_beta, ukf_kappa : float
         Merwe sigma-point parameters (UKF only).
+    wind_freeze_sigmas : float
+        The vertical wind state is frozen (a Schmidt "consider" state: its uncertainty
+        enters the innovation covariance, the update moves neither its mean nor its
+        variance) while the wing's estimated angle of attack, widened by this many of the
+        state's 1-sigma, reaches the bend of the lift curve (:func:`wind_w_frozen`); 0
+        never freezes it (the filter before issue 30).
+    wind_freeze_margin : float
+        Where the bend starts: ``wind_freeze_margin / M`` below the stall angle (M the
+        stall blend's sharpness, Beard & McLain Eq. 4.10: the blend is e^-3 = 5 % at 3
+        widths below stall).
+    gate_nis : float
+        A single sample whose normalised innovation y^2 / S (chi-square, 1 degree of
+        freedom when the filter is right) exceeds this is not fused: 25 (a 5-sigma
+        innovation; P = 5.7e-7 per sample); inf gates nothing.
+    fault_cusum_k, fault_cusum_h : float
+        Sensor-fault detection, per channel: the CUSUM ``g = max(0, g + y^2 / S - k)``
+        of the channel's normalised innovations; a channel whose ``g`` exceeds ``h`` is
+        declared failed and never fused again (isolated; the filter goes on without it).
+        k = 4 (a healthy channel's mean is 1: g drifts down by 3 a sample; a bias of
+        more than sqrt(3) = 1.7 innovation sigmas drifts it up), h = 50; inf disables.
     """
 
     process_noise: ProcessNoise = field(default_factory=ProcessNoise)
@@ -160,6 +184,11 @@ class FilterOptions:
     ukf_alpha: float = 0.1
     ukf_beta: float = 2.0
     ukf_kappa: float = 0.0
+    wind_freeze_sigmas: float = 3.0
+    wind_freeze_margin: float = 3.0
+    gate_nis: float = 25.0
+    fault_cusum_k: float = 4.0
+    fault_cusum_h: float = 50.0
 
 
 def filter_options(options: FilterOptions | None = None, **overrides: Any) -> FilterOptions:
@@ -301,6 +330,61 @@ def _measure_jacobian(s: np.ndarray, idx: np.ndarray) -> np.ndarray:
     return H
 
 
+# --- knowing when it is wrong: freezing, gating, fault isolation (both back-ends) -----------
+@njit(cache=True)
+def wind_w_frozen(s: np.ndarray, cov: np.ndarray, p: np.ndarray, k_sigma: float, margin: float):
+    """Whether the vertical wind state is frozen for this update (a consider state).
+
+    The vertical wind is seen only through the wing's lift (the pitot's gradient on it is
+    sin(alpha), nearly zero): on the attached-flow branch the lift rises with the angle of
+    attack, past the bend of the lift curve it falls, so a vertical wind on the post-stall
+    branch explains the measurements as well as the right one (issue 30: sensor seed 1
+    settled at -33 m/s with a 1-sigma under 1 m/s; the back-conversion's corrections,
+    at a wing angle of attack of 13.1-13.8 deg against a 14 deg stall, landed in it).
+    Frozen when the wing's estimated angle of attack (Eq. 1: theta - gamma + i_w) widened
+    by ``k_sigma`` 1-sigmas of the vertical wind, ``atan(k sigma_w / V)``, reaches the
+    bend, ``alpha_stall - margin / M``; also below 1 mm/s of airspeed (no angle of
+    attack). Never with ``k_sigma <= 0`` or without wind states."""
+    if s.shape[0] <= N_BASE or not k_sigma > 0.0:
+        return False
+    ua, wa = s[FU] - s[FWIND_U], s[FW] - s[FWIND_W]
+    v = math.sqrt(ua * ua + wa * wa)
+    if v < 1e-3:
+        return True
+    alpha_wing = s[FTHETA] + math.atan2(wa, ua) + p[P.INC_W]
+    spread = math.atan(k_sigma * math.sqrt(max(cov[FWIND_W, FWIND_W], 0.0)) / v)
+    return abs(alpha_wing) + spread > p[P.ASTALL_W] - margin / p[P.MSTALL]
+
+
+@njit(cache=True)
+def screen_channels(
+    d: np.ndarray,
+    idx: np.ndarray,
+    m: int,
+    cusum: np.ndarray,
+    failed: np.ndarray,
+    gains: tuple[float, float, float],
+    keep: np.ndarray,
+) -> int:
+    """Gate and screen the ``m`` candidate channels ``idx[:m]`` by their normalised
+    innovations ``d[:m]`` (y^2 / S of the prior): each channel's CUSUM ``cusum[c] =
+    max(0, cusum[c] + d - k)``; above ``h`` the channel is declared failed
+    (``failed[c] = 1``, isolated from then on); a sample is kept (``keep[r]``) unless its
+    channel failed or ``d`` exceeds the gate. ``gains``: (gate, k, h). Returns how many
+    are kept (no allocation)."""
+    gate, k, h = gains
+    kept = 0
+    for r in range(m):
+        c = idx[r]
+        cusum[c] = max(0.0, cusum[c] + d[r] - k)
+        if cusum[c] > h:
+            failed[c] = 1.0
+        keep[r] = failed[c] < 0.5 and d[r] <= gate
+        if keep[r]:
+            kept += 1
+    return kept
+
+
 # --- the estimators -----------------------------------------------------------------------
 class Estimator:
     """Common interface of the filters: flat vectors in, the tiltcli state out.
@@ -333,6 +417,7 @@ class Estimator:
         self.estimate_wind = estimate_wind
         self.airspeed_min_m_s = float(airspeed_min_m_s)
         self.options = options
+        self._freeze = (float(options.wind_freeze_sigmas), float(options.wind_freeze_margin))
         self.process_noise = process_noise
         self.R_full = np.diag(np.maximum(suite.noise_std, 1e-9) ** 2)
         self.Q = process_noise.matrix(self.dt, self.n)
@@ -362,12 +447,26 @@ class Estimator:
         self._x_pos = float(x0[P.X])
         self._all = np.arange(S.N_MEAS)
         self.filter: Any = None
+        self._gains = (float(options.gate_nis), float(options.fault_cusum_k))
+        self._gains += (float(options.fault_cusum_h),)
+        #: per channel: the CUSUM of its normalised innovations, 1 once declared failed,
+        #: how many of its samples the gate refused
+        self.cusum = np.zeros(S.N_MEAS)
+        self.failed = np.zeros(S.N_MEAS)
+        self.gated = np.zeros(S.N_MEAS)
+        #: the last update's normalised innovations: y^2 / S per channel (NaN where not a
+        #: candidate), then the joint NIS y' S^-1 y of the fused channels and their count
+        self.nis = np.full(N_NIS, np.nan)
 
     # filter-specific -------------------------------------------------------------------
     def _predict(self, controls: np.ndarray) -> None:
         raise NotImplementedError
 
     def _update(self, z: np.ndarray, idx: np.ndarray, R: np.ndarray) -> None:
+        raise NotImplementedError
+
+    def _predicted(self, idx: np.ndarray, R: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The prior's predicted measurement zp and innovation covariance S of ``idx``."""
         raise NotImplementedError
 
     # public ------------------------------------------------------------------------------
@@ -438,10 +537,32 @@ class Estimator:
         use = np.isfinite(z) if fresh is None else (np.asarray(fresh, dtype=bool) & np.isfinite(z))
         if use[S.AIRSPEED] and self.airspeed < self.airspeed_min_m_s:
             use[S.AIRSPEED] = False
+        use &= self.failed < 0.5
         idx = self._all[use]
+        self.nis[:] = np.nan
+        self.nis[NIS_DOF] = 0.0
         if idx.size == 0:
             return
+        # normalised innovations of the prior, d_c = (z_c - zp_c)^2 / S_cc; gate; CUSUM
+        zp, s_prior = self._predicted(idx, self.R_full[np.ix_(idx, idx)])
+        d = (z[idx] - zp) ** 2 / np.diag(s_prior)
+        self.nis[idx] = d
+        keep = np.zeros(idx.size, dtype=bool)
+        screen_channels(d, idx, idx.size, self.cusum, self.failed, self._gains, keep)
+        self.gated[idx[~keep & (self.failed[idx] < 0.5)]] += 1.0
+        idx = idx[keep]
+        if idx.size == 0:
+            return
+        frozen = wind_w_frozen(self.s, self.covariance, self.p, *self._freeze)
+        wind_w, var_w = self.s[-1], self.covariance[-1, -1]
         self._update(z[idx], idx, self.R_full[np.ix_(idx, idx)])
+        f = self.filter
+        y = np.asarray(f.y, dtype=float).reshape(-1)
+        self.nis[NIS_JOINT] = float(y @ np.asarray(f.SI) @ y)
+        self.nis[NIS_DOF] = float(idx.size)
+        if frozen:  # Schmidt: the consider state's mean and variance as before the update
+            f.x[FWIND_W] = wind_w
+            f.P[FWIND_W, FWIND_W] = var_w
 
 
 def _ukf_classes() -> tuple[type, type]:
@@ -519,6 +640,14 @@ class UKFEstimator(Estimator):
         # prior          x- = sum Wm_i Y_i,   P- = sum Wc_i (Y_i - x-)(Y_i - x-)' + Q
         self.filter.predict(controls=controls)
 
+    def _predicted(self, idx: np.ndarray, R: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        # zp = sum Wm_i h(X_i),   S = sum Wc_i (h(X_i) - zp)(h(X_i) - zp)' + R
+        f = self.filter
+        zh = np.array([_measure_model(np.ascontiguousarray(x), idx) for x in f.sigmas_f])
+        zp = f.Wm @ zh
+        dz = zh - zp
+        return zp, (f.Wc[:, None] * dz).T @ dz + R
+
     def _update(self, z: np.ndarray, idx: np.ndarray, R: np.ndarray) -> None:
         # through h      Z_i = h(X_i)   (X_i: sigma points of the prior; fresh channels)
         # innovation     zp = sum Wm_i Z_i,  S = sum Wc_i (Z_i - zp)(Z_i - zp)' + R
@@ -584,6 +713,12 @@ class EKFEstimator(Estimator):
         # x- = f(x, c)   (predict_x)
         # P- = F P F' + Q
         f.predict(u=controls)
+
+    def _predicted(self, idx: np.ndarray, R: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        # zp = h(x-),   S = H P- H' + R
+        x = np.ascontiguousarray(self.filter.x, dtype=float)
+        H = _measure_jacobian(x, idx)
+        return _measure_model(x, idx), H @ self.filter.P @ H.T + R
 
     def _update(self, z: np.ndarray, idx: np.ndarray, R: np.ndarray) -> None:
         # H = dh/dx at x-   (linear rows; pitot row (u_a, w_a) / V)

@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -96,6 +96,9 @@ class RunEstimates:
     measurement_rmse : dict
         ``meas_rmse_<quantity>``: RMS of raw measurement minus truth over the new samples
         (noise and bias only, no hold error), for comparison with ``rmse``.
+    consistency : dict
+        NIS and NEES against their chi-square bounds, the wind estimate's final error in
+        sigmas, the sensors isolated (:func:`tiltcli.sim.consistency.metrics`).
     """
 
     kind: str
@@ -103,6 +106,7 @@ class RunEstimates:
     measurements: dict[str, np.ndarray]
     rmse: dict[str, float]
     measurement_rmse: dict[str, float]
+    consistency: dict[str, Any] = field(default_factory=dict)
 
     def merged(self, table: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
         """``table`` (from ``SimResult.table``) with the ``est_*`` columns appended."""
@@ -161,6 +165,7 @@ def run_with_estimator(
     backend: str = "compiled",
     noise_seeds: Sequence[Any] | None = None,
     progress: Callable[[int], None] | None = None,
+    sensor_faults: np.ndarray | None = None,
     **estimator_options: Any,
 ) -> tuple[SimResult, list[RunEstimates]]:
     """Fly a batch with a state estimator between the sensors and the controller.
@@ -195,6 +200,10 @@ def run_with_estimator(
         stops): with ``"filterpy"`` every hundredth of a run (about 0.3 s of a 60 s
         flight), with ``"compiled"`` once, when the batch has flown (a run takes
         milliseconds there; its compilation is what a caller waits for the first time).
+    sensor_faults : np.ndarray, optional
+        One failed sensor per run [N|1, N_SENSOR_FAULT] (columns ``SF_*`` of
+        :mod:`tiltcli.sim.estimator_engine`: channel, onset, bias step, drift, stuck);
+        none when None.
     **estimator_options
         Passed to :func:`make_estimator` (``process_noise``, ``estimate_wind``, ...).
 
@@ -222,13 +231,18 @@ def run_with_estimator(
         raise ValueError(
             f"noise_seeds needs one entry per run ({batch.n_runs}), got {len(noise_seeds)}"
         )
+    from tiltcli.sim.estimator_engine import no_sensor_fault
+
+    faults = no_sensor_fault() if sensor_faults is None else np.atleast_2d(sensor_faults)
+    if faults.shape[0] not in (1, batch.n_runs):
+        raise ValueError(f"sensor_faults needs 1 or {batch.n_runs} rows, got {faults.shape[0]}")
     run = batch.inputs()
     sched = S.law_schedule(config, batch)
     corr = SM.corridor_arrays(corridor)
     rec = S.new_recording(batch, record_every)
     if backend == "compiled":
         estimates = _fly_compiled(
-            run, kind, suite, noise_seeds, (sched, corr, rec), estimator_options
+            run, kind, suite, noise_seeds, (sched, corr, rec), estimator_options, faults
         )
         if progress is not None:
             progress(batch.n_runs * (batch.n_steps + 1))
@@ -236,6 +250,7 @@ def run_with_estimator(
     estimates = []
     for k in range(batch.n_runs):
         loop = _EstimatorLoop(run, k, kind, suite, noise_seeds[k], batch.n_steps, estimator_options)
+        loop.fault = faults[k if faults.shape[0] > 1 else 0]
         last = _fly_filterpy_run(loop, (sched, corr, rec), progress)
         estimates.append(loop.summary(kind, last, record_every))
     return S.result_of(config, batch, rec), estimates
@@ -267,13 +282,21 @@ def _fly_filterpy_run(
 
 
 def sensor_inputs(
-    run: ST.BatchInputs, suite: SN.SensorSuite, noise_seeds: Sequence[Any], n_steps: int
+    run: ST.BatchInputs,
+    suite: SN.SensorSuite,
+    noise_seeds: Sequence[Any],
+    n_steps: int,
+    faults: np.ndarray | None = None,
 ) -> Any:
     """The sensors of the compiled loop (:class:`tiltcli.sim.estimator_engine.SensorInputs`):
     run ``k``'s noise drawn from ``default_rng(noise_seeds[k])`` as the filterpy loop draws
     it (one vector per control sample) and the channels fresh at each sample
-    (:meth:`SensorSuite.fresh_schedule` at ``step * dt``, per parameter row)."""
-    from tiltcli.sim.estimator_engine import SensorInputs
+    (:meth:`SensorSuite.fresh_schedule` at ``step * dt``, per parameter row); the
+    sensor-fault rows ``faults`` (none when None)."""
+    from tiltcli.sim.estimator_engine import SensorInputs, no_sensor_fault
+
+    if faults is None:
+        faults = no_sensor_fault()
 
     n = n_steps + 1
     noise = np.empty((len(noise_seeds), n, SN.N_MEAS))
@@ -281,7 +304,8 @@ def sensor_inputs(
         noise[k] = SN.draw_noise(np.random.default_rng(entropy), n)
     steps = np.arange(n)
     fresh = np.array([suite.fresh_schedule(steps * float(p[P.DT_CTRL])) for p in run.params])
-    return SensorInputs(noise, fresh, suite.bias.copy(), suite.noise_std.copy())
+    fault = np.ascontiguousarray(faults, dtype=float)
+    return SensorInputs(noise, fresh, suite.bias.copy(), suite.noise_std.copy(), fault)
 
 
 def _fly_compiled(
@@ -291,6 +315,7 @@ def _fly_compiled(
     noise_seeds: Sequence[Any],
     flight: tuple[Any, Any, ST.Recording],
     options: dict[str, Any],
+    faults: np.ndarray | None = None,
 ) -> list[RunEstimates]:
     """Every run through the compiled estimator loop into ``flight``'s recording; the
     :class:`RunEstimates` from its logs (the same summary as the filterpy loop's)."""
@@ -299,7 +324,7 @@ def _fly_compiled(
 
     sched, corr, rec = flight
     model = EC.filter_model(kind, run.params, suite, **options)
-    sens = sensor_inputs(run, suite, noise_seeds, rec.n_steps)
+    sens = sensor_inputs(run, suite, noise_seeds, rec.n_steps, faults)
     logs = EE.new_logs(run.x0.shape[0], rec.n_steps)
     EE.run_estimated_batch(run, sched, corr, rec, model, sens, logs)
     fresh = np.broadcast_to(sens.fresh, sens.noise.shape)
@@ -318,6 +343,8 @@ def _fly_compiled(
                 rec.record_every,
                 logs.wind[k, :n] if with_wind else None,
                 logs.sd[k, :n],
+                (logs.nis[k, :n], logs.nees[k, :n], logs.isolated[k], logs.gated[k]),
+                float(run.params[k if run.params.shape[0] > 1 else 0, P.DT_CTRL]),
             )
         )
     return estimates
@@ -357,10 +384,15 @@ class _EstimatorLoop:
         self.fresh_log = np.zeros((n, SN.N_MEAS), dtype=bool)
         self.sd_log = np.full((n, SD_AIRSPEED + 1), np.nan)  # the filter's 1-sigma
         self.held = np.full(SN.N_MEAS, np.nan)  # what the filter is given (after failures)
+        self.nis_log = np.full((n, FL.N_NIS), np.nan)
+        self.nees_log = np.full((n, 2), np.nan)
+        self.isolated = np.full(SN.N_MEAS, -1, dtype=np.int64)
+        self.stuck = np.full(1, np.nan)  # a stuck sensor's value
         from tiltcli.estimation.compiled import state_std
-        from tiltcli.sim.estimator_engine import failed_sensors
+        from tiltcli.sim.estimator_engine import failed_sensors, no_sensor_fault, sensor_fault
 
         self.failed_sensors, self.state_std = failed_sensors, state_std
+        self.sensor_fault, self.fault = sensor_fault, no_sensor_fault()[0]
 
     def _model_acceleration(self, x_hat: np.ndarray, inputs: np.ndarray) -> float:
         """The speed loop's acceleration from the filter's model at the estimate (wind as
@@ -383,9 +415,14 @@ class _EstimatorLoop:
         fresh = self.sensors.fresh
         self.held[fresh] = z[fresh]
         self.failed_sensors(self.run, self.k, t, self.held, fresh, rs.aux)
+        self.sensor_fault(self.fault, t, self.held, fresh, self.stuck)
         z = self.held.copy()
         est.update(z, fresh)
         x_hat = est.state
+        self.nis_log[step] = est.nis
+        self.nees_log[step] = _nees(rs.state, wind, est.s, est.covariance)
+        new = (est.failed > 0.5) & (self.isolated < 0)
+        self.isolated[new] = step
         if step == 0:  # the law's speed differentiator starts at what the law sees
             rs.cs[CS_U_PREV] = x_hat[P.U]
         accel = self._model_acceleration(x_hat, rs.inputs) if step > 0 else math.nan
@@ -427,7 +464,23 @@ class _EstimatorLoop:
             record_every,
             self.wind_log[:n] if self.est.estimate_wind else None,
             self.sd_log[:n],
+            (self.nis_log[:n], self.nees_log[:n], self.isolated, self.est.gated),
+            float(self.p[P.DT_CTRL]),
         )
+
+
+def _nees(truth: np.ndarray, wind: tuple[float, float], s: np.ndarray, cov: np.ndarray):
+    """(e' P^-1 e of the filter state, of its wind states; NaN without them), e = truth -
+    estimate in the filter's state order (the Python twin of
+    :func:`tiltcli.sim.estimator_engine.nees`)."""
+    n = s.shape[0]
+    true = np.concatenate((truth[1:], wind))[:n]
+    e = true - s
+    whole = float(e @ np.linalg.solve(cov, e))
+    if n == FL.N_BASE:
+        return whole, math.nan
+    w = slice(FL.FWIND_U, FL.FWIND_W + 1)
+    return whole, float(e[w] @ np.linalg.solve(cov[w, w], e[w]))
 
 
 def _summarise(
@@ -440,6 +493,8 @@ def _summarise(
     record_every: int,
     wind: np.ndarray | None = None,
     sd: np.ndarray | None = None,
+    monitor: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None,
+    dt: float = math.nan,
 ) -> RunEstimates:
     q_true = _quantities(truth, air[:, 0])
     q_est = _quantities(est, air[:, 1])
@@ -463,4 +518,11 @@ def _summarise(
             continue
         sel = fresh[:, channel]
         meas_rmse[f"meas_rmse_{name}"] = _rms(q_meas[name][sel] - q_true[name][sel])
-    return RunEstimates(kind, columns, measurements, rmse, meas_rmse)
+    consistency: dict[str, Any] = {}
+    if monitor is not None and sd is not None:
+        from tiltcli.sim import consistency as CN
+
+        nis, nees, isolated, gated = monitor
+        n_states = FL.N_BASE + (2 if wind is not None else 0)
+        consistency = CN.metrics(nis, nees, n_states, wind, sd, isolated, gated, dt)
+    return RunEstimates(kind, columns, measurements, rmse, meas_rmse, consistency)

@@ -40,6 +40,7 @@ import numpy as np
 
 from tiltcli.controllers import law
 from tiltcli.estimation import compiled as EC
+from tiltcli.estimation import filters as FL
 from tiltcli.estimation import sensors as SN
 from tiltcli.jit import hot, njit, prange
 from tiltcli.physics import params as P
@@ -50,15 +51,31 @@ from tiltcli.sim import summary as SM
 from tiltcli.sim.step import BatchInputs, Recording, RunState
 
 
+#: columns of a sensor-fault row (:attr:`SensorInputs.fault`): the failed channel
+#: (sensors.CHANNELS index; negative: none), its onset [s], a bias step [SI unit], a drift
+#: [SI unit per s] and stuck (1: every sample from the onset reads the first one taken)
+SF_CHANNEL, SF_TIME, SF_STEP, SF_RATE, SF_STUCK = range(5)
+N_SENSOR_FAULT = 5
+
+
+def no_sensor_fault() -> np.ndarray:
+    """The sensor-fault rows of a batch with no failed sensor: [1, N_SENSOR_FAULT]."""
+    row = np.zeros((1, N_SENSOR_FAULT))
+    row[0, SF_CHANNEL] = -1.0
+    return row
+
+
 class SensorInputs(NamedTuple):
     """The sensors of a batch: noise [N, n_steps + 1, 7] (standard normal, one row per
     control sample), fresh [N|1, n_steps + 1, 7] (bool: the channel takes a new sample),
-    bias [7] and noise_std [7] (SI units, sensors.CHANNELS order)."""
+    bias [7] and noise_std [7] (SI units, sensors.CHANNELS order), fault [N|1,
+    N_SENSOR_FAULT] (one failed sensor per run: :func:`sensor_fault`)."""
 
     noise: np.ndarray
     fresh: np.ndarray
     bias: np.ndarray
     noise_std: np.ndarray
+    fault: np.ndarray
 
 
 class EstimatorLogs(NamedTuple):
@@ -68,7 +85,12 @@ class EstimatorLogs(NamedTuple):
     handed to the law), air [N, n + 1, 2] (true, estimated airspeed), wind [N, n + 1, 4]
     (true forward, down; estimated forward, down), z [N, n + 1, 7] (the measurements the
     filter was given), sd [N, n + 1, EC.N_SD] (the filter's 1-sigma after the update:
-    :func:`tiltcli.estimation.compiled.state_std`), last [N] (the last sample flown)."""
+    :func:`tiltcli.estimation.compiled.state_std`), nis [N, n + 1,
+    :data:`~tiltcli.estimation.filters.N_NIS`] (the update's normalised innovations),
+    nees [N, n + 1, 2] (e' P^-1 e of the whole filter state and of the two wind states,
+    e = truth - estimate, after the update), isolated [N, 7] (the sample at which a
+    channel was declared failed; -1: never), gated [N, 7] (samples the gate refused),
+    stuck [N] (a stuck sensor's value), last [N] (the last sample flown)."""
 
     truth: np.ndarray
     est: np.ndarray
@@ -76,6 +98,11 @@ class EstimatorLogs(NamedTuple):
     wind: np.ndarray
     z: np.ndarray
     sd: np.ndarray
+    nis: np.ndarray
+    nees: np.ndarray
+    isolated: np.ndarray
+    gated: np.ndarray
+    stuck: np.ndarray
     last: np.ndarray
 
 
@@ -94,6 +121,11 @@ def new_logs(n_runs: int, n_steps: int) -> EstimatorLogs:
         full(4),
         full(SN.N_MEAS),
         full(EC.N_SD),
+        full(FL.N_NIS),
+        full(2),
+        np.full((n_runs, SN.N_MEAS), -1, dtype=np.int64),
+        np.zeros((n_runs, SN.N_MEAS)),
+        np.full(n_runs, np.nan),
         np.zeros(n_runs, dtype=np.int64),
     )
 
@@ -151,6 +183,51 @@ def failed_sensors(run: BatchInputs, k: int, t: float, held, fresh, aux) -> None
 
 
 @hot(inline=True)
+def sensor_fault(row: np.ndarray, t: float, held: np.ndarray, fresh: np.ndarray, memory):
+    """A failed sensor of a sensor-fault row (``SF_*`` columns) in the measurements
+    ``held`` [7] at time ``t``, in place: from the onset every fresh sample of the channel
+    reads ``step + rate (t - onset)`` more (a bias step, a drift), or, stuck, the first
+    sample taken from the onset on (kept in ``memory[0]``)."""
+    c = int(row[SF_CHANNEL])
+    if c < 0 or t < row[SF_TIME] or not fresh[c]:
+        return
+    if row[SF_STUCK] > 0.5:
+        if math.isnan(memory[0]):
+            memory[0] = held[c]
+        held[c] = memory[0]
+    else:
+        held[c] += row[SF_STEP] + row[SF_RATE] * (t - row[SF_TIME])
+
+
+@hot(inline=True)
+def nees(k: int, step: int, rs: RunState, fw: EC.FilterWork, logs: EstimatorLogs) -> None:
+    """e' P^-1 e of the whole filter state and of its wind states (e = truth - estimate;
+    the truth: the state at the start of the sample and the wind flown through) into
+    ``logs.nees[k, step]`` (the wind's NaN without wind states)."""
+    x, cov = fw.x, fw.P
+    n = x.shape[0]
+    e = fw.vec[0]
+    for i in range(FL.N_BASE):
+        e[i] = rs.state[i + 1] - x[i]
+    if n > FL.N_BASE:
+        e[FL.FWIND_U] = rs.inputs[P.WIND_U] - x[FL.FWIND_U]
+        e[FL.FWIND_W] = rs.inputs[P.WIND_W] - x[FL.FWIND_W]
+    EC.spd_inverse(cov, n, fw.b, fw.c)
+    acc = 0.0
+    for a in range(n):
+        for b in range(n):
+            acc += e[a] * fw.c[a, b] * e[b]
+    logs.nees[k, step, 0] = acc
+    logs.nees[k, step, 1] = math.nan
+    if n > FL.N_BASE:
+        iu, iw = FL.FWIND_U, FL.FWIND_W
+        puu, pww, puw = cov[iu, iu], cov[iw, iw], cov[iu, iw]
+        det = puu * pww - puw * puw
+        eu, ew = e[iu], e[iw]
+        logs.nees[k, step, 1] = (pww * eu * eu - 2.0 * puw * eu * ew + puu * ew * ew) / det
+
+
+@hot(inline=True)
 def model_acceleration(fw: EC.FilterWork, inputs: np.ndarray, p: np.ndarray) -> float:
     """The speed loop's forward acceleration [m/s^2] from the filter's model at the
     estimate: the plant inputs of the last sample, the wind as estimated, no disturbance
@@ -178,7 +255,12 @@ def log_sample(k: int, step: int, rs: RunState, fw: EC.FilterWork, logs: Estimat
     logs.wind[k, step, 2], logs.wind[k, step, 3] = EC.estimated_wind(fw)
     for c in range(SN.N_MEAS):
         logs.z[k, step, c] = fw.held[c]
+        if fw.failed[c] > 0.5 and logs.isolated[k, c] < 0:
+            logs.isolated[k, c] = step
+    for c in range(FL.N_NIS):
+        logs.nis[k, step, c] = fw.nis[c]
     EC.state_std(fw.x, fw.P, logs.sd[k, step])
+    nees(k, step, rs, fw, logs)
 
 
 class EstimatedBatch(NamedTuple):
@@ -205,7 +287,9 @@ def estimated_sample(k: int, step: int, eb: EstimatedBatch, rs: RunState, fw: EC
     fresh = sens.fresh[ST._row(k, sens.fresh.shape[0]), step]
     sense(rs.state, rs.inputs, sens, k, step, fw.held)
     failed_sensors(run, k, t, fw.held, fresh, rs.aux)
-    EC.update(fw, eb.model, fresh)
+    sf = sens.fault[ST._row(k, sens.fault.shape[0])]
+    sensor_fault(sf, t, fw.held, fresh, eb.logs.stuck[k : k + 1])
+    EC.update(fw, eb.model, fresh, p)
     EC.estimated_state(fw)
     if step == 0:  # the law's speed differentiator starts at what the law sees
         rs.cs[law.CS_U_PREV] = fw.x_hat[P.U]
@@ -233,6 +317,8 @@ def fly_estimated_run(k: int, eb: EstimatedBatch, rs: RunState, fw: EC.FilterWor
         if code != ST.OK:
             break
     eb.logs.last[k] = step
+    for c in range(SN.N_MEAS):
+        eb.logs.gated[k, c] = fw.gated[c]
     ST.finish_run(k, step, code, eb.run, rs, eb.rec)
 
 
