@@ -14,8 +14,8 @@ What is checked:
   estimated quantity. Measured when written: altitude 99.88-100 %, u 100 %, w
   99.45-100 %, pitch 99.82-99.95 %, pitch rate 99.93-100 %, tilt and tilt rate 100 %,
   airspeed 100 % (within 1 sigma: 60-77 % altitude, 63-71 % pitch, 84-86 % u; a
-  Gaussian would give 68 % and 99.7 %). The wind states are not consistent in every
-  run: see :func:`test_calm_wind_states_within_three_sigma`;
+  Gaussian would give 68 % and 99.7 %); the wind states too, since issue 30 (see
+  :func:`test_calm_wind_states_within_three_sigma`);
 * the rerun recording of a real estimator run draws the +-sigma band around each
   estimate error (read back from the .rrd).
 """
@@ -117,13 +117,12 @@ def test_calm_conversion_truth_within_three_sigma(calm):
             assert frac >= 0.99, (kind, seed, name, frac)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="UKF, sensor seed 1: the wind states leave calm air for the post-stall branch "
-    "(about -33 m/s down, +8 m/s forward from t = 10 s on, 1-sigma 0.9 and 0.55 m/s; the "
-    "pitot still reads right): only 10-13 % of the samples within 3 sigma",
-)
 def test_calm_wind_states_within_three_sigma(calm):
+    """Issue 30: before the vertical wind was frozen near the lift curve's bend
+    (:func:`tiltcli.estimation.filters.wind_w_frozen`) the UKF with sensor seed 1 left
+    calm air for the post-stall branch (-33 m/s down, +8 m/s forward from t = 10 s on,
+    1-sigma 0.9 and 0.55 m/s; the pitot still read right): only 10-13 % of its samples
+    were within 3 sigma (a strict xfail pinned it)."""
     for tb in calm.values():
         for name in ("wind_u_m_s", "wind_w_m_s"):
             err = np.abs(np.asarray(tb[f"est_{name}"]) - np.asarray(tb[f"gust_{name[5:]}"]))

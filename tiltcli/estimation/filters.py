@@ -26,25 +26,29 @@ Measurement model
     ignored below ``airspeed_min_m_s`` (it reads noise around zero in hover, and the
     magnitude has no usable gradient there).
 
-Limitation: the wind states near stall (measured, not fixed)
-    In calm air the process model is the plant to round-off (checked on the true state over
-    the back-conversion's slow-down, ``tests/test_estimation.py``), yet the back-
-    conversion's slow-down (t 54-62 s, airspeed 18 -> 1 m/s) ends with a wind estimate of
-    about +0.2 m/s forward and +0.55 m/s down (UKF, 40 sensor seeds: sd 0.07 and 0.05
-    between seeds; +0.15 and +0.42 m/s with sensor noise 1e-4 of the default). Cause: the
-    wing flies at 13.1-13.8 deg angle of attack there (pitch 10 + incidence 3 deg, stall 14
-    deg), where the lift curve bends sharply, while the wind states are barely observed
-    (their 1-sigma grows from 0.5 to 2.4 m/s). The UKF's predicted mean is the mean of f
-    over that spread: less lift than at the mean (a spurious downward acceleration of
-    0.09-0.3 m/s^2 in the prediction, measured with near-perfect sensors), and the pitot's
-    |v| predicted 0.09-0.27 m/s high (convex in the wind across the flight path). The
-    measurements correct both, and through the wind states' covariance the corrections land
-    in the wind. With the stall moved to 25 deg the vertical bias falls to 0.08 m/s; the EKF
-    (f at the mean) shows none with near-perfect sensors, and +0.30 m/s with the default
-    noise (its real state errors through the same curve). The same curve makes the wind two-
-    valued: in 1 of 20 calm forward conversions (UKF, sensor seed 1) the wind states settle
-    on the post-stall branch (-33 m/s down, +8 m/s forward, the pitot still explained) with
-    a 1-sigma under 1 m/s.
+The wind states near stall (issue 30)
+    The vertical wind is seen only through the wing's lift, and the lift curve bends at
+    stall: a vertical wind on the post-stall branch explains the measurements as well as
+    the right one. Measured before the fix: in 1 of 20 calm forward conversions (UKF,
+    sensor seed 1) the wind states left calm air at 5-10 m/s of airspeed, when the pitot
+    is first fused and the vertical wind's 1-sigma was 2.6 m/s (-3.7 m/s down at t = 6 s,
+    an estimated wing angle of attack of 22 deg) and settled on the post-stall branch
+    (-33 m/s down, +8 m/s forward, 1-sigma under 1 m/s); in the back-conversion's
+    slow-down (wing at 13.1-13.8 deg against a 14 deg stall) the UKF's corrections landed
+    in the wind states (+0.2 m/s forward, +0.55 m/s down in calm air, 40 seeds).
+    The design: the vertical wind is a Schmidt "consider" state while it is unobservable
+    (:func:`wind_w_frozen`: the estimated wing angle of attack, widened by 3 of the
+    state's 1-sigmas, reaches the bend 3 blend widths below stall): its uncertainty
+    still enters every innovation covariance, but the update moves neither its mean nor
+    its variance; the Gauss-Markov prior decays it towards calm air meanwhile. The
+    forward wind stays observed by the pitot throughout. After: 0 of 200 calm and 0 of
+    200 moderate-Dryden conversions end with a wind estimate beyond 3 sigma.
+
+Knowing when it is wrong (issue 30)
+    Every update gates each candidate sample on its normalised innovation y^2 / S
+    (``gate_nis``), runs a CUSUM per channel and isolates a channel whose CUSUM passes
+    ``fault_cusum_h`` (never fused again), and keeps the normalised innovations
+    (:attr:`Estimator.nis`) for the consistency metrics of :mod:`tiltcli.sim.consistency`.
 
 filterpy is imported inside :func:`make_estimator` (``import filterpy.kalman`` costs about
 0.7 s). These filters are the reference; the estimator loop flies by default their compiled
@@ -174,6 +178,9 @@ class FilterOptions:
         declared failed and never fused again (isolated; the filter goes on without it).
         k = 4 (a healthy channel's mean is 1: g drifts down by 3 a sample; a bias of
         more than sqrt(3) = 1.7 innovation sigmas drifts it up), h = 50; inf disables.
+    noise_scale : float
+        The filter's R is ``(noise_scale * noise_std)^2``: 1 is the sensors as they are;
+        another value is a deliberately mistuned filter (the consistency tests).
     """
 
     process_noise: ProcessNoise = field(default_factory=ProcessNoise)
@@ -189,6 +196,7 @@ class FilterOptions:
     gate_nis: float = 25.0
     fault_cusum_k: float = 4.0
     fault_cusum_h: float = 50.0
+    noise_scale: float = 1.0
 
 
 def filter_options(options: FilterOptions | None = None, **overrides: Any) -> FilterOptions:
@@ -419,7 +427,7 @@ class Estimator:
         self.options = options
         self._freeze = (float(options.wind_freeze_sigmas), float(options.wind_freeze_margin))
         self.process_noise = process_noise
-        self.R_full = np.diag(np.maximum(suite.noise_std, 1e-9) ** 2)
+        self.R_full = np.diag(np.maximum(options.noise_scale * suite.noise_std, 1e-9) ** 2)
         self.Q = process_noise.matrix(self.dt, self.n)
         self.wind_decay = process_noise.wind_decay(self.dt)
         s0 = np.zeros(self.n)
@@ -447,8 +455,11 @@ class Estimator:
         self._x_pos = float(x0[P.X])
         self._all = np.arange(S.N_MEAS)
         self.filter: Any = None
-        self._gains = (float(options.gate_nis), float(options.fault_cusum_k))
-        self._gains += (float(options.fault_cusum_h),)
+        self._gains = (
+            float(options.gate_nis),
+            float(options.fault_cusum_k),
+            float(options.fault_cusum_h),
+        )
         #: per channel: the CUSUM of its normalised innovations, 1 once declared failed,
         #: how many of its samples the gate refused
         self.cusum = np.zeros(S.N_MEAS)

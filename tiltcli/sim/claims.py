@@ -260,3 +260,23 @@ def campaign_verdict(
     if held:
         parts.append(f"{len(held)} held a thrust group at its limit")
     return EXIT_CLAIM_FAILED, "; ".join(parts)
+
+
+# --- the estimator (issue 30; appended: the rest of this file is another engineer's) --------
+#: "estimator consistent": the fraction of the joint NIS samples inside their two-sided
+#: 95 % chi-square bounds lies in [0.90, 0.99] (the test and why these limits:
+#: :mod:`tiltcli.sim.consistency`); judged on the metrics of ``RunEstimates.consistency``.
+ESTIMATOR_CLAIMS: tuple[Claim, ...] = (
+    Claim(
+        "nis_inside_95",
+        ">=",
+        0.90,
+        "estimator consistent: at least 90 % of the NIS samples inside the 95 % bounds",
+    ),
+    Claim(
+        "nis_inside_95",
+        "<=",
+        0.99,
+        "estimator consistent: at most 99 % of the NIS samples inside the 95 % bounds",
+    ),
+)

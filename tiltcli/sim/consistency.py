@@ -42,11 +42,13 @@ import numpy as np
 
 from tiltcli.estimation import filters as FL
 from tiltcli.estimation import sensors as SN
+from tiltcli.sim import claims as CL
 
 #: the two-sided probability of the chi-square bounds
 BOUND_PROBABILITY = 0.95
 #: "estimator consistent": the fraction of joint-NIS samples inside their 95 % bounds
-INSIDE_MIN, INSIDE_MAX = 0.90, 0.99
+#: (the targets of :data:`tiltcli.sim.claims.ESTIMATOR_CLAIMS`, written there once)
+INSIDE_MIN, INSIDE_MAX = (claim.target for claim in CL.ESTIMATOR_CLAIMS)
 #: a wind estimate further than this many of its 1-sigmas from the truth is "run away"
 WIND_SIGMAS = 3.0
 

@@ -50,7 +50,6 @@ from tiltcli.sim import step as ST
 from tiltcli.sim import summary as SM
 from tiltcli.sim.step import BatchInputs, Recording, RunState
 
-
 #: columns of a sensor-fault row (:attr:`SensorInputs.fault`): the failed channel
 #: (sensors.CHANNELS index; negative: none), its onset [s], a bias step [SI unit], a drift
 #: [SI unit per s] and stuck (1: every sample from the onset reads the first one taken)
