@@ -6,7 +6,12 @@
    controller, both backends (``compiled``: numba filters in the compiled loop, one
    thread; ``filterpy``: the reference), against the compiled truth-feedback engine: the
    per-control-sample cost of the whole loop and of the filter alone (predict + update,
-   all 7 channels fresh). Targets: compiled UKF <= 30 us per sample.
+   all 7 channels fresh). Targets: compiled UKF <= 30 us per sample; <= 20 us for the
+   filter alone with the monitoring on (issue 30: NIS per channel and joint, the gate, the
+   CUSUM, the vertical wind's freeze test; the NEES is in the loop's figure). The compiled
+   filters are timed twice in one run: as they fly (monitoring on) and with the gate,
+   CUSUM and freeze switched off (``gate_nis = fault_cusum_h = inf``,
+   ``wind_freeze_sigmas = 0``; the NIS is still computed), for the ratio.
 2. A moderate-Dryden UKF campaign (default 200 runs, 60 s conversions) on 2 cores:
    compiled (the runs as batches of the compiled loop on 2 numba threads, as
    ``campaign.estimated_row(camp, indices)``) against filterpy (chunks on 2 worker
@@ -95,9 +100,22 @@ def per_step(config, batch) -> None:  # type: ignore[no-untyped-def]
 
             else:
                 model = EC.filter_model(kind, p[None, :], default_suite())
+                bare = EC.filter_model(
+                    kind,
+                    p[None, :],
+                    default_suite(),
+                    gate_nis=math.inf,
+                    fault_cusum_h=math.inf,
+                    wind_freeze_sigmas=0.0,
+                )
 
                 def cycle(mo=model) -> None:  # type: ignore[no-untyped-def]
                     _compiled_cycles(mo, p, x0, controls, z, reps)
+
+                def cycle_bare(mo=bare) -> None:  # type: ignore[no-untyped-def]
+                    _compiled_cycles(mo, p, x0, controls, z, reps)
+
+                t_bare = median_s(cycle_bare, repeat=5) / reps
 
             t_filter = median_s(cycle, repeat=5) / reps
             print(
@@ -107,6 +125,13 @@ def per_step(config, batch) -> None:  # type: ignore[no-untyped-def]
                 f"altitude dev {m['max_altitude_deviation_m']:.4f} m, RMSE altitude "
                 f"{est.rmse['rmse_altitude_m']:.4f} m"
             )
+            if backend == "compiled":
+                print(
+                    f"    {kind.upper()} compiled filter alone, monitoring on "
+                    f"{t_filter * 1e6:.1f} us"
+                    f" (target <= 20 us), gate/CUSUM/freeze off {t_bare * 1e6:.1f} us: "
+                    f"ratio {t_filter / t_bare:.2f}"
+                )
     print(f"    ({_load()})")
 
 
