@@ -245,7 +245,9 @@ def test_covariance_grows_without_measurements_and_shrinks_with_them(kind):
 def test_update_fuses_only_fresh_channels(kind):
     config = load()[0]
     x0 = _state(config)
-    est = make_estimator(kind, P.pack(config), 0.01, default_suite(), x0)
+    # the innovation gate off: a 5 m sample is 7 sigma of this fresh filter's S, and the
+    # gate would refuse it (tests/test_estimator_consistency.py checks the gate)
+    est = make_estimator(kind, P.pack(config), 0.01, default_suite(), x0, gate_nis=math.inf)
     z = ideal(x0)
     z[SN.ALTITUDE] += 5.0  # a wild altitude sample, marked stale
     fresh = np.ones(SN.N_MEAS, dtype=bool)

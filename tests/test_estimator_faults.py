@@ -3,9 +3,10 @@
 With ``--estimator`` the law sees the filter's estimate, so a frozen pitot or a stepped
 altimeter must corrupt the MEASUREMENT the filter fuses (not the state fed to the law).
 Checked against the same flight without the failure (the same sensor noise): the
-filter's estimate is identical before the failure and departs from it after; the
-measurement handed to the filter is frozen (pitot) or stepped (altimeter); the compiled
-loop and the filterpy loop (the reference) agree.
+filter's estimate is identical before the failure; the measurement handed to the filter
+is frozen (pitot) or stepped (altimeter); the frozen pitot moves the estimate, the
+stepped altimeter is isolated (issue 30: declared failed at once, the filter goes on
+without it); the compiled loop and the filterpy loop (the reference) agree.
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ import pytest
 
 from tiltcli.config import load
 from tiltcli.estimation import default_suite
+from tiltcli.estimation import sensors as SN
 from tiltcli.sim import faults as F
 from tiltcli.sim.estimated import run_with_estimator
 
@@ -58,7 +60,12 @@ def test_frozen_pitot_is_what_the_filter_sees(flights, backend):
 
 
 @pytest.mark.parametrize("backend", ["compiled", "filterpy"])
-def test_altimeter_step_moves_the_filters_altitude_not_the_laws_input(flights, backend):
+def test_altimeter_step_is_isolated_by_the_filter(flights, backend):
+    """The measurement the filter is given steps; since issue 30 the filter declares the
+    altimeter failed at the first stepped sample (its normalised innovation, about
+    (20 m)^2 / 0.3 m^2, passes the CUSUM's h = 50 at once) and goes on without it: the
+    estimate stays on the true altitude and the aircraft holds it (before, the filter
+    believed the step and the law holding the estimate sank the aircraft by the step)."""
     result, (clean, failed) = flights["altimeter", backend]
     step = F.Fault("altimeter", T_FAIL).altimeter_step_m
     t = result.table(0)["time_s"]
@@ -69,11 +76,14 @@ def test_altimeter_step_moves_the_filters_altitude_not_the_laws_input(flights, b
     late = t >= T_FAIL + 0.1
     meas_err = failed.measurements["meas_altitude_m"][late] - result.table(1)["altitude_m"][late]
     assert abs(np.mean(meas_err) - step) < 0.5
-    # the filter believes it, and the law holding the estimate sinks the aircraft
+    # isolated: the filter ignores it, and the law holding the estimate holds altitude
+    assert T_FAIL <= failed.consistency["isolated_altitude_s"] <= T_FAIL + 0.05
+    others = [n for n in SN.CHANNELS if n != "altitude"]
+    assert all(failed.consistency[f"isolated_{n}_s"] is None for n in others)
     end = t > t[-1] - 1.0
     est_err = failed.columns[est][end] - result.table(1)["altitude_m"][end]
-    assert np.mean(est_err) > 0.5 * step
-    assert result.table(1)["altitude_m"][-1] < result.table(0)["altitude_m"][-1] - 0.5 * step
+    assert abs(np.mean(est_err)) < 1.0
+    assert abs(result.table(1)["altitude_m"][-1] - result.table(0)["altitude_m"][-1]) < 1.0
 
 
 @pytest.mark.parametrize("unit", ["pitot", "altimeter"])
