@@ -30,7 +30,16 @@ The test and its tolerance (:data:`INSIDE_MIN`, :data:`INSIDE_MAX`)
     channels are all far too pessimistic. The mean NIS per degree of freedom (1 when
     consistent) is reported with it, because the fraction alone barely sees a pessimistic
     filter. A filter told its sensors are 10 times better than they are (noise 1-sigma
-    / 10) has c of about 100: inside 0.14 or less (``tests/test_estimator_consistency.py``).
+    / 10, gate and isolation off) has c of about 100: inside 0.006-0.008, mean NIS per
+    dof 64 (calm 60 s conversion, sensor seeds 1-3; ``tests/test_estimator_consistency.py``);
+    with the gate and isolation on it declares every channel failed within 0.25 s of
+    fusing it.
+
+Measured (UKF, 60 s forward conversions, 200 runs each): calm air, joint NIS inside
+0.9465-0.9593 (mean 0.9526, mean NIS per dof 0.94), NEES inside 0.70-0.80 (mean NEES per
+dof about 0.5: the process noise is tuned on the safe side, P is pessimistic); moderate
+Dryden, NIS inside 0.9467-0.9595 (mean 0.9529), NEES inside 0.81-0.86. The
+back-conversion (sensor seeds 1-4): NIS inside 0.9495-0.9559, NEES 0.72-0.76.
 """
 
 from __future__ import annotations
