@@ -1,6 +1,10 @@
 """Estimator-in-the-loop benchmark: prints its figures (not a test).
 
-    python benchmarks/bench_estimator.py [--campaign-runs 200] [--skip-filterpy-campaign]
+    PYTHONPATH=. python benchmarks/bench_estimator.py [--campaign-runs 200]
+        [--skip-filterpy-campaign] [--compiled-only] [--skip-per-step]
+
+(run from the worktree root with ``PYTHONPATH=.``: the script's own folder comes first on
+``sys.path``, so without it an installed tiltcli is what is timed)
 
 1. One 60 s conversion with the UKF and with the EKF between the sensors and the
    controller, both backends (``compiled``: numba filters in the compiled loop, one
@@ -68,7 +72,7 @@ def _compiled_cycles(model, p, x0, controls, z, reps):  # type: ignore[no-untype
     return fw.x[0]
 
 
-def per_step(config, batch) -> None:  # type: ignore[no-untyped-def]
+def per_step(config, batch, backends=("filterpy", "compiled")) -> None:  # type: ignore[no-untyped-def]
     """Part 1: one conversion, both backends, both filters."""
     numba.set_num_threads(1)
     n = batch.n_steps + 1
@@ -82,7 +86,7 @@ def per_step(config, batch) -> None:  # type: ignore[no-untyped-def]
     z = ideal(x0)
     reps = 2000
     for kind in ("ukf", "ekf"):
-        for backend in ("filterpy", "compiled"):
+        for backend in backends:
 
             def fly(k: str = kind, b: str = backend) -> object:
                 return run_with_estimator(config, batch, k, default_suite(), 1, backend=b)
@@ -220,11 +224,13 @@ def main() -> None:
     parser.add_argument("--campaign-runs", type=int, default=200)
     parser.add_argument("--skip-filterpy-campaign", action="store_true")
     parser.add_argument("--skip-per-step", action="store_true")
+    parser.add_argument("--compiled-only", action="store_true", help="per step: no filterpy")
     args = parser.parse_args()
     config, scenario = load(scenario="transition", overrides=["scenario.duration_s=60.0"])
     assert scenario is not None
     if not args.skip_per_step:
-        per_step(config, S.build_batch(config, scenario))
+        backends = ("compiled",) if args.compiled_only else ("filterpy", "compiled")
+        per_step(config, S.build_batch(config, scenario), backends)
     campaign(config, scenario, args.campaign_runs, not args.skip_filterpy_campaign)
 
 
