@@ -1,12 +1,21 @@
 """Estimator-in-the-loop benchmark: prints its figures (not a test).
 
-    python benchmarks/bench_estimator.py [--campaign-runs 200] [--skip-filterpy-campaign]
+    PYTHONPATH=. python benchmarks/bench_estimator.py [--campaign-runs 200]
+        [--skip-filterpy-campaign] [--compiled-only] [--skip-per-step]
+
+(run from the worktree root with ``PYTHONPATH=.``: the script's own folder comes first on
+``sys.path``, so without it an installed tiltcli is what is timed)
 
 1. One 60 s conversion with the UKF and with the EKF between the sensors and the
    controller, both backends (``compiled``: numba filters in the compiled loop, one
    thread; ``filterpy``: the reference), against the compiled truth-feedback engine: the
    per-control-sample cost of the whole loop and of the filter alone (predict + update,
-   all 7 channels fresh). Targets: compiled UKF <= 30 us per sample.
+   all 7 channels fresh). Targets: compiled UKF <= 30 us per sample; <= 20 us for the
+   filter alone with the monitoring on (issue 30: NIS per channel and joint, the gate, the
+   CUSUM, the vertical wind's freeze test; the NEES is in the loop's figure). The compiled
+   filters are timed twice in one run: as they fly (monitoring on) and with the gate,
+   CUSUM and freeze switched off (``gate_nis = fault_cusum_h = inf``,
+   ``wind_freeze_sigmas = 0``; the NIS is still computed), for the ratio.
 2. A moderate-Dryden UKF campaign (default 200 runs, 60 s conversions) on 2 cores:
    compiled (the runs as batches of the compiled loop on 2 numba threads, as
    ``campaign.estimated_row(camp, indices)``) against filterpy (chunks on 2 worker
@@ -59,11 +68,11 @@ def _compiled_cycles(model, p, x0, controls, z, reps):  # type: ignore[no-untype
         EC.predict(fw, model, 0, p, controls)
         for c in range(z.shape[0]):
             fw.held[c] = z[c]
-        EC.update(fw, model, fresh)
+        EC.update(fw, model, fresh, p)
     return fw.x[0]
 
 
-def per_step(config, batch) -> None:  # type: ignore[no-untyped-def]
+def per_step(config, batch, backends=("filterpy", "compiled")) -> None:  # type: ignore[no-untyped-def]
     """Part 1: one conversion, both backends, both filters."""
     numba.set_num_threads(1)
     n = batch.n_steps + 1
@@ -77,7 +86,7 @@ def per_step(config, batch) -> None:  # type: ignore[no-untyped-def]
     z = ideal(x0)
     reps = 2000
     for kind in ("ukf", "ekf"):
-        for backend in ("filterpy", "compiled"):
+        for backend in backends:
 
             def fly(k: str = kind, b: str = backend) -> object:
                 return run_with_estimator(config, batch, k, default_suite(), 1, backend=b)
@@ -95,9 +104,22 @@ def per_step(config, batch) -> None:  # type: ignore[no-untyped-def]
 
             else:
                 model = EC.filter_model(kind, p[None, :], default_suite())
+                bare = EC.filter_model(
+                    kind,
+                    p[None, :],
+                    default_suite(),
+                    gate_nis=math.inf,
+                    fault_cusum_h=math.inf,
+                    wind_freeze_sigmas=0.0,
+                )
 
                 def cycle(mo=model) -> None:  # type: ignore[no-untyped-def]
                     _compiled_cycles(mo, p, x0, controls, z, reps)
+
+                def cycle_bare(mo=bare) -> None:  # type: ignore[no-untyped-def]
+                    _compiled_cycles(mo, p, x0, controls, z, reps)
+
+                t_bare = median_s(cycle_bare, repeat=5) / reps
 
             t_filter = median_s(cycle, repeat=5) / reps
             print(
@@ -107,6 +129,13 @@ def per_step(config, batch) -> None:  # type: ignore[no-untyped-def]
                 f"altitude dev {m['max_altitude_deviation_m']:.4f} m, RMSE altitude "
                 f"{est.rmse['rmse_altitude_m']:.4f} m"
             )
+            if backend == "compiled":
+                print(
+                    f"    {kind.upper()} compiled filter alone, monitoring on "
+                    f"{t_filter * 1e6:.1f} us"
+                    f" (target <= 20 us), gate/CUSUM/freeze off {t_bare * 1e6:.1f} us: "
+                    f"ratio {t_filter / t_bare:.2f}"
+                )
     print(f"    ({_load()})")
 
 
@@ -195,11 +224,13 @@ def main() -> None:
     parser.add_argument("--campaign-runs", type=int, default=200)
     parser.add_argument("--skip-filterpy-campaign", action="store_true")
     parser.add_argument("--skip-per-step", action="store_true")
+    parser.add_argument("--compiled-only", action="store_true", help="per step: no filterpy")
     args = parser.parse_args()
     config, scenario = load(scenario="transition", overrides=["scenario.duration_s=60.0"])
     assert scenario is not None
     if not args.skip_per_step:
-        per_step(config, S.build_batch(config, scenario))
+        backends = ("compiled",) if args.compiled_only else ("filterpy", "compiled")
+        per_step(config, S.build_batch(config, scenario), backends)
     campaign(config, scenario, args.campaign_runs, not args.skip_filterpy_campaign)
 
 
