@@ -218,10 +218,54 @@ def engine_against_minimal(config, batch, repeat: int = 41) -> None:
     )
 
 
+def power_limit_on_against_off(repeat: int = 41) -> None:
+    """One 60 s conversion with ``model.power_limit = "on"`` against "off", interleaved in
+    the same run (issue 27: the limit should cost at most 10 %). Both record each group's
+    shaft power (two inflow solves a sample); "on" adds the power-limited thrust (one
+    inverse solve a sample) and its use in the allocation and the plant."""
+    from tiltcli.sim import engine as E
+    from tiltcli.sim import summary as SM
+
+    corr = SM.corridor_arrays(None)
+    runs = {}
+    for mode in ("on", "off"):
+        cfg, scn = load(
+            scenario="transition",
+            overrides=["scenario.duration_s=60.0", f'model.power_limit="{mode}"'],
+        )
+        batch = S.build_batch(cfg, scn)
+        inputs, sched = batch.inputs(), S.law_schedule(cfg, batch)
+        buffer = S.new_recording(batch).out
+
+        def fly(inputs=inputs, sched=sched, batch=batch, buffer=buffer) -> None:
+            E.run_batch(inputs, sched, corr, S.new_recording(batch, 1, buffer))
+
+        runs[mode] = fly
+    for fly in runs.values():
+        fly()  # compile or load
+    wall: dict[str, list[float]] = {"on": [], "off": []}
+    cpu: dict[str, list[float]] = {"on": [], "off": []}
+    for _ in range(repeat):
+        for mode, fly in runs.items():
+            t0, c0 = time.perf_counter(), time.process_time()
+            fly()
+            wall[mode].append(time.perf_counter() - t0)
+            cpu[mode].append(time.process_time() - c0)
+    on, off = statistics.median(wall["on"]), statistics.median(wall["off"])
+    c_on, c_off = min(cpu["on"]), min(cpu["off"])
+    print(
+        f"power limit, one 60 s conversion, engine call only: on {on * 1e3:.2f} ms, "
+        f"off {off * 1e3:.2f} ms (medians of {repeat}), ratio {on / off:.3f}; "
+        f"process CPU min: on {c_on * 1e3:.2f} ms, off {c_off * 1e3:.2f} ms, "
+        f"ratio {c_on / c_off:.3f} (target <= 1.10)"
+    )
+
+
 def main() -> None:
     config, scenario = load(scenario="transition", overrides=["scenario.duration_s=60.0"])
     batch = S.build_batch(config, scenario)
     engine_against_minimal(config, batch)
+    power_limit_on_against_off()
     t_one = median_s(lambda: S.run(config, batch))
     print(
         f"one 60 s transition at {config.control.rate_hz:.0f} Hz control (RK4), S.run: "

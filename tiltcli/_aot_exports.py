@@ -30,7 +30,14 @@ SCHEDULE: tuple[Any, ...] = ("tiltcli.controllers.law:Schedule", F1, F2, F1, F1)
 CORRIDOR: tuple[Any, ...] = ("tiltcli.sim.summary:Corridor", F1, F1, F1)
 RECORDING: tuple[Any, ...] = ("tiltcli.sim.step:Recording", F3, I1, F1, F2, "i8", "i8")
 RUN_STATE: tuple[Any, ...] = ("tiltcli.sim.step:RunState", F1, F1, F2, *(F1,) * 7)
-COMMAND: tuple[Any, ...] = ("tiltcli.controllers.law:Command", *("f8",) * 7, "i8", "f8")
+COMMAND: tuple[Any, ...] = (
+    "tiltcli.controllers.law:Command",
+    *("f8",) * 7,
+    "i8",
+    "f8",
+    "f8",
+    "f8",
+)
 
 #: (module, function): (argument kinds, result type)
 EXPORTS: dict[tuple[str, str], tuple[tuple[Any, ...], str]] = {

@@ -438,7 +438,18 @@ def to_toml(config: Config, scenario: Scenario | None = None) -> str:
     data = config.model_dump(mode="json")
     if scenario is not None:
         data["scenario"] = scenario.model_dump(mode="json")
-    return tomli_w.dumps(data)
+    return tomli_w.dumps(data) + derived_comment(config)
+
+
+def derived_comment(config: Config) -> str:
+    """The limits derived from the keys (not keys themselves), as TOML comment lines:
+    what each thrust and power limit comes from (the engines, fixed when sized)."""
+    lines = [
+        "# Derived, not keys: the limits the time simulations fly "
+        f"(model.power_limit = {config.model.power_limit!r})",
+        *(f"#   {line}" for line in config.aircraft.derived_limits()),
+    ]
+    return "\n" + "\n".join(lines) + "\n"
 
 
 def config_hash(config: Config, scenario: Scenario | None = None) -> str:

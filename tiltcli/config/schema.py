@@ -130,6 +130,11 @@ class Envelope(_Model):
 class Aircraft(_Model):
     name: str
     mass_kg: Pos
+    #: the mass the engines were sized for (the thrust limits are
+    #: ``thrust_safety_factor`` x its weight, paper 2.2); None: the flown mass (an aircraft
+    #: sized anew for each mass). The shipped aircraft gives it: a heavier flight keeps
+    #: the installed engines.
+    design_mass_kg: Pos | None = None
     pitch_inertia_kg_m2: Pos
     gravity_m_s2: Pos
     wing: Wing
@@ -144,9 +149,35 @@ class Aircraft(_Model):
         return self.mass_kg * self.gravity_m_s2
 
     @property
+    def sized_mass_kg(self) -> float:
+        """The mass the engines are sized for: ``design_mass_kg``, or the flown mass."""
+        return self.mass_kg if self.design_mass_kg is None else self.design_mass_kg
+
+    @property
     def max_thrust_total_n(self) -> float:
-        """Total maximum thrust = safety factor x weight (paper section 2.2)."""
-        return self.propulsion.thrust_safety_factor * self.weight_n
+        """Total maximum thrust = safety factor x the design weight (paper section 2.2):
+        a property of the installed engines, not of the mass flown."""
+        return self.propulsion.thrust_safety_factor * self.sized_mass_kg * self.gravity_m_s2
+
+    def derived_limits(self) -> list[str]:
+        """What the limits the time simulations fly are and what each is derived from,
+        one line each (``config show`` and the run's ``config.toml`` print them)."""
+        pr = self.propulsion
+        n = pr.wing_engines + pr.tail_engines
+        source = (
+            f"design_mass_kg {self.design_mass_kg:g}"
+            if self.design_mass_kg is not None
+            else f"mass_kg {self.mass_kg:g} (no design_mass_kg: the engines follow the mass)"
+        )
+        per_engine = pr.engine_power_kw * pr.transmission_efficiency
+        return [
+            f"f1_max_n = {self.f1_max_n:.1f} N: thrust_safety_factor {pr.thrust_safety_factor:g}"
+            f" x {source} x gravity x {pr.wing_engines}/{n} engines",
+            f"f2_max_n = {self.f2_max_n:.1f} N: the same x {pr.tail_engines}/{n} engines",
+            f"shaft power per rotor = {per_engine:.1f} kW at sea level: engine_power_kw "
+            f"{pr.engine_power_kw:g} x transmission_efficiency {pr.transmission_efficiency:g},"
+            f" x sigma^{pr.power_lapse_exponent:g} with altitude (not derived from the mass)",
+        ]
 
     @property
     def f1_max_n(self) -> float:
@@ -163,6 +194,10 @@ class Model(_Model):
     lever_arms: Literal["exact", "linear"]
     angle_of_attack: Literal["relaxed", "zero-flight-path"]
     gust_airspeed_floor_m_s: Annotated[float, Field(gt=0, le=50)]
+    #: "on": each group's thrust is limited, every sample, by what its engines' power
+    #: gives at the density, airspeed and disk angle flown (momentum theory, section 4.3);
+    #: "off": by the thrust limits alone (the power is still recorded and judged)
+    power_limit: Literal["on", "off"] = "on"
 
 
 class Gains(_Model):

@@ -228,13 +228,17 @@ def planned_deceleration(v_ref: float, p: np.ndarray) -> float:
 @hot
 def thrust_margin(cmd: Command, p: np.ndarray) -> float:
     """The share of the thrust margin over the weight the groups are known to have left:
-    (F1 + F2 - W) / (F1_max + F2_max - W) with F1, F2 the command's known limits, in
-    [0, 1]; 1 with every engine (an engine failure, once detected, lowers it). The
+    (F1 + F2 - W) / (F1_max + F2_max - W) with F1, F2 the command's known thrust limits
+    (``f1_rated_n``: the engines left, not the power they give at the present speed,
+    which in wing-borne flight is below the weight by design), in [0, 1]; 1 with every
+    engine (an engine failure, once detected, lowers it). The
     back-conversion scales its planned deceleration and its tilt past vertical by it: the
     aft thrust and the pitch it needs come out of that margin."""
     weight = p[P.MASS] * p[P.GRAV]
     full = p[P.F1_MAX] + p[P.F2_MAX] - weight
-    left = cmd.f1_max_n + cmd.f2_max_n - weight
+    f1 = cmd.f1_max_n if math.isnan(cmd.f1_rated_n) else cmd.f1_rated_n
+    f2 = cmd.f2_max_n if math.isnan(cmd.f2_rated_n) else cmd.f2_rated_n
+    left = f1 + f2 - weight
     return min(max(left / full, 0.0), 1.0) if full > 0.0 else 1.0
 
 
@@ -280,7 +284,10 @@ class Command(NamedTuple):
     conversion flag (0 tilt held, +1 forward, -1 back); altitude_hold (1 normally; 0
     flies pitch attitude in aeroplane mode, the pitch step of 6.1); the thrust each group
     is known to be able to give [N] (its maximum, less a failed engine once the failure
-    is detected), the limits the allocation works within; ``broken_loop`` (a
+    is detected, and no more than its engines' power gives at the state flown), the
+    limits the allocation works within; ``f1_rated_n``, ``f2_rated_n`` the groups'
+    thrust limits less a failed engine, without the power limit (NaN: the same as the
+    limits; :func:`thrust_margin` reads them); ``broken_loop`` (a
     :data:`tiltcli.controllers.layout.LOOP_CODES` value, 0 in flight) breaks that loop at
     its controller output, ``broken_value`` taking its place downstream (loop margins)."""
 
@@ -293,6 +300,8 @@ class Command(NamedTuple):
     f2_max_n: float
     broken_loop: int = 0
     broken_value: float = 0.0
+    f1_rated_n: float = math.nan
+    f2_rated_n: float = math.nan
 
 
 @hot
@@ -674,6 +683,41 @@ def moment_demand(qdd: float, meas: np.ndarray, ma: float, tau_c: float, p: np.n
 
 
 @hot
+def hold_integrators(
+    cs: np.ndarray,
+    integrals: tuple[float, float, float],
+    thrust: float,
+    moment: float,
+    f1: float,
+    f2: float,
+    g: float,
+    h: float,
+    lam: float,
+    back: bool,
+    cos_phi: float,
+) -> None:
+    """Anti-windup against the allocation's limits (the current ones: thrust, engine
+    power, zero): when the groups could not give the thrust asked (``f1 + f2`` !=
+    ``thrust``), the altitude and speed integrators keep their values of the last sample
+    (``integrals``: I_z, I_x, I_theta) if this sample's integration pushed their demand
+    further past the limit; so does the pitch integrator when the moment was not met
+    either. The thrust rises with a_h while the vertical row counts (lambda < 1), with
+    a_x as sign(cos phi) in the back-conversion (the thrust past vertical points aft)
+    and positively in the forward conversion while lambda > 0; the moment rises with
+    theta_ddot (J > 0)."""
+    short = f1 + f2 - thrust  # > 0: given more than asked (held at zero), < 0: less
+    if short != 0.0:
+        if lam < 1.0 and (cs[CS_IZ] - integrals[0]) * short < 0.0:
+            cs[CS_IZ] = integrals[0]
+        sign_x = (1.0 if cos_phi >= 0.0 else -1.0) if back else 1.0
+        if (lam > 0.0 or back) and (cs[CS_IX] - integrals[1]) * sign_x * short < 0.0:
+            cs[CS_IX] = integrals[1]
+    short_m = f1 * g - f2 * h - moment
+    if abs(short_m) > 1e-9 * (abs(moment) + 1.0) and (cs[CS_ITH] - integrals[2]) * short_m < 0.0:
+        cs[CS_ITH] = integrals[2]
+
+
+@hot
 def _output(diag: np.ndarray, slot: int, value: float, cmd: Command, code: int) -> float:
     """Record a loop's own output in ``diag[slot]``; pass on ``cmd.broken_value`` instead
     when the command breaks that loop there (loop margins), else the output."""
@@ -754,6 +798,7 @@ def control_step_shared(
     # handover follows the airspeed, not the tilt (nacelles go up at low thrust)
     lam = back_handover_weight(airspeed, p) if back else handover_weight(tau, p)
     filter_measured_rates(cs, meas, accel_meas, p)
+    integrals = (cs[CS_IZ], cs[CS_IX], cs[CS_ITH])
     a_h = altitude_loop(cs, gains, cmd.altitude_m - (-meas[P.Z]), p)
     a_h = _output(diag, D_ALTITUDE_OUT, a_h, cmd, BROKEN_ALTITUDE)
     sin_phi, cos_phi = thrust_line(trig[0], trig[1], trig[2], trig[3])
@@ -774,6 +819,8 @@ def control_step_shared(
     moment = moment_demand(qdd, meas, ma, tau_c, p)
     g, hh = lever_arms_trig(tau, trig[2], trig[3], p)
     f1, f2, sat = allocate(thrust, moment, g, hh, cmd.f1_max_n, cmd.f2_max_n)
+    if sat > 0:
+        hold_integrators(cs, integrals, thrust, moment, f1, f2, g, hh, lam, back, cos_phi)
     controls[P.F1] = f1
     controls[P.F2] = f2
     controls[P.TAU_CMD] = tau_c

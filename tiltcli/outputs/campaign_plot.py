@@ -67,6 +67,18 @@ def _exceedance_panel(ax: Any, values: np.ndarray, xlabel: str, limit: float | N
         )
 
 
+def _held_note(summary: dict[str, Any]) -> str:
+    """The runs held at a limit, as the summary counts them (a thrust ratio never passes
+    1: a group held at its limit, the power's or zero, is what fails)."""
+    held, power = summary.get("p_thrust_held"), summary.get("p_power_limited")
+    lines = []
+    if held is not None:
+        lines.append(f"held at a limit (upper, power or zero): {100 * held:.1f} % of runs")
+    if power is not None:
+        lines.append(f"of which power-limited: {100 * power:.1f} % of runs")
+    return "\n".join(lines)
+
+
 def plot_campaign(
     rows: Sequence[dict[str, Any]], summary: dict[str, Any], title: str, png: Path, svg: Path
 ) -> None:
@@ -110,6 +122,7 @@ def plot_campaign(
         ax3.set_title("exceedance: pitch deviation", fontsize=9)
         _exceedance_panel(ax4, thrust, "peak thrust ratio x [-]", THRUST_LIMIT)
         ax4.set_title("exceedance: peak thrust max(F1/F1max, F2/F2max)", fontsize=9)
+        ax4.text(0.02, 0.03, _held_note(summary), transform=ax4.transAxes, fontsize=8, va="bottom")
         for ax in (ax1, ax2, ax3, ax4):
             ax.grid(alpha=0.3, which="both")
         note = f"\n{diverged} of {len(rows)} runs diverged (they exceed every x)"

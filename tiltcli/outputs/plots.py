@@ -448,6 +448,7 @@ FIGURE_TITLES = {
     "speed": "Airspeed",
     "tilt": "Nacelle tilt (90 deg = helicopter, 0 deg = aeroplane)",
     "thrust": "Group thrust against the limits (dashed)",
+    "power": "Shaft power required against the power available (dashed), per group",
     "vertical": "Climb rate and pitch rate",
 }
 """The standard time figures, in report order."""
@@ -466,13 +467,22 @@ thrust    f1_n              f1_n              main     F1
 thrust    f1_n              f1_max_n          limit    F1_max
 thrust    f2_n              f2_n              main     F2
 thrust    f2_n              f2_max_n          limit    F2_max
+power     f1_power_w        f1_power_w        main     F1_required
+power     f1_power_w        f1_power_available_w limit F1_available
+power     f2_power_w        f2_power_w        main     F2_required
+power     f2_power_w        f2_power_available_w limit F2_available
 vertical  climb_m_s         climb_m_s         main     climb_rate
 vertical  pitch_rate_deg_s  pitch_rate_deg_s  main     pitch_rate
 """
 """figure, panel (the column naming its y axis), line column, role, legend name (``_`` for
 a space): one row per drawn series. Labels and units come from the table of columns."""
 
-PANEL_UNITS = {"f1_n": ("kN", 1e-3), "f2_n": ("kN", 1e-3)}
+PANEL_UNITS = {
+    "f1_n": ("kN", 1e-3),
+    "f2_n": ("kN", 1e-3),
+    "f1_power_w": ("kW", 1e-3),
+    "f2_power_w": ("kW", 1e-3),
+}
 """Panels drawn in another unit than the column's: (unit, scale)."""
 
 PANEL_LABELS = {"climb_m_s": "climb rate -w [m/s]"}

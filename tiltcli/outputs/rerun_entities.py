@@ -75,6 +75,10 @@ _SERIES_COLORS: dict[str, tuple[int, int, int]] = {
     "tilt_cmd_deg": _ORANGE,
     "tilt_desired_deg": (44, 160, 44),
     "f2_n": _RED,
+    "f1_power_w": _BLUE,
+    "f2_power_w": _RED,
+    "f1_power_available_w": RV.lighter(_BLUE),
+    "f2_power_available_w": RV.lighter(_RED),
     # a limit: its signal's colour, lighter
     "f1_max_n": RV.lighter(_BLUE),
     "f2_max_n": RV.lighter(_RED),

@@ -61,6 +61,11 @@ PANELS: tuple[Panel, ...] = (
     Panel("speed", "Speed [m/s]", ("airspeed_m_s", "speed_ref_m_s", "u_m_s", "est_u_m_s")),
     Panel("tilt", "Tilt [deg]", ("tilt_deg", "tilt_cmd_deg", "tilt_desired_deg")),
     Panel("thrust", "Thrust [N]", ("f1_n", "f1_max_n", "f2_n", "f2_max_n")),
+    Panel(
+        "power",
+        "Shaft power required and available [W]",
+        ("f1_power_w", "f1_power_available_w", "f2_power_w", "f2_power_available_w"),
+    ),
 )
 """The time-series panels of the default layout, top to bottom."""
 

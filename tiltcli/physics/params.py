@@ -13,6 +13,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from tiltcli.physics.atmosphere import RHO0_KG_M3
+
 if TYPE_CHECKING:  # the schema (pydantic) only types the arguments: not imported at run time
     from tiltcli.config.schema import Config, Gains
 
@@ -103,8 +105,19 @@ N_INPUT = 8
     BACK_PITCH_MIN,
     BACK_PITCH_MAX,
     BACK_HANDOVER_PITCH,
-) = range(75)
-N_PARAM = 75
+    # the engines and their rotors (section 2.4, 4.3): the power-limited plant
+    POWER_ON,
+    ROTOR_AREA,
+    KAPPA,
+    PROFILE_POWER_SL,
+    TIP_SPEED,
+    ROTOR_POWER_SL,
+    POWER_LAPSE,
+    RHO0,
+    N_WING,
+    N_TAIL,
+) = range(85)
+N_PARAM = 85
 
 # --- gains: 9 per set, order of Gains fields -------------------------------------
 GAIN_NAMES = (
@@ -199,6 +212,18 @@ def pack(config: Config) -> np.ndarray:
     p[BACK_JERK] = c.back_jerk_m_s3
     p[BACK_PITCH_MIN], p[BACK_PITCH_MAX] = rad(c.back_pitch_min_deg), rad(c.back_pitch_max_deg)
     p[BACK_HANDOVER_PITCH] = rad(c.back_handover_pitch_deg)
+    # one rotor: disk area, kappa, profile power per unit density (sigma C_d0 / 8 A (Omega
+    # R)^3), tip speed; one engine's shaft power at sea level (take-off rating x
+    # transmission efficiency) and its density lapse
+    p[POWER_ON] = 1.0 if config.model.power_limit == "on" else 0.0
+    p[ROTOR_AREA] = math.pi * (0.5 * pr.rotor_diameter_m) ** 2
+    p[KAPPA], p[TIP_SPEED] = pr.induced_power_factor, pr.tip_speed_m_s
+    p[PROFILE_POWER_SL] = (
+        pr.rotor_solidity * pr.blade_cd0 / 8.0 * p[ROTOR_AREA] * pr.tip_speed_m_s**3
+    )
+    p[ROTOR_POWER_SL] = pr.engine_power_kw * 1e3 * pr.transmission_efficiency
+    p[POWER_LAPSE], p[RHO0] = pr.power_lapse_exponent, RHO0_KG_M3
+    p[N_WING], p[N_TAIL] = pr.wing_engines, pr.tail_engines
     # e^{M alpha_stall} of each surface, precomputed for the stall blend (one exp per call)
     p[EXP_STALL_W] = math.exp(min(p[MSTALL] * p[ASTALL_W], 300.0))
     p[EXP_STALL_T] = math.exp(min(p[MSTALL] * p[ASTALL_T], 300.0))

@@ -550,6 +550,12 @@ SUMMARY_METRICS = (
     "max_thrust_step_ratio",
     "f1_saturated_s",
     "f2_saturated_s",
+    "f1_at_zero_s",
+    "f2_at_zero_s",
+    "peak_f1_power_ratio",
+    "peak_f2_power_ratio",
+    "f1_power_limited_s",
+    "f2_power_limited_s",
     "transition_time_s",
     "final_airspeed_m_s",
 )
@@ -612,6 +618,14 @@ def summarise(
     ):
         _probability(out, name, [bool(r[flag]) for r in rows if r.get(flag) is not None])
     _probability(out, "p_thrust_held", [CL.clipped(r) for r in rows])
+    _probability(out, "p_power_limited", [CL.power_limited(r) for r in rows])
+    out["power_limited"] = _power_summary(rows)
+    held = sorted((r for r in rows if CL.clipped(r)), key=lambda r: -CL.held_time_s(r))
+    out["held_runs"] = [
+        {key: r.get(key) for key in ("run", "seed", "status", *CL.HELD_METRICS)}
+        | {"held_s": CL.held_time_s(r), "refly": f"{command_prefix} --run-index {r['run']}"}
+        for r in held[:HELD_LISTED]
+    ]
     kind = str(spec.scenario.get("kind", "transition"))
     _probability(out, "p_fails", [not CL.run_holds(r, kind) for r in rows])
     k_div = sum(r["status"] != "ok" for r in rows)
@@ -636,6 +650,30 @@ def summarise(
         | {"refly": f"{command_prefix} --run-index {r['run']}"}
         for r in ranked
     ]
+    return out
+
+
+#: the runs held longest at a limit that a campaign summary lists
+HELD_LISTED = 20
+
+
+def _power_summary(rows: Sequence[dict[str, Any]]) -> dict[str, Any]:
+    """How many runs were held at the thrust their engines' power gives, for how long
+    (per group, over those runs), and how many of them still held every limit; how
+    many drew more than the power available (a run flown with ``model.power_limit =
+    "off"``)."""
+    limited = [r for r in rows if CL.power_limited(r)]
+    out: dict[str, Any] = {"runs": len(limited), "runs_holding": 0}
+    for group in ("f1", "f2"):
+        times = [float(r.get(f"{group}_power_limited_s") or 0.0) for r in limited]
+        out[f"{group}_time_s_total"] = float(sum(times))
+        out[f"{group}_time_s_max"] = float(max(times)) if times else 0.0
+    out["runs_holding"] = sum(1 for r in limited if CL.run_holds(r))
+    out["runs_over_power"] = sum(
+        1
+        for r in rows
+        if max(r.get("peak_f1_power_ratio") or 0.0, r.get("peak_f2_power_ratio") or 0.0) > 1.0
+    )
     return out
 
 

@@ -13,6 +13,10 @@ Three claim sets, one per kind of run; each judges only what that run's metrics 
     under 1 m/s with the tilt within 0.5 deg of 90), altitude deviation under 5 m, pitch
     between -5 and +12 deg, thrust within the group limits and never held there, no
     thrust discontinuity.
+
+Every thrust claim set judges both ends of each group's range (its upper limit, the
+smaller of thrust and engine power, and zero thrust) and the shaft power against the
+power available.
 :data:`STEP_CLAIMS` (the helicopter and aeroplane step responses, paper 6.1)
     Each step settles within 2 % of the step by the end of the run; thrust never held
     at its limit.
@@ -49,16 +53,56 @@ class Claim(NamedTuple):
 
 
 def _thrust_limit_claims(source: str = "") -> tuple[Claim, ...]:
-    """Both thrust groups within their limits and never held there (a clipped demand
-    is a thrust claim failed); ``source`` prefixes where the claim comes from."""
+    """Both thrust groups within their limits (thrust and engine power) and never held
+    at either end of their range (a clipped demand is a thrust claim failed: at the
+    upper limit, or at zero, where the allocation's split of thrust and moment
+    (Eq. 11-12) no longer has the group it assumes); ``source`` prefixes where the
+    claim comes from. :func:`_held_claims` are the last four."""
     return (
         Claim("peak_f1_ratio", "<=", 1.0, f"{source}F1 within its limit"),
         Claim("peak_f2_ratio", "<=", 1.0, f"{source}F2 within its limit"),
         Claim(
-            "f1_saturated_s", "<=", 0.0, f"{source}F1 never held at its limit (no clipped demand)"
+            "peak_f1_power_ratio",
+            "<=",
+            1.0,
+            "F1's shaft power within the power its engines have (section 4.3)",
         ),
         Claim(
-            "f2_saturated_s", "<=", 0.0, f"{source}F2 never held at its limit (no clipped demand)"
+            "peak_f2_power_ratio",
+            "<=",
+            1.0,
+            "F2's shaft power within the power its engines have (section 4.3)",
+        ),
+        *_held_claims(source),
+    )
+
+
+def _held_claims(source: str = "") -> tuple[Claim, ...]:
+    """Neither group held at its upper limit (thrust or power) nor at zero thrust."""
+    return (
+        Claim(
+            "f1_saturated_s",
+            "<=",
+            0.0,
+            f"{source}F1 never held at its limit, thrust or power (no clipped demand)",
+        ),
+        Claim(
+            "f2_saturated_s",
+            "<=",
+            0.0,
+            f"{source}F2 never held at its limit, thrust or power (no clipped demand)",
+        ),
+        Claim(
+            "f1_at_zero_s",
+            "<=",
+            0.0,
+            "F1 never held at zero thrust (the allocation then lacks the group it assumes)",
+        ),
+        Claim(
+            "f2_at_zero_s",
+            "<=",
+            0.0,
+            "F2 never held at zero thrust (the allocation then lacks the group it assumes)",
         ),
     )
 
@@ -117,7 +161,7 @@ STEP_CLAIMS: tuple[Claim, ...] = (
         0.0,
         "paper 6.1: pitch step settles within 2 % of the step",
     ),
-    *_thrust_limit_claims()[2:],
+    *_held_claims(),
 )
 
 
@@ -199,10 +243,20 @@ def exceeds_altitude_limit(metrics: Mapping[str, Any], flown_to_end: bool) -> bo
     return bool(metrics["max_altitude_deviation_m"] > ALTITUDE_LIMIT_M or not flown_to_end)
 
 
+def _within_power(row: Mapping[str, Any]) -> bool:
+    """Neither group drew more shaft power than its engines had (a row without the power
+    metrics, written before they existed, is not judged on them)."""
+    return all(
+        row.get(key) is None or _holds(row.get(key), "<=", 1.0)
+        for key in ("peak_f1_power_ratio", "peak_f2_power_ratio")
+    )
+
+
 def within_limits(row: Mapping[str, Any], require_conversion: bool = False) -> bool:
     """Within the limits: no divergence, altitude within the paper's 10 m, thrust within
-    both group limits; with ``require_conversion`` the conversion must also have been
-    completed (a transition time exists)."""
+    both group limits and shaft power within what the engines have; with
+    ``require_conversion`` the conversion must also have been completed (a transition
+    time exists)."""
     if row["status"] != "ok":
         return False
     if require_conversion and row.get("transition_time_s") is None:
@@ -211,13 +265,29 @@ def within_limits(row: Mapping[str, Any], require_conversion: bool = False) -> b
         _holds(row.get("max_altitude_deviation_m"), "<=", ALTITUDE_LIMIT_M)
         and _holds(row.get("peak_f1_ratio"), "<=", 1.0)
         and _holds(row.get("peak_f2_ratio"), "<=", 1.0)
+        and _within_power(row)
     )
 
 
+#: the times a group is held at a limit: upper (thrust or power) and zero, per group
+HELD_METRICS = ("f1_saturated_s", "f2_saturated_s", "f1_at_zero_s", "f2_at_zero_s")
+
+
+def held_time_s(row: Mapping[str, Any]) -> float:
+    """The longest time either group was held at either end of its range [s]."""
+    return max(float(row.get(key) or 0.0) for key in HELD_METRICS)
+
+
 def clipped(row: Mapping[str, Any]) -> bool:
-    """Whether either thrust group was held at its limit (its demand not met)."""
+    """Whether either thrust group was held at a limit (its demand not met): its upper
+    limit (thrust or power) or zero thrust."""
+    return held_time_s(row) > 0.0
+
+
+def power_limited(row: Mapping[str, Any]) -> bool:
+    """Whether either group was held at the thrust its engines' power gives."""
     return bool(
-        (row.get("f1_saturated_s") or 0.0) > 0.0 or (row.get("f2_saturated_s") or 0.0) > 0.0
+        (row.get("f1_power_limited_s") or 0.0) > 0.0 or (row.get("f2_power_limited_s") or 0.0) > 0.0
     )
 
 

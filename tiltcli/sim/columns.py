@@ -33,12 +33,15 @@ from tiltcli.physics import params as P
 
 DEG = 180.0 / math.pi  # numpy.degrees multiplies by exactly this
 
-# per-sample values of the step (the ``aux`` source); the last two are the fault's
-# latched state (:mod:`tiltcli.sim.step`: reaction decided at detection, frozen airspeed),
-# not recorded
+# per-sample values of the step (the ``aux`` source); AUX_REACTION and
+# AUX_FROZEN_AIRSPEED are the fault's latched state (:mod:`tiltcli.sim.step`: reaction
+# decided at detection, frozen airspeed), AUX_VI_* the induced velocities the power
+# solves start from (the last sample's), not recorded
 AUX_TIME, AUX_AIRSPEED, AUX_ALT_REF, AUX_SPEED_REF, AUX_F1_MAX, AUX_F2_MAX = range(6)
 AUX_REACTION, AUX_FROZEN_AIRSPEED = 6, 7
-N_AUX = 8
+AUX_P1, AUX_P2, AUX_P1_AVAIL, AUX_P2_AVAIL = 8, 9, 10, 11
+AUX_VI_LIM, AUX_VI_1, AUX_VI_2, AUX_VI_SHARE, AUX_VI_KNOWN = 12, 13, 14, 15, 16
+N_AUX = 17
 
 SOURCES = ("state", "input", "law", "aux", "const")
 SRC_STATE, SRC_INPUT, SRC_LAW, SRC_AUX, SRC_CONST = range(5)
@@ -104,6 +107,10 @@ COLUMNS: tuple[Column, ...] = (
     _c("f2_n", "N", "F2 tail group thrust", "input", P.F2, 1.0, "thrust"),
     _c("f1_max_n", "N", "F1 limit (available)", "aux", AUX_F1_MAX, 1.0, "thrust"),
     _c("f2_max_n", "N", "F2 limit (available)", "aux", AUX_F2_MAX, 1.0, "thrust"),
+    _c("f1_power_w", "W", "F1 shaft power required", "aux", AUX_P1, 1.0, "power"),
+    _c("f1_power_available_w", "W", "F1 shaft power available", "aux", AUX_P1_AVAIL, 1.0, "power"),
+    _c("f2_power_w", "W", "F2 shaft power required", "aux", AUX_P2, 1.0, "power"),
+    _c("f2_power_available_w", "W", "F2 shaft power available", "aux", AUX_P2_AVAIL, 1.0, "power"),
     _c("altitude_ref_m", "m", "altitude reference", "aux", AUX_ALT_REF, 1.0, "reference"),
     _c("pitch_ref_deg", "deg", "pitch command", "law", law.D_THETA_CMD, DEG, "reference"),
     _c("speed_ref_m_s", "m/s", "speed reference tracked", "aux", AUX_SPEED_REF, 1.0, "reference"),

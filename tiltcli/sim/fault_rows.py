@@ -82,14 +82,31 @@ def _fault_of(item: Any) -> Fault:
     return Fault(**{f.name: getattr(item, f.name) for f in fields(Fault)})
 
 
+def power_share(config: Config, fault: Fault | None) -> float:
+    """The share of an engine's power each turning rotor gets after ``fault``: (N - 1) / N
+    when the remaining engines drive every rotor through the cross-shaft, else 1 (each
+    rotor keeps its own engine, or stops with it)."""
+    if fault is None or fault.unit not in ENGINE_UNITS or not fault.cross_shaft:
+        return 1.0
+    pr = config.aircraft.propulsion
+    n = pr.wing_engines + pr.tail_engines
+    return (n - 1) / n
+
+
 def group_fractions(config: Config, fault: Fault) -> tuple[float, float]:
-    """(F1, F2) fractions of the group maxima left after ``fault`` (see the module
-    docstring: lateral policy, cross-shafting by momentum theory)."""
+    """(F1, F2) fractions of each group's rotors left turning after ``fault``, which
+    scale its thrust limit (see the module docstring: lateral policy). Cross-shafted,
+    every rotor turns: with ``model.power_limit = "on"`` the engine's loss is in the
+    power (:func:`power_share`, solved by momentum theory at every sample), so the
+    fractions are 1; with it off, hover momentum theory gives every rotor
+    ((N - 1) / N)^(2/3) of its maximum (ideal induced power, T ~ P^(2/3))."""
     if fault.unit not in ENGINE_UNITS:
         return 1.0, 1.0
     pr = config.aircraft.propulsion
     n_w, n_t = pr.wing_engines, pr.tail_engines
     if fault.cross_shaft:
+        if config.model.power_limit == "on":
+            return 1.0, 1.0
         left = ((n_w + n_t - 1) / (n_w + n_t)) ** (2.0 / 3.0)
         return left, left
     lost = 1 if fault.lateral == "asymmetric" else 2
@@ -122,6 +139,7 @@ def fault_row(
     row[: ST.FAULT_DECAY_S] = ST.NO_FAULT
     row[ST.FAULT_DECAY_S : ST.FAULT_BACK_KNOTS] = ST.FAULT_DEFAULTS
     row[ST.FAULT_BACK_N] = n
+    row[ST.FAULT_POWER_SHARE] = power_share(config, fault)
     row[ST.FAULT_BACK_KNOTS : ST.FAULT_BACK_KNOTS + n] = speed
     row[ST.FAULT_BACK_KNOTS + n :] = tilt
     if fault is None:

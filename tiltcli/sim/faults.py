@@ -368,15 +368,42 @@ def fraction_survivable(
     return (sum(by_time.values()) / len(by_time)) if by_time else None
 
 
+def _left_at_trim(
+    config: Config, fault: Fault, f1: float, f2: float, tr: Any, speed: float, altitude_m: float
+) -> tuple[float, float]:
+    """(F1, F2) [N] the groups have left after ``fault`` at a trim point: the thrust
+    limits' fractions ``f1``, ``f2`` and, with ``model.power_limit = "on"``, no more than
+    the engines left give there (the plant's model,
+    :func:`tiltcli.physics.propulsion.rotor_thrust_at_power`, in level flight)."""
+    from tiltcli.physics import params as P
+    from tiltcli.physics import propulsion as PR
+    from tiltcli.physics.atmosphere import density_scalar
+    from tiltcli.sim.fault_rows import power_share
+
+    a = config.aircraft
+    left1, left2 = f1 * a.f1_max_n, f2 * a.f2_max_n
+    if config.model.power_limit != "on":
+        return left1, left2
+    p = P.pack(config)
+    rho = float(density_scalar(altitude_m))
+    phi = math.radians(tr.theta_deg + tr.tilt_deg)
+    axial, edge = speed * math.cos(phi), abs(speed * math.sin(phi))
+    available = power_share(config, fault) * float(PR.rotor_power_available(rho, p))
+    rotor = float(PR.rotor_thrust_at_power(available, axial, edge, rho, p, math.nan)[0])
+    pr = a.propulsion
+    return min(left1, pr.wing_engines * f1 * rotor), min(left2, pr.tail_engines * f2 * rotor)
+
+
 def trim_table(
     config: Config, altitude_m: float, lateral: str = "asymmetric", cross_shaft: bool = False
 ) -> list[dict[str, Any]]:
     """Trim with a failed engine at hover, each design point and the aeroplane trim: the
-    thrusts level flight needs (the 3-DOF trim does not see which engine gives them)
-    against what the group has left. At a design point the trim is steady level flight at
-    its speed with pitch 0 (the conversion's design pitch) and the tilt solved
-    (:func:`tiltcli.physics.trim.trim_free_tilt`); ``tilt_deg`` is that tilt. ``margin``:
-    min over groups of left / needed - 1 (trimmable when >= 0)."""
+        thrusts level flight needs (the 3-DOF trim does not see which engine gives them)
+        against what the group has left (with the power limit on, no more than its engines left
+    give there: :func:`_left_at_trim`). At a design point the trim is steady level flight at
+        its speed with pitch 0 (the conversion's design pitch) and the tilt solved
+        (:func:`tiltcli.physics.trim.trim_free_tilt`); ``tilt_deg`` is that tilt. ``margin``:
+        min over groups of left / needed - 1 (trimmable when >= 0)."""
     from tiltcli.physics import trim as T
 
     points = [("hover", 90.0, 0.0)]
@@ -399,7 +426,8 @@ def trim_table(
         for unit in ENGINE_UNITS:
             failed = Fault(unit, 1.0, lateral=lateral, cross_shaft=cross_shaft)
             f1, f2 = group_fractions(config, failed)
-            r1, r2 = f1 * a.f1_max_n / tr.f1_n, f2 * a.f2_max_n / max(tr.f2_n, 1e-9)
+            left1, left2 = _left_at_trim(config, failed, f1, f2, tr, speed, altitude_m)
+            r1, r2 = left1 / tr.f1_n, left2 / max(tr.f2_n, 1e-9)
             margin = min(r1, r2) - 1.0
             out.append(
                 {
@@ -410,8 +438,8 @@ def trim_table(
                     "unit": unit,
                     "f1_need_w": tr.f1_n / a.weight_n,
                     "f2_need_w": tr.f2_n / a.weight_n,
-                    "f1_left_w": f1 * a.f1_max_n / a.weight_n,
-                    "f2_left_w": f2 * a.f2_max_n / a.weight_n,
+                    "f1_left_w": left1 / a.weight_n,
+                    "f2_left_w": left2 / a.weight_n,
                     "trimmable": margin >= 0.0,
                     "margin": margin,
                 }

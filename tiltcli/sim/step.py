@@ -35,8 +35,10 @@ from tiltcli.controllers import law
 from tiltcli.jit import hot, njit
 from tiltcli.physics import gusts as G
 from tiltcli.physics import params as P
+from tiltcli.physics import propulsion as PR
 from tiltcli.physics.atmosphere import density_scalar
 from tiltcli.physics.dynamics import rk4_step, rk4_step_shared, state_trig
+from tiltcli.physics.propulsion import thrust_line
 from tiltcli.sim import columns as COL
 from tiltcli.sim import summary as SM
 
@@ -89,8 +91,9 @@ FAULT_TIME, FAULT_F1_LEFT, FAULT_F2_LEFT, FAULT_DELAY = range(4)
 # [s] (0: at once); the fraction of the tilt actuator's rate left (1 healthy, 0 jammed);
 # the reaction: abort when the airspeed at detection is below this [m/s] (-inf: always
 # continue, +inf: always abort); frozen pitot (1: the law's airspeed held from the failure);
-# altimeter error from the failure [m]; then the abort's tilt schedule: its knot count n,
-# n speeds [m/s], n tilts [rad]
+# altimeter error from the failure [m]; the abort's tilt schedule's knot count n; the
+# share of an engine's power each turning rotor gets (cross-shafted: (N - 1) / N of it,
+# 1 otherwise); then the abort's n speeds [m/s] and n tilts [rad]
 (
     FAULT_DECAY_S,
     FAULT_TILT_RATE_LEFT,
@@ -98,9 +101,10 @@ FAULT_TIME, FAULT_F1_LEFT, FAULT_F2_LEFT, FAULT_DELAY = range(4)
     FAULT_PITOT_FROZEN,
     FAULT_ALT_STEP,
     FAULT_BACK_N,
-) = range(4, 10)
-FAULT_BACK_KNOTS = 10
-FAULT_DEFAULTS = (0.0, 1.0, -math.inf, 0.0, 0.0, 0.0)
+    FAULT_POWER_SHARE,
+) = range(4, 11)
+FAULT_BACK_KNOTS = 11
+FAULT_DEFAULTS = (0.0, 1.0, -math.inf, 0.0, 0.0, 0.0, 1.0)
 #: the reaction latched at detection (``rs.aux[AUX_REACTION]``)
 UNDECIDED, CONTINUE, ABORT = 0.0, 1.0, 2.0
 
@@ -247,23 +251,93 @@ def _left(fraction: float, since_s: float, decay_s: float) -> float:
 
 
 @hot(inline=True)
-def group_limits(run: BatchInputs, k: int, t: float, p: np.ndarray, known: bool) -> tuple:
-    """(F1, F2) the groups can give at time ``t`` [N]. ``known``: as the allocation knows
-    them, the whole loss from the failure's detection on (it learns that the engine is
-    out, not how far its thrust has decayed); otherwise what the plant gets, the failed
-    engines' share decaying first-order (:data:`FAULT_DECAY_S`)."""
+def group_fractions(run: BatchInputs, k: int, t: float, known: bool) -> tuple:
+    """(F1 share, F2 share, engine power share) left at time ``t``: the fractions of each
+    group's rotors turning and of an engine's power each of them gets (1, 1, 1 before
+    the failure or without one). ``known``: as the allocation knows them, the whole loss
+    from the failure's detection on (it learns that the engine is out, not how far its
+    thrust has decayed); otherwise what the plant gets, the failed engines' share
+    decaying first-order (:data:`FAULT_DECAY_S`)."""
     f = run.fault[_row(k, run.fault.shape[0])]
     since = f[FAULT_TIME] + (f[FAULT_DELAY] if known else 0.0)
     if t < since:
-        return p[P.F1_MAX], p[P.F2_MAX]
+        return 1.0, 1.0, 1.0
+    share = fault_value(f, FAULT_POWER_SHARE)
     if known:
-        return p[P.F1_MAX] * f[FAULT_F1_LEFT], p[P.F2_MAX] * f[FAULT_F2_LEFT]
+        return f[FAULT_F1_LEFT], f[FAULT_F2_LEFT], share
     decay = fault_value(f, FAULT_DECAY_S)
     dt = t - since
     return (
-        p[P.F1_MAX] * _left(f[FAULT_F1_LEFT], dt, decay),
-        p[P.F2_MAX] * _left(f[FAULT_F2_LEFT], dt, decay),
+        _left(f[FAULT_F1_LEFT], dt, decay),
+        _left(f[FAULT_F2_LEFT], dt, decay),
+        _left(share, dt, decay),
     )
+
+
+@hot(inline=True)
+def group_limits(run: BatchInputs, k: int, t: float, p: np.ndarray, known: bool) -> tuple:
+    """(F1, F2) thrust limits [N] of the groups at time ``t``, less a failed engine
+    (:func:`group_fractions`), before any power limit."""
+    a, b, _ = group_fractions(run, k, t, known)
+    return p[P.F1_MAX] * a, p[P.F2_MAX] * b
+
+
+@hot(inline=True)
+def rotor_limit(rs: RunState, p: np.ndarray, power_w: float, slot: int, inflow: tuple, rho: float):
+    """The thrust [N] one rotor gets from shaft power ``power_w`` at the sample's inflow,
+    its induced velocity kept in ``rs.aux[slot]`` to start the next sample's solve."""
+    thrust, vi = PR.rotor_thrust_at_power(power_w, inflow[0], inflow[1], rho, p, rs.aux[slot])
+    rs.aux[slot] = vi
+    return thrust
+
+
+@hot(inline=True)
+def engine_limits(
+    run: BatchInputs,
+    k: int,
+    t: float,
+    p: np.ndarray,
+    rs: RunState,
+    inflow: tuple,
+    rho: float,
+    known: bool,
+    rotor_healthy: float,
+) -> tuple:
+    """(F1, F2) the groups can give at time ``t`` [N]: the smaller of the thrust limit
+    and what the engines' power gives (``model.power_limit = "on"``), each less a failed
+    engine. ``rotor_healthy``: one rotor's power-limited thrust with its own engine's
+    power (:func:`rotor_limit`); a cross-shafted failure (power share < 1) solves again."""
+    a, b, share = group_fractions(run, k, t, known)
+    f1, f2 = p[P.F1_MAX] * a, p[P.F2_MAX] * b
+    if p[P.POWER_ON] > 0.5:
+        rotor = rotor_healthy
+        if share < 1.0:
+            slot = COL.AUX_VI_KNOWN if known else COL.AUX_VI_SHARE
+            rotor = rotor_limit(rs, p, share * PR.rotor_power_available(rho, p), slot, inflow, rho)
+        f1 = min(f1, p[P.N_WING] * a * rotor)
+        f2 = min(f2, p[P.N_TAIL] * b * rotor)
+    return f1, f2
+
+
+@hot(inline=True)
+def record_power(
+    rs: RunState, p: np.ndarray, share: tuple, inflow: tuple, rho: float, rotor_avail: float
+) -> None:
+    """Shaft power required by each group's thrust this sample and the power its engines
+    have (``rs.aux[AUX_P1 ..]``), by the model the limit is solved with
+    (:func:`tiltcli.physics.propulsion.rotor_power`): the group's thrust shared equally by
+    its turning rotors, each rotor driven by ``share[2]`` of an engine."""
+    for g in range(2):
+        n = (p[P.N_WING] if g == 0 else p[P.N_TAIL]) * share[g]
+        thrust = rs.inputs[P.F1 if g == 0 else P.F2]
+        slot = COL.AUX_VI_1 if g == 0 else COL.AUX_VI_2
+        power = 0.0
+        if n > 0.0:
+            per_rotor, vi = PR.rotor_power(thrust / n, inflow[0], inflow[1], rho, p, rs.aux[slot])
+            rs.aux[slot] = vi
+            power = n * per_rotor
+        rs.aux[COL.AUX_P1 if g == 0 else COL.AUX_P2] = power
+        rs.aux[COL.AUX_P1_AVAIL if g == 0 else COL.AUX_P2_AVAIL] = n * share[2] * rotor_avail
 
 
 @hot(inline=True)
@@ -304,6 +378,8 @@ def aborted(cmd: law.Command) -> law.Command:
         cmd.f2_max_n,
         cmd.broken_loop,
         cmd.broken_value,
+        cmd.f1_rated_n,
+        cmd.f2_rated_n,
     )
 
 
@@ -363,12 +439,16 @@ def tilt_actuator(run: BatchInputs, k: int, t: float, before: float, rs: RunStat
 
 
 @hot(inline=True)
-def command(run: BatchInputs, k: int, step: int, t: float, p: np.ndarray) -> law.Command:
-    """The references of run ``k`` at sample ``step`` (time ``t``)."""
+def command(
+    run: BatchInputs, k: int, step: int, t: float, p: np.ndarray, limits: tuple
+) -> law.Command:
+    """The references of run ``k`` at sample ``step`` (time ``t``), with the limits
+    ``limits`` the law knows (:func:`engine_limits`)."""
     cdir = run.conversion_dir[_row(k, run.conversion_dir.shape[0])]
     cstart = run.conversion_start_s[_row(k, run.conversion_start_s.shape[0])]
     conv = cdir if (cdir != 0.0 and t >= cstart) else 0.0
-    f1_max, f2_max = group_limits(run, k, t, p, True)
+    f1_max, f2_max = limits
+    f1_rated, f2_rated = group_limits(run, k, t, p, True)
     return law.Command(
         run.ref_alt[_row(k, run.ref_alt.shape[0]), step],
         run.ref_theta[_row(k, run.ref_theta.shape[0]), step],
@@ -379,6 +459,8 @@ def command(run: BatchInputs, k: int, step: int, t: float, p: np.ndarray) -> law
         f2_max,
         0,  # no loop broken in flight
         0.0,
+        f1_rated,
+        f2_rated,
     )
 
 
@@ -393,6 +475,8 @@ def start_run(k: int, run: BatchInputs, rs: RunState) -> None:
     law.init_controller(rs.cs, rs.state, run.params[_row(k, run.params.shape[0])])
     rs.aux[COL.AUX_REACTION] = UNDECIDED
     rs.aux[COL.AUX_FROZEN_AIRSPEED] = math.nan
+    for slot in range(COL.AUX_VI_LIM, COL.AUX_VI_KNOWN + 1):
+        rs.aux[slot] = math.nan  # the power solves start cold
     rs.env[G.ENV_GUST_S] = 0.0
     G.dryden_start(rs.env, _noise(run, k, 0, 0), _noise(run, k, 0, 1), _noise(run, k, 0, 2))
 
@@ -427,14 +511,16 @@ def _control(
     feedback: np.ndarray,
     air_feedback: float,
     accel: float,
+    trig0: tuple,
+    rho0: float,
 ) -> tuple:
     """The law's sample (the abort's command and schedule once the reaction is to abort).
-    Returns (the command flown, :func:`~tiltcli.physics.dynamics.state_trig` and density
-    of the true state, the law's Eq. 1 force and moment, whether those are the plant's
-    first RK4 stage's). The law's sines, cosines and density are the plant's when it
-    sees the true attitude and altitude, and its Eq. 1 evaluation too when it sees the
-    true velocity and there is no wind (the law knows none): computed once, bit for bit."""
-    trig0, rho0 = state_trig(rs.state, p), density_scalar(-rs.state[P.Z])
+    ``trig0``, ``rho0``: :func:`~tiltcli.physics.dynamics.state_trig` and density of the
+    true state. Returns (the command flown, the law's Eq. 1 force and moment, whether
+    those are the plant's first RK4 stage's). The law's sines, cosines and density are
+    the plant's when it sees the true attitude and altitude, and its Eq. 1 evaluation
+    too when it sees the true velocity and there is no wind (the law knows none):
+    computed once, bit for bit."""
     same = _same(feedback, rs.state, P.THETA) and _same(feedback, rs.state, P.TAU)
     same = same and _same(feedback, rs.state, P.Z)
     trig = trig0 if same else state_trig(feedback, p)
@@ -449,7 +535,7 @@ def _control(
     same = same and _same(feedback, rs.state, P.Q) and _same(feedback, rs.state, P.U)
     same = same and _same(feedback, rs.state, P.W)
     no_wind = rs.inputs[P.WIND_U] == 0.0 and rs.inputs[P.WIND_W] == 0.0
-    return cmd, trig0, rho0, aero0, same and no_wind
+    return cmd, aero0, same and no_wind
 
 
 @hot(inline=True)
@@ -500,20 +586,34 @@ def sample_step(
     t = step * p[P.DT_CTRL]
     load_disturbance(rs.inputs, run, k, step, rs.env, t)
     airspeed = true_airspeed(rs.state, rs.inputs)
-    cmd = command(run, k, step, t, p)
+    # the engines' limits at the true state (their power is measured by the engines
+    # themselves, torque and temperature, not inferred from air data): held over the
+    # sample, as the thrust is; the inflow through the disks is the air-relative velocity
+    trig0, rho0 = state_trig(rs.state, p), density_scalar(-rs.state[P.Z])
+    sphi, cphi = thrust_line(trig0[0], trig0[1], trig0[2], trig0[3])
+    inflow = PR.inflow_components(
+        rs.state[P.U] - rs.inputs[P.WIND_U], rs.state[P.W] - rs.inputs[P.WIND_W], sphi, cphi
+    )
+    rotor_avail = PR.rotor_power_available(rho0, p)
+    rotor = 0.0
+    if p[P.POWER_ON] > 0.5:
+        rotor = rotor_limit(rs, p, rotor_avail, COL.AUX_VI_LIM, inflow, rho0)
+    cmd = command(run, k, step, t, p, engine_limits(run, k, t, p, rs, inflow, rho0, True, rotor))
     feedback = rs.state if truth_feedback else meas
     air_feedback = airspeed if truth_feedback else meas_airspeed
     accel = math.nan if truth_feedback else accel_meas
     if truth_feedback:  # an estimator loop corrupts the measurements its filter is given
         feedback, air_feedback = sensed(run, k, t, feedback, air_feedback, rs)
     tilt_known(run, k, t, feedback[P.TAU], rs, p)
-    cmd, trig0, rho0, aero0, shared = _control(
-        run, k, t, sched, rs, p, cmd, feedback, air_feedback, accel
+    cmd, aero0, shared = _control(
+        run, k, t, sched, rs, p, cmd, feedback, air_feedback, accel, trig0, rho0
     )
-    # a failed engine gives nothing: the group delivers at most what is left of it
-    f1_left, f2_left = group_limits(run, k, t, p, False)
+    # a failed engine gives nothing, and no group more than its engines' power gives: the
+    # group delivers at most what is left of it
+    f1_left, f2_left = engine_limits(run, k, t, p, rs, inflow, rho0, False, rotor)
     rs.inputs[P.F1] = min(rs.inputs[P.F1], f1_left)
     rs.inputs[P.F2] = min(rs.inputs[P.F2], f2_left)
+    record_power(rs, p, group_fractions(run, k, t, False), inflow, rho0, rotor_avail)
     rs.aux[COL.AUX_F1_MAX] = f1_left
     rs.aux[COL.AUX_F2_MAX] = f2_left
     rs.aux[COL.AUX_TIME] = t

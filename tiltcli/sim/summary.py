@@ -12,7 +12,11 @@ forward, 0 deg back) by more than 0.5 deg to first reaching within 0.5 deg of th
 end; deviations the largest absolute departures from the initial altitude (from the
 reference, for step runs) and pitch; thrust peaks and the largest sample-to-sample step
 over the group limit; the time each group was held at the limit it could give (a
-clipped group: its demand was not met); the flown (airspeed, tilt) checked against the
+clipped group: its demand was not met), apart: at its upper limit (the smaller of its
+thrust limit and what its engines' power gives; of that time, how long the power was
+the binding limit) and at zero thrust (assumption 3: a demand below zero is clipped
+there); the peak ratio of the shaft power each group's thrust needed to the power its
+engines had; the flown (airspeed, tilt) checked against the
 corridor while converting (0.5 < tilt < 89.5 deg).
 """
 
@@ -47,15 +51,42 @@ from tiltcli.sim import columns as COL
     S_F1_SAT_S,
     S_F2_SAT_S,
     S_T_PREV,
-) = range(20)
-N_SUM = 20
-#: a group counts as held at its limit within this fraction of it
+    S_F1_ZERO_S,
+    S_F2_ZERO_S,
+    S_F1_POWER_S,
+    S_F2_POWER_S,
+    S_PEAK_P1_RATIO,
+    S_PEAK_P2_RATIO,
+) = range(26)
+N_SUM = 26
+#: a group counts as held at its limit within this fraction of it (at zero: within this
+#: fraction of its limit above zero)
 SATURATION_TOLERANCE = 1e-9
+#: a group held at its limit counts as power-limited when its power is within this
+#: fraction of the power available (the power limit is solved to 1e-12 of it)
+POWER_TOLERANCE = 1e-6
 RAD2DEG = COL.DEG
 TILT_BAND_DEG = 0.5
 
 # record slots the kernel reads
-_TIME, _Z, _THETA, _TAU, _F1, _F2, _WU, _WW, _AIR, _ALT_REF, _F1_LIM, _F2_LIM = (
+(
+    _TIME,
+    _Z,
+    _THETA,
+    _TAU,
+    _F1,
+    _F2,
+    _WU,
+    _WW,
+    _AIR,
+    _ALT_REF,
+    _F1_LIM,
+    _F2_LIM,
+    _P1,
+    _P2,
+    _P1_AV,
+    _P2_AV,
+) = (
     COL.SLOT[name]
     for name in (
         "time_s",
@@ -70,6 +101,10 @@ _TIME, _Z, _THETA, _TAU, _F1, _F2, _WU, _WW, _AIR, _ALT_REF, _F1_LIM, _F2_LIM = 
         "altitude_ref_m",
         "f1_max_n",
         "f2_max_n",
+        "f1_power_w",
+        "f2_power_w",
+        "f1_power_available_w",
+        "f2_power_available_w",
     )
 )
 
@@ -162,9 +197,42 @@ def _start(acc: np.ndarray, alt: float, pitch_deg: float, corr: Corridor) -> Non
         acc[i] = -np.inf
     acc[S_T_LEFT] = np.nan
     acc[S_T_REACHED] = np.nan
-    acc[S_F1_SAT_S] = 0.0
-    acc[S_F2_SAT_S] = 0.0
+    for i in (S_F1_SAT_S, S_F2_SAT_S, S_F1_ZERO_S, S_F2_ZERO_S, S_F1_POWER_S, S_F2_POWER_S):
+        acc[i] = 0.0
+    acc[S_PEAK_P1_RATIO] = -np.inf
+    acc[S_PEAK_P2_RATIO] = -np.inf
     acc[S_LEFT_CORRIDOR] = 0.0 if corr.speed.shape[0] > 0 else np.nan
+
+
+@hot
+def _power_ratio(power_w: float, available_w: float) -> float:
+    """Power required over power available (0 for a group with no rotor turning)."""
+    if available_w > 0.0:
+        return power_w / available_w
+    return 0.0 if power_w <= 0.0 else math.inf
+
+
+@hot
+def _held(
+    acc: np.ndarray,
+    upper: int,
+    zero: int,
+    power: int,
+    dt: float,
+    thrust_n: float,
+    limit_n: float,
+    power_w: float,
+    available_w: float,
+) -> None:
+    """Add ``dt`` to the time a group was held at its upper limit (``upper``; of which
+    ``power`` when that limit was its engines' power) or at zero thrust (``zero``: a
+    thrust is never negative, so a demand below zero is clipped there too)."""
+    if thrust_n >= limit_n * (1.0 - SATURATION_TOLERANCE):  # a group with none left: too
+        acc[upper] += dt
+        if power_w >= available_w * (1.0 - POWER_TOLERANCE):
+            acc[power] += dt
+    elif thrust_n <= limit_n * SATURATION_TOLERANCE:
+        acc[zero] += dt
 
 
 @hot
@@ -190,10 +258,14 @@ def accumulate(
         acc[S_MAX_DF2] = nanmax(acc[S_MAX_DF2], abs(f2 - acc[S_F2_PREV]))
         # time held at the limit: the interval since the last sample, if held now
         dt = t - acc[S_T_PREV]
-        if f1 >= row[_F1_LIM] * (1.0 - SATURATION_TOLERANCE):
-            acc[S_F1_SAT_S] += dt
-        if f2 >= row[_F2_LIM] * (1.0 - SATURATION_TOLERANCE):
-            acc[S_F2_SAT_S] += dt
+        _held(
+            acc, S_F1_SAT_S, S_F1_ZERO_S, S_F1_POWER_S, dt, f1, row[_F1_LIM], row[_P1], row[_P1_AV]
+        )
+        _held(
+            acc, S_F2_SAT_S, S_F2_ZERO_S, S_F2_POWER_S, dt, f2, row[_F2_LIM], row[_P2], row[_P2_AV]
+        )
+    acc[S_PEAK_P1_RATIO] = nanmax(acc[S_PEAK_P1_RATIO], _power_ratio(row[_P1], row[_P1_AV]))
+    acc[S_PEAK_P2_RATIO] = nanmax(acc[S_PEAK_P2_RATIO], _power_ratio(row[_P2], row[_P2_AV]))
     acc[S_F1_PREV], acc[S_F2_PREV] = f1, f2
     acc[S_T_PREV] = t
     acc[S_MAX_ALT_DEV] = nanmax(acc[S_MAX_ALT_DEV], abs(alt - acc[S_ALT0]))
@@ -273,6 +345,12 @@ def summary_metrics(
         ),
         "f1_saturated_s": float(sm[S_F1_SAT_S]),
         "f2_saturated_s": float(sm[S_F2_SAT_S]),
+        "f1_at_zero_s": float(sm[S_F1_ZERO_S]),
+        "f2_at_zero_s": float(sm[S_F2_ZERO_S]),
+        "peak_f1_power_ratio": float(sm[S_PEAK_P1_RATIO]),
+        "peak_f2_power_ratio": float(sm[S_PEAK_P2_RATIO]),
+        "f1_power_limited_s": float(sm[S_F1_POWER_S]),
+        "f2_power_limited_s": float(sm[S_F2_POWER_S]),
     }
     if kind != "transition":
         return {
