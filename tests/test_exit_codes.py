@@ -29,6 +29,10 @@ FORWARD_OK = {
     "max_thrust_step_ratio": 0.004,
     "f1_saturated_s": 0.0,
     "f2_saturated_s": 0.0,
+    "f1_at_zero_s": 0.0,
+    "f2_at_zero_s": 0.0,
+    "peak_f1_power_ratio": 0.98,
+    "peak_f2_power_ratio": 0.98,
     "final_airspeed_m_s": 70.4,
 }
 
@@ -41,6 +45,13 @@ def test_forward_claims_pass_and_a_clipped_group_fails():
     assert failed == ["f1_saturated_s"]
     assert CL.exit_code(False, rows) == 1
     assert CL.exit_code(True, rows) == 3
+    # zero thrust is a limit too, and so is the power the engines have (issue 27)
+    for key, value in (("f2_at_zero_s", 21.9), ("peak_f1_power_ratio", 1.4)):
+        rows = CL.judge({**FORWARD_OK, key: value}, "transition")
+        assert [r["metric"] for r in rows if not r["pass"]] == [key]
+    assert not CL.within_limits({**FORWARD_OK, "peak_f2_power_ratio": 1.01})
+    assert CL.clipped({**FORWARD_OK, "f1_at_zero_s": 17.8})
+    assert CL.held_time_s({**FORWARD_OK, "f1_at_zero_s": 17.8, "f2_saturated_s": 0.2}) == 17.8
 
 
 def test_back_conversion_has_its_own_claims():
@@ -70,6 +81,8 @@ def test_step_claims_read_nested_metrics():
         "pitch": {"settling_time_s": None},
         "f1_saturated_s": 0.0,
         "f2_saturated_s": 0.0,
+        "f1_at_zero_s": 0.0,
+        "f2_at_zero_s": 0.0,
     }
     rows = CL.judge(step, "step")
     assert [r["metric"] for r in rows if not r["pass"]] == ["pitch.settling_time_s"]
@@ -135,3 +148,4 @@ def test_step_campaign_verdict_does_not_judge_the_step_as_altitude_deviation():
     assert CL.campaign_verdict([step], "step")[0] == 0
     assert CL.campaign_verdict([step], "transition")[0] == 1
     assert CL.campaign_verdict([{**step, "f1_saturated_s": 0.01}], "step")[0] == 1
+    assert CL.campaign_verdict([{**step, "f2_at_zero_s": 0.01}], "step")[0] == 1

@@ -70,9 +70,21 @@ def test_group_fractions_follow_the_engine_counts_and_momentum_theory():
         1.0,
         (n_t - 2) / n_t,
     )
-    # cross-shafted: ideal hover power P = T^1.5 / sqrt(2 rho A) inverted at 5/6 of it
-    f1, f2 = F.group_fractions(CONFIG, F.Fault("tail-engine", 1.0, cross_shaft=True))
+    # cross-shafted, power limit on: every rotor turns (thrust limits kept), each on 5/6
+    # of an engine's power (the plant solves the thrust that power gives, every sample)
+    crossed = F.Fault("tail-engine", 1.0, cross_shaft=True)
     n = n_w + n_t
+    assert CONFIG.model.power_limit == "on"
+    assert F.group_fractions(CONFIG, crossed) == (1.0, 1.0)
+    from tiltcli.sim.fault_rows import power_share
+
+    assert power_share(CONFIG, crossed) == pytest.approx((n - 1) / n, rel=1e-15)
+    assert power_share(CONFIG, F.Fault("tail-engine", 1.0)) == 1.0
+    # power limit off: ideal hover power P = T^1.5 / sqrt(2 rho A) inverted at 5/6 of it
+    off = CONFIG.model_copy(
+        update={"model": CONFIG.model.model_copy(update={"power_limit": "off"})}
+    )
+    f1, f2 = F.group_fractions(off, crossed)
     t_ratio = ((n - 1) / n) ** (1 / 1.5)
     assert f1 == pytest.approx(t_ratio, rel=1e-12) and f2 == f1
     assert F.group_fractions(CONFIG, F.Fault("pitot", 1.0)) == (1.0, 1.0)

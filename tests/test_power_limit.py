@@ -165,3 +165,60 @@ def test_mass_changes_keep_the_engines():
     flown = fly(heavy, scenario).metrics
     # the hover trim alone: W / (1.5 W_design) per group, so the ratio rises with the mass
     assert flown["peak_f1_ratio"] > light["peak_f1_ratio"] * 1.05
+
+
+def test_seed_7_run_503_is_held_at_zero_and_reported_so():
+    """The issue's run: F1 held at 0 N for about 18 s in moderate turbulence, which the
+    thrust claims did not see (f1_saturated_s 0); now held at a limit, with its time."""
+    from tiltcli.sim import campaign as C
+
+    cfg, scenario = load(scenario="transition")
+    spec = C.make_spec(
+        cfg, scenario, C.Disturbance(kind="dryden", severity="moderate"), seed=7, n_runs=1000
+    )
+    rows = C.fly_chunk(spec, [503])
+    row = rows[0]
+    assert row["run"] == 503
+    assert row["f1_saturated_s"] == 0.0  # never at its upper limit ...
+    assert row["f1_at_zero_s"] > 15.0  # ... but long at zero
+    assert CL.clipped(row) and not CL.run_holds(row)
+    summary = C.summarise(rows, spec)
+    assert summary["p_thrust_held"] == 1.0
+    assert summary["held_runs"][0]["run"] == 503
+    assert summary["held_runs"][0]["held_s"] == CL.held_time_s(row)
+    assert max(row["peak_f1_power_ratio"], row["peak_f2_power_ratio"]) <= 1.0 + 1e-9
+
+
+def test_ceiling_binds_on_power_just_above_the_conversion_altitude():
+    from tiltcli.sim.ceiling import conversion_ceiling
+
+    cfg, scenario = load(scenario="transition")
+    result = conversion_ceiling(cfg, scenario, altitudes_m=[300.0, 600.0], tolerance_m=50.0)
+    assert result.points[0].holds  # the shipped conversion at 300 m holds every claim
+    assert result.ceiling_m is not None and 300.0 <= result.ceiling_m < 600.0
+    assert result.next_failure_m - result.ceiling_m <= 50.0
+    assert result.binding == "power"
+    above = next(p for p in result.points if p.altitude_m == result.next_failure_m)
+    assert above.metrics["f1_power_limited_s"] + above.metrics["f2_power_limited_s"] > 0.0
+    # with unlimited power the same aircraft is not held by power there
+    off, _ = load(scenario="transition", overrides=['model.power_limit="off"'])
+    from tiltcli.sim.ceiling import fly_at
+
+    flown = fly_at(off, scenario, result.next_failure_m)
+    assert flown.metrics["f1_power_limited_s"] == 0.0 == flown.metrics["f2_power_limited_s"]
+    assert flown.metrics["peak_f1_power_ratio"] > 1.0  # it draws more than the engines have
+
+
+def test_the_design_altitude_is_flown_and_judged():
+    """7620 m (Table 1): the conversion flies, is held by the power and fails the paper's
+    altitude and pitch claims (the wing, on the 300 m tilt schedule, cannot hold it)."""
+    cfg, scenario = load(scenario="transition", overrides=["scenario.altitude_m=7620"])
+    flight = fly(cfg, scenario)
+    m = flight.metrics
+    assert flight.ok
+    assert m["f1_power_limited_s"] > 1.0
+    assert m["peak_f1_power_ratio"] <= 1.0
+    table = flight.tables[0]
+    _check_power(cfg, table, np.searchsorted(table["time_s"], [0.0, 5.0, 10.0, 20.0, 40.0]))
+    failed = {r["metric"] for r in CL.judge(m, "transition") if not r["pass"]}
+    assert {"max_altitude_deviation_m", "max_pitch_deviation_deg", "f1_saturated_s"} <= failed

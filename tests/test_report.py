@@ -140,6 +140,10 @@ def test_back_conversion_report_uses_the_back_claims(tmp_path: Path) -> None:
         "max_thrust_step_ratio": 0.005,
         "f1_saturated_s": 0.0,
         "f2_saturated_s": 0.0,
+        "f1_at_zero_s": 0.0,
+        "f2_at_zero_s": 0.0,
+        "peak_f1_power_ratio": 0.35,
+        "peak_f2_power_ratio": 0.35,
         "final_airspeed_m_s": 0.003,
         "time_to_hover_s": 38.0,
         "min_pitch_deg": -2.0,
@@ -151,7 +155,7 @@ def test_back_conversion_report_uses_the_back_claims(tmp_path: Path) -> None:
     html = build_report([run]).read_text(encoding="utf-8")
     assert "Airspeed under 1 m/s at the end of the run" in html
     assert "Full conversion in under 14 s" not in html  # a forward claim means nothing here
-    assert "11 passed, 0 failed" in html  # run completed + the 10 back claims
+    assert "15 passed, 0 failed" in html  # run completed + the 14 back claims
 
 
 def test_comparison_of_step_runs(runs: dict[str, Path]) -> None:

@@ -81,8 +81,10 @@ def thrust_forces_trig(
 
 
 # --- rotor power: momentum theory, one model for the corridor and the plant ----------
-#: relative tolerance of the induced-velocity solves (Newton, quadratic convergence)
-INFLOW_TOLERANCE = 1e-13
+#: the induced-velocity solves stop after a Newton step under this fraction of v_i: the
+#: error left after it is of the order of the step squared (quadratic convergence, about
+#: 1e-14 of v_i), and a solve started from the last sample's v_i takes two steps
+INFLOW_TOLERANCE = 1e-7
 #: Newton iterations at most per solve (a cold start from the hover guess needs ~10-20)
 INFLOW_ITERATIONS = 60
 #: the relative margin below the power available at which the power-limited thrust is
@@ -195,7 +197,7 @@ def rotor_thrust_at_power(
     thrust = k * vi * math.sqrt(a * a + v_edge_m_s * v_edge_m_s)
     # the last step leaves v_i within the tolerance: keep the thrust on the safe side
     while thrust * (kappa * vi + v_axial_m_s) > spare and vi > floor:
-        vi = vi * (1.0 - 4.0 * INFLOW_TOLERANCE)
+        vi = vi * (1.0 - 4.0 * POWER_LIMIT_MARGIN)
         a = v_axial_m_s + vi
         thrust = k * vi * math.sqrt(a * a + v_edge_m_s * v_edge_m_s)
     return thrust, vi

@@ -33,8 +33,21 @@ from tiltcli.config.schema import Config, Scenario
 from tiltcli.sim import claims as CL
 from tiltcli.sim.flight import fly
 
-#: ISA altitudes the scan flies [m] unless told otherwise (the schema allows 0-20000 m)
-DEFAULT_ALTITUDES_M = tuple(float(h) for h in np.arange(0.0, 12001.0, 500.0))
+#: the scan's step and top [m] unless told otherwise (the schema allows 0-20000 m)
+DEFAULT_STEP_M, DEFAULT_TOP_M = 500.0, 12000.0
+
+
+def default_altitudes(scenario: Scenario) -> list[float]:
+    """The scenario's own altitude, then every multiple of :data:`DEFAULT_STEP_M` above
+    it up to :data:`DEFAULT_TOP_M` (below the scenario's altitude the ground is near:
+    a conversion started at 0 m touches it)."""
+    start = float(scenario.altitude_m)
+    above = np.arange(
+        DEFAULT_STEP_M * (np.floor(start / DEFAULT_STEP_M) + 1), DEFAULT_TOP_M + 1.0, DEFAULT_STEP_M
+    )
+    return [start, *(float(h) for h in above)]
+
+
 BINDING = ("power", "thrust", "stall", "claim")
 
 
@@ -143,14 +156,15 @@ def fly_at(
 def conversion_ceiling(
     config: Config,
     scenario: Scenario,
-    altitudes_m: Sequence[float] = DEFAULT_ALTITUDES_M,
+    altitudes_m: Sequence[float] | None = None,
     tolerance_m: float = 10.0,
     claims: str = "all",
     progress: Callable[[AltitudePoint], None] | None = None,
 ) -> Ceiling:
     """The highest altitude [m] at which the forward conversion of ``scenario`` meets
     every claim (``claims`` "all" or "paper"), to within ``tolerance_m``, and the limit
-    that binds just above it (see the module docstring).
+    that binds just above it (see the module docstring). ``altitudes_m``: the scan's
+    grid (default :func:`default_altitudes`).
 
     Raises ValueError for a scenario that is not a forward conversion, an empty or
     out-of-range grid or a tolerance that is not positive."""
@@ -159,6 +173,8 @@ def conversion_ceiling(
             "the conversion ceiling flies the forward conversion: use a transition scenario "
             f"with direction forward (got kind {scenario.kind}, direction {scenario.direction})"
         )
+    if altitudes_m is None:
+        altitudes_m = default_altitudes(scenario)
     grid = sorted({float(h) for h in altitudes_m})
     if not grid or grid[0] < 0.0 or grid[-1] > 20000.0:
         raise ValueError("ceiling altitudes must lie within 0..20000 m (ISA) and be given")

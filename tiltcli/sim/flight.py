@@ -16,6 +16,9 @@ PAPER_MODEL = (
     ("model.lever_arms", "linear"),
     ("model.angle_of_attack", "zero-flight-path"),
     ("control.structure", "paper"),
+    # the paper sizes the engines (2.4: PT6C-67A) and bounds its corridor by their maximum
+    # power (4.3): its aircraft is power-limited, so its variant flies the power limit
+    ("model.power_limit", "on"),
 )
 
 

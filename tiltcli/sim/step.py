@@ -3,7 +3,10 @@
 :func:`sample_step` advances run ``k`` of a batch by one control sample:
 
 1. disturbance: the wind and the Eq. 4 disturbance terms of this sample, and the thrust
-   each group can give (less a failed engine, :data:`NO_FAULT` for none);
+   each group can give: the smaller of its thrust limit and what its engines' shaft power
+   gives at the density, air-relative velocity and disk angle of the true state
+   (momentum theory, :func:`tiltcli.physics.propulsion.rotor_thrust_at_power`), less a
+   failed engine (:data:`NO_FAULT` for none);
 2. feedback: the true state (``truth_feedback``) or the measurement / estimate the caller
    passes (an estimator loop), with its airspeed and forward acceleration;
 3. control law and allocation (:func:`tiltcli.controllers.law.control_step`);

@@ -63,7 +63,8 @@ N_SUM = 26
 #: fraction of its limit above zero)
 SATURATION_TOLERANCE = 1e-9
 #: a group held at its limit counts as power-limited when its power is within this
-#: fraction of the power available (the power limit is solved to 1e-12 of it)
+#: fraction of the power available (the power limit is solved to 1e-12 of it; a run
+#: flown with ``model.power_limit = "off"`` may draw more: it was not held by the power)
 POWER_TOLERANCE = 1e-6
 RAD2DEG = COL.DEG
 TILT_BAND_DEG = 0.5
@@ -229,8 +230,8 @@ def _held(
     thrust is never negative, so a demand below zero is clipped there too)."""
     if thrust_n >= limit_n * (1.0 - SATURATION_TOLERANCE):  # a group with none left: too
         acc[upper] += dt
-        if power_w >= available_w * (1.0 - POWER_TOLERANCE):
-            acc[power] += dt
+        if abs(power_w - available_w) <= available_w * POWER_TOLERANCE:
+            acc[power] += dt  # at the power limit (flown with it off: beyond it, not held)
     elif thrust_n <= limit_n * SATURATION_TOLERANCE:
         acc[zero] += dt
 
