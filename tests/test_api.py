@@ -216,8 +216,8 @@ def test_campaign_equals_the_command(tmp_path):
     out = invoke(
         "gust", "--amplitudes", "2,5", "--onsets", "6", "--out", str(tmp_path / "g"), "--quiet"
     )
-    assert out.exit_code == 0, out.stderr
     summary = json.loads((tmp_path / "g" / "summary.json").read_text())
+    assert out.exit_code == (1 if summary["p_fails"] else 0), out.stderr
     from tiltcli.outputs.writers import dumps_json
 
     ours = json.loads(dumps_json(res.summary))

@@ -222,10 +222,12 @@ def _quiet_20s(out: Path, *args: str):
 def test_cli_campaign_writes_runs_and_summary(tmp_path: Path):
     out = tmp_path / "camp"
     res = _quiet_20s(out, "--turbulence", "light", "--runs", "4", "--seed", "9")
-    assert res.exit_code == 0, res.stderr
     lines = (out / "runs.csv").read_text().splitlines()
     assert len(lines) == 5 and lines[0].startswith("run,seed")
     summary = json.loads((out / "summary.json").read_text())
+    # the verdict is the summary's: exit 1 when a run fails (held at a limit, zero thrust
+    # and power included since issue 27), else 0
+    assert res.exit_code == (1 if summary["p_fails"] else 0), res.stderr
     assert (
         summary["runs"] == 4 and "p_exceed_altitude_10m" in summary and "p_left_corridor" in summary
     )
@@ -377,7 +379,8 @@ def test_cli_estimator_campaign(tmp_path: Path):
         ],
         env=ENV,
     )
-    assert res.exit_code == 0, res.stderr
+    summary = json.loads((out / "summary.json").read_text())
+    assert res.exit_code == (1 if summary["p_fails"] else 0), res.stderr
     header = (out / "runs.csv").read_text().splitlines()[0].split(",")
     assert "rmse_pitch_deg" in header and "sensor_seed" in header
 
@@ -398,8 +401,10 @@ def test_printed_refly_command_reproduces_the_campaign_row(tmp_path: Path):
     assert args[:2] == ["tiltcli", "gust"] and "--runs" not in args
     again = tmp_path / "again"
     res = invoke(*args[2:], "--out", str(again))
-    assert res.exit_code == 0, res.stderr
     metrics = json.loads((again / "metrics.json").read_text())
+    from tiltcli.sim import claims as CL
+
+    assert res.exit_code == (0 if CL.run_holds(metrics) else 1), res.stderr
     assert metrics["max_altitude_deviation_m"] == worst["max_altitude_deviation_m"]
     assert metrics["max_pitch_deviation_deg"] == worst["max_pitch_deviation_deg"]
 

@@ -101,7 +101,7 @@ def test_unknown_key_and_bad_value_together_give_two_lines():
 def test_unknown_key_and_nan_in_a_file(tmp_path: Path):
     """The same checks for a config FILE: an unknown key and a NaN (TOML ``nan``) each give
     their own line with key and value."""
-    text = load_default_text().replace("mass_kg = 12000.0", "mass_kg = nan\nbogus_key = 7")
+    text = load_default_text().replace("\nmass_kg = 12000.0", "\nmass_kg = nan\nbogus_key = 7", 1)
     path = tmp_path / "bad.toml"
     path.write_text(text, encoding="utf-8")
     with pytest.raises(ConfigError) as info:

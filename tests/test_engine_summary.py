@@ -65,7 +65,25 @@ def _numpy_transition_metrics(table):
             )
             for g in (1, 2)
         },
+        **_numpy_power_metrics(table),
     }
+
+
+def _numpy_power_metrics(table):
+    """Time at zero thrust, time at the power limit and the peak power ratio (issue 27),
+    written out with numpy from the recorded columns."""
+    t = table["time_s"]
+    out = {}
+    for g in (1, 2):
+        f, lim = table[f"f{g}_n"][1:], table[f"f{g}_max_n"][1:]
+        power, avail = table[f"f{g}_power_w"], table[f"f{g}_power_available_w"]
+        upper = f >= lim * (1 - SM.SATURATION_TOLERANCE)
+        zero = ~upper & (f <= lim * SM.SATURATION_TOLERANCE)
+        at_power = upper & (np.abs(power[1:] - avail[1:]) <= avail[1:] * SM.POWER_TOLERANCE)
+        out[f"f{g}_at_zero_s"] = float(np.sum(np.diff(t)[zero]))
+        out[f"peak_f{g}_power_ratio"] = float(np.max(power / avail))
+        out[f"f{g}_power_limited_s"] = float(np.sum(np.diff(t)[at_power]))
+    return out
 
 
 @pytest.mark.parametrize("overrides", [(), ("aircraft.propulsion.thrust_safety_factor=1.02",)])

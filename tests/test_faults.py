@@ -23,6 +23,11 @@ from tiltcli.sim import faults as F
 from tiltcli.sim import scenarios as S
 
 CONFIG, SCENARIO = load(scenario="transition", overrides=["scenario.duration_s=30.0"])
+#: the thrust-limit fault model alone (the power limit, issue 27, off): its limits are the
+#: group maxima times the fraction left, exactly
+THRUST_ONLY, _ = load(
+    scenario="transition", overrides=["scenario.duration_s=30.0", 'model.power_limit="off"']
+)
 runner = CliRunner()
 
 
@@ -33,7 +38,9 @@ def _table(config, fault: F.Fault | None, policy: str = "continue", scenario=SCE
 
 def test_ample_thrust_engine_failure_changes_only_the_group_limit():
     # thrust_safety_factor 3: three wing engines give 1.5 W, above the conversion's peak
-    cfg, _ = load(overrides=["aircraft.propulsion.thrust_safety_factor=3.0"])
+    cfg, _ = load(
+        overrides=["aircraft.propulsion.thrust_safety_factor=3.0", 'model.power_limit="off"']
+    )
     t_fail = 6.0
     failed, row = _table(
         cfg, F.Fault("wing-engine", t_fail, detection_delay_s=0.0, decay_time_s=0.0)
@@ -53,7 +60,7 @@ def test_ample_thrust_engine_failure_changes_only_the_group_limit():
 
 def test_thrust_decays_first_order_with_its_time_constant():
     tau_s, t_fail = 0.8, 6.0
-    table, _ = _table(CONFIG, F.Fault("tail-engine", t_fail, decay_time_s=tau_s))
+    table, _ = _table(THRUST_ONLY, F.Fault("tail-engine", t_fail, decay_time_s=tau_s))
     f2_max = CONFIG.aircraft.f2_max_n
     t = table["time_s"]
     after = t >= t_fail
@@ -277,11 +284,17 @@ def test_scenario_faults_fly_in_simulate_batches(tmp_path: Path):
         "accel_ref_m_s2 = 8.0\n"
         '[[scenario.faults]]\nunit = "wing-engine"\ntime_s = 5.0\ndecay_time_s = 0.0\n'
     )
-    cfg, scn = load(scenario=scn_file)
+    cfg, scn = load(scenario=scn_file, overrides=['model.power_limit="off"'])
     table = S.run(cfg, S.build_batch(cfg, scn)).table(0)
     after = table["time_s"] >= 5.0
     assert np.all(table["f1_max_n"][after] == 0.75 * cfg.aircraft.f1_max_n)
     assert np.all(table["f1_max_n"][~after] == cfg.aircraft.f1_max_n)
+    # with the power limit on, the failed engine's power goes too: never more than
+    # three engines' power gives, and its rotor's thrust limit as before
+    on, scn = load(scenario=scn_file)
+    powered = S.run(on, S.build_batch(on, scn)).table(0)
+    assert np.all(powered["f1_max_n"][after] <= 0.75 * on.aircraft.f1_max_n)
+    assert np.all(powered["f1_power_w"] <= powered["f1_power_available_w"] * (1 + 1e-9))
 
 
 def test_turbulence_map_probabilities_are_repeatable_and_complete():

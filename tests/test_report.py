@@ -77,8 +77,9 @@ def test_transition_report_shows_identity_metrics_and_claims(transition_report: 
     ):
         assert text in html, text
     # The run and all 8 claims its metrics hold pass; the synthetic run has no saturation
-    # times, so those two claims are not available (never a pass).
-    assert "9 passed, 0 failed, 2 not available" in html
+    # times, zero-thrust times or power ratios, so those six claims are not available
+    # (never a pass).
+    assert "9 passed, 0 failed, 6 not available" in html
 
 
 def test_aircraft_name_and_config_are_escaped(transition_report: Path) -> None:
@@ -125,7 +126,7 @@ def test_diverged_transition_fails_claims(tmp_path: Path) -> None:
     run = make_transition_run(tmp_path / "div", metrics=metrics)
     html = build_report([run]).read_text(encoding="utf-8")
     assert "pitch past 30 deg at t=8.2 s" in html
-    assert "1 passed, 5 failed, 5 not available" in html
+    assert "1 passed, 5 failed, 9 not available" in html
 
 
 def test_back_conversion_report_uses_the_back_claims(tmp_path: Path) -> None:

@@ -99,6 +99,9 @@ def test_legends_sit_beside_the_data_and_their_panels_fit_them() -> None:
     assert room > 0.0
     full = RE.derived(cols)
     for panel in RV.PANELS:
+        if not any(c in full for c in panel.columns):  # a run without these columns
+            assert panel.key not in layout.entries
+            continue
         labels = RE.legend_labels([full], panel)
         assert RE.MODE_MARK_NAME in labels
         assert layout.entries[panel.key] == len(labels)

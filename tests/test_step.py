@@ -28,7 +28,14 @@ def _fly(fault: tuple[float, float, float, float] | None) -> S.SimResult:
 
 def test_no_fault_limits_are_the_group_maxima():
     table = _fly(None).table(0)
-    assert np.all(table["f1_max_n"] == F1_MAX) and np.all(table["f2_max_n"] == F2_MAX)
+    # the thrust limits, or below them what the engines' power gives (issue 27): in
+    # hover at 300 m the thrust limit binds, accelerating at speed the power
+    assert np.all(table["f1_max_n"] <= F1_MAX) and np.all(table["f2_max_n"] <= F2_MAX)
+    hover = table["time_s"] < 2.0
+    assert np.all(table["f1_max_n"][hover] == F1_MAX) and np.all(table["f2_max_n"][hover] == F2_MAX)
+    below = table["f1_max_n"] < F1_MAX
+    ratio = table["f1_power_w"][below] / table["f1_power_available_w"][below]
+    assert np.all(ratio <= 1.0)
 
 
 def test_failed_tail_engine_caps_the_tail_group_from_the_failure():

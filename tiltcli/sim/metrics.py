@@ -71,7 +71,11 @@ def _summary_of_table(table: Table, direction: str = "forward") -> np.ndarray:
 
 
 def _limits(table: Table) -> tuple[float, float]:
-    return float(table["f1_max_n"][0]), float(table["f2_max_n"][0])
+    """The group limits a recorded table's thrust ratios are taken against: the largest
+    limit recorded (the thrust rating wherever the power did not bind: with the power
+    limit, issue 27, the first sample's may be below it), so a ratio never passes 1
+    while the thrust stays within the limit of its sample."""
+    return float(np.nanmax(table["f1_max_n"])), float(np.nanmax(table["f2_max_n"]))
 
 
 def thrust_metrics(table: Table) -> dict[str, float]:
