@@ -47,8 +47,8 @@ def test_ample_thrust_engine_failure_changes_only_the_group_limit():
     )
     clean, _ = _table(cfg, None)
     for name in failed:
-        if name == "f1_max_n":
-            continue
+        if name in ("f1_max_n", "f1_power_w", "f1_power_available_w"):
+            continue  # the group's limit, and its power: three rotors carry the thrust
         np.testing.assert_array_equal(failed[name], clean[name], err_msg=name)
     after = failed["time_s"] >= t_fail
     f1_max = cfg.aircraft.f1_max_n

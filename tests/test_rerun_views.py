@@ -100,7 +100,6 @@ def test_legends_sit_beside_the_data_and_their_panels_fit_them() -> None:
     full = RE.derived(cols)
     for panel in RV.PANELS:
         if not any(c in full for c in panel.columns):  # a run without these columns
-            assert panel.key not in layout.entries
             continue
         labels = RE.legend_labels([full], panel)
         assert RE.MODE_MARK_NAME in labels

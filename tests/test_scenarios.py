@@ -97,7 +97,9 @@ def test_step_scenarios_settle_on_the_command(steps, name):
 def test_step_scenario_regression(steps, name):
     """Rise time, overshoot and settling time of both runs against recorded values."""
     scenario, res = steps[name]
-    summary = summarise_step([res.table(0), res.table(1)], scenario.step_time_s)
+    config, _ = load()
+    ratings = (config.aircraft.f1_max_n, config.aircraft.f2_max_n)
+    summary = summarise_step([res.table(0), res.table(1)], scenario.step_time_s, ratings)
     for loop, recorded in STEP_RECORDED[name].items():
         got = summary[loop]
         for key, value, tol in zip(

@@ -108,7 +108,8 @@ def fly(
     failed = [f"{lab}: {r}" for lab, r in zip(batch.labels, reasons, strict=True) if r]
     metrics: dict[str, Any]
     if scenario.kind == "step":
-        metrics = M.summarise_step(tables, scenario.step_time_s)
+        ratings = (config.aircraft.f1_max_n, config.aircraft.f2_max_n)
+        metrics = M.summarise_step(tables, scenario.step_time_s, ratings)
     else:
         metrics = M.result_metrics(result, 0, "transition")
         if scenario.direction == "back":

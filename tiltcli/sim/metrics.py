@@ -70,18 +70,23 @@ def _summary_of_table(table: Table, direction: str = "forward") -> np.ndarray:
     return SM.fold_rows(SM.rows_from_table(table), -1.0 if direction == "back" else 1.0)
 
 
-def _limits(table: Table) -> tuple[float, float]:
-    """The group limits a recorded table's thrust ratios are taken against: the largest
-    limit recorded (the thrust rating wherever the power did not bind: with the power
-    limit, issue 27, the first sample's may be below it), so a ratio never passes 1
-    while the thrust stays within the limit of its sample."""
+Limits = tuple[float, float] | None
+
+
+def _limits(table: Table, limits: Limits = None) -> tuple[float, float]:
+    """The group limits a recorded table's thrust ratios are taken against: ``limits``
+    (the thrust ratings, from the config) when given, else the largest limit recorded
+    (the rating wherever the power did not bind: with the power limit, issue 27, the
+    recorded limit is the smaller of the rating and what the power gives)."""
+    if limits is not None:
+        return float(limits[0]), float(limits[1])
     return float(np.nanmax(table["f1_max_n"])), float(np.nanmax(table["f2_max_n"]))
 
 
-def thrust_metrics(table: Table) -> dict[str, float]:
+def thrust_metrics(table: Table, limits: Limits = None) -> dict[str, float]:
     """Peak thrust ratios and the largest sample-to-sample thrust change over the limit
     (the metrics kernel, :mod:`tiltcli.sim.summary`, on the table)."""
-    m = SM.summary_metrics(_summary_of_table(table), "step", *_limits(table))
+    m = SM.summary_metrics(_summary_of_table(table), "step", *_limits(table, limits))
     return {key: float(m[key] or 0.0) for key in THRUST_KEYS}
 
 
@@ -91,15 +96,24 @@ THRUST_KEYS = (
     "max_thrust_step_ratio",
     "f1_saturated_s",
     "f2_saturated_s",
+    "f1_at_zero_s",
+    "f2_at_zero_s",
+    "peak_f1_power_ratio",
+    "peak_f2_power_ratio",
+    "f1_power_limited_s",
+    "f2_power_limited_s",
 )
 
 
-def transition_metrics(table: Table, direction: str = "forward") -> dict[str, float | None]:
+def transition_metrics(
+    table: Table, direction: str = "forward", limits: Limits = None
+) -> dict[str, float | None]:
     """Conversion metrics (paper 7.3-7.8) of a recorded table, through the metrics kernel
     (:mod:`tiltcli.sim.summary`, where they are defined): the same numbers the engine
     folds in while it flies (to the last bit when the table is the engine's own; a table
     read back from ``timeseries.csv`` carries its 10 significant digits)."""
-    return SM.summary_metrics(_summary_of_table(table, direction), "transition", *_limits(table))
+    summary = _summary_of_table(table, direction)
+    return SM.summary_metrics(summary, "transition", *_limits(table, limits))
 
 
 def result_metrics(result: SimResult, run: int, kind: str) -> dict[str, float | None]:
@@ -110,8 +124,11 @@ def result_metrics(result: SimResult, run: int, kind: str) -> dict[str, float | 
     return SM.summary_metrics(result.summary[run], kind, result.f1_max_n, result.f2_max_n)
 
 
-def summarise_step(tables: Sequence[Table], t_step: float) -> dict[str, object]:
-    """Metrics of the two step runs: run 0 altitude step, run 1 pitch step."""
+def summarise_step(
+    tables: Sequence[Table], t_step: float, limits: Limits = None
+) -> dict[str, object]:
+    """Metrics of the two step runs: run 0 altitude step, run 1 pitch step; thrust
+    ratios against ``limits`` (the config's ratings; None: see :func:`_limits`)."""
     alt, pit = tables[0], tables[1]
     alt_ref, pit_ref = alt["altitude_ref_m"], pit["pitch_ref_deg"]
     out: dict[str, object] = {
@@ -126,9 +143,10 @@ def summarise_step(tables: Sequence[Table], t_step: float) -> dict[str, object]:
             pit["time_s"], pit["pitch_deg"], float(pit["pitch_deg"][0]), float(pit_ref[-1]), t_step
         ),
     }
-    th = [thrust_metrics(tb) for tb in tables]
-    for key in ("peak_f1_ratio", "peak_f2_ratio", "f1_saturated_s", "f2_saturated_s"):
-        out[key] = max(x[key] for x in th)  # the longer / higher of the two runs
+    th = [thrust_metrics(tb, limits) for tb in tables]
+    for key in THRUST_KEYS:
+        if key != "max_thrust_step_ratio":
+            out[key] = max(x[key] for x in th)  # the longer / higher of the two runs
     return out
 
 
