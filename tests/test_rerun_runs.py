@@ -228,6 +228,8 @@ def test_failure_and_detection_are_marked_on_every_time_axis(tmp_path: Path) -> 
     sink.log_tables([cols], ["run"], mode="save", save_path=path, events=events)
     chunks = _chunks(path)
     for panel in RV.PANELS:
+        if not any(c in cols for c in panel.columns):  # no data, no panel (power columns)
+            continue
         for kind, at in (("failure", 6.0), ("detection", 6.5)):
             marks = chunks[f"/events/{panel.key}/{kind}"]
             assert _temporal_rows(marks) == 1

@@ -58,6 +58,8 @@ EXPORTS: dict[tuple[str, str], tuple[tuple[Any, ...], str]] = {
     ("tiltcli.physics.dynamics", "rk4_step"): ((F1, F1, F1, "f8", F2), "void"),
     ("tiltcli.controllers.law", "init_controller"): ((F1, F1, F1), "void"),
     ("tiltcli.sim.summary", "_fold"): ((F2, CORRIDOR, "f8", "f8"), F1),
+    # the corridor's rotor power (issue 27: the plant's model, called from Python)
+    ("tiltcli.physics.propulsion", "rotor_power_batch"): ((F1, F1, F1, F1, F1, F1), "void"),
 }
 
 #: compiled functions that only allocate: their Python body gives the same arrays, and is
