@@ -77,8 +77,9 @@ def test_transition_report_shows_identity_metrics_and_claims(transition_report: 
     ):
         assert text in html, text
     # The run and all 8 claims its metrics hold pass; the synthetic run has no saturation
-    # times, so those two claims are not available (never a pass).
-    assert "9 passed, 0 failed, 2 not available" in html
+    # times, zero-thrust times or power ratios, so those six claims are not available
+    # (never a pass).
+    assert "9 passed, 0 failed, 6 not available" in html
 
 
 def test_aircraft_name_and_config_are_escaped(transition_report: Path) -> None:
@@ -138,8 +139,8 @@ def test_diverged_transition_fails_claims(tmp_path: Path) -> None:
     assert "pitch past 30 deg at t=8.2 s" in html
     # as the CLI judges (tiltcli.sim.claims): a metric held as null (no transition time, no
     # thrust step: the run diverged first) fails its claim; only a metric the directory
-    # does not hold at all (f1/f2_saturated_s here) is "not available"
-    assert "1 passed, 8 failed, 2 not available" in html
+    # does not hold at all (the thrust-limit and power metrics here) is "not available"
+    assert "1 passed, 8 failed, 6 not available" in html
 
 
 def test_back_conversion_report_uses_the_back_claims(tmp_path: Path) -> None:
@@ -154,6 +155,10 @@ def test_back_conversion_report_uses_the_back_claims(tmp_path: Path) -> None:
         "max_thrust_step_ratio": 0.005,
         "f1_saturated_s": 0.0,
         "f2_saturated_s": 0.0,
+        "f1_at_zero_s": 0.0,
+        "f2_at_zero_s": 0.0,
+        "peak_f1_power_ratio": 0.35,
+        "peak_f2_power_ratio": 0.35,
         "final_airspeed_m_s": 0.003,
         "time_to_hover_s": 38.0,
         "min_pitch_deg": -2.0,
@@ -165,7 +170,7 @@ def test_back_conversion_report_uses_the_back_claims(tmp_path: Path) -> None:
     html = build_report([run]).read_text(encoding="utf-8")
     assert "Airspeed under 1 m/s at the end of the run" in html
     assert "Full conversion in under 14 s" not in html  # a forward claim means nothing here
-    assert "11 passed, 0 failed" in html  # run completed + the 10 back claims
+    assert "15 passed, 0 failed" in html  # run completed + the 14 back claims
 
 
 def test_comparison_of_step_runs(runs: dict[str, Path]) -> None:

@@ -30,7 +30,14 @@ SCHEDULE: tuple[Any, ...] = ("tiltcli.controllers.law:Schedule", F1, F2, F1, F1)
 CORRIDOR: tuple[Any, ...] = ("tiltcli.sim.summary:Corridor", F1, F1, F1)
 RECORDING: tuple[Any, ...] = ("tiltcli.sim.step:Recording", F3, I1, F1, F2, "i8", "i8")
 RUN_STATE: tuple[Any, ...] = ("tiltcli.sim.step:RunState", F1, F1, F2, *(F1,) * 7)
-COMMAND: tuple[Any, ...] = ("tiltcli.controllers.law:Command", *("f8",) * 7, "i8", "f8")
+COMMAND: tuple[Any, ...] = (
+    "tiltcli.controllers.law:Command",
+    *("f8",) * 7,
+    "i8",
+    "f8",
+    "f8",
+    "f8",
+)
 
 #: the engine: (module, function), its argument kinds (it returns nothing): the batch, the
 #: law's schedule, the corridor, the recording
@@ -58,6 +65,8 @@ EXPORTS: dict[tuple[str, str], tuple[tuple[Any, ...], str]] = {
     ("tiltcli.physics.dynamics", "rk4_step"): ((F1, F1, F1, "f8", F2), "void"),
     ("tiltcli.controllers.law", "init_controller"): ((F1, F1, F1), "void"),
     ("tiltcli.sim.summary", "_fold"): ((F2, CORRIDOR, "f8", "f8"), F1),
+    # the corridor's rotor power (issue 27: the plant's model, called from Python)
+    ("tiltcli.physics.propulsion", "rotor_power_batch"): ((F1, F1, F1, F1, F1, F1), "void"),
 }
 
 #: compiled functions that only allocate: their Python body gives the same arrays, and is

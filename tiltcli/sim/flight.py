@@ -16,6 +16,9 @@ PAPER_MODEL = (
     ("model.lever_arms", "linear"),
     ("model.angle_of_attack", "zero-flight-path"),
     ("control.structure", "paper"),
+    # the paper sizes the engines (2.4: PT6C-67A) and bounds its corridor by their maximum
+    # power (4.3): its aircraft is power-limited, so its variant flies the power limit
+    ("model.power_limit", "on"),
 )
 
 
@@ -105,7 +108,8 @@ def fly(
     failed = [f"{lab}: {r}" for lab, r in zip(batch.labels, reasons, strict=True) if r]
     metrics: dict[str, Any]
     if scenario.kind == "step":
-        metrics = M.summarise_step(tables, scenario.step_time_s)
+        ratings = (config.aircraft.f1_max_n, config.aircraft.f2_max_n)
+        metrics = M.summarise_step(tables, scenario.step_time_s, ratings)
     else:
         metrics = M.result_metrics(result, 0, "transition")
         if scenario.direction == "back":
