@@ -164,7 +164,7 @@ def claim_rows(run: RunDirectory) -> list[tuple[str, str, str, ClaimCell]]:
     direction = str(run.meta.get("direction") or "forward")
     rows = [("Run completed (no divergence)", "—", "status ok", _status_cell(m))]
     verdicts = CL.judge(m or {}, run.kind, direction)
-    for claim, verdict in zip(CL.claims_for(run.kind, direction), verdicts, strict=True):
+    for claim, verdict in zip(CL.claims_of(m or {}, run.kind, direction), verdicts, strict=True):
         text, source, target, unit = _presented(claim)
         v = _number(m, claim.metric)
         status = "pass" if verdict["pass"] else "fail"

@@ -244,8 +244,18 @@ def check_claims(
 
 
 def judge(metrics: Mapping[str, object], kind: str, direction: str = "forward") -> list[dict]:
-    """The claim rows of a run of ``kind`` / ``direction`` (see :func:`claims_for`)."""
-    return check_claims(metrics, claims_for(kind, direction))
+    """The claim rows of a run of ``kind`` / ``direction`` (see :func:`claims_for`), and
+    of its estimator (:data:`ESTIMATOR_CLAIMS`) when it flew on an estimate."""
+    return check_claims(metrics, claims_of(metrics, kind, direction))
+
+
+def claims_of(metrics: Mapping[str, object], kind: str, direction: str = "forward") -> tuple:
+    """The claims :func:`judge` judges a run by: its kind's set, and the estimator's when
+    the run flew on an estimate (its metrics hold ``nis_inside_95``)."""
+    claims = claims_for(kind, direction)
+    if "nis_inside_95" in metrics:
+        claims = (*claims, *ESTIMATOR_CLAIMS)
+    return claims
 
 
 def exit_code(diverged: bool, rows: Sequence[Mapping[str, object]]) -> int:

@@ -85,6 +85,7 @@ def fly(
     (:func:`tiltcli.sim.estimated.run_with_estimator`; control samples flown)."""
     batch = S.build_batch(config, scenario)
     rmse: dict[str, Any] = {}
+    consistency: dict[str, Any] = {}
     if estimator == "none":
         result = S.run(config, batch)
         tables = [result.table(k) for k in range(len(batch.labels))]
@@ -104,6 +105,8 @@ def fly(
         tables = [est.merged(result.table(k)) for k, est in enumerate(estimates)]
         for label, est in zip(batch.labels, estimates, strict=True):
             rmse[label] = {**est.rmse, **est.measurement_rmse}
+            if est.consistency:
+                consistency[label] = est.consistency
     reasons = [result.reason(k) for k in range(len(batch.labels))]
     failed = [f"{lab}: {r}" for lab, r in zip(batch.labels, reasons, strict=True) if r]
     metrics: dict[str, Any]
@@ -123,4 +126,8 @@ def fly(
         metrics["estimator"] = estimator
         metrics["estimator_backend"] = estimator_backend
         metrics["estimation_rmse"] = rmse
+    if consistency:  # judged by ESTIMATOR_CLAIMS: the run furthest from 95 % inside
+        metrics["estimation_consistency"] = consistency
+        fractions = [c["nis_inside_95"] for c in consistency.values()]
+        metrics["nis_inside_95"] = max(fractions, key=lambda v: abs(v - 0.95))
     return Flight(tables, batch.labels, metrics, not failed)
