@@ -56,3 +56,24 @@ def test_top_level_help_shows_every_summary_whole() -> None:
     assert res.exit_code == 0
     commands = res.stdout.split("Commands")[1]
     assert "…" not in commands and "..." not in commands
+
+
+def test_sweep_altitude_prints_the_ceiling_and_what_binds() -> None:
+    """Issue 27 item 6: the conversion ceiling from the command line, its JSON the same
+    result (tiltcli.sim.ceiling)."""
+    res = invoke("sweep", "altitude", "--step", "500", "--top", "1300", "-f", "json")
+    assert res.exit_code in (0, 1), res.stderr
+    data = json.loads(res.stdout)
+    assert [p["altitude_m"] for p in data["points"]][0] == 300.0
+    if data["ceiling_m"] is not None:
+        assert res.exit_code == 0
+        held = [p["altitude_m"] for p in data["points"] if p["holds"]]
+        assert data["ceiling_m"] == max(held)
+        assert data["next_failure_m"] is None or data["binding"] in (
+            "power",
+            "thrust",
+            "stall",
+            "claim",
+        )
+    bad = invoke("sweep", "altitude", "--top", "100")
+    assert bad.exit_code == 2 and "--top must be above" in bad.stderr

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import enum
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -170,3 +171,74 @@ def _print_table(result: Any, aircraft: str, path: Path) -> None:
             f"F2 {best['peak_f2_ratio']:.3f} of max)"
         )
     console.print(f"run directory: {path}")
+
+
+ClaimsChoice = enum.StrEnum("ClaimsChoice", ["all", "paper"])
+
+
+@app.command("altitude")
+def altitude(
+    config: common.ConfigOpt = None,
+    set_: common.SetOpt = None,
+    claims: Annotated[
+        ClaimsChoice,
+        typer.Option("--claims", help="all: every conversion claim; paper: the paper's only."),
+    ] = ClaimsChoice.all,
+    step_m: Annotated[
+        float, typer.Option("--step", metavar="M", help="Altitude grid step [m].", min=10.0)
+    ] = 500.0,
+    top_m: Annotated[
+        float, typer.Option("--top", metavar="M", help="Highest altitude flown [m] (ISA).")
+    ] = 12000.0,
+    tolerance_m: Annotated[
+        float,
+        typer.Option(
+            "--tolerance", metavar="M", help="The ceiling is bisected to within this.", min=0.1
+        ),
+    ] = 10.0,
+    format_: common.TableFormatOpt = common.TableFormat.table,
+    quiet: QuietOpt = False,
+) -> None:
+    """The conversion ceiling (issue 27): the highest ISA altitude at which the forward
+    conversion still meets every claim, flown from the scenario's altitude up the grid and
+    bisected, with the limit that binds just above it (power, thrust, stall, or another
+    claim). Exit codes: 0 a ceiling found, 1 the conversion fails already at the lowest
+    altitude, 2 bad input."""
+    import numpy as np
+
+    from tiltcli.config import load
+    from tiltcli.sim.ceiling import conversion_ceiling
+
+    with common.user_errors():
+        cfg, scn = load(config, "transition", list(set_ or []))
+        assert scn is not None
+        if not (np.isfinite(top_m) and scn.altitude_m < top_m <= 20000.0):
+            raise UsageError(
+                f"--top must be above the scenario's {scn.altitude_m:g} m and at most 20000 m "
+                f"(got {top_m:g})"
+            )
+        start = float(scn.altitude_m)
+        grid = [start, *np.arange(step_m * (np.floor(start / step_m) + 1), top_m + 1.0, step_m)]
+        try:
+            res = conversion_ceiling(cfg, scn, [float(h) for h in grid], tolerance_m, claims.value)
+        except ValueError as exc:
+            raise UsageError(str(exc)) from None
+    data = res.as_dict()
+    if format_ is common.TableFormat.json:
+        common.print_json(data)
+    elif not quiet:
+        for p in data["points"]:
+            verdict = "holds" if p["holds"] else f"fails ({p['binding']}: {', '.join(p['failed'])})"
+            typer.echo(f"{p['altitude_m']:8.0f} m  {verdict}")
+    if res.ceiling_m is None:
+        typer.echo(
+            "verdict: the conversion fails its claims at the lowest altitude flown", err=True
+        )
+        raise typer.Exit(1)
+    if format_ is not common.TableFormat.json:
+        above = (
+            f"; above it ({res.next_failure_m:.0f} m) {res.binding} binds"
+            if res.next_failure_m is not None
+            else f"; it holds up to the top of the scan ({top_m:g} m)"
+        )
+        typer.echo(f"conversion ceiling: {res.ceiling_m:.0f} m ({claims.value} claims){above}")
