@@ -16,13 +16,13 @@ from tiltcli._runtime import aot_build, jit
 from tiltcli._runtime import cache as _numba_cache
 from tiltcli._runtime import exports as X
 from tiltcli.config import load
-from tiltcli.controllers.law import Command, Schedule
+from tiltcli.controllers.law import Command, ScheduleArrays
 from tiltcli.sim import aot
 from tiltcli.sim import campaign as C
 from tiltcli.sim import faults as F
 from tiltcli.sim import scenarios as S
 from tiltcli.sim.step import BatchInputs, Recording
-from tiltcli.sim.summary import Corridor
+from tiltcli.sim.summary import CorridorArrays
 
 
 @pytest.fixture(scope="module")
@@ -132,8 +132,8 @@ def test_the_flat_entry_point_takes_the_named_tuples_fields_in_order():
     params = list(inspect.signature(aot.fly_batch).parameters)
     expected = [
         *BatchInputs._fields,
-        *(f"schedule_{f}" if f in ("speed", "tilt") else f for f in Schedule._fields),
-        *(f"corridor_{f}" for f in Corridor._fields),
+        *(f"schedule_{f}" if f in ("speed", "tilt") else f for f in ScheduleArrays._fields),
+        *(f"corridor_{f}" for f in CorridorArrays._fields),
         *Recording._fields,
     ]
     assert params == expected
@@ -165,7 +165,7 @@ def test_every_named_tuple_layout_is_the_named_tuple_s_and_fits_what_is_passed()
     real = {
         X.BATCH_INPUTS: batch.inputs(),
         X.SCHEDULE: S.law_schedule(config, batch),
-        X.CORRIDOR: Corridor(*[np.zeros(0)] * 3),
+        X.CORRIDOR: CorridorArrays(*[np.zeros(0)] * 3),
         X.RECORDING: rec,
         X.RUN_STATE: step.new_run_state(),
         X.COMMAND: Command(300.0, 0.0, 0.0, 1.0, 1.0, 1.0e5, 1.0e5),

@@ -64,7 +64,7 @@ def test_sweep_altitude_prints_the_ceiling_and_what_binds() -> None:
     res = invoke("sweep", "altitude", "--step", "500", "--top", "1300", "-f", "json")
     assert res.exit_code in (0, 1), res.stderr
     data = json.loads(res.stdout)
-    assert [p["altitude_m"] for p in data["points"]][0] == 300.0
+    assert data["points"][0]["altitude_m"] == 300.0
     if data["ceiling_m"] is not None:
         assert res.exit_code == 0
         held = [p["altitude_m"] for p in data["points"] if p["holds"]]

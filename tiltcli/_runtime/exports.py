@@ -26,8 +26,8 @@ BATCH_INPUTS: tuple[Any, ...] = (
     "tiltcli.sim.step:BatchInputs",
     *(F2, F2, F2, F2, F2, F1, F1, F1, F3, F3, F2, F2, F2, F3),
 )
-SCHEDULE: tuple[Any, ...] = ("tiltcli.controllers.law:Schedule", F1, F2, F1, F1)
-CORRIDOR: tuple[Any, ...] = ("tiltcli.sim.summary:Corridor", F1, F1, F1)
+SCHEDULE: tuple[Any, ...] = ("tiltcli.controllers.law:ScheduleArrays", F1, F2, F1, F1)
+CORRIDOR: tuple[Any, ...] = ("tiltcli.sim.summary:CorridorArrays", F1, F1, F1)
 RECORDING: tuple[Any, ...] = ("tiltcli.sim.step:Recording", F3, I1, F1, F2, "i8", "i8")
 RUN_STATE: tuple[Any, ...] = ("tiltcli.sim.step:RunState", F1, F1, F2, *(F1,) * 7)
 COMMAND: tuple[Any, ...] = (

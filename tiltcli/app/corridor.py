@@ -13,7 +13,7 @@ from tiltcli.app.errors import UsageError
 
 if TYPE_CHECKING:  # pragma: no cover
     from tiltcli.config.schema import Config
-    from tiltcli.physics.corridor import Corridor, ScheduleViolation
+    from tiltcli.physics.corridor import CorridorMap, ScheduleViolation
 
 DERIVE_FRACTION = 0.5
 """--derive-schedule: how far from tilt_min towards min(tilt_max, trim line) the schedule lies."""
@@ -126,7 +126,7 @@ def corridor(
     return CorridorResult(cor, violations, cfg, altitude_m, derived, derive_segments or 0)
 
 
-def deceleration_json(cfg: Config, cor: Corridor, altitude_m: float) -> dict[str, Any]:
+def deceleration_json(cfg: Config, cor: CorridorMap, altitude_m: float) -> dict[str, Any]:
     """The back corridor's deceleration table: the largest steady deceleration at each
     speed (:func:`tiltcli.physics.corridor.deceleration_available`), the planned profile's
     deceleration there (at that reference speed, before its jerk limit), and the least time
@@ -165,7 +165,7 @@ def violation_text(violations: list[ScheduleViolation]) -> str:
 
 
 def corridor_json(
-    cor: Corridor,
+    cor: CorridorMap,
     cfg: Config,
     violations: list[ScheduleViolation],
     derived: tuple[list[float], list[float]] | None = None,

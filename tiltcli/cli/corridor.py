@@ -17,7 +17,7 @@ from tiltcli.cli.common import ReportOpt, RunOptions, UsageError
 
 if TYPE_CHECKING:  # pragma: no cover
     from tiltcli.config.schema import Config
-    from tiltcli.physics.corridor import Corridor, ScheduleViolation
+    from tiltcli.physics.corridor import CorridorMap, ScheduleViolation
 
 
 class Format(enum.StrEnum):
@@ -121,7 +121,7 @@ def _fmt(value: float | None, unit: str, digits: int = 1) -> str:
 
 
 def _summary(
-    cor: Corridor,
+    cor: CorridorMap,
     cfg: Config,
     violations: list[ScheduleViolation],
     path: Path,

@@ -292,20 +292,20 @@ class Control(_Model):
         return self
 
 
-class Schedule(_Model):
+class ScheduleSettings(_Model):
     speed_m_s: list[NonNeg]
     tilt_deg: list[Tilt]
     back_speed_m_s: list[NonNeg]
     back_tilt_deg: list[WideTilt]
 
     @model_validator(mode="after")
-    def _table(self) -> Schedule:
+    def _table(self) -> ScheduleSettings:
         _check_table(self.speed_m_s, self.tilt_deg, "speed_m_s", "tilt_deg")
         _check_table(self.back_speed_m_s, self.back_tilt_deg, "back_speed_m_s", "back_tilt_deg")
         return self
 
 
-class Corridor(_Model):
+class CorridorSettings(_Model):
     safety_margin: Annotated[float, Field(ge=0, lt=1)]
     design_pitch_deg: Annotated[float, Field(ge=-20, le=20)]
     speed_max_m_s: Pos
@@ -371,8 +371,8 @@ class Config(_Model):
     aircraft: Aircraft
     model: Model
     control: Control
-    schedule: Schedule
-    corridor: Corridor
+    schedule: ScheduleSettings
+    corridor: CorridorSettings
     divergence: Divergence
     estimation: Estimation = Estimation()
 

@@ -267,7 +267,7 @@ def back_reference(cs: np.ndarray, u: float, p: np.ndarray, scale: float = 1.0) 
         cs[CS_AREF] = 0.0
 
 
-class Schedule(NamedTuple):
+class ScheduleArrays(NamedTuple):
     """The law's tables, shared by every run of a batch.
 
     knot_tilt [rad] ascending and knot_gains [n_knots, 9]: the gain schedule (5.2, 7.3);
@@ -731,7 +731,7 @@ def control_step(
     airspeed: float,
     accel_meas: float,
     cmd: Command,
-    sched: Schedule,
+    sched: ScheduleArrays,
     cs: np.ndarray,
     p: np.ndarray,
     gains: np.ndarray,
@@ -745,7 +745,7 @@ def control_step(
     meas : measured (or estimated) state [8]; airspeed : measured airspeed [m/s]
     accel_meas : forward acceleration [m/s^2] from elsewhere (an estimator's model), or NaN:
         differenced from the measured speed over the last sample
-    cmd : the sample's references (:class:`Command`); sched : the tables (:class:`Schedule`)
+    cmd : the sample's references (:class:`Command`); sched : the tables (:class:`ScheduleArrays`)
     cs : controller state [N_CS], updated in place; gains : scratch [9]
     controls : plant inputs, F1, F2, TAU_CMD written; diag : the D_* diagnostics written
 
@@ -776,7 +776,7 @@ def control_step_shared(
     airspeed: float,
     accel_meas: float,
     cmd: Command,
-    sched: Schedule,
+    sched: ScheduleArrays,
     cs: np.ndarray,
     p: np.ndarray,
     gains: np.ndarray,

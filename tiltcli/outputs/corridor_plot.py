@@ -1,6 +1,6 @@
 """The conversion corridor figure in the manner of the paper's Figure 2 (PNG and SVG).
 
-:func:`draw_corridor` draws a :class:`tiltcli.physics.corridor.Corridor` with the
+:func:`draw_corridor` draws a :class:`tiltcli.physics.corridor.CorridorMap` with the
 configured (and optionally a derived) tilt schedule. Byte-identical for identical
 input: SVG without a date and with a fixed hash salt, PNG without the Software tag.
 matplotlib is imported lazily.
@@ -13,14 +13,14 @@ from typing import TYPE_CHECKING, Any, NamedTuple
 
 if TYPE_CHECKING:  # pragma: no cover
     from tiltcli.config.schema import Config
-    from tiltcli.physics.corridor import Corridor
+    from tiltcli.physics.corridor import CorridorMap
 
 Schedule = tuple[list[float], list[float]]
 #: a flown (airspeed [m/s], tilt [deg]) path
 Path2 = tuple[Any, Any]
 
 
-def _schedule(cor: Corridor, cfg: Config) -> Schedule:
+def _schedule(cor: CorridorMap, cfg: Config) -> Schedule:
     """The configured schedule of the corridor's direction (the back one for a back
     corridor)."""
     sc = cfg.schedule
@@ -29,7 +29,7 @@ def _schedule(cor: Corridor, cfg: Config) -> Schedule:
     return list(sc.speed_m_s), list(sc.tilt_deg)
 
 
-def _tilt_top(cor: Corridor) -> float:
+def _tilt_top(cor: CorridorMap) -> float:
     """The top of the tilt grid [deg] (90, or aircraft.tilt.max_deg for a back corridor)."""
     return max(90.0, float(cor.tilt_deg[-1]))
 
@@ -59,7 +59,7 @@ _COLORS = {
 }
 
 
-def _tilt_grid(cor: Corridor) -> Any:
+def _tilt_grid(cor: CorridorMap) -> Any:
     """Tilt [deg] on the (speed, tilt) grid [i, j]."""
     import numpy as np
 
@@ -75,7 +75,7 @@ class _PowerContours(NamedTuple):
     raw: Any
 
 
-def _power_contours(cor: Corridor) -> _PowerContours:
+def _power_contours(cor: CorridorMap) -> _PowerContours:
     """The contours of ``power_slack`` (and ``power_slack_raw``) on the (speed, tilt) grid,
     computed once for both panels with contourpy, as ``Axes.contourf`` / ``Axes.contour``
     compute them (algorithm ``mpl2014``, corner mask, masked where not finite): the filled
@@ -128,7 +128,7 @@ def _path_collection(path: Any, antialiaseds: bool | None = False, **kw: Any) ->
 
 def _draw_regions_and_lines(
     ax: Any,
-    cor: Corridor,
+    cor: CorridorMap,
     cfg: Config,
     derived: Schedule | None,
     main: bool,
@@ -225,7 +225,7 @@ def _draw_regions_and_lines(
 
 
 def draw_corridor(
-    cor: Corridor,
+    cor: CorridorMap,
     cfg: Config,
     png_path: Path,
     svg_path: Path | None,
@@ -290,7 +290,7 @@ def draw_corridor(
 
 
 def draw_flown_path(
-    cor: Corridor,
+    cor: CorridorMap,
     cfg: Config,
     airspeed_m_s: Any,
     tilt_deg: Any,
@@ -324,7 +324,7 @@ def _style_zoom(zoom: Any, top: float = 90.0, back: bool = False) -> None:
     )
 
 
-def _draw_modes(ax: Any, cor: Corridor, cfg: Config) -> None:
+def _draw_modes(ax: Any, cor: CorridorMap, cfg: Config) -> None:
     """The operating modes (paper 4.1): hover at (0, 90 deg), aeroplane along tilt 0."""
     v_end = float(cor.speed_m_s[-1])
     ax.plot([0.0], [90.0], marker="*", ms=13, color="#1a1a1a", zorder=7, clip_on=False)
@@ -363,7 +363,7 @@ def _draw_modes(ax: Any, cor: Corridor, cfg: Config) -> None:
     )
 
 
-def _label_boundaries(ax: Any, cor: Corridor) -> None:
+def _label_boundaries(ax: Any, cor: CorridorMap) -> None:
     """Names on the stall, velocity and power boundaries and on the safe region."""
     import numpy as np
 
@@ -414,7 +414,7 @@ def _label_boundaries(ax: Any, cor: Corridor) -> None:
     _label_safe_region(ax, cor)
 
 
-def _label_safe_region(ax: Any, cor: Corridor) -> None:
+def _label_safe_region(ax: Any, cor: CorridorMap) -> None:
     import numpy as np
 
     v = cor.speed_m_s
@@ -434,7 +434,7 @@ def _label_safe_region(ax: Any, cor: Corridor) -> None:
         )
 
 
-def _style_axes(ax: Any, cor: Corridor) -> None:
+def _style_axes(ax: Any, cor: CorridorMap) -> None:
     import numpy as np
 
     ax.set_xlim(0.0, float(cor.speed_m_s[-1]))
@@ -447,7 +447,7 @@ def _style_axes(ax: Any, cor: Corridor) -> None:
     ax.set_axisbelow(True)
 
 
-def _titles_and_note(fig: Any, cor: Corridor, cfg: Config) -> None:
+def _titles_and_note(fig: Any, cor: CorridorMap, cfg: Config) -> None:
     """Title, subtitle (margin, pitch, altitude, density) and the parameter note."""
     p = cor.parameters
     name = cfg.aircraft.name.replace("$", r"\$")
@@ -477,7 +477,7 @@ def _titles_and_note(fig: Any, cor: Corridor, cfg: Config) -> None:
     fig.text(0.72, 0.075, note, fontsize=8, va="bottom", ha="left", color="#333333")
 
 
-def _legend_handles(cor: Corridor, derived: Schedule | None) -> list[Any]:
+def _legend_handles(cor: CorridorMap, derived: Schedule | None) -> list[Any]:
     from matplotlib.lines import Line2D
     from matplotlib.patches import Patch
 

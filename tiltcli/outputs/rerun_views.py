@@ -20,7 +20,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 if TYPE_CHECKING:
-    from tiltcli.physics.corridor import Corridor
+    from tiltcli.physics.corridor import CorridorMap
 
 TILT_SCALE = 1.0
 """Screen units per degree of tilt in the corridor view (one per m/s across)."""
@@ -284,7 +284,7 @@ LINE_LABELS: dict[str, str] = {
 
 
 def corridor_view(
-    corridor: Corridor,
+    corridor: CorridorMap,
     schedule_speed_m_s: Sequence[float],
     schedule_tilt_deg: Sequence[float],
     direction: str = "forward",

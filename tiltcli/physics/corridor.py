@@ -75,7 +75,7 @@ _TOL_DEG = 1e-6
 
 
 @dataclass(frozen=True)
-class Corridor:
+class CorridorMap:
     """The conversion corridor on its (speed, tilt) grid (paper section 4, Figure 2).
 
     Arrays indexed ``[i]`` run over ``speed_m_s``, ``[j]`` over ``tilt_deg`` and
@@ -444,7 +444,7 @@ def compute_corridor(
     altitude_m: float = 0.0,
     lift_model: Literal["cl_max", "design_pitch"] = "cl_max",
     direction: Literal["forward", "back"] = "forward",
-) -> Corridor:
+) -> CorridorMap:
     """The corridor of ``config`` at ``altitude_m`` (paper 4, Figure 2; back: module doc).
 
     Parameters
@@ -462,7 +462,7 @@ def compute_corridor(
 
     Returns
     -------
-    Corridor
+    CorridorMap
         Masks, the refined safe tilt range per speed, the boundaries by name, the trim
         line and ``parameters``: ``weight_n``, ``max_thrust_n`` (T_max before margin),
         ``max_thrust_eff_n``, ``wing_area_m2``, ``cl_max`` (wing + tail at the wing's
@@ -514,7 +514,7 @@ def compute_corridor(
         "power_eff_w": (1.0 - margin) * c.power_available_w,
         "trim_zero_tilt_speed_m_s": zero_tilt_trim_speed_m_s(config, altitude_m, packed),
     }
-    return Corridor(
+    return CorridorMap(
         speed_m_s=speed,
         tilt_deg=tilt,
         safe=safe,
@@ -633,7 +633,7 @@ def _safe_tilt_range(
     return np.where(any_safe, t_lo, np.nan), np.where(any_safe, t_hi, np.nan)
 
 
-def check_not_empty(cor: Corridor, config: Config) -> None:
+def check_not_empty(cor: CorridorMap, config: Config) -> None:
     """Raise ``ValueError`` (the CLI's one-line message) if no tilt is safe at any speed."""
     if cor.is_empty:
         raise ValueError(
@@ -710,7 +710,7 @@ def schedule_tilt_deg(speed_knots_m_s: Any, tilt_knots_deg: Any, speed_m_s: Any)
 
 
 def schedule_violations(
-    corridor: Corridor, speed_knots_m_s: Any, tilt_knots_deg: Any
+    corridor: CorridorMap, speed_knots_m_s: Any, tilt_knots_deg: Any
 ) -> list[ScheduleViolation]:
     """Grid speeds, up to the last knot, where the schedule is outside
     [tilt_min, tilt_max] (or where no tilt is safe)."""
@@ -730,7 +730,7 @@ def schedule_violations(
     ]
 
 
-def schedule_inside(corridor: Corridor, config: Config) -> list[ScheduleViolation]:
+def schedule_inside(corridor: CorridorMap, config: Config) -> list[ScheduleViolation]:
     """Violations of the config's ``[schedule]`` (empty list: the schedule is inside): the
     back schedule for a back corridor."""
     sc = config.schedule
@@ -740,7 +740,7 @@ def schedule_inside(corridor: Corridor, config: Config) -> list[ScheduleViolatio
 
 
 def deceleration_available(
-    config: Config, speed_m_s: Any, altitude_m: float = 0.0, corridor: Corridor | None = None
+    config: Config, speed_m_s: Any, altitude_m: float = 0.0, corridor: CorridorMap | None = None
 ) -> np.ndarray:
     """The largest steady deceleration [m/s^2] the back-conversion can fly at each speed
     (level flight, Eq. 1-2): over tilts within the back corridor's safe range at that speed
@@ -799,7 +799,7 @@ def minimum_time_to_hover_s(speed_m_s: np.ndarray, decel_m_s2: np.ndarray) -> fl
 
 
 def derive_schedule(
-    corridor: Corridor, segments: int, fraction: float = 0.5
+    corridor: CorridorMap, segments: int, fraction: float = 0.5
 ) -> tuple[list[float], list[float]]:
     """A tilt schedule inside the safe region, ending at 0 deg (paper 5.1).
 
@@ -867,7 +867,7 @@ def derive_schedule(
 
 
 def _fit_knots(
-    corridor: Corridor, target: np.ndarray, i_end: int, segments: int
+    corridor: CorridorMap, target: np.ndarray, i_end: int, segments: int
 ) -> tuple[list[float], list[float]] | None:
     """Knots on equally spaced speeds 0 .. speed[i_end] through ``target``, ending at
     0 deg, raised (or lowered) until every grid speed is inside; None if that fails."""

@@ -36,10 +36,10 @@ from typing import Any
 from tiltcli._runtime import cache as _numba_cache
 from tiltcli._runtime import exports as X
 from tiltcli._runtime import jit
-from tiltcli.controllers.law import Schedule
+from tiltcli.controllers.law import ScheduleArrays
 from tiltcli.sim import engine as E
 from tiltcli.sim.step import BatchInputs, Recording, fly_run, new_run_state
-from tiltcli.sim.summary import Corridor
+from tiltcli.sim.summary import CorridorArrays
 
 MAX_RUNS = _numba_cache.AOT_MAX_RUNS
 
@@ -94,8 +94,8 @@ def fly_batch(
         turbulence,
         noise,
     )
-    schedule = Schedule(knot_tilt, knot_gains, schedule_speed, schedule_tilt)
-    corr = Corridor(corridor_speed, corridor_lo, corridor_hi)
+    schedule = ScheduleArrays(knot_tilt, knot_gains, schedule_speed, schedule_tilt)
+    corr = CorridorArrays(corridor_speed, corridor_lo, corridor_hi)
     rec = Recording(out, status, t_stop, summary, n_steps, record_every)
     for k in range(x0.shape[0]):
         fly_run(k, run, schedule, corr, new_run_state(), rec)

@@ -32,7 +32,7 @@ __all__ = ["GROUND", "NAN", "OK", "PITCH", "REASONS", "SATURATION", "run_batch"]
 
 @njit(cache=True)
 def _fly_run(
-    k: int, run: BatchInputs, sched: law.Schedule, corr: SM.Corridor, rec: Recording
+    k: int, run: BatchInputs, sched: law.ScheduleArrays, corr: SM.CorridorArrays, rec: Recording
 ) -> None:
     """Fly run ``k`` of the batch (its working arrays allocated here, per thread)."""
     rs = new_run_state()
@@ -40,7 +40,9 @@ def _fly_run(
 
 
 @njit(cache=True, parallel=True)
-def run_batch(run: BatchInputs, schedule: law.Schedule, corr: SM.Corridor, rec: Recording) -> None:
+def run_batch(
+    run: BatchInputs, schedule: law.ScheduleArrays, corr: SM.CorridorArrays, rec: Recording
+) -> None:
     """Fly ``run.x0.shape[0]`` runs for ``rec.n_steps`` control samples into ``rec``
     (shapes: :class:`tiltcli.sim.step.BatchInputs`, :class:`tiltcli.sim.step.Recording`).
 

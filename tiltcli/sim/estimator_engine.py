@@ -267,8 +267,8 @@ class EstimatedBatch(NamedTuple):
     its schedule and corridor, the recording, the filters, the sensors and the logs."""
 
     run: BatchInputs
-    sched: law.Schedule
-    corr: SM.Corridor
+    sched: law.ScheduleArrays
+    corr: SM.CorridorArrays
     rec: Recording
     model: EC.FilterModel
     sens: SensorInputs
@@ -332,8 +332,8 @@ def _fly_one(k: int, eb: EstimatedBatch) -> None:
 @njit(cache=True, parallel=True)
 def run_estimated_batch(
     run: BatchInputs,
-    schedule: law.Schedule,
-    corr: SM.Corridor,
+    schedule: law.ScheduleArrays,
+    corr: SM.CorridorArrays,
     rec: Recording,
     model: EC.FilterModel,
     sens: SensorInputs,

@@ -659,7 +659,7 @@ def _setup(config: Config, trim: Any) -> _Setup:
     p[P.TAU_MIN], p[P.TAU_MAX] = -math.pi, math.pi
     tau0 = float(trim.state[P.TAU])
     knot_tilt, knot_gains = P.gain_table(config)
-    sched = law.Schedule(knot_tilt, knot_gains, np.array([0.0, 1.0]), np.array([tau0, tau0]))
+    sched = law.ScheduleArrays(knot_tilt, knot_gains, np.array([0.0, 1.0]), np.array([tau0, tau0]))
     st = trim.state
     cmd = law.Command(
         float(-st[P.Z]),

@@ -157,7 +157,7 @@ def closed_loop_map(config: Config, pt: DesignPoint):
     tau0 = tr.state[P.TAU]
     knot_tilt, knot_gains = P.gain_table(config)
     # tilt loop active, holding the design tilt
-    sched = law.Schedule(knot_tilt, knot_gains, np.array([0.0, 1.0]), np.array([tau0, tau0]))
+    sched = law.ScheduleArrays(knot_tilt, knot_gains, np.array([0.0, 1.0]), np.array([tau0, tau0]))
     dt = float(p[P.DT_CTRL])
     run = BatchInputs(
         x0=tr.state[None, :].copy(),

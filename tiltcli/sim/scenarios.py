@@ -16,7 +16,7 @@ from typing import TYPE_CHECKING, Any, ClassVar
 import numpy as np
 
 from tiltcli.config.schema import Config, Scenario
-from tiltcli.controllers.law import MODE_NAMES, Schedule
+from tiltcli.controllers.law import MODE_NAMES, ScheduleArrays
 from tiltcli.physics import gusts as G
 from tiltcli.physics import params as P
 from tiltcli.physics import trim as trim_mod
@@ -247,14 +247,14 @@ def run(
 
 def law_schedule(
     config: Config, batch: Batch | None = None, direction: str | None = None
-) -> Schedule:
+) -> ScheduleArrays:
     """The gain and tilt schedules the law flies a batch with (the back tilt schedule for
     a back-conversion)."""
     knot_tilt, knot_gains = P.gain_table(config)
     if direction is None:
         direction = "back" if batch is not None and batch.backward else "forward"
     speed, tilt = P.schedule_table(config, direction)
-    return Schedule(knot_tilt, knot_gains, speed, tilt)
+    return ScheduleArrays(knot_tilt, knot_gains, speed, tilt)
 
 
 def new_recording(batch: Batch, record_every: int = 1, buffer: np.ndarray | None = None):

@@ -19,8 +19,8 @@
 The batched engine (:mod:`tiltcli.sim.engine`), the estimator loop
 (:mod:`tiltcli.sim.estimated`) and the linearisation (:mod:`tiltcli.sim.linearise`) all
 call it; none keeps a copy of the loop. Its inputs travel as named tuples:
-:class:`BatchInputs` (what a batch flies), :class:`tiltcli.controllers.law.Schedule`,
-:class:`tiltcli.sim.summary.Corridor`, :class:`Recording` (what comes out) and
+:class:`BatchInputs` (what a batch flies), :class:`tiltcli.controllers.law.ScheduleArrays`,
+:class:`tiltcli.sim.summary.CorridorArrays`, :class:`Recording` (what comes out) and
 :class:`RunState` (one run's working arrays). Python loops (the estimator loop, the
 linearisation) call these functions directly: the hot path is compiled without reference
 counting, and a compiled caller that counts references must not inline the step (it
@@ -357,7 +357,7 @@ def react(run: BatchInputs, k: int, t: float, airspeed: float, aux: np.ndarray) 
 
 
 @hot(inline=True)
-def abort_schedule(run: BatchInputs, k: int, sched: law.Schedule) -> law.Schedule:
+def abort_schedule(run: BatchInputs, k: int, sched: law.ScheduleArrays) -> law.ScheduleArrays:
     """The tilt schedule an aborting run flies: the back-conversion's, carried in its
     fault row (the batch's own when the row has none)."""
     f = run.fault[_row(k, run.fault.shape[0])]
@@ -365,7 +365,7 @@ def abort_schedule(run: BatchInputs, k: int, sched: law.Schedule) -> law.Schedul
     if n < 2:
         return sched
     a = FAULT_BACK_KNOTS
-    return law.Schedule(sched.knot_tilt, sched.knot_gains, f[a : a + n], f[a + n : a + 2 * n])
+    return law.ScheduleArrays(sched.knot_tilt, sched.knot_gains, f[a : a + n], f[a + n : a + 2 * n])
 
 
 @hot(inline=True)
@@ -490,7 +490,7 @@ def _law(
     air_feedback: float,
     accel: float,
     cmd: law.Command,
-    sched: law.Schedule,
+    sched: law.ScheduleArrays,
     rs: RunState,
     p: np.ndarray,
     rho: float,
@@ -507,7 +507,7 @@ def _control(
     run: BatchInputs,
     k: int,
     t: float,
-    sched: law.Schedule,
+    sched: law.ScheduleArrays,
     rs: RunState,
     p: np.ndarray,
     cmd: law.Command,
@@ -571,8 +571,8 @@ def sample_step(
     k: int,
     step: int,
     run: BatchInputs,
-    sched: law.Schedule,
-    corr: SM.Corridor,
+    sched: law.ScheduleArrays,
+    corr: SM.CorridorArrays,
     rs: RunState,
     rec: Recording,
     truth_feedback: bool,
@@ -670,7 +670,12 @@ def finish_run(
 
 @hot
 def fly_run(
-    k: int, run: BatchInputs, sched: law.Schedule, corr: SM.Corridor, rs: RunState, rec: Recording
+    k: int,
+    run: BatchInputs,
+    sched: law.ScheduleArrays,
+    corr: SM.CorridorArrays,
+    rs: RunState,
+    rec: Recording,
 ) -> None:
     """Fly run ``k`` from its start to its end or its divergence, one sample step at a
     time. (Compiled without reference counting, with the step inlined: a caller that

@@ -110,7 +110,7 @@ TILT_BAND_DEG = 0.5
 )
 
 
-class Corridor(NamedTuple):
+class CorridorArrays(NamedTuple):
     """The safe corridor's tilt bounds [deg] against airspeed [m/s]; missing bounds as
     +inf (lo) / -inf (hi); empty arrays: no corridor check."""
 
@@ -119,12 +119,12 @@ class Corridor(NamedTuple):
     hi: np.ndarray
 
 
-def corridor_arrays(limits: tuple[np.ndarray, np.ndarray, np.ndarray] | None) -> Corridor:
-    """A :class:`Corridor` from (speed, lowest, highest safe tilt; NaN where none)."""
+def corridor_arrays(limits: tuple[np.ndarray, np.ndarray, np.ndarray] | None) -> CorridorArrays:
+    """A :class:`CorridorArrays` from (speed, lowest, highest safe tilt; NaN where none)."""
     if limits is None:
-        return Corridor(np.zeros(0), np.zeros(0), np.zeros(0))
+        return CorridorArrays(np.zeros(0), np.zeros(0), np.zeros(0))
     speed, lo, hi = (np.asarray(a, float) for a in limits)
-    return Corridor(
+    return CorridorArrays(
         np.ascontiguousarray(speed),
         np.where(np.isfinite(lo), lo, np.inf).astype(float),
         np.where(np.isfinite(hi), hi, -np.inf).astype(float),
@@ -171,7 +171,7 @@ def interp(x: float, xp: np.ndarray, fp: np.ndarray) -> float:
 
 
 @hot
-def outside_corridor(tilt_deg: float, airspeed: float, corr: Corridor) -> bool:
+def outside_corridor(tilt_deg: float, airspeed: float, corr: CorridorArrays) -> bool:
     """Whether a converting sample (0.5 < tilt < 89.5 deg) lies outside the corridor;
     speeds beyond the corridor's grid do not count."""
     if not (0.5 < tilt_deg < 89.5):
@@ -189,7 +189,7 @@ def outside_corridor(tilt_deg: float, airspeed: float, corr: Corridor) -> bool:
 
 
 @hot
-def _start(acc: np.ndarray, alt: float, pitch_deg: float, corr: Corridor) -> None:
+def _start(acc: np.ndarray, alt: float, pitch_deg: float, corr: CorridorArrays) -> None:
     acc[S_ALT0] = alt
     acc[S_PITCH0_DEG] = pitch_deg
     for i in (S_MAX_ALT_DEV, S_MAX_ALT_REF_DEV, S_MAX_PITCH_DEV_DEG, S_PEAK_F1, S_PEAK_F2):
@@ -241,7 +241,7 @@ def accumulate(
     acc: np.ndarray,
     step: int,
     row: np.ndarray,
-    corr: Corridor,
+    corr: CorridorArrays,
     tilt_start_deg: float,
     tilt_end_deg: float,
 ) -> None:
@@ -290,7 +290,7 @@ def accumulate(
 
 
 @njit(cache=True)
-def _fold(rows: np.ndarray, corr: Corridor, tilt_start_deg: float, tilt_end_deg: float):
+def _fold(rows: np.ndarray, corr: CorridorArrays, tilt_start_deg: float, tilt_end_deg: float):
     acc = np.full(N_SUM, np.nan)
     for i in range(rows.shape[0]):
         accumulate(acc, i, rows[i], corr, tilt_start_deg, tilt_end_deg)
@@ -306,7 +306,7 @@ def conversion_ends(direction: float) -> tuple[float, float]:
 def fold_rows(
     rows: np.ndarray,
     direction: float = 1.0,
-    corridor: Corridor | None = None,
+    corridor: CorridorArrays | None = None,
 ) -> np.ndarray:
     """The summary of recorded rows [n, N_REC] (the engine's record layout, SI units),
     through the same kernel the sample step uses. Rows must be the full-rate record for
