@@ -181,10 +181,10 @@ def test_a_failed_build_is_noted_and_the_jit_flies(tmp_path, monkeypatch, capsys
     target = tmp_path / "tiltcli_engine_test.so"
     monkeypatch.setattr(_numba_cache, "aot_path", lambda: target)
 
-    def broken(path: Path) -> None:
+    def broken(path: Path, activate: object) -> None:
         raise OSError("no C compiler here")
 
-    monkeypatch.setattr(aot, "build", broken)
+    monkeypatch.setattr(aot_build, "build", broken)
     jit.forget_aot()
     try:
         assert aot.engine() is None
@@ -192,7 +192,7 @@ def test_a_failed_build_is_noted_and_the_jit_flies(tmp_path, monkeypatch, capsys
         assert "no C compiler here" in note.read_text()
         said = capsys.readouterr().err.splitlines()
         assert len(said) == 1 and "no C compiler here" in said[0] and str(note) in said[0]
-        monkeypatch.setattr(aot, "build", lambda p: pytest.fail("build retried"))
+        monkeypatch.setattr(aot_build, "build", lambda p, a: pytest.fail("build retried"))
         jit.forget_aot()
         assert aot.engine() is None
         assert capsys.readouterr().err == ""  # said once, not on every run

@@ -127,7 +127,8 @@ def test_claims_and_status():
     from tiltcli.sim.claims import judge
 
     heli = tiltcli.simulate("helicopter")
-    assert heli.claims == judge(heli.raw_metrics, "step") and len(heli.claims) == 4
+    assert heli.claims == judge(heli.raw_metrics, "step")
+    assert {c["metric"] for c in heli.claims} >= {"altitude.settling_time_s", "f1_at_zero_s"}
     back = tiltcli.simulate("transition", direction="back")
     assert back.claims == judge(back.raw_metrics, "transition", "back") != run.claims
 
@@ -244,7 +245,9 @@ def test_linearise_json_equals_the_command(tmp_path):
         *shlex.split("linearise --speed-m-s 0 --tilt-deg 90 -f json -o"), str(tmp_path / "lm")
     )
     assert res.exit_code == 0, res.stderr
-    assert json.loads(res.stdout) == json.loads(json.dumps(lm.to_dict()))
+    printed = json.loads(res.stdout)
+    assert printed.pop("run_directory") == str(tmp_path / "lm")  # -o written: named (issue 32)
+    assert printed == json.loads(json.dumps(lm.to_dict()))
     names = sorted(p.name for p in (tmp_path / "lm").iterdir())
     assert names == [
         "config.toml",
