@@ -395,8 +395,12 @@ def test_printed_refly_command_reproduces_the_campaign_row(tmp_path: Path):
     out = tmp_path / "camp"
     cmd = [sys.executable, "-m", "tiltcli", "gust", "--turbulence", "moderate", "--runs", "6"]
     cmd += ["--seed", "9", "--quiet", "--set", "scenario.duration_s=30", "--out", str(out)]
-    subprocess.run(cmd, check=True, capture_output=True, cwd=tmp_path)
-    worst = json.loads((out / "summary.json").read_text())["worst_runs"][0]
+    done = subprocess.run(cmd, capture_output=True, cwd=tmp_path, text=True)
+    summary = json.loads((out / "summary.json").read_text())
+    # the campaign's verdict: 1 when a run fails its limits (most moderate runs hold a
+    # group at zero thrust since the power issue), else 0
+    assert done.returncode == (1 if summary["p_fails"] > 0 else 0), done.stderr
+    worst = summary["worst_runs"][0]
     args = shlex.split(worst["refly"])
     assert args[:2] == ["tiltcli", "gust"] and "--runs" not in args
     again = tmp_path / "again"
