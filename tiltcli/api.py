@@ -37,30 +37,21 @@ stays as light as the CLI's start-up.
 
 from __future__ import annotations
 
-from tiltcli.app.campaign import CampaignResult, campaign
-from tiltcli.app.config import Setup, load_config
-from tiltcli.app.corridor import CorridorResult, corridor
-from tiltcli.app.errors import UsageError
-from tiltcli.app.export import export
-from tiltcli.app.linearise import linearise
-from tiltcli.app.simulate import Run, simulate
-from tiltcli.app.sweep import SweepResult, sweep
-from tiltcli.app.tune import TuneCheck, tune_check
+from tiltcli._api_names import API_NAMES
+from tiltcli.app.campaign import CampaignResult as CampaignResult
+from tiltcli.app.campaign import campaign as campaign
+from tiltcli.app.config import Setup as Setup
+from tiltcli.app.config import load_config as load_config
+from tiltcli.app.corridor import CorridorResult as CorridorResult
+from tiltcli.app.corridor import corridor as corridor
+from tiltcli.app.errors import UsageError as UsageError
+from tiltcli.app.export import export as export
+from tiltcli.app.linearise import linearise as linearise
+from tiltcli.app.simulate import Run as Run
+from tiltcli.app.simulate import simulate as simulate
+from tiltcli.app.sweep import SweepResult as SweepResult
+from tiltcli.app.sweep import sweep as sweep
+from tiltcli.app.tune import TuneCheck as TuneCheck
+from tiltcli.app.tune import tune_check as tune_check
 
-__all__ = [  # the same names as tiltcli._api_names.API_NAMES (a test holds them equal)
-    "CampaignResult",
-    "CorridorResult",
-    "Run",
-    "Setup",
-    "SweepResult",
-    "TuneCheck",
-    "UsageError",
-    "campaign",
-    "corridor",
-    "export",
-    "linearise",
-    "load_config",
-    "simulate",
-    "sweep",
-    "tune_check",
-]
+__all__ = list(API_NAMES)  # every name above (a test holds the two equal)
