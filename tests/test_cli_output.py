@@ -77,3 +77,8 @@ def test_sweep_altitude_prints_the_ceiling_and_what_binds() -> None:
         )
     bad = invoke("sweep", "altitude", "--top", "100")
     assert bad.exit_code == 2 and "--top must be above" in bad.stderr
+    for flag in ("--step", "--tolerance", "--top"):
+        for value in ("nan", "inf", "-inf"):
+            res = invoke("sweep", "altitude", flag, value)
+            assert res.exit_code == 2, (flag, value, res.stderr)
+            assert "error" in res.stderr.lower(), (flag, value)  # one line via the script

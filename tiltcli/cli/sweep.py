@@ -185,7 +185,8 @@ def altitude(
         typer.Option("--claims", help="all: every conversion claim; paper: the paper's only."),
     ] = ClaimsChoice.all,
     step_m: Annotated[
-        float, typer.Option("--step", metavar="M", help="Altitude grid step [m].", min=10.0)
+        float,
+        typer.Option("--step", metavar="M", help="Altitude grid step [m].", min=10.0, max=20000.0),
     ] = 500.0,
     top_m: Annotated[
         float, typer.Option("--top", metavar="M", help="Highest altitude flown [m] (ISA).")
@@ -193,7 +194,11 @@ def altitude(
     tolerance_m: Annotated[
         float,
         typer.Option(
-            "--tolerance", metavar="M", help="The ceiling is bisected to within this.", min=0.1
+            "--tolerance",
+            metavar="M",
+            help="The ceiling is bisected to within this.",
+            min=0.1,
+            max=1000.0,
         ),
     ] = 10.0,
     format_: common.TableFormatOpt = common.TableFormat.table,
