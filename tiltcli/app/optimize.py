@@ -125,7 +125,7 @@ class OptimizeResult:
             for c in self.reflight.failed():
                 out.append(
                     f"the re-flown run breaks {c['constraint']} ({c['limit']}; flown "
-                    f"{_fmt(c['flown'])}{_where_text(c.get('where_s'))})"
+                    f"{fmt_value(c['flown'])}{_where_text(c.get('where_s'))})"
                 )
         return out
 
@@ -230,9 +230,10 @@ class OptimizeResult:
         return Path(rd.path)
 
 
-def _fmt(value: Any) -> str:
+def fmt_value(value: Any) -> str:
+    """A value of a constraint check as printed: lists as ranges, floats to 4 digits."""
     if isinstance(value, list):
-        return " .. ".join(_fmt(v) for v in value)
+        return " .. ".join(fmt_value(v) for v in value)
     if isinstance(value, float):
         return f"{value:.4g}"
     return str(value)

@@ -267,6 +267,8 @@ def optimize(
 
 
 def _print_result(result: Any) -> None:
+    from tiltcli.app.optimize import fmt_value
+
     sol = result.solution
     metric = "transition_time_s" if result.direction == "forward" else "time_to_hover_s"
     state = "converged" if sol.converged else "NOT converged"
@@ -298,17 +300,9 @@ def _print_result(result: Any) -> None:
         for c in rf.checks:
             mark = "ok  " if c["ok"] else "FAIL"
             typer.echo(
-                f"  {mark} {c['constraint']}: {c['limit']}; flown {_fmt(c['flown'])} "
+                f"  {mark} {c['constraint']}: {c['limit']}; flown {fmt_value(c['flown'])} "
                 f"(tolerance {c['tolerance']})"
             )
-
-
-def _fmt(value: Any) -> str:
-    if isinstance(value, list):
-        return " .. ".join(_fmt(v) for v in value)
-    if isinstance(value, float):
-        return f"{value:.4g}"
-    return str(value)
 
 
 def _print_pareto(front: Any, as_json: bool) -> None:
