@@ -12,6 +12,7 @@ advance_fields), in every path that flies through tiltcli.sim.step.
 
 from __future__ import annotations
 
+import _reference_gusts as R
 import numpy as np
 import pytest
 from numba import njit
@@ -56,7 +57,7 @@ def test_one_minus_cosine_lasts_2h_over_the_true_airspeed(gust_runs, k):
 def test_steady_airspeed_recursion_is_the_exact_discretisation():
     n, dt, v, h = 4096, 0.01, 55.0, 300.0
     seeds = G.run_seeds(11, 2)
-    ref = G.dryden_wind(2, n, dt, v, h, "moderate", seeds=seeds)
+    ref = R.dryden_wind(2, n, dt, v, h, "moderate", seeds=seeds)
     par = G.dryden_parameters(h, "moderate")
     turb = np.array(
         [par.sigma_u_m_s, par.sigma_w_m_s, par.length_u_m, par.length_w_m, 5.0], dtype=float
@@ -80,7 +81,7 @@ def test_turbulence_in_hover_drifts_past_at_the_floor():
     equals the steady-airspeed one at the floor speed."""
     n, dt, h = 512, 0.01, 300.0
     seed = G.run_seeds(3, 1)
-    ref = G.dryden_wind(1, n, dt, 5.0, h, "light", seeds=seed)[0]
+    ref = R.dryden_wind(1, n, dt, 5.0, h, "light", seeds=seed)[0]
     par = G.dryden_parameters(h, "light")
     turb = np.array([par.sigma_u_m_s, par.sigma_w_m_s, par.length_u_m, par.length_w_m, 5.0])
     noise = np.empty((n, 3))
@@ -118,5 +119,5 @@ def test_compiled_g012_stops_its_series_early_without_changing_a_bit() -> None:
     steps = np.concatenate([10.0 ** rng.uniform(-7, np.log10(0.4999), 2000), [0.4999999]])
     for a in steps:
         assert G.g012(float(a)) == _g012_thirty_terms(float(a)), a
-    vec = np.array(G._g012(steps))
+    vec = np.array(R._g012(steps))
     np.testing.assert_allclose(np.array([G.g012(float(a)) for a in steps]).T, vec, rtol=1e-13)

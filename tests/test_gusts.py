@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import math
 
+import _reference_gusts as R
 import numpy as np
 import pytest
 from scipy import integrate, signal
@@ -35,24 +36,24 @@ KT = 1852.0 / 3600.0
 def test_one_minus_cosine_closed_form() -> None:
     h, amp = 30.0, 12.0
     s = np.linspace(-10.0, 70.0, 8001)
-    u = G.one_minus_cosine(s, h, amp)
+    u = R.one_minus_cosine(s, h, amp)
     inside = (s >= 0) & (s <= 2 * h)
     np.testing.assert_allclose(u[inside], 0.5 * amp * (1 - np.cos(np.pi * s[inside] / h)))
     assert np.all(u[~inside] == 0.0)
-    assert G.one_minus_cosine(h, h, amp) == pytest.approx(amp, rel=1e-15)  # peak at s = H
-    assert G.one_minus_cosine(0.0, h, amp) == 0.0
-    assert G.one_minus_cosine(2 * h, h, amp) == pytest.approx(0.0, abs=1e-14)
+    assert R.one_minus_cosine(h, h, amp) == pytest.approx(amp, rel=1e-15)  # peak at s = H
+    assert R.one_minus_cosine(0.0, h, amp) == 0.0
+    assert R.one_minus_cosine(2 * h, h, amp) == pytest.approx(0.0, abs=1e-14)
     x = np.linspace(0.0, h, 101)
     np.testing.assert_allclose(  # symmetric about s = H
-        G.one_minus_cosine(h - x, h, amp), G.one_minus_cosine(h + x, h, amp), atol=1e-13
+        R.one_minus_cosine(h - x, h, amp), R.one_minus_cosine(h + x, h, amp), atol=1e-13
     )
-    area = integrate.quad(lambda q: float(G.one_minus_cosine(q, h, amp)), 0.0, 2 * h)[0]
+    area = integrate.quad(lambda q: float(R.one_minus_cosine(q, h, amp)), 0.0, 2 * h)[0]
     assert area == pytest.approx(amp * h, rel=1e-10)  # integral = U H
 
 
 def test_one_minus_cosine_rejects_bad_gradient() -> None:
     with pytest.raises(ValueError):
-        G.one_minus_cosine(1.0, 0.0, 1.0)
+        R.one_minus_cosine(1.0, 0.0, 1.0)
 
 
 def test_reference_gust_velocity() -> None:
@@ -100,12 +101,12 @@ def test_flight_profile_alleviation_hand_case() -> None:
     #   (1 - tan b) / (1 + tan b) = 0.960710 / 1.039290 = 0.924390
     # F_gm = sqrt(0.85 x 0.924390) = sqrt(0.785732) = 0.886415
     # F_g(sea level) = (0.9 + 0.886415) / 2 = 0.893208; at Z_mo / 2: 0.893208 + 0.106792 / 2
-    fg = G.flight_profile_alleviation(
+    fg = R.flight_profile_alleviation(
         11400.0, 12000.0, 10200.0, 7620.0, np.array([-50.0, 0.0, 3810.0, 7620.0, 9000.0])
     )
     np.testing.assert_allclose(fg, [0.893208, 0.893208, 0.946604, 1.0, 1.0], rtol=2e-6)
     with pytest.raises(ValueError):
-        G.flight_profile_alleviation(13000.0, 12000.0, 10200.0, 7620.0)
+        R.flight_profile_alleviation(13000.0, 12000.0, 10200.0, 7620.0)
 
 
 def test_eas_to_tas() -> None:
@@ -117,7 +118,7 @@ def test_eas_to_tas() -> None:
 def test_discrete_gust_wind_vertical_and_horizontal() -> None:
     rate, v, onset, h, amp = 100.0, 50.0, 1.0, 25.0, 10.0
     t = np.arange(501) / rate
-    wind = G.discrete_gust_wind(t, v, onset, h, amp, "vertical")
+    wind = R.discrete_gust_wind(t, v, onset, h, amp, "vertical")
     assert wind.shape == (1, 501, 2)
     assert np.all(wind[..., 0] == 0.0)
     s = v * (t - onset)
@@ -128,7 +129,7 @@ def test_discrete_gust_wind_vertical_and_horizontal() -> None:
     assert np.all(wind[0, t > onset + 2 * h / v + 1e-9, 1] == 0.0)
     assert np.all(wind[0, t < onset, 1] == 0.0)
 
-    head = G.discrete_gust_wind(t, v, onset, h, amp, "horizontal")
+    head = R.discrete_gust_wind(t, v, onset, h, amp, "horizontal")
     np.testing.assert_array_equal(head[..., 0], wind[..., 1])
     assert np.all(head[..., 1] == 0.0)
     # sign against the engine's relative wind: airspeed = |(u - wind_u, w - wind_w)|
@@ -141,33 +142,33 @@ def test_discrete_gust_wind_vertical_and_horizontal() -> None:
 def test_discrete_gust_wind_per_run_and_variable_speed() -> None:
     t = np.arange(801) / 100.0
     grads = np.array([10.0, 50.0, 100.0])
-    wind = G.discrete_gust_wind(t, 40.0, 2.0, grads, 5.0)
+    wind = R.discrete_gust_wind(t, 40.0, 2.0, grads, 5.0)
     assert wind.shape == (3, 801, 2)
     for r, h in enumerate(grads):
         k = round((2.0 + h / 40.0) * 100)
         assert wind[r, k, 1] == pytest.approx(-5.0, rel=1e-9)
     # speed ramp, held over each sample: distance is the cumulative sum of V dt
     v = 10.0 + 2.0 * t
-    w2 = G.discrete_gust_wind(t, v, 1.0, 30.0, 4.0)
+    w2 = R.discrete_gust_wind(t, v, 1.0, 30.0, 4.0)
     dist = np.concatenate([[0.0], np.cumsum(v[:-1] * 0.01)])
     s = dist - dist[100]  # onset at t[100] = 1 s
-    np.testing.assert_allclose(w2[0, :, 1], -G.one_minus_cosine(s, 30.0, 4.0), atol=1e-12)
+    np.testing.assert_allclose(w2[0, :, 1], -R.one_minus_cosine(s, 30.0, 4.0), atol=1e-12)
     # hover: the documented 5 m/s floor, not a gust that never arrives
     np.testing.assert_array_equal(
-        G.discrete_gust_wind(t, 0.0, 1.0, 10.0, 3.0),
-        G.discrete_gust_wind(t, G.HOVER_AIRSPEED_FLOOR_M_S, 1.0, 10.0, 3.0),
+        R.discrete_gust_wind(t, 0.0, 1.0, 10.0, 3.0),
+        R.discrete_gust_wind(t, G.HOVER_AIRSPEED_FLOOR_M_S, 1.0, 10.0, 3.0),
     )
-    assert np.min(G.discrete_gust_wind(t, 0.0, 1.0, 10.0, 3.0)) == pytest.approx(-3.0)
+    assert np.min(R.discrete_gust_wind(t, 0.0, 1.0, 10.0, 3.0)) == pytest.approx(-3.0)
 
 
 def test_zero_amplitude_gust_is_all_zero() -> None:
     t = np.arange(1001) / 100.0
     for direction in ("vertical", "horizontal"):
-        wind = G.discrete_gust_wind(t, 60.0, 2.0, 50.0, 0.0, direction)
+        wind = R.discrete_gust_wind(t, 60.0, 2.0, 50.0, 0.0, direction)
         assert wind.shape == (1, 1001, 2)
         assert np.all(wind == 0.0)
         assert not np.any(np.signbit(wind))  # no negative zeros either
-    assert np.all(G.dryden_wind(2, 100, 0.01, 50.0, 100.0, w20_m_s=0.0, seeds=[1, 2]) == 0.0)
+    assert np.all(R.dryden_wind(2, 100, 0.01, 50.0, 100.0, w20_m_s=0.0, seeds=[1, 2]) == 0.0)
 
 
 # ---------------------------------------------------------------------------------
@@ -227,7 +228,7 @@ def test_medium_altitude_and_transition_band() -> None:
 @pytest.mark.parametrize("length_m", [30.48, 153.976, 533.4])
 def test_analytic_psd_integrates_to_variance(length_m: float) -> None:
     sigma = 1.7
-    for psd in (G.dryden_psd_u, G.dryden_psd_w):
+    for psd in (R.dryden_psd_u, R.dryden_psd_w):
         val = integrate.quad(
             lambda om, f=psd: float(f(om, sigma, length_m)), 0.0, np.inf, limit=400
         )[0]
@@ -236,9 +237,9 @@ def test_analytic_psd_integrates_to_variance(length_m: float) -> None:
 
 def test_forming_filters_match_the_spectra_and_need_pi_noise() -> None:
     sig_u, l_u, sig_w, l_w, v = 2.6, 154.0, 1.5, 30.5, 60.0
-    flt = G.dryden_forming_filters(sig_u, l_u, sig_w, l_w, v)
+    flt = R.dryden_forming_filters(sig_u, l_u, sig_w, l_w, v)
     om = np.logspace(-3, 2, 60)  # rad/s
-    cases = (("u", G.dryden_psd_u, sig_u, l_u), ("w", G.dryden_psd_w, sig_w, l_w))
+    cases = (("u", R.dryden_psd_u, sig_u, l_u), ("w", R.dryden_psd_w, sig_w, l_w))
     for key, psd, sig, ell in cases:
         _, h = signal.freqs(*flt[key], worN=om)
         np.testing.assert_allclose(np.abs(h) ** 2, psd(om / v, sig, ell) / v, rtol=1e-10)
@@ -255,7 +256,7 @@ V_TEST, DT_TEST, H_TEST = 60.0, 0.05, 100 * FT
 
 @pytest.fixture(scope="module")
 def batch() -> np.ndarray:
-    return G.dryden_wind(
+    return R.dryden_wind(
         64, 32768, DT_TEST, V_TEST, H_TEST, "moderate", seeds=G.run_seeds(2024, 64)
     )
 
@@ -300,9 +301,9 @@ def _aliased(psd, f: np.ndarray, fs: float, sig: float, ell: float) -> np.ndarra
 def test_dryden_welch_psd(batch: np.ndarray, comp: int) -> None:
     p = G.dryden_parameters(H_TEST, "moderate")
     sig, ell, psd = (
-        (float(p.sigma_u_m_s), float(p.length_u_m), G.dryden_psd_u)
+        (float(p.sigma_u_m_s), float(p.length_u_m), R.dryden_psd_u)
         if comp == 0
-        else (float(p.sigma_w_m_s), float(p.length_w_m), G.dryden_psd_w)
+        else (float(p.sigma_w_m_s), float(p.length_w_m), R.dryden_psd_w)
     )
     fs = 1.0 / DT_TEST
     # one-sided density per Hz, integral over 0..fs/2 = variance
@@ -329,13 +330,13 @@ def test_dryden_small_and_large_steps_keep_the_variance() -> None:
     # 100 m/s, 1 s steps). The initial state is stationary, so the ensemble variance of
     # 4000 runs is sigma^2 at the first sample and stays there (no start-up transient).
     for v, dt, h in ((5.0, 0.01, 1750 * FT), (100.0, 1.0, 10 * FT)):
-        w = G.dryden_wind(4000, 50, dt, v, h, "severe", seeds=G.run_seeds(7, 4000))
+        w = R.dryden_wind(4000, 50, dt, v, h, "severe", seeds=G.run_seeds(7, 4000))
         p = G.dryden_parameters(h, "severe")
         sig2 = np.array([float(p.sigma_u_m_s), float(p.sigma_w_m_s)]) ** 2
         ens = np.var(w[:, [0, 49], :], axis=0) / sig2  # measured 0.97-1.01
         np.testing.assert_allclose(ens, 1.0, atol=0.1)
     a = np.array([1e-6, 1e-4, 0.1, 0.4999, 0.5, 3.0])
-    g0, g1, g2 = G._g012(a)
+    g0, g1, g2 = R._g012(a)
     for n, g in enumerate((g0, g1, g2)):
         ref = [integrate.quad(lambda t, n=n: t**n * math.exp(-2 * t), 0, x)[0] for x in a]
         np.testing.assert_allclose(g, ref, rtol=1e-12)
@@ -348,25 +349,25 @@ def test_dryden_small_and_large_steps_keep_the_variance() -> None:
 
 def test_same_seed_bit_identical_alone_or_in_a_batch() -> None:
     seeds = G.run_seeds(99, 5)
-    batch = G.dryden_wind(5, 2000, 0.01, 40.0, 90.0, "moderate", seeds=seeds)
-    alone = G.dryden_wind(1, 2000, 0.01, 40.0, 90.0, "moderate", seeds=seeds[3:4])
+    batch = R.dryden_wind(5, 2000, 0.01, 40.0, 90.0, "moderate", seeds=seeds)
+    alone = R.dryden_wind(1, 2000, 0.01, 40.0, 90.0, "moderate", seeds=seeds[3:4])
     np.testing.assert_array_equal(batch[3], alone[0])
     # a per-sample schedule equal to the constant gives the same bits
-    sched = G.dryden_wind(1, 2000, 0.01, np.full(2000, 40.0), 90.0, "moderate", seeds=seeds[3:4])
+    sched = R.dryden_wind(1, 2000, 0.01, np.full(2000, 40.0), 90.0, "moderate", seeds=seeds[3:4])
     np.testing.assert_array_equal(sched, alone)
     # per-run speeds: run 3 at 40 m/s among others at other speeds
     v = np.array([[10.0], [20.0], [30.0], [40.0], [50.0]])
-    mixed = G.dryden_wind(5, 2000, 0.01, v, 90.0, "moderate", seeds=seeds)
+    mixed = R.dryden_wind(5, 2000, 0.01, v, 90.0, "moderate", seeds=seeds)
     np.testing.assert_array_equal(mixed[3], alone[0])
     # different seeds differ
     assert not np.array_equal(batch[0], batch[1])
     # Generators are accepted (one per run)
     gens = [np.random.default_rng(int(s)) for s in seeds]
     np.testing.assert_array_equal(
-        G.dryden_wind(5, 2000, 0.01, 40.0, 90.0, "moderate", seeds=gens), batch
+        R.dryden_wind(5, 2000, 0.01, 40.0, 90.0, "moderate", seeds=gens), batch
     )
     with pytest.raises(ValueError):
-        G.dryden_wind(5, 10, 0.01, 40.0, 90.0, "moderate", seeds=seeds[:4])
+        R.dryden_wind(5, 10, 0.01, 40.0, 90.0, "moderate", seeds=seeds[:4])
 
 
 def test_run_seeds_chunk_invariant() -> None:
@@ -383,10 +384,10 @@ def test_run_seeds_chunk_invariant() -> None:
 
 def test_dryden_hover_floor_and_shapes() -> None:
     seeds = G.run_seeds(3, 2)
-    hover = G.dryden_wind(2, 500, 0.01, 0.0, 50.0, "light", seeds=seeds)
-    floor = G.dryden_wind(2, 500, 0.01, G.HOVER_AIRSPEED_FLOOR_M_S, 50.0, "light", seeds=seeds)
+    hover = R.dryden_wind(2, 500, 0.01, 0.0, 50.0, "light", seeds=seeds)
+    floor = R.dryden_wind(2, 500, 0.01, G.HOVER_AIRSPEED_FLOOR_M_S, 50.0, "light", seeds=seeds)
     np.testing.assert_array_equal(hover, floor)
     assert hover.shape == (2, 500, 2)
     assert np.all(np.isfinite(hover))
     with pytest.raises(ValueError):
-        G.dryden_wind(2, 500, 0.01, np.ones(499), 50.0, "light", seeds=seeds)
+        R.dryden_wind(2, 500, 0.01, np.ones(499), 50.0, "light", seeds=seeds)
