@@ -90,6 +90,36 @@ def whole_process(repeat: int, only: list[str] | None = None) -> None:
             )
 
 
+def notice_latency(repeat: int) -> None:
+    """Seconds from process start to the compile notice on stderr, with an empty compile
+    cache each time (issue 13.4's figure: within 1 s; moved here from a timed test)."""
+    times = []
+    for _ in range(repeat):
+        with tempfile.TemporaryDirectory(prefix="tiltcli-bench-") as tmp:
+            env = {k: v for k, v in ENV.items() if k != "NUMBA_CACHE_DIR"}
+            env["XDG_CACHE_HOME"] = str(Path(tmp) / "fresh")
+            argv = [sys.executable, "-m", "tiltcli", "simulate", "transition"]
+            t0 = time.perf_counter()
+            proc = subprocess.Popen(
+                [*argv, "--out", str(Path(tmp) / "r")],
+                stdout=subprocess.DEVNULL,
+                stderr=subprocess.PIPE,
+                text=True,
+                env=env,
+            )
+            assert proc.stderr is not None
+            first = proc.stderr.readline()
+            times.append(time.perf_counter() - t0)
+            proc.kill()
+            proc.communicate()
+            if "compiling the flight engine once" not in first:
+                raise SystemExit(f"the first stderr line is not the notice: {first!r}")
+    print(
+        f"compile notice after start, empty cache, {repeat} runs: median "
+        f"{statistics.median(times):.3f} s (min {min(times):.3f}; target <= 1 s)"
+    )
+
+
 def import_breakdown(top: int = 14) -> None:
     """Cumulative import time of the heaviest modules of ``simulate transition``."""
     with tempfile.TemporaryDirectory(prefix="tiltcli-bench-") as tmp:
@@ -145,6 +175,8 @@ def main() -> None:
     except OSError:
         pass
     whole_process(args.repeat, args.only)
+    if not args.only:
+        notice_latency(args.repeat)
     if not args.no_imports:
         import_breakdown()
 
