@@ -116,7 +116,9 @@ def test_cl_max_is_the_lift_curve_peak_plus_tail(config, cor):
     w = config.aircraft.wing
     p = cor.parameters
     alpha = np.radians(np.linspace(-30, 60, 9001))
-    args = wing_coefficient_args(config)
+    args = (w.cl0, w.cl_alpha_per_rad, math.radians(w.alpha_stall_deg))
+    args += (w.stall_sharpness_per_rad, w.cd0, w.oswald_efficiency, w.aspect_ratio)
+    assert wing_coefficient_args(params.pack(config)) == args
     cl = np.array([lift_drag_coefficients(float(a), *args)[0] for a in alpha])
     assert p["cl_max_wing"] >= cl.max() - 1e-9
     assert p["cl_max_wing"] == pytest.approx(cl.max(), abs=1e-4)

@@ -28,7 +28,7 @@ from pathlib import Path
 KEEP = 4
 #: the largest batch flown by the (serial) ahead-of-time engine, :mod:`tiltcli.sim.aot`
 AOT_MAX_RUNS = 8
-COMPILED = ("physics", "controllers", "sim", "estimation", "_runtime")
+COMPILED = ("config", "physics", "controllers", "sim", "estimation", "_runtime")
 PACKAGE_DIR = Path(__file__).resolve().parents[1]
 
 _hashes: dict[Path, str] = {}

@@ -20,21 +20,36 @@ WideTilt = Annotated[float, Field(ge=0, le=120)]
 Fraction = Annotated[float, Field(gt=0, le=1)]
 
 
+class Kernel:
+    """Marks a field the compiled kernels read: its name in the parameter vector of
+    :mod:`tiltcli.physics.params`, which is laid out from these marks (in the order the
+    schema declares them) and packed by :func:`tiltcli.physics.params.pack`.
+
+    ``deg``: the value is converted to radians; ``true_if``: a choice packed as 1.0 when
+    it is this value, else 0.0. Numbers are packed as float64, integers included.
+    """
+
+    __slots__ = ("name", "deg", "true_if")
+
+    def __init__(self, name: str, *, deg: bool = False, true_if: str | None = None) -> None:
+        self.name, self.deg, self.true_if = name, deg, true_if
+
+
 class _Model(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True, strict=True, allow_inf_nan=False)
 
 
 class Wing(_Model):
     span_m: Pos
-    aspect_ratio: Pos
-    incidence_deg: Annotated[float, Field(ge=-15, le=15)]
-    cl0: float
-    cl_alpha_per_rad: Pos
-    alpha_stall_deg: Annotated[float, Field(gt=0, lt=45)]
-    stall_sharpness_per_rad: Pos
-    cd0: NonNeg
-    oswald_efficiency: Fraction
-    arm_m: float
+    aspect_ratio: Annotated[Pos, Kernel("AR_W")]
+    incidence_deg: Annotated[float, Field(ge=-15, le=15), Kernel("INC_W", deg=True)]
+    cl0: Annotated[float, Kernel("CL0_W")]
+    cl_alpha_per_rad: Annotated[Pos, Kernel("CLA_W")]
+    alpha_stall_deg: Annotated[float, Field(gt=0, lt=45), Kernel("ASTALL_W", deg=True)]
+    stall_sharpness_per_rad: Annotated[Pos, Kernel("MSTALL")]
+    cd0: Annotated[NonNeg, Kernel("CD0_W")]
+    oswald_efficiency: Annotated[Fraction, Kernel("E_W")]
+    arm_m: Annotated[float, Kernel("X_W")]
 
     @property
     def area_m2(self) -> float:
@@ -47,37 +62,37 @@ class Wing(_Model):
 
 
 class Tail(_Model):
-    area_m2: Pos
-    aspect_ratio: Pos
-    incidence_deg: Annotated[float, Field(ge=-15, le=15)]
-    cl_alpha_per_rad: Pos
-    alpha_stall_deg: Annotated[float, Field(gt=0, lt=45)]
-    downwash_gradient: Annotated[float, Field(ge=0, lt=1)]
-    efficiency: Fraction
-    cd0: NonNeg
-    arm_m: Pos
+    area_m2: Annotated[Pos, Kernel("S_T")]
+    aspect_ratio: Annotated[Pos, Kernel("AR_T")]
+    incidence_deg: Annotated[float, Field(ge=-15, le=15), Kernel("INC_T", deg=True)]
+    cl_alpha_per_rad: Annotated[Pos, Kernel("CLA_T")]
+    alpha_stall_deg: Annotated[float, Field(gt=0, lt=45), Kernel("ASTALL_T", deg=True)]
+    downwash_gradient: Annotated[float, Field(ge=0, lt=1), Kernel("DOWNWASH")]
+    efficiency: Annotated[Fraction, Kernel("ETA_T")]
+    cd0: Annotated[NonNeg, Kernel("CD0_T")]
+    arm_m: Annotated[Pos, Kernel("X_T")]
 
 
 class Fuselage(_Model):
-    parasite_drag_area_m2: NonNeg
-    drag_centre_height_m: float
+    parasite_drag_area_m2: Annotated[NonNeg, Kernel("F_FUS")]
+    drag_centre_height_m: Annotated[float, Kernel("Y_D")]
 
 
 class Propulsion(_Model):
     rotor_diameter_m: Pos
-    wing_engines: Annotated[int, Field(gt=0)]
-    tail_engines: Annotated[int, Field(gt=0)]
+    wing_engines: Annotated[int, Field(gt=0), Kernel("N_WING")]
+    tail_engines: Annotated[int, Field(gt=0), Kernel("N_TAIL")]
     thrust_safety_factor: Annotated[float, Field(gt=1)]
-    wing_pivot_x_m: float
-    wing_pivot_z_m: float
-    tail_pivot_x_m: float
-    tail_pivot_z_m: float
+    wing_pivot_x_m: Annotated[float, Kernel("X1")]
+    wing_pivot_z_m: Annotated[float, Kernel("Z1")]
+    tail_pivot_x_m: Annotated[float, Kernel("X2")]
+    tail_pivot_z_m: Annotated[float, Kernel("Z2")]
     engine_power_kw: Pos
     transmission_efficiency: Fraction
-    power_lapse_exponent: NonNeg
-    induced_power_factor: Annotated[float, Field(ge=1)]
+    power_lapse_exponent: Annotated[NonNeg, Kernel("POWER_LAPSE")]
+    induced_power_factor: Annotated[float, Field(ge=1), Kernel("KAPPA")]
     rotor_solidity: Fraction
-    tip_speed_m_s: Pos
+    tip_speed_m_s: Annotated[Pos, Kernel("TIP_SPEED")]
     blade_cd0: NonNeg
 
     @model_validator(mode="after")
@@ -97,12 +112,12 @@ class Propulsion(_Model):
 
 
 class TiltSystem(_Model):
-    min_deg: Tilt
-    max_deg: WideTilt
-    rate_max_deg_s: Pos
-    servo_natural_frequency_rad_s: Pos
-    servo_damping_ratio: Pos
-    nacelle_inertia_kg_m2: NonNeg
+    min_deg: Annotated[Tilt, Kernel("TAU_MIN", deg=True)]
+    max_deg: Annotated[WideTilt, Kernel("TAU_MAX", deg=True)]
+    rate_max_deg_s: Annotated[Pos, Kernel("TAU_RATE_MAX", deg=True)]
+    servo_natural_frequency_rad_s: Annotated[Pos, Kernel("WN_TAU")]
+    servo_damping_ratio: Annotated[Pos, Kernel("ZETA_TAU")]
+    nacelle_inertia_kg_m2: Annotated[NonNeg, Kernel("J_R")]
 
     @model_validator(mode="after")
     def _order(self) -> TiltSystem:
@@ -129,14 +144,14 @@ class Envelope(_Model):
 
 class Aircraft(_Model):
     name: str
-    mass_kg: Pos
+    mass_kg: Annotated[Pos, Kernel("MASS")]
     #: the mass the engines were sized for (the thrust limits are
     #: ``thrust_safety_factor`` x its weight, paper 2.2); None: the flown mass (an aircraft
     #: sized anew for each mass). The shipped aircraft gives it: a heavier flight keeps
     #: the installed engines.
     design_mass_kg: Pos | None = None
-    pitch_inertia_kg_m2: Pos
-    gravity_m_s2: Pos
+    pitch_inertia_kg_m2: Annotated[Pos, Kernel("IYY")]
+    gravity_m_s2: Annotated[Pos, Kernel("GRAV")]
     wing: Wing
     tail: Tail
     fuselage: Fuselage
@@ -191,13 +206,15 @@ class Aircraft(_Model):
 
 
 class Model(_Model):
-    lever_arms: Literal["exact", "linear"]
-    angle_of_attack: Literal["relaxed", "zero-flight-path"]
+    lever_arms: Annotated[Literal["exact", "linear"], Kernel("LINEAR_ARMS", true_if="linear")]
+    angle_of_attack: Annotated[
+        Literal["relaxed", "zero-flight-path"], Kernel("PAPER_AOA", true_if="zero-flight-path")
+    ]
     gust_airspeed_floor_m_s: Annotated[float, Field(gt=0, le=50)]
     #: "on": each group's thrust is limited, every sample, by what its engines' power
     #: gives at the density, airspeed and disk angle flown (momentum theory, section 4.3);
     #: "off": by the thrust limits alone (the power is still recorded and judged)
-    power_limit: Literal["on", "off"] = "on"
+    power_limit: Annotated[Literal["on", "off"], Kernel("POWER_ON", true_if="on")] = "on"
 
 
 class Gains(_Model):
@@ -220,40 +237,50 @@ class DesignPoint(Gains):
 
 
 class Control(_Model):
-    structure: Literal["altitude-through-pitch", "paper"]
-    speed_demand_limit_m_s: Pos
+    structure: Annotated[
+        Literal["altitude-through-pitch", "paper"], Kernel("STRUCTURE", true_if="paper")
+    ]
+    speed_demand_limit_m_s: Annotated[Pos, Kernel("BOOST_LIM")]
     rate_hz: Annotated[float, Field(gt=0, le=2000)]
-    plant_substeps: Annotated[int, Field(ge=1, le=100)]
-    derivative_filter_s: NonNeg
-    altitude_integrator_limit_m_s2: Pos
-    speed_integrator_limit_m_s2: Pos
-    pitch_integrator_limit_rad_s2: Pos
-    accel_limit_m_s2: Pos
-    pitch_accel_limit_rad_s2: Pos
-    pitch_command_limit_deg: Annotated[float, Field(gt=0, le=45)]
-    tilt_gain_per_s: Pos
-    helicopter_tilt_deg: Tilt
-    aeroplane_tilt_deg: Tilt
-    handover_start_tilt_deg: Tilt
-    handover_end_tilt_deg: Tilt
-    speed_reference_bandwidth_rad_s: NonNeg
-    back_kp_xdot: NonNeg
-    back_ki_xdot: NonNeg
-    back_kd_xdot: NonNeg
-    back_speed_error_max_m_s: Pos
-    back_pitch_for_speed_tilt_deg: Tilt
-    back_handover_start_speed_m_s: Pos
-    back_handover_end_speed_m_s: NonNeg
+    plant_substeps: Annotated[int, Field(ge=1, le=100), Kernel("SUBSTEPS")]
+    derivative_filter_s: Annotated[NonNeg, Kernel("DFILT")]
+    altitude_integrator_limit_m_s2: Annotated[Pos, Kernel("ILIM_Z")]
+    speed_integrator_limit_m_s2: Annotated[Pos, Kernel("ILIM_X")]
+    pitch_integrator_limit_rad_s2: Annotated[Pos, Kernel("ILIM_TH")]
+    accel_limit_m_s2: Annotated[Pos, Kernel("ALIM")]
+    pitch_accel_limit_rad_s2: Annotated[Pos, Kernel("QDLIM")]
+    pitch_command_limit_deg: Annotated[float, Field(gt=0, le=45), Kernel("THETA_CMD_LIM", deg=True)]
+    tilt_gain_per_s: Annotated[Pos, Kernel("K_TAU")]
+    helicopter_tilt_deg: Annotated[Tilt, Kernel("TAU_HELI", deg=True)]
+    aeroplane_tilt_deg: Annotated[Tilt, Kernel("TAU_AERO", deg=True)]
+    handover_start_tilt_deg: Annotated[Tilt, Kernel("HANDOVER_START", deg=True)]
+    handover_end_tilt_deg: Annotated[Tilt, Kernel("HANDOVER_END", deg=True)]
+    speed_reference_bandwidth_rad_s: Annotated[NonNeg, Kernel("VREF_WN")]
+    back_kp_xdot: Annotated[NonNeg, Kernel("BACK_KP_X")]
+    back_ki_xdot: Annotated[NonNeg, Kernel("BACK_KI_X")]
+    back_kd_xdot: Annotated[NonNeg, Kernel("BACK_KD_X")]
+    back_speed_error_max_m_s: Annotated[Pos, Kernel("BACK_EMAX")]
+    back_pitch_for_speed_tilt_deg: Annotated[Tilt, Kernel("BACK_PITCH_TILT", deg=True)]
+    back_handover_start_speed_m_s: Annotated[Pos, Kernel("BACK_V_START")]
+    back_handover_end_speed_m_s: Annotated[NonNeg, Kernel("BACK_V_END")]
     # the back-conversion's deceleration law (not in the paper): a planned deceleration
     # profile, flown with tilt, pitch and thrust together (see controllers/law.py)
-    back_deceleration_m_s2: Annotated[float, Field(gt=0, le=10)] = 2.5
-    back_wingborne_deceleration_m_s2: Annotated[float, Field(gt=0, le=10)] = 0.6
-    back_wingborne_speed_m_s: Pos = 58.0
-    back_full_deceleration_speed_m_s: NonNeg = 25.0
-    back_jerk_m_s3: Annotated[float, Field(gt=0, le=20)] = 1.0
-    back_pitch_min_deg: Annotated[float, Field(ge=-30, le=0)] = -4.0
-    back_pitch_max_deg: Annotated[float, Field(ge=0, le=30)] = 10.0
-    back_handover_pitch_deg: Annotated[float, Field(ge=-10, le=20)] = 4.0
+    back_deceleration_m_s2: Annotated[float, Field(gt=0, le=10), Kernel("BACK_DECEL")] = 2.5
+    back_wingborne_deceleration_m_s2: Annotated[
+        float, Field(gt=0, le=10), Kernel("BACK_DECEL_WB")
+    ] = 0.6
+    back_wingborne_speed_m_s: Annotated[Pos, Kernel("BACK_V_WB")] = 58.0
+    back_full_deceleration_speed_m_s: Annotated[NonNeg, Kernel("BACK_V_FULL")] = 25.0
+    back_jerk_m_s3: Annotated[float, Field(gt=0, le=20), Kernel("BACK_JERK")] = 1.0
+    back_pitch_min_deg: Annotated[
+        float, Field(ge=-30, le=0), Kernel("BACK_PITCH_MIN", deg=True)
+    ] = -4.0
+    back_pitch_max_deg: Annotated[float, Field(ge=0, le=30), Kernel("BACK_PITCH_MAX", deg=True)] = (
+        10.0
+    )
+    back_handover_pitch_deg: Annotated[
+        float, Field(ge=-10, le=20), Kernel("BACK_HANDOVER_PITCH", deg=True)
+    ] = 4.0
     gains: dict[Literal["helicopter", "aeroplane"], Gains]
     design_points: list[DesignPoint] = []
 
@@ -314,9 +341,9 @@ class CorridorSettings(_Model):
 
 
 class Divergence(_Model):
-    pitch_limit_deg: Annotated[float, Field(gt=0, le=90)]
-    saturation_time_s: Pos
-    min_altitude_m: float
+    pitch_limit_deg: Annotated[float, Field(gt=0, le=90), Kernel("PITCH_LIMIT", deg=True)]
+    saturation_time_s: Annotated[Pos, Kernel("SAT_TIME")]
+    min_altitude_m: Annotated[float, Kernel("MIN_ALT")]
 
 
 #: sensor channels and the unit suffix of their ``noise_std_*`` / ``bias_*`` keys

@@ -203,31 +203,25 @@ def nan_to_none(values: np.ndarray) -> list[float | None]:
 # --------------------------------------------------------------------------------------
 
 
-def wing_coefficient_args(config: Config) -> tuple[float, ...]:
+def wing_coefficient_args(packed: np.ndarray) -> tuple[float, ...]:
     """The wing's arguments of :func:`~tiltcli.physics.aero.lift_drag_coefficients` after
-    alpha: cl0, cl_alpha [1/rad], stall angle [rad], stall sharpness, cd0, Oswald e, AR."""
-    w = config.aircraft.wing
-    return (
-        w.cl0,
-        w.cl_alpha_per_rad,
-        math.radians(w.alpha_stall_deg),
-        w.stall_sharpness_per_rad,
-        w.cd0,
-        w.oswald_efficiency,
-        w.aspect_ratio,
-    )
+    alpha, from the packed parameters: cl0, cl_alpha [1/rad], stall angle [rad], stall
+    sharpness, cd0, Oswald e, AR."""
+    p = packed
+    names = ("CL0_W", "CLA_W", "ASTALL_W", "MSTALL", "CD0_W", "E_W", "AR_W")
+    return tuple(float(p[params.INDEX[n]]) for n in names)
 
 
-def wing_cl_max(config: Config) -> tuple[float, float]:
+def wing_cl_max(packed: np.ndarray) -> tuple[float, float]:
     """Maximum of the wing lift curve over alpha (paper 4.2), found numerically.
 
     Returns
     -------
     (cl_max_wing, alpha_wing_rad)
         The peak C_L of :func:`~tiltcli.physics.aero.lift_drag_coefficients` with the
-        config's wing parameters and the wing angle of attack where it occurs.
+        packed wing parameters and the wing angle of attack where it occurs.
     """
-    args = wing_coefficient_args(config)
+    args = wing_coefficient_args(packed)
 
     def cl(alpha: float) -> float:
         return float(lift_drag_coefficients(alpha, *args)[0])
@@ -255,28 +249,27 @@ def wing_cl_max(config: Config) -> tuple[float, float]:
     return best[0], best[1]
 
 
-def tail_cl_increment(config: Config, alpha_wing_rad: float) -> float:
+def tail_cl_increment(packed: np.ndarray, alpha_wing_rad: float) -> float:
     """Tail lift at the wing angle of attack ``alpha_wing_rad``, as a C_L increment
     referenced to the wing area: eta_t S_t C_Lt(alpha_t) / S (paper Eq. 1, L_t).
 
     alpha_t = alpha_b - (d eps / d alpha) sin(alpha_b) + i_t with the body angle
     alpha_b = alpha_w - i_w, as in :func:`~tiltcli.physics.aero.aero_forces`.
     """
-    a = config.aircraft
-    w, t = a.wing, a.tail
-    alpha_b = alpha_wing_rad - math.radians(w.incidence_deg)
-    alpha_t = alpha_b - t.downwash_gradient * math.sin(alpha_b) + math.radians(t.incidence_deg)
+    p = packed
+    alpha_b = alpha_wing_rad - p[params.INC_W]
+    alpha_t = alpha_b - p[params.DOWNWASH] * math.sin(alpha_b) + p[params.INC_T]
     cl_t = lift_drag_coefficients(
         alpha_t,
         0.0,
-        t.cl_alpha_per_rad,
-        math.radians(t.alpha_stall_deg),
-        w.stall_sharpness_per_rad,
-        t.cd0,
-        w.oswald_efficiency,
-        t.aspect_ratio,
+        p[params.CLA_T],
+        p[params.ASTALL_T],
+        p[params.MSTALL],
+        p[params.CD0_T],
+        p[params.E_W],
+        p[params.AR_T],
     )[0]
-    return float(t.efficiency * t.area_m2 * cl_t / w.area_m2)
+    return float(p[params.ETA_T] * p[params.S_T] * cl_t / p[params.S_W])
 
 
 def level_drag_lift(
@@ -571,8 +564,8 @@ def _constants(
     ``wing_alpha_at_cl_max_deg``, ``cl_design``, ``cl_stall``: the one used)."""
     a, cc = config.aircraft, config.corridor
     rho = float(density_scalar(altitude_m))
-    cl_w, alpha_w = wing_cl_max(config)
-    cl_max = cl_w + tail_cl_increment(config, alpha_w)
+    cl_w, alpha_w = wing_cl_max(packed)
+    cl_max = cl_w + tail_cl_increment(packed, alpha_w)
     v_ref = 10.0
     cl_design = float(
         level_drag_lift(config, [v_ref], altitude_m, cc.design_pitch_deg, packed)[1][0]
