@@ -130,14 +130,13 @@ def _summary(
 ) -> None:
     import numpy as np
     from rich.console import Console
-    from rich.table import Table
+
+    from tiltcli.cli.tables import keep_whole, new_table
 
     p = cor.parameters
     v, tau = cor.speed_m_s, cor.tilt_deg
     what = "back-conversion corridor" if cor.direction == "back" else "conversion corridor"
-    table = Table(title=f"{cfg.aircraft.name}: {what}", show_header=True)
-    table.add_column("quantity")
-    table.add_column("value", justify="right")
+    table = new_table(f"{cfg.aircraft.name}: {what}", "quantity", "value", right=("value",))
     table.add_row(
         "margin / design pitch / altitude",
         f"{p['safety_margin']:g} / {p['design_pitch_deg']:g} deg / {p['altitude_m']:g} m",
@@ -185,5 +184,5 @@ def _summary(
             _fmt(decel["minimum_time_to_hover_s"], "s"),
         )
     console = Console(stderr=err)
-    console.print(table)
+    console.print(keep_whole(table))
     console.print(f"run directory: {path}", markup=False, highlight=False)

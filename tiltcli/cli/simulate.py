@@ -165,27 +165,17 @@ def _summary(
 ) -> None:
     from rich.console import Console
     from rich.markup import escape
-    from rich.table import Table
 
+    from tiltcli.cli.tables import flat_rows, keep_whole, new_table
     from tiltcli.outputs.formats import unit_for
 
-    table = Table(title=escape(f"{aircraft}: {scenario}"), show_header=True)
-    table.add_column("metric")
-    table.add_column("unit")
-    table.add_column("value", justify="right")
-    for key, value in metrics.items():
-        if isinstance(value, dict):
-            for k2, v2 in value.items():
-                name = f"{key}.{k2}"
-                table.add_row(escape(name), escape(unit_for(name)), escape(_fmt(v2)))
-        else:
-            table.add_row(escape(key), escape(unit_for(key)), escape(_fmt(value)))
+    table = new_table(f"{aircraft}: {scenario}", "metric", "unit", "value", right=("value",))
+    for name, value in flat_rows(metrics):
+        table.add_row(escape(name), escape(unit_for(name)), escape(_fmt(value)))
     console = Console()
-    console.print(table)
+    console.print(keep_whole(table))
     if claims:
-        verdicts = Table(title="claims against this run", show_header=True)
-        for col in ("claim", "target", "value", "verdict"):
-            verdicts.add_column(col)
+        verdicts = new_table("claims against this run", "claim", "target", "value", "verdict")
         for row in claims:
             verdict = "[green]pass[/green]" if row["pass"] else "[red]FAIL[/red]"
             verdicts.add_row(
@@ -194,7 +184,7 @@ def _summary(
                 escape(_fmt(row["value"])),
                 verdict,
             )
-        console.print(verdicts)
+        console.print(keep_whole(verdicts))
     console.print(f"run directory: {escape(str(path))}")
 
 
