@@ -123,13 +123,18 @@ def aot_failure_note(path: Path) -> Path:
     return path.with_name(path.name.split(".", 1)[0] + ".failed")
 
 
-def engine_cached(cache_dir: Path | None, jit: bool = False) -> bool | None:
+def engine_cached(
+    cache_dir: Path | None, jit: bool = False, estimator: bool = False
+) -> bool | None:
     """Whether the engine a command flies is already compiled in ``cache_dir``: the
     ahead-of-time engine of a single flight (:func:`aot_path`; when it cannot be built or
-    is switched off, the JIT one instead), or with ``jit`` numba's parallel engine (its
-    index file); None when tiltcli does not manage the cache (``NUMBA_CACHE_DIR`` set)."""
+    is switched off, the JIT one instead), with ``jit`` numba's parallel engine, with
+    ``estimator`` the compiled estimator's engine (their index files); None when tiltcli
+    does not manage the cache (``NUMBA_CACHE_DIR`` set)."""
     if cache_dir is None:
         return None
+    if estimator:
+        return any(cache_dir.rglob("estimator_engine.run_estimated_batch-*.nbi"))
     if not jit and os.environ.get("TILTCLI_AOT", "1") != "0":
         aot = aot_path()
         if aot is not None and aot.exists():

@@ -76,6 +76,7 @@ def announce_compile(command: str | None) -> None:
     if command not in FLYING or {"--help", "-h", "--quiet", "-q"} & set(argv):
         return
     jit = _flies_jit(command, argv)
+    estimator = _flies_estimator(argv)
     cache = cache_dir()
     if engine_cached(cache, jit) is False:
         typer.echo(
@@ -83,11 +84,31 @@ def announce_compile(command: str | None) -> None:
             "under a second) ...",
             err=True,
         )
-        if sys.stderr.isatty() and not {"--format", "-f"} & set(argv):
-            spin_while_compiling(cache, jit)
+    elif estimator and engine_cached(cache, estimator=True) is False:
+        typer.echo(
+            "compiling the estimator engine once (about 1-3 min; later runs start in a "
+            "second or two) ...",
+            err=True,
+        )
+    else:
+        return
+    if sys.stderr.isatty() and not {"--format", "-f"} & set(argv):
+        spin_while_compiling(cache, jit, estimator)
 
 
-def spin_while_compiling(cache: Any, jit: bool = False) -> None:
+def _flies_estimator(argv: list[str]) -> bool:
+    """Whether ``argv`` flies the compiled estimator (``--estimator ekf|ukf``, not the
+    filterpy backend)."""
+    import itertools
+
+    pairs = dict(itertools.pairwise(argv))
+    given = pairs.get("--estimator", "none") != "none" or any(
+        a.startswith("--estimator=") and not a.endswith("=none") for a in argv
+    )
+    return given and pairs.get("--estimator-backend", "compiled") != "filterpy"
+
+
+def spin_while_compiling(cache: Any, jit: bool = False, estimator: bool = False) -> None:
     """A spinner with the seconds spent under the compile notice (a terminal only), until
     the engine is in the cache or the command first writes anything: stdout and stderr are
     wrapped so that the first write stops the spinner and clears its line."""
@@ -100,9 +121,14 @@ def spin_while_compiling(cache: Any, jit: bool = False) -> None:
     frames = "|/-\\"
     err, start, stop = sys.stderr, time.monotonic(), threading.Event()
 
+    def compiled() -> bool:
+        return bool(engine_cached(cache, jit)) and (
+            not estimator or bool(engine_cached(cache, estimator=True))
+        )
+
     def spin() -> None:
         for i in range(100_000):
-            if stop.wait(0.25) or (i % 4 == 3 and engine_cached(cache, jit)):
+            if stop.wait(0.25) or (i % 4 == 3 and compiled()):
                 break
             err.write(f"\r{frames[i % 4]} {time.monotonic() - start:4.0f} s")
             err.flush()
