@@ -176,7 +176,7 @@ def test_diverged_run_is_returned_not_raised():
         (
             lambda: tiltcli.linearise(speed_m_s=50.0, tilt_deg=120.0, altitude_m=0.0),
             ValueError,
-            r"--tilt-deg must be within 0-90 deg \(got 120.0\)",
+            r"--tilt-deg must be within 0-97.5 deg, the aircraft\'s tilt range \(got 120.0\)",
         ),
         (lambda: tiltcli.campaign(runs=0), ValueError, r"--runs must be between 1 and 1000000"),
         (lambda: tiltcli.sweep(count=0), ValueError, r"need 0 < --min <= --max"),
@@ -195,7 +195,10 @@ def test_errors_carry_the_cli_message(call, exc, msg):
 def test_cli_prints_the_same_message():
     res = invoke("linearise", "--speed-m-s", "50", "--tilt-deg", "120")
     assert res.exit_code == 2
-    assert res.stderr.strip() == "error: --tilt-deg must be within 0-90 deg (got 120.0)"
+    assert (
+        res.stderr.strip()
+        == "error: --tilt-deg must be within 0-97.5 deg, the aircraft's tilt range (got 120.0)"
+    )
 
 
 def test_tune_check_equals_the_command():

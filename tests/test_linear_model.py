@@ -251,7 +251,10 @@ def test_exports(aeroplane, tmp_path):
     ("kw", "msg"),
     [
         ({"speed_m_s": math.nan}, "--speed-m-s must be finite and >= 0 (got nan)"),
-        ({"tilt_deg": 95.0}, "--tilt-deg must be within 0-90 deg (got 95.0)"),
+        (
+            {"tilt_deg": 99.0},
+            "--tilt-deg must be within 0-97.5 deg, the aircraft's tilt range (got 99.0)",
+        ),
         ({"altitude_m": -1.0}, "--altitude-m must be within 0-20000 m (got -1.0)"),
     ],
 )

@@ -38,5 +38,6 @@ def linearise(
     """
     from tiltcli.sim import linear_model as LM
 
-    LM.check_condition(speed_m_s, tilt_deg, altitude_m)
-    return LM.linearise(as_config(config), speed_m_s, tilt_deg, altitude_m)
+    cfg = as_config(config)
+    LM.check_condition(speed_m_s, tilt_deg, altitude_m, cfg.aircraft.tilt.max_deg)
+    return LM.linearise(cfg, speed_m_s, tilt_deg, altitude_m)

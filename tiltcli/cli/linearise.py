@@ -19,7 +19,9 @@ def linearise(
     ],
     tilt_deg: Annotated[
         float,
-        common.opt("--tilt-deg", "DEG", "Nacelle tilt of the trim [deg], 0-90."),
+        common.opt(
+            "--tilt-deg", "DEG", "Nacelle tilt of the trim [deg], 0 to aircraft.tilt.max_deg."
+        ),
     ],
     altitude_m: common.AltitudeOpt = common.ALTITUDE_M,
     config: common.ConfigOpt = None,
@@ -44,7 +46,7 @@ def linearise(
     with user_errors():
         cfg, _ = load(config, None, list(set_ or []))
     try:
-        LM.check_condition(speed_m_s, tilt_deg, altitude_m)
+        LM.check_condition(speed_m_s, tilt_deg, altitude_m, cfg.aircraft.tilt.max_deg)
         lm = LM.linearise(cfg, speed_m_s, tilt_deg, altitude_m)
     except (ValueError, TrimError) as exc:
         typer.echo(f"error: {exc}", err=True)
@@ -85,10 +87,10 @@ def _fmt(v: float | None, digits: int = 4) -> str:
 
 
 def _print(lm: Any, aircraft: str) -> None:
-    from rich import box
     from rich.console import Console
     from rich.markup import escape
-    from rich.table import Table
+
+    from tiltcli.cli.tables import keep_whole, new_table
 
     console = Console()
     tr = lm.trim
@@ -101,13 +103,12 @@ def _print(lm: Any, aircraft: str) -> None:
         f"{p.real:.4g}" + (f"{p.imag:+.4g}j" if abs(p.imag) > 1e-12 else "") for p in lm.poles
     )
     console.print(f"open-loop poles [1/s]: {escape(poles)}")
-    table = Table(
-        title="loops broken at the controller output (sampled)",
-        box=box.SIMPLE_HEAD,
+    numbers = ("GM [dB]", "GM down", "PM [deg]", "delay [s]", "w_gc [rad/s]")
+    table = new_table(
+        "loops broken at the controller output (sampled)",
+        *("loop", *numbers, "closed loop"),
+        right=numbers,
     )
-    for col in ("loop", "GM\n[dB]", "GM\ndown", "PM\n[deg]", "delay\n[s]", "w_gc\n[rad/s]"):
-        table.add_column(escape(col), no_wrap=True)
-    table.add_column("closed\nloop", no_wrap=True)
     for name, m in lm.margins().items():
         if not m.active:
             table.add_row(name, *["-"] * 5, "[dim]not flown[/dim]")
@@ -121,7 +122,7 @@ def _print(lm: Any, aircraft: str) -> None:
             _fmt(m.gain_crossover_rad_s, 3),
             "[green]stable[/green]" if m.closed_loop_stable else "[red]UNSTABLE[/red]",
         )
-    console.print(table)
+    console.print(keep_whole(table))
     console.print(
         "  GM: gain increase margin (inf: none); GM down: the factor a conditionally stable "
         "loop may lose; PM at the gain crossover w_gc; delay: the pure delay it tolerates"

@@ -288,13 +288,16 @@ def _jury_cell(e: dict[str, Any]) -> str:
 
 def _print_tables(entries: list[dict[str, Any]], aircraft: str) -> None:
     from rich.console import Console
-    from rich.markup import escape  # "[s]" in a header is rich markup (strike)
-    from rich.table import Table
+    from rich.markup import escape
+
+    from tiltcli.cli.tables import keep_whole, new_table
 
     console = Console()
-    ideal = Table(title=f"{aircraft}: ideal error dynamics (Eq. 10)")
-    for col in ("gain set", "loop", "Routh condition", "verdict", "min zeta", "slowest tau [s]"):
-        ideal.add_column(escape(col))
+    ideal = new_table(
+        f"{aircraft}: ideal error dynamics (Eq. 10)",
+        *("gain set", "loop", "Routh condition", "verdict", "min zeta", "slowest tau [s]"),
+        right=("min zeta", "slowest tau [s]"),
+    )
     for e in (e for e in entries if e["kind"] == "ideal"):
         name = e["design_point"]["name"]
         if not e["active"]:
@@ -308,43 +311,48 @@ def _print_tables(entries: list[dict[str, Any]], aircraft: str) -> None:
             _fmt(e["min_damping"], 3),
             _fmt(e["slowest_time_constant_s"], 3),
         )
-    console.print(ideal)
+    console.print(keep_whole(ideal))
     closed = [e for e in entries if e["kind"] == "closed-loop"]
     if not closed:
         return
-    cl = Table(title="linearised closed loop about trim (sampled control law + RK4 plant)")
-    for col in (
-        "design point",
-        "tilt",
-        "speed [m/s]",
-        "order",
-        "max |z|",
-        "Jury",
-        "verdict",
-        "min zeta",
-        "slowest tau [s]",
-    ):
-        cl.add_column(escape(col))
+    numbers = ("tilt", "speed [m/s]", "flown at [m/s]", "max |z|", "min zeta")
+    cl = new_table(
+        "linearised closed loop about trim (sampled control law + RK4 plant)",
+        *("design point", *numbers[:4], "verdict", "min zeta", "slowest tau [s]"),
+        right=(*numbers, "slowest tau [s]"),
+    )
     for e in closed:
         dp = e["design_point"]
+        flown = dp.get("flown_speed_m_s")
         cl.add_row(
             dp["name"],
             _fmt(dp["tilt_deg"]),
             _fmt(dp["speed_m_s"], 4),
-            str(e["order"]),
+            "-" if flown is None else _fmt(flown, 3),
             f"{e['spectral_radius']:.8f}",
-            _jury_cell(e),
-            _verdict(e),
+            _verdict(e) if e["stable"] or not e["verdicts_agree"] else _jury_cell(e),
             _fmt(e["min_damping"], 3),
             _fmt(e["slowest_time_constant_s"], 3),
         )
-    console.print(cl)
+    console.print(keep_whole(cl))
     _print_margins(console, entries)
     for e in closed:
         if not e["verdicts_agree"]:
             console.print(
                 f"[bold red]{escape(e['design_point']['name'])}: {escape(e['agreement'])}"
             )
+    for e in closed:
+        dp = e["design_point"]
+        nominal = dp.get("nominal_speed_m_s")
+        if nominal is not None and nominal != dp["speed_m_s"]:
+            console.print(
+                f"  {escape(dp['name'])}: no level trim at the configured {nominal:g} m/s; "
+                f"linearised at {dp['speed_m_s']:g} m/s, the nearest speed that trims"
+            )
+    console.print(
+        "  flown at: the airspeed of the shipped conversion where its tilt passes the "
+        "point's (forward points)"
+    )
     for e in closed:
         aside = [k for k in e["excluded_states"] if k != "x_m"]
         if aside:
@@ -363,23 +371,18 @@ def _print_tables(entries: list[dict[str, Any]], aircraft: str) -> None:
 def _print_margins(console: Any, entries: list[dict[str, Any]]) -> None:
     """The loop margins of every design point (each loop broken at its controller output,
     the sampled loop as it flies: :mod:`tiltcli.sim.linear_model`)."""
-    from rich import box
-    from rich.markup import escape
-    from rich.table import Table
-
+    from tiltcli.cli.tables import keep_whole, new_table
     from tiltcli.sim.tunecheck import margin_rows
 
     rows = margin_rows(entries)
     if not rows:
         return
-    table = Table(
-        title="loop margins, each loop broken at its controller output",
-        box=box.SIMPLE_HEAD,
+    numbers = ("GM [dB]", "GM down", "PM [deg]", "delay [s]", "w_gc [rad/s]")
+    table = new_table(
+        "loop margins, each loop broken at its controller output",
+        *("design point", "loop", *numbers, "closed loop"),
+        right=numbers,
     )
-    for col in ("design point", "loop", "GM\n[dB]", "GM\ndown", "PM\n[deg]", "delay\n[s]"):
-        table.add_column(escape(col), no_wrap=True)
-    for col in ("w_gc\n[rad/s]", "closed\nloop"):
-        table.add_column(escape(col), no_wrap=True)
     previous = None
     for r in rows:
         name = r["design_point"].removeprefix("design point ")
@@ -398,7 +401,7 @@ def _print_margins(console: Any, entries: list[dict[str, Any]]) -> None:
             _fmt(r["gain_crossover_rad_s"], 3),
             "[green]stable[/green]" if r["closed_loop_stable"] else "[red]UNSTABLE[/red]",
         )
-    console.print(table)
+    console.print(keep_whole(table))
     console.print(
         "  GM: gain increase margin (inf: none); GM down: the factor a conditionally stable "
         "loop may lose; PM at the gain crossover w_gc; delay: the pure delay it tolerates; "

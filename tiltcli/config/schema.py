@@ -29,7 +29,7 @@ class Kernel:
     it is this value, else 0.0. Numbers are packed as float64, integers included.
     """
 
-    __slots__ = ("name", "deg", "true_if")
+    __slots__ = ("deg", "name", "true_if")
 
     def __init__(self, name: str, *, deg: bool = False, true_if: str | None = None) -> None:
         self.name, self.deg, self.true_if = name, deg, true_if

@@ -275,13 +275,19 @@ def _jsonable(v: Any) -> Any:
     return v
 
 
-def check_condition(speed_m_s: float, tilt_deg: float, altitude_m: float) -> None:
+def check_condition(
+    speed_m_s: float, tilt_deg: float, altitude_m: float, tilt_max_deg: float = 90.0
+) -> None:
     """Raise ``ValueError`` for a bad condition, with the line ``tiltcli linearise``
-    prints (the option names are the command's)."""
+    prints (the option names are the command's); ``tilt_max_deg``: the aircraft's
+    ``aircraft.tilt.max_deg`` (the back-conversion flies past vertical, to 97.5 deg)."""
     if not (math.isfinite(speed_m_s) and speed_m_s >= 0.0):
         raise ValueError(f"--speed-m-s must be finite and >= 0 (got {speed_m_s})")
-    if not (math.isfinite(tilt_deg) and 0.0 <= tilt_deg <= 90.0):
-        raise ValueError(f"--tilt-deg must be within 0-90 deg (got {tilt_deg})")
+    if not (math.isfinite(tilt_deg) and 0.0 <= tilt_deg <= tilt_max_deg):
+        raise ValueError(
+            f"--tilt-deg must be within 0-{tilt_max_deg:g} deg, the aircraft's tilt range "
+            f"(got {tilt_deg})"
+        )
     if not (math.isfinite(altitude_m) and 0.0 <= altitude_m <= MAX_ALTITUDE_M):
         raise ValueError(f"--altitude-m must be within 0-20000 m (got {altitude_m})")
     if speed_m_s == 0.0 and tilt_deg != 90.0:
@@ -291,11 +297,42 @@ def check_condition(speed_m_s: float, tilt_deg: float, altitude_m: float) -> Non
 def trim_at(config: Config, speed_m_s: float, tilt_deg: float, altitude_m: float) -> Any:
     """Trim at the condition: hover (speed 0, tilt 90 deg, paper 2.5) or level flight at
     that speed and tilt (pitch and thrusts solved, Eq. 4 accelerations zero). Raises
-    :class:`tiltcli.physics.trim.TrimError` when there is none."""
-    check_condition(speed_m_s, tilt_deg, altitude_m)
+    :class:`tiltcli.physics.trim.TrimError` when there is none, naming the speeds at
+    which level flight trims at that tilt."""
+    check_condition(speed_m_s, tilt_deg, altitude_m, config.aircraft.tilt.max_deg)
     if speed_m_s == 0.0:
         return trim_mod.trim_hover(config, altitude_m)
-    return trim_mod.trim_level(config, speed_m_s, altitude_m, tilt_deg)
+    try:
+        return trim_mod.trim_level(config, speed_m_s, altitude_m, tilt_deg)
+    except trim_mod.TrimError as exc:
+        ranges = trimmable_speeds(config, tilt_deg, altitude_m)
+        where = (
+            ", ".join(f"{lo:g}-{hi:g} m/s" if hi > lo else f"{lo:g} m/s" for lo, hi in ranges)
+            if ranges
+            else "at no speed up to the envelope's"
+        )
+        raise trim_mod.TrimError(
+            f"{exc}; at tilt {tilt_deg:g} deg level flight trims {where}"
+        ) from None
+
+
+def trimmable_speeds(
+    config: Config, tilt_deg: float, altitude_m: float, step_m_s: float = 1.0
+) -> list[tuple[float, float]]:
+    """The speed ranges [m/s] (on a ``step_m_s`` grid up to the envelope's highest speed)
+    at which level flight trims at ``tilt_deg``."""
+    top = max(config.aircraft.envelope.max_speed_m_s)
+    ranges: list[tuple[float, float]] = []
+    for v in np.arange(step_m_s, top + 0.5 * step_m_s, step_m_s):
+        try:
+            trim_mod.trim_level(config, float(v), altitude_m, tilt_deg)
+        except trim_mod.TrimError:
+            continue
+        if ranges and abs(ranges[-1][1] + step_m_s - v) < 1e-9:
+            ranges[-1] = (ranges[-1][0], float(v))
+        else:
+            ranges.append((float(v), float(v)))
+    return ranges
 
 
 def condition_notes(config: Config, trim: Any) -> list[str]:

@@ -23,7 +23,6 @@ loops unstable, and a neutral one (z = 1) would otherwise mark every hover "marg
 from __future__ import annotations
 
 import cmath
-import contextlib
 import math
 from dataclasses import dataclass, field
 
@@ -100,34 +99,32 @@ class ClosedLoop:
 
 
 def design_points(config: Config, altitude_m: float) -> list[DesignPoint]:
-    """Hover, every scheduled design point, and the zero-pitch aeroplane trim.
+    """Hover, every configured design point, and the zero-pitch aeroplane trim.
 
-    A design point is a trim: at its tilt the speed is the steady level-flight speed at
-    the design pitch (the free-tilt trim line), so the linearisation is about an
-    equilibrium. The config's nominal ``speed_m_s`` is kept beside it.
+    A design point is a trim at its own tilt and speed (``control.design_points``):
+    level unaccelerated flight there, pitch and thrusts solved, so the linearisation is
+    about an equilibrium. Where the configured speed has no level trim at that tilt, the
+    nearest speed that has one is used (the configured one is kept beside it as
+    ``nominal_speed_m_s``); a point with no trim at any speed is left out.
     """
-    pitch = config.corridor.design_pitch_deg
+    from tiltcli.sim.linear_model import trimmable_speeds
+
     pts = [DesignPoint("helicopter", "helicopter", 90.0, 0.0, altitude_m)]
-    v_aero = trim_mod.zero_pitch_trim_speed(config, altitude_m)
-    speeds = np.linspace(1.0, v_aero, 80)
-    tilts = np.full(len(speeds), np.nan)
-    for i, v in enumerate(speeds):
-        with contextlib.suppress(trim_mod.TrimError):
-            tilts[i] = trim_mod.trim_free_tilt(config, float(v), altitude_m, pitch).tilt_deg
-    ok = np.isfinite(tilts)
-    order = np.argsort(tilts[ok])
     for dp in sorted(config.control.design_points, key=lambda d: -d.tilt_deg):
-        v = float(np.interp(dp.tilt_deg, tilts[ok][order], speeds[ok][order]))
+        speed = dp.speed_m_s
+        try:
+            trim_mod.trim_level(config, speed, altitude_m, dp.tilt_deg)
+        except trim_mod.TrimError:
+            ranges = trimmable_speeds(config, dp.tilt_deg, altitude_m)
+            ends = [v for r in ranges for v in r]
+            if not ends:
+                continue
+            speed = min(ends, key=lambda v: (abs(v - dp.speed_m_s), v))
+        name = f"design point {dp.tilt_deg:g} deg"
         pts.append(
-            DesignPoint(
-                f"design point {dp.tilt_deg:g} deg",
-                "transition",
-                dp.tilt_deg,
-                v,
-                altitude_m,
-                dp.speed_m_s,
-            )
+            DesignPoint(name, "transition", dp.tilt_deg, speed, altitude_m, dp.speed_m_s)
         )
+    v_aero = trim_mod.zero_pitch_trim_speed(config, altitude_m)
     pts.append(DesignPoint("aeroplane", "aeroplane", 0.0, v_aero, altitude_m))
     return pts
 

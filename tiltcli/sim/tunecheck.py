@@ -242,15 +242,38 @@ def back_design_points(config: Config, altitude_m: float) -> list[L.DesignPoint]
     return pts
 
 
+def flown_speeds(config: Config, altitude_m: float, tilts_deg: list[float]) -> list[float | None]:
+    """The airspeed [m/s] of the shipped forward conversion (scenario ``transition`` at
+    ``altitude_m``) where its tilt first comes down to each of ``tilts_deg`` (None where
+    it never does): where the aircraft really passes each design point's tilt."""
+    from tiltcli.config import load
+    from tiltcli.sim.flight import fly
+
+    _, scenario = load(None, "transition")
+    assert scenario is not None
+    flight = fly(config, scenario.model_copy(update={"altitude_m": altitude_m}))
+    table = flight.tables[0]
+    tilt, speed = table["tilt_deg"], table["airspeed_m_s"]
+    out: list[float | None] = []
+    for target in tilts_deg:
+        below = np.flatnonzero(tilt <= target + 1e-9)
+        out.append(float(speed[below[0]]) if below.size else None)
+    return out
+
+
 def closed_loop_entries(
     config: Config, altitude_m: float, margins: bool = True
 ) -> list[dict[str, Any]]:
-    """The linearised sampled closed loop at every design point (with its loop margins),
-    then at the back-conversion's design points (:func:`back_design_points`; loop
-    margins are computed for the forward law only, so none there)."""
+    """The linearised sampled closed loop at every design point (with its loop margins,
+    and the speed at which the flown conversion passes its tilt), then at the
+    back-conversion's design points (:func:`back_design_points`; loop margins are
+    computed for the forward law only, so none there)."""
     out = []
-    for pt in L.design_points(config, altitude_m):
+    points = L.design_points(config, altitude_m)
+    flown = flown_speeds(config, altitude_m, [pt.tilt_deg for pt in points])
+    for pt, flown_speed in zip(points, flown, strict=True):
         entry = closed_loop_entry(L.linearise(config, pt))
+        entry["design_point"]["flown_speed_m_s"] = flown_speed
         if margins:
             entry["margins"] = margins_entry(config, pt)
         out.append(entry)
