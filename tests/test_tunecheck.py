@@ -319,3 +319,18 @@ def test_margins_see_the_unstable_paper_model_aeroplane():
     )
     active = [m for m in aero["margins"].values() if m["active"]]
     assert active and all(m["closed_loop_stable"] is False for m in active)
+
+
+def test_an_unstable_mode_names_the_states_it_lives_in() -> None:
+    """A closed loop unstable in one state: the mode is named by that state (participation
+    factors of the eigenvectors, independent of the verdicts)."""
+    import numpy as np
+
+    from tiltcli.sim.tunecheck import mode_states
+
+    phi = np.array([[0.5, 0.1, 0.0], [0.0, 0.9, 0.0], [0.02, 0.0, 1.01]])
+    modes = mode_states(phi, ["altitude", "speed", "pitch"])
+    assert len(modes) == 1
+    assert modes[0]["states"][0] == "pitch" and modes[0]["participation"][0] > 0.9
+    assert modes[0]["abs_z"] == np.max(np.abs(np.linalg.eigvals(phi)))
+    assert mode_states(np.diag([0.5, 0.9]), ["a", "b"]) == []

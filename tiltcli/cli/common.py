@@ -86,6 +86,10 @@ QuietOpt = Annotated[
 ReportOpt = Annotated[
     bool, typer.Option("--report", help="Also build report.html in the run directory.")
 ]
+VerboseOpt = Annotated[
+    bool,
+    typer.Option("--verbose", "-v", help="Also print the internals: what each analysis set aside."),
+]
 RerunUrlOpt = Annotated[
     str | None,
     typer.Option("--rerun-url", metavar="URL", help="gRPC address for --rerun connect."),

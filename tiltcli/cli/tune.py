@@ -177,6 +177,7 @@ def tune_check(
         ),
     ] = False,
     quiet: QuietOpt = False,
+    verbose: common.VerboseOpt = False,
 ) -> None:
     """Routh-Hurwitz stability (paper 5.10) of the ideal error dynamics of Eq. 10 for every
     loop and gain set, and of the nonlinear model's sampled closed loop linearised about trim
@@ -226,7 +227,7 @@ def tune_check(
         if path is not None:
             typer.echo(str(path))
         raise typer.Exit(0 if ok else 1)
-    _print_tables(entries, cfg.aircraft.name)
+    _print_tables(entries, cfg.aircraft.name, verbose)
     if path is not None:
         typer.echo(f"run directory: {path}")
     raise typer.Exit(0 if ok else 1)
@@ -286,7 +287,7 @@ def _jury_cell(e: dict[str, Any]) -> str:
     return "[yellow]inconclusive[/yellow]"
 
 
-def _print_tables(entries: list[dict[str, Any]], aircraft: str) -> None:
+def _print_tables(entries: list[dict[str, Any]], aircraft: str, verbose: bool = False) -> None:
     from rich.console import Console
     from rich.markup import escape
 
@@ -342,6 +343,15 @@ def _print_tables(entries: list[dict[str, Any]], aircraft: str) -> None:
                 f"[bold red]{escape(e['design_point']['name'])}: {escape(e['agreement'])}"
             )
     for e in closed:
+        for mode in e.get("unstable_modes", []):
+            states = ", ".join(
+                f"{n} {p:.0%}" for n, p in zip(mode["states"], mode["participation"], strict=True)
+            )
+            console.print(
+                f"[red]{escape(e['design_point']['name'])}: unstable mode |z| = "
+                f"{mode['abs_z']:.6f}, in {escape(states)}[/red]"
+            )
+    for e in closed:
         dp = e["design_point"]
         nominal = dp.get("nominal_speed_m_s")
         if nominal is not None and nominal != dp["speed_m_s"]:
@@ -353,7 +363,7 @@ def _print_tables(entries: list[dict[str, Any]], aircraft: str) -> None:
         "  flown at: the airspeed of the shipped conversion where its tilt passes the "
         "point's (forward points)"
     )
-    for e in closed:
+    for e in closed if verbose else []:
         aside = [k for k in e["excluded_states"] if k != "x_m"]
         if aside:
             console.print(

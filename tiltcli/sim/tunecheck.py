@@ -167,6 +167,31 @@ def _agreement(
     )
 
 
+def mode_states(phi: np.ndarray, names: list[str], top: int = 3) -> list[dict[str, Any]]:
+    """Every mode of ``phi`` outside the unit circle, with the states it lives in: the
+    ``top`` largest participation factors |v_i w_i| (right and left eigenvectors,
+    normalised to sum 1), so an unstable closed loop says which loop it is."""
+    if phi.size == 0:
+        return []
+    z, right = np.linalg.eig(phi)
+    left = np.linalg.inv(right).T
+    out = []
+    for k in np.flatnonzero(np.abs(z) > 1.0):
+        if z[k].imag < 0.0:
+            continue  # a complex pair once
+        part = np.abs(right[:, k] * left[:, k])
+        part = part / part.sum()
+        order = np.argsort(part)[::-1][:top]
+        out.append(
+            {
+                "abs_z": float(abs(z[k])),
+                "states": [names[i] for i in order],
+                "participation": [float(part[i]) for i in order],
+            }
+        )
+    return out
+
+
 def closed_loop_entry(cl: L.ClosedLoop) -> dict[str, Any]:
     """One linearised closed loop: spectral radius and Jury verdicts of its ``Phi``."""
     coefficients = jury.characteristic_polynomial(cl.phi)
@@ -198,6 +223,7 @@ def closed_loop_entry(cl: L.ClosedLoop) -> dict[str, Any]:
         "characteristic_polynomial_z": [to_float(c) for c in coefficients],
         "verdicts_agree": agree,
         "agreement": agreement,
+        "unstable_modes": mode_states(cl.phi, cl.state_names),
         "fast_sampled_modes_abs_z": [abs(z) for z in cl.fast_modes],
         "sample_time_s": cl.dt_s,
         "notes": cl.notes,
