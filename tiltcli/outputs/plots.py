@@ -246,8 +246,13 @@ def _new_figure(
 
 
 def _legend_text(text: str, width: int = 26) -> str:
+    """``text`` in at most ``width`` characters, cut in the middle: run names differ at
+    their ends (``simulate-helicopter-20261225-041500``), so both ends stay."""
     text = _safe_text(text)
-    return text if len(text) <= width else text[: width - 1] + "…"
+    if len(text) <= width:
+        return text
+    head = (width - 1) // 2
+    return text[:head] + "…" + text[len(text) - (width - 1 - head) :]
 
 
 def render(fig: Any, key: str, title: str, fmt: Literal["svg", "png"], note: str = "") -> Plot:
