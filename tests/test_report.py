@@ -434,3 +434,20 @@ def test_the_default_comparison_report_keeps_a_users_file(runs: dict[str, Path])
         target.unlink()
         if saved is not None:
             target.write_bytes(saved)
+
+
+def test_overlaid_steps_far_apart_are_drawn_from_each_start() -> None:
+    """Issue 32.3: a 100 m step at 300 m against one at 3000 m would be two flat lines on
+    one axis; each is drawn from its own start. Runs that start together are not."""
+    import numpy as np
+
+    from tiltcli.outputs.plots import Trace, _start_offsets
+
+    t = np.linspace(0.0, 10.0, 11)
+
+    def trace(start: float) -> Trace:
+        return Trace("r", "k", {"time_s": t, "altitude_m": start + 10.0 * t})
+
+    assert _start_offsets([trace(300.0), trace(3000.0)], "altitude_m") == [300.0, 3000.0]
+    assert _start_offsets([trace(300.0), trace(305.0)], "altitude_m") is None
+    assert _start_offsets([trace(300.0)], "altitude_m") is None

@@ -338,6 +338,22 @@ _SINGLE_COLORS = {
 }
 
 
+def _start_offsets(traces: Sequence[Trace], column: str) -> list[float] | None:
+    """Each trace's first value of ``column`` when overlaid runs start further apart than
+    any of them moves (a 100 m step flown at 300 m and at 3000 m): the panel then draws
+    each run from its own start, or both would be flat lines. None otherwise."""
+    if len(traces) < 2:
+        return None
+    starts, moves = [], [0.0]
+    for tr in traces:
+        y = np.asarray(tr.columns[column], dtype=np.float64) if tr.has(column) else np.zeros(0)
+        y = y[np.isfinite(y)]
+        starts.append(float(y[0]) if y.size else 0.0)
+        if y.size:
+            moves.append(float(y.max() - y.min()))
+    return starts if max(starts) - min(starts) > max(moves) else None
+
+
 def _time_figure(
     key: str,
     title: str,
@@ -362,7 +378,10 @@ def _time_figure(
         for ax, (ylabel, lines, scale) in zip(axes, panels, strict=True):
             _draw_mode_bands(ax, spans, label=ax is axes[0])
             roles_used: dict[str, str] = {}
-            for tr in traces:
+            offsets = _start_offsets(traces, lines[0].column)
+            if offsets is not None:
+                ylabel = f"{ylabel}\nfrom each run's start"
+            for k_trace, tr in enumerate(traces):
                 t = np.asarray(tr.columns["time_s"], dtype=np.float64)
                 if t.shape[0] == 0:
                     continue
@@ -371,7 +390,8 @@ def _time_figure(
                 for ln in lines:
                     if not tr.has(ln.column):
                         continue
-                    y = np.asarray(tr.columns[ln.column], dtype=np.float64)[idx] * scale
+                    y = np.asarray(tr.columns[ln.column], dtype=np.float64)[idx]
+                    y = (y - (0.0 if offsets is None else offsets[k_trace])) * scale
                     st = _ROLE_STYLE[ln.role]
                     color = _SINGLE_COLORS[ln.role] if single else tr.color
                     ax.plot(
