@@ -10,7 +10,22 @@ from typing import Any
 
 SLOW_RADIUS = 1.5  # |s| [rad/s] shown in the closed-loop panel; faster poles are counted
 DAMPING_LINES = (0.1, 0.3, 0.7)
-COLOURS = ("#1f5fa8", "#1e8449", "#b9770e", "#7d3c98", "#b03a2e", "#117a65", "#5d6d7e")
+COLOURS = (
+    "#1f5fa8",
+    "#1e8449",
+    "#b9770e",
+    "#7d3c98",
+    "#b03a2e",
+    "#117a65",
+    "#5d6d7e",
+    "#d4ac0d",
+    "#e67e22",
+    "#2e86c1",
+    "#a93226",
+    "#6c3483",
+)
+"""Twelve distinct colours: a series never shares its colour with another of its panel
+(the closed-loop panel has up to ten design points, forward and back)."""
 LOOP_MARKERS = {"altitude": "o", "velocity": "s", "pitch": "^"}
 
 
@@ -116,7 +131,8 @@ def plot_poles(entries: Sequence[dict[str, Any]], title: str, png: Path, svg: Pa
                 + f"\n{_closed_loop_verdict(e)}"
             )
             re, im = zip(*slow, strict=True) if slow else ((), ())
-            ax2.plot(re, im, "x", color=colour, ms=7, mew=1.6, label=label)
+            marker = "+" if dp.get("direction") == "back" else "x"
+            ax2.plot(re, im, marker, color=colour, ms=8, mew=1.6, label=label)
         ax2.set_xlim(-SLOW_RADIUS, _right_edge([e["poles"] for e in closed], 0.15 * SLOW_RADIUS))
         _mark_unstable(
             ax2, [p for e in closed for p in e["poles"] if math.hypot(*p) <= SLOW_RADIUS]
