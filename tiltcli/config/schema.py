@@ -232,6 +232,10 @@ class Control(_Model):
     pitch_accel_limit_rad_s2: Pos
     pitch_command_limit_deg: Annotated[float, Field(gt=0, le=45)]
     tilt_gain_per_s: Pos
+    # the tilt loop feeds back tilt + this x tilt rate (0: the paper's 5.1, the tilt alone)
+    tilt_rate_feedback_s: Annotated[float, Field(ge=0, le=5)] = 0.0
+    # forward: the tilt rate falls from its limit at this thrust ratio to 0 at 1 (1: never)
+    tilt_slow_thrust_ratio: Annotated[float, Field(gt=0, le=1)] = 1.0
     helicopter_tilt_deg: Tilt
     aeroplane_tilt_deg: Tilt
     handover_start_tilt_deg: Tilt

@@ -314,21 +314,42 @@ def tilt_loop(
     sched_tilt: np.ndarray,
     p: np.ndarray,
     aft_scale: float = 1.0,
+    rate_scale: float = 1.0,
 ) -> float:
     """Tilt loop (5.1): desired tilt from the schedule at the measured airspeed; the
     command moves at rate K_tau (tau_desired - tau), clipped to the tilt-rate limit and the
     tilt range (``cs[CS_TAU_C]`` updated). Returns tau_desired [rad] (the held command when
     no conversion is active). ``aft_scale``: the part of a desired tilt past 90 deg kept
-    (:func:`thrust_margin` in the back-conversion)."""
+    (:func:`thrust_margin` in the back-conversion). ``tau`` is the tilt fed back:
+    :func:`control_step_shared` passes tau + T tau_dot (T = ``tilt_rate_feedback_s``).
+    ``rate_scale``: the share of the tilt-rate limit allowed (:func:`tilt_rate_share`)."""
     if conversion == 0.0:
         return cs[CS_TAU_C]
     tau_des = interp_clamped(airspeed, sched_speed, sched_tilt)
     if tau_des > 0.5 * math.pi:
         tau_des = 0.5 * math.pi + aft_scale * (tau_des - 0.5 * math.pi)
     rate = p[P.K_TAU] * (tau_des - tau)
-    rate = min(max(rate, -p[P.TAU_RATE_MAX]), p[P.TAU_RATE_MAX])
+    rate_max = rate_scale * p[P.TAU_RATE_MAX]
+    rate = min(max(rate, -rate_max), rate_max)
     cs[CS_TAU_C] = min(max(cs[CS_TAU_C] + rate * p[P.DT_CTRL], p[P.TAU_MIN]), p[P.TAU_MAX])
     return tau_des
+
+
+@hot
+def tilt_rate_share(controls: np.ndarray, cmd: Command, p: np.ndarray) -> float:
+    """The forward conversion's share of the tilt-rate limit, in [0, 1]: 1 while the
+    thrust of the last sample (``controls``, before this sample writes it) is below
+    ``tilt_slow_thrust_ratio`` of its group's present limit (thrust or power), falling
+    linearly to 0 at the limit. Tilting down moves thrust from the vertical to the
+    horizontal, so the thrust the altitude needs rises with it until the wing takes over;
+    holding the tilt a moment where the engines run out lets the speed (and the lift)
+    catch up instead of clipping the thrust. 1 in the back-conversion and with the ratio
+    set to 1."""
+    start = p[P.TILT_GOV]
+    if cmd.conversion <= 0.0 or start >= 1.0 or cmd.f1_max_n <= 0.0 or cmd.f2_max_n <= 0.0:
+        return 1.0
+    ratio = max(controls[P.F1] / cmd.f1_max_n, controls[P.F2] / cmd.f2_max_n)
+    return min(max((1.0 - ratio) / (1.0 - start), 0.0), 1.0)
 
 
 @hot
@@ -791,7 +812,15 @@ def control_step_shared(
     tau = meas[P.TAU]
     back = cmd.conversion < 0.0
     margin = thrust_margin(cmd, p) if back else 1.0
-    tau_des = tilt_loop(cs, airspeed, tau, cmd.conversion, sched.speed, sched.tilt, p, margin)
+    # the tilt fed back leads by T tau_dot: with T = 2 zeta / omega_n, the servo's lag on a
+    # ramp, it is the tilt the servo is heading for, and a tilt gain well above the paper's
+    # 1/s stays damped (phase lead), so the command keeps the full rate until it is within
+    # rate / K_tau of the schedule (no slow proportional ending)
+    tau_fb = tau + p[P.TILT_LEAD] * meas[P.TAU_DOT]
+    share = tilt_rate_share(controls, cmd, p)
+    tau_des = tilt_loop(
+        cs, airspeed, tau_fb, cmd.conversion, sched.speed, sched.tilt, p, margin, share
+    )
     tau_c = _output(diag, D_TILT_OUT, cs[CS_TAU_C], cmd, BROKEN_TILT)
     scheduled_gains(tau, sched.knot_tilt, sched.knot_gains, gains)
     # back-conversion: the wing keeps the altitude while it can carry the weight, so the
