@@ -236,6 +236,8 @@ class Control(_Model):
     tilt_rate_feedback_s: Annotated[float, Field(ge=0, le=5)] = 0.0
     # forward: the tilt rate falls from its limit at this thrust ratio to 0 at 1 (1: never)
     tilt_slow_thrust_ratio: Annotated[float, Field(gt=0, le=1)] = 1.0
+    # the allocation keeps each group at least this share of its limit (0: down to zero)
+    thrust_floor_ratio: Annotated[float, Field(ge=0, lt=0.5)] = 0.0
     helicopter_tilt_deg: Tilt
     aeroplane_tilt_deg: Tilt
     handover_start_tilt_deg: Tilt

@@ -847,7 +847,7 @@ def control_step_shared(
     qdd = _output(diag, D_PITCH_OUT, pitch_loop(cs, gains, meas, theta_cmd, p), cmd, BROKEN_PITCH)
     moment = moment_demand(qdd, meas, ma, tau_c, p)
     g, hh = lever_arms_trig(tau, trig[2], trig[3], p)
-    f1, f2, sat = allocate(thrust, moment, g, hh, cmd.f1_max_n, cmd.f2_max_n)
+    f1, f2, sat = allocate(thrust, moment, g, hh, cmd.f1_max_n, cmd.f2_max_n, p[P.THRUST_FLOOR])
     if sat > 0:
         hold_integrators(cs, integrals, thrust, moment, f1, f2, g, hh, lam, back, cos_phi)
     controls[P.F1] = f1

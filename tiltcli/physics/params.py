@@ -119,8 +119,9 @@ N_INPUT = 8
     # control, appended (issue 29)
     TILT_LEAD,
     TILT_GOV,
-) = range(87)
-N_PARAM = 87
+    THRUST_FLOOR,
+) = range(88)
+N_PARAM = 88
 
 # --- gains: 9 per set, order of Gains fields -------------------------------------
 GAIN_NAMES = (
@@ -194,6 +195,7 @@ def pack(config: Config) -> np.ndarray:
     )
     p[THETA_CMD_LIM], p[K_TAU] = rad(c.pitch_command_limit_deg), c.tilt_gain_per_s
     p[TILT_LEAD], p[TILT_GOV] = c.tilt_rate_feedback_s, c.tilt_slow_thrust_ratio
+    p[THRUST_FLOOR] = c.thrust_floor_ratio
     p[TAU_HELI], p[TAU_AERO] = rad(c.helicopter_tilt_deg), rad(c.aeroplane_tilt_deg)
     p[HANDOVER_START], p[HANDOVER_END] = (
         rad(c.handover_start_tilt_deg),
