@@ -77,6 +77,8 @@ def allocate(
         return f1, f2, 0
     lo, hi = _thrust_interval(moment_nm, g_m, h_m, f1_lo, f1_max_n, f2_lo, f2_max_n)
     if lo > hi:  # the floor and the moment do not fit together: no floor
+        if 0.0 <= f1 <= f1_max_n and 0.0 <= f2 <= f2_max_n:
+            return f1, f2, 0
         f1_lo, f2_lo = 0.0, 0.0
         lo, hi = _thrust_interval(moment_nm, g_m, h_m, 0.0, f1_max_n, 0.0, f2_max_n)
     if lo <= hi:
