@@ -34,15 +34,16 @@ def back():
     return cfg, fly(cfg, scenario)
 
 
-def test_claims_met_on_the_default_config_but_the_40_s_hover_and_f2_at_zero(back):
+def test_claims_met_on_the_default_config_but_the_40_s_hover(back):
     _, flight = back
     rows = CL.judge(flight.metrics, "transition", "back")
     failed = [r["metric"] for r in rows if not r["pass"]]
     assert flight.ok
-    # issue 27: F2 sits at zero thrust while the wing unloads (13.9 s): a limit, judged
-    assert failed == ["time_to_hover_s", "f2_at_zero_s"], rows
+    # issue 29: the allocation's thrust floor keeps F2 off zero while the wing unloads
+    # (issue 27 measured 13.9 s there)
+    assert failed == ["time_to_hover_s"], rows
     m = flight.metrics
-    assert m["f1_at_zero_s"] == 0.0 and 10.0 < m["f2_at_zero_s"] < 20.0
+    assert m["f1_at_zero_s"] == 0.0 and m["f2_at_zero_s"] == 0.0
     assert m["peak_f1_power_ratio"] < 0.5 and m["peak_f2_power_ratio"] < 0.5
     assert m["max_altitude_deviation_m"] < 5.0
     assert m["min_pitch_deg"] >= -5.0 and m["max_pitch_deg"] <= 12.0

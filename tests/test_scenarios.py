@@ -21,20 +21,20 @@ PAPER_OPTIONS = ["model.lever_arms=linear", "model.angle_of_attack=zero-flight-p
 
 # recorded values and tolerances ------------------------------------------------------
 TRANSITION_RECORDED = {  # key: (value, absolute tolerance)
-    "transition_time_s": (12.45, 0.3),
-    "max_altitude_deviation_m": (0.092, 0.05),
-    "max_pitch_deviation_deg": (0.082, 0.02),
-    "peak_f1_ratio": (0.8528, 0.02),
-    "peak_f2_ratio": (0.8530, 0.02),
-    "max_thrust_step_ratio": (0.0039, 0.002),
+    "transition_time_s": (11.54, 0.3),
+    "max_altitude_deviation_m": (0.077, 0.05),
+    "max_pitch_deviation_deg": (0.055, 0.02),
+    "peak_f1_ratio": (0.8703, 0.02),
+    "peak_f2_ratio": (0.8703, 0.02),
+    "max_thrust_step_ratio": (0.0043, 0.002),
     "final_airspeed_m_s": (70.37, 0.5),
 }
 STEP_RECORDED = {  # scenario -> loop -> (rise s, overshoot %, settling s)
     "helicopter": {"altitude": (11.20, 21.57, 72.18), "pitch": (2.87, 20.38, 14.36)},
-    "fixed-wing": {"altitude": (16.11, 9.67, 40.47), "pitch": (1.64, 47.67, 15.75)},
+    "fixed-wing": {"altitude": (15.57, 10.03, 38.70), "pitch": (2.50, 22.27, 19.35)},
 }
 STEP_TOL = (0.3, 1.0, 2.0)  # rise [s], overshoot [percentage points], settling [s]
-STEP_PEAKS = {"helicopter": (1.0, 1.0), "fixed-wing": (0.1602, 0.2172)}  # peak F1, F2 ratio
+STEP_PEAKS = {"helicopter": (1.0, 1.0), "fixed-wing": (0.1330, 0.1724)}  # peak F1, F2 ratio
 
 
 def _fly(name: str, overrides: list[str] | None = None):
