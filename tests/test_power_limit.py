@@ -77,7 +77,12 @@ def conversion():
 def weak_engines():
     """The conversion with engines that cannot give what the law asks at speed."""
     cfg, scenario = load(
-        scenario="transition", overrides=["aircraft.propulsion.engine_power_kw=1150"]
+        scenario="transition",
+        # the tilt rate not eased at the limit (issue 29's law would hold F2 off it)
+        overrides=[
+            "aircraft.propulsion.engine_power_kw=1150",
+            "control.tilt_slow_thrust_ratio=1.0",
+        ],
     )
     return cfg, fly(cfg, scenario)
 
@@ -103,8 +108,9 @@ def test_recorded_power_agrees_with_momentum_theory_to_1_percent(conversion):
         samples, int(np.argmax(table["f1_power_w"] / table["f1_power_available_w"]))
     )
     _check_power(cfg, table, samples)
-    # the issue's measurement: 0.98 of the power available during the acceleration
-    assert flight.metrics["peak_f1_power_ratio"] == pytest.approx(0.98, abs=0.01)
+    # issue 27 measured 0.98 of the power available during the acceleration; issue 29's
+    # tilt loop eases the tilt rate from 0.98 of the limit, so it rides 0.99
+    assert flight.metrics["peak_f1_power_ratio"] == pytest.approx(0.99, abs=0.01)
 
 
 def test_power_limit_binds_and_is_never_exceeded(weak_engines):
@@ -167,20 +173,30 @@ def test_mass_changes_keep_the_engines():
     assert flown["peak_f1_ratio"] > light["peak_f1_ratio"] * 1.05
 
 
-def test_seed_7_run_503_is_held_at_zero_and_reported_so():
-    """The issue's run: F1 held at 0 N for about 18 s in moderate turbulence, which the
-    thrust claims did not see (f1_saturated_s 0); now held at a limit, with its time."""
+def _run_503(overrides: list[str]):
     from tiltcli.sim import campaign as C
 
-    cfg, scenario = load(scenario="transition")
+    cfg, scenario = load(scenario="transition", overrides=overrides)
     spec = C.make_spec(
         cfg, scenario, C.Disturbance(kind="dryden", severity="moderate"), seed=7, n_runs=1000
     )
     rows = C.fly_chunk(spec, [503])
+    assert rows[0]["run"] == 503
+    return rows, spec
+
+
+def test_seed_7_run_503_is_held_at_zero_and_reported_so():
+    """The issue's run: F1 held at 0 N for about 18 s in moderate turbulence, which the
+    thrust claims did not see (f1_saturated_s 0); now held at a limit, with its time.
+    Issue 29's thrust floor keeps both groups off zero there; without it (floor 0) a
+    group is held at zero again (F2, 4.0 s with issue 29's tilt loop) and reported so."""
+    from tiltcli.sim import campaign as C
+
+    floored, _ = _run_503([])
+    assert floored[0]["f1_at_zero_s"] == 0.0 == floored[0]["f2_at_zero_s"]
+    rows, spec = _run_503(["control.thrust_floor_ratio=0.0"])
     row = rows[0]
-    assert row["run"] == 503
-    assert row["f1_saturated_s"] == 0.0  # never at its upper limit ...
-    assert row["f1_at_zero_s"] > 15.0  # ... but long at zero
+    assert row["f2_at_zero_s"] > 2.0  # long at zero
     assert CL.clipped(row) and not CL.run_holds(row)
     summary = C.summarise(rows, spec)
     assert summary["p_thrust_held"] == 1.0
@@ -211,7 +227,8 @@ def test_ceiling_binds_on_power_just_above_the_conversion_altitude():
 
 def test_the_design_altitude_is_flown_and_judged():
     """7620 m (Table 1): the conversion flies, is held by the power and fails the paper's
-    altitude and pitch claims (the wing, on the 300 m tilt schedule, cannot hold it)."""
+    14 s (issue 29's law slows the tilt where the power runs out: 28.7 s; altitude and
+    pitch now held; issue 27's law failed those instead)."""
     cfg, scenario = load(scenario="transition", overrides=["scenario.altitude_m=7620"])
     flight = fly(cfg, scenario)
     m = flight.metrics
@@ -221,4 +238,4 @@ def test_the_design_altitude_is_flown_and_judged():
     table = flight.tables[0]
     _check_power(cfg, table, np.searchsorted(table["time_s"], [0.0, 5.0, 10.0, 20.0, 40.0]))
     failed = {r["metric"] for r in CL.judge(m, "transition") if not r["pass"]}
-    assert {"max_altitude_deviation_m", "max_pitch_deviation_deg", "f1_saturated_s"} <= failed
+    assert {"transition_time_s", "f1_saturated_s"} <= failed
