@@ -79,7 +79,7 @@ def main() -> None:
             f"{source}{mark}; {within}"
         )
     if args.save and saved:
-        now = dt.datetime.now(dt.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")
+        now = dt.datetime.now(dt.UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
         args.save.write_text(json.dumps({"solved_utc": now, "bounds": saved}, indent=1))
 
 
