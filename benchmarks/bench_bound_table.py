@@ -8,11 +8,12 @@ For each tilt-rate limit (``aircraft.tilt.rate_max_deg_s``) it flies the shipped
 conversion (``transition_time_s``) and solves the minimum-time conversion of the same
 config at its default limits and mesh (:func:`tiltcli.optimal.problem.solve`,
 warm-started from that closed-loop run, as ``tiltcli optimize`` does; no refinement, no
-re-flight), and prints closed-loop time, bound, ratio (target: at most 1.03) and whether
-the closed loop met its claims. ``--save`` writes the bounds solved (with the config hash
-and the time) to a JSON file; ``--cached`` reads them from one instead of solving, and
-the table then says "cached" with the time they were solved, and refuses a file whose
-config hash differs from the config flown.
+re-flight), and prints closed-loop time, bound, ratio (target: at most 1.03) and the
+claims the closed loop failed (at 4-6 deg/s the paper's 14 s cannot be met at all).
+``--save`` writes the bounds solved (with the config hash and the time) to a JSON file;
+``--cached`` reads them from one instead of solving, and the table then says "cached"
+with the time they were solved, and refuses a file whose config hash differs from the
+config flown.
 """
 
 from __future__ import annotations
@@ -52,7 +53,7 @@ def main() -> None:
         setup = load_config(None, [f"aircraft.tilt.rate_max_deg_s={rate}"], scenario="transition")
         run = simulate("transition", setup)
         flown = run.metrics["transition_time_s"]
-        claims_ok = all(c["pass"] for c in run.claims)
+        failed = ",".join(sorted({c["metric"] for c in run.claims if not c["pass"]})) or "ok"
         key, chash = f"{rate:g}", config_hash(setup.config)
         if cached is not None:
             entry = cached["bounds"][key]
@@ -64,19 +65,18 @@ def main() -> None:
             bound, converged, wall = _bound(setup.config)
             saved[key] = {"bound_s": bound, "converged": converged, "config_hash": chash}
             source = f"solved live, {wall:.0f} s"
-        rows.append((rate, flown, bound, converged, claims_ok, source))
+        rows.append((rate, flown, bound, converged, failed, source))
         print(f"  {rate:g} deg/s done ({source})", flush=True)
     print()
-    print("tilt rate  closed loop  bound      ratio   claims  bound source")
+    print("tilt rate  closed loop  bound      ratio   bound source; claims failed")
     print("[deg/s]    [s]          [s]")
-    for rate, flown, bound, converged, claims_ok, source in rows:
+    for rate, flown, bound, converged, failed, source in rows:
         ratio = flown / bound if flown is not None else float("nan")
         mark = "" if converged else " (NOT CONVERGED)"
-        verdict = "ok" if claims_ok else "FAIL"
         within = "<= 1.03" if ratio <= 1.03 else "> 1.03"
         print(
-            f"{rate:<10g} {flown:<12.2f} {bound:<10.4g} {ratio:<7.4f} {verdict:<7} "
-            f"{source}{mark}; {within}"
+            f"{rate:<10g} {flown:<12.2f} {bound:<10.4g} {ratio:<7.4f} {within}; "
+            f"{source}{mark}; claims: {failed}"
         )
     if args.save and saved:
         now = dt.datetime.now(dt.UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
