@@ -116,6 +116,8 @@ def test_saturated_thrust_fails_its_claim_and_exits_1(tmp_path: Path):
         "transition",
         "--set",
         "aircraft.propulsion.thrust_safety_factor=1.02",
+        "--set",  # the tilt not eased at the limit (it would wait instead: the 14 s fails)
+        "control.tilt_slow_thrust_ratio=1.0",
         "--out",
         str(out),
     )
