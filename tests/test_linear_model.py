@@ -215,10 +215,16 @@ def test_hover_has_no_speed_loop(cfg):
     assert all(lm.loops[n].margins.closed_loop_stable for n in ("altitude", "pitch", "tilt"))
 
 
-def test_gain_beyond_the_margin_goes_unstable_with_negative_margins(cfg, v_aero, aeroplane):
+#: the paper's tilt loop (5.1: K_tau on the tilt alone), whose gain margin is finite; the
+#: shipped loop's tilt-rate lead (issue 29) leaves it without one (gain margin inf)
+PAPER_TILT = {"control.tilt_rate_feedback_s": 0.0, "control.tilt_gain_per_s": 1.0}
+
+
+def test_gain_beyond_the_margin_goes_unstable_with_negative_margins(cfg, v_aero):
     """The tilt loop's gain is K_tau (5.1): scaled past its gain margin the loop is lost,
     and the margins say so (negative in dB and degrees); just inside, it holds."""
-    gm = aeroplane.loops["tilt"].margins.gain_margin
+    cfg = with_updates(cfg, PAPER_TILT)
+    gm = LM.linearise(cfg, v_aero, 0.0, ALT, loops=("tilt",)).loops["tilt"].margins.gain_margin
     k = cfg.control.tilt_gain_per_s
     inside = with_updates(cfg, {"control.tilt_gain_per_s": 0.9 * gm * k})
     outside = with_updates(cfg, {"control.tilt_gain_per_s": 1.1 * gm * k})
@@ -267,6 +273,8 @@ def test_gain_margin_holds_in_the_flying_sample_step(cfg):
     K_tau at 0.9 x the margin decays a small tilt-command offset, at 1.1 x it grows."""
     from tiltcli.sim import linearise as L
 
+    cfg = with_updates(cfg, PAPER_TILT)
+
     pt = next(p for p in L.design_points(cfg, ALT) if p.name == "design point 30 deg")
     tr = LM.trim_at(cfg, pt.speed_m_s, pt.tilt_deg, ALT)
     gm = LM.linearise(cfg, pt.speed_m_s, pt.tilt_deg, ALT, loops=("tilt",)).loops["tilt"]
@@ -302,7 +310,10 @@ def test_linearise_command_exit_codes():
 
     ok = run("--speed-m-s", "0", "--tilt-deg", "90")
     assert ok.exit_code == 0 and "PM" in ok.stdout and "not flown" in ok.stdout
-    bad = run("--speed-m-s", "0", "--tilt-deg", "90", "--set", "control.tilt_gain_per_s=30")
+    paper_tilt = ("--set", "control.tilt_rate_feedback_s=0")  # a finite gain margin
+    bad = run(
+        "--speed-m-s", "0", "--tilt-deg", "90", *paper_tilt, "--set", "control.tilt_gain_per_s=30"
+    )
     assert bad.exit_code == 1 and "UNSTABLE" in bad.stdout
     assert run("--speed-m-s", "0", "--tilt-deg", "45").exit_code == 2
 
