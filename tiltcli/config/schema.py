@@ -251,6 +251,12 @@ class Control(_Model):
     pitch_accel_limit_rad_s2: Annotated[Pos, Kernel("QDLIM")]
     pitch_command_limit_deg: Annotated[float, Field(gt=0, le=45), Kernel("THETA_CMD_LIM", deg=True)]
     tilt_gain_per_s: Annotated[Pos, Kernel("K_TAU")]
+    # the tilt loop feeds back tilt + this x tilt rate (0: the paper's 5.1, the tilt alone)
+    tilt_rate_feedback_s: Annotated[float, Field(ge=0, le=5), Kernel("TILT_LEAD")] = 0.0
+    # forward: the tilt rate falls from its limit at this thrust ratio to 0 at 1 (1: never)
+    tilt_slow_thrust_ratio: Annotated[float, Field(gt=0, le=1), Kernel("TILT_GOV")] = 1.0
+    # the allocation keeps each group at least this share of its limit (0: down to zero)
+    thrust_floor_ratio: Annotated[float, Field(ge=0, lt=0.5), Kernel("THRUST_FLOOR")] = 0.0
     helicopter_tilt_deg: Annotated[Tilt, Kernel("TAU_HELI", deg=True)]
     aeroplane_tilt_deg: Annotated[Tilt, Kernel("TAU_AERO", deg=True)]
     handover_start_tilt_deg: Annotated[Tilt, Kernel("HANDOVER_START", deg=True)]
