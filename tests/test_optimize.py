@@ -145,7 +145,11 @@ def test_forward_reflown_meets_every_constraint(forward):
             "corridor", "end condition"} <= names  # fmt: skip
     # the flown metric (the simulator's own summary kernel, 100 Hz) within a sample
     assert rf.flown_time_s == pytest.approx(forward.bound_s, abs=0.011)
-    assert rf.feedback_peak_weight < 0.01  # the tracking feedback: under 1 % of the weight
+    # the tracking feedback, in units of the weight: 0.64 % when the solve was warm-started
+    # from the old tilt law's run, 1.03 % from the full-rate one (issue 29: the same optimal
+    # time, 11.2255 s, reached along another trajectory); the issue asks for it to be small
+    # and said: under 2 %
+    assert rf.feedback_peak_weight < 0.02
     assert rf.metrics["max_pitch_deviation_deg"] <= 0.1 * 1.02
     assert forward.exit_code == 0 and forward.problems() == []
 
