@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import shlex
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -131,9 +132,133 @@ class Partial:
     rows: list[dict[str, Any]]
 
 
+JOURNAL = ".chunks"
+"""Folder of a campaign's run directory holding the chunks flown since ``runs.csv`` was
+last written: one JSON file per chunk, each written atomically and synced to disk as the
+chunk lands (:class:`Journal`), so that ``--resume`` after a kill -9 or a power cut loses
+at most the chunks in flight."""
+
+
+def _sync(path: Path) -> None:
+    """fsync a file or a folder (its entries: a rename into it is then durable)."""
+    fd = os.open(path, os.O_RDONLY | (getattr(os, "O_DIRECTORY", 0) if path.is_dir() else 0))
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+def sync_run_dir(path: Path) -> None:
+    """Sync a published run directory: its files, the folder, and its parent (the rename
+    that published it)."""
+    for child in path.iterdir():
+        if child.is_file() and not child.is_symlink():
+            _sync(child)
+    _sync(path)
+    _sync(path.parent if str(path.parent) else Path("."))
+
+
+def _jsonable(value: Any) -> Any:
+    import numpy as np
+
+    if isinstance(value, np.bool_):
+        return bool(value)
+    if isinstance(value, np.integer):
+        return int(value)
+    if isinstance(value, np.floating):
+        return float(value)
+    raise TypeError(f"cannot journal a {type(value).__name__}")
+
+
+@dataclass
+class Journal:
+    """The durable record of a campaign being flown: the first chunk to land publishes the
+    run directory (a partial campaign, ``summary.json`` ``"complete": false``) and syncs
+    it; each later chunk is one file in its :data:`JOURNAL` folder, written to a private
+    name, synced, renamed into place and the folder synced. ``publish`` writes the run
+    directory of the rows flown so far (``rows``: a callable giving them) and returns its
+    path; ``path`` is set once it exists (a resumed campaign's from the start)."""
+
+    publish: Callable[[], Path]
+    path: Path | None = None
+
+    def chunk(self, rows: list[dict[str, Any]]) -> None:
+        """Make one finished chunk's ``rows`` durable."""
+        import json
+
+        if not rows:
+            return
+        if self.path is None:
+            self.path = self.publish()
+            sync_run_dir(self.path)
+            return
+        folder = self.path / JOURNAL
+        if not folder.is_dir():
+            os.mkdir(folder)
+            _sync(self.path)
+        name = f"chunk-{min(int(r['run']) for r in rows):09d}.json"
+        tmp = folder / f".{name}.{os.getpid()}.tmp"
+        data = json.dumps(rows, default=_jsonable, separators=(",", ":")).encode()
+        fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
+        try:
+            os.write(fd, data)
+            os.fsync(fd)
+        finally:
+            os.close(fd)
+        os.replace(tmp, folder / name)
+        _sync(folder)
+
+    def clear(self) -> None:
+        """Drop the journal once ``runs.csv`` holds its rows (after a publish)."""
+        if self.path is not None:
+            import shutil
+
+            shutil.rmtree(self.path / JOURNAL, ignore_errors=True)
+
+
+def _same(a: dict[str, Any], b: dict[str, Any]) -> bool:
+    """The same row (a missing cell and an empty one alike; NaN equal to NaN)."""
+    import json
+
+    def text(r: dict[str, Any]) -> str:
+        kept = {k: v for k, v in r.items() if v is not None}
+        return json.dumps(kept, sort_keys=True, default=_jsonable)
+
+    return a is b or text(a) == text(b)
+
+
+def journal_rows(path: Path, rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """``rows`` (from ``runs.csv``) with the journal's chunks of run directory ``path``:
+    each run once (a run in both must be the same row, else :class:`RunDirError`);
+    leftover private files of a write cut short are removed."""
+    import json
+
+    from tiltcli.outputs.rundir import RunDirError
+
+    folder = path / JOURNAL
+    by_run = {int(r["run"]): r for r in rows}
+    if not folder.is_dir():
+        return rows
+    for file in sorted(folder.iterdir()):
+        if file.name.startswith("."):
+            file.unlink(missing_ok=True)  # a chunk whose write was cut short: flown again
+            continue
+        try:
+            chunk = json.loads(file.read_text(encoding="utf-8"))
+            if not isinstance(chunk, list) or not all(isinstance(r, dict) for r in chunk):
+                raise ValueError
+            for r in chunk:
+                if not _same(by_run.setdefault(int(r["run"]), r), r):
+                    raise ValueError
+        except (OSError, ValueError, KeyError, TypeError, UnicodeDecodeError):
+            raise RunDirError(f"{file}: not a chunk tiltcli wrote (edited?): not resumed") from None
+    return sorted(by_run.values(), key=lambda r: int(r["run"]))
+
+
 def read_partial(path: Path) -> Partial:
     """The interrupted campaign in run directory ``path`` (refused, a :class:`UsageError`
-    naming why, if it is not one or is complete)."""
+    naming why, if it is not one or is complete): the rows of ``runs.csv`` and of its
+    journal (:data:`JOURNAL`: the chunks that landed before a kill -9)."""
     from tiltcli.outputs.rundir import RunDirError, read_rows_csv, read_run_dir
 
     rd = read_run_dir(path)
@@ -150,7 +275,7 @@ def read_partial(path: Path) -> Partial:
         runs = summary.get("runs") if isinstance(summary, dict) else "?"
         raise UsageError(f"{path}: the campaign is complete ({runs} runs): nothing to resume")
     _, rows = read_rows_csv(path / "runs.csv")
-    return Partial(rd.meta, rows)
+    return Partial(rd.meta, journal_rows(path, rows))
 
 
 def check_resumed(partial: Partial, ident: dict[str, Any], spec: Any, path: Path) -> None:

@@ -109,6 +109,10 @@ def corridor(
         raise UsageError(f"unknown direction {direction!r} (expected one of forward, back)")
     if direction == "back" and derive_segments is not None:
         raise UsageError("--derive-schedule derives the forward schedule only")
+    try:
+        phys.check_grid(cfg.corridor.speed_points, cfg.corridor.tilt_points)
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
     cor = phys.compute_corridor(
         cfg, altitude_m, direction="back" if direction == "back" else "forward"
     )

@@ -311,7 +311,10 @@ def _map(
     every, after = grid
     if not (every > 0 and math.isfinite(every)) or not (after >= 0 and math.isfinite(after)):
         raise UsageError("--every must be > 0 s and --after >= 0 s")
-    rows, summary = F.run_map(cfg, scn, template, units, every_s=every, after_s=after)
+    replicates = turbulence[1] if turbulence is not None else 0
+    rows, summary = F.run_map(
+        cfg, scn, template, units, every_s=every, after_s=after, replicates=replicates
+    )
     probs = None
     if turbulence is not None:
         severity, n_runs, seed = turbulence

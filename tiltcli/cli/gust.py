@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import enum
 import functools
 import os
@@ -14,6 +15,7 @@ import typer
 
 from tiltcli.app.campaign import (
     CampaignPublisher,
+    Journal,
     Partial,
     check_resumed,
     check_scheduler,
@@ -455,6 +457,7 @@ class _CampaignRun:
     ident: dict[str, Any]
     out: _Output
     partial: Partial | None = None
+    journal: Journal | None = None
 
     @property
     def publisher(self) -> CampaignPublisher:
@@ -472,6 +475,13 @@ class _CampaignRun:
         flown = {r["run"] for r in done}
         missing = [i for i in range(self.spec.total_runs) if i not in flown]
         collected: list[dict[str, Any]] = []
+
+        def publish_flown() -> Path:
+            rows = sorted(done + collected, key=lambda r: r["run"])
+            return self._published(self.publisher.publish(rows))
+
+        journal = Journal(publish_flown, self.out.run.out if self.partial is not None else None)
+        self.journal = journal
         try:
             with (
                 common.interrupts_as_keyboard(),
@@ -479,12 +489,24 @@ class _CampaignRun:
             ):
                 if scheduler:
                     C.run_dask(
-                        self.spec, chunk_size, scheduler, advance, only=missing, collect=collected
+                        self.spec,
+                        chunk_size,
+                        scheduler,
+                        advance,
+                        only=missing,
+                        collect=collected,
+                        on_chunk=journal.chunk,
                     )
                 else:
                     threads = workers or (os.cpu_count() or 1)
                     C.run_local(
-                        self.spec, chunk_size, threads, advance, only=missing, collect=collected
+                        self.spec,
+                        chunk_size,
+                        threads,
+                        advance,
+                        only=missing,
+                        collect=collected,
+                        on_chunk=journal.chunk,
                     )
         except KeyboardInterrupt as exc:
             code = 143 if isinstance(exc, common.Terminated) else 130
@@ -509,8 +531,17 @@ class _CampaignRun:
     def summary(self, rows: list[dict[str, Any]]) -> dict[str, Any]:
         return self.publisher.summary(rows)
 
+    def _published(self, path: Path) -> Path:
+        """The run directory exists now (published by the journal): later publishes
+        replace it (the rows it holds are all among theirs)."""
+        run = dataclasses.replace(self.out.run, out=path, overwrite=True)
+        self.out = dataclasses.replace(self.out, run=run)
+        return path
+
     def publish(self, rows: list[dict[str, Any]], chunk_size: int = 100) -> Path:
         path = self.publisher.publish(rows, chunk_size)
+        if self.journal is not None:
+            self.journal.clear()
         if self.summary(rows)["complete"]:
             common.finish(path, self.out.report, self.out.quiet and not self.out.json)
         return path

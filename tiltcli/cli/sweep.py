@@ -56,12 +56,12 @@ def tilt_rate(
     limits), 1 done and no rate does, 2 bad input."""
     import numpy as np
 
+    from tiltcli.app.sweep import fly_sweep
     from tiltcli.config import config_hash, load, to_toml
     from tiltcli.config.loader import check_recorded
     from tiltcli.outputs.formats import rows_csv
     from tiltcli.outputs.sweep_plot import plot_tilt_rate_sweep
     from tiltcli.sim.columns import SWEEP_COLUMNS
-    from tiltcli.sim.sweep import tilt_rate_sweep
 
     rerun = getattr(rerun, "value", rerun)
     common.check_out(run)
@@ -74,7 +74,9 @@ def tilt_rate(
     cfg, scenario = load(run.config, "transition", run.sets)
     assert scenario is not None
     check_recorded(cfg, scenario, runs, "--runs")
-    result = tilt_rate_sweep(cfg, scenario, np.linspace(rate_min, rate_max, runs))
+    rates = np.linspace(rate_min, rate_max, runs)
+    with common.interrupts_as_keyboard(), common.progress(runs, quiet) as advance:
+        result = fly_sweep(cfg, scenario, rates, advance, keep_result=rerun is not None)
     settings = {"rate_min_deg_s": rate_min, "rate_max_deg_s": rate_max, "runs": runs}
     with common.open_run_dir(run, "sweep-tilt-rate") as rd:
         ident = {

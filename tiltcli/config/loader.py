@@ -136,7 +136,7 @@ def check_run(config: Config, scenario: Scenario) -> list[str]:
     """What makes a run meaningless or unaffordable: too few or too many control samples,
     a conversion or step that never starts within the run; one line each."""
     rate, duration = config.control.rate_hz, scenario.duration_s
-    samples = duration * rate
+    samples, substeps = duration * rate, config.control.plant_substeps
     if samples < MIN_SAMPLES:
         return [
             f"scenario.duration_s: {duration:g} s at control.rate_hz = {rate:g} Hz is "
@@ -149,6 +149,12 @@ def check_run(config: Config, scenario: Scenario) -> list[str]:
             f"{samples:.3g} control samples, which would need about "
             f"{_bytes(samples * _BYTES_PER_SAMPLE)} per run; at most {MAX_SAMPLES:g} "
             f"({MAX_SAMPLES / rate:g} s)"
+        ]
+    if samples * substeps > MAX_SAMPLES:  # the engine's work: RK4 steps of the plant
+        return [
+            f"scenario.duration_s x control.rate_hz x control.plant_substeps: {duration:g} s "
+            f"x {rate:g} Hz x {substeps} is {samples * substeps:.3g} plant steps; at most "
+            f"{MAX_SAMPLES:g} ({MAX_SAMPLES / rate / substeps:g} s at these rates)"
         ]
     lines = []
     if scenario.kind == "transition" and scenario.transition_start_s >= duration:

@@ -540,6 +540,26 @@ def compute_corridor(
     )
 
 
+CORRIDOR_SPEEDS_MAX = 20_000
+"""Work budget of one corridor: at most this many speeds (each is one level-flight trim
+for the trim line, ~1.5 ms here when its trim is cached, several times that when not) and
+:data:`CORRIDOR_CELLS_MAX` grid cells (speeds x tilts, ~4 us each). The schema allows
+100000 x 100000; 100000 x 100 took about 7 min."""
+CORRIDOR_CELLS_MAX = 2_000_000
+
+
+def check_grid(speed_points: int, tilt_points: int) -> None:
+    """Refuse a corridor grid past the work budget (:data:`CORRIDOR_SPEEDS_MAX`,
+    :data:`CORRIDOR_CELLS_MAX`) before any of it is computed: ``ValueError``, one line."""
+    cells = speed_points * tilt_points
+    if speed_points > CORRIDOR_SPEEDS_MAX or cells > CORRIDOR_CELLS_MAX:
+        raise ValueError(
+            f"corridor.speed_points x corridor.tilt_points = {speed_points} x {tilt_points}: "
+            f"past the corridor's work budget (at most {CORRIDOR_SPEEDS_MAX} speeds, each a "
+            f"trim, and {CORRIDOR_CELLS_MAX:,} cells); give a coarser grid"
+        )
+
+
 def _direction_grid(
     config: Config, c: _Consts, direction: str
 ) -> tuple[_Consts, np.ndarray, np.ndarray]:
@@ -549,6 +569,7 @@ def _direction_grid(
     if direction not in ("forward", "back"):
         raise ValueError(f"direction must be 'forward' or 'back' (got {direction!r})")
     cc = config.corridor
+    check_grid(cc.speed_points, cc.tilt_points)
     speed, n = np.linspace(0.0, cc.speed_max_m_s, cc.speed_points), cc.tilt_points
     if direction == "forward":
         return c, speed, np.linspace(0.0, 90.0, n)

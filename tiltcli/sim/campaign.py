@@ -403,6 +403,56 @@ def index_chunks(indices: Sequence[int], chunk_size: int) -> list[list[int]]:
     return [idx[i : i + chunk_size] for i in range(0, len(idx), chunk_size)]
 
 
+#: seconds of flying between two looks at Ctrl-C and SIGTERM: Python runs a signal handler
+#: only between two engine calls, so :func:`run_local` flies a chunk in parts of about this
+#: length (sized from the last part's time; the rows do not depend on the parts)
+PART_S = 0.25
+
+
+def next_part_size(size: int, elapsed_s: float, threads: int, largest: int) -> int:
+    """The next part's run count from the last part's (``size`` runs in ``elapsed_s``):
+    about :data:`PART_S` of flying, at least one run per thread, at most ``largest``,
+    and at most twice the last (one quick part does not make the next one long)."""
+    want = size * PART_S / max(elapsed_s, 1e-6)
+    return int(max(1, min(threads, largest), min(largest, 2 * size, math.floor(want))))
+
+
+def in_parts(
+    fly: Callable[[list[Any]], list[Any]],
+    items: Sequence[Any],
+    largest: int | None = None,
+    progress: Callable[[int], None] | None = None,
+    collect: list[Any] | None = None,
+) -> list[Any]:
+    """``fly(part)`` over consecutive parts of ``items``, each sized to fly in about
+    :data:`PART_S` (:func:`next_part_size`; at most ``largest`` items), the results joined
+    in order: work that one engine call would do, cut so that Python's signal handlers
+    (Ctrl-C, SIGTERM) run between parts. ``fly`` must give each item's result whatever
+    else is in its part (every engine run is independent of the others in its batch).
+    ``progress(n)`` is told of each part; ``collect`` gets each part's results as they
+    land."""
+    import time
+
+    import numba
+
+    threads = numba.get_num_threads()
+    items = list(items)
+    largest = len(items) if largest is None else largest
+    out: list[Any] = []
+    size = max(1, min(threads, largest))
+    while len(out) < len(items):
+        part = items[len(out) : len(out) + size]
+        t0 = time.perf_counter()
+        got = fly(part)
+        size = next_part_size(len(part), time.perf_counter() - t0, threads, largest)
+        out.extend(got)
+        if collect is not None:
+            collect.extend(got)
+        if progress is not None:
+            progress(len(part))
+    return out
+
+
 def run_local(
     spec: CampaignSpec,
     chunk_size: int,
@@ -410,18 +460,21 @@ def run_local(
     progress: Callable[[int], None] | None = None,
     only: Sequence[int] | None = None,
     collect: list[dict[str, Any]] | None = None,
+    on_chunk: Callable[[list[dict[str, Any]]], None] | None = None,
 ) -> list[dict[str, Any]]:
     """Fly the campaign here: chunks in sequence, the runs of a chunk on ``workers``
-    threads (the engine's numba prange; also the compiled estimator loop's). The result is
-    sorted by run. filterpy estimator campaigns fly on worker processes (Python threads
-    cannot run filterpy in parallel).
+    threads (the engine's numba prange; also the compiled estimator loop's), each chunk in
+    parts of about :data:`PART_S` (:func:`in_parts`: Ctrl-C and SIGTERM are answered
+    within that). The result is sorted by run. filterpy estimator campaigns fly on worker
+    processes (Python threads cannot run filterpy in parallel).
 
     ``only``: fly just these runs (a resumed campaign's missing ones). ``collect``: a list
-    the rows are appended to as each chunk lands (whole chunks only), so that a caller
-    interrupted by Ctrl-C, SIGTERM or an error still holds the rows flown so far (the
-    exception itself goes on unchanged)."""
+    the rows are appended to as each part lands, so that a caller interrupted by Ctrl-C,
+    SIGTERM or an error still holds the rows flown so far (the exception itself goes on
+    unchanged). ``on_chunk``: called with the rows of each finished chunk (of
+    ``chunk_size`` runs: the campaign's journal, :class:`tiltcli.app.campaign.Journal`)."""
     if spec.estimator is not None and spec.estimator_backend == "filterpy" and workers > 1:
-        return _run_processes(spec, chunk_size, workers, progress, only, collect)
+        return _run_processes(spec, chunk_size, workers, progress, only, collect, on_chunk)
     import numba
 
     previous = numba.get_num_threads()
@@ -431,9 +484,11 @@ def run_local(
     try:
         camp = prepare(spec)
         for chunk in index_chunks(_todo(spec, only), chunk_size):
-            rows.extend(fly_chunk(camp, chunk))
-            if progress is not None:
-                progress(len(chunk))
+            got = in_parts(
+                lambda part: fly_chunk(camp, part), chunk, chunk_size, progress, collect=rows
+            )
+            if on_chunk is not None:
+                on_chunk(got)
     finally:
         numba.set_num_threads(previous)
     return sorted(rows, key=lambda r: r["run"])
@@ -446,6 +501,7 @@ def _run_processes(
     progress: Callable[[int], None] | None,
     only: Sequence[int] | None = None,
     collect: list[dict[str, Any]] | None = None,
+    on_chunk: Callable[[list[dict[str, Any]]], None] | None = None,
 ) -> list[dict[str, Any]]:
     """Chunks on a pool of worker processes: the filter runs in Python (filterpy), which
     threads cannot run in parallel. Processes are spawned, not forked (numba's threads)."""
@@ -467,8 +523,12 @@ def _run_processes(
             rows.extend(part_rows)
             if progress is not None:
                 progress(len(part_rows))
+            if on_chunk is not None:
+                on_chunk(part_rows)
     except BaseException:
         pool.shutdown(wait=False, cancel_futures=True)
+        for proc in list(getattr(pool, "_processes", {}).values()):
+            proc.terminate()  # a running part would hold the exit until it ends
         raise
     pool.shutdown()
     return sorted(rows, key=lambda r: r["run"])
@@ -487,11 +547,12 @@ def run_dask(
     connect_timeout_s: float = 10.0,
     only: Sequence[int] | None = None,
     collect: list[dict[str, Any]] | None = None,
+    on_chunk: Callable[[list[dict[str, Any]]], None] | None = None,
 ) -> list[dict[str, Any]]:
     """Fly the campaign on a Dask distributed cluster: one task per chunk, results streamed
     back as they complete; a chunk whose worker is lost is retried (``retries``), and a
     chunk that still fails raises :class:`CampaignError`: runs are never silently dropped.
-    ``only`` and ``collect`` as for :func:`run_local`."""
+    ``only``, ``collect`` and ``on_chunk`` as for :func:`run_local`."""
     from distributed import Client, as_completed
 
     try:
@@ -512,6 +573,8 @@ def run_dask(
             rows.extend(part)
             if progress is not None:
                 progress(len(part))
+            if on_chunk is not None:
+                on_chunk(part)
     finally:
         client.close()
     expected = set(todo)

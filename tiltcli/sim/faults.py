@@ -54,6 +54,7 @@ from typing import Any
 import numpy as np
 
 from tiltcli.config.schema import Config, Scenario
+from tiltcli.sim import campaign as C
 from tiltcli.sim import claims as CL
 from tiltcli.sim import columns as COL
 from tiltcli.sim import scenarios as S
@@ -477,14 +478,20 @@ def run_map(
     every_s: float = 0.5,
     after_s: float = 5.0,
     fly_auto: bool = False,
+    replicates: int = 0,
 ) -> tuple[list[dict[str, Any]], dict[str, Any]]:
     """The fault map: every unit x failure time x {continue, abort} and the unfailed
     reference (unit "none", the first row: every cell reads against its altitude loss and
-    pitch excursion, also ``summary["reference"]``) as ONE batch, each unit's decision
-    point from it, and the auto rule's rows: taken from the map (:func:`derived_auto`), or
-    with ``fly_auto`` flown as a second batch. Returns the case rows and the summary
-    (``summary.json``)."""
+    pitch excursion, also ``summary["reference"]``), flown in engine calls of about
+    :data:`tiltcli.sim.campaign.PART_S` each (:func:`tiltcli.sim.campaign.in_parts`, so
+    that Ctrl-C is answered between them); each unit's decision point from it, and the
+    auto rule's rows: taken from the map (:func:`derived_auto`), or with ``fly_auto``
+    flown as a second batch. Returns the case rows and the summary (``summary.json``).
+    ``replicates``: the turbulent runs per cell to follow, refused with the map before
+    any is flown past :data:`tiltcli.sim.requests.FAULT_MAP_RUNS_MAX`."""
     import time
+
+    from tiltcli.sim.requests import check_fault_map
 
     for u in units:
         if u not in UNITS:
@@ -492,11 +499,16 @@ def run_map(
     nom = nominal(config, scenario)
     if not nom["ok"]:
         raise FaultError("the unfailed conversion does not complete: no fault map to draw")
+    try:
+        check_fault_map(len(units), nom["end_s"] + after_s - nom["start_s"], every_s, replicates)
+    except ValueError as exc:
+        raise FaultError(str(exc)) from None
     times = failure_times(nom["start_s"], nom["end_s"], every_s, after_s)
     replace(template, time_s=float(times[-1])).check(scenario.duration_s)
     t0 = time.perf_counter()
-    flown = fly_cases(config, scenario, [*map_cases(times, units, template), Case(None)])
-    rows, ref = flown.rows[:-1], flown.rows[-1]
+    cases = [*map_cases(times, units, template), Case(None)]
+    flown = C.in_parts(lambda part: fly_cases(config, scenario, part).rows, cases)
+    rows, ref = flown[:-1], flown[-1]
     units_out: dict[str, Any] = {}
     for u in units:
         mine = [r for r in rows if r["unit"] == u]
@@ -588,9 +600,8 @@ def turbulence_map(
             cell.append(i // 2)
     counts: dict[tuple[str, float, str], dict[str, int]] = {}
     for j in range(runs):
-        seeds = tuple(_cell_seed(seed, j, c) for c in cell)
-        flown = fly_cases(config, scenario, cases, turbulence=Turbulence(severity, seeds))
-        for r in flown.rows:
+        seeds = [(c, _cell_seed(seed, j, k)) for c, k in zip(cases, cell, strict=True)]
+        for r in C.in_parts(lambda part: _turbulent(config, scenario, part, severity), seeds):
             key = (r["unit"], r["failure_time_s"] or 0.0, r["policy"])
             c = counts.setdefault(key, dict.fromkeys((*OUTCOMES, "abort"), 0))
             c[r["outcome"]] += 1
@@ -605,6 +616,12 @@ def turbulence_map(
         }
         for (u, t, pol), c in counts.items()
     ]
+
+
+def _turbulent(config: Config, scenario: Scenario, part: list[Any], severity: str) -> list[Any]:
+    """The rows of (case, seed) pairs flown in ``severity`` turbulence (one batch)."""
+    cases, seeds = [c for c, _ in part], tuple(s for _, s in part)
+    return fly_cases(config, scenario, cases, turbulence=Turbulence(severity, seeds)).rows
 
 
 def _cell_seed(seed: int, replicate: int, cell: int) -> int:

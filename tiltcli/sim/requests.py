@@ -14,6 +14,8 @@ Entry points
     Everything ``tiltcli gust`` asks, before the config is loaded.
 :class:`SweepRequest` / :func:`validate_sweep`
     The tilt-rate sweep (``--min``, ``--max``, ``--runs``).
+:func:`check_fault_map`
+    The work of ``tiltcli fault --map`` (its cases, with turbulence times ``--runs``).
 :func:`parse_numbers`
     A comma-separated list option (``"2,4,6"``) as finite floats.
 """
@@ -34,6 +36,10 @@ W20_MIN_M_S = 0.5  # about 1 kt: below it a Dryden campaign flies every run alik
 """Largest Dryden wind speed at 20 ft [m/s]."""
 RUNS_MAX = 1_000_000
 SEVERITIES = ("light", "moderate", "severe")
+FAULT_MAP_RUNS_MAX = 100_000
+"""Most runs one ``tiltcli fault --map`` flies: its calm cases (2 per unit and failure
+time, and the reference) plus, with ``--turbulence``, ``--runs`` replicates of 3 per
+cell and the reference (about 10 ms a run on 2 cores here: 100000 runs take ~17 min)."""
 SWEEP_COUNT_MAX = 10_000
 SEED_MAX = 2**63 - 1
 WORKERS_MAX = 1024
@@ -353,6 +359,40 @@ def validate_campaign(
     if kind != "none":
         request.check_scenario(duration_s)
     return request
+
+
+def fault_map_times(span_s: float, every_s: float) -> int:
+    """How many failure times ``--every`` gives over ``span_s`` (as
+    :func:`tiltcli.sim.faults.failure_times` lays them)."""
+    return math.floor(span_s / every_s + 1e-9) + 1
+
+
+def check_fault_map(n_units: int, span_s: float, every_s: float, replicates: int = 0) -> int:
+    """The runs a fault map flies (see :data:`FAULT_MAP_RUNS_MAX`), refused past the
+    budget before any is flown: ``n_units`` units, failure times every ``every_s`` over
+    ``span_s`` (the conversion and ``--after``), ``replicates`` turbulent replicates.
+
+    Raises
+    ------
+    ValueError
+        ``--every``/``--runs`` (or both) with the count and the limit.
+    """
+    if not (_finite(every_s) and every_s > 0):
+        raise ValueError(f"--every must be a positive number of seconds (got {every_s})")
+    if not 0 <= replicates <= RUNS_MAX:
+        raise ValueError(f"--runs must be between 1 and {RUNS_MAX} (got {_short(replicates)})")
+    times = fault_map_times(span_s, every_s)
+    cells = n_units * times
+    runs = 2 * cells + 1 + replicates * (3 * cells + 1)
+    if runs > FAULT_MAP_RUNS_MAX:
+        what = f"--every {every_s:g} s gives {times} failure times x {n_units} units"
+        if replicates:
+            what += f", x --runs {replicates} in turbulence"
+        raise ValueError(
+            f"{what}: {runs:,} runs to fly, more than the {FAULT_MAP_RUNS_MAX:,} a fault map "
+            "may (give a larger --every, fewer --units or a smaller --runs)"
+        )
+    return runs
 
 
 @dataclass(frozen=True)
