@@ -338,16 +338,21 @@ def _threads_as_asked() -> None:
 
 
 def fly_chunk(spec: CampaignSpec | Campaign, indices: Sequence[int]) -> list[dict[str, Any]]:
-    """Metrics rows of the given runs (the unit of work shipped to a worker): one engine
-    call that records nothing but the per-run summary; with an estimator, the runs one by
+    """Metrics rows of the given runs (the unit of work shipped to a worker): engine calls
+    of about :data:`PART_S` each (:func:`in_parts`: a Ctrl-C is answered between two)
+    that record nothing but the per-run summary; with an estimator, the runs one by
     one through the filter, each row with the estimation RMSE (compiled backend: the
     chunk as batches flown on every core)."""
     _threads_as_asked()
     camp = prepare(spec)
     if camp.spec.estimator is not None:
-        return estimated_row(camp, [int(i) for i in indices])
-    result, _, _ = fly_indices(camp, indices, record=False)
-    return [run_metrics(camp, result, k, int(i)) for k, i in enumerate(indices)]
+        return in_parts(lambda part: estimated_row(camp, part), [int(i) for i in indices])
+
+    def fly(part: list[int]) -> list[dict[str, Any]]:
+        result, _, _ = fly_indices(camp, part, record=False)
+        return [run_metrics(camp, result, k, int(i)) for k, i in enumerate(part)]
+
+    return in_parts(fly, list(indices))
 
 
 @overload
@@ -464,15 +469,15 @@ def run_local(
 ) -> list[dict[str, Any]]:
     """Fly the campaign here: chunks in sequence, the runs of a chunk on ``workers``
     threads (the engine's numba prange; also the compiled estimator loop's), each chunk in
-    parts of about :data:`PART_S` (:func:`in_parts`: Ctrl-C and SIGTERM are answered
+    parts of about :data:`PART_S` (:func:`fly_chunk`: Ctrl-C and SIGTERM are answered
     within that). The result is sorted by run. filterpy estimator campaigns fly on worker
     processes (Python threads cannot run filterpy in parallel).
 
     ``only``: fly just these runs (a resumed campaign's missing ones). ``collect``: a list
-    the rows are appended to as each part lands, so that a caller interrupted by Ctrl-C,
-    SIGTERM or an error still holds the rows flown so far (the exception itself goes on
-    unchanged). ``on_chunk``: called with the rows of each finished chunk (of
-    ``chunk_size`` runs: the campaign's journal, :class:`tiltcli.app.campaign.Journal`)."""
+    the rows are appended to as each chunk lands (whole chunks only), so that a caller
+    interrupted by Ctrl-C, SIGTERM or an error still holds the rows flown so far (the
+    exception itself goes on unchanged). ``on_chunk``: called with the rows of each
+    finished chunk (the campaign's journal, :class:`tiltcli.app.campaign.Journal`)."""
     if spec.estimator is not None and spec.estimator_backend == "filterpy" and workers > 1:
         return _run_processes(spec, chunk_size, workers, progress, only, collect, on_chunk)
     import numba
@@ -484,9 +489,10 @@ def run_local(
     try:
         camp = prepare(spec)
         for chunk in index_chunks(_todo(spec, only), chunk_size):
-            got = in_parts(
-                lambda part: fly_chunk(camp, part), chunk, chunk_size, progress, collect=rows
-            )
+            got = fly_chunk(camp, chunk)
+            rows.extend(got)
+            if progress is not None:
+                progress(len(chunk))
             if on_chunk is not None:
                 on_chunk(got)
     finally:
