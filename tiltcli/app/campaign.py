@@ -216,6 +216,35 @@ class Journal:
             shutil.rmtree(self.path / JOURNAL, ignore_errors=True)
 
 
+def remove_stale_partials(out: Path) -> list[Path]:
+    """Remove the partial folders of run directory ``out`` (``.<name>.<pid>-<hex>.partial``,
+    :mod:`tiltcli.outputs.rundir`) whose process is gone: a kill -9 while publishing
+    leaves one. Those of a live process are left alone. Returns what was removed."""
+    import re
+    import shutil
+
+    pattern = re.compile(rf"\.{re.escape(out.name)}\.(\d+)-[0-9a-f]{{8}}\.partial")
+    removed = []
+    try:
+        siblings = list(out.parent.iterdir()) if str(out.parent) else []
+    except OSError:
+        return []
+    for path in siblings:
+        match = pattern.fullmatch(path.name)
+        if match is None or not path.is_dir() or path.is_symlink():
+            continue
+        try:
+            os.kill(int(match.group(1)), 0)
+            continue  # its process lives
+        except ProcessLookupError:
+            pass
+        except (PermissionError, OverflowError):
+            continue
+        shutil.rmtree(path, ignore_errors=True)
+        removed.append(path)
+    return removed
+
+
 def _same(a: dict[str, Any], b: dict[str, Any]) -> bool:
     """The same row (a missing cell and an empty one alike; NaN equal to NaN)."""
     import json

@@ -21,6 +21,7 @@ from tiltcli.app.campaign import (
     check_scheduler,
     config_text,
     read_partial,
+    remove_stale_partials,
     shipped_name,
 )
 from tiltcli.cli import common
@@ -482,6 +483,8 @@ class _CampaignRun:
 
         journal = Journal(publish_flown, self.out.run.out if self.partial is not None else None)
         self.journal = journal
+        if self.out.run.out is not None:
+            remove_stale_partials(self.out.run.out)
         try:
             with (
                 common.interrupts_as_keyboard(),

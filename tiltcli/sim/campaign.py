@@ -105,12 +105,20 @@ def make_spec(
     if backend not in ("compiled", "filterpy"):
         raise ValueError(f"--estimator-backend must be compiled or filterpy (got {backend!r})")
     validate_campaign(disturbance, duration_s=scenario.duration_s, **checked)
+    d = asdict(disturbance)
+    for key, values in _GRID_KEYS.items():  # the grid gives them: the template's are unflown
+        if kw.get(values):
+            d[key] = None
     return CampaignSpec(
         config=config.model_dump(mode="json"),
         scenario=scenario.model_dump(mode="json"),
-        disturbance=asdict(disturbance),
+        disturbance=d,
         **kw,
     )
+
+
+_GRID_KEYS = {"amplitude_m_s": "amplitudes_m_s", "gradient_m": "gradients_m", "onset_s": "onsets_s"}
+"""Disturbance field -> the campaign option that gives a grid of it."""
 
 
 def disturb(spec: CampaignSpec, batch: S.Batch, config: Config, indices: np.ndarray) -> None:
