@@ -178,7 +178,7 @@ def test_worker_killed_mid_campaign_loses_nothing(cluster: Cluster, local: Path,
     os.killpg(victim.pid, signal.SIGKILL)  # nanny and worker: the worker is gone for good
     victim.wait()
     before = json.loads((out / "summary.json").read_text())
-    stdout, stderr = proc.communicate(timeout=600)
+    _stdout, stderr = proc.communicate(timeout=600)
     assert proc.returncode in (0, 1), stderr
     assert "Traceback" not in stderr
     assert before["complete"] is False and before["runs"] < 400  # killed mid-campaign

@@ -265,6 +265,10 @@ def _execute(
     run_name = common.run_label(label, run.sets)
     if parquet and values["max_gust"]:
         raise UsageError("--parquet has no effect with --max-gust (it writes no run table)")
+    if report and values["max_gust"]:
+        raise UsageError(
+            "--report has nothing to show for --max-gust (it writes max_gust.json, no runs)"
+        )
     from_table = common.command_settings(run.config, "gust", _TABLE_OPTIONS, values, given)
     request = common.table_checked(
         from_table,
@@ -650,6 +654,7 @@ def _max_gust(cfg: Any, scn: Any, dist: Any, ident: dict[str, Any], o: _Output) 
         onsets = np.linspace(start, start + 16.0, 17)
     else:
         onsets = np.linspace(scn.step_time_s, scn.step_time_s + 20.0, 11)
+    onsets = onsets[onsets <= scn.duration_s]  # a run shorter than the manoeuvre: its part
     result = C.max_gust(cfg, scn, dist, onsets)
     with common.open_run_dir(o.run, "gust-max") as rd:
         table = {"scenario": shipped_name(scn), "kind": "discrete", "max_gust": True}
