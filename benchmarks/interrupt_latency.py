@@ -1,11 +1,12 @@
 """How soon long commands stop after SIGINT (Ctrl-C) or SIGTERM (issue 31).
 
-Each command is started from the worktree (``python3 -m tiltcli``), given ``--wait`` seconds
-to get into its long work, then sent the signal; the latency is the time from the signal to
-the process's exit. Prints one row per command and signal: the exit code, the latency
-(median of ``--repeat`` tries) and what the command left in its output folder.
+Each command is started from the worktree (``python3 -m tiltcli``), given each of ``--waits``
+seconds to get into its long work, then sent the signal; the latency is the time from the
+signal to the process's exit. Prints one row per command and signal: the exit code, the
+median and the largest latency over the waits and ``--repeat`` tries, and what the
+command left in its output folder.
 
-    python3 benchmarks/interrupt_latency.py [--wait 6] [--repeat 3] [--only NAME]
+    PYTHONPATH=. python3 benchmarks/interrupt_latency.py [--waits 6,12] [--repeat 1]
 """
 
 from __future__ import annotations
@@ -23,13 +24,26 @@ from pathlib import Path
 
 COMMANDS = {
     "gust --runs 4000": ["gust", "--turbulence", "light", "--runs", "4000", "--no-plot"],
-    "gust ekf --runs 400": ["gust", "--turbulence", "light", "--runs", "400", "--estimator", "ekf",
-                            "--no-plot"],
+    "gust ekf --runs 400": [
+        "gust",
+        "--turbulence",
+        "light",
+        "--runs",
+        "400",
+        "--estimator",
+        "ekf",
+        "--no-plot",
+    ],
     "sweep --runs 1500": ["sweep", "tilt-rate", "--runs", "1500"],
     "fault --map --every 0.05": ["fault", "--map", "--every", "0.05"],
     "fault --map turbulence": ["fault", "--map", "--turbulence", "light", "--runs", "50"],
-    "corridor 1e6 cells": ["corridor", "--set", "corridor.speed_points=10000",
-                           "--set", "corridor.tilt_points=100"],
+    "corridor 1e6 cells": [
+        "corridor",
+        "--set",
+        "corridor.speed_points=10000",
+        "--set",
+        "corridor.tilt_points=100",
+    ],
     "simulate 20000 s": ["simulate", "transition", "--set", "scenario.duration_s=20000"],
 }
 
@@ -66,8 +80,8 @@ def one(argv: list[str], sig: int, wait_s: float) -> tuple[int, float, str]:
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--wait", type=float, default=6.0)
-    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--waits", default="6,12")
+    ap.add_argument("--repeat", type=int, default=1)
     ap.add_argument("--only", default=None)
     args = ap.parse_args()
     print(f"{'command':28s} {'signal':7s} {'exit':>4s} {'latency s (median)':>19s}  max   left")
@@ -75,7 +89,9 @@ def main() -> None:
         if args.only and args.only not in name:
             continue
         for sig in (signal.SIGINT, signal.SIGTERM):
-            got = [one(argv, sig, args.wait) for _ in range(args.repeat)]
+            waits = [float(w) for w in args.waits.split(",")]
+            got = [one(argv, sig, w) for w in waits for _ in range(args.repeat)]
+            got = [g for g in got if g[1] == g[1]] or got  # NaN: finished before the signal
             lat = [g[1] for g in got]
             print(
                 f"{name:28s} {sig.name:7s} {got[-1][0]:4d} {statistics.median(lat):19.2f} "

@@ -174,9 +174,6 @@ def test_max_gust_on_a_short_run_searches_the_onsets_within_it(tmp_path: Path, s
     scenario = "helicopter" if "scenario.step_time_s=9.9" in sets else "transition"
     out = tmp_path / "g"
     res = invoke(
-        "gust", "--max-gust", "--scenario", scenario, *[x for s in sets for x in ("--set", s)]
-    )
-    res = invoke(
         "gust",
         "--max-gust",
         "--scenario",
