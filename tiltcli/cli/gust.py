@@ -487,6 +487,11 @@ class _CampaignRun:
 
         journal = Journal(publish_flown, self.out.run.out if self.partial is not None else None)
         self.journal = journal
+
+        def landed(rows: list[dict[str, Any]]) -> None:
+            if len(done) + len(collected) < self.spec.total_runs:  # the last: published below
+                journal.chunk(rows)
+
         if self.out.run.out is not None:
             remove_stale_partials(self.out.run.out)
         try:
@@ -502,7 +507,7 @@ class _CampaignRun:
                         advance,
                         only=missing,
                         collect=collected,
-                        on_chunk=journal.chunk,
+                        on_chunk=landed,
                     )
                 else:
                     threads = workers or (os.cpu_count() or 1)
@@ -513,7 +518,7 @@ class _CampaignRun:
                         advance,
                         only=missing,
                         collect=collected,
-                        on_chunk=journal.chunk,
+                        on_chunk=landed,
                     )
         except KeyboardInterrupt as exc:
             code = 143 if isinstance(exc, common.Terminated) else 130
