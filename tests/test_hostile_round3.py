@@ -270,6 +270,7 @@ def _latency(args: list[str], sig: int, after_s: float, cwd: Path) -> tuple[int,
 @pytest.mark.parametrize(
     ("args", "sig", "code"),
     [
+        (["sweep", "tilt-rate", "--runs", "1500"], signal.SIGTERM, 143),
         (["sweep", "tilt-rate", "--runs", "1500"], signal.SIGINT, 130),
         (["fault", "--map", "--every", "0.05"], signal.SIGTERM, 143),
         (

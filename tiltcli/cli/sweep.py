@@ -75,7 +75,7 @@ def tilt_rate(
     assert scenario is not None
     check_recorded(cfg, scenario, runs, "--runs")
     rates = np.linspace(rate_min, rate_max, runs)
-    with common.interrupts_as_keyboard(), common.progress(runs, quiet) as advance:
+    with common.progress(runs, quiet) as advance:  # Ctrl-C / SIGTERM between two parts
         result = fly_sweep(cfg, scenario, rates, advance, keep_result=rerun is not None)
     settings = {"rate_min_deg_s": rate_min, "rate_max_deg_s": rate_max, "runs": runs}
     with common.open_run_dir(run, "sweep-tilt-rate") as rd:
