@@ -270,7 +270,12 @@ def _partial_campaign(f: Path, runs: int = 200) -> Path:
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
     )
-    while not (out / ".chunks").is_dir() and proc.poll() is None:
+
+    def landed() -> bool:  # a chunk in the journal (not only its folder)
+        folder = out / ".chunks"
+        return folder.is_dir() and any(not p.name.startswith(".") for p in folder.iterdir())
+
+    while not landed() and proc.poll() is None:
         time.sleep(0.02)
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait()
@@ -317,7 +322,7 @@ _resume_probe(
     "not a chunk",
 )
 _resume_probe(
-    "config.toml edited", lambda o: (o / "config.toml").write_text("[aircraft]\n"), "config"
+    "config.toml edited", lambda o: (o / "config.toml").write_text("seed = 1\n"), "config"
 )
 _resume_probe(
     "runs.csv truncated", lambda o: (o / "runs.csv").write_text("run,seed\n0"), "runs.csv"

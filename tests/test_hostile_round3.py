@@ -233,6 +233,30 @@ def test_journal_chunks_are_read_back_and_edits_refused(tmp_path: Path):
     assert not (tmp_path / JOURNAL).exists()
 
 
+def test_resume_refuses_a_row_moved_to_another_run(tmp_path: Path, monkeypatch):
+    """Found by probe 52: a row renumbered to a run not flown yet was taken as that run's
+    (and the run never flown). Each resumed row must carry its run's seeds."""
+    real, calls = C.fly_chunk, []
+
+    def fly(spec, indices):
+        calls.append(1)
+        if len(calls) > 2:
+            raise KeyboardInterrupt
+        return real(spec, indices)
+
+    out = tmp_path / "run"
+    with monkeypatch.context() as m:
+        m.setattr(C, "fly_chunk", fly)
+        args = ("gust", "--turbulence", "light", "--runs", "60", "--chunk-size", "10", "-q")
+        assert invoke(*args, "--no-plot", "--out", str(out)).exit_code == 130
+    text = (out / "runs.csv").read_text()
+    assert text.count("\n") == 21
+    lines = text.split("\n")
+    lines[5] = "55" + lines[5][lines[5].index(",") :]  # run 4's row, now claiming run 55
+    (out / "runs.csv").write_text("\n".join(lines))
+    refused(invoke("gust", "--resume", str(out), "-q"), "run 55", "edited?")
+
+
 def test_stale_partial_folders_of_dead_processes_only_are_removed(tmp_path: Path):
     from tiltcli.app.campaign import remove_stale_partials
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import hashlib
 import os
 import shlex
 from collections.abc import Callable, Sequence
@@ -134,9 +135,10 @@ class Partial:
 
 JOURNAL = ".chunks"
 """Folder of a campaign's run directory holding the chunks flown since ``runs.csv`` was
-last written: one JSON file per chunk, each written atomically and synced to disk as the
-chunk lands (:class:`Journal`), so that ``--resume`` after a kill -9 or a power cut loses
-at most the chunks in flight."""
+last written: one JSON file per chunk (the SHA-256 of its JSON on the first line: a chunk
+cut short or edited is refused), each written atomically and synced to disk as the chunk
+lands (:class:`Journal`), so that ``--resume`` after a kill -9 or a power cut loses at
+most the chunks in flight."""
 
 
 def _sync(path: Path) -> None:
@@ -198,7 +200,8 @@ class Journal:
             _sync(self.path)
         name = f"chunk-{min(int(r['run']) for r in rows):09d}.json"
         tmp = folder / f".{name}.{os.getpid()}.tmp"
-        data = json.dumps(rows, default=_jsonable, separators=(",", ":")).encode()
+        body = json.dumps(rows, default=_jsonable, separators=(",", ":")).encode()
+        data = hashlib.sha256(body).hexdigest().encode() + b"\n" + body
         fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
         try:
             os.write(fd, data)
@@ -273,7 +276,10 @@ def journal_rows(path: Path, rows: list[dict[str, Any]]) -> list[dict[str, Any]]
             file.unlink(missing_ok=True)  # a chunk whose write was cut short: flown again
             continue
         try:
-            chunk = json.loads(file.read_text(encoding="utf-8"))
+            digest, _, body = file.read_bytes().partition(b"\n")
+            if hashlib.sha256(body).hexdigest().encode() != digest:
+                raise ValueError  # cut short, or edited
+            chunk = json.loads(body)
             if not isinstance(chunk, list) or not all(isinstance(r, dict) for r in chunk):
                 raise ValueError
             for r in chunk:
@@ -321,6 +327,12 @@ def check_resumed(partial: Partial, ident: dict[str, Any], spec: Any, path: Path
         raise UsageError(f"{path}: runs.csv does not match the campaign in config.toml")
     if any(not 0 <= i < total for i in runs):
         raise UsageError(f"{path}/runs.csv: a run outside 0-{total - 1}")
+    for row in partial.rows:  # each row is the run its index flies (not another's, edited)
+        if not _flies_as(row, spec):
+            raise UsageError(
+                f"{path}: the row of run {row['run']} is not what that run flies (its seed or "
+                "gust differs: edited?): not resumed"
+            )
     ident["command"] = partial.meta.get("command", ident["command"])
     ident["created_utc"] = partial.meta.get("created_utc", ident["created_utc"])
     resumed = list(partial.meta.get("resumed") or [])
@@ -328,6 +340,21 @@ def check_resumed(partial: Partial, ident: dict[str, Any], spec: Any, path: Path
         *resumed,
         {"command": command_line(), "utc": utc_now(), "runs_before": len(runs)},
     ]
+
+
+def _flies_as(row: dict[str, Any], spec: Any) -> bool:
+    """Whether ``row`` carries the seeds and gust its run index gives in ``spec``."""
+    from tiltcli.sim import campaign as C
+
+    i = int(row["run"])
+    if row.get("seed") != C.run_seed(spec, i):
+        return False
+    if spec.estimator is not None and row.get("sensor_seed") != C.sensor_seed(spec, i):
+        return False
+    if spec.is_grid:
+        keys = ("amplitude_m_s", "gradient_m", "onset_s")
+        return tuple(row.get(k) for k in keys) == tuple(spec.grid()[i])
+    return True
 
 
 def config_text(cfg: Any, scn: Any, spec: Any, **extra: Any) -> str:
