@@ -315,3 +315,16 @@ def test_long_commands_stop_soon_after_a_signal(tmp_path: Path, args, sig, code)
     assert not list(tmp_path.glob(".*.partial"))
     if args[0] != "gust":
         assert not out.exists()  # nothing half-written
+
+
+def test_estimator_campaign_with_noiseless_sensors_is_refused(tmp_path: Path):
+    """Round two: `gust --estimator ekf --runs 3` with every sensor noise 0 flew three
+    identical runs and reported them as statistics."""
+    from tiltcli.config.schema import SENSOR_UNITS
+
+    sets = [f"estimation.sensors.{c}.noise_std_{u}=0" for c, u in SENSOR_UNITS.items()]
+    args = [x for s in sets for x in ("--set", s)]
+    out = tmp_path / "g"
+    res = invoke("gust", "--estimator", "ekf", "--runs", "3", *args, "--out", str(out))
+    refused(res, "--estimator ekf", "noise_std 0", "3 runs alike")
+    assert not out.exists()

@@ -299,6 +299,15 @@ def _execute(
     _checked(request.check_scenario, scn.duration_s)
     dist = _disturbance(request, values["direction"], design_gust, scn)
     spec = _spec(request, cfg, scn, dist, values["estimator_backend"].value)
+    if request.estimator is not None and not request.dryden and spec.total_runs > 1:
+        from tiltcli.estimation.sensors import SensorSuite
+
+        if not SensorSuite.from_mapping(cfg.estimation.sensors).noise_std.any():
+            raise UsageError(
+                f"--estimator {request.estimator} with every sensor's noise_std 0 flies all "
+                f"{spec.total_runs} runs alike (nothing in them is random): give the sensors "
+                "noise, or --turbulence, or fly one run"
+            )
     _checked(request.check_run_index, spec.total_runs, spec.is_grid)
     ident = common.run_identity("gust", cfg, scn, disturbance=spec.disturbance, seed=spec.seed)
     if run_name is not None:
