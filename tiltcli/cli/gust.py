@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import enum
 import functools
 import os
@@ -14,11 +15,13 @@ import typer
 
 from tiltcli.app.campaign import (
     CampaignPublisher,
+    Journal,
     Partial,
     check_resumed,
     check_scheduler,
     config_text,
     read_partial,
+    remove_stale_partials,
     shipped_name,
 )
 from tiltcli.cli import common
@@ -262,6 +265,10 @@ def _execute(
     run_name = common.run_label(label, run.sets)
     if parquet and values["max_gust"]:
         raise UsageError("--parquet has no effect with --max-gust (it writes no run table)")
+    if report and values["max_gust"]:
+        raise UsageError(
+            "--report has nothing to show for --max-gust (it writes max_gust.json, no runs)"
+        )
     from_table = common.command_settings(run.config, "gust", _TABLE_OPTIONS, values, given)
     request = common.table_checked(
         from_table,
@@ -292,6 +299,15 @@ def _execute(
     _checked(request.check_scenario, scn.duration_s)
     dist = _disturbance(request, values["direction"], design_gust, scn)
     spec = _spec(request, cfg, scn, dist, values["estimator_backend"].value)
+    if request.estimator is not None and not request.dryden and spec.total_runs > 1:
+        from tiltcli.estimation.sensors import SensorSuite
+
+        if not SensorSuite.from_mapping(cfg.estimation.sensors).noise_std.any():
+            raise UsageError(
+                f"--estimator {request.estimator} with every sensor's noise_std 0 flies all "
+                f"{spec.total_runs} runs alike (nothing in them is random): give the sensors "
+                "noise, or --turbulence, or fly one run"
+            )
     _checked(request.check_run_index, spec.total_runs, spec.is_grid)
     ident = common.run_identity("gust", cfg, scn, disturbance=spec.disturbance, seed=spec.seed)
     if run_name is not None:
@@ -455,6 +471,7 @@ class _CampaignRun:
     ident: dict[str, Any]
     out: _Output
     partial: Partial | None = None
+    journal: Journal | None = None
 
     @property
     def publisher(self) -> CampaignPublisher:
@@ -472,6 +489,20 @@ class _CampaignRun:
         flown = {r["run"] for r in done}
         missing = [i for i in range(self.spec.total_runs) if i not in flown]
         collected: list[dict[str, Any]] = []
+
+        def publish_flown() -> Path:
+            rows = sorted(done + collected, key=lambda r: r["run"])
+            return self._published(self.publisher.publish(rows))
+
+        journal = Journal(publish_flown, self.out.run.out if self.partial is not None else None)
+        self.journal = journal
+
+        def landed(rows: list[dict[str, Any]]) -> None:
+            if len(done) + len(collected) < self.spec.total_runs:  # the last: published below
+                journal.chunk(rows)
+
+        if self.out.run.out is not None:
+            remove_stale_partials(self.out.run.out)
         try:
             with (
                 common.interrupts_as_keyboard(),
@@ -479,12 +510,24 @@ class _CampaignRun:
             ):
                 if scheduler:
                     C.run_dask(
-                        self.spec, chunk_size, scheduler, advance, only=missing, collect=collected
+                        self.spec,
+                        chunk_size,
+                        scheduler,
+                        advance,
+                        only=missing,
+                        collect=collected,
+                        on_chunk=landed,
                     )
                 else:
                     threads = workers or (os.cpu_count() or 1)
                     C.run_local(
-                        self.spec, chunk_size, threads, advance, only=missing, collect=collected
+                        self.spec,
+                        chunk_size,
+                        threads,
+                        advance,
+                        only=missing,
+                        collect=collected,
+                        on_chunk=landed,
                     )
         except KeyboardInterrupt as exc:
             code = 143 if isinstance(exc, common.Terminated) else 130
@@ -509,8 +552,17 @@ class _CampaignRun:
     def summary(self, rows: list[dict[str, Any]]) -> dict[str, Any]:
         return self.publisher.summary(rows)
 
+    def _published(self, path: Path) -> Path:
+        """The run directory exists now (published by the journal): later publishes
+        replace it (the rows it holds are all among theirs)."""
+        run = dataclasses.replace(self.out.run, out=path, overwrite=True)
+        self.out = dataclasses.replace(self.out, run=run)
+        return path
+
     def publish(self, rows: list[dict[str, Any]], chunk_size: int = 100) -> Path:
         path = self.publisher.publish(rows, chunk_size)
+        if self.journal is not None:
+            self.journal.clear()
         if self.summary(rows)["complete"]:
             common.finish(path, self.out.report, self.out.quiet and not self.out.json)
         return path
@@ -616,6 +668,7 @@ def _max_gust(cfg: Any, scn: Any, dist: Any, ident: dict[str, Any], o: _Output) 
         onsets = np.linspace(start, start + 16.0, 17)
     else:
         onsets = np.linspace(scn.step_time_s, scn.step_time_s + 20.0, 11)
+    onsets = onsets[onsets <= scn.duration_s]  # a run shorter than the manoeuvre: its part
     result = C.max_gust(cfg, scn, dist, onsets)
     with common.open_run_dir(o.run, "gust-max") as rd:
         table = {"scenario": shipped_name(scn), "kind": "discrete", "max_gust": True}
