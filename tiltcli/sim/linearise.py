@@ -121,9 +121,7 @@ def design_points(config: Config, altitude_m: float) -> list[DesignPoint]:
                 continue
             speed = min(ends, key=lambda v: (abs(v - dp.speed_m_s), v))
         name = f"design point {dp.tilt_deg:g} deg"
-        pts.append(
-            DesignPoint(name, "transition", dp.tilt_deg, speed, altitude_m, dp.speed_m_s)
-        )
+        pts.append(DesignPoint(name, "transition", dp.tilt_deg, speed, altitude_m, dp.speed_m_s))
     v_aero = trim_mod.zero_pitch_trim_speed(config, altitude_m)
     pts.append(DesignPoint("aeroplane", "aeroplane", 0.0, v_aero, altitude_m))
     return pts
