@@ -282,7 +282,7 @@ def _partial_campaign(f: Path, runs: int = 200) -> Path:
     return out
 
 
-def _resume_probe(name: str, edit: Callable[[Path], None], *words: str) -> None:
+def _resume_probe(name: str, edit: Callable[[Path], object], *words: str) -> None:
     def run(f: Path) -> str | None:
         out = _partial_campaign(f)
         edit(out)
@@ -452,7 +452,7 @@ for args, words in [
         (
             f"sweep tilt-rate {' '.join(args)}",
             "exit 2, one line",
-            lambda f, a=args, w=words: refused(
+            lambda f, a=args, w=words: refused(  # type: ignore[misc]
                 cli(["sweep", "tilt-rate", *a, "--out", "o"], f), *w
             ),
         )
@@ -487,7 +487,7 @@ for sets, words in [
         (
             f"corridor {' '.join(args)}",
             "exit 2, one line",
-            lambda f, a=args, w=words: refused(cli(["corridor", *a, "--out", "o"], f), *w),
+            lambda f, a=args, w=words: refused(cli(["corridor", *a, "--out", "o"], f), *w),  # type: ignore[misc]
         )
     )
 
@@ -504,7 +504,7 @@ for args, words in [
         (
             f"fault --map {' '.join(args)}",
             "exit 2, one line",
-            lambda f, a=args, w=words: refused(cli(["fault", "--map", *a, "--out", "o"], f), *w),
+            lambda f, a=args, w=words: refused(cli(["fault", "--map", *a, "--out", "o"], f), *w),  # type: ignore[misc]
         )
     )
 
@@ -532,7 +532,7 @@ for addr in ["tcp://127.0.0.1:1", "tcp://", "http://127.0.0.1:8786", "tcp://127.
         (
             f"gust campaign --scheduler {addr}",
             "exit 2 within 10 s, one line, nothing written",
-            lambda f, a=addr: refused(
+            lambda f, a=addr: refused(  # type: ignore[misc]
                 cli(
                     [
                         *("gust", "--turbulence", "light", "--runs", "5"),
@@ -564,7 +564,7 @@ for call, exc in [
         (
             f"API {call}",
             f"{exc} subclass, one line",
-            lambda f, c=call, e=exc: (
+            lambda f, c=call, e=exc: (  # type: ignore[misc]
                 None
                 if (
                     g := py(

@@ -67,7 +67,8 @@ def test_readme_examples_are_found() -> None:
 def test_every_readme_example_runs(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.chdir(tmp_path)
     runner = CliRunner()
-    ran, failed = [], []
+    ran: list[str] = []
+    failed: list[str] = []
     for line in examples():
         if line in NOT_RUN:
             print(f"not run: {line}  ({NOT_RUN[line]})")
