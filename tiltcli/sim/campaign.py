@@ -597,7 +597,8 @@ def summarise(
         "disturbance": disturbance_fields(spec.disturbance),
         "metrics": {},
     }
-    rmse_keys = sorted({k for r in rows for k in r if k.startswith(("rmse_", "meas_rmse_"))})
+    est = ("rmse_", "meas_rmse_", "nis_", "nees_")  # the estimator's (issue 30)
+    rmse_keys = sorted({k for r in rows for k in r if k.startswith(est)})
     for key in (*SUMMARY_METRICS, *rmse_keys):
         vals = np.array([r[key] for r in rows if r.get(key) is not None], float)
         if len(vals) == 0:
@@ -626,6 +627,10 @@ def summarise(
         | {"held_s": CL.held_time_s(r), "refly": f"{command_prefix} --run-index {r['run']}"}
         for r in held[:HELD_LISTED]
     ]
+    nis = [float(r["nis_inside_95"]) for r in rows if r.get("nis_inside_95") is not None]
+    if nis:  # ESTIMATOR_CLAIMS judged on the run furthest from 95 % inside (as one run's)
+        worst_nis = {"nis_inside_95": max(nis, key=lambda v: abs(v - 0.95))}
+        out["estimator_claims"] = CL.check_claims(worst_nis, CL.ESTIMATOR_CLAIMS)
     kind = str(spec.scenario.get("kind", "transition"))
     _probability(out, "p_fails", [not CL.run_holds(r, kind) for r in rows])
     k_div = sum(r["status"] != "ok" for r in rows)
@@ -776,8 +781,8 @@ def fly_with_estimator(
 ) -> tuple[S.SimResult, dict[str, Any] | list[dict[str, Any]]]:
     """Fly run ``index`` of the campaign with an EKF/UKF between noisy sensors and the
     controller (:mod:`tiltcli.sim.estimated`; ``backend`` "compiled" or "filterpy").
-    Returns the result and ``{"columns": est_* series, "metrics": rmse_* and
-    meas_rmse_*}``. A sequence of runs (with one sensor seed each) is one batch, run
+    Returns the result and ``{"columns": est_* series, "metrics": rmse_*,
+    meas_rmse_* and the consistency metrics (nis_*, nees_*, isolated_*)}``. A sequence of runs (with one sensor seed each) is one batch, run
     ``k`` of the result being ``index[k]``, and one such dict per run. Run ``i``'s sensor
     noise comes from ``default_rng([sensor_seed, 0])`` either way (the numbers of a run
     flown alone). ``record=False``: only the summary (the metrics need nothing else)."""
@@ -807,7 +812,10 @@ def fly_with_estimator(
         noise_seeds=[[int(s), 0] for s in seeds],
     )
     extras = [
-        {"columns": dict(est.columns), "metrics": {**est.rmse, **est.measurement_rmse}}
+        {
+            "columns": dict(est.columns),
+            "metrics": {**est.rmse, **est.measurement_rmse, **est.consistency},
+        }
         for est in estimates
     ]
     return result, extras[0] if single else extras
