@@ -15,7 +15,7 @@
    CUSUM, the vertical wind's freeze test; the NEES is in the loop's figure). The compiled
    filters are timed twice in one run: as they fly (monitoring on) and with the gate,
    CUSUM and freeze switched off (``gate_nis = fault_cusum_h = inf``,
-   ``wind_freeze_sigmas = 0``; the NIS is still computed), for the ratio.
+   ``wind_freeze_sigmas = 0``, ``parity_checks = False``; the NIS is still computed), for the ratio.
 2. A moderate-Dryden UKF campaign (default 200 runs, 60 s conversions) on 2 cores:
    compiled (the runs as batches of the compiled loop on 2 numba threads, as
    ``campaign.estimated_row(camp, indices)``) against filterpy (chunks on 2 worker
@@ -111,6 +111,7 @@ def per_step(config, batch, backends=("filterpy", "compiled")) -> None:  # type:
                     gate_nis=math.inf,
                     fault_cusum_h=math.inf,
                     wind_freeze_sigmas=0.0,
+                    parity_checks=False,
                 )
 
                 def cycle(mo=model) -> None:  # type: ignore[no-untyped-def]
@@ -136,6 +137,63 @@ def per_step(config, batch, backends=("filterpy", "compiled")) -> None:  # type:
                     f" (target <= 20 us), gate/CUSUM/freeze off {t_bare * 1e6:.1f} us: "
                     f"ratio {t_filter / t_bare:.2f}"
                 )
+    print(f"    ({_load()})")
+
+
+def loop_breakdown(config, batch, kind: str = "ukf") -> None:  # type: ignore[no-untyped-def]
+    """Where the compiled loop's time per control sample goes, in one run: the whole
+    ``run_with_estimator`` call, and apart its Python set-up (the sensor noise drawn and the
+    fresh schedule), the compiled batch alone, and the summary (RMSE, the chi-square
+    bounds and the consistency metrics); the truth-fed engine for scale."""
+    from tiltcli.estimation import filters as FL
+    from tiltcli.sim import estimated as ES
+    from tiltcli.sim import estimator_engine as EE
+    from tiltcli.sim import summary as SM
+
+    numba.set_num_threads(1)
+    n = batch.n_steps + 1
+    suite, seeds = default_suite(), [[1, 0]]
+    opts = {"estimate_wind": config.estimation.estimate_wind}
+    run = batch.inputs()
+    sched, corr = S.law_schedule(config, batch), SM.corridor_arrays(None)
+    model = EC.filter_model(kind, run.params, suite, **opts)
+
+    def whole() -> object:
+        return run_with_estimator(config, batch, kind, suite, 1, noise_seeds=seeds)
+
+    def setup() -> object:
+        return ES.sensor_inputs(run, suite, seeds, batch.n_steps)
+
+    sens = setup()
+
+    def compiled() -> None:
+        rec = S.new_recording(batch, 1)
+        EE.run_estimated_batch(run, sched, corr, rec, model, sens, EE.new_logs(1, batch.n_steps))
+
+    rec = S.new_recording(batch, 1)
+    logs = EE.new_logs(1, batch.n_steps)
+    EE.run_estimated_batch(run, sched, corr, rec, model, sens, logs)
+    last = int(logs.last[0]) + 1
+    fresh = np.broadcast_to(sens.fresh, sens.noise.shape)[0, :last]
+    monitor = (logs.nis[0, :last], logs.nees[0, :last], logs.isolated[0], logs.gated[0])
+
+    def summary() -> object:
+        return ES._summarise(
+            kind, logs.truth[0, :last], logs.est[0, :last], logs.air[0, :last],
+            logs.z[0, :last], fresh, 1, logs.wind[0, :last], logs.sd[0, :last], monitor, 0.01,
+        )  # fmt: skip
+
+    parts = {
+        "whole run_with_estimator": median_s(whole, repeat=7),
+        "  sensor noise + fresh schedule (Python)": median_s(setup, repeat=7),
+        "  compiled batch (sensors, filter, NEES, logs, step)": median_s(compiled, repeat=7),
+        "  summary (RMSE, chi-square bounds, consistency)": median_s(summary, repeat=7),
+        "truth-fed engine (for scale)": median_s(lambda: S.run(config, batch), repeat=7),
+    }
+    print(f"{kind.upper()} loop breakdown, one run, {n} control samples, 1 thread "
+          f"({FL.N_BASE + 2 * opts['estimate_wind']} filter states):")  # fmt: skip
+    for name, t in parts.items():
+        print(f"    {name:<55} {t * 1e3:8.2f} ms  {t / n * 1e6:6.1f} us per sample")
     print(f"    ({_load()})")
 
 
@@ -231,6 +289,9 @@ def main() -> None:
     if not args.skip_per_step:
         backends = ("compiled",) if args.compiled_only else ("filterpy", "compiled")
         per_step(config, S.build_batch(config, scenario), backends)
+        loop_breakdown(config, S.build_batch(config, scenario))
+    if args.campaign_runs <= 0:
+        return
     campaign(config, scenario, args.campaign_runs, not args.skip_filterpy_campaign)
 
 

@@ -16,8 +16,9 @@ What is checked:
 * sensor faults at t = 8 s of the conversion (airspeed about 25 m/s): an altimeter bias
   step of 5 m is declared failed within 0.1 s, that channel and only it, and the flight
   goes on within the paper's limits; a stuck or drifting pitot and a pitch-rate gyro
-  bias are not yet isolated correctly (strict xfails with the measured behaviour); a
-  single wild sample is gated, not isolated; no channel is isolated in a healthy flight;
+  bias are isolated by the parity checks of :mod:`tiltcli.estimation.parity` within
+  their stated times (0.1 s, 6 s, 1 s); a single wild sample is gated, not isolated; no
+  channel is isolated in a healthy flight;
 * compiled and filterpy backends give the same NIS, NEES and isolations.
 """
 
@@ -105,7 +106,9 @@ def calm():
     for scale in (1.0, 0.1):
         # the mistuned filter with the gate and the isolation off: what the consistency
         # monitor says of it alone (with them on it refuses every sample: d is about 100)
-        off = {} if scale == 1.0 else {"gate_nis": math.inf, "fault_cusum_h": math.inf}
+        off = {}
+        if scale != 1.0:
+            off = {"gate_nis": math.inf, "fault_cusum_h": math.inf, "parity_checks": False}
         res, ests = run_with_estimator(
             config, batch, "ukf", default_suite(), 0, noise_seeds=seeds, noise_scale=scale, **off
         )
@@ -149,21 +152,20 @@ def test_seed_1_wind_ends_within_three_sigma(calm):
 
 
 # --- sensor faults -------------------------------------------------------------------------
-#: fault -> (row, the channel to isolate, the detection time it must meet [s])
+#: fault -> (row, the channel to isolate, the detection time it must meet [s]): the
+#: stated times of tiltcli.estimation.parity (stuck: 4 repeats of a 50 Hz pitot, 0.08 s;
+#: drift: the two averages part by 3 m/s after 5.3 s at 1 m/s per s; gyro: the kinematic
+#: residual reaches 5 sigma = 1.44 deg after 0.72 s at 2 deg/s) and the CUSUM's (altimeter)
 FAULTS = {
     "altimeter +5 m": (_fault(SN.ALTITUDE, step=5.0), "altitude", 0.1),
-    "pitot stuck": (_fault(SN.AIRSPEED, stuck=True), "airspeed", 1.0),
-    "pitot drift 1 m/s/s": (_fault(SN.AIRSPEED, rate=1.0), "airspeed", 3.0),
-    "gyro +2 deg/s": (_fault(SN.PITCH_RATE, step=math.radians(2.0)), "pitch_rate", 0.5),
+    "pitot stuck": (_fault(SN.AIRSPEED, stuck=True), "airspeed", 0.1),
+    "pitot drift 1 m/s/s": (_fault(SN.AIRSPEED, rate=1.0), "airspeed", 6.0),
+    "gyro +2 deg/s": (_fault(SN.PITCH_RATE, step=math.radians(2.0)), "pitch_rate", 1.0),
 }
-#: what the per-channel CUSUM does not yet do (measured, sensor seed 2, failure at 8 s)
-NOT_YET = {
-    "pitot stuck": "the wind states absorb the frozen pitot: the vertical speed (15.24 s), "
-    "the altimeter (16.4 s) and the pitot (17.38 s) are declared failed, then the ground speed",
-    "pitot drift 1 m/s/s": "the forward wind state absorbs the drift: nothing declared in 22 s",
-    "gyro +2 deg/s": "the pitch-rate state takes the bias and the pitch innovations grow first: "
-    "the pitch is declared failed (8.36 s), then every channel",
-}
+#: what is not yet met (measured, sensor seed 2, failure at 8 s); empty since the parity
+#: checks (before: the stuck pitot's wind states tripped the vertical speed at 15.24 s, the
+#: drift was never declared, the gyro bias had the pitch declared at 8.36 s)
+NOT_YET: dict[str, str] = {}
 
 
 @pytest.fixture(scope="module")

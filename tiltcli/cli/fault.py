@@ -22,7 +22,8 @@ UnitOpt = Annotated[
         "--unit",
         "UNIT",
         "wing-engine, tail-engine, tilt-actuator (jammed or slowed), pitot (frozen), "
-        "altimeter (stepped).",
+        "altimeter (stepped); with --estimator also pitot-drift (1 m/s per s), "
+        "pitch-gyro (+2 deg/s bias).",
     ),
 ]
 AtOpt = Annotated[float | None, common.opt("--at", "S", "Failure time [s].")]
@@ -161,19 +162,20 @@ def fault(
             raise UsageError("--turbulence needs --map (the probability of each outcome per cell)")
         if map_ and rerun is not None:
             raise UsageError("--rerun shows a single failure's run: leave out --map")
-        if map_ and estimator.value != "none":
-            raise UsageError("--estimator flies a single failure: leave out --map")
+        est = None
+        if estimator.value != "none":
+            est = (estimator.value, estimator_backend.value, sensor_seed)
+        if map_ and est is not None and turbulence is not None:
+            raise UsageError("--estimator maps calm air: leave out --turbulence")
         if map_:
-            names = _units(units, unit)
+            names = _units(units, unit, est is not None)
             turb = (turbulence.value, runs, seed) if turbulence is not None else None
-            _map(cfg, scn, template, names, (every, after), run, quiet, report, turb, as_json)
+            view = (quiet, report, as_json)
+            _map(cfg, scn, template, names, (every, after), run, view, turb, est)
             return
         case = _single_case(cfg, scn, template, unit, at, policy, decision_speed)
     except F.FaultError as exc:
         raise UsageError(str(exc)) from None
-    est = None
-    if estimator.value != "none":
-        est = (estimator.value, estimator_backend.value, sensor_seed)
     _single(cfg, scn, case, run, (quiet, report, as_json), rerun.value if rerun else None, est)
 
 
@@ -187,11 +189,13 @@ def _threads(workers: int | None) -> None:
     numba.set_num_threads(min(workers, int(numba.config.NUMBA_NUM_THREADS)))  # type: ignore[attr-defined]
 
 
-def _units(units: str | None, unit: str | None) -> list[str]:
+def _units(units: str | None, unit: str | None, estimated: bool = False) -> list[str]:
+    """The units to map: all (the sensor units only with an estimator) unless given."""
     from tiltcli.sim import faults as F
 
     if units is None:
-        return [unit] if unit else list(F.UNITS)
+        every = [u for u in F.UNITS if estimated or u not in F.SENSOR_UNITS]
+        return [unit] if unit else every
     names = [u.strip() for u in units.split(",") if u.strip()]
     if not names:
         raise UsageError("--units: give at least one unit")
@@ -298,20 +302,24 @@ def _map(
     units: list[str],
     grid: tuple[float, float],
     run: RunOptions,
-    quiet: bool,
-    report: bool,
+    view: tuple[bool, bool, bool],
     turbulence: tuple[str, int, int] | None = None,
-    as_json: bool = False,
+    estimator: tuple[str, str, int] | None = None,
 ) -> None:
+    """The map; ``view`` is (quiet, report, as_json); ``estimator`` (kind, backend,
+    sensor seed) or None."""
     from tiltcli.config import to_toml
     from tiltcli.outputs.fault_plot import plot_decision, plot_probability
     from tiltcli.outputs.formats import timeseries_csv
     from tiltcli.sim import faults as F
 
     every, after = grid
+    quiet, report, as_json = view
     if not (every > 0 and math.isfinite(every)) or not (after >= 0 and math.isfinite(after)):
         raise UsageError("--every must be > 0 s and --after >= 0 s")
-    rows, summary = F.run_map(cfg, scn, template, units, every_s=every, after_s=after)
+    rows, summary = F.run_map(
+        cfg, scn, template, units, every_s=every, after_s=after, estimator=estimator
+    )
     probs = None
     if turbulence is not None:
         severity, n_runs, seed = turbulence
@@ -323,8 +331,12 @@ def _map(
         summary["turbulence"] = F.turbulence_summary(probs, summary, severity, n_runs, seed)
     summary["trim"] = F.trim_table(cfg, scn.altitude_m, template.lateral, template.cross_shaft)
     summary = jsonable(summary)
-    ident = common.run_identity("fault", cfg, scn, fault=summary["fault"], runs=[])
-    worst = _worst_cases(cfg, scn, rows, summary) if report else None
+    extra: dict[str, Any] = {}
+    if estimator is not None:
+        kind, backend, sensor_seed = estimator
+        extra = {"estimator": kind, "estimator_backend": backend, "sensor_seed": sensor_seed}
+    ident = common.run_identity("fault", cfg, scn, fault=summary["fault"], runs=[], **extra)
+    worst = _worst_cases(cfg, scn, rows, summary, estimator) if report else None
     with common.open_run_dir(run, "fault-map") as rd:
         if worst is not None:
             ident["runs"] = [{"run": k, "label": lab} for k, lab in enumerate(worst[1])]
@@ -337,6 +349,7 @@ def _map(
         title = (
             f"{cfg.aircraft.name}: single failures in the conversion ({lat}, detection "
             f"{template.detection_delay_s:g} s, decay {template.decay_time_s:g} s)"
+            + (f", flown on the {estimator[0].upper()}'s estimate" if estimator else "")
         )
         plot_decision(rows, summary, title, rd.file("decision.png"), rd.file("decision.svg"))
         if probs is not None:
@@ -362,7 +375,11 @@ def _map(
 
 
 def _worst_cases(
-    cfg: Any, scn: Any, rows: list[dict[str, Any]], summary: dict[str, Any]
+    cfg: Any,
+    scn: Any,
+    rows: list[dict[str, Any]],
+    summary: dict[str, Any],
+    estimator: tuple[str, str, int] | None = None,
 ) -> tuple[list[Any], list[str]]:
     """The worst case of each unit under the auto rule (largest altitude deviation),
     re-flown with every sample recorded, for the report's time series."""
@@ -382,7 +399,7 @@ def _worst_cases(
         cases.append(
             F.Case(replace(fault, unit=unit, time_s=w["failure_time_s"]), "auto", decision)
         )
-    flown = F.fly_cases(cfg, scn, cases, record_every=1)
+    flown = F.fly_cases(cfg, scn, cases, record_every=1, estimator=estimator)
     tables = [flown.result.table(k) for k in range(len(cases))]
     return tables, [f"worst {c.label}" for c in cases]
 

@@ -34,6 +34,7 @@ import numpy as np
 
 from tiltcli._runtime.jit import hot, njit
 from tiltcli.estimation import filters as FL
+from tiltcli.estimation import parity as PY
 from tiltcli.estimation import sensors as S
 from tiltcli.physics import params as P
 from tiltcli.physics.dynamics import rk4_step
@@ -79,6 +80,7 @@ class FilterModel(NamedTuple):
     cusum_h: float
     freeze_sigmas: float
     freeze_margin: float
+    parity: bool
 
 
 class FilterWork(NamedTuple):
@@ -121,11 +123,13 @@ class FilterWork(NamedTuple):
     gated: np.ndarray
     keep: np.ndarray
     d: np.ndarray
+    mon: np.ndarray
 
 
 @njit(cache=True)
-def new_filter_work(n: int) -> FilterWork:
-    """Working arrays of one run's filter with ``n`` states (allocated per run)."""
+def new_filter_work(n: int, dt: float = 0.01) -> FilterWork:
+    """Working arrays of one run's filter with ``n`` states at control sample ``dt`` [s]
+    (allocated per run)."""
     m, ns = S.N_MEAS, 2 * n + 1
     return FilterWork(
         np.zeros(n),
@@ -159,6 +163,7 @@ def new_filter_work(n: int) -> FilterWork:
         np.zeros(m),
         np.zeros(m, dtype=np.bool_),
         np.zeros(m),
+        np.zeros(PY.M_RING + 2 * PY.window_samples(dt)),
     )
 
 
@@ -213,6 +218,7 @@ def filter_model(
         float(opts.fault_cusum_h),
         float(opts.wind_freeze_sigmas),
         float(opts.wind_freeze_margin),
+        bool(opts.parity_checks),
     )
 
 
@@ -713,6 +719,7 @@ def start_filter(fw: FilterWork, model: FilterModel, x0: np.ndarray) -> None:
     fw.x_pos[0] = x0[P.X]
     for c in range(S.N_MEAS):
         fw.held[c] = math.nan
+    PY.reset(fw.mon)
     if model.kind == UKF:
         sigma_points(fw.x, fw.P, model.sigma_scale, fw, fw.sig)
 
@@ -739,6 +746,8 @@ def update(fw: FilterWork, model: FilterModel, fresh: np.ndarray, p: np.ndarray)
     for c in range(FL.N_NIS):
         fw.nis[c] = math.nan
     fw.nis[FL.NIS_DOF] = 0.0
+    if model.parity:  # analytic redundancy first (may declare failures)
+        PY.screen(fw.mon, fw.held, fresh, p[P.DT_CTRL], model.r, fw.failed)
     m = select_channels(fw, fresh, model.airspeed_min)
     if m == 0:
         return

@@ -66,6 +66,7 @@ from typing import Any
 import numpy as np
 
 from tiltcli._runtime.jit import njit
+from tiltcli.estimation import parity
 from tiltcli.estimation import sensors as S
 from tiltcli.physics import params as P
 from tiltcli.physics.dynamics import rk4_step
@@ -78,6 +79,9 @@ N_BASE = 7  # filter states without the wind
 NIS_JOINT, NIS_DOF = S.N_MEAS, S.N_MEAS + 1
 N_NIS = S.N_MEAS + 2
 KINDS = ("ekf", "ukf")
+#: the channels the CUSUM does not isolate: the kinematic parity judges them (it blames
+#: the one that failed; the innovations blame the one the filter trusts less)
+PARITY_CHANNELS = (S.PITCH, S.PITCH_RATE)
 
 
 @dataclass(frozen=True)
@@ -181,6 +185,11 @@ class FilterOptions:
     noise_scale : float
         The filter's R is ``(noise_scale * noise_std)^2``: 1 is the sensors as they are;
         another value is a deliberately mistuned filter (the consistency tests).
+    parity_checks : bool
+        The analytic-redundancy checks of :mod:`tiltcli.estimation.parity` (a stuck
+        channel, the pitch / pitch-rate kinematics, the pitot against the ground speed)
+        declare failed channels before each update; they, not the CUSUM, judge
+        :data:`PARITY_CHANNELS`.
     """
 
     process_noise: ProcessNoise = field(default_factory=ProcessNoise)
@@ -197,6 +206,7 @@ class FilterOptions:
     fault_cusum_k: float = 4.0
     fault_cusum_h: float = 50.0
     noise_scale: float = 1.0
+    parity_checks: bool = True
 
 
 def filter_options(options: FilterOptions | None = None, **overrides: Any) -> FilterOptions:
@@ -385,7 +395,7 @@ def screen_channels(
     for r in range(m):
         c = idx[r]
         cusum[c] = max(0.0, cusum[c] + d[r] - k)
-        if cusum[c] > h:
+        if cusum[c] > h and c != S.PITCH and c != S.PITCH_RATE:  # PARITY_CHANNELS
             failed[c] = 1.0
         keep[r] = failed[c] < 0.5 and d[r] <= gate
         if keep[r]:
@@ -468,6 +478,8 @@ class Estimator:
         #: the last update's normalised innovations: y^2 / S per channel (NaN where not a
         #: candidate), then the joint NIS y' S^-1 y of the fused channels and their count
         self.nis = np.full(N_NIS, np.nan)
+        #: the analytic-redundancy checks' state (None: switched off)
+        self.monitor = parity.new_monitor(self.dt) if options.parity_checks else None
 
     # filter-specific -------------------------------------------------------------------
     def _predict(self, controls: np.ndarray) -> None:
@@ -545,7 +557,10 @@ class Estimator:
             Held (stale) samples must not be fused again.
         """
         z = np.asarray(z, dtype=float)
-        use = np.isfinite(z) if fresh is None else (np.asarray(fresh, dtype=bool) & np.isfinite(z))
+        fresh = np.ones(S.N_MEAS, dtype=bool) if fresh is None else np.asarray(fresh, dtype=bool)
+        if self.monitor is not None:  # analytic redundancy first (may declare failures)
+            parity.screen(self.monitor, z, fresh, self.dt, self.R_full, self.failed)
+        use = fresh & np.isfinite(z)
         if use[S.AIRSPEED] and self.airspeed < self.airspeed_min_m_s:
             use[S.AIRSPEED] = False
         use &= self.failed < 0.5

@@ -298,6 +298,10 @@ def _plots(
         p = plots.aircraft_snapshots_plot(first, times, geometry)
         if p is not None:
             out.append(p)
+    if len(runs) == 1 and traces:  # estimate against truth, 3-sigma band (issue 30)
+        from tiltcli.outputs.estimate_plot import estimate_band_plot
+
+        out.extend(p for p in [estimate_band_plot(traces[0].columns, traces[0].label)] if p)
     out.extend(_figure_files(runs))
     modes = list(dict.fromkeys(m for _, _, m in spans))
     return out, modes, note

@@ -106,7 +106,10 @@ def series_label(column: str) -> str:
         return col.label
     if column in RV.DEVIATION_LABELS:
         return RV.DEVIATION_LABELS[column]
-    for suffix, words in (("_plus_sigma", " + sigma"), ("_minus_sigma", " - sigma")):
+    for suffix, words in (
+        *(("_plus_sigma", " + sigma"), ("_minus_sigma", " - sigma")),
+        *(("_plus_3sigma", " + 3 sigma"), ("_minus_3sigma", " - 3 sigma")),
+    ):
         if column.endswith(suffix):
             return series_label(column[: -len(suffix)]) + words
     if column in RV.ESTIMATE_ERRORS:
@@ -481,10 +484,10 @@ def _log_axes(rec: Any, path: str, lines: list[np.ndarray], ticks: np.ndarray, l
 
 def _series_style(name: str, style: RunStyle) -> dict[str, Any]:
     """Name, colour and width of one series of a run."""
-    faint = name.endswith(("_max_n", "_ref_m", "_ref_deg", "_ref_m_s", "_sigma"))
+    faint = name.endswith(("_max_n", "_ref_m", "_ref_deg", "_ref_m_s", "sigma"))
     if style.color is None:
         color = _SERIES_COLORS.get(name, (127, 127, 127))
-        if name.endswith("_sigma"):
+        if name.endswith("sigma"):  # the +-sigma and +-3 sigma band lines
             color = RV.lighter(_SERIES_COLORS.get(name.rsplit("_", 2)[0], (127, 127, 127)))
     else:
         color = RV.lighter(style.color) if faint else style.color

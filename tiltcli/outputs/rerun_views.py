@@ -589,7 +589,8 @@ band around the estimate error."""
 
 
 def _with_band(*names: str) -> tuple[str, ...]:
-    return tuple(n + b for n in names for b in ("", "_plus_sigma", "_minus_sigma"))
+    bands = ("", "_plus_sigma", "_minus_sigma", "_plus_3sigma", "_minus_3sigma")
+    return tuple(n + b for n in names for b in bands)
 
 
 ESTIMATE_PANELS: tuple[Panel, ...] = (
@@ -616,4 +617,5 @@ def estimate_series(cols: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
                 s = np.asarray(sigma, float)
                 out[name + "_plus_sigma"] = s
                 out[name + "_minus_sigma"] = -s
+                out[name + "_plus_3sigma"], out[name + "_minus_3sigma"] = 3.0 * s, -3.0 * s
     return out

@@ -782,8 +782,9 @@ def fly_with_estimator(
     """Fly run ``index`` of the campaign with an EKF/UKF between noisy sensors and the
     controller (:mod:`tiltcli.sim.estimated`; ``backend`` "compiled" or "filterpy").
     Returns the result and ``{"columns": est_* series, "metrics": rmse_*,
-    meas_rmse_* and the consistency metrics (nis_*, nees_*, isolated_*)}``. A sequence of runs (with one sensor seed each) is one batch, run
-    ``k`` of the result being ``index[k]``, and one such dict per run. Run ``i``'s sensor
+    meas_rmse_* and the consistency metrics (nis_*, nees_*, isolated_*)}``. A sequence
+    of runs (with one sensor seed each) is one batch, run ``k`` of the result being
+    ``index[k]``, and one such dict per run. Run ``i``'s sensor
     noise comes from ``default_rng([sensor_seed, 0])`` either way (the numbers of a run
     flown alone). ``record=False``: only the summary (the metrics need nothing else)."""
     from tiltcli.estimation.sensors import SensorSuite

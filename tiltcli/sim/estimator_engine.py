@@ -325,7 +325,8 @@ def fly_estimated_run(k: int, eb: EstimatedBatch, rs: RunState, fw: EC.FilterWor
 def _fly_one(k: int, eb: EstimatedBatch) -> None:
     """Run ``k`` with its working arrays allocated here (per thread)."""
     rs = ST.new_run_state()
-    fw = EC.new_filter_work(eb.model.p0.shape[0])
+    p = eb.run.params[ST._row(k, eb.run.params.shape[0])]
+    fw = EC.new_filter_work(eb.model.p0.shape[0], p[P.DT_CTRL])
     fly_estimated_run(k, eb, rs, fw)
 
 

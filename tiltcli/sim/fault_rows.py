@@ -16,7 +16,9 @@ from tiltcli.config.schema import Config, Scenario
 from tiltcli.physics import params as P
 from tiltcli.sim import step as ST
 
-UNITS = ("wing-engine", "tail-engine", "tilt-actuator", "pitot", "altimeter")
+#: sensor failures only a filter sees (flown with an estimator: tiltcli.sim.faults)
+SENSOR_UNITS = ("pitot-drift", "pitch-gyro")
+UNITS = ("wing-engine", "tail-engine", "tilt-actuator", "pitot", "altimeter", *SENSOR_UNITS)
 ENGINE_UNITS = ("wing-engine", "tail-engine")
 LATERAL = ("asymmetric", "shed-partner")
 POLICIES = ("continue", "abort", "auto")

@@ -27,6 +27,12 @@ Units that can fail (:data:`UNITS`):
     loop the failure is in the measurements the filter fuses (the pitot's reading frozen,
     every altimeter sample from the failure on stepped), and the law sees the filter's
     estimate of them (:func:`tiltcli.sim.estimator_engine.failed_sensors`).
+``pitot-drift`` / ``pitch-gyro`` (:data:`SENSOR_UNITS`, with an estimator only)
+    The pitot reading drifting by :data:`PITOT_DRIFT_M_S2`, or the pitch-rate gyro off by
+    :data:`GYRO_BIAS_DEG_S`, from the failure on (:func:`sensor_fault_rows`). Whether the
+    filter isolates them, and the pitot and altimeter failures, is its own doing
+    (:mod:`tiltcli.estimation.parity`, the CUSUM); ``detection_delay_s`` is when the
+    reaction policy acts.
 
 Reaction after detection (:data:`POLICIES`): ``continue`` (finish the conversion),
 ``abort`` (back to hover: the run's conversion turns to the back-conversion law, its
@@ -62,6 +68,7 @@ from tiltcli.sim.fault_rows import (  # noqa: F401  (the failure model, re-expor
     ENGINE_UNITS,
     LATERAL,
     POLICIES,
+    SENSOR_UNITS,
     UNITS,
     Fault,
     FaultError,
@@ -73,6 +80,15 @@ from tiltcli.sim.fault_rows import (  # noqa: F401  (the failure model, re-expor
 )
 from tiltcli.sim.requests import SEED_MAX
 
+#: the sensor failures of :data:`SENSOR_UNITS` (a drift of the pitot [m/s per s], a
+#: pitch-rate gyro bias step [deg/s]): the ``SF_*`` rows of
+#: :mod:`tiltcli.sim.estimator_engine`, flown only with an estimator (the law fed the truth
+#: does not read these sensors)
+PITOT_DRIFT_M_S2 = 1.0
+GYRO_BIAS_DEG_S = 2.0
+#: the estimator runs of a map are flown this many at a time (the logs keep ~50 floats a
+#: sample and run: 32 runs of 150 s are 190 MB)
+ESTIMATED_CHUNK = 32
 OUTCOMES = ("held", "degraded", "lost")
 PITCH_EXCURSION_LIMIT_DEG = CL.BACK_PITCH_MAX_DEG  # the back-conversion's bound (issue 15)
 HOVER_TILT_DEG = 89.5
@@ -193,6 +209,26 @@ def fly_cases(
     the controller flies on the filter's estimate from noisy sensors, and a failed pitot
     or altimeter corrupts what the filter fuses (as ``simulate --estimator`` with the
     failure in ``[[scenario.faults]]``); each row adds the estimation RMSE."""
+    if estimator is not None and len(cases) > ESTIMATED_CHUNK:  # the logs: ~50 floats a sample
+        parts = [
+            fly_cases(
+                config, scenario, cases[i : i + ESTIMATED_CHUNK], record_every, None, estimator
+            )
+            for i in range(0, len(cases), ESTIMATED_CHUNK)
+        ]
+        r0 = parts[0].result
+        joined = S.SimResult(
+            *(np.concatenate([getattr(f.result, a) for f in parts]) for a in ("data", "status")),
+            np.concatenate([f.result.t_stop_s for f in parts]),
+            [lab for f in parts for lab in f.result.labels],
+            r0.f1_max_n,
+            r0.f2_max_n,
+            np.concatenate([f.result.summary for f in parts if f.result.summary is not None]),
+        )
+        rows = [r for f in parts for r in f.rows]
+        return Flown(
+            joined, cases, rows, record_every, [e for f in parts for e in f.estimates or []]
+        )
     batch = fault_batch(config, scenario, cases, turbulence)
     estimates = None
     if estimator is None:
@@ -204,12 +240,38 @@ def fly_cases(
         kind, backend, seed = estimator
         suite = SensorSuite.from_mapping(config.estimation.sensors)
         result, estimates = run_with_estimator(
-            config, batch, kind, suite, seed, record_every=record_every, backend=backend
+            config,
+            batch,
+            kind,
+            suite,
+            seed,
+            record_every=record_every,
+            backend=backend,
+            noise_seeds=[[seed, 0]] * len(cases),  # every case the same sensor noise
+            sensor_faults=sensor_fault_rows(cases),
         )
     rows = [case_metrics(config, result, k, c, record_every) for k, c in enumerate(cases)]
     for row, est in zip(rows, estimates or (), strict=False):
-        row.update({**est.rmse, **est.measurement_rmse})
+        row.update({**est.rmse, **est.measurement_rmse, **est.consistency})
     return Flown(result, cases, rows, record_every, estimates)
+
+
+def sensor_fault_rows(cases: list[Case]) -> np.ndarray:
+    """The sensor-fault rows of ``cases`` [N, N_SENSOR_FAULT] (no failed sensor unless
+    the case's unit is one of :data:`SENSOR_UNITS`: the pitot and the altimeter fail
+    through the fault row, :func:`tiltcli.sim.estimator_engine.failed_sensors`)."""
+    from tiltcli.estimation import sensors as SN
+    from tiltcli.sim import estimator_engine as EE
+
+    rows = np.repeat(EE.no_sensor_fault(), len(cases), axis=0)
+    for row, case in zip(rows, cases, strict=True):
+        f = case.fault
+        if f is not None and f.unit == "pitot-drift":
+            row[[EE.SF_CHANNEL, EE.SF_TIME, EE.SF_RATE]] = SN.AIRSPEED, f.time_s, PITOT_DRIFT_M_S2
+        elif f is not None and f.unit == "pitch-gyro":
+            row[[EE.SF_CHANNEL, EE.SF_TIME]] = SN.PITCH_RATE, f.time_s
+            row[EE.SF_STEP] = math.radians(GYRO_BIAS_DEG_S)
+    return rows
 
 
 def _at(rows: np.ndarray, t: float, dt_row: float, slot: int) -> float:
@@ -288,9 +350,11 @@ def failure_times(start_s: float, end_s: float, every_s: float, after_s: float) 
     return start_s + every_s * np.arange(n + 1)
 
 
-def nominal(config: Config, scenario: Scenario) -> dict[str, Any]:
+def nominal(
+    config: Config, scenario: Scenario, estimator: tuple[str, str, int] | None = None
+) -> dict[str, Any]:
     """The unfailed conversion: its start and end times [s] and airspeed history."""
-    flown = fly_cases(config, scenario, [Case(None)], record_every=1)
+    flown = fly_cases(config, scenario, [Case(None)], record_every=1, estimator=estimator)
     res = flown.result
     assert res.summary is not None
     sm = res.summary[0]
@@ -477,25 +541,32 @@ def run_map(
     every_s: float = 0.5,
     after_s: float = 5.0,
     fly_auto: bool = False,
+    estimator: tuple[str, str, int] | None = None,
 ) -> tuple[list[dict[str, Any]], dict[str, Any]]:
     """The fault map: every unit x failure time x {continue, abort} and the unfailed
     reference (unit "none", the first row: every cell reads against its altitude loss and
     pitch excursion, also ``summary["reference"]``) as ONE batch, each unit's decision
     point from it, and the auto rule's rows: taken from the map (:func:`derived_auto`), or
-    with ``fly_auto`` flown as a second batch. Returns the case rows and the summary
+    with ``fly_auto`` flown as a second batch. ``estimator`` (kind, backend, sensor seed;
+    :func:`fly_cases`): every case flies on the filter's estimate, with the same sensor
+    noise (so the auto rule's rows can still be taken from their twins), and the sensor
+    units (:data:`SENSOR_UNITS`) can be mapped. Returns the case rows and the summary
     (``summary.json``)."""
     import time
 
     for u in units:
         if u not in UNITS:
             raise FaultError(f"unknown unit {u!r} (expected one of {', '.join(UNITS)})")
-    nom = nominal(config, scenario)
+        if u in SENSOR_UNITS and estimator is None:
+            raise FaultError(f"unit {u!r} is a sensor only a filter reads: give --estimator")
+    nom = nominal(config, scenario, estimator)
     if not nom["ok"]:
         raise FaultError("the unfailed conversion does not complete: no fault map to draw")
     times = failure_times(nom["start_s"], nom["end_s"], every_s, after_s)
     replace(template, time_s=float(times[-1])).check(scenario.duration_s)
     t0 = time.perf_counter()
-    flown = fly_cases(config, scenario, [*map_cases(times, units, template), Case(None)])
+    cases = [*map_cases(times, units, template), Case(None)]
+    flown = fly_cases(config, scenario, cases, estimator=estimator)
     rows, ref = flown.rows[:-1], flown.rows[-1]
     units_out: dict[str, Any] = {}
     for u in units:
@@ -511,7 +582,7 @@ def run_map(
             for u in units
             for t in times
         ]
-        rows = rows + fly_cases(config, scenario, auto).rows
+        rows = rows + fly_cases(config, scenario, auto, estimator=estimator).rows
     else:
         rows = rows + derived_auto(rows, {u: _finite(units_out[u]) for u in units})
     flight_s = time.perf_counter() - t0
@@ -531,6 +602,7 @@ def run_map(
         },
         "fault": {k: v for k, v in template.__dict__.items() if k not in ("unit", "time_s")},
         "duration_s": scenario.duration_s,
+        "estimator": None if estimator is None else estimator[0],
         "claims": [c.source for c in FAULT_CLAIMS],
         "units": units_out,
     }
