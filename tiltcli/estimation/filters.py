@@ -47,7 +47,9 @@ The wind states near stall (issue 30)
 Knowing when it is wrong (issue 30)
     Every update gates each candidate sample on its normalised innovation y^2 / S
     (``gate_nis``), runs a CUSUM per channel and isolates a channel whose CUSUM passes
-    ``fault_cusum_h`` (never fused again), and keeps the normalised innovations
+    ``fault_cusum_h`` (never fused again; not the pitch and the pitch rate, which the
+    analytic-redundancy checks of :mod:`tiltcli.estimation.parity` judge, with a stuck
+    channel and a drifting pitot), and keeps the normalised innovations
     (:attr:`Estimator.nis`) for the consistency metrics of :mod:`tiltcli.sim.consistency`.
 
 filterpy is imported inside :func:`make_estimator` (``import filterpy.kalman`` costs about

@@ -48,6 +48,12 @@ Pitot parity (airspeed against ground speed and climb rate)
 
 Everything here is compiled and allocation-free (one call per control sample, both
 estimator backends: the same numbers). A channel declared failed is never fused again.
+
+Measured (UKF, calm 30 s conversion, sensor seed 2, failure at 8 s; the tests): the
+altimeter +5 m step isolated at once by the CUSUM, the stuck pitot after 0.08 s, the pitot
+drifting 1 m/s per s after 5.71 s, the gyro +2 deg/s bias after 0.59 s, each that channel
+alone, the altitude held within 0.4 m. Detection times over sensor seeds, calm and
+moderate Dryden, and false alarms per hour: ``benchmarks/bench_fault_detection.py``.
 """
 
 from __future__ import annotations
@@ -83,7 +89,7 @@ M_RING = M_HEAD + 1  # [2 * n_window]: theta and the gyro's integral at each sam
 @hot
 def window_samples(dt: float) -> int:
     """Samples in the kinematic parity's window at control sample ``dt`` [s]."""
-    return max(1, int(math.floor(WINDOW_S / dt + 0.5)))
+    return max(1, int(math.floor(WINDOW_S / dt + 0.5)))  # noqa: RUF046 (numba: a float)
 
 
 def new_monitor(dt: float) -> np.ndarray:
