@@ -4,9 +4,9 @@ With ``--estimator`` the law sees the filter's estimate, so a frozen pitot or a 
 altimeter must corrupt the MEASUREMENT the filter fuses (not the state fed to the law).
 Checked against the same flight without the failure (the same sensor noise): the
 filter's estimate is identical before the failure; the measurement handed to the filter
-is frozen (pitot) or stepped (altimeter); the frozen pitot moves the estimate, the
-stepped altimeter is isolated (issue 30: declared failed at once, the filter goes on
-without it); the compiled loop and the filterpy loop (the reference) agree.
+is frozen (pitot) or stepped (altimeter); both are isolated (issue 30: the pitot
+declared stuck after 4 repeated samples, the altimeter by the CUSUM at once; the filter
+goes on without them); the compiled loop and the filterpy loop (the reference) agree.
 """
 
 from __future__ import annotations
@@ -51,12 +51,16 @@ def test_frozen_pitot_is_what_the_filter_sees(flights, backend):
     meas = failed.measurements["meas_airspeed_m_s"][after]
     assert np.all(meas == meas[0])
     assert not np.all(clean.measurements["meas_airspeed_m_s"][after] == meas[0])
-    # and the filter's airspeed follows it: metres per second off the unfailed estimate
-    # (the truth flown accelerates to 40 m/s; the frozen reading is 17.5 m/s)
-    gap = np.abs(failed.columns[est][after] - clean.columns[est][after])
-    assert np.max(gap) > 5.0
+    # since issue 30 the filter declares the frozen pitot stuck (4 fresh repeats: 0.08 s at
+    # 50 Hz; tiltcli.estimation.parity) and goes on without it: its airspeed stays on the
+    # truth flown (which accelerates to 40 m/s; the frozen reading is 17.5 m/s), where
+    # before it followed the frozen reading metres per second off
+    c = failed.consistency
+    assert T_FAIL <= c["isolated_airspeed_s"] <= T_FAIL + 0.1
+    assert all(c[f"isolated_{n}_s"] is None for n in SN.CHANNELS if n != "airspeed")
     true_air = result.table(1)["airspeed_m_s"][after]
-    assert np.max(np.abs(failed.columns[est][after] - true_air)) > 5.0
+    assert np.max(np.abs(failed.columns[est][after] - true_air)) < 2.0
+    assert np.ptp(true_air) > 10.0  # the truth moved away from the frozen reading
 
 
 @pytest.mark.parametrize("backend", ["compiled", "filterpy"])
@@ -131,8 +135,8 @@ def test_fault_command_with_estimator_flies_what_simulate_flies(tmp_path):
     flown, reference = columns(fault_dir, names), columns(sim_dir, names)
     for n in names:
         np.testing.assert_array_equal(flown[n], reference[n], err_msg=n)
-    after = flown["time_s"] > 9.0
-    assert np.max(np.abs(flown["est_airspeed_m_s"] - flown["airspeed_m_s"])[after]) > 5.0
+    after = flown["time_s"] > 9.0  # the frozen pitot isolated: the estimate stays on the truth
+    assert np.max(np.abs(flown["est_airspeed_m_s"] - flown["airspeed_m_s"])[after]) < 2.0
     metrics = json.loads((fault_dir / "metrics.json").read_text())
-    assert metrics["rmse_airspeed_m_s"] > 1.0 and metrics["unit"] == "pitot"
+    assert 7.0 <= metrics["isolated_airspeed_s"] <= 7.1 and metrics["unit"] == "pitot"
     assert json.loads((fault_dir / "run.json").read_text())["estimator"] == "ukf"

@@ -24,16 +24,17 @@ Kinematic parity (pitch and pitch rate)
     ``r = (theta_k - theta_k-N) - sum (q_j + q_j-1) / 2 dt`` is measurement noise only:
     ``var r = 2 sigma_theta^2 + N dt^2 sigma_q^2`` (white noise; the trapezoid's error on a
     smooth q is below 1e-4 deg). ``|r| > PARITY_SIGMAS sigma_r`` declares a failure of the
-    pair; which one: a pitch fault of the kind that trips this (a bias step) moves r in
-    one sample, a gyro bias ramps r at b per second, so at the trip r more than half the
-    threshold away from its running average over the last ~5 samples (:data:`R_AVERAGE`;
-    noise 0.33 sigma_r) blames the pitch, else the gyro. With the defaults
-    (pitch 0.2 deg, gyro 0.5 deg/s at 100 Hz, window 1 s) sigma_r = 0.287 deg and the
-    threshold 1.44 deg: a gyro bias b ramps r to b times the window, so a bias above
-    1.44 deg/s is caught, after 1.44 / b seconds (0.72 s at 2 deg/s);
-    a slowly drifting pitch would be blamed on the gyro (the sensor set has no third
-    measure of attitude: a stated limit). The filter's per-channel CUSUM does not isolate
-    these two channels (:data:`tiltcli.estimation.filters.PARITY_CHANNELS`); its gate
+    pair, and it is blamed on the gyro. With the defaults (pitch 0.2 deg, gyro 0.5 deg/s
+    at 100 Hz, window 1 s) sigma_r = 0.287 deg and the threshold 1.44 deg: a gyro bias b
+    ramps r to b times the window, so a bias above 1.44 deg/s is caught, after 1.44 / b
+    seconds (0.72 s at 2 deg/s). A failed pitch sensor (step or drift) would be blamed on
+    the gyro as well: the sensor set has no third measure of attitude (a stated limit; the
+    issue's fault set has no pitch failure). Tried first and measured wrong: telling a
+    pitch step (r jumps in one sample) from a gyro bias (r ramps) by r against its running
+    average at the trip blamed the pitch for a 2 deg/s gyro bias in 3 of 4 cells of the
+    fault map (the trip is an upward noise crossing, so r is biased up there). The
+    filter's per-channel CUSUM does not isolate these two channels
+    (:data:`tiltcli.estimation.filters.PARITY_CHANNELS`); its gate
     still refuses a wild sample.
 
 Pitot parity (airspeed against ground speed and climb rate)
@@ -67,11 +68,9 @@ from tiltcli.estimation import sensors as S
 
 #: fresh samples in a row equal to the one before that declare a channel stuck
 STUCK_REPEATS = 4
-#: kinematic parity: window [s], threshold [sigmas of the residual], the weight of the
-#: residual's running average (the jump test's reference)
+#: kinematic parity: window [s], threshold [sigmas of the residual]
 WINDOW_S = 1.0
 PARITY_SIGMAS = 5.0
-R_AVERAGE = 0.2
 #: pitot parity: the two averages' time constants [s], the limit on their difference
 #: [m/s], the ground airspeed below which it is not checked [m/s]
 PITOT_FAST_S, PITOT_SLOW_S = 0.5, 5.0
@@ -82,7 +81,7 @@ PITOT_MIN_M_S = 10.0
 M_LAST = 0  # [7] each channel's last fresh sample
 M_REPEAT = M_LAST + S.N_MEAS  # [7] how many fresh samples in a row repeated it
 M_FAST, M_SLOW, M_PITOT_ON = M_REPEAT + S.N_MEAS, M_REPEAT + S.N_MEAS + 1, M_REPEAT + S.N_MEAS + 2
-M_INTEGRAL, M_Q_PREV, M_R_PREV, M_COUNT, M_HEAD = range(M_PITOT_ON + 1, M_PITOT_ON + 6)
+M_INTEGRAL, M_Q_PREV, M_COUNT, M_HEAD = range(M_PITOT_ON + 1, M_PITOT_ON + 5)
 M_RING = M_HEAD + 1  # [2 * n_window]: theta and the gyro's integral at each sample
 
 
@@ -159,10 +158,7 @@ def _kinematic(mon, held, dt: float, r_noise, failed) -> None:
     sigma = math.sqrt(2.0 * var_th + n * dt * dt * var_q)
     limit = PARITY_SIGMAS * sigma
     if abs(r) > limit and sigma > 0.0:
-        jumped = count > n and abs(r - mon[M_R_PREV]) > 0.5 * limit
-        failed[S.PITCH if jumped else S.PITCH_RATE] = 1.0
-    # the residual's recent level: an average over about 5 samples (noise 0.33 sigma_r)
-    mon[M_R_PREV] += R_AVERAGE * (r - mon[M_R_PREV]) if count > n else r - mon[M_R_PREV]
+        failed[S.PITCH_RATE] = 1.0
 
 
 @hot(inline=True)

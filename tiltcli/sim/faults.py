@@ -218,7 +218,8 @@ def fly_cases(
         ]
         r0 = parts[0].result
         joined = S.SimResult(
-            *(np.concatenate([getattr(f.result, a) for f in parts]) for a in ("data", "status")),
+            np.concatenate([f.result.data for f in parts]),
+            np.concatenate([f.result.status for f in parts]),
             np.concatenate([f.result.t_stop_s for f in parts]),
             [lab for f in parts for lab in f.result.labels],
             r0.f1_max_n,
