@@ -2,9 +2,10 @@
 
 Checked: the map flies every case with the same sensor noise, so the auto rule's rows
 taken from their twins are the flown ones (as without the estimator); a sensor failure the
-filter isolates (the pitch-rate gyro bias, the altimeter step) is survivable in every cell
-of the conversion, and the isolation time is in the row; the sensor units are refused
-without an estimator, and the estimator with --turbulence (exit 2, one line).
+filter isolates (the pitch-rate gyro bias, the altimeter step) is survivable by continuing
+in every cell of the conversion, never lost, and the isolation time is in the row; the
+sensor units are refused without an estimator, and the estimator with --turbulence (exit
+2, one line).
 """
 
 from __future__ import annotations
@@ -39,9 +40,13 @@ def test_isolated_sensor_failures_are_survivable_everywhere(sensor_map):
     assert summary["estimator"] == "ukf"
     for unit, channel in (("pitch-gyro", "pitch_rate"), ("altimeter", "altitude")):
         mine = [r for r in rows if r["unit"] == unit]
-        assert mine and all(r["outcome"] == "held" for r in mine), [
-            (r["failure_time_s"], r["policy"], r["reason"]) for r in mine if r["outcome"] != "held"
+        # continuing (and the auto rule) holds every cell; no cell is lost (aborting in
+        # mid-conversion degrades, as it does with the law fed the truth: the chart)
+        kept = [r for r in mine if r["policy"] in ("continue", "auto")]
+        assert kept and all(r["outcome"] == "held" for r in kept), [
+            (r["failure_time_s"], r["policy"], r["reason"]) for r in kept if r["outcome"] != "held"
         ]
+        assert all(r["outcome"] != "lost" for r in mine)
         for r in mine:  # detected by the filter, within its stated time, nothing else
             delay = r[f"isolated_{channel}_s"] - r["failure_time_s"]
             assert 0.0 <= delay <= 1.0, (unit, r["failure_time_s"], delay)
