@@ -250,6 +250,13 @@ def _cells(stdout: str) -> list[list[str]]:
     ]
 
 
+def _words(stdout: str) -> list[list[str]]:
+    """The lines of ``stdout`` split into words: the rows of the tables of
+    ``tiltcli.cli.tables`` (one space between columns, no rules), whose metric, unit and
+    value cells are single words."""
+    return [line.split() for line in stdout.splitlines() if line.strip()]
+
+
 def _g4(v: object) -> str:
     return "-" if v is None else (f"{v:.4g}" if isinstance(v, float) else str(v))
 
@@ -261,8 +268,8 @@ def test_json_of_simulate_matches_its_table(tmp_path: Path):
     data = _strict(res.stdout)
     assert data["run_directory"] == str(tmp_path / "b")
     assert data["metrics"] == json.loads((tmp_path / "b" / "metrics.json").read_text())
-    rows = {r[0]: r[2] for r in _cells(text.stdout) if len(r) == 3}
-    units = {r[0]: r[1] for r in _cells(text.stdout) if len(r) == 3}
+    rows = {r[0]: r[-1] for r in _words(text.stdout) if len(r) in (2, 3)}  # 2: no unit
+    units = {r[0]: r[1] for r in _words(text.stdout) if len(r) == 3}
     assert units["altitude.rise_time_s"] == "s" and units["altitude.overshoot_pct"] == "%"
     assert units["altitude.steady_state_error"] == "m"
     assert units["pitch.steady_state_error"] == "deg"
@@ -274,8 +281,9 @@ def test_json_of_simulate_matches_its_table(tmp_path: Path):
     assert len(flat) >= 10
     for key, value in flat.items():
         assert rows[key] == _g4(value), key
+    claims = text.stdout[text.stdout.index("claims against this run") :]
     assert [c["pass"] for c in data["claims"]] == [
-        r[-1] == "pass" for r in _cells(text.stdout) if len(r) == 4 and r[0] != "claim"
+        r[-1] == "pass" for r in _words(claims) if r[-1] in ("pass", "FAIL")
     ]
 
 

@@ -135,9 +135,8 @@ def test_disagreement_is_printed_loudly_and_exits_1(monkeypatch: pytest.MonkeyPa
     res = invoke()
     assert res.exit_code == 1
     closed_table = res.stdout[res.stdout.index("linearised closed loop") :]
-    row = next(line for line in closed_table.splitlines() if line.startswith("│ aeroplane "))
-    assert "DISAGREE" in row and "stable" in row  # the Jury column says stable ...
-    assert row.split("│")[7].strip() == "DISAGREE"  # ... the verdict column does not
+    row = next(line for line in closed_table.splitlines() if line.startswith("aeroplane "))
+    assert row.split()[5] == "DISAGREE"  # the verdict column (the Jury test says stable)
     assert "aeroplane: SPECTRAL RADIUS AND JURY TEST DISAGREE" in " ".join(res.stdout.split())
 
 
