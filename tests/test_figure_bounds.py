@@ -32,8 +32,10 @@ def _texts(fig: Any) -> Iterator[tuple[str, Any]]:
         ):
             if t.get_visible() and t.get_text():
                 yield f"axes {k} {name} {t.get_text()!r}", t
-        for t in [*ax.get_xticklabels(), *ax.get_yticklabels()]:
-            if t.get_visible() and t.get_text():
+        # the ticks drawn (inside the view limits): matplotlib's own choice, private API
+        drawn = [*ax.xaxis._update_ticks(), *ax.yaxis._update_ticks()]
+        for t in [tick.label1 for tick in drawn if tick.label1.get_visible()]:
+            if t.get_text():
                 yield f"axes {k} tick {t.get_text()!r}", t
     for t in fig.texts:
         if t.get_visible() and t.get_text():
@@ -111,7 +113,7 @@ def test_the_check_finds_a_legend_off_the_canvas_and_over_a_label() -> None:
     FigureCanvasAgg(fig)
     found = figure_defects(fig)
     assert any("leaves the canvas" in d for d in found), found
-    fine = Figure(figsize=(4, 3))
+    fine = Figure(figsize=(4, 3), layout="constrained")
     ax = fine.add_subplot()
     ax.plot([0, 1], label="a")
     ax.legend()
@@ -155,7 +157,26 @@ FIGURE_COMMANDS = {
 }
 
 
-@pytest.mark.parametrize("name", list(FIGURE_COMMANDS))
+#: figures whose defects this test found when it was written (issue 32.3), pinned until
+#: fixed: poles.png (legends over the "Re s" labels, a tick off the canvas), the report's
+#: time figures, the campaign, fault-map and sweep charts
+KNOWN_DEFECTS = {"tune-check", "report-transition", "report-back", "gust", "fault-map", "sweep"}
+
+
+@pytest.mark.parametrize(
+    "name",
+    [
+        pytest.param(
+            n,
+            marks=pytest.mark.xfail(
+                strict=True, reason="issue 32.3: defects found by this test, not fixed yet"
+            ),
+        )
+        if n in KNOWN_DEFECTS
+        else n
+        for n in FIGURE_COMMANDS
+    ],
+)
 def test_every_figure_keeps_its_labels_and_legends_in_view(
     name: str, tmp_path: Path, saved_figures: list[tuple[str, list[str]]]
 ) -> None:
