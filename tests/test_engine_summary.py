@@ -86,7 +86,12 @@ def _numpy_power_metrics(table):
     return out
 
 
-@pytest.mark.parametrize("overrides", [(), ("aircraft.propulsion.thrust_safety_factor=1.02",)])
+# weak engines, flown with the tilt's easing at the thrust limit off (issue 29's law eases
+# the tilt before a group saturates): a group is then clipped
+WEAK = ("aircraft.propulsion.thrust_safety_factor=1.02", "control.tilt_slow_thrust_ratio=1.0")
+
+
+@pytest.mark.parametrize("overrides", [(), WEAK])
 def test_table_metrics_equal_an_independent_numpy_computation(overrides):
     spec = _spec(seed=5, n_runs=1, overrides=overrides)
     result, _, _ = C.fly_indices(spec, [0], record=True)

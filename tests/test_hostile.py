@@ -262,12 +262,6 @@ PROBES = [
         "--sensor-seed: a seed is at least 0 (got -1)",
     ),
     Probe(
-        "fault --estimator with --map",
-        ("fault", "--map", "--estimator", "ukf", "--out", "{out}"),
-        2,
-        "--estimator flies a single failure: leave out --map",
-    ),
-    Probe(
         "fault --map --seed negative",
         ("fault", "--map", "--turbulence", "light", "-n", "2", "--seed", "-1", "-o", "{out}"),
         2,

@@ -45,6 +45,8 @@ def examples() -> list[str]:
         text = line.strip()
         if not inside or not text or text.startswith(("pip ", "python ", "ruff ", "#")):
             continue
+        if "python " in text or "benchmarks/" in text:  # developer commands, not examples
+            continue
         lines.append(re.sub(r"\s+#\s.*$", "", text).strip())
     return lines
 

@@ -305,6 +305,8 @@ def trim_at(config: Config, speed_m_s: float, tilt_deg: float, altitude_m: float
     try:
         return trim_mod.trim_level(config, speed_m_s, altitude_m, tilt_deg)
     except trim_mod.TrimError as exc:
+        from tiltcli.sim.linearise import trimmable_speeds
+
         ranges = trimmable_speeds(config, tilt_deg, altitude_m)
         where = (
             ", ".join(f"{lo:g}-{hi:g} m/s" if hi > lo else f"{lo:g} m/s" for lo, hi in ranges)
@@ -314,25 +316,6 @@ def trim_at(config: Config, speed_m_s: float, tilt_deg: float, altitude_m: float
         raise trim_mod.TrimError(
             f"{exc}; at tilt {tilt_deg:g} deg level flight trims {where}"
         ) from None
-
-
-def trimmable_speeds(
-    config: Config, tilt_deg: float, altitude_m: float, step_m_s: float = 1.0
-) -> list[tuple[float, float]]:
-    """The speed ranges [m/s] (on a ``step_m_s`` grid up to the envelope's highest speed)
-    at which level flight trims at ``tilt_deg``."""
-    top = max(config.aircraft.envelope.max_speed_m_s)
-    ranges: list[tuple[float, float]] = []
-    for v in np.arange(step_m_s, top + 0.5 * step_m_s, step_m_s):
-        try:
-            trim_mod.trim_level(config, float(v), altitude_m, tilt_deg)
-        except trim_mod.TrimError:
-            continue
-        if ranges and abs(ranges[-1][1] + step_m_s - v) < 1e-9:
-            ranges[-1] = (ranges[-1][0], float(v))
-        else:
-            ranges.append((float(v), float(v)))
-    return ranges
 
 
 def condition_notes(config: Config, trim: Any) -> list[str]:

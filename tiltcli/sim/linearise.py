@@ -98,6 +98,25 @@ class ClosedLoop:
     kept_indices: list[int] = field(default_factory=list)
 
 
+def trimmable_speeds(
+    config: Config, tilt_deg: float, altitude_m: float, step_m_s: float = 1.0
+) -> list[tuple[float, float]]:
+    """The speed ranges [m/s] (on a ``step_m_s`` grid up to the envelope's highest speed)
+    at which level flight trims at ``tilt_deg``."""
+    top = max(config.aircraft.envelope.max_speed_m_s)
+    ranges: list[tuple[float, float]] = []
+    for v in np.arange(step_m_s, top + 0.5 * step_m_s, step_m_s):
+        try:
+            trim_mod.trim_level(config, float(v), altitude_m, tilt_deg)
+        except trim_mod.TrimError:
+            continue
+        if ranges and abs(ranges[-1][1] + step_m_s - v) < 1e-9:
+            ranges[-1] = (ranges[-1][0], float(v))
+        else:
+            ranges.append((float(v), float(v)))
+    return ranges
+
+
 def design_points(config: Config, altitude_m: float) -> list[DesignPoint]:
     """Hover, every configured design point, and the zero-pitch aeroplane trim.
 
@@ -107,8 +126,6 @@ def design_points(config: Config, altitude_m: float) -> list[DesignPoint]:
     nearest speed that has one is used (the configured one is kept beside it as
     ``nominal_speed_m_s``); a point with no trim at any speed is left out.
     """
-    from tiltcli.sim.linear_model import trimmable_speeds
-
     pts = [DesignPoint("helicopter", "helicopter", 90.0, 0.0, altitude_m)]
     for dp in sorted(config.control.design_points, key=lambda d: -d.tilt_deg):
         speed = dp.speed_m_s
