@@ -27,6 +27,10 @@ README = Path(__file__).resolve().parents[1] / "README.md"
 
 #: example -> why it is not run here
 NOT_RUN = {
+    "tiltcli optimize --direction back": (
+        "minutes of IPOPT on two cores (test_optimize.py solves the back problem)"
+    ),
+    "tiltcli optimize --pareto": "about 20 solves (test_optimize.py flies a front)",
     "tiltcli simulate transition --rerun spawn": "opens the rerun viewer's window",
     "tiltcli gust --turbulence severe --runs 5000 --scheduler tcp://scheduler:8786": (
         "needs a Dask cluster at host 'scheduler' (a real local cluster flies a campaign "
