@@ -158,9 +158,8 @@ FIGURE_COMMANDS = {
 
 
 #: figures whose defects this test found when it was written (issue 32.3), pinned until
-#: fixed: poles.png (legends over the "Re s" labels, a tick off the canvas), the report's
-#: time figures, the campaign, fault-map and sweep charts
-KNOWN_DEFECTS = {"tune-check", "report-transition", "report-back", "gust", "fault-map", "sweep"}
+#: fixed: poles.png (its legends over the "Re s [1/s]" labels, a tick off the canvas)
+KNOWN_DEFECTS = {"tune-check"}
 
 
 @pytest.mark.parametrize(
