@@ -121,5 +121,6 @@ def test_every_table_fits_80_columns(
     assert res.exit_code in (0, 1), res.stderr
     assert res.stdout.strip()
     assert not defects(res.stdout), "\n".join(defects(res.stdout))
-    for table in tables:
+    monkeypatch.undo()  # lost_tokens prints too: record no more
+    for table in list(tables):
         assert lost_tokens(table) == [], f"{table.title}: {lost_tokens(table)}"
