@@ -30,7 +30,8 @@ COMMANDS = {
     "tune-check": ["tune-check"],
     "linearise": ["linearise", "--speed-m-s", "0", "--tilt-deg", "90"],
     "gust": ["gust", "--turbulence", "moderate", "--runs", "4", "--seed", "3", "--no-plot"],
-    "fault": ["fault", "--engine", "1", "--at", "8"],
+    "fault": ["fault", "--unit", "tail-engine", "--at", "9"],
+    "sweep": ["sweep", "tilt-rate", "--min", "6", "--max", "10", "--runs", "3"],
 }
 
 
@@ -89,22 +90,7 @@ def test_nested_metrics_become_dotted_rows() -> None:
     assert rows == {"a": 1, "rmse.u_m_s": 0.1, "rmse.deep.w": 2}
 
 
-#: commands whose tables are not built by tiltcli.cli.tables yet (issue 32.2)
-NOT_CONVERTED = {"gust", "fault"}
-
-
-@pytest.mark.parametrize(
-    "name",
-    [
-        pytest.param(
-            n,
-            marks=pytest.mark.xfail(strict=True, reason="issue 32.2: table not converted yet"),
-        )
-        if n in NOT_CONVERTED
-        else n
-        for n in COMMANDS
-    ],
-)
+@pytest.mark.parametrize("name", list(COMMANDS))
 def test_every_table_fits_80_columns(
     name: str, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:

@@ -282,17 +282,28 @@ def _single(
     if as_json:
         common.print_json({"run_directory": str(rd.path), "metrics": jsonable(row)})
     elif not quiet:
-        typer.echo(
-            f"{case.label}: {row['outcome']} ({row['reason']}); reaction {row['reaction']}, "
-            f"altitude loss {row['altitude_loss_m']:.2f} m, pitch excursion "
-            f"{row['max_pitch_deviation_deg']:.2f} deg, at thrust limit "
-            f"{row['time_at_thrust_limit_s']:.2f} s"
-        )
-        typer.echo(f"run directory: {rd.path}")
+        _print_case(case.label, row, rd.path)
     if row["outcome"] == "lost":
         raise typer.Exit(3)
     if row["outcome"] == "degraded":
         raise typer.Exit(1)
+
+
+def _print_case(label: str, row: dict[str, Any], path: Any) -> None:
+    from rich.console import Console
+    from rich.markup import escape
+
+    from tiltcli.cli.tables import keep_whole, new_table
+
+    table = new_table(f"{label}: {row['outcome']}", "quantity", "value", right=("value",))
+    table.add_row("outcome", escape(f"{row['outcome']} ({row['reason']})"))
+    table.add_row("reaction", str(row["reaction"]))
+    table.add_row("altitude loss \\[m]", f"{row['altitude_loss_m']:.2f}")
+    table.add_row("pitch excursion \\[deg]", f"{row['max_pitch_deviation_deg']:.2f}")
+    table.add_row("at a thrust limit \\[s]", f"{row['time_at_thrust_limit_s']:.2f}")
+    console = Console()
+    console.print(keep_whole(table))
+    console.print(f"run directory: {path}")
 
 
 def _map(
@@ -413,18 +424,26 @@ def _worst_cases(
 
 
 def _print_map(summary: dict[str, Any], path: Any) -> None:
-    typer.echo(
+    from rich.console import Console
+    from rich.markup import escape
+
+    console = Console()  # lines wrap at the terminal's width
+
+    def echo(line: str) -> None:
+        console.print(escape(line))
+
+    echo(
         f"{summary['runs']} runs flown in {summary['flight_time_s']:.2f} s; conversion "
         f"{summary['conversion']['start_s']:.2f}-{summary['conversion']['end_s']:.2f} s"
     )
     for unit, u in summary["units"].items():
         frac = u["fraction_held_best_policy"]
         up, down = u["abort_holds_up_to_m_s"], u["continue_holds_from_m_s"]
-        typer.echo(
+        echo(
             f"  {unit:14s} abort holds up to {'-' if up is None else f'{up:.1f}'} m/s, "
             f"continue from {'-' if down is None else f'{down:.1f}'} m/s (at detection)"
         )
-        typer.echo(
+        echo(
             f"  {'':14s} {u['rule']}; best policy holds {u['held_with_best_policy']}/"
             f"{u['cells']} cells ({'-' if frac is None else f'{100 * frac:.0f}'} % of the "
             f"conversion); auto holds {u.get('auto_held', '-')}/{u.get('auto_cells', '-')}"
@@ -432,26 +451,26 @@ def _print_map(summary: dict[str, Any], path: Any) -> None:
     turb = summary.get("turbulence")
     if turb:
         ref = turb["p_held_without_failure"]
-        typer.echo(
+        echo(
             f"{turb['severity']} Dryden turbulence, {turb['runs']} runs per cell (without a "
             f"failure the conversion is held in {100 * ref:.0f} % of them):"
         )
         for unit, u in turb["units"].items():
             f, low = u["fraction_always_held_best_policy"], u["min_p_held_best_policy"]
-            typer.echo(
+            echo(
                 f"  {unit:14s} better policy held in every run at "
                 f"{'-' if f is None else f'{100 * f:.0f}'} % of the conversion's failure times; "
                 f"lowest P(held) {'-' if low is None else f'{low:.2f}'}"
             )
             if "min_p_held_auto" in u:
-                typer.echo(
+                echo(
                     f"  {'':14s} auto: held in every run at "
                     f"{100 * u['fraction_always_held_auto']:.0f} %, lowest P(held) "
                     f"{u['min_p_held_auto']:.2f}, mean {u['mean_p_held_auto']:.2f}"
                 )
-    typer.echo("trim with one engine out (need / left, in W):")
+    echo("trim with one engine out (need / left, in W):")
     for r in summary["trim"]:
-        typer.echo(
+        echo(
             f"  {r['point']:22s} {r['unit']:12s} F1 {r['f1_need_w']:.3f}/{r['f1_left_w']:.3f}  "
             f"F2 {r['f2_need_w']:.3f}/{r['f2_left_w']:.3f}  "
             f"{'trimmable' if r['trimmable'] else 'NOT trimmable'} "

@@ -444,19 +444,17 @@ def _with_estimator(spec: Any, index: int, cfg: Any, kind: str) -> tuple[Any, di
 
 def _print_row(row: dict[str, Any], aircraft: str, path: Path) -> None:
     from rich.console import Console
-    from rich.table import Table
 
+    from tiltcli.cli.tables import flat_rows, keep_whole, new_table
     from tiltcli.outputs.formats import unit_for
 
-    table = Table(title=f"{aircraft}: gust run {row['run']}")
-    table.add_column("metric")
-    table.add_column("unit")
-    table.add_column("value", justify="right")
-    for k, v in row.items():
+    title = f"{aircraft}: gust run {row['run']}"
+    table = new_table(title, "metric", "unit", "value", right=("value",))
+    for k, v in flat_rows(row):
         text = "-" if v is None else (f"{v:.4g}" if isinstance(v, float) else str(v))
-        table.add_row(k, unit_for(k), text)
+        table.add_row(k, unit_for(k) or "-", text)
     console = Console()
-    console.print(table)
+    console.print(keep_whole(table))
     console.print(f"run directory: {path}")
 
 
@@ -620,38 +618,51 @@ _TABLE_OPTIONS: dict[str, tuple[str, Any]] = {
 """``[gust]`` key of a config.toml -> (gust option, conversion)."""
 
 
+#: the estimator's columns of a campaign row (issue 30), in a table of their own
+_ESTIMATOR_PREFIXES = ("rmse_", "meas_rmse_", "nis_", "nees_")
+
+
 def _print_summary(summary: dict[str, Any], aircraft: str, path: Path) -> None:
     from rich.console import Console
-    from rich.table import Table
 
-    console = Console()
-    table = Table(title=f"{aircraft}: {summary['runs']} runs, seed {summary['seed']}")
+    from tiltcli.cli.tables import keep_whole, new_table
     from tiltcli.outputs.formats import unit_for
 
-    for col in ("metric", "unit", "mean", "std", "p05", "p50", "p95", "max"):
-        table.add_column(col, justify="right" if col not in ("metric", "unit") else "left")
-    for key, d in summary["metrics"].items():
-        cells = (f"{d[c]:.4g}" for c in ("mean", "std", "p05", "p50", "p95", "max"))
-        table.add_row(key, unit_for(key) or "-", *cells)
-    console.print(table)
+    console = Console()
+    metrics = summary["metrics"]
+    flight = {k: d for k, d in metrics.items() if not k.startswith(_ESTIMATOR_PREFIXES)}
+    title = f"{aircraft}: {summary['runs']} runs, seed {summary['seed']}"
+    for keys, stats, name in (
+        (list(flight), ("mean", "std", "p05", "p50", "p95", "max"), title),
+        ([k for k in metrics if k not in flight], ("mean", "p50", "p95", "max"), "estimator"),
+    ):
+        if not keys:
+            continue
+        table = new_table(name, "metric", "unit", *stats, right=stats)
+        for key in keys:
+            table.add_row(key, unit_for(key) or "-", *(f"{metrics[key][c]:.4g}" for c in stats))
+        console.print(keep_whole(table))
 
-    def pct(name: str) -> str:
+    n = summary["runs"]
+
+    def count(name: str, of: str = "") -> str:
         p, ci = summary.get(name), summary.get(name + "_ci95")
         if p is None or ci is None:
             return "-"
-        return f"{100 * p:.1f} % (95 % CI {100 * ci[0]:.1f}-{100 * ci[1]:.1f} %)"
+        return f"{round(p * n)}{of} (95 % CI {100 * ci[0]:.1f}-{100 * ci[1]:.1f} %)"
 
-    console.print(f"P(a run fails its limits): {pct('p_fails')}")
-    console.print(f"P(altitude deviation > 10 m or divergence): {pct('p_exceed_altitude_10m')}")
-    console.print(f"P(a thrust group held at its limit): {pct('p_thrust_held')}")
-    console.print(f"P(leaving the conversion corridor): {pct('p_left_corridor')}")
-    console.print(f"P(divergence): {100 * (summary['p_diverged'] or 0):.1f} %")
+    console.print(f"failing runs: {count('p_fails', f' of {n}')}; a run may have several reasons:")
+    console.print(f"  a thrust group held at a limit: {count('p_thrust_held')}")
+    console.print(f"  altitude deviation over 10 m or diverged: {count('p_exceed_altitude_10m')}")
+    console.print(f"  left the conversion corridor: {count('p_left_corridor')}")
+    console.print(f"  diverged: {round((summary['p_diverged'] or 0) * n)}")
     console.print("worst runs (re-fly any one alone):")
     for w in summary["worst_runs"]:
         console.print(
             f"  run {w['run']}: altitude {w['max_altitude_deviation_m']:.2f} m, "
-            f"pitch {w['max_pitch_deviation_deg']:.2f} deg  ->  {w['refly']}"
+            f"pitch {w['max_pitch_deviation_deg']:.2f} deg"
         )
+        console.print(f"    {w['refly']}", soft_wrap=True)
     console.print(f"run directory: {path}")
 
 

@@ -136,11 +136,10 @@ def _rates_to_rerun(result: Any, mode: str, url: str | None, path: Path | None, 
 
 def _print_table(result: Any, aircraft: str, path: Path) -> None:
     from rich.console import Console
-    from rich.markup import escape  # "[s]" in a header is rich markup (strike)
-    from rich.table import Table
 
-    table = Table(title=f"{aircraft}: tilt-rate study")
-    for c in (
+    from tiltcli.cli.tables import keep_whole, new_table
+
+    columns = (
         "tilt rate [deg/s]",
         "time [s]",
         "peak F1 [-]",
@@ -148,8 +147,8 @@ def _print_table(result: Any, aircraft: str, path: Path) -> None:
         "alt dev [m]",
         "pitch dev [deg]",
         "within",
-    ):
-        table.add_column(escape(c), justify="right")
+    )
+    table = new_table(f"{aircraft}: tilt-rate study", *columns, right=columns)
     for r in result.rows:
         t = r["transition_time_s"]
         table.add_row(
@@ -162,7 +161,7 @@ def _print_table(result: Any, aircraft: str, path: Path) -> None:
             "yes" if r["within_limits"] else "NO",
         )
     console = Console()
-    console.print(table)
+    console.print(keep_whole(table))
     best = result.fastest_within_limits
     if best is None:
         console.print("no tilt rate kept both thrust groups within their limits")

@@ -58,7 +58,8 @@ def keep_whole(table: Table, width: int | None = None) -> Table:
     """Fix each column's width so that ``table`` fits ``width`` characters (the
     terminal's by default) without cutting a number or a word: every column gets its
     widest number or word (header included), and the room left goes to the columns
-    whose cells would otherwise wrap, in proportion to what they lack. A table whose
+    whose cells would otherwise wrap, those that lack least first (so that most headers
+    and cells stay on one line and the longest text wraps). A table whose
     numbers and words alone are wider than ``width`` is left to overflow (a cut number
     would be worse); ``tests/test_tables_80.py`` keeps every command's tables inside 80
     columns."""
@@ -72,22 +73,12 @@ def keep_whole(table: Table, width: int | None = None) -> Table:
     want = [max(_longest_line(t) for t in cells) for cells in texts]
     room = width - (len(columns) - 1)  # one space between columns, none at the edges
     widths = list(need)
-    if sum(need) <= room:
+    if sum(need) <= room:  # the columns that lack least first: most headers on one line
         left = room - sum(need)
-        while left > 0:
-            short = [k for k in range(len(columns)) if widths[k] < want[k]]
-            if not short:
-                break
-            lack = sum(want[k] - widths[k] for k in short)
-            given = 0
-            for k in short:
-                add = min(want[k] - widths[k], max(1, (left * (want[k] - widths[k])) // lack))
-                add = min(add, left - given)
-                widths[k] += add
-                given += add
-            left -= given
-            if given == 0:
-                break
+        for k in sorted(range(len(columns)), key=lambda k: want[k] - need[k]):
+            add = min(want[k] - widths[k], left)
+            widths[k] += add
+            left -= add
     for column, w in zip(columns, widths, strict=True):
         column.width = w
         column.overflow = "fold"
