@@ -157,25 +157,7 @@ FIGURE_COMMANDS = {
 }
 
 
-#: figures whose defects this test found when it was written (issue 32.3), pinned until
-#: fixed: poles.png (its legends over the "Re s [1/s]" labels, a tick off the canvas)
-KNOWN_DEFECTS = {"tune-check"}
-
-
-@pytest.mark.parametrize(
-    "name",
-    [
-        pytest.param(
-            n,
-            marks=pytest.mark.xfail(
-                strict=True, reason="issue 32.3: defects found by this test, not fixed yet"
-            ),
-        )
-        if n in KNOWN_DEFECTS
-        else n
-        for n in FIGURE_COMMANDS
-    ],
-)
+@pytest.mark.parametrize("name", list(FIGURE_COMMANDS))
 def test_every_figure_keeps_its_labels_and_legends_in_view(
     name: str, tmp_path: Path, saved_figures: list[tuple[str, list[str]]]
 ) -> None:

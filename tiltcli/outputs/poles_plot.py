@@ -91,7 +91,8 @@ def plot_poles(entries: Sequence[dict[str, Any]], title: str, png: Path, svg: Pa
     ideal = [e for e in entries if e["kind"] == "ideal" and e.get("active", True)]
     closed = [e for e in entries if e["kind"] == "closed-loop"]
     with matplotlib.rc_context({"svg.hashsalt": "tiltcli", "font.size": 9}):
-        fig = Figure(figsize=(10.0, 6.2), layout="constrained")
+        rows = max(math.ceil(len(ideal) / 3), 2 * len(closed))  # legend lines under the maps
+        fig = Figure(figsize=(10.0, 4.6 + 0.15 * rows), layout="constrained")
         FigureCanvasAgg(fig)
         ax1, ax2 = fig.subplots(1, 2)
         sets = list(dict.fromkeys(e["design_point"]["name"] for e in ideal))
@@ -116,7 +117,10 @@ def plot_poles(entries: Sequence[dict[str, Any]], title: str, png: Path, svg: Pa
         ax1.set_title("ideal error dynamics (Eq. 10) per gain set and loop", fontsize=9)
         ax1.set_xlabel("Re s [1/s]")
         ax1.set_ylabel("Im s [rad/s]")
-        ax1.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.13), ncol=3)
+        if ideal:  # under the figure, where constrained layout keeps it clear of the axes
+            fig.legend(
+                *ax1.get_legend_handles_labels(), fontsize=7, loc="outside lower left", ncol=3
+            )
         ax1.grid(alpha=0.25)
 
         _damping_rays(ax2, 2.0 * SLOW_RADIUS, 0.65 * SLOW_RADIUS)
@@ -126,7 +130,9 @@ def plot_poles(entries: Sequence[dict[str, Any]], title: str, png: Path, svg: Pa
             fast = [p for p in e["poles"] if math.hypot(*p) > SLOW_RADIUS]
             dp = e["design_point"]
             label = (
-                f"{dp['name']} ({dp['speed_m_s']:.0f} m/s): zeta_min {e['min_damping']:.3f}"
+                dp["name"]
+                + ("" if "m/s" in dp["name"] else f" ({dp['speed_m_s']:.0f} m/s)")
+                + f": zeta_min {e['min_damping']:.3f}"
                 + (f", {len(fast)} poles beyond |s| = {SLOW_RADIUS:g}" if fast else "")
                 + f"\n{_closed_loop_verdict(e)}"
             )
@@ -143,7 +149,8 @@ def plot_poles(entries: Sequence[dict[str, Any]], title: str, png: Path, svg: Pa
             fontsize=9,
         )
         ax2.set_xlabel("Re s [1/s]")
-        ax2.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.13), ncol=1)
+        if closed:
+            fig.legend(*ax2.get_legend_handles_labels(), fontsize=7, loc="outside lower right")
         ax2.grid(alpha=0.25)
         fig.suptitle(title, fontsize=10)
         png_kwargs = {"dpi": 130, "pil_kwargs": dict(PNG_PIL_KWARGS)}
