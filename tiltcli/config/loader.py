@@ -309,33 +309,76 @@ def parse_override(item: str) -> tuple[list[str], Any]:
     return key.split("."), value
 
 
-def _apply(data: dict[str, Any], path: list[str], value: Any, origin: str) -> None:
+def _did_you_mean(key: str, known: Any) -> str:
+    """``; did you mean 'x'?`` for the known key closest to ``key`` (nothing if none is)."""
+    import difflib
+
+    close = difflib.get_close_matches(key, [str(k) for k in known], n=1, cutoff=0.6)
+    return f"; did you mean {close[0]!r}?" if close else ""
+
+
+def _apply(
+    data: dict[str, Any], path: list[str], value: Any, origin: str, prefix: str = ""
+) -> None:
+    """Set ``path`` (the key after ``prefix``, as the user wrote it) in ``data``."""
     node = data
+    key = prefix + ".".join(path)
     for i, part in enumerate(path[:-1]):
         nxt = node.get(part)
         if not isinstance(nxt, dict):
-            raise ConfigError(
-                [f"--set {'.'.join(path)}: {'.'.join(path[: i + 1])} is not a table in {origin}"]
-            )
+            where = prefix + ".".join(path[: i + 1])
+            hint = _did_you_mean(part, [k for k, v in node.items() if isinstance(v, dict)])
+            raise ConfigError([f"--set {key}: {where} is not a table in {origin}{hint}"])
         node = nxt
     if path[-1] not in node:
+        hint = _did_you_mean(path[-1], node)
         raise ConfigError(
-            [f"--set {'.'.join(path)}: unknown key (got {_short(value)}; not in {origin})"]
+            [f"--set {key}: unknown key (got {_short(value)}; not in {origin}){hint}"]
         )
     node[path[-1]] = value
 
 
-def _format_errors(exc: ValidationError, prefix: str, data: dict[str, Any]) -> list[str]:
-    lines = []
+def _fields_at(model: type[BaseModel], loc: tuple[Any, ...]) -> list[str]:
+    """The field names of the sub-model at ``loc`` of ``model`` (empty when ``loc`` leads
+    out of the models, into a table of free keys)."""
+    for part in loc:
+        field = model.model_fields.get(str(part))
+        inner = None if field is None else field.annotation
+        if not (isinstance(inner, type) and issubclass(inner, BaseModel)):
+            return []
+        model = inner
+    return list(model.model_fields)
+
+
+#: more keys missing than this is a partial file, said in one line
+_MISSING_LISTED = 3
+
+
+def _format_errors(
+    exc: ValidationError, prefix: str, data: dict[str, Any], model: type[BaseModel]
+) -> list[str]:
+    lines, missing = [], []
     for err in exc.errors(include_url=False):
         loc = ".".join(str(p) for p in err["loc"])
         where = f"{prefix}{loc}" if loc else prefix.rstrip(".") or "config"
-        msg = err["msg"]
+        msg, hint = err["msg"], ""
+        if err["type"] == "missing":
+            missing.append(where)
         if err["type"] == "extra_forbidden":
             msg = "unknown key"
+            hint = _did_you_mean(str(err["loc"][-1]), _fields_at(model, err["loc"][:-1]))
         got = err.get("input")
         shown = "" if isinstance(got, dict) else f" (got {_short(got)})"
-        lines.append(f"{where}: {msg}{shown}")
+        lines.append(f"{where}: {msg}{shown}{hint}")
+    if len(missing) > _MISSING_LISTED:
+        said = set(missing)
+        lines = [line for line in lines if line.split(":", 1)[0] not in said]
+        lines.append(
+            f"{prefix.rstrip('.') or 'config'}: {len(missing)} required keys missing "
+            f"({', '.join(missing[:_MISSING_LISTED])}, ...): a file must give every key "
+            'unless it starts from another with `extends = "kirst-wang-12t"` (what '
+            "`tiltcli config init` writes)"
+        )
     return lines
 
 
@@ -343,7 +386,7 @@ def _validate(model: type[BaseModel], data: dict[str, Any], prefix: str) -> Any:
     try:
         return model.model_validate(data)
     except ValidationError as exc:
-        raise ConfigError(_format_errors(exc, prefix, data)) from None
+        raise ConfigError(_format_errors(exc, prefix, data, model)) from None
 
 
 @overload
@@ -408,7 +451,7 @@ def load(
             if path[0] == "scenario":
                 if scn_data is None:
                     raise ConfigError([f"--set {item!r}: this command has no scenario"])
-                _apply(scn_data, path[1:], value, scn_origin)
+                _apply(scn_data, path[1:], value, scn_origin, "scenario.")
             else:
                 _apply(cfg_data, path, value, cfg_origin)
         except ConfigError as exc:

@@ -69,10 +69,11 @@ def plot_tilt_rate_sweep(rows: Sequence[dict[str, Any]], title: str, png: Path, 
                 f"{best['transition_time_s']:.2f} s",
                 (best["tilt_rate_deg_s"], best["transition_time_s"]),
                 textcoords="offset points",
-                xytext=(-6, 12),
+                xytext=(-6, 24),
                 ha="right",
                 fontsize=8,
-            )
+                bbox={"boxstyle": "round,pad=0.2", "fc": "white", "ec": "none", "alpha": 0.9},
+            )  # on a white box: the reference lines run at about this height
         fig.suptitle(title, parse_math=False)  # an aircraft name is text, not mathtext
         png_kwargs = {"format": "png", "dpi": 130, "metadata": {"Software": None}}
         save_png_and_svg(fig, png, svg, png_kwargs, {"format": "svg", "metadata": {"Date": None}})

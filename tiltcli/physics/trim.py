@@ -204,7 +204,8 @@ def _trim_hover(config: Config, altitude_m: float) -> Trim:
 def _solve(fun, x0: np.ndarray, what: str, tol: float = 1e-8) -> np.ndarray:
     from scipy.optimize import least_squares
 
-    sol = least_squares(fun, x0, xtol=1e-14, ftol=1e-14, gtol=1e-14, method="lm")
+    with np.errstate(all="ignore"):  # a hopeless trim (mass 1e-300) fails by its residual
+        sol = least_squares(fun, x0, xtol=1e-14, ftol=1e-14, gtol=1e-14, method="lm")
     if not np.all(np.isfinite(sol.x)) or np.max(np.abs(sol.fun)) > tol:
         raise TrimError(f"no {what} trim (residual {np.max(np.abs(sol.fun)):.3g})")
     return np.asarray(sol.x)

@@ -347,16 +347,13 @@ def campaign_verdict(
     held = [r for r in rows if inside(r) and clipped(r)]
     if not outside and not held:
         return EXIT_OK, f"all {len(rows)} run(s) within limits"
-    parts = []
-    if outside:
-        diverged = sum(1 for r in outside if r.get("status") != "ok")
-        parts.append(
-            f"{len(outside)} of {len(rows)} run(s) outside limits"
-            + (f" ({diverged} diverged)" if diverged else "")
-        )
-    if held:
-        parts.append(f"{len(held)} held a thrust group at its limit")
-    return EXIT_CLAIM_FAILED, "; ".join(parts)
+    diverged = sum(1 for r in outside if r.get("status") != "ok")
+    why = [
+        f"{len(outside)} outside limits" + (f" ({diverged} diverged)" if diverged else ""),
+        f"{len(held)} within them but held a thrust group at its limit",
+    ]
+    fails = len(outside) + len(held)
+    return EXIT_CLAIM_FAILED, f"{fails} of {len(rows)} run(s) fail: " + ", ".join(why)
 
 
 # --- the estimator (issue 30; appended: the rest of this file is another engineer's) --------

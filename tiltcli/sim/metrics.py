@@ -19,6 +19,12 @@ from tiltcli.sim.scenarios import SimResult
 Table = Mapping[str, np.ndarray]
 
 
+#: a settling time counts when the run stays inside the band for this fraction of it
+#: afterwards (a quarter: 18 s of the helicopter's 72 s altitude settling, well inside the
+#: 120 s step runs)
+CONFIRM_FRACTION = 0.25
+
+
 def step_metrics(
     time_s: np.ndarray,
     y: np.ndarray,
@@ -32,7 +38,10 @@ def step_metrics(
 
     Definitions follow python-control's ``step_info``: rise time from ``rise[0]`` to
     ``rise[1]`` of the step, overshoot in percent of the step, settling time the last
-    time the response is outside ``settling_band`` of the step around the final value.
+    time the response is outside ``settling_band`` of the step around the final value,
+    given only when the run goes on inside the band for at least :data:`CONFIRM_FRACTION`
+    of that time afterwards (a run cut short just after the response enters the band,
+    still rising to its overshoot, does not show that it settled: issue 31).
     The commanded value is ``y_final``; the steady-state error is the mean of the last
     5 % of the run minus the command. Times are measured from ``t_step``.
     """
@@ -57,6 +66,8 @@ def step_metrics(
         if outside[-1]
         else (float(t[np.nonzero(outside)[0][-1] + 1]) if outside.any() else 0.0)
     )
+    if settling is not None and t[-1] - settling < max(CONFIRM_FRACTION * settling, 2 * t[1]):
+        settling = None  # the run ends too soon after entering the band to show it stays
     tail = yy[-max(3, len(yy) // 20) :]
     return {
         "rise_time_s": rise_time,
