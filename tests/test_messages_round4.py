@@ -101,3 +101,61 @@ def test_a_hopeless_trim_prints_no_numpy_warnings() -> None:
     assert res.exit_code == 2
     assert "RuntimeWarning" not in res.stderr, res.stderr
     assert [ln for ln in res.stderr.splitlines() if ln.startswith("error:")]
+
+
+def _one_error(res: object, *words: str) -> None:
+    """A clean refusal: exit 2, one ``error:`` line holding ``words``, no traceback."""
+    assert res.exit_code == 2, res.output  # type: ignore[attr-defined]
+    lines = [ln for ln in res.stderr.splitlines() if ln.strip()]  # type: ignore[attr-defined]
+    assert len(lines) == 1 and lines[0].startswith("error:"), lines
+    assert all(w in lines[0] for w in words), lines[0]
+
+
+@pytest.mark.parametrize(
+    ("args", "words"),
+    [
+        (["--decision-speed", "-3", "--policy", "auto"], ["--decision-speed", "(got -3)"]),
+        (["--decision-speed", "30"], ["--decision-speed is the auto policy's"]),
+        (["--altimeter-step", "1e6"], ["--altimeter-step", "10000 m", "(got 1e+06)"]),
+    ],
+)
+def test_fault_refuses_numbers_it_cannot_fly(
+    args: list[str], words: list[str], tmp_path: Path
+) -> None:
+    out = tmp_path / "f"
+    res = runner.invoke(
+        app, ["fault", "--unit", "altimeter", "--at", "5", *args, "--out", str(out)]
+    )
+    _one_error(res, *words)
+    assert not out.exists()
+
+
+def test_model_paper_and_a_set_of_its_keys_are_refused() -> None:
+    res = runner.invoke(
+        app, ["simulate", "transition", "--model", "paper", "--set", "model.lever_arms=exact"]
+    )
+    _one_error(res, "--model paper sets model.lever_arms", "leave out --set model.lever_arms")
+
+
+def test_report_refuses_a_corridor_file_tiltcli_did_not_write(tmp_path: Path) -> None:
+    run = tmp_path / "run"
+    assert runner.invoke(app, ["simulate", "transition", "--out", str(run), "-q"]).exit_code == 0
+    other = tmp_path / "other.json"
+    other.write_text('{"a": 1}', encoding="utf-8")
+    res = runner.invoke(app, ["report", str(run), "--corridor", str(other)])
+    _one_error(res, "other.json is not a corridor.json", "speed_m_s")
+    assert not (run / "report.html").exists()
+
+
+def test_an_ascii_terminal_gets_escapes_not_a_traceback(tmp_path: Path) -> None:
+    """PYTHONIOENCODING=ascii and a non-ASCII aircraft name: exit 0, the name escaped."""
+    import os
+    import subprocess
+    import sys
+
+    env = {**os.environ, "PYTHONIOENCODING": "ascii", "COLUMNS": "100"}
+    cmd = [sys.executable, "-m", "tiltcli", "simulate", "transition", "--out", str(tmp_path / "u")]
+    cmd += ["--set", 'aircraft.name="Tiltrötor"']
+    proc = subprocess.run(cmd, capture_output=True, text=True, env=env, check=False, timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    assert "Tiltr\\xf6tor" in proc.stdout and "Traceback" not in proc.stderr

@@ -58,7 +58,13 @@ TiltRateOpt = Annotated[
         "tilt-actuator: fraction of the tilt rate left (0: jammed).",
     ),
 ]
-AltStepOpt = Annotated[float, common.opt("--altimeter-step", "M", "altimeter: error [m].")]
+#: the largest altimeter error ``--altimeter-step`` takes: 10 km, more than this aircraft's
+#: 7620 m ceiling
+MAX_ALTIMETER_STEP_M = 1e4
+AltStepOpt = Annotated[
+    float,
+    common.opt("--altimeter-step", "M", "altimeter: error [m], within +-10000 m."),
+]
 PolicyOpt = Annotated[
     str,
     common.opt(
@@ -140,6 +146,19 @@ def fault(
     as_json = format is common.TableFormat.json
     if duration <= 0 or not math.isfinite(duration):
         raise UsageError(f"--duration must be a positive number of seconds (got {duration:g})")
+    if decision_speed is not None and not 0.0 <= decision_speed < 1e3:
+        raise UsageError(
+            f"--decision-speed must be an airspeed in 0-1000 m/s (got {decision_speed:g})"
+        )
+    if decision_speed is not None and (map_ or policy != "auto"):
+        raise UsageError(
+            "--decision-speed is the auto policy's, for one failure: give --policy auto "
+            "(without --map), or leave it out"
+        )
+    if not abs(altimeter_step) <= MAX_ALTIMETER_STEP_M:
+        raise UsageError(
+            f"--altimeter-step must be within +-{MAX_ALTIMETER_STEP_M:g} m (got {altimeter_step:g})"
+        )
     sets = [*run.sets, f"scenario.duration_s={duration!r}"]
     if run.config is not None:  # a gust, sweep or estimator run's config.toml: refused
         common.refuse_other_settings(run.config, None, "tiltcli fault")

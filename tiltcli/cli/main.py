@@ -233,6 +233,9 @@ def main() -> None:
     from tiltcli.outputs import mpl
 
     mpl.lean_imports()  # a CLI process never shows matplotlib's property docstrings
+    for stream in (sys.stdout, sys.stderr):  # an ASCII terminal gets escapes, not a crash
+        if hasattr(stream, "reconfigure"):
+            stream.reconfigure(errors="backslashreplace")
     import signal
 
     from tiltcli.cli.common import Terminated

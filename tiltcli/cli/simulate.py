@@ -76,7 +76,15 @@ def _execute(kind: str, scenario_name: str, o: dict[str, Any]) -> None:
     scenario_name = _scenario_name(o["scenario"], scenario_name, given)
     overrides = list(run.sets)
     if o["model"] is ModelChoice.paper:
-        overrides += paper_overrides()
+        paper = paper_overrides()
+        mine = {item.partition("=")[0].strip() for item in run.sets}
+        clash = [line for line in paper if line.partition("=")[0] in mine]
+        if clash:  # the later --set would silently win over one of them
+            raise UsageError(
+                f"--model paper sets {', '.join(clash)}: leave out --set "
+                f"{', '.join(line.partition('=')[0] for line in clash)}, or --model paper"
+            )
+        overrides += paper
     config, scenario = load(run.config, o["scenario"] or scenario_name, overrides)
     assert scenario is not None
     # the filterpy loop takes seconds per simulated minute: a bar of control samples

@@ -610,6 +610,10 @@ def read_timeseries(path: Path) -> dict[str, np.ndarray]:
     return out
 
 
+#: what the report draws from a corridor.json (:func:`tiltcli.outputs.plots.corridor_plot`)
+CORRIDOR_KEYS = ("speed_m_s", "tilt_min_deg", "tilt_max_deg")
+
+
 def read_run_dir(path: Path, corridor_path: Path | None = None) -> RunDirectory:
     """Read a run directory.
 
@@ -647,6 +651,11 @@ def read_run_dir(path: Path, corridor_path: Path | None = None) -> RunDirectory:
     if corridor_path is not None and not cpath.is_file():
         raise RunDirError(f"corridor file {cpath} does not exist")
     corridor = _read_object(cpath) if cpath.is_file() else None
+    lacks = [k for k in CORRIDOR_KEYS if corridor is not None and k not in corridor]
+    if lacks:
+        raise RunDirError(
+            f"{cpath} is not a corridor.json that tiltcli corridor wrote (no {', '.join(lacks)})"
+        )
     if timeseries is not None and timeseries["time_s"].shape[0] == 0:
         raise RunDirError(f"{ts_path}: no data rows")
     return RunDirectory(path, meta, config_text, metrics, timeseries, corridor)
