@@ -1,5 +1,6 @@
-"""Every command the README shows is run, in order, in a fresh folder (issue 32.6): a
-README example that fails fails the suite.
+"""Every command the README shows is run in a fresh folder (issue 32.6), one test per
+example after the examples that write what it reads: a README example that fails fails
+the suite.
 
 The examples are read from the README's ``bash`` blocks (the quick start's ``pip
 install`` lines are CI's own job and are left out). Shell lines that create files
@@ -12,6 +13,7 @@ prints what it ran.
 from __future__ import annotations
 
 import glob
+import itertools
 import json
 import re
 import shlex
@@ -69,36 +71,79 @@ def test_readme_examples_are_found() -> None:
         assert skipped in found, f"NOT_RUN names an example the README no longer has: {skipped}"
 
 
+def _products(line: str) -> set[str]:
+    """The files and run directories an example writes that a later one may read."""
+    words = shlex.split(line.partition(" | ")[0].replace(" > ", " --out "))
+    made = {b for a, b in itertools.pairwise(words) if a == "--out"}
+    if words[1:3] == ["config", "init"] and len(words) > 3:
+        made.add(words[3])
+    return made
+
+
+def _with_prerequisites(index: int) -> list[str]:
+    """Example ``index`` after the earlier examples that write what it reads, in the
+    README's order (``report reports/heli reports/heli-kp`` after both simulations)."""
+    lines = examples()
+    needed = {index}
+    for k in range(index, -1, -1):
+        if k in needed:
+            words = set(shlex.split(lines[k].partition(" | ")[0])[1:])
+            needed |= {j for j in range(k) if _products(lines[j]) & words}
+    return [lines[k] for k in sorted(needed)]
+
+
+def _run(line: str, tmp_path: Path, runner: CliRunner) -> str | None:
+    """Run one example line in ``tmp_path``; None when it ran, else what went wrong."""
+    if not line.startswith("tiltcli "):
+        proc = subprocess.run(line, shell=True, cwd=tmp_path, capture_output=True, text=True)
+        return None if proc.returncode == 0 else f"exit {proc.returncode}: {proc.stderr}"
+    command, _, jq = line.partition(" | jq ")
+    args = []
+    for word in shlex.split(command)[1:]:
+        args.extend(sorted(glob.glob(word)) if any(c in word for c in "*?") else [word])
+    res = runner.invoke(app, args, prog_name="tiltcli")
+    # exit 1 is a result (a claim fails: --poly "1,1,2,8" is unstable by design)
+    ok = res.exit_code in (0, 1) and (
+        res.exception is None or isinstance(res.exception, SystemExit)
+    )
+    if not ok:
+        return f"exit {res.exit_code}: {(res.stderr or '').strip()[-300:]}"
+    if jq:
+        value = json.loads(res.stdout)
+        for key in _jq_key(jq):
+            value = value[key]
+    return None
+
+
+def test_prerequisites_are_found() -> None:
+    """The check of the dependency rule itself: the two-run report needs both runs."""
+    lines = examples()
+    report = next(k for k, e in enumerate(lines) if e.startswith("tiltcli report reports/heli "))
+    chain = _with_prerequisites(report)
+    assert chain[-1] == lines[report] and len(chain) == 3
+    assert any("--out reports/heli-kp" in e for e in chain)
+    assert any(e.endswith("--out reports/heli") for e in chain)
+
+
 @pytest.mark.slow
-def test_every_readme_example_runs(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+@pytest.mark.parametrize(
+    "index",
+    [k for k, e in enumerate(examples()) if e not in NOT_RUN],
+    ids=lambda k: re.sub(r"[^\w.-]+", "_", examples()[k])[:60],
+)
+def test_readme_example_runs(index: int, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """One README example (after the ones it reads from), in a fresh folder; one test
+    each, so the examples spread over the suite's workers."""
     monkeypatch.chdir(tmp_path)
     runner = CliRunner()
-    ran: list[str] = []
-    failed: list[str] = []
+    for line in _with_prerequisites(index):
+        print(f"ran: {line}")
+        failure = _run(line, tmp_path, runner)
+        assert failure is None, f"{line}  -> {failure}"
+
+
+def test_the_examples_not_run_say_why() -> None:
     for line in examples():
         if line in NOT_RUN:
             print(f"not run: {line}  ({NOT_RUN[line]})")
-            continue
-        if not line.startswith("tiltcli "):
-            proc = subprocess.run(line, shell=True, cwd=tmp_path, capture_output=True, text=True)
-            (ran if proc.returncode == 0 else failed).append(f"{line}  -> {proc.returncode}")
-            continue
-        command, _, jq = line.partition(" | jq ")
-        args = []
-        for word in shlex.split(command)[1:]:
-            args.extend(sorted(glob.glob(word)) if any(c in word for c in "*?") else [word])
-        res = runner.invoke(app, args, prog_name="tiltcli")
-        # exit 1 is a result (a claim fails: --poly "1,1,2,8" is unstable by design)
-        ok = res.exit_code in (0, 1) and (
-            res.exception is None or isinstance(res.exception, SystemExit)
-        )
-        if ok and jq:
-            value = json.loads(res.stdout)
-            for key in _jq_key(jq):
-                value = value[key]
-        (ran if ok else failed).append(f"{line}  -> exit {res.exit_code}")
-        if not ok:
-            failed[-1] += f": {(res.stderr or '').strip()[-300:]}"
-    print("ran:\n  " + "\n  ".join(ran))
-    assert not failed, "\n".join(failed)
-    assert len(ran) >= 30
+    assert len([e for e in examples() if e not in NOT_RUN]) >= 30
