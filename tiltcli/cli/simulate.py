@@ -178,7 +178,10 @@ def _summary(
     from tiltcli.outputs.formats import unit_for
 
     table = new_table(f"{aircraft}: {scenario}", "metric", "unit", "value", right=("value",))
-    for name, value in flat_rows(metrics):
+    back = "time_to_hover_s" in metrics  # the back-conversion's own metrics first
+    first = ("status", "diverged_reason", *BACK_FIRST) if back else ()
+    ordered = {k: metrics[k] for k in first if k in metrics} | dict(metrics)
+    for name, value in flat_rows(ordered):
         table.add_row(escape(name), escape(unit_for(name)), escape(_fmt(value)))
     console = Console()
     console.print(keep_whole(table))
@@ -193,7 +196,18 @@ def _summary(
                 verdict,
             )
         console.print(keep_whole(verdicts))
+    if back:
+        console.print(
+            "time_to_hover_s: from the start of the conversion to airspeed under 1 m/s with "
+            "the tilt within 0.5 deg of 90; transition_time_s: the nacelles alone, from "
+            "leaving 0 deg to reaching 90 deg"
+        )
     console.print(f"run directory: {escape(str(path))}")
+
+
+#: the back-conversion's metrics in the order its table shows them, before the rest
+BACK_FIRST = ("time_to_hover_s", "time_to_settled_hover_s", "transition_time_s", "min_pitch_deg")
+BACK_FIRST += ("max_pitch_deg", "max_tilt_deg")
 
 
 def _flight_command(
