@@ -54,7 +54,8 @@ def whole_campaign(folder: Path, runs: int) -> tuple[Path, float]:
 
 def kill_at(out: Path, runs: int, delay_s: float, chunk_size: int = 50) -> str:
     """Start the campaign into ``out`` (or resume it, when ``out`` exists) and SIGKILL it
-    ``delay_s`` after the start; what was left: "finished", "nothing" or "partial"."""
+    ``delay_s`` after the start; what was left: "finished" (a complete campaign, also
+    when the kill came as it exited), "nothing" or "partial"."""
     if out.exists():
         args = ["gust", "--resume", str(out), "--quiet", "--no-plot"]
     else:
@@ -70,7 +71,15 @@ def kill_at(out: Path, runs: int, delay_s: float, chunk_size: int = 50) -> str:
     except subprocess.TimeoutExpired:
         os.kill(proc.pid, signal.SIGKILL)
         proc.wait()
-    return "partial" if out.exists() else "nothing"
+    if not out.exists():
+        return "nothing"
+    # killed after publishing the last chunk (while exiting): the campaign is complete
+    return "finished" if _complete(out) else "partial"
+
+
+def _complete(out: Path) -> bool:
+    summary = out / "summary.json"
+    return summary.is_file() and json.loads(summary.read_text())["complete"] is True
 
 
 def journal_runs(out: Path) -> int:
@@ -82,6 +91,8 @@ def journal_runs(out: Path) -> int:
 
 def finish(out: Path, runs: int) -> None:
     """Resume (or, when nothing was left, start again) until the campaign is complete."""
+    if out.exists() and _complete(out):
+        return  # nothing to resume (``--resume`` refuses a complete campaign, exit 2)
     if out.exists():
         res = tiltcli("gust", "--resume", str(out), "--quiet", "--no-plot")
     else:

@@ -31,6 +31,7 @@ from tiltcli.sim import claims as CL
 from tiltcli.sim import scenarios as S
 from tiltcli.sim import summary as SM
 from tiltcli.sim.claims import ALTITUDE_LIMIT_M
+from tiltcli.sim.metrics import THRUST_KEYS
 
 __all__ = [
     "ALTITUDE_LIMIT_M",
@@ -622,17 +623,7 @@ def _wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
 SUMMARY_METRICS = (
     "max_altitude_deviation_m",
     "max_pitch_deviation_deg",
-    "peak_f1_ratio",
-    "peak_f2_ratio",
-    "max_thrust_step_ratio",
-    "f1_saturated_s",
-    "f2_saturated_s",
-    "f1_at_zero_s",
-    "f2_at_zero_s",
-    "peak_f1_power_ratio",
-    "peak_f2_power_ratio",
-    "f1_power_limited_s",
-    "f2_power_limited_s",
+    *THRUST_KEYS,
     "transition_time_s",
     "final_airspeed_m_s",
 )
