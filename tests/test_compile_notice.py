@@ -34,7 +34,7 @@ def _stderr_within(env: dict[str, str], seconds: float, *args: str) -> str:
 def test_fresh_cache_shows_the_compile_notice_at_once(tmp_path: Path):
     env = {k: v for k, v in os.environ.items() if k != "NUMBA_CACHE_DIR"}
     env["XDG_CACHE_HOME"] = str(tmp_path / "cache")  # an empty compile cache
-    # the notice comes before numba's 20-60 s of compiling, after the interpreter, typer
+    # the notice comes before numba's minutes of compiling, after the interpreter, typer
     # and the config load (about 0.3 s here; 5 s leaves room for a busy CI machine)
     err = _stderr_within(env, 5.0, "simulate", "transition", "--out", str(tmp_path / "run"))
     assert NOTICE in err.splitlines()[0]
@@ -103,3 +103,20 @@ def test_the_first_output_stops_the_spinner_and_clears_its_line(tmp_path: Path):
     after = text[text.index("error: aircraft.mass_kg") :]
     assert "\r|" not in after and "\r/" not in after and " s\r" not in after
     assert text[: text.index("error: aircraft.mass_kg")].endswith("\r\x1b[K")
+
+
+def test_the_estimate_follows_the_machines_load(monkeypatch):
+    """A compile gets about cores / (load + 1) of a core: on an idle machine the notice
+    gives the CPU time alone, on a busy one what it becomes (528 s wall were measured for
+    the flight engine's 123 s of CPU at load 5 on two cores: the estimate says 6 min or
+    more, never less than the CPU time)."""
+    import os
+
+    from tiltcli.cli.main import compile_estimate
+
+    monkeypatch.setattr(os, "cpu_count", lambda: 2)
+    monkeypatch.setattr(os, "getloadavg", lambda: (0.2, 0.2, 0.2))
+    assert compile_estimate(125.0) == "about 2 min of CPU"
+    monkeypatch.setattr(os, "getloadavg", lambda: (5.0, 5.0, 5.0))
+    assert compile_estimate(125.0) == "about 2 min of CPU (2 cores at load 5.0: 6 min or more)"
+    assert compile_estimate(30.0) == "about 30 s of CPU (2 cores at load 5.0: 2 min or more)"

@@ -66,7 +66,7 @@ def _root(
 
 def announce_compile(command: str | None) -> None:
     """One line on stderr before a command compiles the flight engine for the first time
-    (a fresh install or an edited engine: numba takes 20-60 s, silent otherwise); never
+    (a fresh install or an edited engine: minutes of numba, silent otherwise); never
     with --help or --quiet."""
     import sys
 
@@ -79,21 +79,45 @@ def announce_compile(command: str | None) -> None:
     estimator = _flies_estimator(argv)
     cache = cache_dir()
     if engine_cached(cache, jit) is False:
-        typer.echo(
-            "compiling the flight engine once (about 20-60 s; later runs start in well "
-            "under a second) ...",
-            err=True,
-        )
+        what, cpu_s = "flight engine", COMPILE_CPU_S["jit" if jit else "flight"]
     elif estimator and engine_cached(cache, estimator=True) is False:
-        typer.echo(
-            "compiling the estimator engine once (about 1-3 min; later runs start in a "
-            "second or two) ...",
-            err=True,
-        )
+        what, cpu_s = "estimator engine", COMPILE_CPU_S["estimator"]
     else:
         return
+    typer.echo(
+        f"compiling the {what} once: {compile_estimate(cpu_s)}; later runs start in a "
+        "second or two ...",
+        err=True,
+    )
     if sys.stderr.isatty() and not {"--format", "-f"} & set(argv):
         spin_while_compiling(cache, jit, estimator)
+
+
+#: CPU time of each first-run compile [s], measured on this project's 2-core machine
+#: (2026-12-25, fresh venv, empty cache): flight engine 123 s (528 s wall at load 5),
+#: estimator engine (UKF) see README "Speed"; the JIT engine of sweep about 30 s
+COMPILE_CPU_S = {"flight": 125.0, "estimator": 200.0, "jit": 30.0}
+
+
+def compile_estimate(cpu_s: float) -> str:
+    """``about 2 min (2 cores, load 5.0: 7 min or more)``: the compile's CPU time, and
+    what the machine's load makes of it (a compile takes one core; with ``load`` other
+    runnable processes on ``cores`` it gets about cores / (load + 1) of one)."""
+    import os
+
+    def minutes(seconds: float) -> str:
+        return f"{seconds:.0f} s" if seconds < 90 else f"{seconds / 60:.0f} min"
+
+    cores = os.cpu_count() or 1
+    try:
+        load = os.getloadavg()[0]
+    except OSError:  # not on this platform
+        return f"about {minutes(cpu_s)} of CPU"
+    share = min(1.0, cores / (load + 1.0))
+    text = f"about {minutes(cpu_s)} of CPU"
+    if share < 0.75:
+        text += f" ({cores} cores at load {load:.1f}: {minutes(cpu_s / share)} or more)"
+    return text
 
 
 def _flies_estimator(argv: list[str]) -> bool:
