@@ -159,3 +159,12 @@ def test_an_ascii_terminal_gets_escapes_not_a_traceback(tmp_path: Path) -> None:
     proc = subprocess.run(cmd, capture_output=True, text=True, env=env, check=False, timeout=600)
     assert proc.returncode == 0, proc.stderr
     assert "Tiltr\\xf6tor" in proc.stdout and "Traceback" not in proc.stderr
+
+
+def test_api_overrides_as_one_string_is_one_clear_type_error() -> None:
+    import tiltcli
+
+    with pytest.raises(
+        TypeError, match=r"overrides must be a list .* give \['aircraft.mass_kg=1'\]"
+    ):
+        tiltcli.load_config(overrides="aircraft.mass_kg=1")  # type: ignore[arg-type]

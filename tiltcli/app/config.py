@@ -47,6 +47,8 @@ def load_config(
 
     Raises
     ------
+    TypeError
+        ``overrides`` given as one string instead of a list of them.
     tiltcli.config.ConfigError
         One line per problem (``str(exc)``), the lines ``--set`` would print.
 
@@ -65,6 +67,11 @@ def load_config(
     """
     from tiltcli.config import load
 
+    if isinstance(overrides, str | bytes):  # list("a=1") would be one override per letter
+        raise TypeError(
+            f"overrides must be a list of 'dotted.key=value' strings, not one string "
+            f"(got {overrides!r}: give [{overrides!r}])"
+        )
     cfg, scn = load(None if path is None else Path(path), scenario, list(overrides))
     if scenario is None:
         return cfg
