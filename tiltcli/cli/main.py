@@ -95,8 +95,8 @@ def announce_compile(command: str | None) -> None:
 
 #: CPU time of each first-run compile [s], measured on this project's 2-core machine
 #: (2026-12-25, fresh venv, empty cache): flight engine 123 s (528 s wall at load 5),
-#: estimator engine (UKF) see README "Speed"; the JIT engine of sweep about 30 s
-COMPILE_CPU_S = {"flight": 125.0, "estimator": 200.0, "jit": 30.0}
+#: estimator engine 237 s (841 s wall at load 5); the JIT engine of sweep about 30 s
+COMPILE_CPU_S = {"flight": 125.0, "estimator": 240.0, "jit": 30.0}
 
 
 def compile_estimate(cpu_s: float) -> str:
