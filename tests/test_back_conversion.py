@@ -79,8 +79,10 @@ def test_forward_conversion_does_not_see_the_back_settings():
         update={
             "back_deceleration_m_s2": 3.0,
             "back_wingborne_deceleration_m_s2": 0.3,
-            "back_handover_pitch_deg": -2.0,
             "back_pitch_max_deg": 5.0,
+            "back_stall_margin_deg": 3.0,
+            "back_pitch_bandwidth_scale": 3.0,
+            "back_pitch_rate_max_deg_s": 1.0,
         }
     )
     tilt90 = cfg.aircraft.tilt.model_copy(update={"max_deg": 90.0})

@@ -266,7 +266,6 @@ class Control(_Model):
     back_ki_xdot: Annotated[NonNeg, Kernel("BACK_KI_X")]
     back_kd_xdot: Annotated[NonNeg, Kernel("BACK_KD_X")]
     back_speed_error_max_m_s: Annotated[Pos, Kernel("BACK_EMAX")]
-    back_pitch_for_speed_tilt_deg: Annotated[Tilt, Kernel("BACK_PITCH_TILT", deg=True)]
     back_handover_start_speed_m_s: Annotated[Pos, Kernel("BACK_V_START")]
     back_handover_end_speed_m_s: Annotated[NonNeg, Kernel("BACK_V_END")]
     # the back-conversion's deceleration law (not in the paper): a planned deceleration
@@ -284,9 +283,18 @@ class Control(_Model):
     back_pitch_max_deg: Annotated[float, Field(ge=0, le=30), Kernel("BACK_PITCH_MAX", deg=True)] = (
         10.0
     )
-    back_handover_pitch_deg: Annotated[
-        float, Field(ge=-10, le=20), Kernel("BACK_HANDOVER_PITCH", deg=True)
+    # braking near the stall (issue 29): the wing's angle of attack kept this far below
+    # its stall, the planned deceleration this share of what the model gives there, the
+    # pitch error clipped so the pitch loop turns at no more than this rate (0: no clip)
+    back_stall_margin_deg: Annotated[
+        float, Field(ge=0, le=10), Kernel("BACK_STALL_MARGIN", deg=True)
+    ] = 0.15
+    back_deceleration_share: Annotated[float, Field(gt=0, le=1), Kernel("BACK_DECEL_SHARE")] = 1.0
+    back_pitch_rate_max_deg_s: Annotated[
+        float, Field(ge=0, le=30), Kernel("BACK_Q_MAX", deg=True)
     ] = 4.0
+    # rotor-borne (lambda -> 0), the pitch loop flies at this times its scheduled bandwidth
+    back_pitch_bandwidth_scale: Annotated[float, Field(ge=0.5, le=5), Kernel("BACK_PITCH_BW")] = 1.0
     gains: dict[Literal["helicopter", "aeroplane"], Gains]
     design_points: list[DesignPoint] = []
 

@@ -27,6 +27,37 @@ One call of :func:`control_step` is one controller sample:
 
 Because every blend is continuous in tilt and the integrators carry over, the mode
 switches of 7.3 cause no thrust step (the discontinuity of 7.5/7.7 is removed).
+
+**The back-conversion's braking (issue 29).** ``tiltcli optimize --direction back
+--ride`` (corridor and ride limits, 160/240 intervals: 49.29/49.05 s) shows how the
+minimum-time conversion brakes: wing-borne, thrust zero, nacelles up along the corridor's
+velocity table to 55 m/s (0.6 m/s^2, drag only: nothing else brakes while the nacelles are
+below vertical); then the wing taken to its stall angle of attack (14 deg, pitch 11-12) with
+the nacelles at 97.5 deg and the thrust aft (2-3.4 m/s^2 from 47 m/s down); it uses the
+altitude band as an energy store (down 5 m early, up 10 m by the end). In level flight
+(``tiltcli corridor --direction back``'s steady estimate) the braking at the stall pitch
+is steep in the margin: pitch capped at 10.9 / 10.6 / 10.0 deg gives 49.1 / 51.5 / 54.2 s,
+because the stall blend adds drag in its last degree. The law flies the same phases:
+
+* the plan (:func:`back_reference`) asks what is available at the state flown
+  (:func:`braking_available`: the drag, then braking at :func:`stall_pitch`), the
+  configured schedule only a limit above it;
+* rotor-borne, the pitch is the attitude at which the thrust that holds the altitude gives
+  the planned deceleration (:func:`back_pitch_attitude`, feedback linearisation of Eq. 9's
+  two rows in theta), no higher than the stall pitch; the tilt schedule takes the nacelles
+  to 97.5 deg from 54.5 m/s (the corridor's bound there);
+* the rotor-borne pitch loop at back_pitch_bandwidth_scale its bandwidth and damping, its
+  error clipped to back_pitch_rate_max_deg_s kd / kp.
+
+Measured (shipped config, calm air): time to hover 59.80 -> 57.74 s (1.217 -> 1.175x the
+49.12 s bound), the wing's angle of attack at most 14.15 deg above 5 m/s; altitude 1.26 ->
+2.44 m, pitch -4.64..10.77 -> -0.95..10.58 deg, pitch rate at most 2.57 deg/s, |n - 1| at
+most 0.04 g, largest thrust step 0.25 -> 0.6 %, neither group at zero or at its limit, the
+hover settled when first reached (66.1 s before). What is left to the bound: the stall
+margin (0.15 deg: 55.0 s, but 15.0 deg of angle of attack in the braking's slow sink),
+crossing the wing's lift peak at 50-54 m/s (the lift rises past the weight while the pitch
+passes the peak: the altitude climbs with the thrust at its floor; the optimum enters it
+descending), and the altitude band the optimum spends as energy.
 """
 
 from __future__ import annotations
@@ -40,7 +71,7 @@ from tiltcli._runtime.jit import hot
 from tiltcli.controllers.allocation import allocate
 from tiltcli.controllers.pid import filter_rate, pid_update
 from tiltcli.physics import params as P
-from tiltcli.physics.aero import aero_forces_trig
+from tiltcli.physics.aero import aero_forces_rho, aero_forces_trig
 from tiltcli.physics.atmosphere import density_scalar
 from tiltcli.physics.dynamics import state_trig, tilt_acceleration
 from tiltcli.physics.propulsion import lever_arms_trig, thrust_line
@@ -243,20 +274,23 @@ def thrust_margin(cmd: Command, p: np.ndarray) -> float:
 
 
 @hot
-def back_reference(cs: np.ndarray, u: float, p: np.ndarray, scale: float = 1.0) -> None:
+def back_reference(
+    cs: np.ndarray, u: float, p: np.ndarray, scale: float = 1.0, available: float = math.inf
+) -> None:
     """Advance the back-conversion's planned speed profile by one sample: started at the
     measured speed with zero acceleration, its acceleration ``cs[CS_AREF]`` moves towards
-    -:func:`planned_deceleration` at no more than the jerk ``back_jerk_m_s3``, its speed
-    ``cs[CS_VREF]`` integrates it, is held within back_speed_error_max_m_s below the
-    measured speed ``u`` and stops at 0 (hover). ``scale``: the deceleration's share
-    flown (:func:`thrust_margin`)."""
+    -min(:func:`planned_deceleration`, ``available``) at no more than the jerk
+    ``back_jerk_m_s3``, its speed ``cs[CS_VREF]`` integrates it, is held within
+    back_speed_error_max_m_s below the measured speed ``u`` and stops at 0 (hover).
+    ``scale``: the deceleration's share flown (:func:`thrust_margin`); ``available``
+    [m/s^2]: back_deceleration_share of :func:`braking_available` at the state flown."""
     dt = p[P.DT_CTRL]
     if cs[CS_BACK_ON] <= 0.0:
         cs[CS_BACK_ON] = 1.0
         cs[CS_VREF] = u
         cs[CS_AREF] = 0.0
     step = p[P.BACK_JERK] * dt
-    target = -scale * planned_deceleration(cs[CS_VREF], p)
+    target = -scale * min(planned_deceleration(cs[CS_VREF], p), available)
     cs[CS_AREF] += min(max(target - cs[CS_AREF], -step), step)
     cs[CS_VREF] += cs[CS_AREF] * dt
     # the plan waits for an aircraft that cannot keep up: never more than the clipped
@@ -397,6 +431,7 @@ def speed_loop(
     p: np.ndarray,
     boost: float = 0.0,
     decel_scale: float = 1.0,
+    available: float = math.inf,
 ) -> float:
     """Forward-speed PID (Eq. 10, x row, in the error-derivative form of 5.8): desired
     forward acceleration a_x [m/s^2]. Integrates only as far as the handover weight makes
@@ -408,7 +443,9 @@ def speed_loop(
     Forward conversion: the loop engages on a reference model started at the measured
     speed and acceleration, settling critically damped on xdot_d; its acceleration is fed
     forward, so engagement neither brakes nor overshoots. Back-conversion: the back gains,
-    the error clipped so a reference running ahead of the aircraft does not make it flare.
+    the error clipped so a reference running ahead of the aircraft does not make it flare;
+    the plan (:func:`back_reference`) asks at most ``available`` [m/s^2]
+    (:func:`braking_available`).
     """
     dt = p[P.DT_CTRL]
     speed_active = 1.0 if conversion < 0.0 else lam
@@ -428,7 +465,7 @@ def speed_loop(
         accel_ff = cs[CS_AREF]
     if conversion < 0.0:
         kp_x, ki_x, kd_x = p[P.BACK_KP_X], p[P.BACK_KI_X], p[P.BACK_KD_X]
-        back_reference(cs, u, p, decel_scale)
+        back_reference(cs, u, p, decel_scale, available)
         speed_error = min(max(cs[CS_VREF] - u, -p[P.BACK_EMAX]), p[P.BACK_EMAX])
         accel_ff = cs[CS_AREF]
     error_rate = 0.0
@@ -577,35 +614,112 @@ def back_thrust_demand(
 
 
 @hot
+def stall_pitch(p: np.ndarray) -> float:
+    """The highest pitch attitude [rad] the back-conversion brakes at: in level flight
+    the wing's angle of attack alpha_w = theta + i_w (Eq. 1) back_stall_margin_deg short of
+    its stall, and no higher than back_pitch_max_deg. Level, not the measured flight path
+    gamma: following alpha_w itself (theta = alpha - i_w + gamma) took away the wing's
+    damping of the flight path (a climb raises the attitude and the lift with it): the
+    altitude deviation rose from 3.2 to 6.1 m and the conversion took 0.5 s longer. The
+    margin covers the slow sink of the braking instead (0.2-0.4 m/s at 10-40 m/s: up to
+    1 deg of angle of attack near 10 m/s, where the wing carries little)."""
+    return min(p[P.ASTALL_W] - p[P.BACK_STALL_MARGIN] - p[P.INC_W], p[P.BACK_PITCH_MAX])
+
+
+@hot
+def braking_force(
+    theta: float, meas: np.ndarray, a_h: float, rho: float, p: np.ndarray
+) -> tuple[float, float]:
+    """(F_x [N], T [N]) at pitch attitude ``theta`` [rad], the measured velocity, pitch
+    rate and tilt kept (no wind knowledge): T the thrust whose vertical component, with the
+    aerodynamic force of Eq. 1 at that attitude, gives the vertical acceleration ``a_h``
+    (Eq. 9, z row: T sin phi = W + m a_h + F_LZ, phi = theta + tau), and F_x = T cos phi +
+    F_LX the horizontal force it leaves (Eq. 9, x row; negative: braking). T < 0 where the
+    wing alone lifts more than the row asks."""
+    fxa, fza, _, _, _ = aero_forces_rho(theta, meas[P.Q], meas[P.U], meas[P.W], rho, p)
+    phi = theta + meas[P.TAU]
+    thrust = (p[P.MASS] * (p[P.GRAV] + a_h) + fza) / max(math.sin(phi), 0.05)
+    return thrust * math.cos(phi) + fxa, thrust
+
+
+@hot
+def braking_available(meas: np.ndarray, fxa: float, rho: float, p: np.ndarray) -> float:
+    """The deceleration [m/s^2] the back-conversion can fly in level flight from the state
+    measured, times back_deceleration_share: the larger of braking at
+    :func:`stall_pitch` with the thrust holding the altitude (where the wing there lifts
+    less than the weight: nacelles aft of vertical, the deceleration ``tiltcli corridor
+    --direction back`` tabulates, here at the state flown) and the drag at the present
+    attitude ``fxa`` [N] (Eq. 1) with no thrust (the wing-borne phase)."""
+    fx, thrust = braking_force(stall_pitch(p), meas, 0.0, rho, p)
+    decel = -fxa
+    if thrust > 0.0:
+        decel = max(decel, -fx)
+    return p[P.BACK_DECEL_SHARE] * decel / p[P.MASS]
+
+
+#: pitch step [rad] of the secant :func:`back_pitch_attitude` takes below the stall pitch;
+#: the least horizontal force change over it, as a share of the weight (0.1 m/s^2 a
+#: degree; near hover it is 0.18); the thrust at the stall pitch, as a share of the
+#: weight, over which the attitude moves from the wing-borne one onto the stall pitch
+BRAKE_PITCH_STEP_RAD = math.radians(2.0)
+BRAKE_SLOPE_MIN = 0.02
+BRAKE_THRUST_START, BRAKE_THRUST_BAND = 0.08, 0.03
+
+
+@hot
 def back_pitch_attitude(
-    meas: np.ndarray, cmd: Command, a_h: float, a_x: float, fxa: float, fza: float, p: np.ndarray
+    meas: np.ndarray, a_h: float, a_x: float, fza: float, rho: float, p: np.ndarray
 ) -> float:
     """The helicopter side (lambda = 0) of the back-conversion's pitch command: the
-    planned handover attitude theta_h = theta_d + back_handover_pitch_deg while the wing
-    carries the weight, moving to speed through the thrust's direction as the rotors take
-    it over (as a helicopter flies speed):
+    attitude at which the thrust that holds the altitude also gives the acceleration the
+    speed loop asks, ``a_x`` (feedback linearisation of Eq. 9's two rows in theta, T
+    from the vertical row: :func:`braking_force`), no higher than :func:`stall_pitch`:
 
-        Z = W + m a_h + F_LZ          vertical thrust the rows ask for (lift included)
-        beta = atan(-(m a_x - F_LX) / max(Z, 0.3 W))   thrust lean behind the vertical
-        theta_s = beta - (tau - 90 deg)   the nacelles past vertical give part of it
-        theta = theta_h + r (theta_s - theta_h),  r = s(Z / W) s(tilt weight)
+        F_x(theta) = m a_x,  theta <= theta_s
 
-    with s the smoothstep on [0, 1] and the tilt weight rising from
-    back_pitch_for_speed_tilt_deg to helicopter_tilt_deg. Holding the attitude while the
-    speed decays is the planned handover: the wing's lift falls with q at a fixed angle of
-    attack and the thrust's vertical row (lift at the measured state) rises with it, in
-    the same sample, not after an altitude error."""
-    tau = meas[P.TAU]
-    m = p[P.MASS]
-    weight = m * p[P.GRAV]
-    plan = cmd.pitch_rad + p[P.BACK_HANDOVER_PITCH]
-    w_ps = (tau - p[P.BACK_PITCH_TILT]) / max(p[P.TAU_HELI] - p[P.BACK_PITCH_TILT], 1e-6)
-    w_ps = min(max(w_ps, 0.0), 1.0)
-    z_row = weight + m * a_h + fza
-    r = min(max(z_row / weight, 0.0), 1.0)
-    r = r * r * (3.0 - 2.0 * r) * w_ps * w_ps * (3.0 - 2.0 * w_ps)
-    beta = math.atan(-(m * a_x - fxa) / max(z_row, 0.3 * weight))
-    return plan + r * (beta - (tau - 0.5 * math.pi) - plan)
+    * Where the plan asks at least what braking at theta_s gives, theta = theta_s: the
+      nacelles past vertical, the thrust aft and the wing near its stall, the attitude of
+      the minimum-time conversion (issue 29). Else one secant step down from theta_s over
+      BRAKE_PITCH_STEP_RAD: F_x is near linear in theta where the plan asks less (near
+      hover 0.18 m/s^2 a degree, 0 at the attitude whose thrust is vertical); its slope
+      is floored at BRAKE_SLOPE_MIN W, so the step stays finite where braking does not
+      grow with pitch.
+    * theta_w: no higher than the attitude at which the wing alone gives the vertical
+      row (first order in the attached-flow lift slope, from the lift ``fza`` [N] at the
+      measured state): the thrust cannot pull down. Between 56 and 50 m/s the wing's lift
+      peaks below theta_s (the stall blend): theta_s then lies past the peak, where the
+      lift falls with pitch, and is reached only by crossing over-lift. The attitude moves
+      from theta_w onto theta_s as the thrust that braking at theta_s needs in level flight
+      rises from BRAKE_THRUST_START to BRAKE_THRUST_START + BRAKE_THRUST_BAND of the weight
+      (decided level, not with ``a_h``: an altitude error must not hold the attitude below
+      the peak). Crossing earlier climbs further: past the peak the wing's damping of the
+      flight path changes sign and only the thrust, at its floor there, holds the
+      altitude (a start at 0.0 W: 6.8 m of climb; 0.08 W: 3.8 m; 0.2 W: 1.5 m and 1.7 s
+      slower)."""
+    theta_s = stall_pitch(p)
+    fx_s, _ = braking_force(theta_s, meas, a_h, rho, p)
+    # braking at theta_s once the wing there lifts less than the weight in level flight
+    # (decided level: an altitude error must not hold the attitude below the lift peak,
+    # past which the lift falls with pitch)
+    thrust_s = braking_force(theta_s, meas, 0.0, rho, p)[1]
+    # no higher than the attitude at which the wing alone gives the vertical row (first
+    # order in the attached-flow lift slope): above it the thrust would have to pull down
+    theta_w = math.inf
+    slope = lift_slope(0.5 * rho * (meas[P.U] * meas[P.U] + meas[P.W] * meas[P.W]), p)
+    if slope > 1.0:
+        theta_w = meas[P.THETA] + (p[P.MASS] * (p[P.GRAV] + a_h) + fza) / slope
+    weight = p[P.MASS] * p[P.GRAV]
+    if theta_w < theta_s:  # onto theta_s as the wing's share there falls below the weight
+        share = (thrust_s - BRAKE_THRUST_START * weight) / (BRAKE_THRUST_BAND * weight)
+        share = min(max(share, 0.0), 1.0)
+        theta_s = theta_w + share * (theta_s - theta_w)
+    want = p[P.MASS] * a_x
+    if want <= fx_s:
+        return theta_s
+    step = BRAKE_PITCH_STEP_RAD
+    fx_d, _ = braking_force(theta_s - step, meas, a_h, rho, p)
+    # the slope floored (where braking does not grow with pitch the step stays finite)
+    return theta_s - step * (want - fx_s) / max(fx_d - fx_s, BRAKE_SLOPE_MIN * weight)
 
 
 @hot
@@ -625,11 +739,8 @@ def pitch_command(
 ) -> float:
     """Pitch command theta_cmd [rad], limited to +/- pitch_command_limit_deg.
 
-    * Back-conversion near hover (tilt above back_pitch_for_speed_tilt_deg): speed through
-      pitch, as a helicopter flies it: the thrust is tilted behind the vertical by the
-      angle the speed loop asks for, weighted up smoothly to helicopter_tilt_deg (the
-      vertical part floored at 0.3 W so a wing-borne aircraft with little thrust does not
-      ask for a thrust pointing backwards).
+    * Back-conversion: :func:`back_pitch_attitude` on the helicopter side (lambda = 0),
+      within back_pitch_min_deg .. back_pitch_max_deg.
     * Altitude through the wing as lambda -> 1 (5.3): the angle-of-attack change that
       makes up the lift the thrust leaves, added to an attitude blended from the reference
       (lambda = 0) to the present pitch (lambda = 1). The lift of level flight at this
@@ -643,7 +754,7 @@ def pitch_command(
     back = cmd.conversion < 0.0
     theta_cmd = cmd.pitch_rad
     if back:
-        theta_cmd = back_pitch_attitude(meas, cmd, a_h, a_x, fxa, fza, p)
+        theta_cmd = back_pitch_attitude(meas, a_h, a_x, fza, rho, p)
     base = theta_cmd
     if cmd.altitude_hold > 0.5 and lam > 0.0 and not paper_structure(cmd, p):
         fza_level = _aero(meas, 0.0, rho, trig, p)[1]
@@ -823,9 +934,13 @@ def control_step_shared(
     )
     tau_c = _output(diag, D_TILT_OUT, cs[CS_TAU_C], cmd, BROKEN_TILT)
     scheduled_gains(tau, sched.knot_tilt, sched.knot_gains, gains)
-    # back-conversion: the wing keeps the altitude while it can carry the weight, so the
-    # handover follows the airspeed, not the tilt (nacelles go up at low thrust)
     lam = back_handover_weight(airspeed, p) if back else handover_weight(tau, p)
+    if back:  # rotor-borne, the pitch loop k times as fast and k times as damped
+        k = 1.0 + (p[P.BACK_PITCH_BW] - 1.0) * (1.0 - lam)
+        gains[P.KP_TH] *= k * k
+        gains[P.KD_TH] *= k * k
+    # back-conversion: the wing keeps the altitude while it can carry the weight, so the
+    # handover (lam, above) follows the airspeed, not the tilt (nacelles go up at low thrust)
     filter_measured_rates(cs, meas, accel_meas, p)
     integrals = (cs[CS_IZ], cs[CS_IX], cs[CS_ITH])
     a_h = altitude_loop(cs, gains, cmd.altitude_m - (-meas[P.Z]), p)
@@ -835,15 +950,23 @@ def control_step_shared(
     if paper_structure(cmd, p) and cmd.altitude_hold > 0.5:
         fza_level = _aero(meas, 0.0, rho, trig, p)[1]
         boost = altitude_speed_boost(cs, a_h, airspeed, -fza_level, lam, p)
-    a_x = speed_loop(cs, gains, meas[P.U], cmd.speed_m_s, lam, cmd.conversion, p, boost, margin)
-    a_x = _output(diag, D_SPEED_OUT, a_x, cmd, BROKEN_SPEED)
     fxa, fza, ma, _, _ = _aero(meas, meas[P.W], rho, trig, p)
+    available = braking_available(meas, fxa, rho, p) if back else math.inf
+    a_x = speed_loop(
+        cs, gains, meas[P.U], cmd.speed_m_s, lam, cmd.conversion, p, boost, margin, available
+    )
+    a_x = _output(diag, D_SPEED_OUT, a_x, cmd, BROKEN_SPEED)
     fza_z = row_lift(meas, lam, back, cs[CS_HDOT_F], fza, rho, trig, p)
     if back:
         thrust = back_thrust_demand(a_h, a_x, lam, fxa, fza_z, (sin_phi, cos_phi), p)
     else:
         thrust = thrust_demand(a_h, a_x, lam, fxa, fza_z, (sin_phi, cos_phi), p)
     theta_cmd = pitch_command(meas, cmd, lam, thrust, a_h, a_x, fxa, fza, rho, trig, sin_phi, p)
+    if back and p[P.BACK_Q_MAX] > 0.0 and gains[P.KP_TH] > 0.0:
+        # the pitch loop's error clipped to q_max kd / kp: its steady rate kp e / kd (the
+        # PD loop's) then stays within the ride limit back_pitch_rate_max_deg_s
+        clip = p[P.BACK_Q_MAX] * gains[P.KD_TH] / gains[P.KP_TH]
+        theta_cmd = min(max(theta_cmd, meas[P.THETA] - clip), meas[P.THETA] + clip)
     qdd = _output(diag, D_PITCH_OUT, pitch_loop(cs, gains, meas, theta_cmd, p), cmd, BROKEN_PITCH)
     moment = moment_demand(qdd, meas, ma, tau_c, p)
     g, hh = lever_arms_trig(tau, trig[2], trig[3], p)
