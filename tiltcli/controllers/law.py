@@ -49,9 +49,9 @@ because the stall blend adds drag in its last degree. The law flies the same pha
 * the rotor-borne pitch loop at back_pitch_bandwidth_scale its bandwidth and damping, its
   error clipped to back_pitch_rate_max_deg_s kd / kp.
 
-Measured (shipped config, calm air): time to hover 59.80 -> 57.74 s (1.217 -> 1.175x the
-49.12 s bound), the wing's angle of attack at most 14.15 deg above 5 m/s; altitude 1.26 ->
-2.44 m, pitch -4.64..10.77 -> -0.95..10.58 deg, pitch rate at most 2.57 deg/s, |n - 1| at
+Measured (shipped config, calm air): time to hover 59.80 -> 57.76 s (1.217 -> 1.176x the
+49.12 s bound), the wing's angle of attack at most 14.16 deg above 5 m/s; altitude 1.26 ->
+2.44 m, pitch -4.64..10.77 -> -1.02..10.58 deg, pitch rate at most 2.60 deg/s, |n - 1| at
 most 0.04 g, largest thrust step 0.25 -> 0.6 %, neither group at zero or at its limit, the
 hover settled when first reached (66.1 s before). What is left to the bound: the stall
 margin (0.15 deg: 55.0 s, but 15.0 deg of angle of attack in the braking's slow sink),
@@ -680,10 +680,10 @@ def back_pitch_attitude(
     * Where the plan asks at least what braking at theta_s gives, theta = theta_s: the
       nacelles past vertical, the thrust aft and the wing near its stall, the attitude of
       the minimum-time conversion (issue 29). Else one secant step down from theta_s over
-      BRAKE_PITCH_STEP_RAD: F_x is near linear in theta where the plan asks less (near
-      hover 0.18 m/s^2 a degree, 0 at the attitude whose thrust is vertical); its slope
-      is floored at BRAKE_SLOPE_MIN W, so the step stays finite where braking does not
-      grow with pitch.
+      BRAKE_PITCH_STEP_RAD, then a second from theta_s to that estimate: F_x is near
+      linear in theta where the plan asks less (near hover 0.18 m/s^2 a degree, 0 at the
+      attitude whose thrust is vertical); the slope is floored at BRAKE_SLOPE_MIN W, so
+      the step stays finite where braking does not grow with pitch.
     * theta_w: no higher than the attitude at which the wing alone gives the vertical
       row (first order in the attached-flow lift slope, from the lift ``fza`` [N] at the
       measured state): the thrust cannot pull down. Between 56 and 50 m/s the wing's lift
@@ -719,7 +719,16 @@ def back_pitch_attitude(
     step = BRAKE_PITCH_STEP_RAD
     fx_d, _ = braking_force(theta_s - step, meas, a_h, rho, p)
     # the slope floored (where braking does not grow with pitch the step stays finite)
-    return theta_s - step * (want - fx_s) / max(fx_d - fx_s, BRAKE_SLOPE_MIN * weight)
+    floor = BRAKE_SLOPE_MIN * weight
+    theta = theta_s - step * (want - fx_s) / max(fx_d - fx_s, floor)
+    # and a second secant step, from theta_s to the first estimate: the attitude then
+    # meets the row to within 0.05 deg near hover (the first alone: 0.6 deg, and the
+    # hover's design point, linearised about a trim the law did not hold, had an
+    # unstable speed mode, spectral radius 1.0014)
+    fx_1, _ = braking_force(theta, meas, a_h, rho, p)
+    if theta_s - theta > 1e-6 and fx_1 - fx_s > floor * (theta_s - theta) / step:
+        theta -= (fx_1 - want) * (theta - theta_s) / (fx_1 - fx_s)
+    return theta
 
 
 @hot

@@ -1,0 +1,143 @@
+"""The back-conversion's braking law (issue 29): the stall pitch, the braking force of
+Eq. 9's two rows, the feedback-linearised attitude and the deceleration available, each
+against an independent evaluation written here (the aerodynamics called directly, a
+bracketing root solve, the closed form of the aft thrust at hover), and the flown
+back-conversion against the ride limits and the stall the bound was solved under.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from scipy.optimize import brentq
+
+from tiltcli.config import load
+from tiltcli.controllers import law
+from tiltcli.physics import params as P
+from tiltcli.physics.aero import aero_forces_rho
+from tiltcli.physics.atmosphere import density_scalar
+
+CFG, _ = load()
+PARAMS = P.pack(CFG)
+RHO = float(density_scalar(300.0))
+W = CFG.aircraft.weight_n
+M = CFG.aircraft.mass_kg
+
+
+def _state(speed_m_s: float, tilt_deg: float, pitch_deg: float = 0.0) -> np.ndarray:
+    s = np.zeros(P.N_STATE)
+    s[P.U], s[P.Z] = speed_m_s, -300.0
+    s[P.TAU], s[P.THETA] = math.radians(tilt_deg), math.radians(pitch_deg)
+    return s
+
+
+def _fx(theta: float, meas: np.ndarray, a_h: float) -> float:
+    """Eq. 9 rebuilt here: the thrust along phi = theta + tau meeting the vertical row,
+    and the horizontal force it leaves."""
+    fxa, fza, _, _, _ = aero_forces_rho(theta, 0.0, meas[P.U], meas[P.W], RHO, PARAMS)
+    phi = theta + meas[P.TAU]
+    thrust = (W + M * a_h + fza) / math.sin(phi)
+    return thrust * math.cos(phi) + fxa
+
+
+def test_stall_pitch_puts_the_wing_its_margin_under_the_stall_in_level_flight():
+    theta = law.stall_pitch(PARAMS)
+    # the angle of attack the aerodynamics itself computes at that attitude, level
+    alpha_w = aero_forces_rho(theta, 0.0, 40.0, 0.0, RHO, PARAMS)[4]
+    wing = CFG.aircraft.wing
+    assert math.degrees(alpha_w) == pytest.approx(
+        wing.alpha_stall_deg - CFG.control.back_stall_margin_deg, abs=1e-9
+    )
+    capped = PARAMS.copy()
+    capped[P.BACK_PITCH_MAX] = math.radians(5.0)
+    assert law.stall_pitch(capped) == pytest.approx(math.radians(5.0))
+
+
+@pytest.mark.parametrize(
+    ("speed", "tilt", "a_h"), [(45.0, 97.5, 0.0), (20.0, 97.5, 0.4), (58.0, 83.0, -0.3)]
+)
+def test_braking_force_meets_both_rows_of_eq_9(speed, tilt, a_h):
+    meas = _state(speed, tilt)
+    theta = math.radians(9.0)
+    fx, thrust = law.braking_force(theta, meas, a_h, RHO, PARAMS)
+    fxa, fza, _, _, _ = aero_forces_rho(theta, 0.0, speed, 0.0, RHO, PARAMS)
+    phi = theta + math.radians(tilt)
+    assert thrust * math.sin(phi) == pytest.approx(W + M * a_h + fza, rel=1e-12)
+    assert fx == pytest.approx(thrust * math.cos(phi) + fxa, rel=1e-12)
+
+
+def test_attitude_is_the_root_of_the_horizontal_row_where_the_plan_asks_less():
+    meas = _state(8.0, 97.5)
+    theta_s = law.stall_pitch(PARAMS)
+    for a_x in (-2.5, -1.5, -0.5, 0.0):
+        theta = law.back_pitch_attitude(meas, 0.0, a_x, 0.0, RHO, PARAMS)
+        root = brentq(lambda th, a=a_x: _fx(th, meas, 0.0) - M * a, math.radians(-20.0), theta_s)
+        # one secant step from the stall pitch: near linear there, within 0.3 deg
+        assert math.degrees(abs(theta - root)) < 0.3, (a_x, math.degrees(theta), math.degrees(root))
+
+
+def test_attitude_stays_at_the_stall_pitch_when_the_plan_asks_more_than_it_gives():
+    meas = _state(40.0, 97.5, 10.0)
+    fza = aero_forces_rho(meas[P.THETA], 0.0, 40.0, 0.0, RHO, PARAMS)[1]
+    theta = law.back_pitch_attitude(meas, 0.0, -6.0, fza, RHO, PARAMS)
+    assert theta == law.stall_pitch(PARAMS)
+    # braking there is what the rows give at the stall pitch, and more than at 2 deg less
+    theta_s = law.stall_pitch(PARAMS)
+    assert _fx(theta_s, meas, 0.0) < _fx(theta_s - math.radians(2.0), meas, 0.0) < 0.0
+
+
+def test_wing_borne_the_attitude_is_held_where_the_wing_alone_carries_the_row():
+    # 66 m/s, nacelles at 60 deg: the wing at the stall pitch lifts well over the weight
+    meas = _state(66.0, 60.0, 1.0)
+    fza = aero_forces_rho(meas[P.THETA], 0.0, 66.0, 0.0, RHO, PARAMS)[1]
+    theta = law.back_pitch_attitude(meas, 0.0, -0.6, fza, RHO, PARAMS)
+    slope = law.lift_slope(0.5 * RHO * 66.0**2, PARAMS)
+    assert theta == pytest.approx(meas[P.THETA] + (W + fza) / slope, abs=1e-12)
+    assert theta < law.stall_pitch(PARAMS) - math.radians(5.0)
+
+
+def test_deceleration_available_at_hover_is_the_aft_thrust_closed_form():
+    meas = _state(0.01, 97.5)
+    fxa = aero_forces_rho(0.0, 0.0, 0.01, 0.0, RHO, PARAMS)[0]
+    phi = law.stall_pitch(PARAMS) + math.radians(97.5)
+    g = CFG.aircraft.gravity_m_s2
+    share = CFG.control.back_deceleration_share
+    assert law.braking_available(meas, fxa, RHO, PARAMS) == pytest.approx(
+        share * g * math.tan(phi - math.pi / 2), rel=1e-4
+    )
+    # wing-borne at 70 m/s with the nacelles forward: the drag alone
+    meas = _state(70.0, 0.0)
+    fxa = aero_forces_rho(0.0, 0.0, 70.0, 0.0, RHO, PARAMS)[0]
+    assert law.braking_available(meas, fxa, RHO, PARAMS) == pytest.approx(-share * fxa / M)
+
+
+@pytest.fixture(scope="module")
+def flown():
+    from tiltcli.sim.flight import fly
+
+    cfg, scenario = load(scenario="back-transition")
+    return fly(cfg, scenario)
+
+
+@pytest.mark.slow
+def test_flown_back_conversion_within_the_ride_limits_and_short_of_the_stall(flown):
+    t = flown.tables[0]
+    time_s = np.asarray(t["time_s"])
+    dt = time_s[1] - time_s[0]
+    u, w = np.asarray(t["u_m_s"]), np.asarray(t["w_m_s"])
+    airspeed = np.asarray(t["airspeed_m_s"])
+    # the angle of attack rebuilt here (Eq. 1: theta - gamma + i_w), where the bound's
+    # stall constraint applies (above 5 m/s), within optimize's 0.25 deg tolerance
+    alpha = np.radians(np.asarray(t["pitch_deg"])) - np.arctan2(-w, u)
+    alpha += math.radians(CFG.aircraft.wing.incidence_deg)
+    assert np.degrees(alpha[airspeed > 5.0]).max() <= CFG.aircraft.wing.alpha_stall_deg + 0.25
+    assert np.abs(np.asarray(t["pitch_rate_deg_s"])).max() <= 5.0
+    climb = np.gradient(np.asarray(t["altitude_m"]), dt)
+    n_minus_1 = np.gradient(climb, dt) / CFG.aircraft.gravity_m_s2
+    assert np.abs(n_minus_1).max() <= 0.3
+    m = flown.metrics
+    assert m["f1_at_zero_s"] == m["f2_at_zero_s"] == 0.0
+    assert m["f1_saturated_s"] == m["f2_saturated_s"] == 0.0
+    assert m["time_to_settled_hover_s"] == m["time_to_hover_s"]  # no swing after it
