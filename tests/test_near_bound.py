@@ -22,6 +22,9 @@ from tiltcli.physics import params as P
 
 F1MAX, F2MAX = 117679.8, 58839.9
 FORWARD_BOUND_S = 11.2255
+#: ``tiltcli optimize --direction back --ride`` (corridor and ride limits), 240 intervals
+#: (160: 49.29 s); issue 29's yardstick for the back-conversion
+BACK_BOUND_S = 49.12
 
 
 @settings(max_examples=300, deadline=None)
@@ -116,3 +119,34 @@ def test_aeroplane_point_least_damping_at_least_0_4():
     s = L.linearise(cfg, pt).s_poles
     zeta = -s.real / np.abs(s)
     assert zeta.min() >= 0.4
+
+
+@pytest.fixture(scope="module")
+def back_run():
+    from tiltcli.app.simulate import simulate
+
+    return simulate("transition", direction="back")
+
+
+@pytest.mark.slow
+def test_back_conversion_brakes_on_aft_thrust_nearer_the_bound(back_run):
+    m = back_run.metrics
+    # the law braking on drag with the thrust near zero flew 59.80 s (1.217x)
+    assert m["time_to_hover_s"] / BACK_BOUND_S < 1.20
+    failed = [c["metric"] for c in back_run.claims if not c["pass"]]
+    assert failed == ["time_to_hover_s"]  # only the 40 s of issue 15
+    t = back_run.tables[0]
+    decel = -np.gradient(np.asarray(t["u_m_s"]), np.asarray(t["time_s"]))
+    tilt = np.asarray(t["tilt_deg"])
+    # the nacelles past vertical carry the braking: above 2.5 m/s^2 there
+    assert np.max(decel[tilt > 97.0]) > 2.5
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(
+    strict=True,
+    reason="issue 29's 1.05x: 57.76 s (1.176x); left: the stall margin (0.15 deg flies 55.0 s, "
+    "1 deg past the stall), crossing the lift peak at 50-54 m/s, the altitude band as energy",
+)
+def test_back_conversion_within_5_percent_of_the_bound(back_run):
+    assert back_run.metrics["time_to_hover_s"] / BACK_BOUND_S <= 1.05
