@@ -104,7 +104,11 @@ def test_deceleration_available_at_hover_is_the_closed_form():
     cfg, _ = load()
     cor = compute_corridor(cfg, 300.0, direction="back")
     a0 = float(deceleration_available(cfg, [0.01], 300.0, cor)[0])
-    phi = math.radians(cfg.control.back_pitch_max_deg + cfg.aircraft.tilt.max_deg)
+    # the highest pitch of the corridor's 0.05 deg grid that keeps the wing short of stall
+    c, wing = cfg.control, cfg.aircraft.wing
+    pitches = np.arange(c.back_pitch_min_deg, c.back_pitch_max_deg + 1e-9, 0.05)
+    pitch = pitches[pitches + wing.incidence_deg < wing.alpha_stall_deg].max()
+    phi = math.radians(pitch + cfg.aircraft.tilt.max_deg)
     g = cfg.aircraft.gravity_m_s2
     assert a0 == pytest.approx(g * math.tan(phi - math.pi / 2), rel=2e-3)
     # thrust W / sin(phi) stays within the margined limit there
@@ -142,8 +146,10 @@ def test_corridor_back_exits_0_and_writes_its_figure(tmp_path):
     assert data["direction"] == "back"
     dec = data["deceleration"]
     assert dec["minimum_time_to_hover_s"] > 40.0  # why issue 15's 40 s is out of reach
+    # the law's plan asks what is available at the state flown (issue 29); the configured
+    # schedule the corridor prints as planned is a limit above it, never below
     assert all(
-        pl <= av * 1.05 + 0.05
+        pl >= av
         for pl, av in zip(dec["planned_m_s2"], dec["available_m_s2"], strict=True)
         if av is not None
     )

@@ -92,7 +92,8 @@ def test_wing_borne_the_attitude_is_held_where_the_wing_alone_carries_the_row():
     # 66 m/s, nacelles at 60 deg: the wing at the stall pitch lifts well over the weight
     meas = _state(66.0, 60.0, 1.0)
     fza = aero_forces_rho(meas[P.THETA], 0.0, 66.0, 0.0, RHO, PARAMS)[1]
-    theta = law.back_pitch_attitude(meas, 0.0, -0.6, fza, RHO, PARAMS)
+    # the plan asking more braking than the drag there gives: the wing-borne attitude
+    theta = law.back_pitch_attitude(meas, 0.0, -3.0, fza, RHO, PARAMS)
     slope = law.lift_slope(0.5 * RHO * 66.0**2, PARAMS)
     assert theta == pytest.approx(meas[P.THETA] + (W + fza) / slope, abs=1e-12)
     assert theta < law.stall_pitch(PARAMS) - math.radians(5.0)

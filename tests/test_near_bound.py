@@ -145,7 +145,7 @@ def test_back_conversion_brakes_on_aft_thrust_nearer_the_bound(back_run):
 @pytest.mark.slow
 @pytest.mark.xfail(
     strict=True,
-    reason="issue 29's 1.05x: 57.76 s (1.176x); left: the stall margin (0.15 deg flies 55.0 s, "
+    reason="issue 29's 1.05x: 57.78 s (1.176x); left: the stall margin (0.15 deg flies 55.0 s, "
     "1 deg past the stall), crossing the lift peak at 50-54 m/s, the altitude band as energy",
 )
 def test_back_conversion_within_5_percent_of_the_bound(back_run):

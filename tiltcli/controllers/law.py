@@ -49,15 +49,26 @@ because the stall blend adds drag in its last degree. The law flies the same pha
 * the rotor-borne pitch loop at back_pitch_bandwidth_scale its bandwidth and damping, its
   error clipped to back_pitch_rate_max_deg_s kd / kp.
 
-Measured (shipped config, calm air): time to hover 59.80 -> 57.76 s (1.217 -> 1.176x the
+Measured (shipped config, calm air): time to hover 59.80 -> 57.78 s (1.217 -> 1.176x the
 49.12 s bound), the wing's angle of attack at most 14.16 deg above 5 m/s; altitude 1.26 ->
-2.44 m, pitch -4.64..10.77 -> -1.02..10.58 deg, pitch rate at most 2.60 deg/s, |n - 1| at
+2.45 m, pitch -4.64..10.77 -> -1.02..10.58 deg, pitch rate at most 2.60 deg/s, |n - 1| at
 most 0.04 g, largest thrust step 0.25 -> 0.6 %, neither group at zero or at its limit, the
 hover settled when first reached (66.1 s before). What is left to the bound: the stall
 margin (0.15 deg: 55.0 s, but 15.0 deg of angle of attack in the braking's slow sink),
 crossing the wing's lift peak at 50-54 m/s (the lift rises past the weight while the pitch
 passes the peak: the altitude climbs with the thrust at its floor; the optimum enters it
 descending), and the altitude band the optimum spends as energy.
+
+The paper variant (``--model paper``): its back design points at 66 m/s / 60 deg and
+72 m/s / 0 deg are unstable (spectral radius 1.0014, 1.0017), before this law and after
+(they are wing-borne, lambda = 1, where the pitch command is the altitude-through-wing
+one, unchanged). The mode lives in pitch, climb rate and pitch rate (participation 34 /
+27 / 24 %). The back-conversion keeps altitude through pitch in either structure, and
+that loop leans on the wing's damping of the flight path (dL/dalpha gamma: a sink raises
+the angle of attack and the lift); the paper's zero-flight-path angle of attack takes it
+away (alpha = theta, the lift independent of w), so only the altitude loop's kd damps the
+heave, through the lagging pitch loop. The forward points fly the paper's structure
+(altitude through the speed demand) and stay stable.
 """
 
 from __future__ import annotations
@@ -697,7 +708,6 @@ def back_pitch_attitude(
       altitude (a start at 0.0 W: 6.8 m of climb; 0.08 W: 3.8 m; 0.2 W: 1.5 m and 1.7 s
       slower)."""
     theta_s = stall_pitch(p)
-    fx_s, _ = braking_force(theta_s, meas, a_h, rho, p)
     # braking at theta_s once the wing there lifts less than the weight in level flight
     # (decided level: an altitude error must not hold the attitude below the lift peak,
     # past which the lift falls with pitch)
@@ -713,6 +723,7 @@ def back_pitch_attitude(
         share = (thrust_s - BRAKE_THRUST_START * weight) / (BRAKE_THRUST_BAND * weight)
         share = min(max(share, 0.0), 1.0)
         theta_s = theta_w + share * (theta_s - theta_w)
+    fx_s, _ = braking_force(theta_s, meas, a_h, rho, p)
     want = p[P.MASS] * a_x
     if want <= fx_s:
         return theta_s
