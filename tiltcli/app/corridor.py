@@ -132,8 +132,10 @@ def corridor(
 
 def deceleration_json(cfg: Config, cor: CorridorMap, altitude_m: float) -> dict[str, Any]:
     """The back corridor's deceleration table: the largest steady deceleration at each
-    speed (:func:`tiltcli.physics.corridor.deceleration_available`), the planned profile's
-    deceleration there (at that reference speed, before its jerk limit), and the least time
+    speed (:func:`tiltcli.physics.corridor.deceleration_available`), the configured
+    schedule's deceleration there (``planned_m_s2``: at that reference speed, before its
+    jerk limit; since the braking law of issue 29 an upper limit the law plans under, from
+    what the model gives at the state flown), and the least time
     from the zero-pitch trim speed to hover the available deceleration allows."""
     import numpy as np
 

@@ -176,7 +176,7 @@ def _summary(
         ):
             if round(speed) % 10 == 0 or speed == decel["speed_m_s"][-1]:
                 table.add_row(
-                    f"deceleration at {speed:.1f} m/s: available / planned",
+                    f"deceleration at {speed:.1f} m/s: available / schedule limit",
                     f"{_fmt(avail, 'm/s^2', 2)} / {plan:.2f} m/s^2",
                 )
         table.add_row(
