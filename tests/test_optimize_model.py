@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 
+import casadi as ca
 import numpy as np
 import pytest
 
@@ -120,3 +121,63 @@ def test_smoothed_model_is_close_above_a_few_metres_per_second():
     ref = reference_derivatives(x, u, p)
     err = np.abs(got - ref) / _scales(p)
     assert err.max() < 1e-3
+
+
+def reference_power_limited_thrust(x: np.ndarray, u: np.ndarray, p: np.ndarray) -> np.ndarray:
+    """One rotor's power-limited thrust [N] and its induced velocity [m/s] at each state, as the engine's sample step
+    takes it (:func:`tiltcli.sim.step.sample_step`: ISA density, inflow through the disk
+    at phi = theta + tau, the engine's power at that density, a cold inflow solve)."""
+    from tiltcli.physics import propulsion as PR
+    from tiltcli.physics.atmosphere import density_scalar
+
+    out = np.empty((x.shape[0], 2))
+    for i in range(x.shape[0]):
+        rho = density_scalar(-x[i, P.Z])
+        sphi, cphi = PR.thrust_line(
+            math.sin(x[i, P.THETA]),
+            math.cos(x[i, P.THETA]),
+            math.sin(x[i, P.TAU]),
+            math.cos(x[i, P.TAU]),
+        )
+        axial, edge = PR.inflow_components(
+            x[i, P.U] - u[i, P.WIND_U], x[i, P.W] - u[i, P.WIND_W], sphi, cphi
+        )
+        power = PR.rotor_power_available(rho, p)
+        out[i] = PR.rotor_thrust_at_power(power, axial, edge, rho, p, math.nan)
+    return out
+
+
+@pytest.mark.parametrize("variant", ["default", "paper"])
+def test_casadi_power_limit_equals_reference(variant):
+    """The power-limited thrust of the problem's expression (:func:`thrust_at_power`, the
+    residual the problem constrains, solved in closed form) equals the plant's to 1e-9
+    relative at 10,000 random states (descent through the disks, edgewise flow and
+    altitude to 6 km included)."""
+    p = P.pack(_configs()[variant])
+    x, u = random_states(p, N_STATES, seed=30 if variant == "default" else 31)
+    ref, vi = reference_power_limited_thrust(x, u, p).T
+    got = np.asarray(M.thrust_at_power_function(p).map(N_STATES)(x.T, u.T)).ravel()
+    assert np.all(ref > 0.0) and np.all(np.isfinite(got))
+    rel = np.abs(got - ref) / ref
+    worst = int(np.argmax(rel))
+    assert rel.max() <= RTOL, (
+        f"{variant}: the power-limited thrust at state {worst} differs by {rel.max():.3g} "
+        f"relative (reference {ref[worst]:.6g} N, CasADi {got[worst]:.6g} N)"
+    )
+    # the states reach both signs of the axial inflow and a range of thrusts
+    axial, thrust, residual, spare = (np.asarray(v).ravel() for v in _terms(p, x, u, vi))
+    assert axial.min() < -10.0 and axial.max() > 50.0 and ref.max() > 2 * ref.min()
+    # the residual the problem constrains is zero at the reference's induced velocity
+    # (to the reference's Newton tolerance), and gives the reference's thrust there
+    assert np.max(np.abs(residual) / spare) <= RTOL
+    assert np.max(np.abs(thrust - ref) / ref) <= RTOL
+
+
+def _terms(p, x, u, vi):
+    """(axial inflow, thrust, residual, spare power) of the problem's expression at the
+    given induced velocities."""
+    xs, us, vs = ca.SX.sym("x", P.N_STATE), ca.SX.sym("u", P.N_INPUT), ca.SX.sym("v")
+    rho, axial, edge2 = M.rotor_inflow(xs, us)
+    thrust, residual, _, spare = M.rotor_power_terms(vs, axial, edge2, rho, p)
+    f = ca.Function("terms", [xs, us, vs], [axial, thrust, residual, spare])
+    return f.map(x.shape[0])(x.T, u.T, vi[None, :])

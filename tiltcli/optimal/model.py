@@ -5,10 +5,14 @@ Written beside the reference, line for line: :func:`tiltcli.physics.dynamics.der
 exact or the paper's linear lever arms), :func:`tiltcli.physics.aero.aero_forces_path`
 (Eq. 1: wing and tail with the Beard & McLain stall blend, Eq. 4.9-4.10; the relaxed or
 the paper's zero-flight-path angle of attack) and
-:func:`tiltcli.physics.atmosphere.isa_scalar` (ISA density). ``tests/test_optimize_model.py``
-holds :func:`derivatives` with ``smoothing=None`` equal to the reference ``derivatives``
-to 1e-9 relative at 10,000 random states, both model variants, with wind: a change to
-either expression fails it.
+:func:`tiltcli.physics.atmosphere.isa_scalar` (ISA density); and the power limit of the
+groups, :func:`tiltcli.physics.propulsion.rotor_thrust_at_power` (momentum theory, section
+4.3) at the state's density, air-relative velocity and disk angle, as the engine's
+``engine_limits`` takes it. ``tests/test_optimize_model.py`` holds :func:`derivatives`
+with ``smoothing=None`` equal to the reference ``derivatives``, and
+:func:`thrust_at_power` equal to the plant's power-limited thrust, to 1e-9 relative at
+10,000 random states, both model variants, with wind: a change to either expression
+fails it.
 
 The reference branches (the flight-path angle's floor at V^2 <= 1e-12, the tail damping
 switched on above 1 m/s, ``sign(alpha)``, ``|sin alpha|``, the angle wrap) are kept as
@@ -256,3 +260,67 @@ def derivatives_function(p: np.ndarray, smoothing: Smoothing | None = None) -> c
     u = ca.SX.sym("u", P.N_INPUT)
     xdot, _ = derivatives(x, u, p, smoothing)
     return ca.Function("derivatives", [x, u], [xdot], ["state", "inputs"], ["state_dot"])
+
+
+# --- the power limit (:func:`tiltcli.physics.propulsion.rotor_thrust_at_power`) ---------
+def rotor_inflow(state: Any, inputs: Any) -> tuple[Any, Any, Any]:
+    """(density [kg/m^3], axial inflow [m/s], edgewise inflow squared [m^2/s^2]) through
+    the disks at ``state`` (:func:`tiltcli.physics.propulsion.inflow_components` of the
+    air-relative velocity, the thrust along phi = theta + tau). The edgewise part enters
+    the power model only squared: no |.| is needed."""
+    theta, tau = state[P.THETA], state[P.TAU]
+    st, ct, sta, cta = ca.sin(theta), ca.cos(theta), ca.sin(tau), ca.cos(tau)
+    sphi, cphi = st * cta + ct * sta, ct * cta - st * sta
+    ua, wa = state[P.U] - inputs[P.WIND_U], state[P.W] - inputs[P.WIND_W]
+    edge = ua * sphi + wa * cphi
+    return density(-state[P.Z]), ua * cphi - wa * sphi, edge * edge
+
+
+def rotor_power_terms(vi: Any, v_axial: Any, edge2: Any, rho: Any, p: np.ndarray):
+    """(thrust [N] of one rotor at induced velocity ``vi`` [m/s], T = 2 rho A v_i
+    sqrt((V_ax + v_i)^2 + V_ed^2); the residual [W] T (kappa v_i + V_ax) - (P_avail (1 -
+    margin) - profile power) whose zero is the power-limited v_i, with P_avail = P_TO eta
+    (rho / rho_0)^n and the profile power (sigma C_d0 / 8) rho A (Omega R)^3 (1 + 4.65
+    mu^2); the residual's slope d/dv_i)."""
+    from tiltcli.physics.propulsion import POWER_LIMIT_MARGIN
+
+    k = 2.0 * rho * p[P.ROTOR_AREA]
+    kappa = p[P.KAPPA]
+    available = p[P.ROTOR_POWER_SL] * (rho / p[P.RHO0]) ** p[P.POWER_LAPSE]
+    mu2 = edge2 / p[P.TIP_SPEED] ** 2
+    spare = available * (1.0 - POWER_LIMIT_MARGIN) - p[P.PROFILE_POWER_SL] * rho * (
+        1.0 + 4.65 * mu2
+    )
+    a = v_axial + vi
+    root = ca.sqrt(a * a + edge2)
+    thrust = k * vi * root
+    lever = kappa * vi + v_axial
+    slope = k * (root + vi * a / root) * lever + kappa * thrust
+    return thrust, thrust * lever - spare, slope, spare
+
+
+def thrust_at_power(state: Any, inputs: Any, p: np.ndarray, iterations: int = 40) -> Any:
+    """One rotor's power-limited thrust [N] at ``state``: the root in v_i of
+    :func:`rotor_power_terms`'s residual by the reference's Newton steps (started above
+    the root from the hover value, each step kept above half-way to the floor v_i >
+    -V_ax / kappa; a fixed number of them, unrolled); 0 where the profile power takes all
+    the power. The problem does not use this (it solves the residual as a constraint,
+    :func:`tiltcli.optimal.problem.solve`): it is the same expression in closed form, for
+    the equality test and the initial guess."""
+    rho, v_axial, edge2 = rotor_inflow(state, inputs)
+    _, _, _, spare = rotor_power_terms(0.0, v_axial, edge2, rho, p)
+    k = 2.0 * rho * p[P.ROTOR_AREA]
+    floor = ca.fmax(-v_axial / p[P.KAPPA], 0.0)
+    vi = (ca.fmax(spare, 0.0) / (p[P.KAPPA] * k)) ** (1.0 / 3.0) + floor
+    for _ in range(iterations):
+        _, res, slope, _ = rotor_power_terms(vi, v_axial, edge2, rho, p)
+        vi = ca.fmax(vi - res / slope, 0.5 * (vi + floor))
+    thrust = rotor_power_terms(vi, v_axial, edge2, rho, p)[0]
+    return ca.if_else(spare > 0.0, thrust, 0.0)
+
+
+def thrust_at_power_function(p: np.ndarray) -> ca.Function:
+    """``f(state[8], inputs[8]) -> one rotor's power-limited thrust [N]`` (SX)."""
+    x = ca.SX.sym("x", P.N_STATE)
+    u = ca.SX.sym("u", P.N_INPUT)
+    return ca.Function("thrust_at_power", [x, u], [thrust_at_power(x, u, p)])
