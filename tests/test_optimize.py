@@ -133,7 +133,10 @@ def test_forward_bound_is_the_servo_ramp(config, forward):
     binding = {(b["constraint"], b["bound"]) for b in sol.binding}
     assert ("tilt rate", "lower") in binding
     assert ("tilt range (command)", "lower") in binding
-    assert not any(b["constraint"] == "pitch band" for b in sol.binding)
+    # the ramp's last seconds, near 60 m/s, ask for the power the engines have (issue 27):
+    # the power limit touches its bound there (and with it the pitch band, 0.1 deg) without
+    # moving the bound
+    assert ("F1 power", "upper") in binding and forward.limits.power
 
 
 def test_forward_reflown_meets_every_constraint(forward):
@@ -142,7 +145,7 @@ def test_forward_reflown_meets_every_constraint(forward):
     assert rf.ok, rf.failed()
     names = {c["constraint"] for c in rf.checks}
     assert {"tilt rate", "altitude band", "pitch band", "F1 limit", "F2 limit", "wing stall",
-            "corridor", "end condition"} <= names  # fmt: skip
+            "corridor", "F1 power", "F2 power", "end condition"} <= names  # fmt: skip
     # the flown metric (the simulator's own summary kernel, 100 Hz) within a sample
     assert rf.flown_time_s == pytest.approx(forward.bound_s, abs=0.011)
     # the tracking feedback, in units of the weight: 0.64 % when the solve was warm-started

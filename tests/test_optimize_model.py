@@ -124,9 +124,10 @@ def test_smoothed_model_is_close_above_a_few_metres_per_second():
 
 
 def reference_power_limited_thrust(x: np.ndarray, u: np.ndarray, p: np.ndarray) -> np.ndarray:
-    """One rotor's power-limited thrust [N] and its induced velocity [m/s] at each state, as the engine's sample step
-    takes it (:func:`tiltcli.sim.step.sample_step`: ISA density, inflow through the disk
-    at phi = theta + tau, the engine's power at that density, a cold inflow solve)."""
+    """One rotor's power-limited thrust [N] and its induced velocity [m/s] at each state,
+    as the engine's sample step takes it (:func:`tiltcli.sim.step.sample_step`: ISA
+    density, inflow through the disk at phi = theta + tau, the engine's power at that
+    density, a cold inflow solve)."""
     from tiltcli.physics import propulsion as PR
     from tiltcli.physics.atmosphere import density_scalar
 
@@ -149,7 +150,7 @@ def reference_power_limited_thrust(x: np.ndarray, u: np.ndarray, p: np.ndarray) 
 
 @pytest.mark.parametrize("variant", ["default", "paper"])
 def test_casadi_power_limit_equals_reference(variant):
-    """The power-limited thrust of the problem's expression (:func:`thrust_at_power`, the
+    """The power-limited thrust of the problem's expression (:func:`power_limited_rotor`, the
     residual the problem constrains, solved in closed form) equals the plant's to 1e-9
     relative at 10,000 random states (descent through the disks, edgewise flow and
     altitude to 6 km included)."""

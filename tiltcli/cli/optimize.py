@@ -80,6 +80,14 @@ def optimize(
             help="Airspeed within the envelope's velocity table V_max(tilt) (whirl flutter).",
         ),
     ] = True,
+    power: Annotated[
+        bool | None,
+        typer.Option(
+            "--power/--no-power",
+            help="Each group's thrust within what its engines' power gives at the state "
+            "(default: model.power_limit).",
+        ),
+    ] = None,
     ride: Annotated[
         bool,
         _o("--ride", help="Ride limits: pitch rate 5 deg/s, vertical load 0.3 g (or as given)."),
@@ -182,6 +190,7 @@ def optimize(
         stall=not no_stall,
         min_altitude_m=None if no_ground else lim.min_altitude_m,
         corridor=corridor,
+        power=lim.power if power is None else power,
     )
     for name, value in (
         ("--tilt-rate-deg-s", tilt_rate_deg_s),

@@ -10,7 +10,7 @@ groups, :func:`tiltcli.physics.propulsion.rotor_thrust_at_power` (momentum theor
 4.3) at the state's density, air-relative velocity and disk angle, as the engine's
 ``engine_limits`` takes it. ``tests/test_optimize_model.py`` holds :func:`derivatives`
 with ``smoothing=None`` equal to the reference ``derivatives``, and
-:func:`thrust_at_power` equal to the plant's power-limited thrust, to 1e-9 relative at
+:func:`power_limited_rotor` equal to the plant's power-limited thrust, to 1e-9 relative at
 10,000 random states, both model variants, with wind: a change to either expression
 fails it.
 
@@ -299,14 +299,16 @@ def rotor_power_terms(vi: Any, v_axial: Any, edge2: Any, rho: Any, p: np.ndarray
     return thrust, thrust * lever - spare, slope, spare
 
 
-def thrust_at_power(state: Any, inputs: Any, p: np.ndarray, iterations: int = 40) -> Any:
-    """One rotor's power-limited thrust [N] at ``state``: the root in v_i of
-    :func:`rotor_power_terms`'s residual by the reference's Newton steps (started above
-    the root from the hover value, each step kept above half-way to the floor v_i >
-    -V_ax / kappa; a fixed number of them, unrolled); 0 where the profile power takes all
-    the power. The problem does not use this (it solves the residual as a constraint,
-    :func:`tiltcli.optimal.problem.solve`): it is the same expression in closed form, for
-    the equality test and the initial guess."""
+def power_limited_rotor(
+    state: Any, inputs: Any, p: np.ndarray, iterations: int = 40
+) -> tuple[Any, Any]:
+    """(thrust [N], induced velocity [m/s]) of one rotor at the power its engine has at
+    ``state``: the root in v_i of :func:`rotor_power_terms`'s residual by the reference's
+    Newton steps (started above the root from the hover value, each step kept above
+    half-way to the floor v_i > -V_ax / kappa; a fixed number of them, unrolled); thrust 0
+    where the profile power takes all the power. The problem does not use this (it solves
+    the residual as a constraint, :func:`tiltcli.optimal.problem.solve`): it is the same
+    expression in closed form, for the equality test and the initial guess."""
     rho, v_axial, edge2 = rotor_inflow(state, inputs)
     _, _, _, spare = rotor_power_terms(0.0, v_axial, edge2, rho, p)
     k = 2.0 * rho * p[P.ROTOR_AREA]
@@ -316,11 +318,11 @@ def thrust_at_power(state: Any, inputs: Any, p: np.ndarray, iterations: int = 40
         _, res, slope, _ = rotor_power_terms(vi, v_axial, edge2, rho, p)
         vi = ca.fmax(vi - res / slope, 0.5 * (vi + floor))
     thrust = rotor_power_terms(vi, v_axial, edge2, rho, p)[0]
-    return ca.if_else(spare > 0.0, thrust, 0.0)
+    return ca.if_else(spare > 0.0, thrust, 0.0), vi
 
 
 def thrust_at_power_function(p: np.ndarray) -> ca.Function:
     """``f(state[8], inputs[8]) -> one rotor's power-limited thrust [N]`` (SX)."""
     x = ca.SX.sym("x", P.N_STATE)
     u = ca.SX.sym("u", P.N_INPUT)
-    return ca.Function("thrust_at_power", [x, u], [thrust_at_power(x, u, p)])
+    return ca.Function("thrust_at_power", [x, u], [power_limited_rotor(x, u, p)[0]])

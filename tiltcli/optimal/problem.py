@@ -71,6 +71,8 @@ PRE_MAX_S = 1.0
 #: the stall limits apply above this airspeed [m/s] (below it the dynamic pressure is
 #: under 15 Pa: a wing at C_L 1.3 lifts under 1 % of the weight)
 STALL_SPEED_M_S = 5.0
+#: the scale of the induced velocity [m/s] (the power limit's algebraic variable)
+VI_SCALE_M_S = 10.0
 #: the corridor's velocity table is smoothed at its knots over this tilt [rad]
 CORRIDOR_KNOT_RAD = math.radians(0.2)
 
@@ -96,6 +98,10 @@ class Limits:
     pitch_rate_deg_s : ride limit |q| (off by default)
     load_factor_g : ride limit |n - 1| of the vertical load factor n = (g - wdot) / g
         (earth vertical; off by default)
+    power : each group's thrust within what its engines' power gives at the state
+        (density, air-relative velocity, disk angle; momentum theory,
+        :func:`tiltcli.optimal.model.rotor_power_terms`), as the engine limits it
+        (``model.power_limit``)
     """
 
     tilt_rate_deg_s: float | None
@@ -108,6 +114,7 @@ class Limits:
     corridor: bool
     pitch_rate_deg_s: float | None = None
     load_factor_g: float | None = None
+    power: bool = False
 
     @classmethod
     def defaults(cls, config: Config, direction: str, pitch0_deg: float = 0.0) -> Limits:
@@ -133,6 +140,7 @@ class Limits:
             stall=True,
             min_altitude_m=config.divergence.min_altitude_m,
             corridor=True,
+            power=config.model.power_limit == "on",
         )
 
     def with_ride(self, pitch_rate_deg_s: float = 5.0, load_factor_g: float = 0.3) -> Limits:
@@ -151,6 +159,7 @@ class Limits:
             "corridor": self.corridor,
             "pitch_rate_deg_s": self.pitch_rate_deg_s,
             "load_factor_g": self.load_factor_g,
+            "power": self.power,
         }
 
 
@@ -415,6 +424,25 @@ def solve(
         xdot[P.Q],
     )
     f_path = ca.Function("path", [xs, us], [path])
+    # the power limit: one rotor's induced velocity at the power available (an algebraic
+    # variable at each collocation point, scaled by VI_SCALE_M_S), its residual zero, and
+    # each group's thrust within its rotors' thrust at that inflow (both groups' disks
+    # see the same inflow)
+    vs = ca.SX.sym("v")
+    rho, v_axial, edge2 = OM.rotor_inflow(state, inputs)
+    rotor, residual, _, _ = OM.rotor_power_terms(vs * VI_SCALE_M_S, v_axial, edge2, rho, p)
+    f_power = ca.Function(
+        "power",
+        [xs, us, vs],
+        [
+            ca.vertcat(
+                residual / p[P.ROTOR_POWER_SL],
+                (u[F1] - p[P.N_WING] * rotor) / weight,
+                (u[F2] - p[P.N_TAIL] * rotor) / weight,
+            )
+        ],
+    )
+    f_vi = ca.Function("vi", [xs], [OM.power_limited_rotor(state, inputs, p)[1] / VI_SCALE_M_S])
     STALL_WU, STALL_WL, STALL_TU, STALL_TL, CORR, LOAD, V2, UDOT, WDOT, QDOT = range(10)
 
     # --- phases ------------------------------------------------------------------------
@@ -457,6 +485,7 @@ def solve(
         # the quantities that jump with the control (the load factor) also at each
         # interval's left end, with that interval's control (not a Radau point)
         pth_left = f_path.map(n)(xb[:, :n], uc)
+        vi = opti.variable(1, n * d) if lim.power else None
         node_t = (t_start, dur, n)
         vars_.append(
             {
@@ -470,6 +499,7 @@ def solve(
                 "n": n,
                 "t": node_t,
                 "urep": u_rep,
+                "vi": vi,
             }
         )
         t_start = t_start + dur
@@ -543,6 +573,14 @@ def solve(
             every(_path_row(i), gname, 0.05)
     if lim.corridor:
         every(lambda v: (v["path"][CORR, :], -ca.inf, 0.0), "corridor", 5.0)
+    if lim.power:
+        for v in vars_:
+            pw = f_power.map(v["n"] * d)(v["xc"], v["urep"], v["vi"])
+            opti.subject_to(pw[0, :] == 0.0)
+            opti.subject_to(v["vi"] >= 0.0)
+            for i, gname in ((1, "F1 power"), (2, "F2 power")):
+                opti.subject_to(pw[i, :] <= 0.0)
+                groups.add(gname, pw[i, :], -ca.inf, 0.0, 0.05, v)
     if lim.pitch_rate_deg_s is not None:
         qr = math.radians(lim.pitch_rate_deg_s) / xscale[Q]
         every(lambda v: (row(v, Q), -qr, qr), "pitch rate (ride)", qr)
@@ -608,6 +646,10 @@ def solve(
 
     # --- initial guess --------------------------------------------------------------------
     _set_guess(opti, vars_, guess, problem, start, xscale, uscale, tau_pts)
+    for v in vars_:
+        if v["vi"] is not None:
+            xc0 = np.asarray(opti.value(v["xc"], opti.initial())).reshape(NX, -1)
+            opti.set_initial(v["vi"], f_vi.map(xc0.shape[1])(xc0))
 
     history: list[Progress] = []
 

@@ -30,6 +30,8 @@ from tiltcli.config.schema import Config
 from tiltcli.controllers import layout as LY
 from tiltcli.optimal import problem as OP
 from tiltcli.physics import params as P
+from tiltcli.physics import propulsion as PR
+from tiltcli.physics.atmosphere import density_scalar
 from tiltcli.physics.dynamics import derivatives, rk4_step
 from tiltcli.physics.propulsion import lever_arms
 from tiltcli.sim import columns as COL
@@ -44,6 +46,8 @@ TOLERANCES = {
     "ground": "0.01 m",
     "pitch band": "2 % of the band's width",
     "thrust": "0.1 % of each group's limit (demand before clipping)",
+    "power": "0.5 % of each group's thrust limit (the solution's thrust against what the "
+    "power gives at the flown state)",
     # the blend (M = 50 / rad) rounds the lift curve over about +-1 deg of the stall angle;
     # 0.1 deg was the first choice, the back-conversion's ride variant flew 0.18 deg over
     # for 0.9 s between nodes (issue 28 report)
@@ -197,6 +201,8 @@ def fly(
     gains = tracking_gains(p, x_ref, nominal, dt, weight) if feedback else None
 
     f_max = np.array([p[P.F1_MAX], p[P.F2_MAX]])
+    group_max = np.zeros((n + 1, 2))
+    power_on = p[P.POWER_ON] > 0.5
     arms = np.array([lever_arms(float(a), p) for a in x_ref[:, P.TAU]])
     state = start.state.astype(float).copy()
     work = np.zeros((5, P.N_STATE))
@@ -208,16 +214,18 @@ def fly(
     idx = list(FB_STATES)
     for k in range(n + 1):
         states[k] = state
+        # the groups' limits at the sample's true state, as the engine takes them
+        group_max[k] = engine_limits(state, p) if power_on else f_max
         u = nominal[k].copy()
         if gains is not None and not before[k]:
             du = -gains[k] @ (state[idx] - x_ref[k, idx])
             u[:2] += du
             dfb[k] = float(np.abs(du).sum() / weight)
         if gains is not None:
-            u[:2] = _pitch_priority(u[:2], arms[k], f_max)
+            u[:2] = _pitch_priority(u[:2], arms[k], group_max[k])
         demand[k] = u[:2]
         inp = np.zeros(P.N_INPUT)
-        inp[P.F1], inp[P.F2] = np.clip(u[:2], 0.0, f_max)
+        inp[P.F1], inp[P.F2] = np.clip(u[:2], 0.0, group_max[k])
         inp[P.TAU_CMD] = u[2]
         inputs[k] = inp
         if not np.all(np.isfinite(state)):
@@ -232,7 +240,8 @@ def fly(
             rk4_step(state, inp, p, dt / substeps, work)
     m = k + 1
     states, inputs, demand, dfb, t = states[:m], inputs[:m], demand[:m], dfb[:m], t[:m]
-    rows = _rows(config, t, states, inputs, x_ref[:m], nominal[:m])
+    group_max = group_max[:m]
+    rows = _rows(config, t, states, inputs, x_ref[:m], nominal[:m], group_max)
     table = _table(rows)
     sm = SM.fold_rows(rows, 1.0 if solution.direction == "forward" else -1.0)
     metrics: dict[str, Any] = SM.summary_metrics(sm, "transition", f_max[0], f_max[1])
@@ -244,6 +253,8 @@ def fly(
     else:
         flown = metrics.get("transition_time_s")
     checks = _checks(config, limits, solution, t, tp[:m], states, inputs, demand, altitude_m)
+    if limits.power:
+        checks.extend(_power_checks(t, nominal[:m, :2], group_max, f_max))
     checks.append(_end_check(solution, table, start_s, flown))
     return Reflight(
         table,
@@ -257,7 +268,50 @@ def fly(
     )
 
 
-def _rows(config, t, states, inputs, x_ref, nominal) -> np.ndarray:
+def engine_limits(state: np.ndarray, p: np.ndarray, thrust: Any = None) -> np.ndarray:
+    """(F1, F2) [N] the groups can give at ``state`` (no wind, no failure): the smaller of
+    each thrust limit and what its engines' power gives, by the engine's own functions
+    (:func:`tiltcli.sim.step.engine_limits`: ISA density, the inflow through the disks
+    at phi = theta + tau, :func:`tiltcli.physics.propulsion.rotor_thrust_at_power`).
+    With ``thrust`` (F1, F2) also the shaft power each group needs for it and the power
+    its engines have [W] (:func:`tiltcli.sim.step.record_power`): a 6-vector."""
+    rho = density_scalar(-state[P.Z])
+    st, ct = math.sin(state[P.THETA]), math.cos(state[P.THETA])
+    sphi, cphi = PR.thrust_line(st, ct, math.sin(state[P.TAU]), math.cos(state[P.TAU]))
+    axial, edge = PR.inflow_components(state[P.U], state[P.W], sphi, cphi)
+    power = PR.rotor_power_available(rho, p)
+    rotor = PR.rotor_thrust_at_power(power, axial, edge, rho, p, math.nan)[0]
+    n = (p[P.N_WING], p[P.N_TAIL])
+    limits = np.minimum([p[P.F1_MAX], p[P.F2_MAX]], [n[0] * rotor, n[1] * rotor])
+    if thrust is None:
+        return limits
+    need = [
+        n[g] * PR.rotor_power(thrust[g] / n[g], axial, edge, rho, p, math.nan)[0] for g in (0, 1)
+    ]
+    return np.concatenate((limits, need, [n[0] * power, n[1] * power]))
+
+
+def _power_checks(t, nominal, group_max, f_max) -> list[dict[str, Any]]:
+    """The solution's thrust (before the tracking feedback) within what the power gives
+    at the flown state, each group (the plant clips what is over)."""
+    out = []
+    for g, name in ((0, "F1 power"), (1, "F2 power")):
+        excess = (nominal[:, g] - group_max[:, g]) / f_max[g]
+        ok = excess <= 5e-3
+        out.append(
+            _check(
+                name,
+                "thrust <= what the engines' power gives at the state",
+                float(excess.max()),
+                ok.all(),
+                TOLERANCES["power"],
+                _where(t, ~ok),
+            )
+        )
+    return out
+
+
+def _rows(config, t, states, inputs, x_ref, nominal, group_max) -> np.ndarray:
     """The record layout of :mod:`tiltcli.sim.columns` for the flown samples."""
     n = t.size
     diag = np.zeros((n, LY.N_DIAG))
@@ -275,8 +329,13 @@ def _rows(config, t, states, inputs, x_ref, nominal) -> np.ndarray:
     aux[:, COL.AUX_AIRSPEED] = np.hypot(states[:, P.U], states[:, P.W])
     aux[:, COL.AUX_ALT_REF] = -x_ref[:, P.Z]
     aux[:, COL.AUX_SPEED_REF] = x_ref[:, P.U]
-    aux[:, COL.AUX_F1_MAX] = p[P.F1_MAX]
-    aux[:, COL.AUX_F2_MAX] = p[P.F2_MAX]
+    aux[:, COL.AUX_F1_MAX] = group_max[:, 0]
+    aux[:, COL.AUX_F2_MAX] = group_max[:, 1]
+    power = np.array(
+        [engine_limits(x, p, (f[P.F1], f[P.F2])) for x, f in zip(states, inputs, strict=True)]
+    )
+    for j, slot in enumerate((COL.AUX_P1, COL.AUX_P2, COL.AUX_P1_AVAIL, COL.AUX_P2_AVAIL)):
+        aux[:, slot] = power[:, 2 + j]
     sources = (states, inputs, diag, aux)
     rows = np.zeros((n, COL.N_REC))
     for j, col in enumerate(COL.RECORDED):
