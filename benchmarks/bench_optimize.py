@@ -1,7 +1,8 @@
 """``tiltcli optimize`` benchmark: solve times and the mesh-refinement check (not a test).
 
-    python benchmarks/bench_optimize.py [--repeats 3] [--back] [--back-intervals 160]
-        [--variants]
+    python benchmarks/bench_optimize.py [--repeats 3] [--back] [--back-repeats 3]
+        [--back-intervals 160] [--variants [physical ride corridor-ride]]
+        [--figures docs/img] [--no-forward]
 
 Prints, for the forward problem at the shipped limits on the default mesh (60 intervals,
 Radau degree 3): the solve time (IPOPT's, warm-started from the closed-loop run of the
@@ -9,10 +10,11 @@ same config; median of ``--repeats``), its iterations, the bound and the bound o
 mesh refined 1.5x, warm-started from the same closed-loop run (target: the change under
 0.1 %, the solve under 30 s on this 2-core machine). Wall and CPU time both: on a shared
 machine the wall time moves with the others' load. With ``--back`` the same for the back
-problem (one solve and its refinement; target under 120 s). With ``--variants`` the three
-back variants of issue 28 (physical limits only; ride limits; corridor and ride
-limits), each solved on ``--back-intervals`` and refined, re-flown and checked: the
-bounds to four significant figures.
+problem (``--back-repeats`` solves and one refinement; target under 120 s). With
+``--variants`` the three back variants of issue 28 (physical limits only; ride limits;
+corridor and ride limits), each solved on ``--back-intervals`` and on meshes 1.5x and
+2.25x finer, each re-flown and checked: the mesh table, the bounds to four significant
+figures, and with ``--figures DIR`` each variant's mesh-refinement figure.
 """
 
 from __future__ import annotations
@@ -48,10 +50,12 @@ def _timed(cfg, direction: str, mesh: OP.Mesh, repeats: int) -> None:
     walls = [w for _, w, _ in runs]
     cpus = [c for _, _, c in runs]
     print(
-        f"{direction}: bound {sol.bound_s:.4f} s ({sol.status}), {sol.iterations} iterations; "
+        f"{direction} ({mesh.intervals} intervals, power limit {'on' if lim.power else 'off'}): "
+        f"bound {sol.bound_s:.4f} s ({sol.status}), {sol.iterations} iterations; "
         f"IPOPT solve median {statistics.median(times):.1f} s wall of {repeats} "
         f"(min {min(times):.1f}, max {max(times):.1f}); with transcription "
-        f"{statistics.median(walls):.1f} s wall, {statistics.median(cpus):.1f} s CPU; "
+        f"{statistics.median(walls):.1f} s wall (min {min(walls):.1f}), "
+        f"{statistics.median(cpus):.1f} s CPU (min {min(cpus):.1f}, max {max(cpus):.1f}); "
         f"closed-loop guess {t_guess:.2f} s; load average {os.getloadavg()[0]:.1f} on "
         f"{os.cpu_count()} cores"
     )
@@ -66,28 +70,65 @@ def _timed(cfg, direction: str, mesh: OP.Mesh, repeats: int) -> None:
     )
 
 
-def _variants(cfg, intervals: int) -> None:
+VARIANTS = {
+    "physical": "physical limits only",
+    "ride": "ride limits (5 deg/s, 0.3 g)",
+    "corridor-ride": "corridor and ride limits",
+}
+
+
+def variant_limits(cfg, name: str) -> OP.Limits:
+    """The back variants of issue 28 (the power limit as the config has it)."""
     base = OP.Limits.defaults(cfg, "back")
-    variants = {
-        "physical limits only": dataclasses.replace(base, corridor=False),
-        "ride limits (5 deg/s, 0.3 g)": dataclasses.replace(base, corridor=False).with_ride(),
-        "corridor and ride limits": base.with_ride(),
-    }
-    for name, lim in variants.items():
-        res = AO.optimize(cfg, "back", lim, OP.Mesh(intervals=intervals))
-        change = res.refinement_change
-        rf = res.reflight
+    if name == "physical":
+        return dataclasses.replace(base, corridor=False)
+    if name == "ride":
+        return dataclasses.replace(base, corridor=False).with_ride()
+    return base.with_ride()
+
+
+def _variants(cfg, intervals: int, names: list[str], figures: str | None) -> None:
+    """Each variant solved on ``intervals``, then on meshes 1.5x and 2.25x finer (each
+    warm-started from the last), each solution re-flown and checked: the mesh table."""
+    from tiltcli.optimal import refly as RF
+
+    guess = OG.closed_loop_guess(cfg, "back", 3.0)
+    for name in names:
+        lim = variant_limits(cfg, name)
+        print(f"back, {VARIANTS[name]} (power limit {'on' if lim.power else 'off'}):")
         print(
-            f"back, {name}: bound {res.bound_s:.4g} s ({res.solution.status}, "
-            f"{res.solution.iterations} it, {res.solution.solve_time_s:.0f} s); refined "
-            f"{'-' if res.refined is None else f'{res.refined.bound_s:.4g}'} s "
-            f"({'-' if change is None else f'{100 * change:.3g} %'}); re-flown "
-            f"{'-' if rf is None else rf.flown_time_s} s, "
-            f"{'all checks hold' if rf is not None and rf.ok else 'FAILS'}"
+            "  intervals  bound [s]   change    status                 it   CPU [s]  "
+            "wall [s]  reg [s]   re-flown [s]  checks"
         )
-        print(f"  binding: {res.binding_text()}")
-        for line in res.problems():
-            print(f"  problem: {line}")
+        mesh, prev, done = OP.Mesh(intervals=intervals), guess, []
+        for _ in range(3):
+            sol, wall, cpu = _solve(cfg, "back", lim, mesh, prev)
+            change = abs(sol.bound_s - done[-1][1].bound_s) / sol.bound_s if done else None
+            rf = RF.fly(cfg, sol, lim) if sol.converged else None
+            flown = "-" if rf is None or rf.flown_time_s is None else f"{rf.flown_time_s:.2f}"
+            checks = "-" if rf is None else ("all hold" if rf.ok else "FAIL: " + ", ".join(
+                f"{c['constraint']} {AO.fmt_value(c['flown'])}" for c in rf.failed()))  # fmt: skip
+            ch = "" if change is None else f"{100 * change:.3f} %"
+            print(
+                f"  {mesh.intervals:9d}  {sol.bound_s:9.4f}  {ch:>8}  {sol.status:<22}"
+                f"{sol.iterations:4d}  {cpu:7.1f}  {wall:8.1f}  {sol.regularisation_s:.1e}  "
+                f"{flown:>12}  {checks}"
+            )
+            if rf is not None:
+                print(f"      feedback at most {100 * rf.feedback_peak_weight:.2g} % of the weight")
+            done.append((mesh.intervals, sol))
+            if sol.converged:
+                prev = sol
+            mesh = mesh.refined(AO.REFINE_FACTOR)
+        last = done[-1][1]
+        print(f"  bound {last.bound_s:.4g} s; binding: {AO._binding_text(last.binding)}")
+        if figures:
+            from tiltcli.outputs.optimize_plot import refinement_figure
+
+            fig = refinement_figure(done, f"back, {VARIANTS[name]}: mesh refinement")
+            path = f"{figures}/optimize-back-{name}-mesh.png"
+            fig.savefig(path, dpi=100)
+            print(f"  figure: {path}")
 
 
 def main() -> None:
@@ -95,14 +136,18 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--back", action="store_true")
     ap.add_argument("--back-intervals", type=int, default=160)
-    ap.add_argument("--variants", action="store_true")
+    ap.add_argument("--back-repeats", type=int, default=1)
+    ap.add_argument("--variants", nargs="*", choices=list(VARIANTS), default=None)
+    ap.add_argument("--figures", default=None, help="directory for the mesh figures")
+    ap.add_argument("--no-forward", action="store_true")
     args = ap.parse_args()
     cfg = load(None)[0]
-    _timed(cfg, "forward", OP.Mesh.default("forward"), args.repeats)
+    if not args.no_forward:
+        _timed(cfg, "forward", OP.Mesh.default("forward"), args.repeats)
     if args.back:
-        _timed(cfg, "back", OP.Mesh(intervals=args.back_intervals), 1)
-    if args.variants:
-        _variants(cfg, args.back_intervals)
+        _timed(cfg, "back", OP.Mesh(intervals=args.back_intervals), args.back_repeats)
+    if args.variants is not None:
+        _variants(cfg, args.back_intervals, args.variants or list(VARIANTS), args.figures)
 
 
 if __name__ == "__main__":

@@ -149,6 +149,12 @@ class OptimizeResult:
             "solve_time_s": sol.solve_time_s,
             "wall_time_s": self.wall_time_s,
             "objective": sol.objective,
+            "regularisation": {
+                "what": "weight x integral of the squared rates of F1/W, F2/W and "
+                "(1/100) the tilt-command rate / its limit",
+                "weight_s2": _regularisation_weight(),
+                "objective_share_s": sol.regularisation_s,
+            },
             "phases": [
                 {
                     "name": ph.name,
@@ -228,6 +234,12 @@ class OptimizeResult:
                 fig = conversion_figure(self.reflight.table, label)
                 fig.savefig(rd.file("optimize.png"), dpi=100)
         return Path(rd.path)
+
+
+def _regularisation_weight() -> float:
+    from tiltcli.optimal.problem import REGULARISATION_S2
+
+    return REGULARISATION_S2
 
 
 def fmt_value(value: Any) -> str:

@@ -285,6 +285,10 @@ def _print_result(result: Any) -> None:
         f"minimum {metric} ({result.direction}): {sol.bound_s:.4f} s  [{state}, status "
         f"{sol.status}, {sol.iterations} iterations, {sol.solve_time_s:.1f} s]"
     )
+    typer.echo(
+        f"objective: the time plus a control-rate regularisation of {sol.regularisation_s:.2g} s "
+        f"({100 * sol.regularisation_s / sol.bound_s:.2g} % of the bound)"
+    )
     if result.refined is not None:
         change = result.refinement_change
         typer.echo(

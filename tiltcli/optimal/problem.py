@@ -71,6 +71,14 @@ PRE_MAX_S = 1.0
 #: the stall limits apply above this airspeed [m/s] (below it the dynamic pressure is
 #: under 15 Pa: a wing at C_L 1.3 lifts under 1 % of the weight)
 STALL_SPEED_M_S = 5.0
+#: weight [s^2] of the control-rate regularisation (:func:`solve`): the objective is the
+#: counted time plus this times the integral of the squared rates of the scaled controls
+#: (F / W per second, the tilt-command rate / its limit per second at 1/100 of that); its
+#: share of the objective is reported (:attr:`Solution.regularisation_s`)
+REGULARISATION_S2 = 1e-4
+#: the back problem's finish phase has this share of the counted intervals (its optimum
+#: spends about a sixth of the time after the knot)
+BACK_FINISH_SHARE = 0.15
 #: the scale of the induced velocity [m/s] (the power limit's algebraic variable)
 VI_SCALE_M_S = 10.0
 #: the corridor's velocity table is smoothed at its knots over this tilt [rad]
@@ -166,14 +174,17 @@ class Limits:
 @dataclass(frozen=True)
 class Mesh:
     """Collocation mesh: Radau collocation of ``degree`` on ``intervals`` intervals in the
-    counted time (``finish_intervals`` of them after its free knot), ``hold_intervals`` in
-    the hold, ``pre_intervals`` in the forward start."""
+    counted time (``finish_intervals`` of them after its free knot; None: 6 forward, where
+    the finish is the tilt command's last second, and :data:`BACK_FINISH_SHARE` of them
+    back, where it is the last seconds of the deceleration into hover and needs the main
+    phase's spacing), ``hold_intervals`` in the hold, ``pre_intervals`` in the forward
+    start."""
 
     intervals: int = 60
     degree: int = 3
     hold_intervals: int = 8
     pre_intervals: int = 4
-    finish_intervals: int = 6
+    finish_intervals: int | None = None
 
     @classmethod
     def default(cls, direction: str) -> Mesh:
@@ -187,8 +198,16 @@ class Mesh:
             intervals=round(self.intervals * factor),
             hold_intervals=round(self.hold_intervals * factor),
             pre_intervals=round(self.pre_intervals * factor),
-            finish_intervals=round(self.finish_intervals * factor),
+            finish_intervals=None
+            if self.finish_intervals is None
+            else round(self.finish_intervals * factor),
         )
+
+    def finish(self, direction: str) -> int:
+        """The intervals of the finish phase (after the free knot) for ``direction``."""
+        if self.finish_intervals is not None:
+            return self.finish_intervals
+        return 6 if direction == "forward" else max(6, round(BACK_FINISH_SHARE * self.intervals))
 
 
 @dataclass
@@ -240,6 +259,11 @@ class Solution:
     binding: list[dict[str, Any]] = field(default_factory=list)
     violated: list[dict[str, Any]] = field(default_factory=list)
     weight_n: float = 0.0
+
+    @property
+    def regularisation_s(self) -> float:
+        """The regularisation's part of the objective [s] (objective - bound)."""
+        return self.objective - self.bound_s
 
     @property
     def total_s(self) -> float:
@@ -315,7 +339,7 @@ class Problem:
     smoothing: OM.Smoothing = field(default_factory=OM.Smoothing)
     max_iter: int = 3000
     altitude_m: float = 300.0
-    regularisation: float = 1e-2
+    regularisation: float = REGULARISATION_S2
 
 
 class _Groups:
@@ -451,8 +475,8 @@ def solve(
     # switches near the end (the tilt command reaching its stop) switches at the knot
     # instead of inside an interval, and the bound converges with the mesh
     phases += [
-        ("main", mesh.intervals - mesh.finish_intervals),
-        ("finish", mesh.finish_intervals),
+        ("main", mesh.intervals - mesh.finish(problem.direction)),
+        ("finish", mesh.finish(problem.direction)),
         ("hold", mesh.hold_intervals),
     ]
     opti = ca.Opti()
@@ -637,11 +661,23 @@ def solve(
     pe = last["path"][:, -1]
     opti.subject_to(ca.vertcat(pe[UDOT], pe[WDOT], pe[QDOT]) == 0.0)
 
-    # --- objective: the counted time, and a small penalty on control steps -------------
-    reg = 0.0
-    for v in vars_:
+    # --- objective: the counted time, and a tiny penalty on the controls' rates ---------
+    # eps * integral of |du/dt|^2 over the problem (du the scaled step between intervals,
+    # dt the intervals' spacing, across the phase boundaries too): a functional of the
+    # continuous controls, so the regularised problem, and its bound, converge with the
+    # mesh (a penalty on the steps alone charges a jump the same on every mesh and a
+    # smooth control less on a finer one: the bound drifts as the mesh is refined)
+    reg: Any = 0.0
+    weights = ca.DM([1.0, 1.0, 0.01])
+    for k, v in enumerate(vars_):
+        h = v["dur"] / v["n"]
         du = ca.diff(v["u"], 1, 1)
-        reg = reg + ca.sumsqr(du[:2, :]) + 0.01 * ca.sumsqr(du[2, :])
+        reg = reg + ca.sum2(ca.mtimes(weights.T, du * du)) / h
+        if k:
+            prev = vars_[k - 1]
+            jump = v["u"][:, 0] - prev["u"][:, -1]
+            h_mid = 0.5 * (h + prev["dur"] / prev["n"])
+            reg = reg + ca.mtimes(weights.T, jump * jump) / h_mid
     opti.minimize(objective + problem.regularisation * reg)
 
     # --- initial guess --------------------------------------------------------------------

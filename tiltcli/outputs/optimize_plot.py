@@ -83,7 +83,8 @@ def pareto_figure(points: Sequence[Any], direction: str) -> Any:
 
 def conversion_figure(table: Mapping[str, Any], title: str) -> Any:
     """The re-flown optimal conversion: tilt and command, airspeed, pitch, altitude
-    change and thrust ratios against time."""
+    change and each group's thrust over what it can give (the smaller of its limit and
+    what its engines' power gives) against time."""
     import matplotlib
     import numpy as np
 
@@ -107,12 +108,63 @@ def conversion_figure(table: Mapping[str, Any], title: str) -> Any:
         ax[2].legend(fontsize=7)
         f1 = np.asarray(table["f1_n"], float) / np.asarray(table["f1_max_n"], float)
         f2 = np.asarray(table["f2_n"], float) / np.asarray(table["f2_max_n"], float)
-        ax[3].plot(t, f1, label="F1 / F1 max")
-        ax[3].plot(t, f2, label="F2 / F2 max")
-        ax[3].set_ylabel("thrust ratio [-]")
+        ax[3].plot(t, f1, label="F1 / F1 available")
+        ax[3].plot(t, f2, label="F2 / F2 available")
+        ax[3].set_ylabel("thrust / available [-]")
         ax[3].set_xlabel("time [s]")
         ax[3].legend(fontsize=7)
         for a in ax:
+            a.grid(alpha=0.3)
+        fig.suptitle(title)
+    return fig
+
+
+def refinement_figure(solutions: Sequence[tuple[int, Any]], title: str) -> Any:
+    """The mesh-refinement check of one problem: the bound against the mesh's intervals
+    (the band of +-0.1 % of the finest mesh's bound shaded), and F1 / W, F2 / W
+    (piecewise constant, as solved) and pitch against time on each mesh, overlaid."""
+    import math
+
+    import matplotlib
+    import numpy as np
+
+    from tiltcli.outputs.mpl import agg
+
+    Figure, FigureCanvasAgg = agg()
+    with matplotlib.rc_context({"svg.hashsalt": "tiltcli", "font.size": 9}):
+        fig = Figure(figsize=(9.0, 8.0), layout="constrained")
+        FigureCanvasAgg(fig)
+        grid = fig.add_gridspec(4, 1, height_ratios=(1.2, 1, 1, 1))
+        top = fig.add_subplot(grid[0])
+        ns = [n for n, _ in solutions]
+        bounds = [sol.bound_s if sol.converged else math.nan for _, sol in solutions]
+        top.plot(ns, bounds, "o-", color="#1f5fa8")
+        for n, b in zip(ns, bounds, strict=True):
+            top.annotate(
+                f"{b:.4f} s", (n, b), fontsize=7, textcoords="offset points", xytext=(4, 4)
+            )
+        ref = bounds[-1]
+        top.axhspan(ref * 0.999, ref * 1.001, color="#1e8449", alpha=0.15, label="finest +-0.1 %")
+        top.set_xlabel("intervals in the counted time")
+        top.set_ylabel("bound [s]")
+        top.ticklabel_format(axis="y", useOffset=False)
+        top.legend(fontsize=7)
+        ax = [fig.add_subplot(grid[i]) for i in (1, 2, 3)]
+        for n, sol in solutions:
+            for ph in sol.phases:
+                edges = ph.t0 + np.linspace(0.0, ph.duration, ph.intervals + 1)
+                for k, a in enumerate(ax[:2]):
+                    vals = ph.controls[k] / sol.weight_n
+                    a.stairs(vals, edges, color=f"C{ns.index(n)}", lw=0.9,
+                             label=f"{n} intervals" if ph is sol.phases[0] else None)  # fmt: skip
+                ax[2].plot(ph.node_times(), np.degrees(ph.x_colloc[3]), color=f"C{ns.index(n)}",
+                           lw=0.9)  # fmt: skip
+        ax[0].set_ylabel("F1 / W")
+        ax[1].set_ylabel("F2 / W")
+        ax[2].set_ylabel("pitch [deg]")
+        ax[2].set_xlabel("time from the start of the problem [s]")
+        ax[0].legend(fontsize=7, ncol=3)
+        for a in (top, *ax):
             a.grid(alpha=0.3)
         fig.suptitle(title)
     return fig
