@@ -52,6 +52,7 @@ def check_inputs(direction: str, limits: Limits | None, mesh: Mesh | None, hold_
         ("--altitude-band-m", limits.altitude_band_m),
         ("--pitch-rate-deg-s", limits.pitch_rate_deg_s),
         ("--load-factor-g", limits.load_factor_g),
+        ("--thrust-rate-per-s", limits.thrust_rate_per_s),
     ):
         if value is not None and not (math.isfinite(value) and value > 0):
             raise ValueError(f"{name} must be a positive number (got {value})")

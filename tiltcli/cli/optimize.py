@@ -88,6 +88,15 @@ def optimize(
             "(default: model.power_limit).",
         ),
     ] = None,
+    thrust_rate_per_s: Annotated[
+        float | None,
+        _o(
+            "--thrust-rate-per-s",
+            help="Each group's thrust changes by at most this fraction of its limit per "
+            "second (off by default; 1 is the claims' no-thrust-discontinuity step).",
+            metavar="PER_S",
+        ),
+    ] = None,
     ride: Annotated[
         bool,
         _o("--ride", help="Ride limits: pitch rate 5 deg/s, vertical load 0.3 g (or as given)."),
@@ -191,6 +200,7 @@ def optimize(
         min_altitude_m=None if no_ground else lim.min_altitude_m,
         corridor=corridor,
         power=lim.power if power is None else power,
+        thrust_rate_per_s=thrust_rate_per_s,
     )
     for name, value in (
         ("--tilt-rate-deg-s", tilt_rate_deg_s),

@@ -110,6 +110,10 @@ class Limits:
         (density, air-relative velocity, disk angle; momentum theory,
         :func:`tiltcli.optimal.model.rotor_power_terms`), as the engine limits it
         (``model.power_limit``)
+    thrust_rate_per_s : each group's thrust changes by at most this fraction of its limit
+        per second (off by default; 1 / s is the claims' "no thrust discontinuity", a step
+        under 0.01 of the limit a 100 Hz sample): between the intervals' middles, where
+        the re-flight ramps the thrust (:mod:`tiltcli.optimal.refly`)
     """
 
     tilt_rate_deg_s: float | None
@@ -123,6 +127,7 @@ class Limits:
     pitch_rate_deg_s: float | None = None
     load_factor_g: float | None = None
     power: bool = False
+    thrust_rate_per_s: float | None = None
 
     @classmethod
     def defaults(cls, config: Config, direction: str, pitch0_deg: float = 0.0) -> Limits:
@@ -168,6 +173,7 @@ class Limits:
             "pitch_rate_deg_s": self.pitch_rate_deg_s,
             "load_factor_g": self.load_factor_g,
             "power": self.power,
+            "thrust_rate_per_s": self.thrust_rate_per_s,
         }
 
 
@@ -268,6 +274,19 @@ class Solution:
     @property
     def total_s(self) -> float:
         return float(sum(ph.duration for ph in self.phases))
+
+    def thrust_ramped(self, t: np.ndarray) -> np.ndarray:
+        """(F1, F2) [len(t), 2] [N] ramped linearly between the intervals' middles (held
+        beyond the first and last): the thrust a rate-limited solution is flown with."""
+        mids = np.concatenate(
+            [
+                ph.t0 + (np.arange(ph.intervals) + 0.5) * ph.duration / ph.intervals
+                for ph in self.phases
+            ]
+        )
+        f = np.concatenate([ph.controls[:2] for ph in self.phases], axis=1)
+        t = np.asarray(t, float)
+        return np.column_stack([np.interp(t, mids, f[i]) for i in (0, 1)])
 
     def phase(self, name: str) -> PhaseSolution:
         return next(ph for ph in self.phases if ph.name == name)
@@ -601,10 +620,27 @@ def solve(
         for v in vars_:
             pw = f_power.map(v["n"] * d)(v["xc"], v["urep"], v["vi"])
             opti.subject_to(pw[0, :] == 0.0)
-            opti.subject_to(v["vi"] >= 0.0)
+            # above 0.5 m/s: the thrust's sqrt((V_ax + v_i)^2 + V_ed^2) stays away from 0
+            opti.subject_to(v["vi"] >= 0.5 / VI_SCALE_M_S)
             for i, gname in ((1, "F1 power"), (2, "F2 power")):
                 opti.subject_to(pw[i, :] <= 0.0)
                 groups.add(gname, pw[i, :], -ca.inf, 0.0, 0.05, v)
+    if lim.thrust_rate_per_s is not None:
+        # |u_k+1 - u_k| <= rate x limit x the spacing of the intervals' middles (the
+        # thrust ramps between them when re-flown), across the phase boundaries too
+        steps = []
+        for k, v in enumerate(vars_):
+            h = v["dur"] / v["n"]
+            steps.append((ca.diff(v["u"][:2, :], 1, 1), h))
+            if k:
+                prev = vars_[k - 1]
+                steps.append(
+                    (v["u"][:2, 0] - prev["u"][:2, -1], 0.5 * (h + prev["dur"] / prev["n"]))
+                )
+        for i, fmax in ((F1, p[P.F1_MAX]), (F2, p[P.F2_MAX])):
+            room = lim.thrust_rate_per_s * fmax / weight
+            for du, h in steps:
+                opti.subject_to(opti.bounded(-room * h, du[i, :], room * h))
     if lim.pitch_rate_deg_s is not None:
         qr = math.radians(lim.pitch_rate_deg_s) / xscale[Q]
         every(lambda v: (row(v, Q), -qr, qr), "pitch rate (ride)", qr)

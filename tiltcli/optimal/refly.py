@@ -46,6 +46,7 @@ TOLERANCES = {
     "ground": "0.01 m",
     "pitch band": "2 % of the band's width",
     "thrust": "0.1 % of each group's limit (demand before clipping)",
+    "thrust rate": "2 % of the limit (flown, with the tracking feedback)",
     "power": "0.5 % of each group's thrust limit (the solution's thrust against what the "
     "power gives at the flown state)",
     # the blend (M = 50 / rad) rounds the lift curve over about +-1 deg of the stall angle;
@@ -193,6 +194,8 @@ def fly(
     x_mid, u_mid = solution.sample(np.clip(tp + 0.5 * dt, 0.0, total))
     before = tp < 0.0
     nominal = np.column_stack((u_mid[:, OP.F1], u_mid[:, OP.F2], x_mid[:, OP.TAUC]))
+    if limits.thrust_rate_per_s is not None:  # the thrust ramped as the limit assumes
+        nominal[:, :2] = solution.thrust_ramped(np.clip(tp + 0.5 * dt, 0.0, total))
     # the start trim held before the problem's start (and for the sample that straddles it)
     held = tp + dt <= 0.0
     nominal[held] = (start.f1_n, start.f2_n, start.state[P.TAU])
@@ -255,6 +258,8 @@ def fly(
     checks = _checks(config, limits, solution, t, tp[:m], states, inputs, demand, altitude_m)
     if limits.power:
         checks.extend(_power_checks(t, nominal[:m, :2], group_max, f_max))
+    if limits.thrust_rate_per_s is not None:
+        checks.append(_thrust_rate_check(t, inputs, f_max, dt, limits.thrust_rate_per_s))
     checks.append(_end_check(solution, table, start_s, flown))
     return Reflight(
         table,
@@ -309,6 +314,22 @@ def _power_checks(t, nominal, group_max, f_max) -> list[dict[str, Any]]:
             )
         )
     return out
+
+
+def _thrust_rate_check(t, inputs, f_max, dt, rate) -> dict[str, Any]:
+    """The flown thrust's largest change a sample, each group over its limit, per
+    second: within the thrust-rate limit (the tracking feedback adds a little)."""
+    steps = np.abs(np.diff(inputs[:, [P.F1, P.F2]], axis=0)) / f_max / dt
+    worst = steps.max(axis=1) if steps.size else np.zeros(0)
+    ok = worst <= rate * 1.02
+    return _check(
+        "thrust rate",
+        f"|dF/dt| <= {rate:g} of the group limit per s",
+        float(worst.max(initial=0.0)),
+        ok.all(),
+        TOLERANCES["thrust rate"],
+        _where(t[1:], ~ok),
+    )
 
 
 def _rows(config, t, states, inputs, x_ref, nominal, group_max) -> np.ndarray:
