@@ -222,8 +222,8 @@ def test_bad_input_exits_2_with_one_line(args, says, tmp_path):
 
 def test_back_with_a_pitch_band_too_narrow_exits_1_naming_what_binds(tmp_path):
     """A pitch band of 0.5 .. 1 deg: the aeroplane trim the back-conversion starts from
-    (pitch 0) and the steady hover it must end in (tilt within 0.45 deg of 90, so pitch
-    within 0.45 deg of 0) both lie outside it: no conversion exists. The command exits 1
+    (pitch 0) and the steady hover it must end in (the problem's hold: tilt within 0.25 deg of 90,
+    so pitch within 0.25 deg of 0) both lie outside it: no conversion exists. The command exits 1
     and names the pitch band, before any solve."""
     result = CliRunner().invoke(
         app,
@@ -260,3 +260,24 @@ def test_pareto_front_slows_with_the_tilt_rate(config, tmp_path):
         assert p.bound_s >= 89.0 / p.value - 0.05
     path = front.write(tmp_path / "pareto")
     assert (path / "pareto.png").is_file() and (path / "pareto.json").is_file()
+
+
+def test_solution_thrust_within_the_plants_power_limit(config, forward):
+    """At every collocation node of the forward optimum each group's thrust is within
+    what the engines' power gives at that node's state, computed by the plant's own
+    momentum-theory solve (:func:`tiltcli.physics.propulsion.rotor_thrust_at_power`, via
+    the re-flight's ``engine_limits``), not by the problem's expression; the power is
+    what limits (below the thrust rating) at many of the nodes, so the check is not
+    empty."""
+    p = P.pack(config)
+    rating = np.array([p[P.F1_MAX], p[P.F2_MAX]])
+    worst, power_limited = -math.inf, 0
+    for ph in forward.solution.phases:
+        states = RF._plant_state(ph.x_colloc.T, 300.0)
+        thrust = np.repeat(ph.controls[:2], len(ph.tau_points), axis=1).T
+        for x, f in zip(states, thrust, strict=True):
+            limit = RF.engine_limits(x, p)
+            worst = max(worst, float(np.max((f - limit) / limit)))
+            power_limited += int(np.any(limit < rating * (1 - 1e-9)))
+    assert worst <= 1e-6
+    assert power_limited >= 10

@@ -313,7 +313,7 @@ def start_conflicts(
                 f"{what} has pitch {pitch0 + 0.0:.2f} deg, "
                 f"outside the pitch band {lo:g} .. {hi:g} deg",
             )
-        band = math.degrees(OP.HOLD_MARGIN * OP.TILT_BAND_RAD)
+        band = math.degrees(OP.HOLD_TILT_MARGIN * OP.TILT_BAND_RAD)
         if direction == "back" and (hi < -band or lo > band):
             row(
                 "pitch band",

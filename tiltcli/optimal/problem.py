@@ -66,6 +66,8 @@ HOVER_SPEED_M_S = 1.0
 #: inside the hold the end bands are kept this fraction of their width (the flown run, not
 #: the nodes, is checked against the full bands)
 HOLD_MARGIN = 0.9
+#: the back hold keeps the tilt within this fraction of its band
+HOLD_TILT_MARGIN = 0.5
 #: the forward problem's uncounted start (the tilt leaving its band) lasts at most this
 PRE_MAX_S = 1.0
 #: the stall limits apply above this airspeed [m/s] (below it the dynamic pressure is
@@ -79,6 +81,9 @@ REGULARISATION_S2 = 1e-4
 #: the back problem's finish phase has this share of the counted intervals (its optimum
 #: spends about a sixth of the time after the knot)
 BACK_FINISH_SHARE = 0.15
+#: the back problem's finish phase keeps its intervals' spacing within this factor of the
+#: main phase's
+SPACING_RATIO = 1.5
 #: the scale of the induced velocity [m/s] (the power limit's algebraic variable)
 VI_SCALE_M_S = 10.0
 #: the corridor's velocity table is smoothed at its knots over this tilt [rad]
@@ -563,6 +568,18 @@ def solve(
         ]
     )
     opti.subject_to(vars_[0]["xb"][:, 0] == x0 / xscale)
+    # the thrust the start trim flies with (held before the start: the first interval's
+    # thrust steps from it)
+    u_trim = ca.DM([start.f1_n / weight, start.f2_n / weight, 0.0])
+    if problem.direction == "back":
+        # the free knot may move, but not thin one phase's mesh against the other's: a
+        # finish stretched to a coarse spacing trades resolution for time (the bound then
+        # moves with the mesh, and the nodes hide excursions between them)
+        by_name = {v["name"]: v for v in vars_}
+        h_main = by_name["main"]["dur"] / by_name["main"]["n"]
+        h_fin = by_name["finish"]["dur"] / by_name["finish"]["n"]
+        opti.subject_to(opti.bounded(0.0, h_fin - h_main / SPACING_RATIO, ca.inf))
+        opti.subject_to(opti.bounded(-ca.inf, h_fin - SPACING_RATIO * h_main, 0.0))
 
     # --- constraints at every node ------------------------------------------------------
     def every(fn: Callable[[dict[str, Any]], tuple[Any, float, float]], gname: str, scale: float):
@@ -628,7 +645,8 @@ def solve(
     if lim.thrust_rate_per_s is not None:
         # |u_k+1 - u_k| <= rate x limit x the spacing of the intervals' middles (the
         # thrust ramps between them when re-flown), across the phase boundaries too
-        steps = []
+        first = vars_[0]
+        steps = [(first["u"][:2, 0] - u_trim[:2], 0.5 * first["dur"] / first["n"])]
         for k, v in enumerate(vars_):
             h = v["dur"] / v["n"]
             steps.append((ca.diff(v["u"][:2, :], 1, 1), h))
@@ -680,7 +698,9 @@ def solve(
         opti.subject_to(opti.bounded(mid - TILT_BAND_RAD, end[TAU], mid + TILT_BAND_RAD))
         hold = by["hold"]
         opti.subject_to(hold["path"][V2, :] <= (HOLD_MARGIN * HOVER_SPEED_M_S) ** 2)
-        band = HOLD_MARGIN * TILT_BAND_RAD
+        # the tilt within half its band (the hold's 8 intervals let the tilt swing 0.05
+        # deg between nodes: held to 0.9 of the band, the flown run left it by 0.001 deg)
+        band = HOLD_TILT_MARGIN * TILT_BAND_RAD
         opti.subject_to(opti.bounded(mid - band, hold["xc"][TAU, :], mid + band))
         groups.add(
             "end band held (airspeed)", hold["path"][V2, :], -ca.inf, HOLD_MARGIN**2, 1.0, hold
@@ -703,8 +723,9 @@ def solve(
     # continuous controls, so the regularised problem, and its bound, converge with the
     # mesh (a penalty on the steps alone charges a jump the same on every mesh and a
     # smooth control less on a finer one: the bound drifts as the mesh is refined)
-    reg: Any = 0.0
     weights = ca.DM([1.0, 1.0, 0.01])
+    jump0 = vars_[0]["u"][:, 0] - u_trim
+    reg: Any = ca.mtimes(weights.T, jump0 * jump0) / (0.5 * vars_[0]["dur"] / vars_[0]["n"])
     for k, v in enumerate(vars_):
         h = v["dur"] / v["n"]
         du = ca.diff(v["u"], 1, 1)
