@@ -717,32 +717,40 @@ def solve(
     pe = last["path"][:, -1]
     opti.subject_to(ca.vertcat(pe[UDOT], pe[WDOT], pe[QDOT]) == 0.0)
 
-    # --- objective: the counted time, and a tiny penalty on the controls' rates ---------
-    # eps * integral of |du/dt|^2 over the problem (du the scaled step between intervals,
-    # dt the intervals' spacing, across the phase boundaries too): a functional of the
-    # continuous controls, so the regularised problem, and its bound, converge with the
-    # mesh (a penalty on the steps alone charges a jump the same on every mesh and a
-    # smooth control less on a finer one: the bound drifts as the mesh is refined)
-    weights = ca.DM([1.0, 1.0, 0.01])
-    jump0 = vars_[0]["u"][:, 0] - u_trim
-    reg: Any = ca.mtimes(weights.T, jump0 * jump0) / (0.5 * vars_[0]["dur"] / vars_[0]["n"])
-    for k, v in enumerate(vars_):
-        h = v["dur"] / v["n"]
-        du = ca.diff(v["u"], 1, 1)
-        reg = reg + ca.sum2(ca.mtimes(weights.T, du * du)) / h
-        if k:
-            prev = vars_[k - 1]
-            jump = v["u"][:, 0] - prev["u"][:, -1]
-            h_mid = 0.5 * (h + prev["dur"] / prev["n"])
-            reg = reg + ca.mtimes(weights.T, jump * jump) / h_mid
-    opti.minimize(objective + problem.regularisation * reg)
-
     # --- initial guess --------------------------------------------------------------------
     _set_guess(opti, vars_, guess, problem, start, xscale, uscale, tau_pts)
     for v in vars_:
         if v["vi"] is not None:
             xc0 = np.asarray(opti.value(v["xc"], opti.initial())).reshape(NX, -1)
             opti.set_initial(v["vi"], f_vi.map(xc0.shape[1])(xc0))
+
+    # --- objective: the counted time, and a tiny penalty on the controls' rates ---------
+    # eps * integral of |du/dt|^2 over the problem (du the scaled step between intervals,
+    # dt the intervals' spacing, across the phase boundaries and from the start trim's
+    # thrust too): a functional of the continuous controls, so the regularised problem
+    # converges with the mesh (a penalty on the steps alone charges a jump the same on
+    # every mesh and a smooth control less on a finer one: the bound drifts as the mesh is
+    # refined). The spacing is the initial guess's (a constant: the penalty stays
+    # quadratic in the controls, and IPOPT's iterations with it)
+    weights = ca.DM([1.0, 1.0, 0.01])
+    spacing = []
+    for v in vars_:
+        dur0 = (
+            v["dur"] if isinstance(v["dur"], float) else float(opti.value(v["dur"], opti.initial()))
+        )
+        if not dur0 > 0.0:  # no guess: a duration of the order of the conversion's
+            dur0 = 10.0
+            opti.set_initial(v["dur"], dur0)
+        spacing.append(dur0 / v["n"])
+    jump0 = vars_[0]["u"][:, 0] - u_trim
+    reg: Any = ca.mtimes(weights.T, jump0 * jump0) / (0.5 * spacing[0])
+    for k, v in enumerate(vars_):
+        du = ca.diff(v["u"], 1, 1)
+        reg = reg + ca.sum2(ca.mtimes(weights.T, du * du)) / spacing[k]
+        if k:
+            jump = v["u"][:, 0] - vars_[k - 1]["u"][:, -1]
+            reg = reg + ca.mtimes(weights.T, jump * jump) / (0.5 * (spacing[k] + spacing[k - 1]))
+    opti.minimize(objective + problem.regularisation * reg)
 
     history: list[Progress] = []
 
