@@ -274,7 +274,7 @@ def test_solution_thrust_within_the_plants_power_limit(config, forward):
     worst, power_limited = -math.inf, 0
     for ph in forward.solution.phases:
         states = RF._plant_state(ph.x_colloc.T, 300.0)
-        thrust = np.repeat(ph.controls[:2], len(ph.tau_points), axis=1).T
+        thrust = ph.node_controls()[:2].T
         for x, f in zip(states, thrust, strict=True):
             limit = RF.engine_limits(x, p)
             worst = max(worst, float(np.max((f - limit) / limit)))

@@ -5,7 +5,11 @@ paper Eq. 1-4 smoothed where the optimiser needs it) with the tilt actuator as t
 engine flies it: the law's command tau_c moves at a bounded rate within the tilt range
 (:func:`tiltcli.controllers.law.tilt_loop`) and the second-order servo follows it. States
 (scaled to O(1)): altitude change, u, w, theta, q, tau, tau_dot, tau_c; controls: F1 / W,
-F2 / W and the command's rate / the rate limit, piecewise constant per mesh interval.
+F2 / W and the command's rate / the rate limit, piecewise constant per mesh interval
+(the back problem's thrusts one value per collocation point: :class:`Mesh`). Each
+group's thrust is also held within what its engines' power gives at the state (an
+algebraic induced velocity per collocation point, :attr:`Limits.power`). The objective
+is the counted time plus a tiny control-rate regularisation (:data:`REGULARISATION_S2`).
 
 Phases split at the events of the metric, each with its own free duration:
 
@@ -189,13 +193,18 @@ class Mesh:
     the finish is the tilt command's last second, and :data:`BACK_FINISH_SHARE` of them
     back, where it is the last seconds of the deceleration into hover and needs the main
     phase's spacing), ``hold_intervals`` in the hold, ``pre_intervals`` in the forward
-    start."""
+    start. ``point_controls``: the thrusts take a value at each collocation point outside
+    the hold (flown
+    interpolated linearly between the points; the tilt-command rate keeps one value per
+    interval; off by default, :meth:`thrust_at_points`); otherwise one value per interval
+    (piecewise constant)."""
 
     intervals: int = 60
     degree: int = 3
     hold_intervals: int = 8
     pre_intervals: int = 4
     finish_intervals: int | None = None
+    point_controls: bool = False
 
     @classmethod
     def default(cls, direction: str) -> Mesh:
@@ -213,6 +222,16 @@ class Mesh:
             if self.finish_intervals is None
             else round(self.finish_intervals * factor),
         )
+
+    def thrust_at_points(self, direction: str) -> bool:
+        """Whether the thrusts take a value at each collocation point. Off: measured on
+        the back problem with ride limits (issue 28), the bound then converges (44.698 /
+        44.701 s at 160 / 240 intervals, 0.007 %) but the optimum is not flown within
+        the ride limits (pitch rate 5.6-7.8 deg/s, vertical load 0.58-0.67 g, the
+        tracking feedback 16-37 % of the weight: the plant with the thrust interpolated
+        between the points is not the collocation's); forward, the extra freedom takes
+        IPOPT 9x the iterations."""
+        return self.point_controls
 
     def finish(self, direction: str) -> int:
         """The intervals of the finish phase (after the free knot) for ``direction``."""
@@ -247,7 +266,20 @@ class PhaseSolution:
 
     @property
     def intervals(self) -> int:
-        return int(self.controls.shape[1])
+        return int(self.x_bounds.shape[1] - 1)
+
+    def control_times(self) -> np.ndarray:
+        """Where each control value applies [s]: the collocation points, or the middles
+        of the intervals (one value each)."""
+        if self.controls.shape[1] == self.intervals * len(self.tau_points):
+            return self.node_times()
+        n = self.intervals
+        return self.t0 + (np.arange(n) + 0.5) * self.duration / n
+
+    def node_controls(self) -> np.ndarray:
+        """The controls at the collocation points [NU, N d]."""
+        per = self.controls.shape[1] // self.intervals
+        return np.repeat(self.controls, len(self.tau_points) // per, axis=1)
 
     def node_times(self) -> np.ndarray:
         n, _d = self.intervals, len(self.tau_points)
@@ -283,12 +315,7 @@ class Solution:
     def thrust_ramped(self, t: np.ndarray) -> np.ndarray:
         """(F1, F2) [len(t), 2] [N] ramped linearly between the intervals' middles (held
         beyond the first and last): the thrust a rate-limited solution is flown with."""
-        mids = np.concatenate(
-            [
-                ph.t0 + (np.arange(ph.intervals) + 0.5) * ph.duration / ph.intervals
-                for ph in self.phases
-            ]
-        )
+        mids = np.concatenate([ph.control_times() for ph in self.phases])
         f = np.concatenate([ph.controls[:2] for ph in self.phases], axis=1)
         t = np.asarray(t, float)
         return np.column_stack([np.interp(t, mids, f[i]) for i in (0, 1)])
@@ -320,7 +347,11 @@ class Solution:
                 )
             )
             xs[i] = vals @ _lagrange_weights(pts, r)
-            us[i] = ph.controls[:, k]
+            if ph.controls.shape[1] == n:
+                us[i] = ph.controls[:, k]
+            else:  # values at the collocation points, linear between them
+                tc = ph.control_times()
+                us[i] = [np.interp(ti, tc, ph.controls[j]) for j in range(NU)]
         return xs, us
 
 
@@ -510,7 +541,10 @@ def solve(
     for name, n in phases:
         xb = opti.variable(NX, n + 1)
         xc = opti.variable(NX, n * d)
-        uc = opti.variable(NU, n)
+        # control values per interval (the hold keeps one: its end, steady, is reached
+        # with few intervals, and point values let the pitch swing between its nodes)
+        per = d if mesh.thrust_at_points(problem.direction) and name != "hold" else 1
+        uc = opti.variable(NU, n * per)
         if name == "hold":
             dur: Any = problem.hold_s
         else:
@@ -521,7 +555,10 @@ def solve(
                 )
             )
         hstep = dur / n
-        u_rep = ca.reshape(ca.repmat(uc, d, 1), NU, n * d)
+        u_rep = uc if per == d else ca.reshape(ca.repmat(uc, d, 1), NU, n * d)
+        for j in range(1, per):  # the tilt-command rate one value per interval: the
+            # command is piecewise linear, and meets its rate and range between the points
+            opti.subject_to(uc[RATE, j::per] == uc[RATE, 0::per])
         fx = f_dyn.map(n * d)(xc, u_rep)
         for j in range(d):
             lhs = cmat[0, j + 1] * xb[:, :n]
@@ -532,7 +569,7 @@ def solve(
         pth = f_path.map(n * d)(xc, u_rep)
         # the quantities that jump with the control (the load factor) also at each
         # interval's left end, with that interval's control (not a Radau point)
-        pth_left = f_path.map(n)(xb[:, :n], uc)
+        pth_left = f_path.map(n)(xb[:, :n], uc[:, ::per])
         vi = opti.variable(1, n * d) if lim.power else None
         node_t = (t_start, dur, n)
         vars_.append(
@@ -548,6 +585,7 @@ def solve(
                 "t": node_t,
                 "urep": u_rep,
                 "vi": vi,
+                "per": per,
             }
         )
         t_start = t_start + dur
@@ -646,14 +684,17 @@ def solve(
         # |u_k+1 - u_k| <= rate x limit x the spacing of the intervals' middles (the
         # thrust ramps between them when re-flown), across the phase boundaries too
         first = vars_[0]
-        steps = [(first["u"][:2, 0] - u_trim[:2], 0.5 * first["dur"] / first["n"])]
+        steps = [(first["u"][:2, 0] - u_trim[:2], 0.5 * first["dur"] / first["n"] / first["per"])]
         for k, v in enumerate(vars_):
-            h = v["dur"] / v["n"]
+            h = v["dur"] / (v["n"] * v["per"])
             steps.append((ca.diff(v["u"][:2, :], 1, 1), h))
             if k:
                 prev = vars_[k - 1]
                 steps.append(
-                    (v["u"][:2, 0] - prev["u"][:2, -1], 0.5 * (h + prev["dur"] / prev["n"]))
+                    (
+                        v["u"][:2, 0] - prev["u"][:2, -1],
+                        0.5 * (h + prev["dur"] / (prev["n"] * prev["per"])),
+                    )
                 )
         for i, fmax in ((F1, p[P.F1_MAX]), (F2, p[P.F2_MAX])):
             room = lim.thrust_rate_per_s * fmax / weight
@@ -662,6 +703,18 @@ def solve(
     if lim.pitch_rate_deg_s is not None:
         qr = math.radians(lim.pitch_rate_deg_s) / xscale[Q]
         every(lambda v: (row(v, Q), -qr, qr), "pitch rate (ride)", qr)
+        # and between the points, on each interval's state polynomial (linear in the
+        # nodes): with a thrust value at each point the pitch rate can peak between them
+        pts = np.concatenate(([0.0], tau_pts))
+        mids = 0.5 * (pts[:-1] + pts[1:])
+        weights_mid = np.array([_lagrange_weights(pts, r) for r in mids])  # [d, d+1]
+        for v in vars_:
+            n = v["n"]
+            for w in weights_mid:
+                q_mid = w[0] * v["xb"][Q, :n]
+                for r in range(d):
+                    q_mid = q_mid + w[r + 1] * v["xc"][Q, r::d]
+                opti.subject_to(opti.bounded(-qr, q_mid, qr))
     if lim.load_factor_g is not None:
         nl = lim.load_factor_g
         every(lambda v: (v["path"][LOAD, :], -nl, nl), "vertical load (ride)", nl)
@@ -733,7 +786,7 @@ def solve(
     # refined). The spacing is the initial guess's (a constant: the penalty stays
     # quadratic in the controls, and IPOPT's iterations with it)
     weights = ca.DM([1.0, 1.0, 0.01])
-    spacing = []
+    spacing = []  # between consecutive control values
     for v in vars_:
         dur0 = (
             v["dur"] if isinstance(v["dur"], float) else float(opti.value(v["dur"], opti.initial()))
@@ -741,7 +794,7 @@ def solve(
         if not dur0 > 0.0:  # no guess: a duration of the order of the conversion's
             dur0 = 10.0
             opti.set_initial(v["dur"], dur0)
-        spacing.append(dur0 / v["n"])
+        spacing.append(dur0 / (v["n"] * v["per"]))
     jump0 = vars_[0]["u"][:, 0] - u_trim
     reg: Any = ca.mtimes(weights.T, jump0 * jump0) / (0.5 * spacing[0])
     for k, v in enumerate(vars_):
@@ -837,7 +890,7 @@ def _set_guess(opti, vars_, guess, problem, start, xscale, uscale, tau_pts) -> N
             opti.set_initial(v["dur"], dur)
         tb = t0 + np.linspace(0.0, dur, n + 1)
         tc = t0 + ((np.arange(n)[:, None] + tau_pts[None, :]) * dur / n).ravel()
-        tm = t0 + (np.arange(n) + 0.5) * dur / n
+        tm = tc if v["per"] > 1 else t0 + (np.arange(n) + 0.5) * dur / n
         xb, _ = sample(tb)
         xc, _ = sample(tc)
         _, um = sample(tm)
@@ -861,7 +914,7 @@ def _set_guess(opti, vars_, guess, problem, start, xscale, uscale, tau_pts) -> N
             opti.set_initial(v["xb"], np.tile((x0 / xscale)[:, None], (1, v["n"] + 1)))
             opti.set_initial(v["xc"], np.tile((x0 / xscale)[:, None], (1, v["n"] * len(tau_pts))))
             u0 = np.array([start.f1_n, start.f2_n, 0.0]) / uscale
-            opti.set_initial(v["u"], np.tile(u0[:, None], (1, v["n"])))
+            opti.set_initial(v["u"], np.tile(u0[:, None], (1, v["n"] * v["per"])))
 
 
 def _activity(groups: _Groups, value, phases: list[PhaseSolution]):
@@ -871,7 +924,7 @@ def _activity(groups: _Groups, value, phases: list[PhaseSolution]):
     for ph in phases:
         times[ph.name] = ph.node_times()
         n = ph.intervals
-        times[ph.name + ":control"] = ph.t0 + (np.arange(n) + 0.5) * ph.duration / n
+        times[ph.name + ":control"] = ph.control_times()
         times[ph.name + ":left"] = ph.t0 + np.arange(n) * ph.duration / n
     found: dict[tuple[str, str], list[float]] = {}
     broken: dict[tuple[str, str], list[tuple[float, float]]] = {}

@@ -8,11 +8,14 @@ law's. Before the problem's start the start trim is held for ``start_s`` (the sc
 ``transition_start_s``), so the metrics fold exactly as the simulator's.
 
 The held inputs are the solution's at the middle of each sample: its thrust (piecewise
-constant) and its tilt command (the state tau_c). On top of them, optionally, a small
-time-varying tracking feedback on the two thrust groups: a discrete LQR on the
-linearised plant along the optimum (the airframe is unstable in pitch at low speed, and
-the back-conversion's 40 s drift open loop). Its size is reported in units of the
-weight: the largest |dF1| + |dF2| over W of the whole flight.
+constant, or linear between the collocation points where it has a value at each, or
+ramped between the intervals' middles under a thrust-rate limit) and its tilt command
+(the state tau_c). Each group is limited as the engine limits it: the smaller of its
+thrust rating and what its engines' power gives at the sample's true state. On top of
+them, optionally, a small time-varying tracking feedback on the two thrust groups: a
+discrete LQR on the linearised plant along the optimum (the airframe is unstable in
+pitch at low speed, and the back-conversion's 40 s drift open loop). Its size is
+reported in units of the weight: the largest |dF1| + |dF2| over W of the whole flight.
 
 Checked on every control sample of the flown run (not only at the collocation nodes) with
 the tolerances of :data:`TOLERANCES`.

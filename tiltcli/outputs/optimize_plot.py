@@ -152,11 +152,10 @@ def refinement_figure(solutions: Sequence[tuple[int, Any]], title: str) -> Any:
         ax = [fig.add_subplot(grid[i]) for i in (1, 2, 3)]
         for n, sol in solutions:
             for ph in sol.phases:
-                edges = ph.t0 + np.linspace(0.0, ph.duration, ph.intervals + 1)
                 for k, a in enumerate(ax[:2]):
                     vals = ph.controls[k] / sol.weight_n
-                    a.stairs(vals, edges, color=f"C{ns.index(n)}", lw=0.9,
-                             label=f"{n} intervals" if ph is sol.phases[0] else None)  # fmt: skip
+                    a.plot(ph.control_times(), vals, color=f"C{ns.index(n)}", lw=0.9,
+                           label=f"{n} intervals" if ph is sol.phases[0] else None)  # fmt: skip
                 ax[2].plot(ph.node_times(), np.degrees(ph.x_colloc[3]), color=f"C{ns.index(n)}",
                            lw=0.9)  # fmt: skip
         ax[0].set_ylabel("F1 / W")
