@@ -276,12 +276,17 @@ def rotor_inflow(state: Any, inputs: Any) -> tuple[Any, Any, Any]:
     return density(-state[P.Z]), ua * cphi - wa * sphi, edge * edge
 
 
-def rotor_power_terms(vi: Any, v_axial: Any, edge2: Any, rho: Any, p: np.ndarray):
+def rotor_power_terms(
+    vi: Any, v_axial: Any, edge2: Any, rho: Any, p: np.ndarray, floor2: float = 0.0
+):
     """(thrust [N] of one rotor at induced velocity ``vi`` [m/s], T = 2 rho A v_i
     sqrt((V_ax + v_i)^2 + V_ed^2); the residual [W] T (kappa v_i + V_ax) - (P_avail (1 -
     margin) - profile power) whose zero is the power-limited v_i, with P_avail = P_TO eta
     (rho / rho_0)^n and the profile power (sigma C_d0 / 8) rho A (Omega R)^3 (1 + 4.65
-    mu^2); the residual's slope d/dv_i)."""
+    mu^2); the residual's slope d/dv_i). ``floor2`` [m^2/s^2] is added under the square
+    root (0: the reference; the problem's 1e-6 keeps its second derivatives finite at
+    iterates where V_ax + v_i and V_ed both vanish, and moves the thrust by under 1e-8
+    relative where the power limit can bind)."""
     from tiltcli.physics.propulsion import POWER_LIMIT_MARGIN
 
     k = 2.0 * rho * p[P.ROTOR_AREA]
@@ -292,7 +297,7 @@ def rotor_power_terms(vi: Any, v_axial: Any, edge2: Any, rho: Any, p: np.ndarray
         1.0 + 4.65 * mu2
     )
     a = v_axial + vi
-    root = ca.sqrt(a * a + edge2)
+    root = ca.sqrt(a * a + edge2 + floor2)
     thrust = k * vi * root
     lever = kappa * vi + v_axial
     slope = k * (root + vi * a / root) * lever + kappa * thrust

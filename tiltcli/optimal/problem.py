@@ -509,7 +509,7 @@ def solve(
     # see the same inflow)
     vs = ca.SX.sym("v")
     rho, v_axial, edge2 = OM.rotor_inflow(state, inputs)
-    rotor, residual, _, _ = OM.rotor_power_terms(vs * VI_SCALE_M_S, v_axial, edge2, rho, p)
+    rotor, residual, _, _ = OM.rotor_power_terms(vs * VI_SCALE_M_S, v_axial, edge2, rho, p, 1e-6)
     f_power = ca.Function(
         "power",
         [xs, us, vs],
