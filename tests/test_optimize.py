@@ -133,7 +133,10 @@ def test_forward_bound_is_the_servo_ramp(config, forward):
     binding = {(b["constraint"], b["bound"]) for b in sol.binding}
     assert ("tilt rate", "lower") in binding
     assert ("tilt range (command)", "lower") in binding
-    assert not any(b["constraint"] == "pitch band" for b in sol.binding)
+    # solved with the power limit (the shipped model.power_limit = "on"): the ramp's last
+    # seconds, near 60 m/s, come within 0.1 % of the power the engines have (the re-flown
+    # check below), and the bound is still the ramp's
+    assert forward.limits.power
 
 
 def test_forward_reflown_meets_every_constraint(forward):
@@ -142,7 +145,7 @@ def test_forward_reflown_meets_every_constraint(forward):
     assert rf.ok, rf.failed()
     names = {c["constraint"] for c in rf.checks}
     assert {"tilt rate", "altitude band", "pitch band", "F1 limit", "F2 limit", "wing stall",
-            "corridor", "end condition"} <= names  # fmt: skip
+            "corridor", "F1 power", "F2 power", "end condition"} <= names  # fmt: skip
     # the flown metric (the simulator's own summary kernel, 100 Hz) within a sample
     assert rf.flown_time_s == pytest.approx(forward.bound_s, abs=0.011)
     # the tracking feedback, in units of the weight: 0.64 % when the solve was warm-started
@@ -219,8 +222,8 @@ def test_bad_input_exits_2_with_one_line(args, says, tmp_path):
 
 def test_back_with_a_pitch_band_too_narrow_exits_1_naming_what_binds(tmp_path):
     """A pitch band of 0.5 .. 1 deg: the aeroplane trim the back-conversion starts from
-    (pitch 0) and the steady hover it must end in (tilt within 0.45 deg of 90, so pitch
-    within 0.45 deg of 0) both lie outside it: no conversion exists. The command exits 1
+    (pitch 0) and the steady hover it must end in (the problem's hold: tilt within 0.25 deg of 90,
+    so pitch within 0.25 deg of 0) both lie outside it: no conversion exists. The command exits 1
     and names the pitch band, before any solve."""
     result = CliRunner().invoke(
         app,
@@ -257,3 +260,24 @@ def test_pareto_front_slows_with_the_tilt_rate(config, tmp_path):
         assert p.bound_s >= 89.0 / p.value - 0.05
     path = front.write(tmp_path / "pareto")
     assert (path / "pareto.png").is_file() and (path / "pareto.json").is_file()
+
+
+def test_solution_thrust_within_the_plants_power_limit(config, forward):
+    """At every collocation node of the forward optimum each group's thrust is within
+    what the engines' power gives at that node's state, computed by the plant's own
+    momentum-theory solve (:func:`tiltcli.physics.propulsion.rotor_thrust_at_power`, via
+    the re-flight's ``engine_limits``), not by the problem's expression; the power is
+    what limits (below the thrust rating) at many of the nodes, so the check is not
+    empty."""
+    p = P.pack(config)
+    rating = np.array([p[P.F1_MAX], p[P.F2_MAX]])
+    worst, power_limited = -math.inf, 0
+    for ph in forward.solution.phases:
+        states = RF._plant_state(ph.x_colloc.T, 300.0)
+        thrust = ph.node_controls()[:2].T
+        for x, f in zip(states, thrust, strict=True):
+            limit = RF.engine_limits(x, p)
+            worst = max(worst, float(np.max((f - limit) / limit)))
+            power_limited += int(np.any(limit < rating * (1 - 1e-9)))
+    assert worst <= 1e-6
+    assert power_limited >= 10

@@ -52,6 +52,7 @@ def check_inputs(direction: str, limits: Limits | None, mesh: Mesh | None, hold_
         ("--altitude-band-m", limits.altitude_band_m),
         ("--pitch-rate-deg-s", limits.pitch_rate_deg_s),
         ("--load-factor-g", limits.load_factor_g),
+        ("--thrust-rate-per-s", limits.thrust_rate_per_s),
     ):
         if value is not None and not (math.isfinite(value) and value > 0):
             raise ValueError(f"{name} must be a positive number (got {value})")
@@ -149,6 +150,12 @@ class OptimizeResult:
             "solve_time_s": sol.solve_time_s,
             "wall_time_s": self.wall_time_s,
             "objective": sol.objective,
+            "regularisation": {
+                "what": "weight x integral of the squared rates of F1/W, F2/W and "
+                "(1/100) the tilt-command rate / its limit",
+                "weight_s2": _regularisation_weight(),
+                "objective_share_s": sol.regularisation_s,
+            },
             "phases": [
                 {
                     "name": ph.name,
@@ -230,6 +237,12 @@ class OptimizeResult:
         return Path(rd.path)
 
 
+def _regularisation_weight() -> float:
+    from tiltcli.optimal.problem import REGULARISATION_S2
+
+    return REGULARISATION_S2
+
+
 def fmt_value(value: Any) -> str:
     """A value of a constraint check as printed: lists as ranges, floats to 4 digits."""
     if isinstance(value, list):
@@ -300,7 +313,7 @@ def start_conflicts(
                 f"{what} has pitch {pitch0 + 0.0:.2f} deg, "
                 f"outside the pitch band {lo:g} .. {hi:g} deg",
             )
-        band = math.degrees(OP.HOLD_MARGIN * OP.TILT_BAND_RAD)
+        band = math.degrees(OP.HOLD_TILT_MARGIN * OP.TILT_BAND_RAD)
         if direction == "back" and (hi < -band or lo > band):
             row(
                 "pitch band",

@@ -80,6 +80,23 @@ def optimize(
             help="Airspeed within the envelope's velocity table V_max(tilt) (whirl flutter).",
         ),
     ] = True,
+    power: Annotated[
+        bool | None,
+        typer.Option(
+            "--power/--no-power",
+            help="Each group's thrust within what its engines' power gives at the state "
+            "(default: model.power_limit).",
+        ),
+    ] = None,
+    thrust_rate_per_s: Annotated[
+        float | None,
+        _o(
+            "--thrust-rate-per-s",
+            help="Each group's thrust changes by at most this fraction of its limit per "
+            "second (off by default; 1 is the claims' no-thrust-discontinuity step).",
+            metavar="PER_S",
+        ),
+    ] = None,
     ride: Annotated[
         bool,
         _o("--ride", help="Ride limits: pitch rate 5 deg/s, vertical load 0.3 g (or as given)."),
@@ -182,6 +199,8 @@ def optimize(
         stall=not no_stall,
         min_altitude_m=None if no_ground else lim.min_altitude_m,
         corridor=corridor,
+        power=lim.power if power is None else power,
+        thrust_rate_per_s=thrust_rate_per_s,
     )
     for name, value in (
         ("--tilt-rate-deg-s", tilt_rate_deg_s),
@@ -275,6 +294,10 @@ def _print_result(result: Any) -> None:
     typer.echo(
         f"minimum {metric} ({result.direction}): {sol.bound_s:.4f} s  [{state}, status "
         f"{sol.status}, {sol.iterations} iterations, {sol.solve_time_s:.1f} s]"
+    )
+    typer.echo(
+        f"objective: the time plus a control-rate regularisation of {sol.regularisation_s:.2g} s "
+        f"({100 * sol.regularisation_s / sol.bound_s:.2g} % of the bound)"
     )
     if result.refined is not None:
         change = result.refinement_change

@@ -5,7 +5,11 @@ paper Eq. 1-4 smoothed where the optimiser needs it) with the tilt actuator as t
 engine flies it: the law's command tau_c moves at a bounded rate within the tilt range
 (:func:`tiltcli.controllers.law.tilt_loop`) and the second-order servo follows it. States
 (scaled to O(1)): altitude change, u, w, theta, q, tau, tau_dot, tau_c; controls: F1 / W,
-F2 / W and the command's rate / the rate limit, piecewise constant per mesh interval.
+F2 / W and the command's rate / the rate limit, piecewise constant per mesh interval
+(the back problem's thrusts one value per collocation point: :class:`Mesh`). Each
+group's thrust is also held within what its engines' power gives at the state (an
+algebraic induced velocity per collocation point, :attr:`Limits.power`). The objective
+is the counted time plus a tiny control-rate regularisation (:data:`REGULARISATION_S2`).
 
 Phases split at the events of the metric, each with its own free duration:
 
@@ -66,11 +70,26 @@ HOVER_SPEED_M_S = 1.0
 #: inside the hold the end bands are kept this fraction of their width (the flown run, not
 #: the nodes, is checked against the full bands)
 HOLD_MARGIN = 0.9
+#: the back hold keeps the tilt within this fraction of its band
+HOLD_TILT_MARGIN = 0.5
 #: the forward problem's uncounted start (the tilt leaving its band) lasts at most this
 PRE_MAX_S = 1.0
 #: the stall limits apply above this airspeed [m/s] (below it the dynamic pressure is
 #: under 15 Pa: a wing at C_L 1.3 lifts under 1 % of the weight)
 STALL_SPEED_M_S = 5.0
+#: weight [s^2] of the control-rate regularisation (:func:`solve`): the objective is the
+#: counted time plus this times the integral of the squared rates of the scaled controls
+#: (F / W per second, the tilt-command rate / its limit per second at 1/100 of that); its
+#: share of the objective is reported (:attr:`Solution.regularisation_s`)
+REGULARISATION_S2 = 1e-4
+#: the back problem's finish phase has this share of the counted intervals (its optimum
+#: spends about a sixth of the time after the knot)
+BACK_FINISH_SHARE = 0.15
+#: the back problem's finish phase keeps its intervals' spacing within this factor of the
+#: main phase's
+SPACING_RATIO = 1.5
+#: the scale of the induced velocity [m/s] (the power limit's algebraic variable)
+VI_SCALE_M_S = 10.0
 #: the corridor's velocity table is smoothed at its knots over this tilt [rad]
 CORRIDOR_KNOT_RAD = math.radians(0.2)
 
@@ -96,6 +115,14 @@ class Limits:
     pitch_rate_deg_s : ride limit |q| (off by default)
     load_factor_g : ride limit |n - 1| of the vertical load factor n = (g - wdot) / g
         (earth vertical; off by default)
+    power : each group's thrust within what its engines' power gives at the state
+        (density, air-relative velocity, disk angle; momentum theory,
+        :func:`tiltcli.optimal.model.rotor_power_terms`), as the engine limits it
+        (``model.power_limit``)
+    thrust_rate_per_s : each group's thrust changes by at most this fraction of its limit
+        per second (off by default; 1 / s is the claims' "no thrust discontinuity", a step
+        under 0.01 of the limit a 100 Hz sample): between the intervals' middles, where
+        the re-flight ramps the thrust (:mod:`tiltcli.optimal.refly`)
     """
 
     tilt_rate_deg_s: float | None
@@ -108,6 +135,8 @@ class Limits:
     corridor: bool
     pitch_rate_deg_s: float | None = None
     load_factor_g: float | None = None
+    power: bool = False
+    thrust_rate_per_s: float | None = None
 
     @classmethod
     def defaults(cls, config: Config, direction: str, pitch0_deg: float = 0.0) -> Limits:
@@ -133,6 +162,7 @@ class Limits:
             stall=True,
             min_altitude_m=config.divergence.min_altitude_m,
             corridor=True,
+            power=config.model.power_limit == "on",
         )
 
     def with_ride(self, pitch_rate_deg_s: float = 5.0, load_factor_g: float = 0.3) -> Limits:
@@ -151,20 +181,30 @@ class Limits:
             "corridor": self.corridor,
             "pitch_rate_deg_s": self.pitch_rate_deg_s,
             "load_factor_g": self.load_factor_g,
+            "power": self.power,
+            "thrust_rate_per_s": self.thrust_rate_per_s,
         }
 
 
 @dataclass(frozen=True)
 class Mesh:
     """Collocation mesh: Radau collocation of ``degree`` on ``intervals`` intervals in the
-    counted time (``finish_intervals`` of them after its free knot), ``hold_intervals`` in
-    the hold, ``pre_intervals`` in the forward start."""
+    counted time (``finish_intervals`` of them after its free knot; None: 6 forward, where
+    the finish is the tilt command's last second, and :data:`BACK_FINISH_SHARE` of them
+    back, where it is the last seconds of the deceleration into hover and needs the main
+    phase's spacing), ``hold_intervals`` in the hold, ``pre_intervals`` in the forward
+    start. ``point_controls``: the thrusts take a value at each collocation point outside
+    the hold (flown
+    interpolated linearly between the points; the tilt-command rate keeps one value per
+    interval; off by default, :meth:`thrust_at_points`); otherwise one value per interval
+    (piecewise constant)."""
 
     intervals: int = 60
     degree: int = 3
     hold_intervals: int = 8
     pre_intervals: int = 4
-    finish_intervals: int = 6
+    finish_intervals: int | None = None
+    point_controls: bool = False
 
     @classmethod
     def default(cls, direction: str) -> Mesh:
@@ -178,8 +218,26 @@ class Mesh:
             intervals=round(self.intervals * factor),
             hold_intervals=round(self.hold_intervals * factor),
             pre_intervals=round(self.pre_intervals * factor),
-            finish_intervals=round(self.finish_intervals * factor),
+            finish_intervals=None
+            if self.finish_intervals is None
+            else round(self.finish_intervals * factor),
         )
+
+    def thrust_at_points(self, direction: str) -> bool:
+        """Whether the thrusts take a value at each collocation point. Off: measured on
+        the back problem with ride limits (issue 28), the bound then converges (44.698 /
+        44.701 s at 160 / 240 intervals, 0.007 %) but the optimum is not flown within
+        the ride limits (pitch rate 5.6-7.8 deg/s, vertical load 0.58-0.67 g, the
+        tracking feedback 16-37 % of the weight: the plant with the thrust interpolated
+        between the points is not the collocation's); forward, the extra freedom takes
+        IPOPT 9x the iterations."""
+        return self.point_controls
+
+    def finish(self, direction: str) -> int:
+        """The intervals of the finish phase (after the free knot) for ``direction``."""
+        if self.finish_intervals is not None:
+            return self.finish_intervals
+        return 6 if direction == "forward" else max(6, round(BACK_FINISH_SHARE * self.intervals))
 
 
 @dataclass
@@ -208,7 +266,20 @@ class PhaseSolution:
 
     @property
     def intervals(self) -> int:
-        return int(self.controls.shape[1])
+        return int(self.x_bounds.shape[1] - 1)
+
+    def control_times(self) -> np.ndarray:
+        """Where each control value applies [s]: the collocation points, or the middles
+        of the intervals (one value each)."""
+        if self.controls.shape[1] == self.intervals * len(self.tau_points):
+            return self.node_times()
+        n = self.intervals
+        return self.t0 + (np.arange(n) + 0.5) * self.duration / n
+
+    def node_controls(self) -> np.ndarray:
+        """The controls at the collocation points [NU, N d]."""
+        per = self.controls.shape[1] // self.intervals
+        return np.repeat(self.controls, len(self.tau_points) // per, axis=1)
 
     def node_times(self) -> np.ndarray:
         n, _d = self.intervals, len(self.tau_points)
@@ -233,8 +304,21 @@ class Solution:
     weight_n: float = 0.0
 
     @property
+    def regularisation_s(self) -> float:
+        """The regularisation's part of the objective [s] (objective - bound)."""
+        return self.objective - self.bound_s
+
+    @property
     def total_s(self) -> float:
         return float(sum(ph.duration for ph in self.phases))
+
+    def thrust_ramped(self, t: np.ndarray) -> np.ndarray:
+        """(F1, F2) [len(t), 2] [N] ramped linearly between the intervals' middles (held
+        beyond the first and last): the thrust a rate-limited solution is flown with."""
+        mids = np.concatenate([ph.control_times() for ph in self.phases])
+        f = np.concatenate([ph.controls[:2] for ph in self.phases], axis=1)
+        t = np.asarray(t, float)
+        return np.column_stack([np.interp(t, mids, f[i]) for i in (0, 1)])
 
     def phase(self, name: str) -> PhaseSolution:
         return next(ph for ph in self.phases if ph.name == name)
@@ -263,7 +347,11 @@ class Solution:
                 )
             )
             xs[i] = vals @ _lagrange_weights(pts, r)
-            us[i] = ph.controls[:, k]
+            if ph.controls.shape[1] == n:
+                us[i] = ph.controls[:, k]
+            else:  # values at the collocation points, linear between them
+                tc = ph.control_times()
+                us[i] = [np.interp(ti, tc, ph.controls[j]) for j in range(NU)]
         return xs, us
 
 
@@ -306,7 +394,7 @@ class Problem:
     smoothing: OM.Smoothing = field(default_factory=OM.Smoothing)
     max_iter: int = 3000
     altitude_m: float = 300.0
-    regularisation: float = 1e-2
+    regularisation: float = REGULARISATION_S2
 
 
 class _Groups:
@@ -415,6 +503,25 @@ def solve(
         xdot[P.Q],
     )
     f_path = ca.Function("path", [xs, us], [path])
+    # the power limit: one rotor's induced velocity at the power available (an algebraic
+    # variable at each collocation point, scaled by VI_SCALE_M_S), its residual zero, and
+    # each group's thrust within its rotors' thrust at that inflow (both groups' disks
+    # see the same inflow)
+    vs = ca.SX.sym("v")
+    rho, v_axial, edge2 = OM.rotor_inflow(state, inputs)
+    rotor, residual, _, _ = OM.rotor_power_terms(vs * VI_SCALE_M_S, v_axial, edge2, rho, p, 1e-6)
+    f_power = ca.Function(
+        "power",
+        [xs, us, vs],
+        [
+            ca.vertcat(
+                residual / p[P.ROTOR_POWER_SL],
+                (u[F1] - p[P.N_WING] * rotor) / weight,
+                (u[F2] - p[P.N_TAIL] * rotor) / weight,
+            )
+        ],
+    )
+    f_vi = ca.Function("vi", [xs], [OM.power_limited_rotor(state, inputs, p)[1] / VI_SCALE_M_S])
     STALL_WU, STALL_WL, STALL_TU, STALL_TL, CORR, LOAD, V2, UDOT, WDOT, QDOT = range(10)
 
     # --- phases ------------------------------------------------------------------------
@@ -423,8 +530,8 @@ def solve(
     # switches near the end (the tilt command reaching its stop) switches at the knot
     # instead of inside an interval, and the bound converges with the mesh
     phases += [
-        ("main", mesh.intervals - mesh.finish_intervals),
-        ("finish", mesh.finish_intervals),
+        ("main", mesh.intervals - mesh.finish(problem.direction)),
+        ("finish", mesh.finish(problem.direction)),
         ("hold", mesh.hold_intervals),
     ]
     opti = ca.Opti()
@@ -434,7 +541,10 @@ def solve(
     for name, n in phases:
         xb = opti.variable(NX, n + 1)
         xc = opti.variable(NX, n * d)
-        uc = opti.variable(NU, n)
+        # control values per interval (the hold keeps one: its end, steady, is reached
+        # with few intervals, and point values let the pitch swing between its nodes)
+        per = d if mesh.thrust_at_points(problem.direction) and name != "hold" else 1
+        uc = opti.variable(NU, n * per)
         if name == "hold":
             dur: Any = problem.hold_s
         else:
@@ -445,7 +555,10 @@ def solve(
                 )
             )
         hstep = dur / n
-        u_rep = ca.reshape(ca.repmat(uc, d, 1), NU, n * d)
+        u_rep = uc if per == d else ca.reshape(ca.repmat(uc, d, 1), NU, n * d)
+        for j in range(1, per):  # the tilt-command rate one value per interval: the
+            # command is piecewise linear, and meets its rate and range between the points
+            opti.subject_to(uc[RATE, j::per] == uc[RATE, 0::per])
         fx = f_dyn.map(n * d)(xc, u_rep)
         for j in range(d):
             lhs = cmat[0, j + 1] * xb[:, :n]
@@ -456,7 +569,8 @@ def solve(
         pth = f_path.map(n * d)(xc, u_rep)
         # the quantities that jump with the control (the load factor) also at each
         # interval's left end, with that interval's control (not a Radau point)
-        pth_left = f_path.map(n)(xb[:, :n], uc)
+        pth_left = f_path.map(n)(xb[:, :n], uc[:, ::per])
+        vi = opti.variable(1, n * d) if lim.power else None
         node_t = (t_start, dur, n)
         vars_.append(
             {
@@ -470,6 +584,8 @@ def solve(
                 "n": n,
                 "t": node_t,
                 "urep": u_rep,
+                "vi": vi,
+                "per": per,
             }
         )
         t_start = t_start + dur
@@ -490,6 +606,18 @@ def solve(
         ]
     )
     opti.subject_to(vars_[0]["xb"][:, 0] == x0 / xscale)
+    # the thrust the start trim flies with (held before the start: the first interval's
+    # thrust steps from it)
+    u_trim = ca.DM([start.f1_n / weight, start.f2_n / weight, 0.0])
+    if problem.direction == "back":
+        # the free knot may move, but not thin one phase's mesh against the other's: a
+        # finish stretched to a coarse spacing trades resolution for time (the bound then
+        # moves with the mesh, and the nodes hide excursions between them)
+        by_name = {v["name"]: v for v in vars_}
+        h_main = by_name["main"]["dur"] / by_name["main"]["n"]
+        h_fin = by_name["finish"]["dur"] / by_name["finish"]["n"]
+        opti.subject_to(opti.bounded(0.0, h_fin - h_main / SPACING_RATIO, ca.inf))
+        opti.subject_to(opti.bounded(-ca.inf, h_fin - SPACING_RATIO * h_main, 0.0))
 
     # --- constraints at every node ------------------------------------------------------
     def every(fn: Callable[[dict[str, Any]], tuple[Any, float, float]], gname: str, scale: float):
@@ -543,9 +671,50 @@ def solve(
             every(_path_row(i), gname, 0.05)
     if lim.corridor:
         every(lambda v: (v["path"][CORR, :], -ca.inf, 0.0), "corridor", 5.0)
+    if lim.power:
+        for v in vars_:
+            pw = f_power.map(v["n"] * d)(v["xc"], v["urep"], v["vi"])
+            opti.subject_to(pw[0, :] == 0.0)
+            # above 0.5 m/s: the thrust's sqrt((V_ax + v_i)^2 + V_ed^2) stays away from 0
+            opti.subject_to(v["vi"] >= 0.5 / VI_SCALE_M_S)
+            for i, gname in ((1, "F1 power"), (2, "F2 power")):
+                opti.subject_to(pw[i, :] <= 0.0)
+                groups.add(gname, pw[i, :], -ca.inf, 0.0, 0.05, v)
+    if lim.thrust_rate_per_s is not None:
+        # |u_k+1 - u_k| <= rate x limit x the spacing of the intervals' middles (the
+        # thrust ramps between them when re-flown), across the phase boundaries too
+        first = vars_[0]
+        steps = [(first["u"][:2, 0] - u_trim[:2], 0.5 * first["dur"] / first["n"] / first["per"])]
+        for k, v in enumerate(vars_):
+            h = v["dur"] / (v["n"] * v["per"])
+            steps.append((ca.diff(v["u"][:2, :], 1, 1), h))
+            if k:
+                prev = vars_[k - 1]
+                steps.append(
+                    (
+                        v["u"][:2, 0] - prev["u"][:2, -1],
+                        0.5 * (h + prev["dur"] / (prev["n"] * prev["per"])),
+                    )
+                )
+        for i, fmax in ((F1, p[P.F1_MAX]), (F2, p[P.F2_MAX])):
+            room = lim.thrust_rate_per_s * fmax / weight
+            for du, h in steps:
+                opti.subject_to(opti.bounded(-room * h, du[i, :], room * h))
     if lim.pitch_rate_deg_s is not None:
         qr = math.radians(lim.pitch_rate_deg_s) / xscale[Q]
         every(lambda v: (row(v, Q), -qr, qr), "pitch rate (ride)", qr)
+        # and between the points, on each interval's state polynomial (linear in the
+        # nodes): with a thrust value at each point the pitch rate can peak between them
+        pts = np.concatenate(([0.0], tau_pts))
+        mids = 0.5 * (pts[:-1] + pts[1:])
+        weights_mid = np.array([_lagrange_weights(pts, r) for r in mids])  # [d, d+1]
+        for v in vars_:
+            n = v["n"]
+            for w in weights_mid:
+                q_mid = w[0] * v["xb"][Q, :n]
+                for r in range(d):
+                    q_mid = q_mid + w[r + 1] * v["xc"][Q, r::d]
+                opti.subject_to(opti.bounded(-qr, q_mid, qr))
     if lim.load_factor_g is not None:
         nl = lim.load_factor_g
         every(lambda v: (v["path"][LOAD, :], -nl, nl), "vertical load (ride)", nl)
@@ -582,7 +751,9 @@ def solve(
         opti.subject_to(opti.bounded(mid - TILT_BAND_RAD, end[TAU], mid + TILT_BAND_RAD))
         hold = by["hold"]
         opti.subject_to(hold["path"][V2, :] <= (HOLD_MARGIN * HOVER_SPEED_M_S) ** 2)
-        band = HOLD_MARGIN * TILT_BAND_RAD
+        # the tilt within half its band (the hold's 8 intervals let the tilt swing 0.05
+        # deg between nodes: held to 0.9 of the band, the flown run left it by 0.001 deg)
+        band = HOLD_TILT_MARGIN * TILT_BAND_RAD
         opti.subject_to(opti.bounded(mid - band, hold["xc"][TAU, :], mid + band))
         groups.add(
             "end band held (airspeed)", hold["path"][V2, :], -ca.inf, HOLD_MARGIN**2, 1.0, hold
@@ -599,15 +770,40 @@ def solve(
     pe = last["path"][:, -1]
     opti.subject_to(ca.vertcat(pe[UDOT], pe[WDOT], pe[QDOT]) == 0.0)
 
-    # --- objective: the counted time, and a small penalty on control steps -------------
-    reg = 0.0
-    for v in vars_:
-        du = ca.diff(v["u"], 1, 1)
-        reg = reg + ca.sumsqr(du[:2, :]) + 0.01 * ca.sumsqr(du[2, :])
-    opti.minimize(objective + problem.regularisation * reg)
-
     # --- initial guess --------------------------------------------------------------------
     _set_guess(opti, vars_, guess, problem, start, xscale, uscale, tau_pts)
+    for v in vars_:
+        if v["vi"] is not None:
+            xc0 = np.asarray(opti.value(v["xc"], opti.initial())).reshape(NX, -1)
+            opti.set_initial(v["vi"], f_vi.map(xc0.shape[1])(xc0))
+
+    # --- objective: the counted time, and a tiny penalty on the controls' rates ---------
+    # eps * integral of |du/dt|^2 over the problem (du the scaled step between intervals,
+    # dt the intervals' spacing, across the phase boundaries and from the start trim's
+    # thrust too): a functional of the continuous controls, so the regularised problem
+    # converges with the mesh (a penalty on the steps alone charges a jump the same on
+    # every mesh and a smooth control less on a finer one: the bound drifts as the mesh is
+    # refined). The spacing is the initial guess's (a constant: the penalty stays
+    # quadratic in the controls, and IPOPT's iterations with it)
+    weights = ca.DM([1.0, 1.0, 0.01])
+    spacing = []  # between consecutive control values
+    for v in vars_:
+        dur0 = (
+            v["dur"] if isinstance(v["dur"], float) else float(opti.value(v["dur"], opti.initial()))
+        )
+        if not dur0 > 0.0:  # no guess: a duration of the order of the conversion's
+            dur0 = 10.0
+            opti.set_initial(v["dur"], dur0)
+        spacing.append(dur0 / (v["n"] * v["per"]))
+    jump0 = vars_[0]["u"][:, 0] - u_trim
+    reg: Any = ca.mtimes(weights.T, jump0 * jump0) / (0.5 * spacing[0])
+    for k, v in enumerate(vars_):
+        du = ca.diff(v["u"], 1, 1)
+        reg = reg + ca.sum2(ca.mtimes(weights.T, du * du)) / spacing[k]
+        if k:
+            jump = v["u"][:, 0] - vars_[k - 1]["u"][:, -1]
+            reg = reg + ca.mtimes(weights.T, jump * jump) / (0.5 * (spacing[k] + spacing[k - 1]))
+    opti.minimize(objective + problem.regularisation * reg)
 
     history: list[Progress] = []
 
@@ -694,7 +890,7 @@ def _set_guess(opti, vars_, guess, problem, start, xscale, uscale, tau_pts) -> N
             opti.set_initial(v["dur"], dur)
         tb = t0 + np.linspace(0.0, dur, n + 1)
         tc = t0 + ((np.arange(n)[:, None] + tau_pts[None, :]) * dur / n).ravel()
-        tm = t0 + (np.arange(n) + 0.5) * dur / n
+        tm = tc if v["per"] > 1 else t0 + (np.arange(n) + 0.5) * dur / n
         xb, _ = sample(tb)
         xc, _ = sample(tc)
         _, um = sample(tm)
@@ -718,7 +914,7 @@ def _set_guess(opti, vars_, guess, problem, start, xscale, uscale, tau_pts) -> N
             opti.set_initial(v["xb"], np.tile((x0 / xscale)[:, None], (1, v["n"] + 1)))
             opti.set_initial(v["xc"], np.tile((x0 / xscale)[:, None], (1, v["n"] * len(tau_pts))))
             u0 = np.array([start.f1_n, start.f2_n, 0.0]) / uscale
-            opti.set_initial(v["u"], np.tile(u0[:, None], (1, v["n"])))
+            opti.set_initial(v["u"], np.tile(u0[:, None], (1, v["n"] * v["per"])))
 
 
 def _activity(groups: _Groups, value, phases: list[PhaseSolution]):
@@ -728,7 +924,7 @@ def _activity(groups: _Groups, value, phases: list[PhaseSolution]):
     for ph in phases:
         times[ph.name] = ph.node_times()
         n = ph.intervals
-        times[ph.name + ":control"] = ph.t0 + (np.arange(n) + 0.5) * ph.duration / n
+        times[ph.name + ":control"] = ph.control_times()
         times[ph.name + ":left"] = ph.t0 + np.arange(n) * ph.duration / n
     found: dict[tuple[str, str], list[float]] = {}
     broken: dict[tuple[str, str], list[tuple[float, float]]] = {}
