@@ -241,15 +241,6 @@ def _strict(text: str) -> dict:
     return json.loads(text, parse_constant=refuse)
 
 
-def _cells(stdout: str) -> list[list[str]]:
-    """The rows of rich tables in ``stdout``, split on the box's vertical bars."""
-    return [
-        [c.strip() for c in line.strip().strip("│┃").split("│")]
-        for line in stdout.splitlines()
-        if line.strip().startswith("│")
-    ]
-
-
 def _words(stdout: str) -> list[list[str]]:
     """The lines of ``stdout`` split into words: the rows of the tables of
     ``tiltcli.cli.tables`` (one space between columns, no rules), whose metric, unit and
@@ -302,7 +293,7 @@ def test_json_of_sweep_matches_its_table(tmp_path: Path):
     assert mat["sweep"]["peak_f1_ratio"].tolist() == [r["peak_f1_ratio"] for r in saved["rows"]]
     assert data["rows"] == saved["rows"]
     assert data["fastest_within_limits"] == saved["fastest_within_limits"]
-    table = [r for r in _cells(text.stdout) if len(r) == 7]
+    table = [r for r in _words(text.stdout) if len(r) == 7 and r[-1] in ("yes", "NO")]
     assert len(table) == 3
     for row, r in zip(table, data["rows"], strict=True):
         assert row[:4] == [
@@ -322,8 +313,9 @@ def test_json_of_a_gust_campaign_matches_its_table(tmp_path: Path):
     data = _strict(res.stdout)
     saved = json.loads((tmp_path / "b" / "summary.json").read_text())
     assert data["summary"] == saved
-    table = {r[0]: r[2:] for r in _cells(text.stdout) if len(r) == 8}
-    assert table["max_altitude_deviation_m"] and len(table) == len(data["summary"]["metrics"])
+    metrics = data["summary"]["metrics"]
+    table = {r[0]: r[2:] for r in _words(text.stdout) if len(r) == 8 and r[0] in metrics}
+    assert table["max_altitude_deviation_m"] and len(table) == len(metrics)
     for key, d in data["summary"]["metrics"].items():
         assert table[key] == [f"{d[c]:.4g}" for c in ("mean", "std", "p05", "p50", "p95", "max")]
 
