@@ -206,8 +206,14 @@ def _summary(
 
 
 #: the back-conversion's metrics in the order its table shows them, before the rest
-BACK_FIRST: tuple[str, ...] = ("time_to_hover_s", "time_to_settled_hover_s", "transition_time_s")
-BACK_FIRST += ("min_pitch_deg", "max_pitch_deg", "max_tilt_deg")
+BACK_FIRST = (
+    "time_to_hover_s",
+    "time_to_settled_hover_s",
+    "transition_time_s",
+    "min_pitch_deg",
+    "max_pitch_deg",
+    "max_tilt_deg",
+)
 
 
 def _flight_command(
