@@ -262,6 +262,7 @@ def main() -> None:
             stream.reconfigure(errors="backslashreplace")
     import signal
 
+    from tiltcli.cli import waiting
     from tiltcli.cli.common import Terminated
 
     terminated: list[bool] = []
@@ -273,6 +274,7 @@ def main() -> None:
     # SIGTERM unwinds like Ctrl-C (typer answers both with 130; SIGTERM is then 143): a
     # run directory being written is removed whole, as on Ctrl-C
     previous = signal.signal(signal.SIGTERM, on_sigterm)
+    watchdog = waiting.start(sys.argv[1:])  # no silent wait on a terminal
     try:
         code = app(prog_name="tiltcli", standalone_mode=False)
         if terminated and code == 130:
@@ -295,6 +297,8 @@ def main() -> None:
         raise
     finally:
         signal.signal(signal.SIGTERM, previous)
+        if watchdog is not None:
+            watchdog.close()
     _exit(code if isinstance(code, int) else 0)
 
 
