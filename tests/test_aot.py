@@ -113,6 +113,35 @@ def test_an_engine_failure_and_its_abort_are_bit_identical(engine):
     _identical(*_both(config, batch))
 
 
+@pytest.mark.parametrize(
+    ("scenario", "sets", "diverges"),
+    [("transition", [], False), ("helicopter", ["divergence.pitch_limit_deg=3"], True)],
+)
+def test_a_run_flown_in_parts_is_the_run_flown_in_one_call(
+    engine, monkeypatch, scenario, sets, diverges
+):
+    """A long run is flown PART_STEPS samples at a time (signals handled between the
+    calls, issue 31): the same recording bit for bit, a run that stops included."""
+    config, sc = load(None, scenario, sets)
+    batch = S.build_batch(config, sc)
+    schedule = S.law_schedule(config, batch)
+    from tiltcli.sim import summary as SM
+
+    corr = SM.corridor_arrays(None)
+    whole, parts = S.new_recording(batch), S.new_recording(batch)
+    engine.fly_batch(*batch.inputs(), *schedule, *corr, *whole[:4], whole.n_steps, 1)
+    calls: list[int] = []
+    real = aot.fly_steps
+    monkeypatch.setattr(aot, "PART_STEPS", 997)  # a prime: parts end anywhere
+    monkeypatch.setattr(aot, "fly_steps", lambda *a: calls.append(a[1]) or real(*a))
+    aot.fly(batch.inputs(), schedule, corr, parts)
+    _identical(whole, parts)
+    assert bool((whole.status != 0).any()) == diverges
+    if not diverges:  # one call per part; a run that stops makes no more calls
+        assert len(calls) == whole.n_steps // 997 + 1
+    assert len(calls) > 3 and calls[:3] == [0, 997, 1994]
+
+
 def test_small_batches_fly_ahead_of_time_and_large_ones_on_the_jit(engine, monkeypatch):
 
     config, scenario = load(None, "transition", [])

@@ -60,6 +60,15 @@ EXPORTS: dict[tuple[str, str], tuple[tuple[Any, ...], str]] = {
         ("i8", "i8", BATCH_INPUTS, SCHEDULE, CORRIDOR, RUN_STATE, RECORDING, "b1", F1, "f8", "f8"),
         "i8",
     ),
+    # a long single run flown in parts (:func:`tiltcli.sim.aot.fly_in_parts`)
+    ("tiltcli.sim.step", "fly_steps"): (
+        ("i8", "i8", "i8", BATCH_INPUTS, SCHEDULE, CORRIDOR, RUN_STATE, RECORDING),
+        "UniTuple(i8, 2)",
+    ),
+    ("tiltcli.sim.step", "finish_run"): (
+        ("i8", "i8", "i8", BATCH_INPUTS, RUN_STATE, RECORDING),
+        "void",
+    ),
     ("tiltcli.sim.linear_model", "_response_kernel"): ((F2, F1, F1, C1, C2, C1), "void"),
     ("tiltcli.physics.dynamics", "_derivatives_batch"): ((F2, F2, F2, F2), "void"),
     ("tiltcli.physics.dynamics", "rk4_step"): ((F1, F1, F1, "f8", F2), "void"),

@@ -6,6 +6,7 @@ columns, :mod:`tiltcli.sim.columns`: nothing here lists column names.
 
 from __future__ import annotations
 
+import gc
 import json
 import math
 from collections.abc import Iterable, Mapping, Sequence
@@ -63,6 +64,10 @@ def timeseries_header(tables: Sequence[Mapping[str, Any]], extra: Iterable[str] 
     return ["run", *NUMERIC_NAMES, *extras, "mode"]
 
 
+CSV_BLOCK_ROWS = 20_000
+"""Rows of :func:`timeseries_csv` formatted at a time."""
+
+
 def timeseries_csv(tables: Sequence[Mapping[str, Any]], extra: Iterable[str] = ()) -> str:
     """CSV text of one or several runs (``run`` column first, ``mode`` last).
 
@@ -72,12 +77,24 @@ def timeseries_csv(tables: Sequence[Mapping[str, Any]], extra: Iterable[str] = (
     header = timeseries_header(tables, extra)
     numeric = header[1:-1]
     row_format = "%d," + "%.10g," * len(numeric) + "%s"
-    lines = [",".join(header)]
-    for k, tb in enumerate(tables):
-        values = np.column_stack([np.asarray(tb[c], float) for c in numeric]).tolist()
-        modes = np.asarray(tb["mode"]).astype(str).tolist()
-        lines.extend(row_format % (k, *row, m) for row, m in zip(values, modes, strict=True))
-    return "\n".join(lines) + "\n"
+    parts = [",".join(header) + "\n"]
+    was_enabled = gc.isenabled()
+    gc.disable()  # millions of short-lived lists and no cycles: collections only cost
+    try:
+        for k, tb in enumerate(tables):
+            values = np.column_stack([np.asarray(tb[c], float) for c in numeric])
+            modes = np.asarray(tb["mode"]).astype(str).tolist()
+            # in blocks: one ``tolist`` of a long run holds the interpreter for seconds (a
+            # 20000 s run: 19 s, Ctrl-C unanswered) and its Python floats take gigabytes
+            for first in range(0, len(values), CSV_BLOCK_ROWS):
+                block = values[first : first + CSV_BLOCK_ROWS].tolist()
+                mode = modes[first : first + CSV_BLOCK_ROWS]
+                rows = (row_format % (k, *row, m) for row, m in zip(block, mode, strict=True))
+                parts.append("\n".join(rows) + "\n")
+    finally:
+        if was_enabled:
+            gc.enable()
+    return "".join(parts)
 
 
 def rows_csv(rows: Sequence[Mapping[str, Any]], columns: Sequence[str]) -> str:

@@ -282,8 +282,10 @@ class RunDir:
         return self.tmp / name
 
     def write_text(self, name: str, text: str) -> None:
+        """Write ``text`` in pieces of 16 MiB (a signal is answered between them)."""
         with open(self.tmp / name, "w", encoding="utf-8", newline="\n") as fh:
-            fh.write(text)
+            for first in range(0, len(text), 1 << 24):
+                fh.write(text[first : first + (1 << 24)])
 
     def write_json(self, name: str, data: Any) -> None:
         """Write JSON; ``run.json`` gets the tiltcli marker."""

@@ -38,7 +38,16 @@ from tiltcli._runtime import exports as X
 from tiltcli._runtime import jit
 from tiltcli.controllers.law import ScheduleArrays
 from tiltcli.sim import engine as E
-from tiltcli.sim.step import BatchInputs, Recording, fly_run, new_run_state
+from tiltcli.sim.step import (
+    OK,
+    BatchInputs,
+    Recording,
+    finish_run,
+    fly_run,
+    fly_steps,
+    new_run_state,
+    start_run,
+)
 from tiltcli.sim.summary import CorridorArrays
 
 MAX_RUNS = _numba_cache.AOT_MAX_RUNS
@@ -109,9 +118,32 @@ def engine() -> ModuleType | None:
     return jit.aot_module()
 
 
+PART_STEPS = 50_000
+"""Samples of one engine call when a long run is flown in parts (about 0.15 s here): a
+signal (Ctrl-C, SIGTERM) is handled between calls, and a compiled call cannot be stopped."""
+
+
+def fly_in_parts(run: BatchInputs, schedule: Any, corr: Any, rec: Recording) -> None:
+    """Each run of a small batch flown :data:`PART_STEPS` samples at a time, its state kept
+    between the calls (:func:`tiltcli.sim.step.fly_steps`): the same samples as one call of
+    :func:`tiltcli.sim.step.fly_run`, bit for bit (a test compares them)."""
+    for k in range(run.x0.shape[0]):
+        rs = new_run_state()
+        start_run(k, run, rs)
+        first, code, step = 0, OK, 0
+        while code == OK and first <= rec.n_steps:
+            last = min(first + PART_STEPS, rec.n_steps + 1)
+            code, step = fly_steps(k, first, last, run, schedule, corr, rs, rec)
+            first = last
+        finish_run(k, step, code, run, rs, rec)
+
+
 def fly(run: BatchInputs, schedule: Any, corr: Any, rec: Recording) -> None:
     """Fly a batch: small ones through the ahead-of-time engine when it is there and the
     arrays are as it was compiled for, everything else through the JIT engine."""
+    if run.x0.shape[0] <= MAX_RUNS and rec.n_steps >= PART_STEPS:
+        fly_in_parts(run, schedule, corr, rec)
+        return
     if run.x0.shape[0] <= MAX_RUNS:
         flat = jit.flatten((run, schedule, corr, rec), FLY_BATCH)
         if flat is not None:

@@ -681,9 +681,27 @@ def fly_run(
     time. (Compiled without reference counting, with the step inlined: a caller that
     counts references would count them on every array the step touches, every sample.)"""
     start_run(k, run, rs)
-    code, step = OK, 0
-    for step in range(rec.n_steps + 1):
+    code, step = fly_steps(k, 0, rec.n_steps + 1, run, sched, corr, rs, rec)
+    finish_run(k, step, code, run, rs, rec)
+
+
+@hot
+def fly_steps(
+    k: int,
+    first: int,
+    last: int,
+    run: BatchInputs,
+    sched: law.ScheduleArrays,
+    corr: SM.CorridorArrays,
+    rs: RunState,
+    rec: Recording,
+) -> tuple[int, int]:
+    """Samples ``first`` to ``last - 1`` of run ``k``, everything kept in ``rs`` and
+    ``rec``: ``(code, step)``, the step it stopped at (``last - 1`` when every sample was
+    OK). :func:`fly_run` is one call from 0; :func:`tiltcli.sim.aot.fly_in_parts` flies a
+    long run in several, so that signals are handled between them."""
+    for step in range(first, last):
         code = sample_step(k, step, run, sched, corr, rs, rec, True, rs.state, 0.0, 0.0)
         if code != OK:
-            break
-    finish_run(k, step, code, run, rs, rec)
+            return code, step
+    return OK, last - 1
