@@ -302,6 +302,9 @@ def _latency(args: list[str], sig: int, after_s: float, cwd: Path) -> tuple[int,
             signal.SIGINT,
             130,
         ),
+        # one long flight (was one engine call, then one tolist of 2M rows: 2.6-19 s)
+        (["simulate", "transition", "--set", "scenario.duration_s=20000"], signal.SIGINT, 130),
+        (["simulate", "transition", "--set", "scenario.duration_s=20000"], signal.SIGTERM, 143),
     ],
 )
 def test_long_commands_stop_soon_after_a_signal(tmp_path: Path, args, sig, code):
