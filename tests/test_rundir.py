@@ -176,6 +176,36 @@ def test_overwrite_replaces_only_tiltcli_files(tmp_path: Path) -> None:
     assert leftovers(tmp_path) == []
 
 
+def test_overwrite_of_a_folder_it_may_not_write_is_refused_whole(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """``chmod 555 run1`` then ``--overwrite`` (issue 31): refused before anything moves,
+    one line; a replacement that fails part-way says so. (os.access is patched: the suite
+    may run as root, whom permissions do not stop.)"""
+    path = write_run(tmp_path / "run", "one")
+    real_access = os.access
+    monkeypatch.setattr(
+        rundir.os, "access", lambda p, mode: Path(p) != path and real_access(p, mode)
+    )
+    with pytest.raises(RunDirError, match="permission denied; nothing was replaced"):
+        write_run(path, "two", overwrite=True)
+    assert json.loads((path / "run.json").read_text())["tag"] == "one"
+    assert leftovers(tmp_path) == []
+    monkeypatch.undo()
+    real_replace, moved = os.replace, []
+
+    def replace(src, dst):
+        if moved:
+            raise PermissionError(13, "Permission denied")
+        moved.append(dst)
+        real_replace(src, dst)
+
+    monkeypatch.setattr(rundir.os, "replace", replace)
+    with pytest.raises(RunDirError, match=r"failed part-way .*may mix old and new files"):
+        write_run(path, "two", overwrite=True)
+    assert leftovers(tmp_path) == []
+
+
 def test_default_names_never_collide(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.chdir(tmp_path)
     paths = {write_run(None, str(k)) for k in range(3)}  # under ./reports, same second

@@ -193,6 +193,10 @@ def _check_replaceable(path: Path, overwrite: bool) -> None:
         raise RunDirError(
             f"{path} is a tiltcli run directory already: add --overwrite to replace its files"
         )
+    if not os.access(path, os.W_OK | os.X_OK):
+        raise RunDirError(
+            f"cannot replace the files of {path}: permission denied; nothing was replaced"
+        )
 
 
 class RunDir:
@@ -317,7 +321,13 @@ class RunDir:
             check_target(self.path, self.overwrite)
             with _locked(self.path):
                 check_target(self.path, self.overwrite)
-                _merge(self.tmp, self.path, keep_others=self._add)
+                try:
+                    _merge(self.tmp, self.path, keep_others=self._add)
+                except OSError as exc:
+                    raise RunDirError(
+                        f"replacing the files of {self.path} failed part-way "
+                        f"({exc.strerror}): it may mix old and new files"
+                    ) from None
             shutil.rmtree(self.tmp, ignore_errors=True)
             return True
         try:
