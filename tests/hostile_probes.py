@@ -431,7 +431,7 @@ for sig, code in ((signal.SIGINT, 130), (signal.SIGTERM, 143)):
         "corridor 2000 x 1000",
         ["corridor", "--set", "corridor.speed_points=2000", "--set", "corridor.tilt_points=1000"],
         sig,
-        5,
+        2,  # it takes 6-8 s here now: at 5 s it had often finished
         code,
     )
 
@@ -515,10 +515,12 @@ def _g6(f: Path) -> str | None:
         "from tiltcli.config import load\n"
         "from tiltcli.sim import faults as F\n"
         "cfg, scn = load(None, 'transition', ['scenario.duration_s=150'])\n"
-        "rows, s = F.run_map(cfg, scn, F.Fault('wing-engine', 1.0), every_s=2.0)\n"
+        "from tiltcli.sim.fault_rows import SENSOR_UNITS, UNITS\n"
+        "units = [u for u in UNITS if u not in SENSOR_UNITS]  # no estimator here\n"
+        "rows, s = F.run_map(cfg, scn, F.Fault('wing-engine', 1.0), units, every_s=2.0)\n"
         "nom = F.nominal(cfg, scn)\n"
         "t = F.failure_times(nom['start_s'], nom['end_s'], 2.0, 5.0)\n"
-        "one = F.fly_cases(cfg, scn, [*F.map_cases(t, F.UNITS, F.Fault('wing-engine', 1.0)),"
+        "one = F.fly_cases(cfg, scn, [*F.map_cases(t, units, F.Fault('wing-engine', 1.0)),"
         " F.Case(None)]).rows\n"
         "print(rows[0] == one[-1] and rows[1:len(one)] == one[:-1])\n"
     )

@@ -331,3 +331,34 @@ def test_estimator_campaign_with_noiseless_sensors_is_refused(tmp_path: Path):
     res = invoke("gust", "--estimator", "ekf", "--runs", "3", *args, "--out", str(out))
     refused(res, "--estimator ekf", "noise_std 0", "3 runs alike")
     assert not out.exists()
+
+
+SWALLOWED = """
+import os, signal, sys, time
+import tiltcli.cli.main as M
+
+def app(**_):  # a command whose interrupt a library swallows, as matplotlib's
+    try:       # ``except Exception`` around a C extension's import can
+        os.kill(os.getpid(), signal.{sig})
+        time.sleep(0.5)
+    except BaseException:
+        pass
+    return 0
+
+M.app = app
+sys.argv = ["tiltcli", "corridor"]
+M.main()
+"""
+
+
+@pytest.mark.parametrize(("sig", "code"), [("SIGTERM", 143), ("SIGINT", 130)])
+def test_an_interrupt_a_library_swallowed_is_still_the_exit_code(sig: str, code: int):
+    """Probe 74 of round 3: SIGTERM during matplotlib's Axes3D import was lost (exit 0)."""
+    res = subprocess.run(
+        [sys.executable, "-c", SWALLOWED.format(sig=sig)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert res.returncode == code, res.stderr
+    assert f"interrupted ({sig}) where a library swallowed" in res.stderr

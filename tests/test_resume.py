@@ -145,6 +145,7 @@ def _edit(name: str, old: str, new: str):
         (("--seed", "1"), None, "drop --seed"),
         (("--out", "elsewhere"), None, "drop --out"),
         ((), _edit("config.toml", "mass_kg = ", "mass_kg = 1"), "does not hash"),
+        ((), lambda p: (p / "config.toml").write_text("seed = 1\n"), "flown with (edited"),
         ((), _edit("runs.csv", ",0.0,", ",0.00,"), "not a runs.csv as tiltcli writes it"),
         ((), _edit("summary.json", '"complete": false', '"complete": true'), "is complete"),
         ((), lambda p: (p / "runs.csv").unlink(), "runs.csv"),

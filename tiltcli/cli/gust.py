@@ -255,11 +255,19 @@ def _execute(
     """The gust command with its options resolved (``values``: those a config.toml's
     [gust] table may give)."""
     from tiltcli.config import load
+    from tiltcli.config.loader import ConfigError
 
     partial = None
     if resume is not None:
         partial = _resumable(resume, given)
         run = RunOptions(resume / "config.toml", [], resume, True)
+        try:  # its own config, or one line: not the many of a file that is not one
+            load(run.config, values["scenario"], [])
+        except ConfigError as exc:
+            raise UsageError(
+                f"{run.config} is not the config the campaign was flown with (edited "
+                f"since?): {exc.lines[0]}{' ...' if len(exc.lines) > 1 else ''}; not resumed"
+            ) from None
     common.check_out(run)
     check_parquet(parquet)
     run_name = common.run_label(label, run.sets)

@@ -265,21 +265,36 @@ def main() -> None:
     from tiltcli.cli import waiting
     from tiltcli.cli.common import Terminated
 
-    terminated: list[bool] = []
+    caught: list[int] = []  # the signals that arrived
 
     def on_sigterm(signum: int, frame: object) -> None:
-        terminated.append(True)
+        caught.append(signum)
         raise Terminated("SIGTERM")
+
+    def on_sigint(signum: int, frame: object) -> None:
+        caught.append(signum)
+        raise KeyboardInterrupt
 
     # SIGTERM unwinds like Ctrl-C (typer answers both with 130; SIGTERM is then 143): a
     # run directory being written is removed whole, as on Ctrl-C
     previous = signal.signal(signal.SIGTERM, on_sigterm)
+    previous_int = signal.signal(signal.SIGINT, on_sigint)
     watchdog = waiting.start(sys.argv[1:])  # no silent wait on a terminal
     try:
         code = app(prog_name="tiltcli", standalone_mode=False)
-        if terminated and code == 130:
+        if signal.SIGTERM in caught and code == 130:
             typer.echo("interrupted (SIGTERM): nothing half-written was left", err=True)
             code = 143
+        elif caught and code not in (130, 143):
+            # raised inside a library that swallowed it (a C extension's import under a
+            # broad ``except``, as matplotlib's Axes3D import): say so, exit as signalled
+            name = signal.Signals(caught[0]).name
+            typer.echo(
+                f"interrupted ({name}) where a library swallowed the interrupt: the "
+                "command carried on and finished, its output is complete",
+                err=True,
+            )
+            code = 143 if caught[0] == signal.SIGTERM else 130
     except Exception as exc:  # typer's own click copy is private: duck-typed
         name = type(exc).__name__
         if name == "NoArgsIsHelpError":
@@ -297,6 +312,7 @@ def main() -> None:
         raise
     finally:
         signal.signal(signal.SIGTERM, previous)
+        signal.signal(signal.SIGINT, previous_int)
         if watchdog is not None:
             watchdog.close()
     _exit(code if isinstance(code, int) else 0)
