@@ -60,6 +60,7 @@ RUN_COLORS = (
 FIG_WIDTH_IN = 9.0
 
 _RC: dict[str, Any] = {
+    "axes.formatter.useoffset": False,  # 300.02 m on the axis, not 0.02 and "+3e2"
     "svg.fonttype": "none",
     "font.family": "DejaVu Sans",
     "font.size": 9.0,
