@@ -12,8 +12,10 @@ re-flight), and prints closed-loop time, bound, ratio (target: at most 1.03) and
 claims the closed loop failed (at 4-6 deg/s the paper's 14 s cannot be met at all).
 ``--save`` writes the bounds solved (with the config hash and the time) to a JSON file;
 ``--cached`` reads them from one instead of solving, and the table then says "cached"
-with the time they were solved, and refuses a file whose config hash differs from the
-config flown.
+with the time they were solved, and refuses a file whose plant hash differs from the
+config flown. The plant hash (:func:`plant_hash`) covers what the bound is solved from
+(aircraft, model, corridor, divergence), not the law's ``control`` and ``schedule``
+tables, so a change of the law does not discard the bounds.
 """
 
 from __future__ import annotations
@@ -26,7 +28,19 @@ from pathlib import Path
 
 from tiltcli.app.config import load_config
 from tiltcli.app.simulate import simulate
-from tiltcli.config.loader import config_hash
+
+
+def plant_hash(config) -> str:
+    """SHA-256 (12 hex digits) of the parts of ``config`` the bound is solved from: the
+    resolved config without its ``control``, ``schedule`` and ``estimation`` tables (the
+    law's, which :func:`tiltcli.optimal.problem.Limits.defaults` does not read; the law
+    enters only through the warm start)."""
+    import hashlib
+
+    data = config.model_dump(mode="json")
+    for law_table in ("control", "schedule", "estimation"):
+        data.pop(law_table, None)
+    return hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()[:12]
 
 
 def _bound(cfg) -> tuple[float, bool, float]:
@@ -54,16 +68,16 @@ def main() -> None:
         run = simulate("transition", setup)
         flown = run.metrics["transition_time_s"]
         failed = ",".join(sorted({c["metric"] for c in run.claims if not c["pass"]})) or "ok"
-        key, chash = f"{rate:g}", config_hash(setup.config)
+        key, chash = f"{rate:g}", plant_hash(setup.config)
         if cached is not None:
             entry = cached["bounds"][key]
-            if entry["config_hash"] != chash:
-                raise SystemExit(f"--cached: the bound at {key} deg/s is of another config")
+            if entry.get("plant_hash") != chash:
+                raise SystemExit(f"--cached: the bound at {key} deg/s is of another plant")
             bound, converged = entry["bound_s"], entry["converged"]
             source = f"cached, solved {cached['solved_utc']}"
         else:
             bound, converged, wall = _bound(setup.config)
-            saved[key] = {"bound_s": bound, "converged": converged, "config_hash": chash}
+            saved[key] = {"bound_s": bound, "converged": converged, "plant_hash": chash}
             source = f"solved live, {wall:.0f} s"
         rows.append((rate, flown, bound, converged, failed, source))
         print(f"  {rate:g} deg/s done ({source})", flush=True)
