@@ -295,6 +295,13 @@ class Control(_Model):
     ] = 4.0
     # rotor-borne (lambda -> 0), the pitch loop flies at this times its scheduled bandwidth
     back_pitch_bandwidth_scale: Annotated[float, Field(ge=0.5, le=5), Kernel("BACK_PITCH_BW")] = 1.0
+    # the altitude plan (issue 29), levels above the start [m] reached as the planned speed
+    # falls from each speed by 5 m/s: back_altitude_dip_m (from back_dip_speed_m_s), then
+    # back_altitude_end_m (from back_end_speed_m_s, held to hover)
+    back_altitude_dip_m: Annotated[float, Field(ge=-10, le=10), Kernel("BACK_DIP")] = 0.0
+    back_altitude_end_m: Annotated[float, Field(ge=-10, le=10), Kernel("BACK_END")] = 0.0
+    back_dip_speed_m_s: Annotated[Pos, Kernel("BACK_V_DIP")] = 62.0
+    back_end_speed_m_s: Annotated[Pos, Kernel("BACK_V_END_ALT")] = 50.0
     gains: dict[Literal["helicopter", "aeroplane"], Gains]
     design_points: list[DesignPoint] = []
 

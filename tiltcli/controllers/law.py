@@ -312,6 +312,35 @@ def back_reference(
         cs[CS_AREF] = 0.0
 
 
+@hot
+def back_altitude_plan(cs: np.ndarray, p: np.ndarray) -> tuple[float, float]:
+    """(offset [m], its rate [m/s]): the back-conversion's altitude plan above the
+    commanded altitude, as a function of the planned speed ``cs[CS_VREF]`` (0 until the
+    plan starts): back_altitude_dip_m, then back_altitude_end_m, each reached by a
+    smoothstep as the planned speed falls from back_dip_speed_m_s, back_end_speed_m_s by
+    BACK_PLAN_SPAN_M_S; the rate is the plan's slope times its acceleration
+    ``cs[CS_AREF]``. The altitude band as an energy store (issue 29): the crossing of
+    the wing's lift peak onto the stall attitude (50-45 m/s) lifts more than the weight
+    with the thrust at its floor and climbs about 6 m whatever the altitude loop asks;
+    the plan sinks before it and holds what the crossing climbs to after it, so the
+    climb's energy (g dh a kilogram the braking need not take) is kept, not given back
+    in a sink that would also raise the wing's angle of attack past its stall."""
+    if cs[CS_BACK_ON] <= 0.0:
+        return 0.0, 0.0
+    v = cs[CS_VREF]
+    offset, slope, level = 0.0, 0.0, 0.0
+    for v0, target in ((p[P.BACK_V_DIP], p[P.BACK_DIP]), (p[P.BACK_V_END_ALT], p[P.BACK_END])):
+        x = min(max((v0 - v) / BACK_PLAN_SPAN_M_S, 0.0), 1.0)
+        offset += (target - level) * x * x * (3.0 - 2.0 * x)
+        slope -= (target - level) * 6.0 * x * (1.0 - x) / BACK_PLAN_SPAN_M_S
+        level = target
+    return offset, slope * cs[CS_AREF]
+
+
+#: the speed span [m/s] of each step of :func:`back_altitude_plan`
+BACK_PLAN_SPAN_M_S = 5.0
+
+
 class ScheduleArrays(NamedTuple):
     """The law's tables, shared by every run of a batch.
 
@@ -414,15 +443,18 @@ def filter_measured_rates(
 
 
 @hot
-def altitude_loop(cs: np.ndarray, gains: np.ndarray, error_m: float, p: np.ndarray) -> float:
-    """Altitude PID (Eq. 10, z row): desired vertical acceleration a_h [m/s^2], up."""
+def altitude_loop(
+    cs: np.ndarray, gains: np.ndarray, error_m: float, p: np.ndarray, rate_ref: float = 0.0
+) -> float:
+    """Altitude PID (Eq. 10, z row): desired vertical acceleration a_h [m/s^2], up;
+    ``rate_ref`` [m/s] the reference's climb rate (the derivative then on the error)."""
     a_h, cs[CS_IZ] = pid_update(
         cs[CS_IZ],
         gains[P.KP_Z],
         gains[P.KI_Z],
         gains[P.KD_Z],
         error_m,
-        cs[CS_HDOT_F],
+        cs[CS_HDOT_F] - rate_ref,
         p[P.DT_CTRL],
         p[P.ALIM],
         p[P.ILIM_Z],
@@ -654,18 +686,62 @@ def braking_force(
 
 
 @hot
-def braking_available(meas: np.ndarray, fxa: float, rho: float, p: np.ndarray) -> float:
+def braking_available(fxa: float, fx_best: float, p: np.ndarray) -> float:
     """The deceleration [m/s^2] the back-conversion can fly in level flight from the state
-    measured, times back_deceleration_share: the larger of braking at
-    :func:`stall_pitch` with the thrust holding the altitude (where the wing there lifts
-    less than the weight: nacelles aft of vertical, the deceleration ``tiltcli corridor
-    --direction back`` tabulates, here at the state flown) and the drag at the present
-    attitude ``fxa`` [N] (Eq. 1) with no thrust (the wing-borne phase)."""
-    fx, thrust = braking_force(stall_pitch(p), meas, 0.0, rho, p)
+    measured, times back_deceleration_share: the larger of braking at the best braking
+    pitch (``fx_best`` [N], :func:`best_braking_pitch`: the thrust holding the altitude,
+    aft of vertical once the nacelles are past it; NaN where no attitude leaves the thrust
+    its share) and the drag at the present attitude ``fxa`` [N] (Eq. 1) with no thrust
+    (the wing-borne phase)."""
     decel = -fxa
-    if thrust > 0.0:
-        decel = max(decel, -fx)
+    if not math.isnan(fx_best):
+        decel = max(decel, -fx_best)
     return p[P.BACK_DECEL_SHARE] * decel / p[P.MASS]
+
+
+@hot
+def best_braking_pitch(meas: np.ndarray, rho: float, p: np.ndarray) -> tuple[float, float]:
+    """(theta [rad], F_x [N]): the attitude in back_pitch_min_deg .. :func:`stall_pitch`
+    that brakes hardest in level flight (:func:`braking_force` with a_h = 0) while the
+    thrust holding the altitude keeps a share of the weight (so it can still move the
+    aircraft both ways), and the braking force there; (NaN, NaN) where no attitude leaves
+    the thrust that share (the wing carries the weight).
+
+    A soft maximum over a grid of BRAKE_GRID_RAD from the stall pitch down: each attitude
+    weighted by exp(-(F_x - F_x,min) / (BRAKE_SOFT W)) and by a smoothstep of its thrust
+    from BRAKE_THRUST_MIN W up over as much again; theta and F_x are the weighted means.
+    Where two attitudes brake about alike (54-48 m/s: low pitch with the thrust aft, or
+    the wing near its stall, with over-lift between them) the attitude moves from one to
+    the other as their braking changes with the speed, continuously (an arg max jumps
+    7 deg in one sample: a 5 % thrust step through the pitch loop). The minimum-time
+    conversion flies the same two: 1-3 deg of pitch with the thrust aft from 55 m/s,
+    then the stall attitude from 48 m/s (issue 29)."""
+    theta_s = stall_pitch(p)
+    weight = p[P.MASS] * p[P.GRAV]
+    n = int((theta_s - p[P.BACK_PITCH_MIN]) / BRAKE_GRID_RAD) + 1
+    level = meas.copy()  # decided level, as the stall pitch is: a climb from over-lift
+    level[P.W] = 0.0  # must not lower the angle of attack the choice sees
+    fxs = np.empty(n)
+    shares = np.empty(n)
+    for i in range(n):
+        fxs[i], thrust = braking_force(theta_s - i * BRAKE_GRID_RAD, level, 0.0, rho, p)
+        x = min(max(thrust / (BRAKE_THRUST_MIN * weight) - 1.0, 0.0), 1.0)
+        shares[i] = x * x * (3.0 - 2.0 * x)
+    fx_min = math.inf
+    for i in range(n):
+        if shares[i] > 0.0:
+            fx_min = min(fx_min, fxs[i])
+    if fx_min == math.inf:
+        return math.nan, math.nan
+    total, theta_sum, fx_sum = 0.0, 0.0, 0.0
+    for i in range(n):
+        if shares[i] <= 0.0:
+            continue
+        w = shares[i] * math.exp(-(fxs[i] - fx_min) / (BRAKE_SOFT * weight))
+        total += w
+        theta_sum += w * (theta_s - i * BRAKE_GRID_RAD)
+        fx_sum += w * fxs[i]
+    return theta_sum / total, fx_sum / total
 
 
 #: pitch step [rad] of the secant :func:`back_pitch_attitude` takes below the stall pitch;
@@ -674,63 +750,59 @@ def braking_available(meas: np.ndarray, fxa: float, rho: float, p: np.ndarray) -
 #: weight, over which the attitude moves from the wing-borne one onto the stall pitch
 BRAKE_PITCH_STEP_RAD = math.radians(2.0)
 BRAKE_SLOPE_MIN = 0.02
-BRAKE_THRUST_START, BRAKE_THRUST_BAND = 0.08, 0.03
+#: :func:`best_braking_pitch`: its grid [rad]; the thrust share of the weight from which
+#: an attitude counts (fully from twice it); the soft maximum's temperature, as a share of
+#: the weight (0.02 m/s^2)
+BRAKE_GRID_RAD = math.radians(0.5)
+BRAKE_THRUST_MIN = 0.03
+BRAKE_SOFT = 0.0005
 
 
 @hot
 def back_pitch_attitude(
-    meas: np.ndarray, a_h: float, a_x: float, fza: float, rho: float, p: np.ndarray
+    meas: np.ndarray,
+    a_h: float,
+    a_x: float,
+    fza: float,
+    rho: float,
+    p: np.ndarray,
+    theta_b: float,
 ) -> float:
     """The helicopter side (lambda = 0) of the back-conversion's pitch command: the
     attitude at which the thrust that holds the altitude also gives the acceleration the
     speed loop asks, ``a_x`` (feedback linearisation of Eq. 9's two rows in theta, T
-    from the vertical row: :func:`braking_force`), no higher than :func:`stall_pitch`:
+    from the vertical row: :func:`braking_force`), no higher than the best braking pitch
+    ``theta_b`` (:func:`best_braking_pitch`):
 
-        F_x(theta) = m a_x,  theta <= theta_s
+        F_x(theta) = m a_x,  theta <= theta_b
 
-    * Where the plan asks at least what braking at theta_s gives, theta = theta_s: the
-      nacelles past vertical, the thrust aft and the wing near its stall, the attitude of
-      the minimum-time conversion (issue 29). Else one secant step down from theta_s over
-      BRAKE_PITCH_STEP_RAD, then a second from theta_s to that estimate: F_x is near
-      linear in theta where the plan asks less (near hover 0.18 m/s^2 a degree, 0 at the
-      attitude whose thrust is vertical); the slope is floored at BRAKE_SLOPE_MIN W, so
-      the step stays finite where braking does not grow with pitch.
-    * theta_w: no higher than the attitude at which the wing alone gives the vertical
+    * Where the plan asks at least what braking at theta_b gives, theta = theta_b (from
+      48 m/s down the stall pitch: the nacelles past vertical, the thrust aft and the wing
+      near its stall, the attitude of the minimum-time conversion, issue 29). Else one
+      secant step down from theta_b over BRAKE_PITCH_STEP_RAD, then a second from theta_b
+      to that estimate: F_x is near linear in theta where the plan asks less (near hover
+      0.18 m/s^2 a degree, 0 at the attitude whose thrust is vertical); the slope is
+      floored at BRAKE_SLOPE_MIN W, so the step stays finite where braking does not grow
+      with pitch.
+    * ``theta_b`` NaN (every attitude leaves the thrust less than BRAKE_THRUST_MIN W: the
+      wing carries the weight): the attitude at which the wing alone gives the vertical
       row (first order in the attached-flow lift slope, from the lift ``fza`` [N] at the
-      measured state): the thrust cannot pull down. Between 56 and 50 m/s the wing's lift
-      peaks below theta_s (the stall blend): theta_s then lies past the peak, where the
-      lift falls with pitch, and is reached only by crossing over-lift. The attitude moves
-      from theta_w onto theta_s as the thrust that braking at theta_s needs in level flight
-      rises from BRAKE_THRUST_START to BRAKE_THRUST_START + BRAKE_THRUST_BAND of the weight
-      (decided level, not with ``a_h``: an altitude error must not hold the attitude below
-      the peak). Crossing earlier climbs further: past the peak the wing's damping of the
-      flight path changes sign and only the thrust, at its floor there, holds the
-      altitude (a start at 0.0 W: 6.8 m of climb; 0.08 W: 3.8 m; 0.2 W: 1.5 m and 1.7 s
-      slower)."""
-    theta_s = stall_pitch(p)
-    # braking at theta_s once the wing there lifts less than the weight in level flight
-    # (decided level: an altitude error must not hold the attitude below the lift peak,
-    # past which the lift falls with pitch)
-    thrust_s = braking_force(theta_s, meas, 0.0, rho, p)[1]
-    # no higher than the attitude at which the wing alone gives the vertical row (first
-    # order in the attached-flow lift slope): above it the thrust would have to pull down
-    theta_w = math.inf
-    slope = lift_slope(0.5 * rho * (meas[P.U] * meas[P.U] + meas[P.W] * meas[P.W]), p)
-    if slope > 1.0:
-        theta_w = meas[P.THETA] + (p[P.MASS] * (p[P.GRAV] + a_h) + fza) / slope
-    weight = p[P.MASS] * p[P.GRAV]
-    if theta_w < theta_s:  # onto theta_s as the wing's share there falls below the weight
-        share = (thrust_s - BRAKE_THRUST_START * weight) / (BRAKE_THRUST_BAND * weight)
-        share = min(max(share, 0.0), 1.0)
-        theta_s = theta_w + share * (theta_s - theta_w)
-    fx_s, _ = braking_force(theta_s, meas, a_h, rho, p)
+      measured state)."""
+    theta_s = theta_b
+    if math.isnan(theta_s):
+        slope = lift_slope(0.5 * rho * (meas[P.U] * meas[P.U] + meas[P.W] * meas[P.W]), p)
+        theta_s = stall_pitch(p)
+        if slope > 1.0:
+            theta_s = min(theta_s, meas[P.THETA] + (p[P.MASS] * (p[P.GRAV] + a_h) + fza) / slope)
+        return theta_s
+    fx_s, thrust_s = braking_force(theta_s, meas, a_h, rho, p)
     want = p[P.MASS] * a_x
-    if want <= fx_s:
+    if want <= fx_s or thrust_s <= 0.0:  # (thrust_s <= 0: between two attitudes alike)
         return theta_s
     step = BRAKE_PITCH_STEP_RAD
     fx_d, _ = braking_force(theta_s - step, meas, a_h, rho, p)
     # the slope floored (where braking does not grow with pitch the step stays finite)
-    floor = BRAKE_SLOPE_MIN * weight
+    floor = BRAKE_SLOPE_MIN * p[P.MASS] * p[P.GRAV]
     theta = theta_s - step * (want - fx_s) / max(fx_d - fx_s, floor)
     # and a second secant step, from theta_s to the first estimate: the attitude then
     # meets the row to within 0.05 deg near hover (the first alone: 0.6 deg, and the
@@ -756,11 +828,13 @@ def pitch_command(
     trig: tuple[float, float, float, float, float, float],
     sin_phi: float,
     p: np.ndarray,
+    theta_b: float = math.nan,
 ) -> float:
     """Pitch command theta_cmd [rad], limited to +/- pitch_command_limit_deg.
 
     * Back-conversion: :func:`back_pitch_attitude` on the helicopter side (lambda = 0),
-      within back_pitch_min_deg .. back_pitch_max_deg.
+      within back_pitch_min_deg .. back_pitch_max_deg (``theta_b``: the best braking
+      pitch, :func:`best_braking_pitch`).
     * Altitude through the wing as lambda -> 1 (5.3): the angle-of-attack change that
       makes up the lift the thrust leaves, added to an attitude blended from the reference
       (lambda = 0) to the present pitch (lambda = 1). The lift of level flight at this
@@ -774,7 +848,7 @@ def pitch_command(
     back = cmd.conversion < 0.0
     theta_cmd = cmd.pitch_rad
     if back:
-        theta_cmd = back_pitch_attitude(meas, a_h, a_x, fza, rho, p)
+        theta_cmd = back_pitch_attitude(meas, a_h, a_x, fza, rho, p, theta_b)
     base = theta_cmd
     if cmd.altitude_hold > 0.5 and lam > 0.0 and not paper_structure(cmd, p):
         fza_level = _aero(meas, 0.0, rho, trig, p)[1]
@@ -963,7 +1037,8 @@ def control_step_shared(
     # handover (lam, above) follows the airspeed, not the tilt (nacelles go up at low thrust)
     filter_measured_rates(cs, meas, accel_meas, p)
     integrals = (cs[CS_IZ], cs[CS_IX], cs[CS_ITH])
-    a_h = altitude_loop(cs, gains, cmd.altitude_m - (-meas[P.Z]), p)
+    dh, dh_rate = back_altitude_plan(cs, p) if back else (0.0, 0.0)
+    a_h = altitude_loop(cs, gains, cmd.altitude_m + dh - (-meas[P.Z]), p, dh_rate)
     a_h = _output(diag, D_ALTITUDE_OUT, a_h, cmd, BROKEN_ALTITUDE)
     sin_phi, cos_phi = thrust_line(trig[0], trig[1], trig[2], trig[3])
     boost = 0.0
@@ -971,7 +1046,8 @@ def control_step_shared(
         fza_level = _aero(meas, 0.0, rho, trig, p)[1]
         boost = altitude_speed_boost(cs, a_h, airspeed, -fza_level, lam, p)
     fxa, fza, ma, _, _ = _aero(meas, meas[P.W], rho, trig, p)
-    available = braking_available(meas, fxa, rho, p) if back else math.inf
+    theta_b, fx_b = best_braking_pitch(meas, rho, p) if back else (math.nan, math.nan)
+    available = braking_available(fxa, fx_b, p) if back else math.inf
     a_x = speed_loop(
         cs, gains, meas[P.U], cmd.speed_m_s, lam, cmd.conversion, p, boost, margin, available
     )
@@ -981,7 +1057,9 @@ def control_step_shared(
         thrust = back_thrust_demand(a_h, a_x, lam, fxa, fza_z, (sin_phi, cos_phi), p)
     else:
         thrust = thrust_demand(a_h, a_x, lam, fxa, fza_z, (sin_phi, cos_phi), p)
-    theta_cmd = pitch_command(meas, cmd, lam, thrust, a_h, a_x, fxa, fza, rho, trig, sin_phi, p)
+    theta_cmd = pitch_command(
+        meas, cmd, lam, thrust, a_h, a_x, fxa, fza, rho, trig, sin_phi, p, theta_b
+    )
     if back and p[P.BACK_Q_MAX] > 0.0 and gains[P.KP_TH] > 0.0:
         # the pitch loop's error clipped to q_max kd / kp: its steady rate kp e / kd (the
         # PD loop's) then stays within the ride limit back_pitch_rate_max_deg_s
