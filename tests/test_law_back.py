@@ -68,50 +68,128 @@ def test_braking_force_meets_both_rows_of_eq_9(speed, tilt, a_h):
     assert fx == pytest.approx(thrust * math.cos(phi) + fxa, rel=1e-12)
 
 
+def _best(meas: np.ndarray) -> float:
+    return law.best_braking_pitch(meas, RHO, PARAMS)[0]
+
+
 def test_attitude_is_the_root_of_the_horizontal_row_where_the_plan_asks_less():
     meas = _state(8.0, 97.5)
-    theta_s = law.stall_pitch(PARAMS)
+    theta_b = _best(meas)
     for a_x in (-2.5, -1.5, -0.5, 0.0):
-        theta = law.back_pitch_attitude(meas, 0.0, a_x, 0.0, RHO, PARAMS)
-        root = brentq(lambda th, a=a_x: _fx(th, meas, 0.0) - M * a, math.radians(-20.0), theta_s)
-        # one secant step from the stall pitch: near linear there, within 0.3 deg
+        theta = law.back_pitch_attitude(meas, 0.0, a_x, 0.0, RHO, PARAMS, theta_b)
+        root = brentq(lambda th, a=a_x: _fx(th, meas, 0.0) - M * a, math.radians(-20.0), theta_b)
+        # one secant step from the best braking pitch: near linear there, within 0.3 deg
         assert math.degrees(abs(theta - root)) < 0.3, (a_x, math.degrees(theta), math.degrees(root))
 
 
-def test_attitude_stays_at_the_stall_pitch_when_the_plan_asks_more_than_it_gives():
+def test_attitude_stays_at_the_best_braking_pitch_when_the_plan_asks_more_than_it_gives():
     meas = _state(40.0, 97.5, 10.0)
     fza = aero_forces_rho(meas[P.THETA], 0.0, 40.0, 0.0, RHO, PARAMS)[1]
-    theta = law.back_pitch_attitude(meas, 0.0, -6.0, fza, RHO, PARAMS)
-    assert theta == law.stall_pitch(PARAMS)
-    # braking there is what the rows give at the stall pitch, and more than at 2 deg less
+    theta_b = _best(meas)
+    assert law.back_pitch_attitude(meas, 0.0, -6.0, fza, RHO, PARAMS, theta_b) == theta_b
+    # at 40 m/s braking grows with pitch up to the stall pitch: the best is just under it
     theta_s = law.stall_pitch(PARAMS)
+    assert theta_s - math.radians(0.5) < theta_b <= theta_s
     assert _fx(theta_s, meas, 0.0) < _fx(theta_s - math.radians(2.0), meas, 0.0) < 0.0
 
 
+def _brute_best(meas: np.ndarray) -> tuple[float, float]:
+    """The hardest braking in level flight on a 0.01 deg grid, the thrust holding the
+    altitude at least twice the law's least share (where the law weighs an attitude
+    fully), rebuilt from Eq. 9 here."""
+    level = meas.copy()
+    level[P.W] = 0.0
+    best = (math.nan, math.inf)
+    for theta in np.radians(np.arange(-4.0, math.degrees(law.stall_pitch(PARAMS)), 0.01)):
+        fxa, fza, _, _, _ = aero_forces_rho(theta, 0.0, level[P.U], 0.0, RHO, PARAMS)
+        phi = theta + meas[P.TAU]
+        thrust = (W + fza) / math.sin(phi)
+        fx = thrust * math.cos(phi) + fxa
+        if thrust >= 2.0 * law.BRAKE_THRUST_MIN * W and fx < best[1]:
+            best = (theta, fx)
+    return best
+
+
+@pytest.mark.parametrize(
+    ("speed", "low"), [(54.0, True), (53.0, True), (40.0, False), (20.0, False)]
+)
+def test_best_braking_pitch_is_the_hardest_braking_the_rows_allow(speed, low):
+    """54-53 m/s: low pitch with the thrust aft (the wing near its stall would lift over
+    the weight); 40-20 m/s: the stall attitude. The soft maximum within 0.6 deg of the
+    brute-force arg max and within 0.02 m/s^2 of its braking."""
+    meas = _state(speed, 97.5, 3.0)
+    theta_b, fx_b = law.best_braking_pitch(meas, RHO, PARAMS)
+    theta_ref, fx_ref = _brute_best(meas)
+    assert abs(math.degrees(theta_b - theta_ref)) < 0.6, (
+        math.degrees(theta_b),
+        math.degrees(theta_ref),
+    )
+    assert abs(fx_b - fx_ref) / M < 0.02
+    assert (math.degrees(theta_b) < 5.0) == low
+    # the measured climb rate does not enter the choice (decided level)
+    climbing = meas.copy()
+    climbing[P.W] = -1.0
+    assert law.best_braking_pitch(climbing, RHO, PARAMS) == (theta_b, fx_b)
+
+
 def test_wing_borne_the_attitude_is_held_where_the_wing_alone_carries_the_row():
-    # 66 m/s, nacelles at 60 deg: the wing at the stall pitch lifts well over the weight
+    # 66 m/s, nacelles at 60 deg, no attitude left to brake by (theta_b NaN): the attitude
+    # at which the wing alone carries the vertical row
     meas = _state(66.0, 60.0, 1.0)
     fza = aero_forces_rho(meas[P.THETA], 0.0, 66.0, 0.0, RHO, PARAMS)[1]
-    # the plan asking more braking than the drag there gives: the wing-borne attitude
-    theta = law.back_pitch_attitude(meas, 0.0, -3.0, fza, RHO, PARAMS)
+    theta = law.back_pitch_attitude(meas, 0.0, -3.0, fza, RHO, PARAMS, math.nan)
     slope = law.lift_slope(0.5 * RHO * 66.0**2, PARAMS)
     assert theta == pytest.approx(meas[P.THETA] + (W + fza) / slope, abs=1e-12)
     assert theta < law.stall_pitch(PARAMS) - math.radians(5.0)
+    # and the best braking pitch there: the thrust points forward, so the least thrust
+    # brakes hardest: within a degree under that attitude
+    theta_b = _best(meas)
+    assert theta - math.radians(1.0) < theta_b < theta + math.radians(0.2)
 
 
 def test_deceleration_available_at_hover_is_the_aft_thrust_closed_form():
     meas = _state(0.01, 97.5)
     fxa = aero_forces_rho(0.0, 0.0, 0.01, 0.0, RHO, PARAMS)[0]
-    phi = law.stall_pitch(PARAMS) + math.radians(97.5)
+    theta_b, fx_b = law.best_braking_pitch(meas, RHO, PARAMS)
+    phi = theta_b + math.radians(97.5)
     g = CFG.aircraft.gravity_m_s2
     share = CFG.control.back_deceleration_share
-    assert law.braking_available(meas, fxa, RHO, PARAMS) == pytest.approx(
+    assert law.braking_available(fxa, fx_b, PARAMS) == pytest.approx(
         share * g * math.tan(phi - math.pi / 2), rel=1e-4
     )
     # wing-borne at 70 m/s with the nacelles forward: the drag alone
     meas = _state(70.0, 0.0)
     fxa = aero_forces_rho(0.0, 0.0, 70.0, 0.0, RHO, PARAMS)[0]
-    assert law.braking_available(meas, fxa, RHO, PARAMS) == pytest.approx(-share * fxa / M)
+    _, fx_b = law.best_braking_pitch(meas, RHO, PARAMS)
+    assert law.braking_available(fxa, fx_b, PARAMS) == pytest.approx(-share * fxa / M)
+    assert law.braking_available(fxa, math.nan, PARAMS) == pytest.approx(-share * fxa / M)
+
+
+def test_altitude_plan_levels_and_rate():
+    """The plan re-derived here: smoothsteps to the dip, then the end level, over 5 m/s
+    of planned speed each; its rate the derivative along the plan's deceleration."""
+    ctl = CFG.control
+    cs = np.zeros(law.N_CS)
+    assert law.back_altitude_plan(cs, PARAMS) == (0.0, 0.0)  # before the plan starts
+    cs[law.CS_BACK_ON], cs[law.CS_AREF] = 1.0, -0.8
+
+    def level(v: float) -> float:
+        def s(x: float) -> float:
+            x = min(max(x, 0.0), 1.0)
+            return x * x * (3.0 - 2.0 * x)
+
+        dip = ctl.back_altitude_dip_m * s((ctl.back_dip_speed_m_s - v) / 5.0)
+        return dip + (ctl.back_altitude_end_m - ctl.back_altitude_dip_m) * s(
+            (ctl.back_end_speed_m_s - v) / 5.0
+        )
+
+    for v in (70.0, 61.0, 57.0, 52.0, 48.0, 44.0, 0.0):
+        cs[law.CS_VREF] = v
+        offset, rate = law.back_altitude_plan(cs, PARAMS)
+        assert offset == pytest.approx(level(v), abs=1e-12)
+        slope = (level(v + 1e-5) - level(v - 1e-5)) / 2e-5
+        assert rate == pytest.approx(slope * -0.8, abs=1e-6)
+    assert level(0.0) == ctl.back_altitude_end_m
 
 
 @pytest.fixture(scope="module")

@@ -671,15 +671,16 @@ def stall_pitch(p: np.ndarray) -> float:
 
 @hot
 def braking_force(
-    theta: float, meas: np.ndarray, a_h: float, rho: float, p: np.ndarray
+    theta: float, meas: np.ndarray, a_h: float, rho: float, p: np.ndarray, level: bool = False
 ) -> tuple[float, float]:
     """(F_x [N], T [N]) at pitch attitude ``theta`` [rad], the measured velocity, pitch
     rate and tilt kept (no wind knowledge): T the thrust whose vertical component, with the
     aerodynamic force of Eq. 1 at that attitude, gives the vertical acceleration ``a_h``
     (Eq. 9, z row: T sin phi = W + m a_h + F_LZ, phi = theta + tau), and F_x = T cos phi +
     F_LX the horizontal force it leaves (Eq. 9, x row; negative: braking). T < 0 where the
-    wing alone lifts more than the row asks."""
-    fxa, fza, _, _, _ = aero_forces_rho(theta, meas[P.Q], meas[P.U], meas[P.W], rho, p)
+    wing alone lifts more than the row asks. ``level``: in level flight (w = 0)."""
+    w = 0.0 if level else meas[P.W]
+    fxa, fza, _, _, _ = aero_forces_rho(theta, meas[P.Q], meas[P.U], w, rho, p)
     phi = theta + meas[P.TAU]
     thrust = (p[P.MASS] * (p[P.GRAV] + a_h) + fza) / max(math.sin(phi), 0.05)
     return thrust * math.cos(phi) + fxa, thrust
@@ -708,8 +709,9 @@ def best_braking_pitch(meas: np.ndarray, rho: float, p: np.ndarray) -> tuple[flo
     the thrust that share (the wing carries the weight).
 
     A soft maximum over a grid of BRAKE_GRID_RAD from the stall pitch down: each attitude
-    weighted by exp(-(F_x - F_x,min) / (BRAKE_SOFT W)) and by a smoothstep of its thrust
-    from BRAKE_THRUST_MIN W up over as much again; theta and F_x are the weighted means.
+    scored by its F_x plus BRAKE_SHORT_COST W times one less a smoothstep of its thrust
+    from BRAKE_THRUST_MIN W up over as much again (0 where the thrust is ample), weighted
+    by exp(-(score - least score) / (BRAKE_SOFT W)); theta and F_x are the weighted means.
     Where two attitudes brake about alike (54-48 m/s: low pitch with the thrust aft, or
     the wing near its stall, with over-lift between them) the attitude moves from one to
     the other as their braking changes with the speed, continuously (an arg max jumps
@@ -718,29 +720,29 @@ def best_braking_pitch(meas: np.ndarray, rho: float, p: np.ndarray) -> tuple[flo
     then the stall attitude from 48 m/s (issue 29)."""
     theta_s = stall_pitch(p)
     weight = p[P.MASS] * p[P.GRAV]
+    temperature = BRAKE_SOFT * weight
     n = int((theta_s - p[P.BACK_PITCH_MIN]) / BRAKE_GRID_RAD) + 1
-    level = meas.copy()  # decided level, as the stall pitch is: a climb from over-lift
-    level[P.W] = 0.0  # must not lower the angle of attack the choice sees
-    fxs = np.empty(n)
-    shares = np.empty(n)
+    # one pass, the weights kept relative to the best score so far (an online soft max)
+    best, total, theta_sum, fx_sum = math.inf, 0.0, 0.0, 0.0
     for i in range(n):
-        fxs[i], thrust = braking_force(theta_s - i * BRAKE_GRID_RAD, level, 0.0, rho, p)
+        theta = theta_s - i * BRAKE_GRID_RAD
+        # decided level, as the stall pitch is: a climb out of the lift peak's over-lift
+        # must not lower the angle of attack the choice sees
+        fx, thrust = braking_force(theta, meas, 0.0, rho, p, True)
         x = min(max(thrust / (BRAKE_THRUST_MIN * weight) - 1.0, 0.0), 1.0)
-        shares[i] = x * x * (3.0 - 2.0 * x)
-    fx_min = math.inf
-    for i in range(n):
-        if shares[i] > 0.0:
-            fx_min = min(fx_min, fxs[i])
-    if fx_min == math.inf:
-        return math.nan, math.nan
-    total, theta_sum, fx_sum = 0.0, 0.0, 0.0
-    for i in range(n):
-        if shares[i] <= 0.0:
+        if x <= 0.0:
             continue
-        w = shares[i] * math.exp(-(fxs[i] - fx_min) / (BRAKE_SOFT * weight))
+        score = fx + (1.0 - x * x * (3.0 - 2.0 * x)) * BRAKE_SHORT_COST * weight
+        if score < best:
+            rescale = math.exp((score - best) / temperature) if best < math.inf else 0.0
+            total, theta_sum, fx_sum = total * rescale, theta_sum * rescale, fx_sum * rescale
+            best = score
+        w = math.exp(-(score - best) / temperature)
         total += w
-        theta_sum += w * (theta_s - i * BRAKE_GRID_RAD)
-        fx_sum += w * fxs[i]
+        theta_sum += w * theta
+        fx_sum += w * fx
+    if total <= 0.0:
+        return math.nan, math.nan
     return theta_sum / total, fx_sum / total
 
 
@@ -751,11 +753,12 @@ def best_braking_pitch(meas: np.ndarray, rho: float, p: np.ndarray) -> tuple[flo
 BRAKE_PITCH_STEP_RAD = math.radians(2.0)
 BRAKE_SLOPE_MIN = 0.02
 #: :func:`best_braking_pitch`: its grid [rad]; the thrust share of the weight from which
-#: an attitude counts (fully from twice it); the soft maximum's temperature, as a share of
-#: the weight (0.02 m/s^2)
+#: an attitude counts (fully from twice it); the soft maximum's temperature and the cost of
+#: an attitude whose thrust is short, as shares of the weight (0.02 and 0.2 m/s^2)
 BRAKE_GRID_RAD = math.radians(0.5)
 BRAKE_THRUST_MIN = 0.03
-BRAKE_SOFT = 0.0005
+BRAKE_SOFT = 0.002
+BRAKE_SHORT_COST = 0.02
 
 
 @hot
