@@ -40,24 +40,34 @@ is steep in the margin: pitch capped at 10.9 / 10.6 / 10.0 deg gives 49.1 / 51.5
 because the stall blend adds drag in its last degree. The law flies the same phases:
 
 * the plan (:func:`back_reference`) asks what is available at the state flown
-  (:func:`braking_available`: the drag, then braking at :func:`stall_pitch`), the
+  (:func:`braking_available`: the drag, or braking at :func:`best_braking_pitch`), the
   configured schedule only a limit above it;
 * rotor-borne, the pitch is the attitude at which the thrust that holds the altitude gives
   the planned deceleration (:func:`back_pitch_attitude`, feedback linearisation of Eq. 9's
-  two rows in theta), no higher than the stall pitch; the tilt schedule takes the nacelles
-  to 97.5 deg from 54.5 m/s (the corridor's bound there);
+  two rows in theta), no higher than the best braking pitch: the soft maximum, over the
+  pitch range, of the braking in level flight with the thrust keeping a share of the
+  weight. From 55 m/s that is 0-3 deg of pitch with the thrust aft (the wing at its stall
+  would lift over the weight there), from 52 m/s the stall pitch, as the optimum flies;
+  the tilt schedule takes the nacelles to 97.5 deg from 54.5 m/s (the corridor's bound);
+* an altitude plan (:func:`back_altitude_plan`): 2 m down before the lift peak, whose
+  crossing (over-lift, the thrust at its floor) climbs about 6 m, then held at +3 m, so
+  the climb's energy is kept and the final braking does not sink (a sink raises the
+  angle of attack past the stall);
 * the rotor-borne pitch loop at back_pitch_bandwidth_scale its bandwidth and damping, its
   error clipped to back_pitch_rate_max_deg_s kd / kp.
 
-Measured (shipped config, calm air): time to hover 59.80 -> 57.78 s (1.217 -> 1.176x the
-49.12 s bound), the wing's angle of attack at most 14.16 deg above 5 m/s; altitude 1.26 ->
-2.45 m, pitch -4.64..10.77 -> -1.02..10.58 deg, pitch rate at most 2.60 deg/s, |n - 1| at
-most 0.04 g, largest thrust step 0.25 -> 0.6 %, neither group at zero or at its limit, the
-hover settled when first reached (66.1 s before). What is left to the bound: the stall
-margin (0.15 deg: 55.0 s, but 15.0 deg of angle of attack in the braking's slow sink),
-crossing the wing's lift peak at 50-54 m/s (the lift rises past the weight while the pitch
-passes the peak: the altitude climbs with the thrust at its floor; the optimum enters it
-descending), and the altitude band the optimum spends as energy.
+Measured (shipped config, calm air; the bound 49.12 s): time to hover 59.80 s (drag only)
+-> 57.78 s (the stall pitch once the wing there lifts under the weight) -> 56.71 s
+(1.155x; the best braking pitch and the altitude plan), the wing's angle of attack at most
+13.9 deg above 5 m/s, altitude 4.17 m, pitch rate at most 3.6 deg/s, largest thrust step
+0.3 %, neither group at zero or at its limit. Against the optimum (``tiltcli optimize
+--direction back --ride``, phase by phase from the start of the conversion): 70-55 m/s
+27.6 s against 23.9 (the optimum sinks 5 m while the nacelles' rate sets the pace, then
+climbs 10 m where only drag brakes: 98 J/kg the drag need not take; the law's thrust,
+tilted forward there, climbs without braking), the lift peak 55-45 m/s 11.0 s against 9.8,
+45-0.5 m/s 18.1 s against 16.0 (the optimum climbs 7 m while it brakes, which lets it fly
+12 deg of pitch at 14 deg of angle of attack; the law flies the stall pitch in level
+flight, 10.5 deg).
 
 The paper variant (``--model paper``): its back design points at 66 m/s / 60 deg and
 72 m/s / 0 deg are unstable (spectral radius 1.0014, 1.0017), before this law and after
