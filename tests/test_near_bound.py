@@ -147,7 +147,7 @@ def test_back_conversion_brakes_on_aft_thrust_nearer_the_bound(back_run):
 @pytest.mark.xfail(
     strict=True,
     reason="issue 29's 1.05x: 56.71 s (1.155x); left: the wing-borne drag phase (60-55 m/s, "
-    "3.4 s behind the optimum's 10 m zoom climb), the lift peak's crossing (1 s), the stall "
+    "3.6 s behind the optimum's 10 m zoom climb), the lift peak's crossing (1 s), the stall "
     "attitude (the optimum climbs to fly 12 deg of pitch at 14 deg of angle of attack)",
 )
 def test_back_conversion_within_5_percent_of_the_bound(back_run):

@@ -64,8 +64,8 @@ Measured (shipped config, calm air; the bound 49.12 s): time to hover 59.80 s (d
 --direction back --ride``, phase by phase from the start of the conversion): 70-55 m/s
 27.6 s against 23.9 (the optimum sinks 5 m while the nacelles' rate sets the pace, then
 climbs 10 m where only drag brakes: 98 J/kg the drag need not take; the law's thrust,
-tilted forward there, climbs without braking), the lift peak 55-45 m/s 11.0 s against 9.8,
-45-0.5 m/s 18.1 s against 16.0 (the optimum climbs 7 m while it brakes, which lets it fly
+tilted forward there, climbs without braking), the lift peak 55-45 m/s 10.8 s against 9.8,
+45-0.5 m/s 18.8 s against 16.0 (the optimum climbs 7 m while it brakes, which lets it fly
 12 deg of pitch at 14 deg of angle of attack; the law flies the stall pitch in level
 flight, 10.5 deg).
 
@@ -681,16 +681,24 @@ def stall_pitch(p: np.ndarray) -> float:
 
 @hot
 def braking_force(
-    theta: float, meas: np.ndarray, a_h: float, rho: float, p: np.ndarray, level: bool = False
+    theta: float,
+    meas: np.ndarray,
+    a_h: float,
+    rho: float,
+    p: np.ndarray,
+    w: float = math.nan,
+    q: float = math.nan,
 ) -> tuple[float, float]:
     """(F_x [N], T [N]) at pitch attitude ``theta`` [rad], the measured velocity, pitch
     rate and tilt kept (no wind knowledge): T the thrust whose vertical component, with the
     aerodynamic force of Eq. 1 at that attitude, gives the vertical acceleration ``a_h``
     (Eq. 9, z row: T sin phi = W + m a_h + F_LZ, phi = theta + tau), and F_x = T cos phi +
     F_LX the horizontal force it leaves (Eq. 9, x row; negative: braking). T < 0 where the
-    wing alone lifts more than the row asks. ``level``: in level flight (w = 0)."""
-    w = 0.0 if level else meas[P.W]
-    fxa, fza, _, _, _ = aero_forces_rho(theta, meas[P.Q], meas[P.U], w, rho, p)
+    wing alone lifts more than the row asks. ``w``, ``q``: the vertical speed [m/s] and
+    pitch rate [rad/s] used instead of the measured ones (NaN: the measured)."""
+    w = meas[P.W] if math.isnan(w) else w
+    q = meas[P.Q] if math.isnan(q) else q
+    fxa, fza, _, _, _ = aero_forces_rho(theta, q, meas[P.U], w, rho, p)
     phi = theta + meas[P.TAU]
     thrust = (p[P.MASS] * (p[P.GRAV] + a_h) + fza) / max(math.sin(phi), 0.05)
     return thrust * math.cos(phi) + fxa, thrust
@@ -711,12 +719,15 @@ def braking_available(fxa: float, fx_best: float, p: np.ndarray) -> float:
 
 
 @hot
-def best_braking_pitch(meas: np.ndarray, rho: float, p: np.ndarray) -> tuple[float, float]:
+def best_braking_pitch(
+    meas: np.ndarray, rho: float, p: np.ndarray, q: float = math.nan
+) -> tuple[float, float]:
     """(theta [rad], F_x [N]): the attitude in back_pitch_min_deg .. :func:`stall_pitch`
     that brakes hardest in level flight (:func:`braking_force` with a_h = 0) while the
     thrust holding the altitude keeps a share of the weight (so it can still move the
     aircraft both ways), and the braking force there; (NaN, NaN) where no attitude leaves
-    the thrust that share (the wing carries the weight).
+    the thrust that share (the wing carries the weight). ``q`` [rad/s]: the pitch rate
+    used (NaN: the measured).
 
     A soft maximum over a grid of BRAKE_GRID_RAD from the stall pitch down: each attitude
     scored by its F_x plus BRAKE_SHORT_COST W times one less a smoothstep of its thrust
@@ -738,7 +749,7 @@ def best_braking_pitch(meas: np.ndarray, rho: float, p: np.ndarray) -> tuple[flo
         theta = theta_s - i * BRAKE_GRID_RAD
         # decided level, as the stall pitch is: a climb out of the lift peak's over-lift
         # must not lower the angle of attack the choice sees
-        fx, thrust = braking_force(theta, meas, 0.0, rho, p, True)
+        fx, thrust = braking_force(theta, meas, 0.0, rho, p, 0.0, q)
         x = min(max(thrust / (BRAKE_THRUST_MIN * weight) - 1.0, 0.0), 1.0)
         if x <= 0.0:
             continue
@@ -780,6 +791,8 @@ def back_pitch_attitude(
     rho: float,
     p: np.ndarray,
     theta_b: float,
+    w: float = math.nan,
+    q: float = math.nan,
 ) -> float:
     """The helicopter side (lambda = 0) of the back-conversion's pitch command: the
     attitude at which the thrust that holds the altitude also gives the acceleration the
@@ -800,7 +813,10 @@ def back_pitch_attitude(
     * ``theta_b`` NaN (every attitude leaves the thrust less than BRAKE_THRUST_MIN W: the
       wing carries the weight): the attitude at which the wing alone gives the vertical
       row (first order in the attached-flow lift slope, from the lift ``fza`` [N] at the
-      measured state)."""
+      measured state).
+
+    ``w``, ``q``: the vertical speed and pitch rate the rows are evaluated at (NaN: the
+    measured; :func:`control_step_shared` passes the filtered ones)."""
     theta_s = theta_b
     if math.isnan(theta_s):
         slope = lift_slope(0.5 * rho * (meas[P.U] * meas[P.U] + meas[P.W] * meas[P.W]), p)
@@ -808,12 +824,12 @@ def back_pitch_attitude(
         if slope > 1.0:
             theta_s = min(theta_s, meas[P.THETA] + (p[P.MASS] * (p[P.GRAV] + a_h) + fza) / slope)
         return theta_s
-    fx_s, thrust_s = braking_force(theta_s, meas, a_h, rho, p)
+    fx_s, thrust_s = braking_force(theta_s, meas, a_h, rho, p, w, q)
     want = p[P.MASS] * a_x
     if want <= fx_s or thrust_s <= 0.0:  # (thrust_s <= 0: between two attitudes alike)
         return theta_s
     step = BRAKE_PITCH_STEP_RAD
-    fx_d, _ = braking_force(theta_s - step, meas, a_h, rho, p)
+    fx_d, _ = braking_force(theta_s - step, meas, a_h, rho, p, w, q)
     # the slope floored (where braking does not grow with pitch the step stays finite)
     floor = BRAKE_SLOPE_MIN * p[P.MASS] * p[P.GRAV]
     theta = theta_s - step * (want - fx_s) / max(fx_d - fx_s, floor)
@@ -821,7 +837,7 @@ def back_pitch_attitude(
     # meets the row to within 0.05 deg near hover (the first alone: 0.6 deg, and the
     # hover's design point, linearised about a trim the law did not hold, had an
     # unstable speed mode, spectral radius 1.0014)
-    fx_1, _ = braking_force(theta, meas, a_h, rho, p)
+    fx_1, _ = braking_force(theta, meas, a_h, rho, p, w, q)
     if theta_s - theta > 1e-6 and fx_1 - fx_s > floor * (theta_s - theta) / step:
         theta -= (fx_1 - want) * (theta - theta_s) / (fx_1 - fx_s)
     return theta
@@ -842,12 +858,13 @@ def pitch_command(
     sin_phi: float,
     p: np.ndarray,
     theta_b: float = math.nan,
+    rates: tuple[float, float] = (math.nan, math.nan),
 ) -> float:
     """Pitch command theta_cmd [rad], limited to +/- pitch_command_limit_deg.
 
     * Back-conversion: :func:`back_pitch_attitude` on the helicopter side (lambda = 0),
       within back_pitch_min_deg .. back_pitch_max_deg (``theta_b``: the best braking
-      pitch, :func:`best_braking_pitch`).
+      pitch, :func:`best_braking_pitch`; ``rates``: the (w, q) it is evaluated at).
     * Altitude through the wing as lambda -> 1 (5.3): the angle-of-attack change that
       makes up the lift the thrust leaves, added to an attitude blended from the reference
       (lambda = 0) to the present pitch (lambda = 1). The lift of level flight at this
@@ -861,7 +878,7 @@ def pitch_command(
     back = cmd.conversion < 0.0
     theta_cmd = cmd.pitch_rad
     if back:
-        theta_cmd = back_pitch_attitude(meas, a_h, a_x, fza, rho, p, theta_b)
+        theta_cmd = back_pitch_attitude(meas, a_h, a_x, fza, rho, p, theta_b, rates[0], rates[1])
     base = theta_cmd
     if cmd.altitude_hold > 0.5 and lam > 0.0 and not paper_structure(cmd, p):
         fza_level = _aero(meas, 0.0, rho, trig, p)[1]
@@ -1059,19 +1076,30 @@ def control_step_shared(
         fza_level = _aero(meas, 0.0, rho, trig, p)[1]
         boost = altitude_speed_boost(cs, a_h, airspeed, -fza_level, lam, p)
     fxa, fza, ma, _, _ = _aero(meas, meas[P.W], rho, trig, p)
-    theta_b, fx_b = best_braking_pitch(meas, rho, p) if back else (math.nan, math.nan)
-    available = braking_available(fxa, fx_b, p) if back else math.inf
+    fxa_l, fza_l, ma_l = fxa, fza, ma  # Eq. 1 as the law uses it
+    rates = (meas[P.W], meas[P.Q])
+    theta_b, fx_b, available = math.nan, math.nan, math.inf
+    if back:
+        # the back law's Eq. 1 at the filtered climb and pitch rates (derivative_filter_s):
+        # flown on an estimate, their noise reached the thrust through the steep drag,
+        # lift and moment near the stall (a 1.2-3.4 % thrust step on the UKF's estimate)
+        rates = (-cs[CS_HDOT_F], cs[CS_Q_F])
+        fxa_l, fza_l, ma_l, _, _ = aero_forces_trig(
+            meas[P.THETA], trig[0], trig[1], rates[1], meas[P.U], rates[0], rho, trig[4], trig[5], p
+        )
+        theta_b, fx_b = best_braking_pitch(meas, rho, p, rates[1])
+        available = braking_available(fxa_l, fx_b, p)
     a_x = speed_loop(
         cs, gains, meas[P.U], cmd.speed_m_s, lam, cmd.conversion, p, boost, margin, available
     )
     a_x = _output(diag, D_SPEED_OUT, a_x, cmd, BROKEN_SPEED)
     fza_z = row_lift(meas, lam, back, cs[CS_HDOT_F], fza, rho, trig, p)
     if back:
-        thrust = back_thrust_demand(a_h, a_x, lam, fxa, fza_z, (sin_phi, cos_phi), p)
+        thrust = back_thrust_demand(a_h, a_x, lam, fxa_l, fza_z, (sin_phi, cos_phi), p)
     else:
         thrust = thrust_demand(a_h, a_x, lam, fxa, fza_z, (sin_phi, cos_phi), p)
     theta_cmd = pitch_command(
-        meas, cmd, lam, thrust, a_h, a_x, fxa, fza, rho, trig, sin_phi, p, theta_b
+        meas, cmd, lam, thrust, a_h, a_x, fxa_l, fza_l, rho, trig, sin_phi, p, theta_b, rates
     )
     if back and p[P.BACK_Q_MAX] > 0.0 and gains[P.KP_TH] > 0.0:
         # the pitch loop's error clipped to q_max kd / kp: its steady rate kp e / kd (the
@@ -1079,7 +1107,7 @@ def control_step_shared(
         clip = p[P.BACK_Q_MAX] * gains[P.KD_TH] / gains[P.KP_TH]
         theta_cmd = min(max(theta_cmd, meas[P.THETA] - clip), meas[P.THETA] + clip)
     qdd = _output(diag, D_PITCH_OUT, pitch_loop(cs, gains, meas, theta_cmd, p), cmd, BROKEN_PITCH)
-    moment = moment_demand(qdd, meas, ma, tau_c, p)
+    moment = moment_demand(qdd, meas, ma_l, tau_c, p)
     g, hh = lever_arms_trig(tau, trig[2], trig[3], p)
     f1, f2, sat = allocate(thrust, moment, g, hh, cmd.f1_max_n, cmd.f2_max_n, p[P.THRUST_FLOOR])
     if sat > 0:
