@@ -1,7 +1,8 @@
 """The back-conversion's braking law (issue 29): the stall pitch, the braking force of
-Eq. 9's two rows, the feedback-linearised attitude and the deceleration available, each
-against an independent evaluation written here (the aerodynamics called directly, a
-bracketing root solve, the closed form of the aft thrust at hover), and the flown
+Eq. 9's two rows, the best braking pitch, the feedback-linearised attitude, the
+deceleration available and the altitude plan, each against an independent evaluation
+written here (the aerodynamics called directly, a brute-force arg max, a bracketing root
+solve, the closed form of the aft thrust at hover, the plan's smoothsteps), and the flown
 back-conversion against the ride limits and the stall the bound was solved under.
 """
 
@@ -130,6 +131,25 @@ def test_best_braking_pitch_is_the_hardest_braking_the_rows_allow(speed, low):
     climbing = meas.copy()
     climbing[P.W] = -1.0
     assert law.best_braking_pitch(climbing, RHO, PARAMS) == (theta_b, fx_b)
+
+
+def test_rates_given_are_the_rates_the_rows_use():
+    """The back law evaluates its rows at the filtered climb and pitch rates (the
+    estimate's noise): giving (w, q) is the same as a state that has them."""
+    meas = _state(30.0, 97.5, 9.0)
+    meas[P.W], meas[P.Q] = 0.4, 0.02
+    other = meas.copy()
+    other[P.W], other[P.Q] = -0.3, -0.05
+    th = math.radians(8.0)
+    assert law.braking_force(th, meas, 0.1, RHO, PARAMS, -0.3, -0.05) == law.braking_force(
+        th, other, 0.1, RHO, PARAMS
+    )
+    theta_b = law.best_braking_pitch(other, RHO, PARAMS)[0]
+    assert law.best_braking_pitch(meas, RHO, PARAMS, -0.05)[0] == theta_b
+    for a_x in (-3.0, -1.0):
+        assert law.back_pitch_attitude(
+            meas, 0.2, a_x, 0.0, RHO, PARAMS, theta_b, -0.3, -0.05
+        ) == law.back_pitch_attitude(other, 0.2, a_x, 0.0, RHO, PARAMS, theta_b)
 
 
 def test_wing_borne_the_attitude_is_held_where_the_wing_alone_carries_the_row():
