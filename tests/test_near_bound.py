@@ -132,7 +132,8 @@ def back_run():
 def test_back_conversion_brakes_on_aft_thrust_nearer_the_bound(back_run):
     m = back_run.metrics
     # the law braking on drag with the thrust near zero flew 59.80 s (1.217x); braking at
-    # the stall pitch once the wing there lifts under the weight, 57.78 s (1.176x)
+    # the stall pitch once the wing there lifts under the weight, 57.78 s (1.176x); now
+    # 56.88 s (1.158x)
     assert m["time_to_hover_s"] / BACK_BOUND_S < 1.17
     failed = [c["metric"] for c in back_run.claims if not c["pass"]]
     assert failed == ["time_to_hover_s"]  # only the 40 s of issue 15
@@ -146,8 +147,8 @@ def test_back_conversion_brakes_on_aft_thrust_nearer_the_bound(back_run):
 @pytest.mark.slow
 @pytest.mark.xfail(
     strict=True,
-    reason="issue 29's 1.05x: 56.71 s (1.155x); left: the wing-borne drag phase (60-55 m/s, "
-    "3.6 s behind the optimum's 10 m zoom climb), the lift peak's crossing (1 s), the stall "
+    reason="issue 29's 1.05x: 56.88 s (1.158x); left: the wing-borne drag phase (60-55 m/s, "
+    "3.7 s behind the optimum's 10 m zoom climb), the lift peak's crossing (1 s), the stall "
     "attitude (the optimum climbs to fly 12 deg of pitch at 14 deg of angle of attack)",
 )
 def test_back_conversion_within_5_percent_of_the_bound(back_run):

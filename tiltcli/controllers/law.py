@@ -50,24 +50,28 @@ because the stall blend adds drag in its last degree. The law flies the same pha
   would lift over the weight there), from 52 m/s the stall pitch, as the optimum flies;
   the tilt schedule takes the nacelles to 97.5 deg from 54.5 m/s (the corridor's bound);
 * an altitude plan (:func:`back_altitude_plan`): 2 m down before the lift peak, whose
-  crossing (over-lift, the thrust at its floor) climbs about 6 m, then held at +3 m, so
-  the climb's energy is kept and the final braking does not sink (a sink raises the
-  angle of attack past the stall);
+  crossing (over-lift, the thrust at its floor) climbs 4-6 m, then held at +2 m, so the
+  climb's energy is kept and the final braking does not sink (a sink raises the angle of
+  attack past the stall);
 * the rotor-borne pitch loop at back_pitch_bandwidth_scale its bandwidth and damping, its
-  error clipped to back_pitch_rate_max_deg_s kd / kp.
+  error clipped to back_pitch_rate_max_deg_s kd / kp;
+* its Eq. 1 evaluated at the filtered climb and pitch rates (flown on the UKF's estimate,
+  their noise reached the thrust through the steep drag, lift and moment near the stall).
 
 Measured (shipped config, calm air; the bound 49.12 s): time to hover 59.80 s (drag only)
--> 57.78 s (the stall pitch once the wing there lifts under the weight) -> 56.71 s
-(1.155x; the best braking pitch and the altitude plan), the wing's angle of attack at most
-13.9 deg above 5 m/s, altitude 4.17 m, pitch rate at most 3.6 deg/s, largest thrust step
-0.3 %, neither group at zero or at its limit. Against the optimum (``tiltcli optimize
---direction back --ride``, phase by phase from the start of the conversion): 70-55 m/s
-27.6 s against 23.9 (the optimum sinks 5 m while the nacelles' rate sets the pace, then
-climbs 10 m where only drag brakes: 98 J/kg the drag need not take; the law's thrust,
-tilted forward there, climbs without braking), the lift peak 55-45 m/s 10.8 s against 9.8,
-45-0.5 m/s 18.8 s against 16.0 (the optimum climbs 7 m while it brakes, which lets it fly
-12 deg of pitch at 14 deg of angle of attack; the law flies the stall pitch in level
-flight, 10.5 deg).
+-> 57.78 s (the stall pitch once the wing there lifts under the weight) -> 56.88 s
+(1.158x; the best braking pitch and the altitude plan), the wing's angle of attack at most
+13.85 deg above 5 m/s, altitude 3.04 m, pitch -1.04..10.58 deg, pitch rate at most
+3.6 deg/s, largest thrust step 0.25 %, neither group at zero or at its limit. On the
+UKF's estimate (sensor seed 0): 56.35 s, altitude 4.20 m, largest thrust step 1.03 % (the
+1 % claim still fails; 3.4 % before the filtered rates and the soft maximum). Against
+the optimum (``tiltcli optimize --direction back --ride``, 160 intervals, 49.29 s, phase
+by phase from the start of the conversion): 70-55 m/s 27.8 s against 23.9 (the optimum
+sinks 5 m while the nacelles' rate sets the pace, then climbs 10 m where only drag
+brakes: 98 J/kg the drag need not take; the law's thrust, tilted forward there, climbs
+without braking), the lift peak 55-45 m/s 10.9 s against 9.8, 45-0.5 m/s 18.8 s against
+16.0 (the optimum climbs 7 m while it brakes, which lets it fly 12 deg of pitch at 14 deg
+of angle of attack; the law flies the stall pitch in level flight, 10.5 deg).
 
 The paper variant (``--model paper``): its back design points at 66 m/s / 60 deg and
 72 m/s / 0 deg are unstable (spectral radius 1.0014, 1.0017), before this law and after
