@@ -118,7 +118,7 @@ class Run:
         (Parquet too with ``parquet``) and metrics.json, as ``tiltcli simulate`` does."""
         from tiltcli.app.common import parquet_beside
         from tiltcli.config import to_toml
-        from tiltcli.outputs.formats import timeseries_csv
+        from tiltcli.outputs.formats import timeseries_csv_parts
 
         runs = [{"run": k, "label": lab} for k, lab in enumerate(self.labels)]
         ident = run_identity(self.scenario.kind, self.config, self.scenario, runs=runs)
@@ -127,7 +127,7 @@ class Run:
         settings = settings_text(self.estimator, self.estimator_backend, self.sensor_seed)
         write_identity(rd, ident, to_toml(self.config, self.scenario) + settings)
         extra = [c for c in self.tables[0] if c.startswith("est_")]
-        rd.write_text("timeseries.csv", timeseries_csv(self.tables, extra=extra))
+        rd.write_text("timeseries.csv", timeseries_csv_parts(self.tables, extra=extra))
         parquet_beside(parquet, rd, self.labels)
         rd.write_json("metrics.json", self.raw_metrics or self.metrics)
 

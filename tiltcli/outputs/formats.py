@@ -69,7 +69,16 @@ CSV_BLOCK_ROWS = 20_000
 
 
 def timeseries_csv(tables: Sequence[Mapping[str, Any]], extra: Iterable[str] = ()) -> str:
-    """CSV text of one or several runs (``run`` column first, ``mode`` last).
+    """CSV text of one or several runs (``run`` column first, ``mode`` last): the
+    :func:`timeseries_csv_parts` joined."""
+    return "".join(timeseries_csv_parts(tables, extra))
+
+
+def timeseries_csv_parts(
+    tables: Sequence[Mapping[str, Any]], extra: Iterable[str] = ()
+) -> list[str]:
+    """The CSV text of :func:`timeseries_csv` in pieces of :data:`CSV_BLOCK_ROWS` rows
+    (the header first): a long run's file is written piece by piece, never joined.
 
     Numbers are written with ``%.10g``; one ``%`` format string per row (the same bytes
     as formatting each value, about twice as fast).
@@ -94,7 +103,7 @@ def timeseries_csv(tables: Sequence[Mapping[str, Any]], extra: Iterable[str] = (
     finally:
         if was_enabled:
             gc.enable()
-    return "".join(parts)
+    return parts
 
 
 def rows_csv(rows: Sequence[Mapping[str, Any]], columns: Sequence[str]) -> str:

@@ -32,7 +32,7 @@ import os
 import re
 import secrets
 import shutil
-from collections.abc import Iterator, Mapping
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
@@ -285,11 +285,13 @@ class RunDir:
         """Where to write ``name`` (inside the partial folder)."""
         return self.tmp / name
 
-    def write_text(self, name: str, text: str) -> None:
-        """Write ``text`` in pieces of 16 MiB (a signal is answered between them)."""
+    def write_text(self, name: str, text: str | Sequence[str]) -> None:
+        """Write ``text``, or its pieces one after the other, each in pieces of 16 MiB at
+        most (a signal is answered between them)."""
         with open(self.tmp / name, "w", encoding="utf-8", newline="\n") as fh:
-            for first in range(0, len(text), 1 << 24):
-                fh.write(text[first : first + (1 << 24)])
+            for part in [text] if isinstance(text, str) else text:
+                for first in range(0, len(part), 1 << 24):
+                    fh.write(part[first : first + (1 << 24)])
 
     def write_json(self, name: str, data: Any) -> None:
         """Write JSON; ``run.json`` gets the tiltcli marker."""
