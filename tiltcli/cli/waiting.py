@@ -20,8 +20,9 @@ from pathlib import Path
 from types import FrameType
 from typing import Any, TextIO
 
-SILENCE_S = 2.0
-"""Seconds without output before the status line appears."""
+SILENCE_S = 1.5
+"""Seconds without output before the status line appears (with the sampling tick, a
+terminal is never silent for 2 s)."""
 TICK_S = 0.25
 """Seconds between samples of the command's stack (and redraws of the line)."""
 
