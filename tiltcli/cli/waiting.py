@@ -60,16 +60,18 @@ def _compiling(frame: FrameType) -> str | None:
     return f"{module}.{name}" if module else name
 
 
+def _duration(seconds: float) -> str:
+    return f"{seconds:.0f} s" if seconds < 90 else f"{seconds / 60:.0f} min"
+
+
 def describe(frame: FrameType | None) -> str | None:
     """What the stack ending in ``frame`` is doing, in words; None outside tiltcli."""
-    from tiltcli.cli.main import compile_estimate
-
     fallback = None
     while frame is not None:
         path = Path(frame.f_code.co_filename)
         if path.parts[-3:] == NUMBA_DISPATCH and (name := _compiling(frame)):
             cpu_s = COMPILE_CPU_S.get(name.rsplit(".", 1)[-1])
-            length = "" if cpu_s is None else f"{compile_estimate(cpu_s).split(' (')[0]}, "
+            length = "" if cpu_s is None else f"about {_duration(cpu_s)} of CPU, "
             return f"compiling {name} with numba ({length}once; cached after)"
         if path.is_relative_to(PACKAGE) and path.parent.name != "cli" and path.parent != PACKAGE:
             where = path.relative_to(PACKAGE).as_posix()
