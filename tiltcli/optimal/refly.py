@@ -36,7 +36,6 @@ from tiltcli.physics import params as P
 from tiltcli.physics import propulsion as PR
 from tiltcli.physics.atmosphere import density_scalar
 from tiltcli.physics.dynamics import derivatives, rk4_step
-from tiltcli.physics.propulsion import lever_arms
 from tiltcli.sim import columns as COL
 from tiltcli.sim import summary as SM
 
@@ -209,7 +208,8 @@ def fly(
     f_max = np.array([p[P.F1_MAX], p[P.F2_MAX]])
     group_max = np.zeros((n + 1, 2))
     power_on = p[P.POWER_ON] > 0.5
-    arms = np.array([lever_arms(float(a), p) for a in x_ref[:, P.TAU]])
+    arms_at = _python(PR.lever_arms_trig)
+    arms = np.array([arms_at(a, math.sin(a), math.cos(a), p) for a in x_ref[:, P.TAU]])
     state = start.state.astype(float).copy()
     work = np.zeros((5, P.N_STATE))
     states = np.full((n + 1, P.N_STATE), np.nan)
@@ -276,27 +276,53 @@ def fly(
     )
 
 
-def engine_limits(state: np.ndarray, p: np.ndarray, thrust: Any = None) -> np.ndarray:
+def _python(fn: Any) -> Any:
+    """The Python body of a compiled function of the engine (one that calls no other),
+    without importing numba: the engine's functions that its ahead-of-time extension
+    exports (``rk4_step``, ``density_scalar``, ``derivatives``, the fold, the batched
+    rotor power) are called as they are; calling any other from Python would import
+    numba and compile them all again (measured: 87 s of CPU on a fresh cache, the most
+    of the ``optimize`` command's 118 s)."""
+    inner = fn.__dict__.get("__wrapped__")  # a deferred function (numba not imported)
+    return inner if inner is not None else getattr(fn, "py_func", fn)
+
+
+def engine_limits(state: np.ndarray, p: np.ndarray) -> np.ndarray:
     """(F1, F2) [N] the groups can give at ``state`` (no wind, no failure): the smaller of
     each thrust limit and what its engines' power gives, by the engine's own functions
     (:func:`tiltcli.sim.step.engine_limits`: ISA density, the inflow through the disks
-    at phi = theta + tau, :func:`tiltcli.physics.propulsion.rotor_thrust_at_power`).
-    With ``thrust`` (F1, F2) also the shaft power each group needs for it and the power
-    its engines have [W] (:func:`tiltcli.sim.step.record_power`): a 6-vector."""
+    at phi = theta + tau, :func:`tiltcli.physics.propulsion.rotor_thrust_at_power`)."""
     rho = density_scalar(-state[P.Z])
-    st, ct = math.sin(state[P.THETA]), math.cos(state[P.THETA])
-    sphi, cphi = PR.thrust_line(st, ct, math.sin(state[P.TAU]), math.cos(state[P.TAU]))
-    axial, edge = PR.inflow_components(state[P.U], state[P.W], sphi, cphi)
-    power = PR.rotor_power_available(rho, p)
-    rotor = PR.rotor_thrust_at_power(power, axial, edge, rho, p, math.nan)[0]
+    axial, edge = _inflow(state)
+    power = _python(PR.rotor_power_available)(rho, p)
+    rotor = _python(PR.rotor_thrust_at_power)(power, axial, edge, rho, p, math.nan)[0]
     n = (p[P.N_WING], p[P.N_TAIL])
-    limits = np.minimum([p[P.F1_MAX], p[P.F2_MAX]], [n[0] * rotor, n[1] * rotor])
-    if thrust is None:
-        return limits
-    need = [
-        n[g] * PR.rotor_power(thrust[g] / n[g], axial, edge, rho, p, math.nan)[0] for g in (0, 1)
-    ]
-    return np.concatenate((limits, need, [n[0] * power, n[1] * power]))
+    return np.minimum([p[P.F1_MAX], p[P.F2_MAX]], [n[0] * rotor, n[1] * rotor])
+
+
+def _inflow(state: np.ndarray) -> tuple[float, float]:
+    """(axial, edgewise) inflow [m/s] through the disks at phi = theta + tau (no wind)."""
+    st, ct = math.sin(state[P.THETA]), math.cos(state[P.THETA])
+    line = _python(PR.thrust_line)(st, ct, math.sin(state[P.TAU]), math.cos(state[P.TAU]))
+    return _python(PR.inflow_components)(state[P.U], state[P.W], *line)
+
+
+def group_power(states: np.ndarray, inputs: np.ndarray, p: np.ndarray) -> np.ndarray:
+    """[n, 4]: the shaft power each group needs for its thrust, and the power its
+    engines have [W] (:func:`tiltcli.sim.step.record_power`; the engine's
+    :func:`tiltcli.physics.propulsion.rotor_power`, batched)."""
+    rho = np.array([density_scalar(-z) for z in states[:, P.Z]])
+    inflow = np.array([_inflow(x) for x in states])
+    out = np.empty((states.shape[0], 4))
+    for g, (nr, f) in enumerate(((p[P.N_WING], P.F1), (p[P.N_TAIL], P.F2))):
+        each = np.ascontiguousarray(inputs[:, f] / nr)
+        need = np.empty(states.shape[0])
+        PR.rotor_power_batch(
+            each, np.ascontiguousarray(inflow[:, 0]), np.ascontiguousarray(inflow[:, 1]), rho, p, need
+        )
+        out[:, g] = nr * need
+        out[:, 2 + g] = nr * np.array([_python(PR.rotor_power_available)(r, p) for r in rho])
+    return out
 
 
 def _power_checks(t, nominal, group_max, f_max) -> list[dict[str, Any]]:
@@ -355,11 +381,9 @@ def _rows(config, t, states, inputs, x_ref, nominal, group_max) -> np.ndarray:
     aux[:, COL.AUX_SPEED_REF] = x_ref[:, P.U]
     aux[:, COL.AUX_F1_MAX] = group_max[:, 0]
     aux[:, COL.AUX_F2_MAX] = group_max[:, 1]
-    power = np.array(
-        [engine_limits(x, p, (f[P.F1], f[P.F2])) for x, f in zip(states, inputs, strict=True)]
-    )
+    power = group_power(states, inputs, p)
     for j, slot in enumerate((COL.AUX_P1, COL.AUX_P2, COL.AUX_P1_AVAIL, COL.AUX_P2_AVAIL)):
-        aux[:, slot] = power[:, 2 + j]
+        aux[:, slot] = power[:, j]
     sources = (states, inputs, diag, aux)
     rows = np.zeros((n, COL.N_REC))
     for j, col in enumerate(COL.RECORDED):
