@@ -31,11 +31,12 @@ from tiltcli.optimal import guess as OG
 from tiltcli.optimal import problem as OP
 
 
-def _solve(cfg, direction, lim, mesh, guess):
+def _solve(cfg, direction, lim, mesh, guess, weights=(OP.REGULARISATION_S2,)):
     """(solution, wall [s], CPU of this process [s]): on a shared machine the CPU time
-    is the figure that does not move with the others' load."""
+    is the figure that does not move with the others' load. ``weights``: the
+    regularisation's continuation (each solve from the last; the last is the result)."""
     t0, c0 = time.perf_counter(), time.process_time()
-    sol = OP.solve(OP.Problem(cfg, direction, lim, mesh), guess)
+    sol = OP.solve_continued(OP.Problem(cfg, direction, lim, mesh), guess, weights)
     return sol, time.perf_counter() - t0, time.process_time() - c0
 
 
@@ -70,6 +71,16 @@ def _timed(cfg, direction: str, mesh: OP.Mesh, repeats: int) -> None:
     )
 
 
+def _variation(sol: OP.Solution) -> str:
+    """The total variation of each thrust over the solution (sum of |steps|, in units of
+    the weight): a chattering optimum's grows as the mesh is refined, a converged one's
+    does not."""
+    import numpy as np
+
+    f = np.concatenate([ph.controls[:2] for ph in sol.phases], axis=1) / sol.weight_n
+    return ", ".join(f"{v:.3g}" for v in np.abs(np.diff(f, axis=1)).sum(axis=1))
+
+
 VARIANTS = {
     "physical": "physical limits only",
     "ride": "ride limits (5 deg/s, 0.3 g)",
@@ -87,22 +98,28 @@ def variant_limits(cfg, name: str) -> OP.Limits:
     return base.with_ride()
 
 
-def _variants(cfg, intervals: int, names: list[str], figures: str | None) -> None:
-    """Each variant solved on ``intervals``, then on meshes 1.5x and 2.25x finer (each
-    warm-started from the last), each solution re-flown and checked: the mesh table."""
+def _variants(cfg, intervals: int, names: list[str], figures: str | None, weights) -> None:
+    """Each variant solved on ``intervals`` (through the regularisation's continuation
+    ``weights``), then on meshes 1.5x and 2.25x finer (each warm-started from the last,
+    at the last weight), each solution re-flown and checked: the mesh table."""
     from tiltcli.optimal import refly as RF
 
     guess = OG.closed_loop_guess(cfg, "back", 3.0)
     for name in names:
         lim = variant_limits(cfg, name)
-        print(f"back, {VARIANTS[name]} (power limit {'on' if lim.power else 'off'}):")
+        print(
+            f"back, {VARIANTS[name]} (power limit {'on' if lim.power else 'off'}; "
+            f"regularisation weight {' -> '.join(f'{w:g}' for w in weights)} s^2):"
+        )
         print(
             "  intervals  bound [s]   change    status                 it   CPU [s]  "
             "wall [s]  reg [s]   re-flown [s]  checks"
         )
         mesh, prev, done = OP.Mesh(intervals=intervals), guess, []
         for _ in range(3):
-            sol, wall, cpu = _solve(cfg, "back", lim, mesh, prev)
+            sol, wall, cpu = _solve(
+                cfg, "back", lim, mesh, prev, weights if not done else weights[-1:]
+            )
             change = abs(sol.bound_s - done[-1][1].bound_s) / sol.bound_s if done else None
             rf = RF.fly(cfg, sol, lim) if sol.converged else None
             flown = "-" if rf is None or rf.flown_time_s is None else f"{rf.flown_time_s:.2f}"
@@ -115,7 +132,10 @@ def _variants(cfg, intervals: int, names: list[str], figures: str | None) -> Non
                 f"{flown:>12}  {checks}"
             )
             if rf is not None:
-                print(f"      feedback at most {100 * rf.feedback_peak_weight:.2g} % of the weight")
+                print(
+                    f"      feedback at most {100 * rf.feedback_peak_weight:.2g} % of the weight; "
+                    f"total variation of F1/W, F2/W: {_variation(sol)}"
+                )
             done.append((mesh.intervals, sol))
             if sol.converged:
                 prev = sol
@@ -140,6 +160,14 @@ def main() -> None:
     ap.add_argument("--variants", nargs="*", choices=list(VARIANTS), default=None)
     ap.add_argument("--figures", default=None, help="directory for the mesh figures")
     ap.add_argument("--no-forward", action="store_true")
+    ap.add_argument(
+        "--weights",
+        type=float,
+        nargs="+",
+        default=[OP.REGULARISATION_S2],
+        help="the back variants' regularisation weights [s^2], a continuation (the last "
+        "is the result's)",
+    )
     args = ap.parse_args()
     cfg = load(None)[0]
     if not args.no_forward:
@@ -147,7 +175,9 @@ def main() -> None:
     if args.back:
         _timed(cfg, "back", OP.Mesh(intervals=args.back_intervals), args.back_repeats)
     if args.variants is not None:
-        _variants(cfg, args.back_intervals, args.variants or list(VARIANTS), args.figures)
+        _variants(
+            cfg, args.back_intervals, args.variants or list(VARIANTS), args.figures, args.weights
+        )
 
 
 if __name__ == "__main__":

@@ -153,7 +153,7 @@ class OptimizeResult:
             "regularisation": {
                 "what": "weight x integral of the squared rates of F1/W, F2/W and "
                 "(1/100) the tilt-command rate / its limit",
-                "weight_s2": _regularisation_weight(),
+                "weight_s2": sol.regularisation_s2,
                 "objective_share_s": sol.regularisation_s,
             },
             "phases": [
@@ -235,12 +235,6 @@ class OptimizeResult:
                 fig = conversion_figure(self.reflight.table, label)
                 fig.savefig(rd.file("optimize.png"), dpi=100)
         return Path(rd.path)
-
-
-def _regularisation_weight() -> float:
-    from tiltcli.optimal.problem import REGULARISATION_S2
-
-    return REGULARISATION_S2
 
 
 def fmt_value(value: Any) -> str:

@@ -35,7 +35,7 @@ from __future__ import annotations
 import itertools
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
 from typing import Any
 
@@ -302,6 +302,8 @@ class Solution:
     binding: list[dict[str, Any]] = field(default_factory=list)
     violated: list[dict[str, Any]] = field(default_factory=list)
     weight_n: float = 0.0
+    #: the regularisation weight [s^2] it was solved with (:attr:`Problem.regularisation`)
+    regularisation_s2: float = REGULARISATION_S2
 
     @property
     def regularisation_s(self) -> float:
@@ -446,6 +448,26 @@ def end_trims(config: Config, direction: str, altitude_m: float) -> tuple[trim_m
     return trim_mod.trim_level(config, v_end, altitude_m), v_end
 
 
+def solve_continued(
+    problem: Problem,
+    guess: Solution | dict[str, Any] | None,
+    weights: Sequence[float],
+    progress: Callable[[Progress], None] | None = None,
+) -> Solution:
+    """``problem`` solved at each regularisation weight of ``weights`` in turn, each
+    from the last solution (the first from ``guess``): a continuation from a smooth
+    optimum towards a sharper one. Stops at the first solve that does not converge; the
+    result's iterations and solve time are those of every stage together."""
+    sol: Any = guess
+    iterations, seconds = 0, 0.0
+    for weight in weights:
+        sol = solve(replace(problem, regularisation=float(weight)), sol, progress)
+        iterations, seconds = iterations + sol.iterations, seconds + sol.solve_time_s
+        if not sol.converged:
+            break
+    return replace(sol, iterations=iterations, solve_time_s=seconds)
+
+
 def solve(
     problem: Problem,
     guess: Solution | dict[str, Any] | None = None,
@@ -538,6 +560,7 @@ def solve(
     groups = _Groups()
     vars_: list[dict[str, Any]] = []
     t_start: Any = 0.0
+    chains: list[tuple[Any, Any, int]] = []
     for name, n in phases:
         xb = opti.variable(NX, n + 1)
         xc = opti.variable(NX, n * d)
@@ -554,7 +577,18 @@ def solve(
                     0.05 if name == "pre" else 1.0, dur, PRE_MAX_S if name == "pre" else 400.0
                 )
             )
-        hstep = dur / n
+        hstep: Any = dur / n
+        if not isinstance(dur, float):
+            # one step variable per interval, chained equal: the duration then enters one
+            # constraint, not every collocation equation (a dense column of the KKT
+            # matrix). Measured, back problem on 160 intervals: 814 iterations and 123 s of
+            # CPU, against 1147 and 196 s with the one duration (the forward: 49 against
+            # 107 iterations)
+            hk = opti.variable(1, n)
+            opti.subject_to(hk[0] == dur / n)
+            opti.subject_to(hk[1:] == hk[:-1])
+            hstep = ca.repmat(hk, NX, 1)
+            chains.append((hk, dur, n))
         u_rep = uc if per == d else ca.reshape(ca.repmat(uc, d, 1), NU, n * d)
         for j in range(1, per):  # the tilt-command rate one value per interval: the
             # command is piecewise linear, and meets its rate and range between the points
@@ -795,6 +829,8 @@ def solve(
             dur0 = 10.0
             opti.set_initial(v["dur"], dur0)
         spacing.append(dur0 / (v["n"] * v["per"]))
+    for hk, dur, n in chains:
+        opti.set_initial(hk, np.full(n, float(opti.value(dur, opti.initial())) / n))
     jump0 = vars_[0]["u"][:, 0] - u_trim
     reg: Any = ca.mtimes(weights.T, jump0 * jump0) / (0.5 * spacing[0])
     for k, v in enumerate(vars_):
@@ -806,16 +842,21 @@ def solve(
     opti.minimize(objective + problem.regularisation * reg)
 
     history: list[Progress] = []
+    # the objective and the constraints of an iterate by one function (four debug reads
+    # an iteration took 2 s of a 12 s forward solve); the bounds read once
+    f_iterate = ca.Function("iterate", [opti.x], [objective, opti.g])
+    bounds: list[np.ndarray] = []
 
     def _callback(it: int) -> None:
         try:
-            f = float(opti.debug.value(objective))
-            g = np.asarray(opti.debug.value(opti.g)).ravel()
-            lbg = np.asarray(opti.debug.value(opti.lbg)).ravel()
-            ubg = np.asarray(opti.debug.value(opti.ubg)).ravel()
-            inf = float(np.max(np.maximum(lbg - g, 0.0) + np.maximum(g - ubg, 0.0), initial=0.0))
+            f_val, g_val = f_iterate(opti.debug.value(opti.x))
+            if not bounds:
+                bounds.extend(np.asarray(opti.debug.value(b)).ravel() for b in (opti.lbg, opti.ubg))
         except RuntimeError:  # pragma: no cover - a debug read outside an iterate
             return
+        f, g = float(f_val), np.asarray(g_val).ravel()
+        lbg, ubg = bounds
+        inf = float(np.max(np.maximum(lbg - g, 0.0) + np.maximum(g - ubg, 0.0), initial=0.0))
         item = Progress(it, f, inf)
         history.append(item)
         if progress is not None:
@@ -866,6 +907,7 @@ def solve(
         elapsed,
         float(value(opti.f)),
         weight_n=weight,
+        regularisation_s2=problem.regularisation,
     )
     solution.binding, solution.violated = _activity(groups, value, out_phases)
     return solution

@@ -318,7 +318,12 @@ def group_power(states: np.ndarray, inputs: np.ndarray, p: np.ndarray) -> np.nda
         each = np.ascontiguousarray(inputs[:, f] / nr)
         need = np.empty(states.shape[0])
         PR.rotor_power_batch(
-            each, np.ascontiguousarray(inflow[:, 0]), np.ascontiguousarray(inflow[:, 1]), rho, p, need
+            each,
+            np.ascontiguousarray(inflow[:, 0]),
+            np.ascontiguousarray(inflow[:, 1]),
+            rho,
+            p,
+            need,
         )
         out[:, g] = nr * need
         out[:, 2 + g] = nr * np.array([_python(PR.rotor_power_available)(r, p) for r in rho])
