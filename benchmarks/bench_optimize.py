@@ -2,7 +2,8 @@
 
     python benchmarks/bench_optimize.py [--repeats 3] [--back] [--back-repeats 3]
         [--back-intervals 160] [--variants [physical ride corridor-ride]]
-        [--figures docs/img] [--no-forward]
+        [--weights W ...] [--thrust-rate-per-s R] [--figures docs/img] [--no-forward]
+        [--command N]
 
 Prints, for the forward problem at the shipped limits on the default mesh (60 intervals,
 Radau degree 3): the solve time (IPOPT's, warm-started from the closed-loop run of the
@@ -14,7 +15,12 @@ problem (``--back-repeats`` solves and one refinement; target under 120 s). With
 ``--variants`` the three back variants of issue 28 (physical limits only; ride limits;
 corridor and ride limits), each solved on ``--back-intervals`` and on meshes 1.5x and
 2.25x finer, each re-flown and checked: the mesh table, the bounds to four significant
-figures, and with ``--figures DIR`` each variant's mesh-refinement figure.
+figures, and with ``--figures DIR`` each variant's mesh-refinement figure (``--weights``
+a continuation in the regularisation weight, ``--thrust-rate-per-s`` each thrust's rate
+limited). With ``--command N`` the whole default ``tiltcli optimize`` command N times:
+its CPU time beside the solve's (measured 2026-12-25, one session: 37.2 s of CPU before
+the re-flight stopped importing numba and the duration's column was split, 26.1 s after,
+medians of 3; on a fresh numba cache 66.4 s before, 24.8 s after).
 """
 
 from __future__ import annotations
@@ -88,9 +94,11 @@ VARIANTS = {
 }
 
 
-def variant_limits(cfg, name: str) -> OP.Limits:
-    """The back variants of issue 28 (the power limit as the config has it)."""
-    base = OP.Limits.defaults(cfg, "back")
+def variant_limits(cfg, name: str, thrust_rate_per_s: float | None = None) -> OP.Limits:
+    """The back variants of issue 28 (the power limit as the config has it), with each
+    group's thrust rate limited to ``thrust_rate_per_s`` of its limit per second if given
+    (1: the claims' "no thrust discontinuity", a step under 1 % of the limit a sample)."""
+    base = dataclasses.replace(OP.Limits.defaults(cfg, "back"), thrust_rate_per_s=thrust_rate_per_s)
     if name == "physical":
         return dataclasses.replace(base, corridor=False)
     if name == "ride":
@@ -98,7 +106,9 @@ def variant_limits(cfg, name: str) -> OP.Limits:
     return base.with_ride()
 
 
-def _variants(cfg, intervals: int, names: list[str], figures: str | None, weights) -> None:
+def _variants(
+    cfg, intervals: int, names: list[str], figures: str | None, weights, rate: float | None
+) -> None:
     """Each variant solved on ``intervals`` (through the regularisation's continuation
     ``weights``), then on meshes 1.5x and 2.25x finer (each warm-started from the last,
     at the last weight), each solution re-flown and checked: the mesh table."""
@@ -106,10 +116,11 @@ def _variants(cfg, intervals: int, names: list[str], figures: str | None, weight
 
     guess = OG.closed_loop_guess(cfg, "back", 3.0)
     for name in names:
-        lim = variant_limits(cfg, name)
+        lim = variant_limits(cfg, name, rate)
         print(
             f"back, {VARIANTS[name]} (power limit {'on' if lim.power else 'off'}; "
-            f"regularisation weight {' -> '.join(f'{w:g}' for w in weights)} s^2):"
+            f"regularisation weight {' -> '.join(f'{w:g}' for w in weights)} s^2; thrust rate "
+            f"{'free' if rate is None else f'within {rate:g} of the limit per s'}):"
         )
         print(
             "  intervals  bound [s]   change    status                 it   CPU [s]  "
@@ -146,9 +157,43 @@ def _variants(cfg, intervals: int, names: list[str], figures: str | None, weight
             from tiltcli.outputs.optimize_plot import refinement_figure
 
             fig = refinement_figure(done, f"back, {VARIANTS[name]}: mesh refinement")
-            path = f"{figures}/optimize-back-{name}-mesh.png"
+            tail = "" if rate is None else "-thrust-rate"
+            path = f"{figures}/optimize-back-{name}{tail}-mesh.png"
             fig.savefig(path, dpi=100)
             print(f"  figure: {path}")
+
+
+def _command(repeats: int) -> None:
+    """The whole default ``tiltcli optimize`` (closed-loop guess, solve, the 1.5x mesh
+    check, re-flight, run directory and figure) as a subprocess of this checkout, each
+    run's CPU time (user + system, from its resource usage) and wall time; medians."""
+    import resource
+    import subprocess
+    import sys
+    import tempfile
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    cpus, walls = [], []
+    for _ in range(repeats):
+        with tempfile.TemporaryDirectory() as tmp:
+            before = resource.getrusage(resource.RUSAGE_CHILDREN)
+            t0 = time.perf_counter()
+            subprocess.run(
+                [sys.executable, "-m", "tiltcli", "optimize", "--out", f"{tmp}/o"],
+                cwd=root,
+                check=True,
+                capture_output=True,
+            )
+            walls.append(time.perf_counter() - t0)
+            after = resource.getrusage(resource.RUSAGE_CHILDREN)
+            cpus.append(after.ru_utime + after.ru_stime - before.ru_utime - before.ru_stime)
+    print(
+        f"tiltcli optimize (default forward, whole command): CPU median "
+        f"{statistics.median(cpus):.1f} s of {repeats} (min {min(cpus):.1f}, max "
+        f"{max(cpus):.1f}), wall median {statistics.median(walls):.1f} s; load average "
+        f"{os.getloadavg()[0]:.1f} on {os.cpu_count()} cores"
+    )
 
 
 def main() -> None:
@@ -161,6 +206,19 @@ def main() -> None:
     ap.add_argument("--figures", default=None, help="directory for the mesh figures")
     ap.add_argument("--no-forward", action="store_true")
     ap.add_argument(
+        "--command",
+        type=int,
+        default=0,
+        metavar="N",
+        help="also time the whole default command N times (subprocesses)",
+    )
+    ap.add_argument(
+        "--thrust-rate-per-s",
+        type=float,
+        default=None,
+        help="the back variants with each thrust's rate limited (fraction of its limit per s)",
+    )
+    ap.add_argument(
         "--weights",
         type=float,
         nargs="+",
@@ -172,11 +230,18 @@ def main() -> None:
     cfg = load(None)[0]
     if not args.no_forward:
         _timed(cfg, "forward", OP.Mesh.default("forward"), args.repeats)
+    if args.command:
+        _command(args.command)
     if args.back:
         _timed(cfg, "back", OP.Mesh(intervals=args.back_intervals), args.back_repeats)
     if args.variants is not None:
         _variants(
-            cfg, args.back_intervals, args.variants or list(VARIANTS), args.figures, args.weights
+            cfg,
+            args.back_intervals,
+            args.variants or list(VARIANTS),
+            args.figures,
+            args.weights,
+            args.thrust_rate_per_s,
         )
 
 

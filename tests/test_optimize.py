@@ -281,3 +281,81 @@ def test_solution_thrust_within_the_plants_power_limit(config, forward):
             power_limited += int(np.any(limit < rating * (1 - 1e-9)))
     assert worst <= 1e-6
     assert power_limited >= 10
+
+
+def test_reflight_imports_no_numba(config, forward, tmp_path):
+    """The re-flight calls only what the engine's ahead-of-time extension exports (and
+    pure bodies): in a fresh interpreter, flying the forward optimum leaves numba
+    unimported (it used to compile the engine's functions again, 87 s of CPU on a fresh
+    cache), and flies the same run as here."""
+    import pickle
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    from tiltcli._runtime import jit
+
+    if jit.aot_module(build=False) is None:
+        pytest.skip("no ahead-of-time engine in this cache")
+    (tmp_path / "in.pkl").write_bytes(pickle.dumps((config, forward.solution, forward.limits)))
+    code = (
+        "import pickle, sys\n"
+        "import numpy as np\n"
+        "from tiltcli.optimal import refly\n"
+        f"cfg, sol, lim = pickle.loads(open({str(tmp_path / 'in.pkl')!r}, 'rb').read())\n"
+        "rf = refly.fly(cfg, sol, lim)\n"
+        f"np.save({str(tmp_path / 'rows.npy')!r}, rf.rows)\n"
+        "print('numba' in sys.modules, rf.ok)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], cwd=Path(__file__).parents[1],
+                         capture_output=True, text=True, timeout=300, check=True)  # fmt: skip
+    assert out.stdout.split() == ["False", "True"], out.stderr[-2000:]
+    assert np.allclose(np.load(tmp_path / "rows.npy"), forward.reflight.rows, rtol=1e-12, atol=1e-9)
+
+
+def test_group_power_is_the_engines_rotor_power(config, forward):
+    """The re-flight's recorded shaft power (batched) equals the engine's one-rotor
+    :func:`tiltcli.physics.propulsion.rotor_power` called sample by sample, times the
+    rotors of each group, and the power available its own formula."""
+    from tiltcli.physics import propulsion as PR
+    from tiltcli.physics.atmosphere import density_scalar
+
+    p = P.pack(config)
+    rows = forward.reflight.rows[::40]
+    states, inputs = np.zeros((len(rows), P.N_STATE)), np.zeros((len(rows), P.N_INPUT))
+    for col in RF.COL.RECORDED:
+        if col.source in ("state", "input"):
+            (states if col.source == "state" else inputs)[:, col.index] = rows[
+                :, RF.COL.SLOT[col.name]
+            ]
+    got = RF.group_power(states, inputs, p)
+    recorded = np.column_stack([rows[:, RF.COL.SLOT[f"f{g}_power_w"]] for g in (1, 2)])
+    assert np.array_equal(recorded, got[:, :2])  # what the run directory holds
+    for x, u, row in zip(states, inputs, got, strict=True):
+        rho = density_scalar(-x[P.Z])
+        axial, edge = RF._inflow(x)
+        for g, (n, f) in enumerate(((p[P.N_WING], P.F1), (p[P.N_TAIL], P.F2))):
+            need = n * PR.rotor_power(u[f] / n, axial, edge, rho, p, math.nan)[0]
+            assert row[g] == pytest.approx(need, rel=1e-12)
+            assert row[2 + g] == pytest.approx(n * PR.rotor_power_available(rho, p), rel=1e-12)
+    assert np.all(got[:, :2] > 0.0)
+
+
+def test_regularisation_continuation_ends_at_the_direct_solve(config, forward):
+    """The continuation in the regularisation weight (1e-2 then the default 1e-4 s^2, each
+    from the last) ends at the forward optimum the direct solve finds (it is unique: the
+    servo ramp), reports the weight it ended with and counts every stage's iterations."""
+    from dataclasses import replace
+
+    from tiltcli.optimal.guess import closed_loop_guess
+
+    guess = closed_loop_guess(config, "forward", 3.0)
+    problem = OP.Problem(config, "forward", forward.limits, OP.Mesh(intervals=20))
+    heavy = OP.solve(replace(problem, regularisation=1e-2), guess)
+    sol = OP.solve_continued(problem, guess, (1e-2, OP.REGULARISATION_S2))
+    assert heavy.converged and sol.converged
+    assert sol.regularisation_s2 == OP.REGULARISATION_S2 and heavy.regularisation_s2 == 1e-2
+    assert sol.bound_s == pytest.approx(forward.bound_s, rel=1e-6)
+    assert sol.iterations > heavy.iterations
+    # the heavier weight costs more of the objective
+    assert heavy.regularisation_s > sol.regularisation_s > 0.0
