@@ -18,7 +18,7 @@ corridor and ride limits), each solved on ``--back-intervals`` and on meshes 1.5
 figures, and with ``--figures DIR`` each variant's mesh-refinement figure (``--weights``
 a continuation in the regularisation weight, ``--thrust-rate-per-s`` each thrust's rate
 limited). With ``--command N`` the whole default ``tiltcli optimize`` command N times:
-its CPU time beside the solve's (measured 2026-12-25, one session: 37.2 s of CPU before
+its CPU time beside the solve's (measured 2026-12-25, one session: 38.6 s of CPU before
 the re-flight stopped importing numba and the duration's column was split, 26.1 s after,
 medians of 3; on a fresh numba cache 66.4 s before, 24.8 s after).
 """
