@@ -167,4 +167,4 @@ def test_api_overrides_as_one_string_is_one_clear_type_error() -> None:
     with pytest.raises(
         TypeError, match=r"overrides must be a list .* give \['aircraft.mass_kg=1'\]"
     ):
-        tiltcli.load_config(overrides="aircraft.mass_kg=1")  # type: ignore[arg-type]
+        tiltcli.load_config(overrides="aircraft.mass_kg=1")

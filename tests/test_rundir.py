@@ -192,7 +192,7 @@ def test_overwrite_of_a_folder_it_may_not_write_is_refused_whole(
     assert json.loads((path / "run.json").read_text())["tag"] == "one"
     assert leftovers(tmp_path) == []
     monkeypatch.undo()
-    real_replace, moved = os.replace, []
+    real_replace, moved = os.replace, list[object]()
 
     def replace(src, dst):
         if moved:
