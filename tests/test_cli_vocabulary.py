@@ -119,14 +119,20 @@ def test_the_options_table_is_generated(tmp_path: Path):
     assert "fault (10), gust (1), sweep tilt-rate (25)" in row
 
 
-def _min_time(argv: list[str], env: dict[str, str], n: int = 5) -> tuple[float, str]:
-    subprocess.run(argv, capture_output=True, check=True, env=env)  # bytecode written once
-    times, out = [], ""
+def _min_times(argvs: list[list[str]], env: dict[str, str], n: int = 7) -> list[tuple[float, str]]:
+    """Min of ``n`` wall times of each command, the commands taken in turn (a burst of
+    load then slows each alike), bytecode written first."""
+    for argv in argvs:
+        subprocess.run(argv, capture_output=True, check=True, env=env)
+    times: list[list[float]] = [[] for _ in argvs]
+    outs = [""] * len(argvs)
     for _ in range(n):
-        start = time.perf_counter()
-        out = subprocess.run(argv, capture_output=True, text=True, check=True, env=env).stdout
-        times.append(time.perf_counter() - start)
-    return min(times), out
+        for k, argv in enumerate(argvs):
+            start = time.perf_counter()
+            res = subprocess.run(argv, capture_output=True, text=True, check=True, env=env)
+            outs[k] = res.stdout
+            times[k].append(time.perf_counter() - start)
+    return [(min(t), out) for t, out in zip(times, outs, strict=True)]
 
 
 def test_help_is_quick_and_offers_completion(tmp_path: Path):
@@ -134,11 +140,13 @@ def test_help_is_quick_and_offers_completion(tmp_path: Path):
     imports no numpy, numba or pydantic: see test_startup): measured against
     ``import typer.main`` in the same moment, so a loaded machine slows both, with
     bytecode cached as an installed package has it (0.15 s against 0.11 s, min of 7,
-    on 2 cores under a load of 3.5); min of 5."""
+    on 2 cores under a load of 3.5); min of 7, taken in turn."""
     env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
     env["PYTHONPYCACHEPREFIX"] = str(tmp_path / "pyc")
-    help_s, out = _min_time([sys.executable, "-m", "tiltcli", "--help"], env)
-    typer_s, _ = _min_time([sys.executable, "-c", "import typer.main"], env)
+    (help_s, out), (typer_s, _) = _min_times(
+        [[sys.executable, "-m", "tiltcli", "--help"], [sys.executable, "-c", "import typer.main"]],
+        env,
+    )
     assert "--install-completion" in out and "--show-completion" in out
     assert help_s < 2.0 * typer_s, f"--help took {help_s:.2f} s, import typer {typer_s:.2f} s"
 
