@@ -105,8 +105,7 @@ def compile_estimate(cpu_s: float) -> str:
     runnable processes on ``cores`` it gets about cores / (load + 1) of one)."""
     import os
 
-    def minutes(seconds: float) -> str:
-        return f"{seconds:.0f} s" if seconds < 90 else f"{seconds / 60:.0f} min"
+    from tiltcli.cli.waiting import duration as minutes
 
     cores = os.cpu_count() or 1
     try:

@@ -60,7 +60,8 @@ def _compiling(frame: FrameType) -> str | None:
     return f"{module}.{name}" if module else name
 
 
-def _duration(seconds: float) -> str:
+def duration(seconds: float) -> str:
+    """``45 s``, or ``2 min`` from 90 s up (the compile notices' durations)."""
     return f"{seconds:.0f} s" if seconds < 90 else f"{seconds / 60:.0f} min"
 
 
@@ -71,7 +72,7 @@ def describe(frame: FrameType | None) -> str | None:
         path = Path(frame.f_code.co_filename)
         if path.parts[-3:] == NUMBA_DISPATCH and (name := _compiling(frame)):
             cpu_s = COMPILE_CPU_S.get(name.rsplit(".", 1)[-1])
-            length = "" if cpu_s is None else f"about {_duration(cpu_s)} of CPU, "
+            length = "" if cpu_s is None else f"about {duration(cpu_s)} of CPU, "
             return f"compiling {name} with numba ({length}once; cached after)"
         if path.is_relative_to(PACKAGE) and path.parent.name != "cli" and path.parent != PACKAGE:
             where = path.relative_to(PACKAGE).as_posix()
