@@ -62,6 +62,12 @@ def test_shipped_scenarios_load(name):
         ("aircraft.mass_kg=inf", "aircraft.mass_kg", "inf"),
         ("aircraft.propulsion.wing_engines=4.5", "aircraft.propulsion.wing_engines", "4.5"),
         ("model.lever_arms=cubic", "model.lever_arms", "cubic"),
+        # the back-conversion's altitude plan (issue 29)
+        ("control.back_altitude_dip_m=nan", "control.back_altitude_dip_m", "nan"),
+        ("control.back_altitude_end_m=11", "control.back_altitude_end_m", "11"),
+        ("control.back_dip_speed_m_s=inf", "control.back_dip_speed_m_s", "inf"),
+        ("control.back_dip_speed_m_s=1e9", "control.back_dip_speed_m_s", "1000000000.0"),
+        ("control.back_end_speed_m_s=0", "control.back_end_speed_m_s", "0"),
     ],
 )
 def test_bad_value_gives_one_line_naming_key_and_value(override, key, value):

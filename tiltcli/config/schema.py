@@ -300,8 +300,8 @@ class Control(_Model):
     # back_altitude_end_m (from back_end_speed_m_s, held to hover)
     back_altitude_dip_m: Annotated[float, Field(ge=-10, le=10), Kernel("BACK_DIP")] = 0.0
     back_altitude_end_m: Annotated[float, Field(ge=-10, le=10), Kernel("BACK_END")] = 0.0
-    back_dip_speed_m_s: Annotated[Pos, Kernel("BACK_V_DIP")] = 62.0
-    back_end_speed_m_s: Annotated[Pos, Kernel("BACK_V_END_ALT")] = 50.0
+    back_dip_speed_m_s: Annotated[float, Field(gt=0, le=200), Kernel("BACK_V_DIP")] = 62.0
+    back_end_speed_m_s: Annotated[float, Field(gt=0, le=200), Kernel("BACK_V_END_ALT")] = 50.0
     gains: dict[Literal["helicopter", "aeroplane"], Gains]
     design_points: list[DesignPoint] = []
 
