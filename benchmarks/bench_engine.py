@@ -103,7 +103,7 @@ def _minimal_aero_derivatives(
 ) -> None:
     """:func:`_minimal_derivatives` with the paper model's aerodynamics in place of its
     linear lift and quadratic drag: tiltcli's Eq. 1 (two stall-blended surfaces, the tail's
-    downwash and pitch damping, :func:`tiltcli.physics.aero.aero_forces_rho`)."""
+    downwash and pitch damping, :func:`tiltcli.physics.fused.aero_forces_rho`)."""
     mass, iyy = 12000.0, 156000.0
     rho = 1.225 * math.exp(s[1] / 8500.0)
     fx, fz, m_aero, _, _ = AERO.aero_forces_rho(s[4], s[5], s[2], s[3], rho, p)

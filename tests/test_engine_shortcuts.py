@@ -1,8 +1,8 @@
 """The engine's shortcuts against the library functions they stand in for.
 
 The RK4 stages after the first take sin/cos of theta and tau and the air density from the
-step's start (:func:`tiltcli.physics.dynamics.sincos_near`,
-:func:`tiltcli.physics.atmosphere.density_near`); the aerodynamics take the angle of
+step's start (:func:`tiltcli.physics.fused.sincos_near`,
+:func:`tiltcli.physics.fused.density_near`); the aerodynamics take the angle of
 attack's sine and cosine from the angle-sum formulas. Each is checked here against
 ``math.sin`` / ``math.cos``, the ISA formula, and a plain RK4 step built from the batched
 derivatives, to rounding.
@@ -17,20 +17,18 @@ import pytest
 
 from tiltcli.config import load
 from tiltcli.physics import params as P
-from tiltcli.physics.aero import (
-    aero_forces_rho,
-    flight_path,
-    flight_path_near,
-    lift_drag_coefficients,
-)
-from tiltcli.physics.atmosphere import (
+from tiltcli.physics.aero import flight_path, lift_drag_coefficients
+from tiltcli.physics.atmosphere import H_TROPOPAUSE_M, density_scalar, isa
+from tiltcli.physics.dynamics import derivatives
+from tiltcli.physics.fused import (
     DENSITY_SERIES_MAX,
-    H_TROPOPAUSE_M,
+    SINCOS_SERIES_MAX,
+    aero_forces_rho,
     density_near,
-    density_scalar,
-    isa,
+    flight_path_near,
+    rk4_step,
+    sincos_near,
 )
-from tiltcli.physics.dynamics import SINCOS_SERIES_MAX, derivatives, rk4_step, sincos_near
 
 PARAMS = P.pack(load()[0])
 
@@ -150,3 +148,43 @@ def test_flight_path_near_at_hover_and_reversal(u0: float, w0: float, u: float, 
     the velocity's direction) or pointing the other way: atan2 itself, no division."""
     gamma0 = flight_path(u0, w0, PARAMS)[2]
     assert flight_path_near(u, w, u0, w0, gamma0, PARAMS) == flight_path(u, w, PARAMS)
+
+
+@pytest.mark.parametrize("variant", ["default", "paper"])
+def test_fused_kernels_equal_the_reference_at_random_states(variant: str) -> None:
+    """The fused kernels (:mod:`tiltcli.physics.fused`) against the reference physics at
+    2,000 random states per model variant (every tilt to 97.5 deg, wind, disturbances,
+    near hover and past stall: the generator of tests/test_optimize_model.py): one RK4
+    step of the engine against RK4 built from :func:`derivatives` (the increment to 1e-12
+    of its own size, or of the step's scale), and Eq. 1 with the trigonometry or the
+    density given against :func:`tiltcli.physics.aero.aero_forces` (to the last bits)."""
+    from test_optimize_model import _scales, random_states
+
+    from tiltcli.config.loader import with_updates
+    from tiltcli.physics.aero import aero_forces
+    from tiltcli.physics.fused import aero_forces_trig
+    from tiltcli.sim.flight import PAPER_MODEL
+
+    config = load()[0]
+    p = P.pack(with_updates(config, dict(PAPER_MODEL)) if variant == "paper" else config)
+    states, inputs = random_states(p, 2000, seed=7)
+    dt, work = 0.01, np.zeros((5, P.N_STATE))
+    floor = _scales(p) * dt
+    for x, u in zip(states, inputs, strict=True):
+        ks = [derivatives(x, u, p)[0]]
+        for c in (0.5, 0.5, 1.0):
+            ks.append(derivatives(x + c * dt * ks[-1], u, p)[0])
+        expected = dt / 6.0 * (ks[0] + 2.0 * ks[1] + 2.0 * ks[2] + ks[3])
+        got = x.copy()
+        rk4_step(got, u, p, dt, work)
+        tol = 1e-12 * np.maximum(np.abs(expected), floor) + 4.0 * np.spacing(np.abs(x))
+        assert np.all(np.abs(got - (x + expected)) <= tol)
+        theta, q = x[P.THETA], x[P.Q]
+        u_air, w_air, alt = x[P.U] - u[P.WIND_U], x[P.W] - u[P.WIND_W], -x[P.Z]
+        ref = np.array(aero_forces(theta, q, u_air, w_air, alt, p))
+        rho, iw = density_scalar(alt), p[P.INC_W]
+        by_rho = np.array(aero_forces_rho(theta, q, u_air, w_air, rho, p))
+        trig = (math.sin(theta), math.cos(theta), q, u_air, w_air, rho)
+        by_trig = aero_forces_trig(theta, *trig, math.sin(iw), math.cos(iw), p)
+        np.testing.assert_array_equal(by_rho, ref)
+        np.testing.assert_array_equal(np.array(by_trig), ref)

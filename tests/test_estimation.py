@@ -40,7 +40,7 @@ from tiltcli.estimation import (
 )
 from tiltcli.estimation import sensors as SN
 from tiltcli.physics import params as P
-from tiltcli.physics.dynamics import rk4_step
+from tiltcli.physics.fused import rk4_step
 from tiltcli.sim import columns as COL
 from tiltcli.sim import engine as E
 from tiltcli.sim import scenarios

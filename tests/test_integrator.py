@@ -1,4 +1,4 @@
-"""The plant integrator (tiltcli.physics.dynamics.rk4_step) against an independent one.
+"""The plant integrator (tiltcli.physics.fused.rk4_step) against an independent one.
 
 Open-loop plant, inputs held (no controller): the reference is SciPy's 8th-order
 Dormand-Prince ``solve_ivp(method="DOP853", rtol=1e-10, atol=1e-10)`` on the same
@@ -25,7 +25,8 @@ from scipy.integrate import solve_ivp
 
 from tiltcli.config import load
 from tiltcli.physics import params as prm
-from tiltcli.physics.dynamics import derivatives, rk4_step
+from tiltcli.physics.dynamics import derivatives
+from tiltcli.physics.fused import rk4_step
 from tiltcli.physics.trim import trim_hover
 
 DURATION_S = 5.0

@@ -17,8 +17,8 @@ from scipy.optimize import brentq
 from tiltcli.config import load
 from tiltcli.controllers import law
 from tiltcli.physics import params as P
-from tiltcli.physics.aero import aero_forces_rho
 from tiltcli.physics.atmosphere import density_scalar
+from tiltcli.physics.fused import aero_forces_rho
 
 CFG, _ = load()
 PARAMS = P.pack(CFG)

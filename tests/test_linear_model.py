@@ -93,7 +93,7 @@ def test_plant_step_linear_matches_nonlinear(cfg, v_aero):
     tilt step is second order in its size (0.5 deg gives 8 % on u, 0.05 deg 0.8 %)."""
     from scipy.linalg import expm
 
-    from tiltcli.physics.dynamics import rk4_step
+    from tiltcli.physics.fused import rk4_step
 
     dt, n_steps = 0.01, 300
     cases = ((0.0, 90.0, 0, 0.002), (v_aero, 0.0, 1, 0.01), (v_aero, 0.0, 2, math.radians(0.05)))

@@ -71,7 +71,7 @@ EXPORTS: dict[tuple[str, str], tuple[tuple[Any, ...], str]] = {
     ),
     ("tiltcli.sim.linear_model", "_response_kernel"): ((F2, F1, F1, C1, C2, C1), "void"),
     ("tiltcli.physics.dynamics", "_derivatives_batch"): ((F2, F2, F2, F2), "void"),
-    ("tiltcli.physics.dynamics", "rk4_step"): ((F1, F1, F1, "f8", F2), "void"),
+    ("tiltcli.physics.fused", "rk4_step"): ((F1, F1, F1, "f8", F2), "void"),
     ("tiltcli.controllers.law", "init_controller"): ((F1, F1, F1), "void"),
     ("tiltcli.sim.summary", "_fold"): ((F2, CORRIDOR, "f8", "f8"), F1),
     # the corridor's rotor power (issue 27: the plant's model, called from Python)

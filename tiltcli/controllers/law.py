@@ -96,9 +96,9 @@ from tiltcli._runtime.jit import hot
 from tiltcli.controllers.allocation import allocate
 from tiltcli.controllers.pid import filter_rate, pid_update
 from tiltcli.physics import params as P
-from tiltcli.physics.aero import aero_forces_rho, aero_forces_trig
 from tiltcli.physics.atmosphere import density_scalar
-from tiltcli.physics.dynamics import state_trig, tilt_acceleration
+from tiltcli.physics.dynamics import tilt_acceleration
+from tiltcli.physics.fused import aero_forces_rho, aero_forces_trig, state_trig
 from tiltcli.physics.propulsion import lever_arms_trig, thrust_line
 
 # controller state
@@ -615,7 +615,7 @@ def row_lift(
     is evaluated with the filtered climb rate the altitude loop uses: late in the handover
     the row is divided by sin(theta + tau) ~ 0.1, and the lift's dependence on the flight
     path would pass noise on w ten times over into the thrust. ``trig``: see
-    :func:`tiltcli.physics.dynamics.state_trig`."""
+    :func:`tiltcli.physics.fused.state_trig`."""
     if lam < 1.0 or back:
         return _aero(meas, -hdot_filtered, rho, trig, p)[1]
     return fza
@@ -874,7 +874,7 @@ def pitch_command(
       (lambda = 0) to the present pitch (lambda = 1). The lift of level flight at this
       pitch is used (the flight-path part of alpha left out, so the natural damping of
       the flight path, dL/dalpha gamma, stays). ``trig``: sines and cosines of the measured
-    state (:func:`tiltcli.physics.dynamics.state_trig`); ``sin_phi`` sin(theta + tau).
+    state (:func:`tiltcli.physics.fused.state_trig`); ``sin_phi`` sin(theta + tau).
     """
     theta, u, w = meas[P.THETA], meas[P.U], meas[P.W]
     m = p[P.MASS]
@@ -1046,7 +1046,7 @@ def control_step_shared(
     trig: tuple[float, float, float, float, float, float],
 ) -> tuple[float, float, float]:
     """:func:`control_step` with the density at the measured altitude and the sines and
-    cosines of ``meas`` (:func:`tiltcli.physics.dynamics.state_trig`) given (the sample
+    cosines of ``meas`` (:func:`tiltcli.physics.fused.state_trig`) given (the sample
     step has them for the plant)."""
     tau = meas[P.TAU]
     back = cmd.conversion < 0.0

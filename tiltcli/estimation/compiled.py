@@ -37,7 +37,7 @@ from tiltcli.estimation import filters as FL
 from tiltcli.estimation import parity as PY
 from tiltcli.estimation import sensors as S
 from tiltcli.physics import params as P
-from tiltcli.physics.dynamics import rk4_step
+from tiltcli.physics.fused import rk4_step
 
 #: filter kinds (the codes of :attr:`FilterModel.kind`)
 UKF, EKF = 0, 1

@@ -13,7 +13,7 @@ Filter state
 
 Process model
     ``s_k+1 = f(s_k, c_k)``: the plant's own integrator, ``plant_substeps`` classical RK4
-    steps of :func:`tiltcli.physics.dynamics.rk4_step` over one control sample with the
+    steps of :func:`tiltcli.physics.fused.rk4_step` over one control sample with the
     applied controls ``c_k`` (F1, F2, tilt command) held. The filter does not know the
     disturbance forces or (unless it estimates them) the wind: both are zero in ``f`` and
     their effect is covered by the process noise ``Q`` (:class:`ProcessNoise`).
@@ -71,7 +71,7 @@ from tiltcli._runtime.jit import njit
 from tiltcli.estimation import parity
 from tiltcli.estimation import sensors as S
 from tiltcli.physics import params as P
-from tiltcli.physics.dynamics import rk4_step
+from tiltcli.physics.fused import rk4_step
 
 # filter state layout
 FZ, FU, FW, FTHETA, FQ, FTAU, FTAU_DOT, FWIND_U, FWIND_W = range(9)

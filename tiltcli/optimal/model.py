@@ -71,7 +71,7 @@ class Aero(NamedTuple):
 def density(altitude_m: Any) -> Any:
     """ISA density [kg/m^3] (:func:`tiltcli.physics.atmosphere.isa_scalar`, both layers)."""
     t_tropo = A.T0_K - A.LAPSE_K_M * altitude_m
-    p_tropo = A.P0_PA * ca.exp(A._EXP * ca.log1p(-A.LAPSE_K_M * altitude_m / A.T0_K))
+    p_tropo = A.P0_PA * ca.exp(A.PRESSURE_EXPONENT * ca.log1p(-A.LAPSE_K_M * altitude_m / A.T0_K))
     p_strato = A.P11_PA * ca.exp(
         -A.G0_M_S2 * (altitude_m - A.H_TROPOPAUSE_M) / (A.R_J_KG_K * A.T11_K)
     )

@@ -36,7 +36,7 @@ import itertools
 import math
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field, replace
+from dataclasses import asdict, dataclass, field, replace
 from typing import Any
 
 import casadi as ca
@@ -170,20 +170,7 @@ class Limits:
         return replace(self, pitch_rate_deg_s=pitch_rate_deg_s, load_factor_g=load_factor_g)
 
     def as_dict(self) -> dict[str, Any]:
-        return {
-            "tilt_rate_deg_s": self.tilt_rate_deg_s,
-            "tilt_range_deg": None if self.tilt_range_deg is None else list(self.tilt_range_deg),
-            "altitude_band_m": self.altitude_band_m,
-            "pitch_band_deg": None if self.pitch_band_deg is None else list(self.pitch_band_deg),
-            "thrust_ratio": self.thrust_ratio,
-            "stall": self.stall,
-            "min_altitude_m": self.min_altitude_m,
-            "corridor": self.corridor,
-            "pitch_rate_deg_s": self.pitch_rate_deg_s,
-            "load_factor_g": self.load_factor_g,
-            "power": self.power,
-            "thrust_rate_per_s": self.thrust_rate_per_s,
-        }
+        return {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(self).items()}
 
 
 @dataclass(frozen=True)
@@ -627,18 +614,7 @@ def solve(
         opti.subject_to(b["xb"][:, 0] == a["xb"][:, -1])
 
     # --- start: the trim the simulator starts from -------------------------------------
-    x0 = np.array(
-        [
-            0.0,
-            start.state[P.U],
-            start.state[P.W],
-            start.state[P.THETA],
-            start.state[P.Q],
-            start.state[P.TAU],
-            start.state[P.TAU_DOT],
-            start.state[P.TAU],
-        ]
-    )
+    x0 = _start_vector(start.state)
     opti.subject_to(vars_[0]["xb"][:, 0] == x0 / xscale)
     # the thrust the start trim flies with (held before the start: the first interval's
     # thrust steps from it)
@@ -913,6 +889,12 @@ def solve(
     return solution
 
 
+def _start_vector(state: np.ndarray) -> np.ndarray:
+    """The transcription's state (:data:`STATES`) of a plant state: no altitude change, the
+    tilt command at the tilt."""
+    return np.array([0.0, *state[[P.U, P.W, P.THETA, P.Q, P.TAU, P.TAU_DOT, P.TAU]]])
+
+
 def _set_guess(opti, vars_, guess, problem, start, xscale, uscale, tau_pts) -> None:
     """Initial values: a previous solution, a closed-loop table, or the start trim held."""
     for v in vars_:
@@ -940,18 +922,8 @@ def _set_guess(opti, vars_, guess, problem, start, xscale, uscale, tau_pts) -> N
         opti.set_initial(v["xc"], (xc / xscale).T)
         opti.set_initial(v["u"], (um / uscale).T)
     if guess is None:
-        x0 = np.array(
-            [
-                0.0,
-                start.state[P.U],
-                0.0,
-                start.state[P.THETA],
-                0.0,
-                start.state[P.TAU],
-                0.0,
-                start.state[P.TAU],
-            ]
-        )
+        x0 = _start_vector(start.state)
+        x0[[W, Q, TAUD]] = 0.0
         for v in vars_:
             opti.set_initial(v["xb"], np.tile((x0 / xscale)[:, None], (1, v["n"] + 1)))
             opti.set_initial(v["xc"], np.tile((x0 / xscale)[:, None], (1, v["n"] * len(tau_pts))))

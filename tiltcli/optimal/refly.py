@@ -1,7 +1,7 @@
 """The optimal inputs flown again in tiltcli's own plant, and every constraint checked on
 the flown run (issue 28, deliver 3).
 
-The plant is the engine's: :func:`tiltcli.physics.dynamics.rk4_step` (the reference Eq.
+The plant is the engine's: :func:`tiltcli.physics.fused.rk4_step` (the reference Eq.
 1-4, not the optimiser's smoothed expression) at the config's control rate and plant
 substeps, the inputs sampled and held over each control sample as the engine holds the
 law's. Before the problem's start the start trim is held for ``start_s`` (the scenario's
@@ -35,7 +35,8 @@ from tiltcli.optimal import problem as OP
 from tiltcli.physics import params as P
 from tiltcli.physics import propulsion as PR
 from tiltcli.physics.atmosphere import density_scalar
-from tiltcli.physics.dynamics import derivatives, rk4_step
+from tiltcli.physics.dynamics import derivatives
+from tiltcli.physics.fused import rk4_step
 from tiltcli.sim import columns as COL
 from tiltcli.sim import summary as SM
 
@@ -336,17 +337,8 @@ def _power_checks(t, nominal, group_max, f_max) -> list[dict[str, Any]]:
     out = []
     for g, name in ((0, "F1 power"), (1, "F2 power")):
         excess = (nominal[:, g] - group_max[:, g]) / f_max[g]
-        ok = excess <= 5e-3
-        out.append(
-            _check(
-                name,
-                "thrust <= what the engines' power gives at the state",
-                float(excess.max()),
-                ok.all(),
-                TOLERANCES["power"],
-                _where(t, ~ok),
-            )
-        )
+        limit = "thrust <= what the engines' power gives at the state"
+        out.append(_check(name, limit, float(excess.max()), excess <= 5e-3, t, "power"))
     return out
 
 
@@ -355,15 +347,8 @@ def _thrust_rate_check(t, inputs, f_max, dt, rate) -> dict[str, Any]:
     second: within the thrust-rate limit (the tracking feedback adds a little)."""
     steps = np.abs(np.diff(inputs[:, [P.F1, P.F2]], axis=0)) / f_max / dt
     worst = steps.max(axis=1) if steps.size else np.zeros(0)
-    ok = worst <= rate * 1.02
-    return _check(
-        "thrust rate",
-        f"|dF/dt| <= {rate:g} of the group limit per s",
-        float(worst.max(initial=0.0)),
-        ok.all(),
-        TOLERANCES["thrust rate"],
-        _where(t[1:], ~ok),
-    )
+    limit = f"|dF/dt| <= {rate:g} of the group limit per s"
+    return _check("thrust rate", limit, float(worst.max(initial=0.0)), worst <= rate * 1.02, t[1:])
 
 
 def _rows(config, t, states, inputs, x_ref, nominal, group_max) -> np.ndarray:
@@ -423,14 +408,17 @@ def angles_of_attack(states: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.
     return ab + p[P.INC_W], ab - p[P.DOWNWASH] * np.sin(ab) + p[P.INC_T] + damping
 
 
-def _check(name: str, limit: str, value: Any, ok: Any, tol: str, where: Any = None):
+def _check(name: str, limit: str, value: Any, ok: Any, t: Any = None, tol: str | None = None):
+    """One flown check: ``ok`` a truth or a mask over the times ``t`` (where it fails is
+    then reported); its tolerance from :data:`TOLERANCES` by name (or by ``tol``)."""
+    mask = np.asarray(ok, bool)
     return {
         "constraint": name,
         "limit": limit,
         "flown": value,
-        "tolerance": tol,
-        "ok": bool(ok),
-        "where_s": where,
+        "tolerance": TOLERANCES[tol or name],
+        "ok": bool(mask.all()),
+        "where_s": None if t is None else _where(t, ~mask),
     }
 
 
@@ -444,153 +432,65 @@ def _checks(config, lim: OP.Limits, solution, t, tp, states, inputs, demand, h0)
     p = P.pack(config)
     out = []
     deg = math.degrees
-    during = tp >= 0.0
     if lim.tilt_rate_deg_s is not None:
         rate = np.abs(np.diff(inputs[:, P.TAU_CMD])) / p[P.DT_CTRL]
         worst = deg(float(rate.max(initial=0.0)))
-        out.append(
-            _check(
-                "tilt rate",
-                f"<= {lim.tilt_rate_deg_s:g} deg/s (command)",
-                worst,
-                worst <= lim.tilt_rate_deg_s * (1 + 1e-6),
-                TOLERANCES["tilt rate"],
-            )
-        )
+        limit = f"<= {lim.tilt_rate_deg_s:g} deg/s (command)"
+        out.append(_check("tilt rate", limit, worst, worst <= lim.tilt_rate_deg_s * (1 + 1e-6)))
     if lim.tilt_range_deg is not None:
         lo, hi = lim.tilt_range_deg
         tilt = np.degrees(states[:, P.TAU])
         cmd = np.degrees(inputs[:, P.TAU_CMD])
-        bad = (np.minimum(tilt, cmd) < lo - 0.01) | (np.maximum(tilt, cmd) > hi + 0.01)
-        out.append(
-            _check(
-                "tilt range",
-                f"{lo:g} .. {hi:g} deg",
-                [float(min(tilt.min(), cmd.min())), float(max(tilt.max(), cmd.max()))],
-                not bad.any(),
-                TOLERANCES["tilt range"],
-                _where(t, bad),
-            )
-        )
+        ok = (np.minimum(tilt, cmd) >= lo - 0.01) & (np.maximum(tilt, cmd) <= hi + 0.01)
+        span = [float(min(tilt.min(), cmd.min())), float(max(tilt.max(), cmd.max()))]
+        out.append(_check("tilt range", f"{lo:g} .. {hi:g} deg", span, ok, t))
     alt = -states[:, P.Z]
     if lim.altitude_band_m is not None:
         dev = np.abs(alt - h0)
         ok = dev <= lim.altitude_band_m * 1.02
-        out.append(
-            _check(
-                "altitude band",
-                f"|change| <= {lim.altitude_band_m:g} m",
-                float(dev.max()),
-                ok.all(),
-                TOLERANCES["altitude band"],
-                _where(t, ~ok),
-            )
-        )
+        limit = f"|change| <= {lim.altitude_band_m:g} m"
+        out.append(_check("altitude band", limit, float(dev.max()), ok, t))
     if lim.min_altitude_m is not None:
         ok = alt >= lim.min_altitude_m - 0.01
-        out.append(
-            _check(
-                "ground",
-                f">= {lim.min_altitude_m:g} m",
-                float(alt.min()),
-                ok.all(),
-                TOLERANCES["ground"],
-                _where(t, ~ok),
-            )
-        )
+        out.append(_check("ground", f">= {lim.min_altitude_m:g} m", float(alt.min()), ok, t))
     if lim.pitch_band_deg is not None:
         lo, hi = lim.pitch_band_deg
         tol = 0.02 * (hi - lo)
         pitch = np.degrees(states[:, P.THETA])
         ok = (pitch >= lo - tol) & (pitch <= hi + tol)
-        out.append(
-            _check(
-                "pitch band",
-                f"{lo:g} .. {hi:g} deg",
-                [float(pitch.min()), float(pitch.max())],
-                ok.all(),
-                TOLERANCES["pitch band"],
-                _where(t, ~ok),
-            )
-        )
+        span = [float(pitch.min()), float(pitch.max())]
+        out.append(_check("pitch band", f"{lo:g} .. {hi:g} deg", span, ok, t))
     if lim.thrust_ratio is not None:
+        limit = f"0 .. {lim.thrust_ratio:g} of the group limit (demand)"
         for g, name, fmax in ((0, "F1 limit", p[P.F1_MAX]), (1, "F2 limit", p[P.F2_MAX])):
             ratio = demand[:, g] / fmax
-            limit = lim.thrust_ratio
-            ok = (ratio <= limit + 1e-3) & (ratio >= -1e-3)
-            out.append(
-                _check(
-                    name,
-                    f"0 .. {limit:g} of the group limit (demand)",
-                    [float(ratio.min()), float(ratio.max())],
-                    ok.all(),
-                    TOLERANCES["thrust"],
-                    _where(t, ~ok),
-                )
-            )
+            ok = (ratio <= lim.thrust_ratio + 1e-3) & (ratio >= -1e-3)
+            span = [float(ratio.min()), float(ratio.max())]
+            out.append(_check(name, limit, span, ok, t, "thrust"))
     if lim.stall:
         aw, at = angles_of_attack(states, p)
         fast = np.hypot(states[:, P.U], states[:, P.W]) >= OP.STALL_SPEED_M_S
-        for name, a, stall in (
-            ("wing stall", aw, p[P.ASTALL_W]),
-            ("tail stall", at, p[P.ASTALL_T]),
-        ):
-            excess = np.where(fast, np.abs(a) - stall, -np.inf)
-            ok = excess <= math.radians(0.25)
-            peak = float(np.max(np.where(fast, np.abs(a), 0.0)))
-            out.append(
-                _check(
-                    name,
-                    f"|alpha| <= {deg(stall):g} deg above 5 m/s",
-                    deg(peak),
-                    ok.all(),
-                    TOLERANCES["stall"],
-                    _where(t, ~ok),
-                )
-            )
+        for name, a, stall in (("wing", aw, p[P.ASTALL_W]), ("tail", at, p[P.ASTALL_T])):
+            ok = np.where(fast, np.abs(a) - stall, -np.inf) <= math.radians(0.25)
+            peak = deg(float(np.max(np.where(fast, np.abs(a), 0.0))))
+            limit = f"|alpha| <= {deg(stall):g} deg above 5 m/s"
+            out.append(_check(f"{name} stall", limit, peak, ok, t, "stall"))
     if lim.corridor:
         vmax = OP.corridor_speed(states[:, P.TAU], config, smooth=False)
-        air = np.hypot(states[:, P.U], states[:, P.W])
-        margin = air - vmax
-        ok = margin <= 0.5
-        out.append(
-            _check(
-                "corridor",
-                "airspeed <= V_max(tilt) (velocity table)",
-                float(margin.max()),
-                ok.all(),
-                TOLERANCES["corridor"],
-                _where(t, ~ok),
-            )
-        )
+        margin = np.hypot(states[:, P.U], states[:, P.W]) - vmax
+        limit = "airspeed <= V_max(tilt) (velocity table)"
+        out.append(_check("corridor", limit, float(margin.max()), margin <= 0.5, t))
     if lim.pitch_rate_deg_s is not None:
         q = np.degrees(np.abs(states[:, P.Q]))
         ok = q <= lim.pitch_rate_deg_s * 1.02
-        out.append(
-            _check(
-                "pitch rate (ride)",
-                f"|q| <= {lim.pitch_rate_deg_s:g} deg/s",
-                float(q.max()),
-                ok.all(),
-                TOLERANCES["pitch rate (ride)"],
-                _where(t, ~ok),
-            )
-        )
+        limit = f"|q| <= {lim.pitch_rate_deg_s:g} deg/s"
+        out.append(_check("pitch rate (ride)", limit, float(q.max()), ok, t))
     if lim.load_factor_g is not None:
         wdot = derivatives(states, inputs, p)[:, P.W]
-        nz = np.abs(wdot) / p[P.GRAV]
-        nz = np.where(during, nz, 0.0)
+        nz = np.where(tp >= 0.0, np.abs(wdot) / p[P.GRAV], 0.0)
         ok = nz <= lim.load_factor_g * 1.02
-        out.append(
-            _check(
-                "vertical load (ride)",
-                f"|n - 1| <= {lim.load_factor_g:g} g",
-                float(nz.max()),
-                ok.all(),
-                TOLERANCES["vertical load (ride)"],
-                _where(t, ~ok),
-            )
-        )
+        limit = f"|n - 1| <= {lim.load_factor_g:g} g"
+        out.append(_check("vertical load (ride)", limit, float(nz.max()), ok, t))
     return out
 
 
@@ -599,7 +499,7 @@ def _end_check(solution: OP.Solution, table, start_s: float, flown: float | None
     tilt = np.asarray(table["tilt_deg"])
     t = np.asarray(table["time_s"])
     if flown is None:
-        return _check("end condition", "reached and held", None, False, TOLERANCES["end condition"])
+        return _check("end condition", "reached and held", None, False)
     if solution.direction == "forward":
         after = t >= t[np.argmax(np.abs(tilt) <= SM.TILT_BAND_DEG)]
         held = bool(np.all(np.abs(tilt[after]) <= SM.TILT_BAND_DEG))
@@ -610,4 +510,4 @@ def _end_check(solution: OP.Solution, table, start_s: float, flown: float | None
         after = t >= start_s + flown
         held = bool(np.all(inside[after]))
         what = "airspeed under 1 m/s, tilt within 0.5 deg of 90, from the event to the end"
-    return _check("end condition", what, flown, held, TOLERANCES["end condition"])
+    return _check("end condition", what, flown, held)

@@ -26,12 +26,6 @@ from tiltcli.physics.atmosphere import density_scalar
 
 
 @hot
-def stall_blend(alpha: float, alpha_stall: float, sharpness: float) -> float:
-    """sigma(alpha): 0 in attached flow, 1 past stall (Beard & McLain Eq. 4.10)."""
-    return _stall_blend(alpha, sharpness, math.exp(min(sharpness * alpha_stall, 300.0)))
-
-
-@hot
 def _stall_blend(alpha: float, sharpness: float, exp_stall: float) -> float:
     """sigma with e^{-M(a - a0)} = C / E and e^{M(a + a0)} = C E, E = e^{M a},
     C = e^{M a0} given: one exponential per call."""
@@ -121,23 +115,15 @@ def aero_forces(
     -------
     (F_LX [N], F_LZ [N], M_L [N m], lift [N], alpha_wing [rad])
     """
-    return aero_forces_rho(theta, q_rate, u_air, w_air, density_scalar(altitude_m), p)
-
-
-@hot(inline=True)
-def aero_forces_rho(
-    theta: float, q_rate: float, u_air: float, w_air: float, rho: float, p: np.ndarray
-) -> tuple[float, float, float, float, float]:
-    """:func:`aero_forces` at a given air density ``rho`` [kg/m^3] (the controller
-    evaluates the model twice per sample at one altitude)."""
-    inc_w = p[P.INC_W]
-    return aero_forces_trig(
+    inc_w, rho = p[P.INC_W], density_scalar(altitude_m)
+    path = flight_path(u_air, w_air, p)
+    return aero_forces_path(
         theta,
         math.sin(theta),
         math.cos(theta),
         q_rate,
         u_air,
-        w_air,
+        path,
         rho,
         math.sin(inc_w),
         math.cos(inc_w),
@@ -165,64 +151,6 @@ def flight_path(
     return v2, inv_v, gamma, -w_air * inv_v, u_air * inv_v
 
 
-#: largest turn of the velocity, tan(gamma - gamma0), for which :func:`flight_path_near`
-#: uses its series: the first term left out, r^9 / 9, is then under 2.2e-22 rad
-ATAN_SERIES_MAX = 0.005
-_A3, _A5, _A7 = -1.0 / 3.0, 0.2, -1.0 / 7.0
-
-
-@hot(inline=True)
-def flight_path_near(
-    u_air: float, w_air: float, u0_air: float, w0_air: float, gamma0: float, p: np.ndarray
-) -> tuple[float, float, float, float, float]:
-    """:func:`flight_path` from gamma0 = flight-path angle of a nearby velocity (u0, w0),
-    as the RK4 stages of one step are: gamma = gamma0 + atan(r), r = tan of the angle
-    between the two velocities = (w0 u - u0 w) / (u0 u + w0 w), atan by its series to
-    r^7; :func:`flight_path` itself (atan2) for larger turns. Equal to it within an ulp
-    of the angle of attack."""
-    v2 = u_air * u_air + w_air * w_air
-    dot = u0_air * u_air + w0_air * w_air
-    cross = w0_air * u_air - u0_air * w_air
-    # gamma0 must be atan2's own (the nearby velocity above flight_path's 1e-12 floor)
-    anchored = u0_air * u0_air + w0_air * w0_air > 1e-12 and v2 > 1e-12 and dot > 0.0
-    if p[P.PAPER_AOA] > 0.5 or not (anchored and abs(cross) <= ATAN_SERIES_MAX * dot):
-        return flight_path(u_air, w_air, p)
-    inv_v = 1.0 / math.sqrt(v2)
-    r = cross / dot
-    r2 = r * r
-    gamma = gamma0 + (r + r * r2 * (_A3 + r2 * (_A5 + r2 * _A7)))
-    if gamma > math.pi:  # atan2's range (flying backwards, w ~ 0)
-        gamma -= 2.0 * math.pi
-    elif gamma <= -math.pi:
-        gamma += 2.0 * math.pi
-    return v2, inv_v, gamma, -w_air * inv_v, u_air * inv_v
-
-
-@hot(inline=True)
-def aero_forces_trig(
-    theta: float,
-    sin_theta: float,
-    cos_theta: float,
-    q_rate: float,
-    u_air: float,
-    w_air: float,
-    rho: float,
-    sin_inc_w: float,
-    cos_inc_w: float,
-    p: np.ndarray,
-) -> tuple[float, float, float, float, float]:
-    """:func:`aero_forces_rho` with sin(theta), cos(theta) and sin, cos of the wing
-    incidence i_w given (Eq. 1): the body and wing angles of attack alpha = theta - gamma
-    and alpha + i_w get their sine and cosine from the angle-sum formulas (gamma's from
-    the velocity), so one evaluation calls only atan2, the tail's sine and cosine and the
-    two stall blends' exponentials. Callers that know sin(theta) already (the RK4 stages,
-    the control law's three evaluations at one attitude) share it."""
-    path = flight_path(u_air, w_air, p)
-    return aero_forces_path(
-        theta, sin_theta, cos_theta, q_rate, u_air, path, rho, sin_inc_w, cos_inc_w, p
-    )
-
-
 @hot(inline=True)
 def aero_forces_path(
     theta: float,
@@ -236,7 +164,12 @@ def aero_forces_path(
     cos_inc_w: float,
     p: np.ndarray,
 ) -> tuple[float, float, float, float, float]:
-    """:func:`aero_forces_trig` with the flight path (:func:`flight_path`) given."""
+    """Eq. 1 itself: :func:`aero_forces` with sin and cos of theta and of the wing
+    incidence i_w, the flight path (:func:`flight_path`) and the density given. The body
+    and wing angles of attack alpha = theta - gamma and alpha + i_w get their sine and
+    cosine from the angle-sum formulas (gamma's from the velocity), so one evaluation
+    calls only the tail's sine and cosine and the two stall blends' exponentials; the
+    fused kernels (:mod:`tiltcli.physics.fused`) share the trigonometry between calls."""
     v2, inv_v, gamma, sg, cg = path
     qbar = 0.5 * rho * v2
     alpha_body = theta - gamma

@@ -21,9 +21,10 @@ R_J_KG_K = 287.05287
 G0_M_S2 = 9.80665
 GAMMA = 1.4
 H_TROPOPAUSE_M = 11000.0
-_EXP = G0_M_S2 / (R_J_KG_K * LAPSE_K_M)
+#: the troposphere's pressure exponent g0 / (R L)
+PRESSURE_EXPONENT = G0_M_S2 / (R_J_KG_K * LAPSE_K_M)
 T11_K = T0_K - LAPSE_K_M * H_TROPOPAUSE_M
-P11_PA = P0_PA * (T11_K / T0_K) ** _EXP
+P11_PA = P0_PA * (T11_K / T0_K) ** PRESSURE_EXPONENT
 
 
 @hot
@@ -33,7 +34,7 @@ def isa_scalar(altitude_m: float) -> tuple[float, float, float]:
         t = T0_K - LAPSE_K_M * altitude_m
         # (T/T0)^n as exp(n log1p(-L h / T0)): 4e-16 relative instead of pow's 1e-15, and
         # a quarter faster (it is evaluated seven times per control sample)
-        p = P0_PA * math.exp(_EXP * math.log1p(-LAPSE_K_M * altitude_m / T0_K))
+        p = P0_PA * math.exp(PRESSURE_EXPONENT * math.log1p(-LAPSE_K_M * altitude_m / T0_K))
     else:
         t = T11_K
         p = P11_PA * math.exp(-G0_M_S2 * (altitude_m - H_TROPOPAUSE_M) / (R_J_KG_K * T11_K))
@@ -44,29 +45,6 @@ def isa_scalar(altitude_m: float) -> tuple[float, float, float]:
 def density_scalar(altitude_m: float) -> float:
     """ISA density [kg/m^3] at one geopotential altitude [m]."""
     return isa_scalar(altitude_m)[2]
-
-
-# density ratio across a small climb in the troposphere: rho(h)/rho(h0) = (1 + x)^m with
-# x = -L (h - h0) / T(h0) and m = g0 / (R L) - 1; its binomial series to x^3 is used for
-# |x| <= DENSITY_SERIES_MAX, where the first term left out, m (m-1) (m-2) (m-3) / 24 x^4,
-# is under 2e-20: far below half an ulp of the ratio (1.1e-16)
-_M = _EXP - 1.0
-_C2 = _M * (_M - 1.0) / 2.0
-_C3 = _C2 * (_M - 2.0) / 3.0
-DENSITY_SERIES_MAX = 1e-5
-
-
-@hot
-def density_near(altitude_m: float, altitude0_m: float, rho0: float) -> float:
-    """ISA density [kg/m^3] at ``altitude_m`` from ``rho0`` = density at the nearby
-    ``altitude0_m``: rho0 (T/T0)^m as a binomial series in the temperature change (the
-    RK4 stages of one step lie within a metre of its start); :func:`density_scalar`
-    itself for larger steps or above the tropopause. Equal to it within an ulp or two."""
-    t0 = T0_K - LAPSE_K_M * altitude0_m
-    x = -LAPSE_K_M * (altitude_m - altitude0_m) / t0
-    if abs(x) > DENSITY_SERIES_MAX or max(altitude_m, altitude0_m) > H_TROPOPAUSE_M:
-        return density_scalar(altitude_m)
-    return rho0 * (1.0 + x * (_M + x * (_C2 + x * _C3)))
 
 
 def isa(altitude_m: np.ndarray | float) -> dict[str, np.ndarray]:

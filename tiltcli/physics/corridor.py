@@ -764,7 +764,7 @@ def deceleration_available(
     altitude within T_eff = (1 - m) T_max, the deceleration is
     -(T cos(phi) + F_LX) / m, phi = theta + tau. NaN where nothing is feasible. It sets
     the planned profile's defaults (control.back_*deceleration*)."""
-    from tiltcli.physics.aero import aero_forces_rho
+    from tiltcli.physics.fused import aero_forces_rho
 
     cor = (
         corridor if corridor is not None else compute_corridor(config, altitude_m, direction="back")

@@ -467,6 +467,25 @@ def in_parts(
     return out
 
 
+def _landing(
+    collect: list[dict[str, Any]] | None,
+    progress: Callable[[int], None] | None,
+    on_chunk: Callable[[list[dict[str, Any]]], None] | None,
+) -> tuple[list[dict[str, Any]], Callable[[list[dict[str, Any]]], None]]:
+    """The rows so far (``collect`` itself when given) and the function that lands one
+    flown chunk: its rows appended, the progress advanced, ``on_chunk`` told."""
+    rows: list[dict[str, Any]] = [] if collect is None else collect
+
+    def land(part: list[dict[str, Any]]) -> None:
+        rows.extend(part)
+        if progress is not None:
+            progress(len(part))
+        if on_chunk is not None:
+            on_chunk(part)
+
+    return rows, land
+
+
 def run_local(
     spec: CampaignSpec,
     chunk_size: int,
@@ -494,16 +513,11 @@ def run_local(
     previous = numba.get_num_threads()
     max_threads = int(numba.config.NUMBA_NUM_THREADS)  # type: ignore[attr-defined]
     numba.set_num_threads(max(1, min(workers, max_threads)))
-    rows: list[dict[str, Any]] = [] if collect is None else collect
+    rows, land = _landing(collect, progress, on_chunk)
     try:
         camp = prepare(spec)
         for chunk in index_chunks(_todo(spec, only), chunk_size):
-            got = fly_chunk(camp, chunk)
-            rows.extend(got)
-            if progress is not None:
-                progress(len(chunk))
-            if on_chunk is not None:
-                on_chunk(got)
+            land(fly_chunk(camp, chunk))
     finally:
         numba.set_num_threads(previous)
     return sorted(rows, key=lambda r: r["run"])
@@ -523,7 +537,7 @@ def _run_processes(
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor, as_completed
 
-    rows: list[dict[str, Any]] = [] if collect is None else collect
+    rows, land = _landing(collect, progress, on_chunk)
     todo = _todo(spec, only)
     # a run takes ~1 s here: small chunks keep every worker busy and the progress moving
     per_chunk = max(1, min(chunk_size, math.ceil(len(todo) / (4 * workers))))
@@ -534,12 +548,7 @@ def _run_processes(
         camp = prepare(spec)
         futures = [pool.submit(fly_chunk, camp, part) for part in parts]
         for fut in as_completed(futures):
-            part_rows = fut.result()
-            rows.extend(part_rows)
-            if progress is not None:
-                progress(len(part_rows))
-            if on_chunk is not None:
-                on_chunk(part_rows)
+            land(fut.result())
     except BaseException:
         pool.shutdown(wait=False, cancel_futures=True)
         for proc in list(getattr(pool, "_processes", {}).values()):
@@ -574,7 +583,7 @@ def run_dask(
         client = Client(address, timeout=connect_timeout_s)
     except (OSError, TimeoutError) as exc:
         raise CampaignError(f"cannot reach the Dask scheduler at {address}: {exc}") from None
-    rows: list[dict[str, Any]] = [] if collect is None else collect
+    rows, land = _landing(collect, progress, on_chunk)
     todo = _todo(spec, only)
     try:
         parts = index_chunks(todo, chunk_size)
@@ -585,11 +594,7 @@ def run_dask(
                 part = fut.result()
             except Exception as exc:  # a task that failed after its retries
                 raise CampaignError(f"a chunk failed after {retries} retries: {exc}") from exc
-            rows.extend(part)
-            if progress is not None:
-                progress(len(part))
-            if on_chunk is not None:
-                on_chunk(part)
+            land(part)
     finally:
         client.close()
     expected = set(todo)

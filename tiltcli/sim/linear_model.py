@@ -718,7 +718,7 @@ def law_sample(
 def _sample_map(s: _Setup, broken: str) -> Any:
     """``(vec, v) -> (next vec, y)``: one control sample of plant and controller states
     (law, then ``plant_substeps`` RK4 steps with the controls held: the sample step)."""
-    from tiltcli.physics.dynamics import rk4_step
+    from tiltcli.physics.fused import rk4_step
 
     ctrl = list(_ctrl_states())
     plant = list(STATES)

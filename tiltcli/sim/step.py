@@ -40,7 +40,7 @@ from tiltcli.physics import gusts as G
 from tiltcli.physics import params as P
 from tiltcli.physics import propulsion as PR
 from tiltcli.physics.atmosphere import density_scalar
-from tiltcli.physics.dynamics import rk4_step, rk4_step_shared, state_trig
+from tiltcli.physics.fused import rk4_step, rk4_step_shared, state_trig
 from tiltcli.physics.propulsion import thrust_line
 from tiltcli.sim import columns as COL
 from tiltcli.sim import summary as SM
@@ -518,7 +518,7 @@ def _control(
     rho0: float,
 ) -> tuple:
     """The law's sample (the abort's command and schedule once the reaction is to abort).
-    ``trig0``, ``rho0``: :func:`~tiltcli.physics.dynamics.state_trig` and density of the
+    ``trig0``, ``rho0``: :func:`~tiltcli.physics.fused.state_trig` and density of the
     true state. Returns (the command flown, the law's Eq. 1 force and moment, whether
     those are the plant's first RK4 stage's). The law's sines, cosines and density are
     the plant's when it sees the true attitude and altitude, and its Eq. 1 evaluation
