@@ -621,7 +621,8 @@ def sample_step(
     rs.aux[COL.AUX_F2_MAX] = f2_left
     rs.aux[COL.AUX_TIME] = t
     rs.aux[COL.AUX_AIRSPEED] = airspeed
-    rs.aux[COL.AUX_ALT_REF] = cmd.altitude_m
+    # the altitude the law flew to: the command and the back-conversion's altitude plan
+    rs.aux[COL.AUX_ALT_REF] = cmd.altitude_m + law.back_altitude_plan(rs.cs, p)[0]
     rs.aux[COL.AUX_SPEED_REF] = law.tracked_speed(rs.cs, rs.diag, cmd.conversion, cmd.speed_m_s)
     record_row(rs)
     if step % rec.record_every == 0:
