@@ -24,9 +24,14 @@ def _schedule(cor: CorridorMap, cfg: Config) -> Schedule:
     """The configured schedule of the corridor's direction (the back one for a back
     corridor)."""
     sc = cfg.schedule
-    if getattr(cor, "direction", "forward") == "back":
+    if _back(cor):
         return list(sc.back_speed_m_s), list(sc.back_tilt_deg)
     return list(sc.speed_m_s), list(sc.tilt_deg)
+
+
+def _back(cor: CorridorMap) -> bool:
+    """Whether ``cor`` is a back-conversion corridor."""
+    return getattr(cor, "direction", "forward") == "back"
 
 
 def _tilt_top(cor: CorridorMap) -> float:
@@ -144,56 +149,25 @@ def _draw_regions_and_lines(
     v_end = float(v[-1])
     vs, vmax = cor.stall_min_speed_m_s, cor.velocity_max_speed_m_s
     ax.fill_betweenx(tau, 0.0, np.minimum(vs, v_end), color=c["stall_region"], lw=0, zorder=0)
-    ax.fill_betweenx(
-        tau,
-        np.minimum(vmax, v_end),
-        v_end,
-        where=vmax < v_end,
-        color=c["over_speed"],
-        lw=0,
-        zorder=0,
-    )
+    over = {"where": vmax < v_end, "color": c["over_speed"], "lw": 0, "zorder": 0}
+    ax.fill_betweenx(tau, np.minimum(vmax, v_end), v_end, **over)
     ok = np.isfinite(cor.tilt_min_deg)
-    ax.fill_between(
-        v,
-        np.where(ok, cor.tilt_min_deg, 0.0),
-        np.where(ok, cor.tilt_max_deg, 0.0),
-        where=ok,
-        color=c["safe"],
-        lw=0,
-        zorder=1,
-    )
+    lo, hi = np.where(ok, cor.tilt_min_deg, 0.0), np.where(ok, cor.tilt_max_deg, 0.0)
+    ax.fill_between(v, lo, hi, where=ok, color=c["safe"], lw=0, zorder=1)
     for speeds, style in ((cor.stall_min_speed_m_s, "-"), (cor.stall_min_speed_raw_m_s, "--")):
         pos = speeds > 0
         k = min(int(np.flatnonzero(pos)[-1]) + 2, tau.size) if pos.any() else 1
-        ax.plot(
-            speeds[:k],
-            tau[:k],
-            color=c["stall"],
-            lw=1.8 if style == "-" else 1.1,
-            ls=style,
-            zorder=4,
-        )
+        lw = 1.8 if style == "-" else 1.1
+        ax.plot(speeds[:k], tau[:k], color=c["stall"], lw=lw, ls=style, zorder=4)
     power = power or _power_contours(cor)
     if power.region is not None:
-        ax.add_collection(
-            _path_collection(
-                power.region, facecolors=[c["power_region"]], edgecolors="none", zorder=0
-            ),
-            autolim=False,
-        )
+        region = {"facecolors": [c["power_region"]], "edgecolors": "none", "zorder": 0}
+        ax.add_collection(_path_collection(power.region, **region), autolim=False)
     for path, style, lw in ((power.margin, "solid", 1.8), (power.raw, "dashed", 1.1)):
         if path is not None:
-            collection = _path_collection(
-                path,
-                facecolors="none",
-                edgecolors=[c["power"]],
-                linewidths=lw,
-                linestyles=style,
-                antialiaseds=None,
-                zorder=4,
-            )
-            ax.add_collection(collection, autolim=False)
+            edge = {"facecolors": "none", "edgecolors": [c["power"]], "linewidths": lw}
+            edge |= {"linestyles": style, "antialiaseds": None, "zorder": 4}
+            ax.add_collection(_path_collection(path, **edge), autolim=False)
     ax.plot(vmax, tau, color=c["velocity"], lw=1.8, zorder=4)
     trim_v, trim_t = v, cor.trim_tilt_deg
     v0 = cor.parameters.get("trim_zero_tilt_speed_m_s", float("nan"))
@@ -202,26 +176,11 @@ def _draw_regions_and_lines(
         trim_v, trim_t = np.append(v[has], v0), np.append(trim_t[has], 0.0)
     ax.plot(trim_v, trim_t, color=c["trim"], lw=1.2, ls="-.", zorder=5)
     sched_v, sched_t = _schedule(cor, cfg)
-    ax.plot(
-        sched_v,
-        sched_t,
-        color=c["schedule"],
-        lw=2.0,
-        marker="o",
-        ms=4.5 if main else 3.0,
-        zorder=6,
-    )
+    ms = 4.5 if main else 3.0
+    ax.plot(sched_v, sched_t, color=c["schedule"], lw=2.0, marker="o", ms=ms, zorder=6)
     if derived is not None:
-        ax.plot(
-            derived[0],
-            derived[1],
-            color=c["derived"],
-            lw=1.4,
-            ls=":",
-            marker="D",
-            ms=3.5 if main else 2.5,
-            zorder=6,
-        )
+        line = {"color": c["derived"], "lw": 1.4, "ls": ":", "marker": "D", "zorder": 6}
+        ax.plot(derived[0], derived[1], ms=3.5 if main else 2.5, **line)
 
 
 def draw_corridor(
@@ -258,18 +217,9 @@ def draw_corridor(
         if flown is not None:
             for a, lw in ((ax, 1.6), (zoom, 1.2)):
                 a.plot(flown[0], flown[1], color="#111111", lw=lw, zorder=10)
-        _style_zoom(zoom, _tilt_top(cor), getattr(cor, "direction", "forward") == "back")
-        ax.axhspan(
-            84.0,
-            _tilt_top(cor),
-            xmin=0.0,
-            xmax=1.0,
-            fill=False,
-            ec="#888888",
-            lw=0.6,
-            ls=":",
-            zorder=9,
-        )
+        _style_zoom(zoom, _tilt_top(cor), _back(cor))
+        box = {"fill": False, "ec": "#888888", "lw": 0.6, "ls": ":", "zorder": 9}
+        ax.axhspan(84.0, _tilt_top(cor), xmin=0.0, xmax=1.0, **box)
         _draw_modes(ax, cor, cfg)
         _label_boundaries(ax, cor)
         _style_axes(ax, cor)
@@ -280,12 +230,9 @@ def draw_corridor(
 
             handles.append(Line2D([], [], color="#111111", lw=1.6, label="flown (airspeed, tilt)"))
         legend_beside(fig, handles, anchor=(0.72, 0.91))
+        png = {"format": "png", "metadata": {"Software": None}, "pil_kwargs": dict(PNG_PIL_KWARGS)}
         save_png_and_svg(
-            fig,
-            png_path,
-            svg_path,
-            {"format": "png", "metadata": {"Software": None}, "pil_kwargs": dict(PNG_PIL_KWARGS)},
-            {"format": "svg", "metadata": {"Date": None}},
+            fig, png_path, svg_path, png, {"format": "svg", "metadata": {"Date": None}}
         )
 
 
@@ -310,57 +257,33 @@ def _style_zoom(zoom: Any, top: float = 90.0, back: bool = False) -> None:
     zoom.set_ylabel("\u03c4 [deg]\n(zoom)", fontsize=8)
     zoom.grid(True, color="#dddddd", lw=0.5)
     zoom.set_axisbelow(True)
-    zoom.text(
-        0.01,
-        0.06,
+    text = (
         "back: the thrust holding altitude pushes faster than drag brakes (T_v cos \u03c6 > D) "
         "left of the purple line"
         if back
-        else "max power: T_h = D / cos \u03c6 > T_eff above the purple line",
-        color=_COLORS["power"],
-        fontsize=7.5,
-        transform=zoom.transAxes,
-        va="bottom",
+        else "max power: T_h = D / cos \u03c6 > T_eff above the purple line"
     )
+    where = {"transform": zoom.transAxes, "va": "bottom"}
+    zoom.text(0.01, 0.06, text, color=_COLORS["power"], fontsize=7.5, **where)
 
 
 def _draw_modes(ax: Any, cor: CorridorMap, cfg: Config) -> None:
     """The operating modes (paper 4.1): hover at (0, 90 deg), aeroplane along tilt 0."""
     v_end = float(cor.speed_m_s[-1])
-    ax.plot([0.0], [90.0], marker="*", ms=13, color="#1a1a1a", zorder=7, clip_on=False)
-    ax.annotate(
-        "helicopter mode\n(hover, tilt 90 deg)",
-        (0.0, 90.0),
-        xytext=(8, -30),
-        textcoords="offset points",
-        fontsize=8.5,
-        zorder=8,
-    )
+    star = {"marker": "*", "ms": 13, "color": "#1a1a1a", "zorder": 7, "clip_on": False}
+    ax.plot([0.0], [90.0], **star)
+    text = {"textcoords": "offset points", "fontsize": 8.5, "zorder": 8}
+    ax.annotate("helicopter mode\n(hover, tilt 90 deg)", (0.0, 90.0), xytext=(8, -30), **text)
     cruise = cfg.aircraft.envelope.cruise_speed_m_s
     v_aero = float(cor.stall_min_speed_m_s[0])
-    ax.plot(
-        [min(v_aero, v_end), v_end],
-        [0.0, 0.0],
-        color="#1a1a1a",
-        lw=4.0,
-        solid_capstyle="butt",
-        zorder=7,
-        clip_on=False,
-    )
+    bar = {"color": "#1a1a1a", "lw": 4.0, "solid_capstyle": "butt", "zorder": 7, "clip_on": False}
+    ax.plot([min(v_aero, v_end), v_end], [0.0, 0.0], **bar)
     if cruise <= v_end:
-        ax.plot([cruise], [0.0], marker="*", ms=13, color="#1a1a1a", zorder=7, clip_on=False)
-        text = f"aeroplane mode (cruise {cruise:g} m/s)"
+        ax.plot([cruise], [0.0], **star)
+        label = f"aeroplane mode (cruise {cruise:g} m/s)"
     else:
-        text = f"aeroplane mode (tilt 0 deg; cruise {cruise:g} m/s \u2192)"
-    ax.annotate(
-        text,
-        (v_end, 0.0),
-        xytext=(-4, 7),
-        textcoords="offset points",
-        ha="right",
-        fontsize=8.5,
-        zorder=8,
-    )
+        label = f"aeroplane mode (tilt 0 deg; cruise {cruise:g} m/s \u2192)"
+    ax.annotate(label, (v_end, 0.0), xytext=(-4, 7), ha="right", **text)
 
 
 def _label_boundaries(ax: Any, cor: CorridorMap) -> None:
@@ -372,45 +295,26 @@ def _label_boundaries(ax: Any, cor: CorridorMap) -> None:
     v_end = float(v[-1])
     j = int(np.argmin(np.abs(tau - 22.0)))
     vs = cor.stall_min_speed_m_s
+    text = {"textcoords": "offset points", "fontsize": 8.5, "zorder": 8}
+    stall = {"ha": "right", "va": "top", "color": c["stall"]}
     ax.annotate(
-        "wing stall (Eq. 5)",
-        (float(vs[j]), float(tau[j])),
-        xytext=(-10, -4),
-        textcoords="offset points",
-        ha="right",
-        va="top",
-        color=c["stall"],
-        fontsize=8.5,
-        zorder=8,
+        "wing stall (Eq. 5)", (float(vs[j]), float(tau[j])), xytext=(-10, -4), **stall, **text
     )
     ax.text(0.02 * v_end, 12.0, "unsafe:\nwing stall", color=c["stall"], fontsize=8, zorder=8,
             ha="left", va="center")  # fmt: skip
     vmax = cor.velocity_max_speed_m_s
     j = int(np.argmin(np.abs(vmax - 0.86 * v_end)))
     if vmax[j] <= v_end:
-        ax.annotate(
-            "velocity\nconstraint",
-            (float(vmax[j]), float(tau[j])),
-            xytext=(5, 0),
-            textcoords="offset points",
-            color=c["velocity"],
-            fontsize=8.5,
-            va="bottom",
-            zorder=8,
-        )
+        at = (float(vmax[j]), float(tau[j]))
+        speed = {"color": c["velocity"], "va": "bottom"}
+        ax.annotate("velocity\nconstraint", at, xytext=(5, 0), **speed, **text)
     low = np.isfinite(cor.power_slack) & (cor.power_slack < 0) & (_tilt_grid(cor) < 45.0)
     if low.any():
         i, jj = np.argwhere(low)[low.sum() // 2]
-        ax.annotate(
-            "max power",
-            (float(v[i]), float(tau[jj])),
-            xytext=(0.6 * v_end, 27.0),
-            textcoords="data",
-            color=c["power"],
-            fontsize=8.5,
-            zorder=8,
-            arrowprops={"arrowstyle": "->", "color": c["power"], "lw": 0.8},
-        )
+        arrow = {"arrowstyle": "->", "color": c["power"], "lw": 0.8}
+        power = {"color": c["power"], "arrowprops": arrow, "textcoords": "data"}
+        at = (float(v[i]), float(tau[jj]))
+        ax.annotate("max power", at, xytext=(0.6 * v_end, 27.0), fontsize=8.5, zorder=8, **power)
     _label_safe_region(ax, cor)
 
 
@@ -421,17 +325,9 @@ def _label_safe_region(ax: Any, cor: CorridorMap) -> None:
     ok = np.isfinite(cor.tilt_min_deg)
     i_mid = int(np.argmin(np.abs(v - 0.8 * float(v[-1]))))
     if ok[i_mid] and cor.tilt_max_deg[i_mid] - cor.tilt_min_deg[i_mid] > 25.0:
-        ax.text(
-            float(v[i_mid]),
-            cor.tilt_min_deg[i_mid] + 18.0,
-            "safe conversion\ncorridor",
-            ha="center",
-            va="center",
-            fontsize=9.5,
-            color=_COLORS["safe_edge"],
-            zorder=3,
-            fontweight="bold",
-        )
+        at = (float(v[i_mid]), cor.tilt_min_deg[i_mid] + 18.0)
+        look = {"ha": "center", "va": "center", "fontsize": 9.5, "color": _COLORS["safe_edge"]}
+        ax.text(*at, "safe conversion\ncorridor", zorder=3, fontweight="bold", **look)
 
 
 def _style_axes(ax: Any, cor: CorridorMap) -> None:
@@ -453,21 +349,16 @@ def _titles_and_note(fig: Any, cor: CorridorMap, cfg: Config) -> None:
     name = cfg.aircraft.name.replace("$", r"\$")
     what = (
         "back-conversion corridor (decelerating)"
-        if getattr(cor, "direction", "forward") == "back"
+        if _back(cor)
         else "conversion corridor (paper Figure 2)"
     )
     fig.text(0.075, 0.985, f"{name}: {what}", fontsize=11, va="top", ha="left")
-    fig.text(
-        0.075,
-        0.955,
+    subtitle = (
         f"safety margin {p['safety_margin']:g} on thrust, lift and power; "
         f"pitch {p['design_pitch_deg']:g} deg; ISA {p['altitude_m']:g} m "
-        f"(\u03c1 = {p['air_density_kg_m3']:.3f} kg/m\u00b3)",
-        fontsize=9,
-        va="top",
-        ha="left",
-        color="#333333",
+        f"(\u03c1 = {p['air_density_kg_m3']:.3f} kg/m\u00b3)"
     )
+    fig.text(0.075, 0.955, subtitle, fontsize=9, va="top", ha="left", color="#333333")
     note = (
         f"W = {p['weight_n'] / 1e3:.1f} kN, T_max = {p['max_thrust_n'] / 1e3:.1f} kN, "
         f"S = {p['wing_area_m2']:.1f} m\u00b2\nC_Lmax = {p['cl_max']:.3f} "
@@ -484,6 +375,12 @@ def _legend_handles(cor: CorridorMap, derived: Schedule | None) -> list[Any]:
     c = _COLORS
     p = cor.parameters
     m_pct = f"{100 * p['safety_margin']:g} %"
+    power, schedule = ("unsafe: max power", "tilt schedule [schedule] (5.1)")
+    if _back(cor):
+        power, schedule = (
+            "unsafe: cannot brake (T_v cos \u03c6 > D)",
+            "back tilt schedule [schedule]",
+        )
 
     def line(color: str, label: str, lw: float = 1.8, **kw: Any) -> Any:
         return Line2D([], [], color=color, lw=lw, label=label, **kw)
@@ -491,12 +388,7 @@ def _legend_handles(cor: CorridorMap, derived: Schedule | None) -> list[Any]:
     handles = [
         Patch(facecolor=c["safe"], edgecolor=c["safe_edge"], label=f"safe region (margin {m_pct})"),
         Patch(facecolor=c["stall_region"], label="unsafe: wing stall"),
-        Patch(
-            facecolor=c["power_region"],
-            label="unsafe: cannot brake (T_v cos \u03c6 > D)"
-            if getattr(cor, "direction", "forward") == "back"
-            else "unsafe: max power",
-        ),
+        Patch(facecolor=c["power_region"], label=power),
         Patch(facecolor=c["over_speed"], label="unsafe: above the velocity constraint"),
         line(c["stall"], "wing stall (Eq. 5), with margin"),
         line(c["stall"], "wing stall, no margin", 1.1, ls="--"),
@@ -504,15 +396,7 @@ def _legend_handles(cor: CorridorMap, derived: Schedule | None) -> list[Any]:
         line(c["power"], "max power, no margin", 1.1, ls="--"),
         line(c["velocity"], "velocity constraint (4.4)"),
         line(c["trim"], f"trim line (level, pitch {p['design_pitch_deg']:g} deg)", 1.2, ls="-."),
-        line(
-            c["schedule"],
-            "back tilt schedule [schedule]"
-            if getattr(cor, "direction", "forward") == "back"
-            else "tilt schedule [schedule] (5.1)",
-            2.0,
-            marker="o",
-            ms=4.5,
-        ),
+        line(c["schedule"], schedule, 2.0, marker="o", ms=4.5),
     ]
     if derived is not None:
         handles.append(line(c["derived"], "derived schedule", 1.6, ls=":", marker="D", ms=3.5))

@@ -321,22 +321,15 @@ class _Line:
     name: str
 
 
-_ROLE_STYLE: dict[str, dict[str, Any]] = {
-    "main": {"linestyle": "-"},
-    "ref": {"linestyle": (0, (5, 3)), "linewidth_scale": 0.8},
-    "cmd": {"linestyle": (0, (1.5, 1.5)), "linewidth_scale": 0.9},
-    "desired": {"linestyle": (0, (6, 2, 1.5, 2)), "linewidth_scale": 0.9},
-    "limit": {"linestyle": (0, (4, 2.5)), "linewidth_scale": 1.1},
-    "estimate": {"linestyle": (0, (3, 2)), "linewidth_scale": 0.9},
+_ROLE_STYLE: dict[str, tuple[Any, float, str]] = {
+    "main": ("-", 1.0, "#1f77b4"),
+    "ref": ((0, (5, 3)), 0.8, "#222222"),
+    "cmd": ((0, (1.5, 1.5)), 0.9, "#ff7f0e"),
+    "desired": ((0, (6, 2, 1.5, 2)), 0.9, "#2ca02c"),
+    "limit": ((0, (4, 2.5)), 1.1, "#555555"),
+    "estimate": ((0, (3, 2)), 0.9, "#d62728"),
 }
-_SINGLE_COLORS = {
-    "main": "#1f77b4",
-    "ref": "#222222",
-    "cmd": "#ff7f0e",
-    "desired": "#2ca02c",
-    "limit": "#555555",
-    "estimate": "#d62728",
-}
+"""Line style, width factor and colour (of a single run's figure) of each role."""
 
 
 def _start_offsets(traces: Sequence[Trace], column: str) -> list[float] | None:
@@ -388,60 +381,26 @@ def _time_figure(
                     continue
                 idx = decimate_indices(t.shape[0])
                 t_min, t_max = min(t_min, float(t[0])), max(t_max, float(t[-1]))
-                for ln in lines:
-                    if not tr.has(ln.column):
-                        continue
+                for ln in (ln for ln in lines if tr.has(ln.column)):
                     y = np.asarray(tr.columns[ln.column], dtype=np.float64)[idx]
                     y = (y - (0.0 if offsets is None else offsets[k_trace])) * scale
-                    st = _ROLE_STYLE[ln.role]
-                    color = _SINGLE_COLORS[ln.role] if single else tr.color
-                    ax.plot(
-                        t[idx],
-                        y,
-                        color=color,
-                        linestyle=st["linestyle"],
-                        linewidth=tr.linewidth * st.get("linewidth_scale", 1.0),
-                        alpha=tr.alpha,
-                        zorder=3 if ln.role == "main" else 2,
-                    )
+                    style, width, color = _ROLE_STYLE[ln.role]
+                    kw = {"linestyle": style, "linewidth": tr.linewidth * width, "alpha": tr.alpha}
+                    color = color if single else tr.color
+                    ax.plot(t[idx], y, color=color, zorder=3 if ln.role == "main" else 2, **kw)
                     points += idx.shape[0]
                     roles_used.setdefault(ln.role, ln.name)
             ax.set_ylabel(ylabel)
-            handles: list[Any] = []
-            if single:
-                for ln in lines:
-                    if ln.role in roles_used and roles_used[ln.role] == ln.name:
-                        st = _ROLE_STYLE[ln.role]
-                        handles.append(
-                            Line2D(
-                                [],
-                                [],
-                                color=_SINGLE_COLORS[ln.role],
-                                linestyle=st["linestyle"],
-                                label=ln.name,
-                            )
-                        )
-            else:
-                handles.extend(
-                    Line2D([], [], color=tr.color, label=_legend_text(tr.label))
-                    for tr in traces
-                    if tr.in_legend
-                )
-                for ln in lines:
-                    if (
-                        ln.role in roles_used
-                        and ln.role != "main"
-                        and roles_used[ln.role] == ln.name
-                    ):
-                        handles.append(
-                            Line2D(
-                                [],
-                                [],
-                                color="#444444",
-                                linestyle=_ROLE_STYLE[ln.role]["linestyle"],
-                                label=ln.name,
-                            )
-                        )
+            handles = [
+                Line2D([], [], color=tr.color, label=_legend_text(tr.label))
+                for tr in traces
+                if tr.in_legend and not single
+            ]
+            for ln in lines:
+                if roles_used.get(ln.role) == ln.name and (single or ln.role != "main"):
+                    style, _, color = _ROLE_STYLE[ln.role]
+                    color = color if single else "#444444"
+                    handles.append(Line2D([], [], color=color, linestyle=style, label=ln.name))
             if handles:
                 legend_beside(ax, handles)
         if math.isfinite(t_min) and t_max > t_min:
@@ -653,58 +612,31 @@ def corridor_plot(corridor: Mapping[str, Any], traces: Sequence[Trace]) -> Plot 
     with _style(key):
         fig, (ax,) = _new_figure(3.6, rows=1, top_in=0.15)
         if feasible.any():
-            ax.fill_between(
-                v,
-                lo,
-                hi,
-                where=feasible,
-                color="#cfe3c8",
-                alpha=0.9,
-                lw=0,
-                label="safe corridor",
-                zorder=1,
-                interpolate=False,
-            )
+            band = {"where": feasible, "color": "#cfe3c8", "alpha": 0.9, "lw": 0, "zorder": 1}
+            ax.fill_between(v, lo, hi, label="safe corridor", interpolate=False, **band)
             ax.plot(v[feasible], lo[feasible], color="#6a9a5b", lw=0.8, zorder=2)
             ax.plot(v[feasible], hi[feasible], color="#6a9a5b", lw=0.8, zorder=2)
         trim = corridor.get("trim_tilt_deg")
         if isinstance(trim, list) and len(trim) == len(v):
-            ax.plot(
-                v,
-                _nan_array(trim, len(v)),
-                color="#555555",
-                lw=1.0,
-                linestyle=(0, (4, 2)),
-                label="trim tilt",
-                zorder=3,
-            )
+            dashed = {"color": "#555555", "lw": 1.0, "linestyle": (0, (4, 2))}
+            ax.plot(v, _nan_array(trim, len(v)), label="trim tilt", zorder=3, **dashed)
         schedule = corridor.get("schedule")
         if isinstance(schedule, list) and schedule:
             sv = [p.get("speed_m_s") for p in schedule if isinstance(p, dict)]
             st = [p.get("tilt_deg") for p in schedule if isinstance(p, dict)]
-            ax.plot(
-                _nan_array(sv, len(sv)),
-                _nan_array(st, len(st)),
-                color="#ff7f0e",
-                marker="o",
-                ms=3.5,
-                lw=1.2,
-                label="tilt schedule",
-                zorder=4,
-            )
+            line = {"color": "#ff7f0e", "marker": "o", "ms": 3.5, "lw": 1.2, "zorder": 4}
+            ax.plot(_nan_array(sv, len(sv)), _nan_array(st, len(st)), label="tilt schedule", **line)
         _draw_flown_paths(ax, traces)
         ax.set_xlabel("airspeed [m/s]")
         ax.set_ylabel("tilt [deg]")
         ax.set_ylim(-3.0, 95.0)
         ax.set_xlim(float(np.nanmin(v)), float(np.nanmax(v)))
         legend_beside(ax)
-        return render(
-            fig,
-            key,
+        title, note = (
             "Conversion corridor and the flown path",
-            "svg",
-            note="Circle: start of the run; square: end.",
+            "Circle: start of the run; square: end.",
         )
+        return render(fig, key, title, "svg", note=note)
 
 
 def _draw_flown_paths(ax: Any, traces: Sequence[Trace]) -> None:
@@ -752,13 +684,8 @@ def aircraft_snapshots_plot(
     idx = np.array([int(np.argmin(np.abs(t - ts))) for ts in times_s])
     col = trace.columns
     view = side_view_at(col, idx, geometry)
-    colors = {
-        "fuselage": "#333333",
-        "wing": "#333333",
-        "tail": "#333333",
-        "nacelle_wing": "#1f77b4",
-        "nacelle_tail": "#d62728",
-    }
+    colors = dict.fromkeys(("fuselage", "wing", "tail"), "#333333")
+    colors |= {"nacelle_wing": "#1f77b4", "nacelle_tail": "#d62728"}
     key = "aircraft"
     with _style(key):
         from tiltcli.outputs.mpl import agg
@@ -774,41 +701,23 @@ def aircraft_snapshots_plot(
                 for outline in outlines:
                     ax.plot(outline[k, :, 0], -outline[k, :, 1], color=colors[name], lw=1.1)
             for g, arrow_color in enumerate(("#1f77b4", "#d62728")):
-                ox, oz = view.arrow_origins_m[k, g]
-                vx, vz = view.arrow_vectors_m[k, g]
+                (ox, oz), (vx, vz) = view.arrow_origins_m[k, g], view.arrow_vectors_m[k, g]
                 if math.hypot(vx, vz) > 1e-6:
-                    ax.annotate(
-                        "",
-                        xy=(ox + vx, -(oz + vz)),
-                        xytext=(ox, -oz),
-                        arrowprops={
-                            "arrowstyle": "-|>",
-                            "color": arrow_color,
-                            "lw": 1.6,
-                            "shrinkA": 0,
-                            "shrinkB": 0,
-                        },
-                    )
-            ax.set_xlim(-11.0, 11.0)
-            ax.set_ylim(-4.0, 10.0)
-            ax.set_aspect("equal")
+                    props = {"arrowstyle": "-|>", "color": arrow_color, "lw": 1.6}
+                    props |= {"shrinkA": 0, "shrinkB": 0}
+                    ax.annotate("", xy=(ox + vx, -(oz + vz)), xytext=(ox, -oz), arrowprops=props)
+            ax.set(xlim=(-11.0, 11.0), ylim=(-4.0, 10.0), aspect="equal", xticks=[], yticks=[])
             ax.grid(False)
-            ax.set_xticks([])
-            ax.set_yticks([])
             for side in ("left", "bottom"):
                 ax.spines[side].set_visible(False)
             i = idx[k]
             speed = (
                 f", {float(col['airspeed_m_s'][i]):.0f} m/s" if trace.has("airspeed_m_s") else ""
             )
-            ax.set_title(
-                f"t = {t[i]:.1f} s\ntilt {float(col['tilt_deg'][i]):.0f}°{speed}", fontsize=8
-            )
-        return render(
-            fig,
-            key,
-            "The aircraft at a few instants (side view)",
-            fmt,
-            note="Blue: wing group F1; red: tail group F2. Arrow length is "
-            "proportional to thrust (same scale for both groups).",
+            tilt = f"tilt {float(col['tilt_deg'][i]):.0f}°"
+            ax.set_title(f"t = {t[i]:.1f} s\n{tilt}{speed}", fontsize=8)
+        note = (
+            "Blue: wing group F1; red: tail group F2. Arrow length is "
+            "proportional to thrust (same scale for both groups)."
         )
+        return render(fig, key, "The aircraft at a few instants (side view)", fmt, note=note)

@@ -501,6 +501,15 @@ def _series_style(name: str, style: RunStyle) -> dict[str, Any]:
     return out
 
 
+def _send(rec: Any, path: str, times: Any, columns: Any, style: Any = None) -> None:
+    """``columns`` at ``path`` on the sim_time axis at ``times``, and its static ``style``."""
+    import rerun as rr
+
+    rec.send_columns(path, indexes=[rr.TimeColumn("sim_time", duration=times)], columns=columns)
+    if style is not None:
+        rec.log(path, style, static=True)
+
+
 def log_one_run(
     rec: Any, cols: Mapping[str, np.ndarray], layout: Layout, style: RunStyle | None = None
 ) -> None:
@@ -511,32 +520,26 @@ def log_one_run(
     style = style or RunStyle()
     cols = derived(cols)
     t = np.asarray(cols["time_s"], dtype=np.float64)
-    time_col = rr.TimeColumn("sim_time", duration=t)
     for name, values in cols.items():
         path = entity_path(name)
         arr = np.asarray(values)
         if path is None or arr.dtype.kind not in "fiub":
             continue
-        path = style.prefix + path
-        rec.send_columns(
-            path, indexes=[time_col], columns=rr.Scalars.columns(scalars=arr.astype(np.float64))
-        )
-        rec.log(path, rr.SeriesLines(**_series_style(name, style)), static=True)
-
+        scalars = rr.Scalars.columns(scalars=arr.astype(np.float64))
+        _send(rec, style.prefix + path, t, scalars, rr.SeriesLines(**_series_style(name, style)))
     if "mode" in cols:
         modes = np.asarray(cols["mode"]).astype(str)
         _log_modes(rec, t, modes, style.prefix)
-        times, _ = RV.mode_change_times(t, modes)
         where = style.prefix + "/mode_marks/{key}"
-        _log_marks(rec, where, times, layout, 0.04)
+        _log_marks(rec, where, RV.mode_change_times(t, modes)[0], layout, 0.04)
         _style_marks(rec, where, MODE_MARK_NAME, (90, 90, 90), "down", layout)
     _log_events(rec, layout, style.prefix)
+    idx = decimation_indices(t, layout.rate_hz)
     if all(k in cols for k in ("x_m", "altitude_m", "pitch_deg", "tilt_deg")):
-        idx = decimation_indices(t, layout.rate_hz)
-        _log_side_view(rec, t, cols, idx, layout, style.prefix)
-        _log_flight_path(rec, t, cols, idx, layout, style)
+        _log_side_view(rec, t[idx], cols, idx, layout, style.prefix)
+        _log_flight_path(rec, t[idx], cols, idx, layout, style)
     if layout.corridor is not None and "airspeed_m_s" in cols and "tilt_deg" in cols:
-        _log_corridor_run(rec, t, cols, layout, style)
+        _log_corridor_run(rec, t[idx], cols, idx, style)
 
 
 def _log_marks(rec: Any, where: str, times: np.ndarray, layout: Layout, height: float) -> None:
@@ -544,14 +547,9 @@ def _log_marks(rec: Any, where: str, times: np.ndarray, layout: Layout, height: 
     at ``where.format(key=<panel key>)``."""
     import rerun as rr
 
-    if times.size == 0:
-        return
-    for key, (lo, hi) in layout.ranges.items():
-        rec.send_columns(
-            where.format(key=key),
-            indexes=[rr.TimeColumn("sim_time", duration=times)],
-            columns=rr.Scalars.columns(scalars=np.full(times.shape, lo + height * (hi - lo))),
-        )
+    for key, (lo, hi) in layout.ranges.items() if times.size else ():
+        level = np.full(times.shape, lo + height * (hi - lo))
+        _send(rec, where.format(key=key), times, rr.Scalars.columns(scalars=level))
 
 
 def _style_marks(
@@ -559,17 +557,9 @@ def _style_marks(
 ) -> None:
     import rerun as rr
 
+    points = rr.SeriesPoints(names=name, colors=[color], markers=[marker], marker_sizes=[6.0])  # type: ignore[list-item]
     for key in layout.ranges:
-        rec.log(
-            where.format(key=key),
-            rr.SeriesPoints(
-                names=name,
-                colors=[color],
-                markers=[marker],  # type: ignore[list-item]
-                marker_sizes=[6.0],
-            ),
-            static=True,
-        )
+        rec.log(where.format(key=key), points, static=True)
 
 
 def _log_events(rec: Any, layout: Layout, prefix: str) -> None:
@@ -579,20 +569,14 @@ def _log_events(rec: Any, layout: Layout, prefix: str) -> None:
 
     for kind, (color, marker) in RV.EVENT_STYLE.items():
         events = [e for e in layout.events if e.kind == kind]
-        if not events:
-            continue
-        times = np.array([e.time_s for e in events])
-        where = prefix + "/events/{key}/" + kind
-        _log_marks(rec, where, times, layout, 0.94)
-        _style_marks(rec, where, "; ".join(e.text for e in events), color, marker, layout)
+        if events:
+            where = prefix + "/events/{key}/" + kind
+            _log_marks(rec, where, np.array([e.time_s for e in events]), layout, 0.94)
+            _style_marks(rec, where, "; ".join(e.text for e in events), color, marker, layout)
     if layout.events:
-        rec.send_columns(
-            f"{prefix}/mode",
-            indexes=[rr.TimeColumn("sim_time", duration=[e.time_s for e in layout.events])],
-            columns=rr.TextLog.columns(
-                text=[e.text for e in layout.events], level=["WARN"] * len(layout.events)
-            ),
-        )
+        texts = [e.text for e in layout.events]
+        log = rr.TextLog.columns(text=texts, level=["WARN"] * len(texts))
+        _send(rec, f"{prefix}/mode", [e.time_s for e in layout.events], log)
 
 
 def _log_modes(rec: Any, t: np.ndarray, modes: np.ndarray, prefix: str) -> None:
@@ -600,30 +584,21 @@ def _log_modes(rec: Any, t: np.ndarray, modes: np.ndarray, prefix: str) -> None:
     import rerun as rr
 
     change = np.flatnonzero(np.r_[True, modes[1:] != modes[:-1]])
-    rec.send_columns(
+    texts = [f"mode: {m}" for m in modes[change]]
+    _send(
+        rec,
         f"{prefix}/mode",
-        indexes=[rr.TimeColumn("sim_time", duration=t[change])],
-        columns=rr.TextLog.columns(
-            text=[f"mode: {m}" for m in modes[change]], level=["INFO"] * change.shape[0]
-        ),
+        t[change],
+        rr.TextLog.columns(text=texts, level=["INFO"] * len(texts)),
     )
     codes = np.array([MODE_CODES.get(m, -1) for m in modes], dtype=np.float64)
-    rec.send_columns(
-        f"{prefix}/mode/code",
-        indexes=[rr.TimeColumn("sim_time", duration=t)],
-        columns=rr.Scalars.columns(scalars=codes),
-    )
-    rec.log(
-        f"{prefix}/mode/code",
-        rr.SeriesLines(names="mode (0 heli, 1 transition, 2 aeroplane)", colors=[(90, 90, 90)]),
-        static=True,
-    )
+    name = "mode (0 heli, 1 transition, 2 aeroplane)"
+    line = rr.SeriesLines(names=name, colors=[(90, 90, 90)])
+    _send(rec, f"{prefix}/mode/code", t, rr.Scalars.columns(scalars=codes), line)
 
 
 _PART_COLORS = {
-    "fuselage": (40, 40, 40),
-    "wing": (40, 40, 40),
-    "tail": (40, 40, 40),
+    **dict.fromkeys(("fuselage", "wing", "tail"), (40, 40, 40)),
     "nacelle_wing": (31, 119, 180),
     "nacelle_tail": (214, 39, 40),
 }
@@ -647,50 +622,30 @@ def _log_side_view(
     layout: Layout,
     prefix: str,
 ) -> None:
-    """The moving aircraft at samples ``idx``: its outline at the drawn pitch and the
-    nacelles at the tilt, the thrust arrows to their limits, the lift arrow."""
+    """The moving aircraft at samples ``idx`` (times ``t``): its outline at the drawn pitch
+    and the nacelles at the tilt, the thrust arrows to their limits, the lift arrow."""
     import rerun as rr
 
-    x_m = np.asarray(cols["x_m"], dtype=np.float64)
-    z_m = -np.asarray(cols["altitude_m"], dtype=np.float64)
+    x_m = np.asarray(cols["x_m"], dtype=np.float64)[idx]
+    z_m = -np.asarray(cols["altitude_m"], dtype=np.float64)[idx]
     view = side_view_at(cols, idx, layout.geometry, layout.pitch_scale)
-    frames = [rr.TimeColumn("sim_time", duration=t[idx])]
     n = idx.shape[0]
     root = f"{prefix}/aircraft"
-    translation = np.stack([x_m[idx], z_m[idx], np.zeros(n)], axis=-1)
-    rec.send_columns(
-        root, indexes=frames, columns=rr.Transform3D.columns(translation=np.nan_to_num(translation))
-    )
+    translation = np.nan_to_num(np.stack([x_m, z_m, np.zeros(n)], axis=-1))
+    _send(rec, root, t, rr.Transform3D.columns(translation=translation))
     for name, outlines in view.strips.items():
-        rec.send_columns(
-            f"{root}/{name}",
-            indexes=frames,
-            columns=rr.LineStrips2D.columns(strips=_frame_strips(outlines)).partition(
-                [len(outlines)] * n
-            ),
-        )
-        rec.log(
-            f"{root}/{name}",
-            rr.LineStrips2D.from_fields(colors=[_PART_COLORS[name]], radii=[-1.5]),
-            static=True,
-        )
+        strips = rr.LineStrips2D.columns(strips=_frame_strips(outlines))
+        style = rr.LineStrips2D.from_fields(colors=[_PART_COLORS[name]], radii=[-1.5])
+        _send(rec, f"{root}/{name}", t, strips.partition([len(outlines)] * n), style)
     lift = wing_lift_n(layout.config, cols, idx)
     arrows = force_arrows(cols, idx, layout.geometry, lift, layout.pitch_scale)
-    rec.send_columns(
-        f"{root}/thrust_limit",
-        indexes=frames,
-        columns=rr.Arrows2D.columns(
-            vectors=arrows.limit_vectors_m.reshape(-1, 2),
-            origins=arrows.origins_m[:, :2].reshape(-1, 2),
-        ).partition([2] * n),
+    limits = rr.Arrows2D.columns(
+        vectors=arrows.limit_vectors_m.reshape(-1, 2),
+        origins=arrows.origins_m[:, :2].reshape(-1, 2),
     )
-    rec.log(
-        f"{root}/thrust_limit",
-        rr.Arrows2D.from_fields(
-            colors=[RV.lighter(c, 0.7) for c in _ARROW_COLORS[:2]], radii=[0.2]
-        ),
-        static=True,
-    )
+    faint = [RV.lighter(c, 0.7) for c in _ARROW_COLORS[:2]]
+    style = rr.Arrows2D.from_fields(colors=faint, radii=[0.2])
+    _send(rec, f"{root}/thrust_limit", t, limits.partition([2] * n), style)
     k = 3 if lift is not None else 2
     scale = ("limit", "limit", "W")
     labels = [
@@ -698,20 +653,13 @@ def _log_side_view(
         for i in range(n)
         for j in range(k)
     ]
-    rec.send_columns(
-        f"{root}/thrust",
-        indexes=frames,
-        columns=rr.Arrows2D.columns(
-            vectors=arrows.vectors_m[:, :k].reshape(-1, 2),
-            origins=arrows.origins_m[:, :k].reshape(-1, 2),
-            labels=labels,
-        ).partition([k] * n),
+    thrust = rr.Arrows2D.columns(
+        vectors=arrows.vectors_m[:, :k].reshape(-1, 2),
+        origins=arrows.origins_m[:, :k].reshape(-1, 2),
+        labels=labels,
     )
-    rec.log(
-        f"{root}/thrust",
-        rr.Arrows2D.from_fields(colors=list(_ARROW_COLORS[:k]), radii=[0.14]),
-        static=True,
-    )
+    style = rr.Arrows2D.from_fields(colors=list(_ARROW_COLORS[:k]), radii=[0.14])
+    _send(rec, f"{root}/thrust", t, thrust.partition([k] * n), style)
 
 
 def _log_flight_path(
@@ -729,26 +677,17 @@ def _log_flight_path(
     if view is None or view.deviation not in cols:
         return
     pts = view.to_screen(np.asarray(cols["x_m"], float), np.asarray(cols[view.deviation], float))
-    color = style.color or (31, 119, 180)
-    rec.log(
-        f"{style.prefix}/flight_path/path",
-        rr.LineStrips2D(RV.finite_runs(pts), colors=[color], radii=[-1.5]),
-        static=True,
+    path = rr.LineStrips2D(
+        RV.finite_runs(pts), colors=[style.color or (31, 119, 180)], radii=[-1.5]
     )
-    rec.send_columns(
-        f"{style.prefix}/flight_path/aircraft",
-        indexes=[rr.TimeColumn("sim_time", duration=t[idx])],
-        columns=rr.Points2D.columns(positions=np.nan_to_num(pts[idx])),
-    )
-    rec.log(
-        f"{style.prefix}/flight_path/aircraft",
-        rr.Points2D.from_fields(colors=[style.color or (214, 39, 40)], radii=[-6.0]),
-        static=True,
-    )
+    rec.log(f"{style.prefix}/flight_path/path", path, static=True)
+    point = rr.Points2D.from_fields(colors=[style.color or (214, 39, 40)], radii=[-6.0])
+    positions = rr.Points2D.columns(positions=np.nan_to_num(pts[idx]))
+    _send(rec, f"{style.prefix}/flight_path/aircraft", t, positions, point)
 
 
 def _log_corridor_run(
-    rec: Any, t: np.ndarray, cols: Mapping[str, np.ndarray], layout: Layout, style: RunStyle
+    rec: Any, t: np.ndarray, cols: Mapping[str, np.ndarray], idx: np.ndarray, style: RunStyle
 ) -> None:
     """The run's flown (airspeed, tilt) path (static) and its point moving on the corridor
     (decimated to the layout's rate); their labels drawn for a recording of one run, shown
@@ -757,33 +696,20 @@ def _log_corridor_run(
 
     speed = np.asarray(cols["airspeed_m_s"], float)
     tilt = np.asarray(cols["tilt_deg"], float)
-    flown = np.stack([speed, tilt], -1)
-    label = style.label or "flown"
     shown = not style.prefix  # the runs of a comparison sit on one another: named on hover
-    rec.log(
-        f"{style.prefix}/corridor/flown",
-        rr.LineStrips2D(
-            RV.strips(flown),
-            colors=[style.color or (60, 60, 60)],
-            radii=[-1.0],
-            labels=[label],
-            show_labels=shown,
-        ),
-        static=True,
+    flown = rr.LineStrips2D(
+        RV.strips(np.stack([speed, tilt], -1)),
+        colors=[style.color or (60, 60, 60)],
+        radii=[-1.0],
+        labels=[style.label or "flown"],
+        show_labels=shown,
     )
-    idx = decimation_indices(t, layout.rate_hz)
-    rec.send_columns(
-        f"{style.prefix}/corridor/aircraft",
-        indexes=[rr.TimeColumn("sim_time", duration=t[idx])],
-        columns=rr.Points2D.columns(positions=np.nan_to_num(RV.to_screen(speed[idx], tilt[idx]))),
+    rec.log(f"{style.prefix}/corridor/flown", flown, static=True)
+    point = rr.Points2D.from_fields(
+        colors=[style.color or (214, 39, 40)],
+        radii=[-7.0],
+        labels=[style.label or "aircraft"],
+        show_labels=shown,
     )
-    rec.log(
-        f"{style.prefix}/corridor/aircraft",
-        rr.Points2D.from_fields(
-            colors=[style.color or (214, 39, 40)],
-            radii=[-7.0],
-            labels=[style.label or "aircraft"],
-            show_labels=shown,
-        ),
-        static=True,
-    )
+    positions = rr.Points2D.columns(positions=np.nan_to_num(RV.to_screen(speed[idx], tilt[idx])))
+    _send(rec, f"{style.prefix}/corridor/aircraft", t, positions, point)

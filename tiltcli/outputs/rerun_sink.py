@@ -41,24 +41,8 @@ import numpy as np
 from tiltcli._runtime.state import FLAGS
 from tiltcli.outputs import rerun_entities as RE
 from tiltcli.outputs import rerun_views as RV
-from tiltcli.outputs.geometry import AircraftGeometry, SideView, geometry_for_run, side_view
-from tiltcli.outputs.rerun_entities import MODE_CODES, default_blueprint, entity_path
+from tiltcli.outputs.geometry import AircraftGeometry, geometry_for_run
 from tiltcli.outputs.split import split_runs
-
-__all__ = [
-    "MODE_CODES",
-    "AircraftGeometry",
-    "RerunResult",
-    "RerunUnavailable",
-    "SideView",
-    "default_blueprint",
-    "entity_path",
-    "log_run",
-    "log_run_dir",
-    "log_tables",
-    "side_view",
-    "split_runs",
-]
 
 SinkMode = Literal["spawn", "save", "connect", "serve"]
 """Where the recording goes: a spawned viewer, an .rrd file, a running viewer, or a server."""
@@ -140,26 +124,45 @@ def viewer_answers(host: str, port: int, timeout_s: float = HANDSHAKE_TIMEOUT_S)
     return None
 
 
+def _in_thread(work: Any, timeout_s: float, name: str) -> dict[str, Any] | None:
+    """``work()`` in a daemon thread: its outcome (``result`` or ``error``), or None when it
+    has not ended within ``timeout_s``. A stream is then stalled: rerun's flush at exit
+    (which would wait on it for ever) is unregistered, and the process must end with
+    ``os._exit`` (``cli.main`` does)."""
+    import threading
+
+    outcome: dict[str, Any] = {}
+
+    def run() -> None:
+        try:
+            outcome["result"] = work()
+        except BaseException as exc:  # handed to the caller's thread
+            outcome["error"] = exc
+
+    worker = threading.Thread(target=run, name=name, daemon=True)
+    worker.start()
+    worker.join(timeout_s)
+    if not worker.is_alive():
+        return outcome
+    import rerun as rr
+
+    FLAGS.rerun_stalled = True
+    rr.unregister_shutdown()
+    return None
+
+
 def _disconnect_all(streams: Sequence[Any], timeout_s: float) -> str | None:
     """Close every stream (this is when rerun sends what is still buffered), giving up
     after ``timeout_s``: a viewer that stops reading would keep ``disconnect`` (and
     rerun's own exit handler) waiting for ever. Returns None, or why it gave up."""
-    import threading
 
     def close() -> None:
         for rec in streams:
             with contextlib.suppress(Exception):
                 rec.disconnect()
 
-    worker = threading.Thread(target=close, name="rerun-disconnect", daemon=True)
-    worker.start()
-    worker.join(timeout_s)
-    if not worker.is_alive():
+    if _in_thread(close, timeout_s, "rerun-disconnect") is not None:
         return None
-    import rerun as rr
-
-    rr.unregister_shutdown()  # its flush at exit would wait on the same stalled stream
-    FLAGS.rerun_stalled = True
     return f"the viewer did not take the recording within {timeout_s:g} s"
 
 
@@ -216,6 +219,7 @@ def _check_sink(
     mode: SinkMode, url: str | None, timeout_s: float = HANDSHAKE_TIMEOUT_S
 ) -> tuple[str | None, str | None]:
     """Fail fast, before any data is buffered. Returns (url, executable)."""
+    target = url or DEFAULT_URL
     if mode == "spawn":
         if not (
             os.environ.get("DISPLAY")
@@ -232,9 +236,8 @@ def _check_sink(
                 "rerun: cannot spawn a viewer: no 'rerun' executable found "
                 "next to the Python interpreter or on PATH"
             )
-        return url or DEFAULT_URL, exe
+        return target, exe
     if mode == "connect":
-        target = url or DEFAULT_URL
         host, port = _host_port(target)
         if not port_open(host, port):
             raise RerunUnavailable(
@@ -247,8 +250,7 @@ def _check_sink(
                 raise RerunUnavailable(f"rerun: the viewer at {target} {why}; nothing was sent")
         return target, None
     if mode == "serve":
-        target = url or DEFAULT_URL
-        host, port = _host_port(target)
+        port = _host_port(target)[1]
         if port_open("127.0.0.1", port, timeout_s=0.3):
             raise RerunUnavailable(f"rerun: cannot serve on port {port}: it is already in use")
         return target, None
@@ -399,23 +401,49 @@ def log_tables(
     ValueError
         On malformed columns or an unusable save path.
     """
+    drawing = {"corridor": corridor, "geometry": geometry, "config": config, "events": events}
+    sink = {"mode": mode, "url": url, "save_path": save_path, "run_dir": run_dir}
+    sink |= {"name": title, "flush_timeout_s": flush_timeout_s}
+    return _record(
+        tables, labels, None, {**drawing, "rate_hz": aircraft_rate_hz}, sink, serve_block
+    )
+
+
+def _record(
+    tables: Sequence[Mapping[str, np.ndarray]],
+    labels: Sequence[str] | None,
+    compare: tuple[Any, int, str] | None,
+    drawing: dict[str, Any],
+    sink: dict[str, Any],
+    serve_block: bool,
+) -> RerunResult:
+    """The recording of :func:`log_tables` (``compare`` None: one per run) or of
+    :func:`log_comparison` (``compare``: colours, side run and note; one for all)."""
     _quiet_rerun()
     with gc_paused(), pandas_deferred():
         runs = _labelled(tables, labels)
-        names = list(dict.fromkeys(c for table in tables for c in table))
-        layout = RE.layout_for(
-            [c for _, c in runs],
-            corridor=corridor,
-            geometry=geometry,
-            rate_hz=aircraft_rate_hz,
-            config=config,
-            events=events,
-        )
-        blueprint = default_blueprint(RE.panel_columns(runs, names), layout)
-        sent = [(label, cols, RE.RunStyle()) for label, cols in runs]
-        where = {"mode": mode, "url": url, "save_path": save_path, "run_dir": run_dir}
-        how = {"name": title, "flush_timeout_s": flush_timeout_s}
-        result = _log_runs(sent, layout, blueprint, **where, **how)
+        names = RE.panel_columns(runs, list(dict.fromkeys(c for table in tables for c in table)))
+        if compare is None:
+            layout = RE.layout_for([c for _, c in runs], **drawing)
+            blueprint = RE.default_blueprint(names, layout)
+            sent = [(label, cols, RE.RunStyle()) for label, cols in runs]
+        else:
+            colors, side, note = compare
+            slugs = [RE.slug(label) for label, _ in runs]
+            if len(set(slugs)) != len(slugs):
+                raise ValueError(f"run labels must be distinct as entity paths (got {slugs})")
+            palette = list(colors or RE.RUN_COLORS)
+            styles = [
+                RE.RunStyle(f"/runs/{slug}", palette[k % len(palette)], label)
+                for k, (slug, (label, _)) in enumerate(zip(slugs, runs, strict=True))
+            ]
+            comparing = {"panels": RV.COMPARE_PANELS, "legends": False}
+            layout = RE.layout_for([c for _, c in runs], **drawing, **comparing)
+            blueprint = RE.comparison_blueprint(styles, layout, names, side)
+            sent = [(label, cols, style) for (label, cols), style in zip(runs, styles, strict=True)]
+            sent.insert(0, sent.pop(side))  # the run the side view shows loads first in a viewer
+            layout.key = RE.color_key(styles, note)
+        result = _log_runs(sent, layout, blueprint, together=compare is not None, **sink)
     return _serve_if(result, serve_block)
 
 
@@ -534,42 +562,14 @@ def log_comparison(
     RerunResult
         One recording id.
     """
-    _quiet_rerun()
-    with gc_paused(), pandas_deferred():
-        runs = _labelled(tables, labels)
-        slugs = [RE.slug(label) for label, _ in runs]
-        if len(set(slugs)) != len(slugs):
-            raise ValueError(f"run labels must be distinct as entity paths (got {slugs})")
-        palette = list(colors or RE.RUN_COLORS)
-        styles = [
-            RE.RunStyle(f"/runs/{slug}", palette[k % len(palette)], label)
-            for k, (slug, (label, _)) in enumerate(zip(slugs, runs, strict=True))
-        ]
-        layout = RE.layout_for(
-            [c for _, c in runs],
-            corridor=options.pop("corridor", None),
-            geometry=options.pop("geometry", None),
-            rate_hz=options.pop("aircraft_rate_hz", 10.0),
-            config=options.pop("config", None),
-            events=options.pop("events", ()),
-            panels=RV.COMPARE_PANELS,
-            legends=False,
-        )
-        names = list(dict.fromkeys(c for table in tables for c in table))
-        blueprint = RE.comparison_blueprint(styles, layout, RE.panel_columns(runs, names), side)
-        sent = [(label, cols, style) for (label, cols), style in zip(runs, styles, strict=True)]
-        sent.insert(0, sent.pop(side))  # the run the side view shows loads first in a viewer
-        layout.key = RE.color_key(styles, note)
-        where = {"mode": mode, "save_path": save_path, "url": options.pop("url", None)}
-        where["run_dir"] = options.pop("run_dir", None)
-        how = {
-            "name": title,
-            "together": True,
-            "flush_timeout_s": options.pop("flush_timeout_s", 10.0),
-        }
-        serve_block = options.pop("serve_block", True)
-        result = _log_runs(sent, layout, blueprint, **where, **how, **options)
-    return _serve_if(result, serve_block)
+    drawing = {
+        k: options.pop(k) for k in ("corridor", "geometry", "config", "events") if k in options
+    }
+    drawing["rate_hz"] = options.pop("aircraft_rate_hz", 10.0)
+    serve_block = options.pop("serve_block", True)
+    sink = {"mode": mode, "save_path": save_path, "name": title, "url": None, "run_dir": None}
+    sink = {**sink, "flush_timeout_s": 10.0, **options}
+    return _record(tables, labels, (colors, side, note), drawing, sink, serve_block)
 
 
 WATCHDOG_EXTRA_S = 30.0
@@ -582,26 +582,9 @@ def _log_runs(*args: Any, **kwargs: Any) -> RerunResult:
     :data:`WATCHDOG_EXTRA_S`, never a hang."""
     if kwargs.get("mode") != "connect":
         return _send_runs(*args, **kwargs)
-    import threading
-
-    outcome: dict[str, Any] = {}
-
-    def work() -> None:
-        try:
-            outcome["result"] = _send_runs(*args, **kwargs)
-        except BaseException as exc:  # handed to the caller's thread
-            outcome["error"] = exc
-
-    worker = threading.Thread(target=work, name="rerun-connect", daemon=True)
-    worker.start()
     budget_s = float(kwargs.get("flush_timeout_s", 10.0)) + WATCHDOG_EXTRA_S
-    worker.join(budget_s)
-    if worker.is_alive():
-        FLAGS.rerun_stalled = True  # the process must end with os._exit (cli.main does):
-        # rerun's clean-up at interpreter exit would wait on the stalled stream for ever
-        import rerun as rr
-
-        rr.unregister_shutdown()
+    outcome = _in_thread(lambda: _send_runs(*args, **kwargs), budget_s, "rerun-connect")
+    if outcome is None:
         raise RerunUnavailable(
             f"rerun: the viewer did not take the recording within {budget_s:g} s"
         )
@@ -767,12 +750,7 @@ def log_run_dir(
     run = read_run_dir(Path(run_dir))
     if run.timeseries is None:
         raise RunDirError(f"{run_dir}: no timeseries.csv to log")
-    labels = {
-        int(r.get("run", k)): str(r.get("label", f"run {k}"))
-        for k, r in enumerate(run.meta.get("runs") or [])
-        if isinstance(r, dict)
-    }
-    kwargs.setdefault("labels", labels or None)
+    kwargs.setdefault("labels", run.batch_labels() or None)
     kwargs.setdefault("name", Path(run_dir).resolve().name)
     config = run.config()
     kwargs.setdefault("geometry", geometry_for_run(config, run.timeseries))

@@ -51,51 +51,14 @@ MARKER_VALUE = 1
 NAME_MAX = 255
 """Longest file name in bytes (ext4, xfs, btrfs, APFS, NTFS)."""
 
+_FIGURES = ("corridor", "sweep", "campaign", "poles", "decision", "decision_turbulence")
 TILTCLI_FILES = frozenset(
-    {
-        "run.json",
-        "config.toml",
-        "timeseries.csv",
-        "timeseries.parquet",
-        "timeseries.mat",
-        "metrics.json",
-        "corridor.json",
-        "corridor.png",
-        "corridor.svg",
-        "sweep.csv",
-        "sweep.parquet",
-        "sweep.mat",
-        "sweep.json",
-        "sweep.png",
-        "sweep.svg",
-        "runs.csv",
-        "runs.parquet",
-        "runs.mat",
-        "summary.json",
-        "campaign.png",
-        "campaign.svg",
-        "max_gust.json",
-        "tune-check.json",
-        "poles.png",
-        "poles.svg",
-        "report.html",
-        "run.rrd",
-        # fault, linearise and optimize runs
-        "faults.csv",
-        "probabilities.csv",
-        "decision.png",
-        "decision.svg",
-        "decision_turbulence.png",
-        "decision_turbulence.svg",
-        "linear-model.json",
-        "linear-model.mat",
-        "optimize.json",
-        "optimize.png",
-        "pareto.json",
-        "pareto.csv",
-        "pareto.png",
-        "pareto.svg",
-    }
+    [f"{t}.{ext}" for t in ("timeseries", "sweep", "runs") for ext in ("csv", "parquet", "mat")]
+    + [f"{f}.{ext}" for f in (*_FIGURES, "pareto") for ext in ("png", "svg")]
+    + ["run.json", "config.toml", "metrics.json", "corridor.json", "sweep.json", "summary.json"]
+    + ["max_gust.json", "tune-check.json", "report.html", "run.rrd", "faults.csv"]
+    + ["probabilities.csv", "linear-model.json", "linear-model.mat", "optimize.json"]
+    + ["optimize.png", "pareto.json", "pareto.csv"]
 )
 """Files a tiltcli command writes at the top of a run directory (``--overwrite`` replaces
 these and nothing else)."""
