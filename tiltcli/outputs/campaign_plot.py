@@ -86,11 +86,7 @@ def plot_campaign(
     probability (95 % interval); exceedance curves of the max altitude deviation, the
     max pitch deviation and the peak thrust ratio max(F1/F1max, F2/F2max), each on a log
     axis down to one run in N (the lowest step) (a diverged run counts as exceeding every x)."""
-    import matplotlib
-
-    from tiltcli.outputs.mpl import agg, save_png_and_svg
-
-    Figure, FigureCanvasAgg = agg()
+    from tiltcli.outputs.mpl import figure, save
 
     alt = _values(rows, "max_altitude_deviation_m")
     pitch = _values(rows, "max_pitch_deviation_deg")
@@ -98,9 +94,7 @@ def plot_campaign(
     diverged = int(np.count_nonzero(~np.isfinite(alt)))
     p = summary.get("p_exceed_altitude_10m")
     ci = summary.get("p_exceed_altitude_10m_ci95") or [float("nan"), float("nan")]
-    with matplotlib.rc_context({"svg.hashsalt": "tiltcli-campaign", "font.size": 9}):
-        fig = Figure(figsize=(9.0, 6.4), layout="constrained")
-        FigureCanvasAgg(fig)
+    with figure("tiltcli-campaign", figsize=(9.0, 6.4), layout="constrained") as fig:
         (ax1, ax2), (ax3, ax4) = fig.subplots(2, 2)
         finite = alt[np.isfinite(alt)]
         bins = max(10, min(60, int(np.sqrt(max(len(finite), 1))) * 2))
@@ -128,5 +122,4 @@ def plot_campaign(
         note = f"\n{diverged} of {len(rows)} runs diverged (they exceed every x)"
         # names are text, not mathtext
         fig.suptitle(f"{title}{note if diverged else ''}", parse_math=False)
-        png_kwargs = {"format": "png", "dpi": 120, "metadata": {"Software": None}}
-        save_png_and_svg(fig, png, svg, png_kwargs, {"format": "svg", "metadata": {"Date": None}})
+        save(fig, png, svg, 120)

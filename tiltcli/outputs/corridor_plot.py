@@ -40,7 +40,6 @@ def _tilt_top(cor: CorridorMap) -> float:
 
 
 _RC: dict[str, Any] = {
-    "svg.hashsalt": "tiltcli-corridor",
     "svg.fonttype": "none",
     "font.family": "DejaVu Sans",
     "font.size": 9.0,
@@ -198,17 +197,10 @@ def draw_corridor(
     operating modes and labels), a zoom strip on the helicopter end (the max-power and
     trim lines run within a few degrees of 90 deg), the legend and a parameter note.
     """
-    from tiltcli.outputs.mpl import agg, save_png_and_svg
-
-    Figure, FigureCanvasAgg = agg()
-    import matplotlib as mpl
-
+    from tiltcli.outputs.mpl import figure, save
     from tiltcli.outputs.plots import PNG_PIL_KWARGS, legend_beside
 
-    rc: Any = _RC
-    with mpl.rc_context(rc):
-        fig = Figure(figsize=(10.0, 7.6), dpi=110)
-        FigureCanvasAgg(fig)
+    with figure("tiltcli-corridor", _RC, figsize=(10.0, 7.6), dpi=110) as fig:
         ax = fig.add_axes((0.075, 0.075, 0.63, 0.64))
         zoom = fig.add_axes((0.075, 0.765, 0.63, 0.145), sharex=ax)
         power = _power_contours(cor)
@@ -230,10 +222,7 @@ def draw_corridor(
 
             handles.append(Line2D([], [], color="#111111", lw=1.6, label="flown (airspeed, tilt)"))
         legend_beside(fig, handles, anchor=(0.72, 0.91))
-        png = {"format": "png", "metadata": {"Software": None}, "pil_kwargs": dict(PNG_PIL_KWARGS)}
-        save_png_and_svg(
-            fig, png_path, svg_path, png, {"format": "svg", "metadata": {"Date": None}}
-        )
+        save(fig, png_path, svg_path, 110, pil_kwargs=dict(PNG_PIL_KWARGS))
 
 
 def draw_flown_path(

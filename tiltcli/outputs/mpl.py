@@ -21,6 +21,8 @@ from __future__ import annotations
 import os
 import sys
 import threading
+from collections.abc import Iterator, Mapping
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -68,6 +70,28 @@ def agg(pyplot: bool = False) -> tuple[Any, Any]:
     from matplotlib.figure import Figure
 
     return Figure, FigureCanvasAgg
+
+
+@contextmanager
+def figure(
+    salt: str = "tiltcli", rc: Mapping[str, Any] | None = None, **kwargs: Any
+) -> Iterator[Any]:
+    """A ``Figure(**kwargs)`` on its own Agg canvas, built in an ``rc_context`` of font size 9
+    and the SVG hash salt ``salt`` (``rc`` on top): draw and save it inside the block."""
+    import matplotlib
+
+    Figure, FigureCanvasAgg = agg()
+    with matplotlib.rc_context({"svg.hashsalt": salt, "font.size": 9, **(rc or {})}):
+        fig = Figure(**kwargs)
+        FigureCanvasAgg(fig)
+        yield fig
+
+
+def save(fig: Any, png: Path, svg: Path | None, dpi: float, **png_kwargs: Any) -> None:
+    """:func:`save_png_and_svg` with tiltcli's options: PNG at ``dpi`` without the Software
+    tag (``png_kwargs`` on top), SVG without its date."""
+    png_options = {"format": "png", "dpi": dpi, "metadata": {"Software": None}, **png_kwargs}
+    save_png_and_svg(fig, png, svg, png_options, {"format": "svg", "metadata": {"Date": None}})
 
 
 def save_png_and_svg(

@@ -18,14 +18,9 @@ def pareto_figure(points: Sequence[Any], direction: str) -> Any:
     the altitude band; converged points filled, the others as red crosses at the top of
     the axis (no bound). The tilt-rate panel carries the servo's full-rate ramp from
     89.5 to 0.5 deg (89 deg / rate) for scale."""
-    import matplotlib
+    from tiltcli.outputs.mpl import figure
 
-    from tiltcli.outputs.mpl import agg
-
-    Figure, FigureCanvasAgg = agg()
-    with matplotlib.rc_context({"svg.hashsalt": "tiltcli", "font.size": 9}):
-        fig = Figure(figsize=(10.0, 3.6), layout="constrained")
-        FigureCanvasAgg(fig)
+    with figure(figsize=(10.0, 3.6), layout="constrained") as fig:
         axes = fig.subplots(1, 3)
         for ax, (sweep, label) in zip(axes, SWEEPS, strict=True):
             pts = [p for p in points if p.sweep == sweep]
@@ -85,16 +80,12 @@ def conversion_figure(table: Mapping[str, Any], title: str) -> Any:
     """The re-flown optimal conversion: tilt and command, airspeed, pitch, altitude
     change and each group's thrust over what it can give (the smaller of its limit and
     what its engines' power gives) against time."""
-    import matplotlib
     import numpy as np
 
-    from tiltcli.outputs.mpl import agg
+    from tiltcli.outputs.mpl import figure
 
-    Figure, FigureCanvasAgg = agg()
     t = np.asarray(table["time_s"], float)
-    with matplotlib.rc_context({"svg.hashsalt": "tiltcli", "font.size": 9}):
-        fig = Figure(figsize=(8.0, 8.0), layout="constrained")
-        FigureCanvasAgg(fig)
+    with figure(figsize=(8.0, 8.0), layout="constrained") as fig:
         ax = fig.subplots(4, 1, sharex=True)
         ax[0].plot(t, table["tilt_deg"], label="tilt")
         ax[0].plot(t, table["tilt_cmd_deg"], "--", label="command")
@@ -125,15 +116,11 @@ def refinement_figure(solutions: Sequence[tuple[int, Any]], title: str) -> Any:
     (piecewise constant, as solved) and pitch against time on each mesh, overlaid."""
     import math
 
-    import matplotlib
     import numpy as np
 
-    from tiltcli.outputs.mpl import agg
+    from tiltcli.outputs.mpl import figure
 
-    Figure, FigureCanvasAgg = agg()
-    with matplotlib.rc_context({"svg.hashsalt": "tiltcli", "font.size": 9}):
-        fig = Figure(figsize=(9.0, 8.0), layout="constrained")
-        FigureCanvasAgg(fig)
+    with figure(figsize=(9.0, 8.0), layout="constrained") as fig:
         grid = fig.add_gridspec(4, 1, height_ratios=(1.2, 1, 1, 1))
         top = fig.add_subplot(grid[0])
         ns = [n for n, _ in solutions]

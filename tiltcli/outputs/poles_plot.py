@@ -80,20 +80,13 @@ def plot_poles(entries: Sequence[dict[str, Any]], title: str, png: Path, svg: Pa
     |s| < 1.5 rad/s; faster poles are counted in the legend, which also gives each point's
     verdicts (spectral radius of Phi and Jury test of det(zI - Phi)). The red line is the
     imaginary axis: a pole right of it is unstable."""
-    import matplotlib
-
-    from tiltcli.outputs.mpl import agg, save_png_and_svg
-
-    Figure, FigureCanvasAgg = agg()
-
+    from tiltcli.outputs.mpl import figure, save_png_and_svg
     from tiltcli.outputs.plots import PNG_PIL_KWARGS
 
     ideal = [e for e in entries if e["kind"] == "ideal" and e.get("active", True)]
     closed = [e for e in entries if e["kind"] == "closed-loop"]
-    with matplotlib.rc_context({"svg.hashsalt": "tiltcli", "font.size": 9}):
-        rows = max(math.ceil(len(ideal) / 3), 2 * len(closed))  # legend lines under the maps
-        fig = Figure(figsize=(10.0, 4.6 + 0.15 * rows), layout="constrained")
-        FigureCanvasAgg(fig)
+    rows = max(math.ceil(len(ideal) / 3), 2 * len(closed))  # legend lines under the maps
+    with figure(figsize=(10.0, 4.6 + 0.15 * rows), layout="constrained") as fig:
         ax1, ax2 = fig.subplots(1, 2)
         sets = list(dict.fromkeys(e["design_point"]["name"] for e in ideal))
         radius = max((math.hypot(*p) for e in ideal for p in e["poles"]), default=1.0) * 1.15

@@ -33,20 +33,14 @@ from typing import Any
 import numpy as np
 
 from tiltcli._version import __version__
+from tiltcli.outputs.formats import unit_for
 from tiltcli.outputs.geometry import geometry_for_run
-from tiltcli.outputs.rundir import RunDirectory, RunDirError, read_run_dir, read_timeseries
+from tiltcli.outputs.rundir import RunDirectory, RunDirError, read_run_dir
 
 MAX_TRACES_IN_LEGEND = 10
 
 ReportError = RunDirError
 """A run directory is missing or malformed, or the report cannot go where asked (one line)."""
-
-# the readers of a run directory, under their former names
-load_run_dir = read_run_dir
-read_timeseries_csv = read_timeseries
-
-__all__ = ["ReportError", "RunDirectory", "build_report", "read_run_dir", "render_html"]
-
 
 # --------------------------------------------------------------------------------------
 # Formatting and claims
@@ -86,15 +80,14 @@ def flatten_metrics(metrics: Mapping[str, Any], prefix: str = "") -> dict[str, A
     return out
 
 
-def _number(metrics: Mapping[str, Any] | None, dotted: str) -> float | None:
-    node: Any = metrics
+def _lookup(metrics: Mapping[str, Any] | None, dotted: str) -> tuple[bool, Any]:
+    """Whether ``metrics`` holds the dotted key at all, and its value (None if not)."""
+    node: Any = metrics or {}
     for part in dotted.split("."):
         if not isinstance(node, Mapping) or part not in node:
-            return None
+            return False, None
         node = node[part]
-    if isinstance(node, bool) or not isinstance(node, int | float):
-        return None
-    return float(node)
+    return True, node
 
 
 @dataclass(frozen=True)
@@ -105,9 +98,6 @@ class ClaimCell:
     status: str  # pass | fail | n/a
 
 
-_UNITS = (("_pct", " %"), ("_m_s", " m/s"), ("_s", " s"), ("_m", " m"), ("_deg", " deg"))
-
-
 def _presented(claim: Any) -> tuple[str, str, str, str]:
     """(text, source, target, unit) of a claim of :mod:`tiltcli.sim.claims` as the report
     words it (the claim's own source line, split at its colon)."""
@@ -116,22 +106,13 @@ def _presented(claim: Any) -> tuple[str, str, str, str]:
         where, text = "—", claim.source
     source = where.replace("paper ", "paper §") if where.startswith("paper") else where
     source = "stretch" if where == "past the paper" else source  # the note's word
-    unit = next((u for suffix, u in _UNITS if claim.metric.endswith(suffix)), "")
+    unit = unit_for(claim.metric)
+    unit = f" {unit}" if unit not in ("", "-") else ""
     if claim.op == "exists":
         target, unit = "has a value", ""
     else:
         target = f"{claim.op.replace('<=', '≤').replace('>=', '≥')} {claim.target:g}" + unit
     return text[:1].upper() + text[1:], source, target, unit
-
-
-def _holds_key(metrics: Mapping[str, Any] | None, key: str) -> bool:
-    """Whether ``metrics`` has the (dotted) key at all, whatever its value."""
-    node: Any = metrics or {}
-    for part in key.split("."):
-        if not isinstance(node, Mapping) or part not in node:
-            return False
-        node = node[part]
-    return True
 
 
 def _status_cell(metrics: Mapping[str, Any] | None) -> ClaimCell:
@@ -166,9 +147,10 @@ def claim_rows(run: RunDirectory) -> list[tuple[str, str, str, ClaimCell]]:
     verdicts = CL.judge(m or {}, run.kind, direction)
     for claim, verdict in zip(CL.claims_of(m or {}, run.kind, direction), verdicts, strict=True):
         text, source, target, unit = _presented(claim)
-        v = _number(m, claim.metric)
+        held, v = _lookup(m, claim.metric)
+        v = None if isinstance(v, bool) or not isinstance(v, int | float) else float(v)
         status = "pass" if verdict["pass"] else "fail"
-        if CL.metric_value(m or {}, claim.metric) is None and not _holds_key(m, claim.metric):
+        if CL.metric_value(m or {}, claim.metric) is None and not held:
             cell = ClaimCell("—", "n/a")  # a run directory that does not hold the metric
         else:
             cell = ClaimCell("—" if v is None else f"{fmt_value(v)}{unit}", status)
@@ -223,35 +205,22 @@ def _traces(runs: Sequence[RunDirectory], names: Sequence[str] | None = None) ->
     for k, run in enumerate(runs):
         batch = run.batch_runs()
         for _, label, cols in batch:
-            name = (
-                label
-                if len(runs) == 1
-                else (names[k] if len(batch) == 1 else f"{names[k]}: {label}")
-            )
-            pairs.append((name, cols, k))
+            alone = names[k] if len(batch) == 1 else f"{names[k]}: {label}"
+            pairs.append((label if len(runs) == 1 else alone, cols, k))
     many = len(pairs) > MAX_TRACES_IN_LEGEND
     group_sizes = [sum(1 for _, _, g in pairs if g == k) for k in range(len(runs))]
     traces = []
     for i, (name, cols, k) in enumerate(pairs):
-        if many:
-            # A Monte Carlo batch: one legend entry per run directory.
+        if many:  # a Monte Carlo batch: one legend entry and one colour per run directory
             group = names[k] if len(runs) > 1 else "all runs"
             name = f"{group} ({group_sizes[k]} runs)" if group_sizes[k] > 1 else names[k]
         cols = dict(cols)
         if "w_m_s" in cols and cols["w_m_s"].dtype.kind == "f":
             cols["climb_m_s"] = -cols["w_m_s"]
-        # Few traces: one colour each. A Monte Carlo batch: one colour per run directory.
-        color_index = k if many else i
-        traces.append(
-            Trace(
-                label=name,
-                color=RUN_COLORS[color_index % len(RUN_COLORS)],
-                columns=cols,
-                linewidth=0.7 if many else 1.4,
-                alpha=0.35 if many else 1.0,
-                in_legend=not many or i == 0 or pairs[i - 1][2] != k,
-            )
-        )
+        look = {"linewidth": 0.7, "alpha": 0.35} if many else {"linewidth": 1.4, "alpha": 1.0}
+        color = RUN_COLORS[(k if many else i) % len(RUN_COLORS)]
+        in_legend = not many or i == 0 or pairs[i - 1][2] != k
+        traces.append(Trace(label=name, color=color, columns=cols, in_legend=in_legend, **look))
     return traces
 
 
@@ -588,14 +557,8 @@ def render_html(runs: Sequence[RunDirectory], labels: Sequence[str] | None = Non
     names = display_names(runs, labels)
     figures, band_modes, band_note = _plots(runs, names)
     plots = [
-        {
-            "key": p.key,
-            "title": p.title,
-            "fmt": p.fmt,
-            "note": p.note,
-            "svg": Markup(p.content) if p.fmt == "svg" else None,
-            "png": p.content if p.fmt == "png" else None,
-        }
+        {**vars(p), "svg": Markup(p.content) if p.fmt == "svg" else None}
+        | {"png": p.content if p.fmt == "png" else None}
         for p in figures
     ]
     claims = _claims_table(runs)

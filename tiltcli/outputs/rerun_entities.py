@@ -290,42 +290,35 @@ def _spatial_views(layout: Layout, styles: Sequence[RunStyle], side_prefix: str)
     the last; the side view of the run at ``side_prefix``)."""
     import rerun.blueprint as rrb
 
+    def view(name: str, origin: str, contents: list[str], x: list[float], y: list[float]) -> Any:
+        bounds = rrb.VisualBounds2D(x_range=x, y_range=y)
+        return rrb.Spatial2DView(name=name, origin=origin, contents=contents, visual_bounds=bounds)
+
     views: list[Any] = []
     cor = layout.corridor
     if cor is not None:
-        v_max, t_max = cor.speed_max_m_s, cor.tilt_max_deg
-        views.append(
-            rrb.Spatial2DView(
-                name=f"Corridor ({cor.direction}): airspeed [m/s] across, tilt [deg] up",
-                origin="/",
-                contents=["/corridor/**", *(f"{s.prefix}/corridor/**" for s in styles if s.prefix)],
-                visual_bounds=rrb.VisualBounds2D(
-                    x_range=[-12.0, v_max + 6.0], y_range=[-RV.TILT_SCALE * t_max - 12.0, 8.0]
-                ),
-            )
-        )
+        name = f"Corridor ({cor.direction}): airspeed [m/s] across, tilt [deg] up"
+        paths = ["/corridor/**", *(f"{s.prefix}/corridor/**" for s in styles if s.prefix)]
+        y = [-RV.TILT_SCALE * cor.tilt_max_deg - 12.0, 8.0]
+        views.append(view(name, "/", paths, [-12.0, cor.speed_max_m_s + 6.0], y))
     x_range, y_range = RV.side_view_bounds(layout.geometry)
-    views.append(
-        rrb.Spatial2DView(
-            name=RV.side_view_title(layout.pitch_scale),
-            origin=f"{side_prefix}/aircraft",
-            contents=[f"{side_prefix}/aircraft/**"],
-            visual_bounds=rrb.VisualBounds2D(x_range=x_range, y_range=y_range),
-        )
-    )
+    name, root = RV.side_view_title(layout.pitch_scale), f"{side_prefix}/aircraft"
+    views.append(view(name, root, [f"{root}/**"], x_range, y_range))
     if layout.flight is not None:
-        views.append(
-            rrb.Spatial2DView(
-                name=layout.flight.title,
-                origin="/",
-                contents=["/flight_path/axes/**", *(f"{s.prefix}/flight_path/**" for s in styles)],
-                visual_bounds=rrb.VisualBounds2D(
-                    x_range=[-14.0, RV.FLIGHT_PATH_WIDTH + 6.0],
-                    y_range=[-RV.FLIGHT_PATH_HEIGHT - 4.0, 6.0],
-                ),
-            )
-        )
+        paths = ["/flight_path/axes/**", *(f"{s.prefix}/flight_path/**" for s in styles)]
+        x, y = [-14.0, RV.FLIGHT_PATH_WIDTH + 6.0], [-RV.FLIGHT_PATH_HEIGHT - 4.0, 6.0]
+        views.append(view(layout.flight.title, "/", paths, x, y))
     return views
+
+
+def _two_columns(left: Any, right: list[Any], shares: list[float]) -> Any:
+    """The blueprint: the time series (``left``) and the ``right`` views in two columns."""
+    import rerun.blueprint as rrb
+
+    right_column = rrb.Vertical(*right, row_shares=shares)
+    return rrb.Blueprint(
+        rrb.Horizontal(left, right_column, column_shares=[3, 2]), collapse_panels=True
+    )
 
 
 def _shares(layout: Layout) -> list[float]:
@@ -362,15 +355,7 @@ def default_blueprint(columns: Sequence[str] = (), layout: Layout | None = None)
         heights.append(RV.row_share(2))
     side = _spatial_views(layout, [RunStyle()], "")
     side.append(rrb.TextLogView(name="Mode and events", origin="/mode"))
-    shares = _shares(layout)
-    return rrb.Blueprint(
-        rrb.Horizontal(
-            rrb.Vertical(*series, row_shares=heights),
-            rrb.Vertical(*side, row_shares=shares),
-            column_shares=[3, 2],
-        ),
-        collapse_panels=True,
-    )
+    return _two_columns(rrb.Vertical(*series, row_shares=heights), side, _shares(layout))
 
 
 def comparison_blueprint(
@@ -403,12 +388,7 @@ def comparison_blueprint(
     )
     shares = _shares(layout)
     shares.insert(-1, 1.6)
-    return rrb.Blueprint(
-        rrb.Horizontal(
-            rrb.Vertical(*series), rrb.Vertical(*right, row_shares=shares), column_shares=[3, 2]
-        ),
-        collapse_panels=True,
-    )
+    return _two_columns(rrb.Vertical(*series), right, shares)
 
 
 COLOR_NAMES: dict[tuple[int, int, int], str] = {
@@ -455,17 +435,12 @@ def log_shared(rec: Any, layout: Layout) -> None:
     cor = layout.corridor
     if cor is not None:
         for name, line in cor.lines.items():
-            rec.log(
-                f"/corridor/{name}",
-                rr.LineStrips2D(
-                    RV.strips(line),
-                    colors=[RV.LINE_COLORS[name]],
-                    radii=[-2.5 if name == "schedule" else -1.5],
-                    labels=[RV.LINE_LABELS[name]],
-                    show_labels=False,
-                ),
-                static=True,
+            color, label = RV.CORRIDOR_LINES[name]
+            radius = -2.5 if name == "schedule" else -1.5
+            strips = rr.LineStrips2D(
+                RV.strips(line), colors=[color], radii=[radius], labels=[label], show_labels=False
             )
+            rec.log(f"/corridor/{name}", strips, static=True)
         _log_axes(rec, "/corridor/axes", *RV.axes(cor))
     if layout.flight is not None:
         _log_axes(rec, "/flight_path/axes", *RV.flight_path_axes(layout.flight))
@@ -475,11 +450,8 @@ def _log_axes(rec: Any, path: str, lines: list[np.ndarray], ticks: np.ndarray, l
     import rerun as rr
 
     rec.log(path, rr.LineStrips2D(lines, colors=[(0, 0, 0)], radii=[-1.0]), static=True)
-    rec.log(
-        f"{path}/ticks",
-        rr.Points2D(ticks, labels=labels, show_labels=True, colors=[(0, 0, 0)], radii=[-3.0]),
-        static=True,
-    )
+    ticks = rr.Points2D(ticks, labels=labels, show_labels=True, colors=[(0, 0, 0)], radii=[-3.0])
+    rec.log(f"{path}/ticks", ticks, static=True)
 
 
 def _series_style(name: str, style: RunStyle) -> dict[str, Any]:

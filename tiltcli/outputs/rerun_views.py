@@ -261,26 +261,16 @@ class CorridorView:
     tilt_max_deg: float = 90.0
 
 
-LINE_COLORS: dict[str, tuple[int, int, int]] = {
-    "safe_min": (44, 160, 44),
-    "safe_max": (44, 160, 44),
-    "stall": (214, 39, 40),
-    "power": (255, 127, 14),
-    "velocity": (148, 103, 189),
-    "trim": (120, 120, 120),
-    "schedule": (31, 119, 180),
+CORRIDOR_LINES: dict[str, tuple[tuple[int, int, int], str]] = {
+    "safe_min": ((44, 160, 44), "safe tilt, lowest"),
+    "safe_max": ((44, 160, 44), "safe tilt, highest"),
+    "stall": ((214, 39, 40), "stall (with margin)"),
+    "power": ((255, 127, 14), "maximum power (with margin)"),
+    "velocity": ((148, 103, 189), "velocity constraint"),
+    "trim": ((120, 120, 120), "level-flight trim"),
+    "schedule": ((31, 119, 180), "tilt schedule"),
 }
-"""Colours of the corridor's lines (safe edges green, stall red, power orange, ...)."""
-
-LINE_LABELS: dict[str, str] = {
-    "safe_min": "safe tilt, lowest",
-    "safe_max": "safe tilt, highest",
-    "stall": "stall (with margin)",
-    "power": "maximum power (with margin)",
-    "velocity": "velocity constraint",
-    "trim": "level-flight trim",
-    "schedule": "tilt schedule",
-}
+"""Colour and label of each of the corridor's lines (safe edges green, stall red, ...)."""
 
 
 def corridor_view(

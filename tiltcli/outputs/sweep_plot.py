@@ -23,11 +23,7 @@ def plot_tilt_rate_sweep(rows: Sequence[dict[str, Any]], title: str, png: Path, 
     """Two panels sharing the tilt-rate axis; the fastest run within limits marked, and
     each other rate marked by why it is not: diverged, outside the limits, or not done
     converting when the run ended."""
-    import matplotlib
-
-    from tiltcli.outputs.mpl import agg, save_png_and_svg
-
-    Figure, FigureCanvasAgg = agg()
+    from tiltcli.outputs.mpl import figure, save
 
     rate = [r["tilt_rate_deg_s"] for r in rows]
     time = [
@@ -35,9 +31,7 @@ def plot_tilt_rate_sweep(rows: Sequence[dict[str, Any]], title: str, png: Path, 
     ]
     peak = [max(r["peak_f1_ratio"], r["peak_f2_ratio"]) for r in rows]
     reasons = [_why_not(r) for r in rows]
-    with matplotlib.rc_context({"svg.hashsalt": "tiltcli", "font.size": 9}):
-        fig = Figure(figsize=(7.0, 5.2), layout="constrained")
-        FigureCanvasAgg(fig)
+    with figure(figsize=(7.0, 5.2), layout="constrained") as fig:
         ax1, ax2 = fig.subplots(2, 1, sharex=True)
         ax1.plot(rate, time, "o-", color="#1f5fa8", ms=3)
         ax1.axhline(14.0, color="#b03a2e", ls="--", lw=1, label="paper: 14 s")
@@ -75,5 +69,4 @@ def plot_tilt_rate_sweep(rows: Sequence[dict[str, Any]], title: str, png: Path, 
                 bbox={"boxstyle": "round,pad=0.2", "fc": "white", "ec": "none", "alpha": 0.9},
             )  # on a white box: the reference lines run at about this height
         fig.suptitle(title, parse_math=False)  # an aircraft name is text, not mathtext
-        png_kwargs = {"format": "png", "dpi": 130, "metadata": {"Software": None}}
-        save_png_and_svg(fig, png, svg, png_kwargs, {"format": "svg", "metadata": {"Date": None}})
+        save(fig, png, svg, 130)
