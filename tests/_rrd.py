@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import warnings
+from collections.abc import Iterator
 from pathlib import Path
 
 
@@ -31,3 +32,11 @@ def column_values(chunks: list, needle: str, temporal_only: bool = False) -> lis
                 values += batch.column(name).to_pylist()
                 break
     return values
+
+
+def iter_entity_rows(path: Path) -> Iterator[tuple[str, bool, int]]:
+    """Yield (entity path, is_static, rows) for each chunk of an .rrd file."""
+    from rerun.chunk import RrdReader
+
+    for chunk in RrdReader(path).stream():
+        yield str(chunk.entity_path), bool(chunk.is_static), int(chunk.num_rows)

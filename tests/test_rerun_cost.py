@@ -38,12 +38,13 @@ _LOG = textwrap.dedent("""
     import numpy as np
     sys.path.insert(0, {tests!r})
     from _rundir import transition_columns
+    from _rrd import iter_entity_rows
     from tiltcli.outputs import rerun_sink as sink
     {before}
     result = sink.log_run(transition_columns(duration_s=3.0), mode="save",
                           save_path=Path("run.rrd"))
     print("pandas after recording:", "pandas" in sys.modules)
-    rows = sorted(sink.iter_entity_rows(Path("run.rrd")))
+    rows = sorted(iter_entity_rows(Path("run.rrd")))
     print("rows", len(rows), sum(r for _, _, r in rows))
 """)
 

@@ -37,9 +37,7 @@ rerun_sink
 rerun_runs
     A gust campaign's worst runs against its median run, a sweep's rates, in one recording.
 writers
-    Compatibility names (``RunDir``, ``timeseries_csv``, ...) for older callers.
+    The compatibility name ``dumps_json`` for older callers.
 """
 
 from __future__ import annotations
-
-__all__ = ["formats", "geometry", "plots", "report", "rerun_sink", "rundir", "split"]

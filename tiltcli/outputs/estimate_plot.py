@@ -8,13 +8,13 @@ two-sided 3-sigma tail); each panel's title says the fraction of samples outside
 overconfident filter shows at a glance. The wind panels read the truth from the recorded
 gust columns (``gust_u_m_s``, ``gust_w_m_s``) when the run has them, else calm air.
 
-Also the band lines the rerun view draws (:func:`band_series`), so the report and the
-recording show the same band.
+The rerun view draws the same band around the estimate error
+(:func:`tiltcli.outputs.rerun_views.estimate_series`).
 """
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
@@ -49,17 +49,6 @@ def banded(cols: Mapping[str, np.ndarray]) -> list[str]:
         for n in QUANTITIES
         if f"est_{n}" in cols and f"est_sigma_{n}" in cols and truth_of(cols, n) is not None
     ]
-
-
-def band_series(cols: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
-    """``est_band_hi_<name>`` / ``est_band_lo_<name>``: estimate +- :data:`BAND_SIGMAS`
-    1-sigmas of every banded quantity (the rerun view's band lines)."""
-    out: dict[str, np.ndarray] = {}
-    for n in banded(cols):
-        est, sd = np.asarray(cols[f"est_{n}"], float), np.asarray(cols[f"est_sigma_{n}"], float)
-        out[f"est_band_hi_{n}"] = est + BAND_SIGMAS * sd
-        out[f"est_band_lo_{n}"] = est - BAND_SIGMAS * sd
-    return out
 
 
 def outside_fraction(cols: Mapping[str, np.ndarray], name: str) -> float:
@@ -122,8 +111,3 @@ def _panel(ax: Any, t: np.ndarray, cols: Mapping[str, np.ndarray], name: str) ->
     ax.set_title(f"{QUANTITIES[name]}: truth outside the band {100 * out:.2f} %", fontsize=9)
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=7, loc="best")
-
-
-def summary_rows(cols: Mapping[str, np.ndarray]) -> Sequence[tuple[str, float]]:
-    """(quantity, fraction of samples with the truth outside the band) of every panel."""
-    return [(n, outside_fraction(cols, n)) for n in banded(cols)]

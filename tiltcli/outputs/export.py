@@ -15,8 +15,6 @@ go to a partial name first and are renamed into place once all are complete.
 from __future__ import annotations
 
 import contextlib
-import csv
-import io
 import os
 import secrets
 from collections.abc import Sequence
@@ -35,7 +33,7 @@ from tiltcli.outputs.formats import (
     unit_for,
     write_parquet,
 )
-from tiltcli.outputs.rundir import RunDirError, is_run_dir, read_timeseries
+from tiltcli.outputs.rundir import RunDirError, is_run_dir, read_rows, read_timeseries
 
 TARGETS = ("parquet", "csv-per-run", "mat")
 ROW_TABLES = ("runs", "sweep")
@@ -50,21 +48,6 @@ def _labels(run_dir: Path) -> dict[int, str]:
     from tiltcli.outputs.rundir import read_run_dir
 
     return read_run_dir(run_dir).batch_labels() if (run_dir / "run.json").is_file() else {}
-
-
-def _read_rows(path: Path) -> tuple[list[str], list[list[str]]]:
-    try:
-        text = path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise RunDirError(f"{path}: cannot read ({exc.__class__.__name__})") from None
-    rows = [r for r in csv.reader(io.StringIO(text, newline="")) if r]
-    if not rows:
-        raise RunDirError(f"{path}: empty file (expected a header row)")
-    header, body = rows[0], rows[1:]
-    for lineno, r in enumerate(body, start=2):
-        if len(r) != len(header):
-            raise RunDirError(f"{path}: line {lineno} has {len(r)} fields, expected {len(header)}")
-    return header, body
 
 
 # --------------------------------------------------------------------------------------
@@ -83,7 +66,7 @@ def parquet_files(folder: Path, labels: Sequence[str] = ()) -> dict[str, Any]:
         out["timeseries.parquet"] = timeseries_arrow(cols, labels)
     for table in ROW_TABLES:
         if (folder / f"{table}.csv").is_file():
-            header, body = _read_rows(folder / f"{table}.csv")
+            header, body = read_rows(folder / f"{table}.csv", None)
             out[f"{table}.parquet"] = rows_arrow(header, body, f"{table}.csv")
     return out
 
@@ -157,7 +140,7 @@ def mat_dict(folder: Path, labels: dict[int, str]) -> tuple[str, dict[str, Any]]
 def runs_columns(folder: Path, table: str = "runs") -> dict[str, np.ndarray]:
     """A row table (runs.csv, sweep.csv) as typed numpy columns (bool, int64, float64
     with NaN for an empty cell, uint64 seeds, text as object arrays)."""
-    header, body = _read_rows(folder / f"{table}.csv")
+    header, body = read_rows(folder / f"{table}.csv", None)
     cols = list(zip(*body, strict=True)) if body else [() for _ in header]
     out: dict[str, np.ndarray] = {}
     for name, values in zip(header, cols, strict=True):

@@ -6,10 +6,11 @@ columns, :mod:`tiltcli.sim.columns`: nothing here lists column names.
 
 from __future__ import annotations
 
+import contextlib
 import gc
 import json
 import math
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Iterable, Iterator, Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -87,9 +88,7 @@ def timeseries_csv_parts(
     numeric = header[1:-1]
     row_format = "%d," + "%.10g," * len(numeric) + "%s"
     parts = [",".join(header) + "\n"]
-    was_enabled = gc.isenabled()
-    gc.disable()  # millions of short-lived lists and no cycles: collections only cost
-    try:
+    with gc_paused():  # millions of short-lived lists and no cycles: collections only cost
         for k, tb in enumerate(tables):
             values = np.column_stack([np.asarray(tb[c], float) for c in numeric])
             modes = np.asarray(tb["mode"]).astype(str).tolist()
@@ -100,10 +99,23 @@ def timeseries_csv_parts(
                 mode = modes[first : first + CSV_BLOCK_ROWS]
                 rows = (row_format % (k, *row, m) for row, m in zip(block, mode, strict=True))
                 parts.append("\n".join(rows) + "\n")
-    finally:
-        if was_enabled:
-            gc.enable()
     return parts
+
+
+@contextlib.contextmanager
+def gc_paused() -> Iterator[None]:
+    """Python's cyclic garbage collector paused for the block, and put back as it was
+    after: rerun's import and a recording allocate some 35 000 tracked objects, hardly any
+    of them garbage, which set off about 90 collections (one of them full) that cost a
+    conversion's recording 0.05 to 0.09 s; the CSV's rows are millions of short-lived
+    lists."""
+    enabled = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if enabled:
+            gc.enable()
 
 
 def rows_csv(rows: Sequence[Mapping[str, Any]], columns: Sequence[str]) -> str:
@@ -152,12 +164,6 @@ _AXIS_UNITS = {"altitude": "m", "pitch": "deg"}
 """Unit of a step run's ``<axis>.steady_state_error`` (the step's own unit)."""
 
 
-def header_with_unit(name: str) -> str:
-    """``name [unit]`` for a table header (just ``name`` without a unit)."""
-    unit = unit_for(name)
-    return f"{name} [{unit}]" if unit and unit != "-" else name
-
-
 def readable_header(name: str) -> str:
     """``max_altitude_deviation_m`` -> ``max altitude deviation [m]``: the name without
     its unit suffix, words spaced, the unit in brackets (a ratio keeps its word:
@@ -196,13 +202,6 @@ PARQUET_META_KEY = b"tiltcli"
 """Schema metadata key of a Parquet file tiltcli wrote (JSON: source file, units)."""
 
 
-def _field(pa: Any, name: str, array: Any, description: str = "") -> Any:
-    meta = {b"unit": unit_for(name).encode()}
-    if description:
-        meta[b"description"] = description.encode()
-    return pa.field(name, array.type, nullable=True, metadata=meta)
-
-
 def arrow_table(columns: Mapping[str, Any], source: str, labels: Sequence[str] = ()) -> Any:
     """A pyarrow Table of typed columns (numpy arrays or lists; None is null), each field
     with its unit (and description) in the field metadata, and the table's metadata under
@@ -216,7 +215,10 @@ def arrow_table(columns: Mapping[str, Any], source: str, labels: Sequence[str] =
         arr = pa.array(values, type=pa.uint64() if big else None)
         col = ALL_BY_NAME.get(name)
         arrays.append(arr)
-        fields.append(_field(pa, name, arr, col.description if col is not None else ""))
+        meta = {b"unit": unit_for(name).encode()}
+        if col is not None and col.description:
+            meta[b"description"] = col.description.encode()
+        fields.append(pa.field(name, arr.type, nullable=True, metadata=meta))
     info = {
         "source": source,
         "units": {n: unit_for(n) for n in columns},

@@ -112,28 +112,14 @@ def _body_outlines(geometry: AircraftGeometry) -> dict[str, list[np.ndarray]]:
             [half_l, 0.1],
         ]
     )
-    # Sections at the aerodynamic centres (quarter chord), at the height of the pivots.
+    # Sections at the aerodynamic centres (quarter chord), at the height of the pivots:
+    # x in chords from the centre, z in metres from the pivot height.
     wx, wz, chord = geometry.wing_ac_x_m, geometry.wing_pivot_z_m, geometry.wing_chord_m
-    wing = np.array(
-        [
-            [wx + 0.25 * chord, wz],
-            [wx + 0.10 * chord, wz - 0.25],
-            [wx - 0.40 * chord, wz - 0.22],
-            [wx - 0.75 * chord, wz],
-            [wx - 0.40 * chord, wz + 0.12],
-            [wx + 0.10 * chord, wz + 0.12],
-            [wx + 0.25 * chord, wz],
-        ]
-    )
+    wing_x = np.array([0.25, 0.10, -0.40, -0.75, -0.40, 0.10, 0.25])
+    wing = np.stack([wx + wing_x * chord, wz + np.array([0, -0.25, -0.22, 0, 0.12, 0.12, 0])], -1)
     tx, tz, tchord = geometry.tail_ac_x_m, geometry.tail_pivot_z_m, geometry.tail_chord_m
-    tailplane = np.array(
-        [
-            [tx + 0.25 * tchord, tz],
-            [tx - 0.75 * tchord, tz - 0.12],
-            [tx - 0.75 * tchord, tz + 0.12],
-            [tx + 0.25 * tchord, tz],
-        ]
-    )
+    tail_x, tail_z = np.array([0.25, -0.75, -0.75, 0.25]), np.array([0, -0.12, 0.12, 0])
+    tailplane = np.stack([tx + tail_x * tchord, tz + tail_z], -1)
     fin = np.array(
         [
             [-half_l + 2.2, -half_h],
@@ -400,11 +386,14 @@ def geometry_from_config(
         When the config lacks a key the drawing needs (named in the message).
     """
     ac = config.get("aircraft", {})
-    prop = ("aircraft", "propulsion")
-    wing_engines = _number(config, *prop, "wing_engines")
-    engines = wing_engines + _number(config, *prop, "tail_engines")
+
+    def prop(key: str) -> float:
+        return _number(config, "aircraft", "propulsion", key)
+
+    wing_engines = prop("wing_engines")
+    engines = wing_engines + prop("tail_engines")
     weight = _number(config, "aircraft", "mass_kg") * _number(config, "aircraft", "gravity_m_s2")
-    thrust = _number(config, *prop, "thrust_safety_factor") * weight
+    thrust = prop("thrust_safety_factor") * weight
     limits = {"f1_max_n": thrust * wing_engines / engines}
     limits["f2_max_n"] = thrust - limits["f1_max_n"]
     for key in limits:
@@ -412,16 +401,14 @@ def geometry_from_config(
         if np.isfinite(arr).any() and np.nanmax(arr) > 0:
             limits[key] = float(np.nanmax(arr))
     wing, tail = ac.get("wing", {}), ac.get("tail", {})
+    pivots = ("wing_pivot_x_m", "wing_pivot_z_m", "tail_pivot_x_m", "tail_pivot_z_m")
     return AircraftGeometry(
-        wing_pivot_x_m=_number(config, *prop, "wing_pivot_x_m"),
-        wing_pivot_z_m=_number(config, *prop, "wing_pivot_z_m"),
-        tail_pivot_x_m=_number(config, *prop, "tail_pivot_x_m"),
-        tail_pivot_z_m=_number(config, *prop, "tail_pivot_z_m"),
+        **{key: prop(key) for key in pivots},
         wing_ac_x_m=_number(wing, "arm_m"),
         wing_chord_m=_number(wing, "span_m") / _number(wing, "aspect_ratio"),
         tail_ac_x_m=-_number(tail, "arm_m"),
         tail_chord_m=math.sqrt(_number(tail, "area_m2") / _number(tail, "aspect_ratio")),
-        rotor_diameter_m=_number(config, *prop, "rotor_diameter_m"),
+        rotor_diameter_m=prop("rotor_diameter_m"),
         weight_n=weight,
         **limits,
     )

@@ -41,6 +41,7 @@ import numpy as np
 from tiltcli._runtime.state import FLAGS
 from tiltcli.outputs import rerun_entities as RE
 from tiltcli.outputs import rerun_views as RV
+from tiltcli.outputs.formats import gc_paused
 from tiltcli.outputs.geometry import AircraftGeometry, geometry_for_run
 from tiltcli.outputs.split import split_runs
 
@@ -480,23 +481,6 @@ def pandas_deferred() -> Iterator[None]:
         shim.__init__()  # untried again: its next use imports pandas
 
 
-@contextlib.contextmanager
-def gc_paused() -> Iterator[None]:
-    """Python's cyclic garbage collector paused for the block, and put back as it was
-    after: rerun's import and a recording allocate some 35 000 tracked objects, hardly any
-    of them garbage, which set off about 90 collections (one of them full) that cost a
-    conversion's recording 0.05 to 0.09 s."""
-    import gc
-
-    enabled = gc.isenabled()
-    gc.disable()
-    try:
-        yield
-    finally:
-        if enabled:
-            gc.enable()
-
-
 class _NoPandas:
     """A meta path finder refusing ``pandas`` and its submodules (:func:`pandas_deferred`)."""
 
@@ -763,11 +747,3 @@ def log_run_dir(
     return log_run(
         run.timeseries, mode=mode, url=url, save_path=save_path, run_dir=run_dir, **kwargs
     )
-
-
-def iter_entity_rows(path: Path) -> Iterator[tuple[str, bool, int]]:
-    """Yield (entity path, is_static, rows) for each chunk of an .rrd file (for checks)."""
-    from rerun.chunk import RrdReader
-
-    for chunk in RrdReader(path).stream():
-        yield str(chunk.entity_path), bool(chunk.is_static), int(chunk.num_rows)

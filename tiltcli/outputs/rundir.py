@@ -518,7 +518,9 @@ def _read_object(path: Path) -> dict[str, Any]:
     return data
 
 
-def _read_rows(path: Path) -> tuple[list[str], list[list[str]]]:
+def read_rows(path: Path, needs: str | None = "time_s") -> tuple[list[str], list[list[str]]]:
+    """The header and the rows of a CSV table tiltcli wrote (``needs``: a column the header
+    must hold), refused with one line when unreadable, ragged, truncated or without it."""
     import io
 
     try:
@@ -533,19 +535,17 @@ def _read_rows(path: Path) -> tuple[list[str], list[list[str]]]:
     header = [h.strip() for h in rows[0]]
     if len(set(header)) != len(header):
         raise RunDirError(f"{path}: duplicate column names in the header")
-    if "time_s" not in header:
-        raise RunDirError(f"{path}: no time_s column in the header")
+    if needs is not None and needs not in header:
+        raise RunDirError(f"{path}: no {needs} column in the header")
     body = [r for r in rows[1:] if r]
-    ended = not text or text.endswith("\n")
+    truncated = f"{path}: truncated (the last line has no end; tiltcli ends every line)"
     for lineno, r in enumerate(body, start=2):
-        if len(r) != len(header) and not ended and lineno == len(body) + 1:
-            raise RunDirError(
-                f"{path}: truncated (the last line has no end; tiltcli ends every line)"
-            )
+        if len(r) != len(header) and text and not text.endswith("\n") and lineno == len(body) + 1:
+            raise RunDirError(truncated)
         if len(r) != len(header):
             raise RunDirError(f"{path}: line {lineno} has {len(r)} fields, expected {len(header)}")
     if text and not text.endswith("\n"):
-        raise RunDirError(f"{path}: truncated (the last line has no end; tiltcli ends every line)")
+        raise RunDirError(truncated)
     return header, body
 
 
@@ -564,7 +564,7 @@ def read_timeseries(path: Path) -> dict[str, np.ndarray]:
         Missing file, no header, ragged rows, no ``time_s`` column or a bad ``run``.
     """
     path = Path(path)
-    header, body = _read_rows(path)
+    header, body = read_rows(path)
     columns = list(zip(*body, strict=True)) if body else [() for _ in header]
     out: dict[str, np.ndarray] = {}
     for name, values in zip(header, columns, strict=True):
