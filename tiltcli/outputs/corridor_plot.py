@@ -398,13 +398,12 @@ def flown_path_plot(run: Any, columns: Any) -> Any:
     corridor of its direction (``run.json`` ``direction``), computed from the run's own
     ``config.toml`` at its starting altitude; a :class:`tiltcli.outputs.plots.Plot` (PNG),
     or None when the run has no configuration or no airspeed and tilt columns."""
-    import base64
     import tempfile
 
     import numpy as np
 
     from tiltcli.config import load
-    from tiltcli.outputs.plots import Plot
+    from tiltcli.outputs.plots import png_plot
     from tiltcli.physics.corridor import compute_corridor
 
     cfg_path = Path(run.path) / "config.toml"
@@ -421,11 +420,7 @@ def flown_path_plot(run: Any, columns: Any) -> Any:
     with tempfile.TemporaryDirectory() as tmp:  # the report embeds the PNG alone
         png = Path(tmp) / "flown.png"
         draw_flown_path(cor, cfg, columns["airspeed_m_s"], columns["tilt_deg"], png, None)
-        data = base64.b64encode(png.read_bytes()).decode("ascii")
+        data = png.read_bytes()
     what = "back-conversion" if back else "conversion"
-    return Plot(
-        key="flown-corridor",
-        title=f"Flown (airspeed, tilt) path over the {what} corridor ({altitude:g} m)",
-        fmt="png",
-        content=data,
-    )
+    title = f"Flown (airspeed, tilt) path over the {what} corridor ({altitude:g} m)"
+    return png_plot("flown-corridor", title, data)

@@ -65,11 +65,10 @@ def outside_fraction(cols: Mapping[str, np.ndarray], name: str) -> float:
 def estimate_band_plot(cols: Mapping[str, np.ndarray], label: str = "") -> Any:
     """The figure as a report :class:`tiltcli.outputs.plots.Plot` (PNG: dense, noisy
     series), or None when the run records no estimate with its sigma."""
-    import base64
     import io
 
     from tiltcli.outputs.mpl import agg
-    from tiltcli.outputs.plots import Plot
+    from tiltcli.outputs.plots import png_plot
 
     names = banded(cols)
     if not names:
@@ -89,8 +88,7 @@ def estimate_band_plot(cols: Mapping[str, np.ndarray], label: str = "") -> Any:
     fig.suptitle(title + (f" ({label})" if label else ""), fontsize=11)
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=90, metadata={"Software": None})
-    content = base64.b64encode(buf.getvalue()).decode("ascii")
-    return Plot(key="estimate-band", title=title, fmt="png", content=content)
+    return png_plot("estimate-band", title, buf.getvalue())
 
 
 def _panel(ax: Any, t: np.ndarray, cols: Mapping[str, np.ndarray], name: str) -> None:

@@ -142,6 +142,12 @@ class Plot:
 # --------------------------------------------------------------------------------------
 
 
+def png_plot(key: str, title: str, png: bytes, note: str = "") -> Plot:
+    """PNG bytes as a :class:`Plot` to inline (base64)."""
+    content = base64.b64encode(png).decode("ascii")
+    return Plot(key=key, title=title, fmt="png", content=content, note=note)
+
+
 def legend_beside(owner: Any, handles: list | None = None, anchor=(1.01, 1.0)) -> None:
     """A frameless legend whose upper-left corner sits at ``anchor`` (axes or figure
     fraction of ``owner``): beside the data, never over it."""
@@ -279,14 +285,13 @@ def render(fig: Any, key: str, title: str, fmt: Literal["svg", "png"], note: str
             text = buf.getvalue().decode("utf-8")
             content = text[text.index("<svg") :].strip()
         else:
-            fig.savefig(
-                buf,
-                format="png",
-                dpi=PNG_DPI,
-                metadata={"Software": None},
-                pil_kwargs=dict(PNG_PIL_KWARGS),
-            )
-            content = base64.b64encode(buf.getvalue()).decode("ascii")
+            png = {
+                "dpi": PNG_DPI,
+                "metadata": {"Software": None},
+                "pil_kwargs": dict(PNG_PIL_KWARGS),
+            }
+            fig.savefig(buf, format="png", **png)
+            return png_plot(key, title, buf.getvalue(), note)
     return Plot(key=key, title=title, fmt=fmt, content=content, note=note)
 
 

@@ -249,29 +249,21 @@ def _plots(
                 note = "The runs fly different mode sequences: no mode bands are shaded."
         out.extend(plots.time_plots(traces, spans))
     corridor = next((r.corridor for r in runs if r.corridor is not None), None)
-    if corridor is not None:
-        p = plots.corridor_plot(corridor, traces)
-        if p is not None:
-            out.append(p)
-    if len(runs) == 1 and traces and runs[0].kind == "transition" and corridor is None:
+    figures = [plots.corridor_plot(corridor, traces) if corridor is not None else None]
+    single = traces[0] if len(runs) == 1 and traces else None
+    if single is not None and runs[0].kind == "transition":
         from tiltcli.outputs.corridor_plot import flown_path_plot  # the flown path (issue 15)
 
-        p = flown_path_plot(runs[0], traces[0].columns)
-        if p is not None:
-            out.append(p)
-    if len(runs) == 1 and traces and runs[0].kind == "transition":
-        first = traces[0]
-        t = np.asarray(first.columns["time_s"], dtype=np.float64)
-        times = _snapshot_times(first.columns, t)
-        geometry = geometry_for_run(runs[0].config(), first.columns)
-        p = plots.aircraft_snapshots_plot(first, times, geometry)
-        if p is not None:
-            out.append(p)
-    if len(runs) == 1 and traces:  # estimate against truth, 3-sigma band (issue 30)
+        if corridor is None:
+            figures.append(flown_path_plot(runs[0], single.columns))
+        geometry = geometry_for_run(runs[0].config(), single.columns)
+        times = _snapshot_times(single.columns)
+        figures.append(plots.aircraft_snapshots_plot(single, times, geometry))
+    if single is not None:  # estimate against truth, 3-sigma band (issue 30)
         from tiltcli.outputs.estimate_plot import estimate_band_plot
 
-        out.extend(p for p in [estimate_band_plot(traces[0].columns, traces[0].label)] if p)
-    out.extend(_figure_files(runs))
+        figures.append(estimate_band_plot(single.columns, single.label))
+    out += [p for p in figures if p is not None] + _figure_files(runs)
     modes = list(dict.fromkeys(m for _, _, m in spans))
     return out, modes, note
 
@@ -288,25 +280,19 @@ FIGURE_FILES = (
 def _figure_files(runs: Sequence[RunDirectory]) -> list[Any]:
     """Figures a command left in its run directory, inlined as PNG (a single run only:
     they do not overlay)."""
-    import base64
-
-    from tiltcli.outputs.plots import Plot
+    from tiltcli.outputs.plots import png_plot
 
     if len(runs) != 1:
         return []
-    out = []
-    for name, title in FIGURE_FILES:
-        path = runs[0].path / name
-        if path.is_file():
-            data = base64.b64encode(path.read_bytes()).decode("ascii")
-            out.append(
-                Plot(key=name.split(".")[0] + "-figure", title=title, fmt="png", content=data)
-            )
-    return out
+    files = [(runs[0].path / name, title) for name, title in FIGURE_FILES]
+    return [
+        png_plot(f"{p.stem}-figure", title, p.read_bytes()) for p, title in files if p.is_file()
+    ]
 
 
-def _snapshot_times(cols: Mapping[str, np.ndarray], t: np.ndarray) -> list[float]:
+def _snapshot_times(cols: Mapping[str, np.ndarray]) -> list[float]:
     """Five instants: start, three during the transition (or the run) and the end."""
+    t = np.asarray(cols["time_s"], dtype=np.float64)
     t0, t1 = float(t[0]), float(t[-1])
     mode = cols.get("mode")
     if mode is not None:
