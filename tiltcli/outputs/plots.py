@@ -285,12 +285,8 @@ def render(fig: Any, key: str, title: str, fmt: Literal["svg", "png"], note: str
             text = buf.getvalue().decode("utf-8")
             content = text[text.index("<svg") :].strip()
         else:
-            png = {
-                "dpi": PNG_DPI,
-                "metadata": {"Software": None},
-                "pil_kwargs": dict(PNG_PIL_KWARGS),
-            }
-            fig.savefig(buf, format="png", **png)
+            pil = dict(PNG_PIL_KWARGS)
+            fig.savefig(buf, format="png", dpi=PNG_DPI, metadata={"Software": None}, pil_kwargs=pil)
             return png_plot(key, title, buf.getvalue(), note)
     return Plot(key=key, title=title, fmt=fmt, content=content, note=note)
 
