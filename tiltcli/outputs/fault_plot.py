@@ -47,42 +47,43 @@ def plot_decision(
     bands = [(u, _strips(rows, u)) for u in units]
     height = sum(len(s) for _, s in bands) + 0.6 * len(bands) + 1.6 * ("reference" in summary)
     fig, ax = plt.subplots(figsize=(12, 1.2 + 0.42 * height))
-    y, yticks, ylabels = 0.0, [], []
+    y, ticks = 0.0, []
     cells = {(r["unit"], r["policy"], r["failure_time_s"]): r for r in rows}
     for unit, strips in reversed(bands):
         for policy in reversed(strips):
             for t in times:
                 r = cells.get((unit, policy, float(t)))
-                if r is None:
-                    continue
-                ax.add_patch(
-                    Rectangle(
-                        (t - 0.5 * step, y),
-                        step,
-                        0.9,
-                        facecolor=COLOURS[r["outcome"]],
-                        edgecolor="white",
-                        linewidth=0.5,
-                    )
-                )
-            yticks.append(y + 0.45)
-            ylabels.append(f"{unit}: {policy}")
+                if r is not None:
+                    look = {"facecolor": COLOURS[r["outcome"]], "edgecolor": "white"}
+                    ax.add_patch(Rectangle((t - 0.5 * step, y), step, 0.9, linewidth=0.5, **look))
+            ticks.append((y + 0.45, f"{unit}: {policy}"))
             y += 1.0
-        _decision_tick(ax, summary["units"][unit], times, summary, y - len(strips), y)
+        _decision_tick(ax, summary["units"][unit], times, y - len(strips), y)
         y += 0.6
     ref = summary.get("reference")
-    if ref is not None:
-        y = _reference_strip(ax, ref, times, step, y, yticks, ylabels, Rectangle)
+    if ref is not None:  # the unfailed run across the top, its losses written on it
+        x0, width = times[0] - 0.5 * step, times[-1] - times[0] + step
+        look = {"facecolor": COLOURS.get(str(ref["outcome"]), "0.6"), "alpha": 0.45}
+        ax.add_patch(Rectangle((x0, y), width, 0.9, edgecolor="white", **look))
+        loss, pitch = ref.get("altitude_loss_m"), ref.get("max_pitch_deviation_deg")
+        deviation = ref.get("max_altitude_deviation_m")
+        text = (
+            f"no failure: {ref['outcome']}, altitude loss {_num(loss)} m, pitch excursion "
+            f"{_num(pitch)} deg, max altitude deviation {_num(deviation)} m"
+        )
+        ax.text(x0 + 0.3 * step, y + 0.45, text, va="center", fontsize=8)
+        ticks.append((y + 0.45, "none: reference"))
+        y += 1.6
     conv = summary["conversion"]
     for t in (conv["start_s"], conv["end_s"]):
         ax.axvline(t, color="0.3", linestyle="--", linewidth=1.0)
     ax.set_xlim(times[0] - step, times[-1] + step)
     ax.set_ylim(-0.3, y - 0.3)
-    ax.set_yticks(yticks, ylabels)
+    ax.set_yticks([at for at, _ in ticks], [label for _, label in ticks])
     ax.set_xlabel("failure time [s] (dashed: conversion start and end)", labelpad=2)
     top = ax.secondary_xaxis("top")
-    ticks = times[:: max(1, len(times) // 12)]
-    top.set_xticks(ticks, [f"{v:.0f}" for v in np.interp(ticks, conv["time_s"], conv["v_m_s"])])
+    at = times[:: max(1, len(times) // 12)]
+    top.set_xticks(at, [f"{v:.0f}" for v in np.interp(at, conv["time_s"], conv["v_m_s"])])
     top.set_xlabel("airspeed at failure [m/s]")
     handles = [Patch(color=c, label=k) for k, c in COLOURS.items()]
     handles.append(Patch(facecolor="none", edgecolor="black", label="| decision point"))
@@ -94,43 +95,12 @@ def plot_decision(
     plt.close(fig)
 
 
-def _reference_strip(
-    ax: Any,
-    ref: Mapping[str, Any],
-    times: np.ndarray,
-    step: float,
-    y: float,
-    yticks: list[float],
-    ylabels: list[str],
-    rectangle: Any,
-) -> float:
-    """The unfailed reference run as one strip across the top, coloured by its outcome,
-    with its altitude loss and pitch excursion written on it; returns the next y."""
-    x0, width = times[0] - 0.5 * step, times[-1] - times[0] + step
-    colour = COLOURS.get(str(ref["outcome"]), "0.6")
-    ax.add_patch(rectangle((x0, y), width, 0.9, facecolor=colour, alpha=0.45, edgecolor="white"))
-    loss, pitch = ref.get("altitude_loss_m"), ref.get("max_pitch_deviation_deg")
-    text = (
-        f"no failure: {ref['outcome']}, altitude loss {_num(loss)} m, pitch excursion "
-        f"{_num(pitch)} deg, max altitude deviation {_num(ref.get('max_altitude_deviation_m'))} m"
-    )
-    ax.text(x0 + 0.3 * step, y + 0.45, text, va="center", fontsize=8)
-    yticks.append(y + 0.45)
-    ylabels.append("none: reference")
-    return y + 1.6
-
-
 def _num(v: Any) -> str:
     return "-" if v is None else f"{float(v):.2f}"
 
 
 def _decision_tick(
-    ax: Any,
-    unit_summary: Mapping[str, Any],
-    times: np.ndarray,
-    summary: Mapping[str, Any],
-    y0: float,
-    y1: float,
+    ax: Any, unit_summary: Mapping[str, Any], times: np.ndarray, y0: float, y1: float
 ) -> None:
     """A black tick where the unit's decision speed is met (at detection) on its band."""
     speed = unit_summary["decision_speed_m_s"]
@@ -140,14 +110,8 @@ def _decision_tick(
     order = np.argsort(v_det)
     t_cross = float(np.interp(speed, v_det[order], times[order]))
     ax.plot([t_cross, t_cross], [y0 - 0.1, y1 - 0.1], color="black", linewidth=2.5)
-    ax.annotate(
-        f"{speed:.1f} m/s",
-        (t_cross, y1 - 0.1),
-        xytext=(3, 0),
-        textcoords="offset points",
-        fontsize=8,
-        va="bottom",
-    )
+    at = {"xytext": (3, 0), "textcoords": "offset points", "fontsize": 8, "va": "bottom"}
+    ax.annotate(f"{speed:.1f} m/s", (t_cross, y1 - 0.1), **at)
 
 
 def plot_probability(
@@ -171,9 +135,8 @@ def plot_probability(
     grid = np.full((len(strips), t.size), np.nan)
     index = {float(v): j for j, v in enumerate(t)}
     for c in cells:
-        grid[strips.index((c["unit"], c["policy"])), index[float(c["failure_time_s"])]] = c[
-            "p_held"
-        ]
+        row = strips.index((c["unit"], c["policy"]))
+        grid[row, index[float(c["failure_time_s"])]] = c["p_held"]
     fig, ax = plt.subplots(figsize=(12, 1.2 + 0.42 * len(strips)))
     step = float(t[1] - t[0]) if t.size > 1 else 0.5
     extent = (t[0] - 0.5 * step, t[-1] + 0.5 * step, len(strips) - 0.5, -0.5)

@@ -26,41 +26,22 @@ def pareto_figure(points: Sequence[Any], direction: str) -> Any:
             pts = [p for p in points if p.sweep == sweep]
             ok = [p for p in pts if p.converged and p.bound_s is not None]
             bad = [p for p in pts if not (p.converged and p.bound_s is not None)]
+            xs, vals = [p.value for p in ok], [p.bound_s for p in ok]
             if ok:
-                ax.plot(
-                    [p.value for p in ok],
-                    [p.bound_s for p in ok],
-                    "o-",
-                    color="#1f5fa8",
-                    ms=5,
-                    label="minimum time (converged)",
-                )
-                for p in ok:
-                    ax.annotate(
-                        f"{p.bound_s:.4g}",
-                        (p.value, p.bound_s),
-                        fontsize=7,
-                        textcoords="offset points",
-                        xytext=(3, 4),
-                    )
+                ax.plot(xs, vals, "o-", color="#1f5fa8", ms=5, label="minimum time (converged)")
+                for x, y in zip(xs, vals, strict=True):
+                    at = {"textcoords": "offset points", "xytext": (3, 4)}
+                    ax.annotate(f"{y:.4g}", (x, y), fontsize=7, **at)
             if bad:
-                top = max((p.bound_s for p in ok), default=1.0) * 1.05
-                ax.plot(
-                    [p.value for p in bad],
-                    [top] * len(bad),
-                    "x",
-                    color="#b03a2e",
-                    ms=8,
-                    ls="none",
-                    label="not converged",
-                )
+                top = max(vals, default=1.0) * 1.05
+                crosses = {"color": "#b03a2e", "ms": 8, "ls": "none", "label": "not converged"}
+                ax.plot([p.value for p in bad], [top] * len(bad), "x", **crosses)
             if sweep == "tilt_rate_deg_s" and direction == "forward" and pts:
                 import numpy as np
 
                 r = np.linspace(min(p.value for p in pts), max(p.value for p in pts), 50)
                 ax.plot(r, 89.0 / r, ":", color="0.4", lw=1, label="89 deg / rate")
             ax.ticklabel_format(axis="y", useOffset=False)
-            vals = [p.bound_s for p in ok]
             if vals and max(vals) - min(vals) < 0.05 * max(vals):  # flat: show it flat
                 mid = 0.5 * (max(vals) + min(vals))
                 ax.set_ylim(0.95 * mid, 1.05 * mid)
