@@ -306,8 +306,6 @@ def _snapshot_times(cols: Mapping[str, np.ndarray]) -> list[float]:
 def _metrics_table(runs: Sequence[RunDirectory]) -> list[tuple[str, str, list[str]]]:
     """(metric, unit, value per run); a campaign's per-metric statistics are left to its
     own table (:func:`campaign_stats`)."""
-    from tiltcli.outputs.formats import unit_for
-
     flat = [flatten_metrics(r.metrics) if r.metrics else {} for r in runs]
     for f, r in zip(flat, runs, strict=True):
         if campaign_stats(r) is not None:  # shown in the campaign's tables
@@ -347,10 +345,8 @@ def _claims_table(runs: Sequence[RunDirectory]) -> list[dict[str, Any]]:
             order.setdefault(text, (source, target))
     table = []
     for text, (source, target) in order.items():
-        cells = []
-        for rows in per_run:
-            match = [c for t, _, _, c in rows if t == text]
-            cells.append(match[0] if match else ClaimCell("", "none"))
+        none = ClaimCell("", "none")
+        cells = [next((c for t, _, _, c in rows if t == text), none) for rows in per_run]
         table.append({"text": text, "source": source, "target": target, "cells": cells})
     return table
 
@@ -451,8 +447,6 @@ def campaign_stats(run: RunDirectory) -> dict[str, Any] | None:
     summary = _read_extra(run, "summary.json")
     if not isinstance(summary, dict) or not isinstance(summary.get("metrics"), dict):
         return None
-    from tiltcli.outputs.formats import unit_for
-
     rows = []
     for key, d in summary["metrics"].items():
         if isinstance(d, Mapping):

@@ -176,29 +176,23 @@ SINGLE_PANELS = (*RV.PANELS, *RV.ESTIMATE_PANELS)
 def layout_for(
     tables: Sequence[Mapping[str, np.ndarray]],
     *,
-    corridor: RV.CorridorView | None = None,
-    geometry: AircraftGeometry | None = None,
-    rate_hz: float = 10.0,
-    config: Any = None,
-    events: Sequence[RV.Event] = (),
     panels: Sequence[RV.Panel] = SINGLE_PANELS,
     legends: bool = True,
+    geometry: AircraftGeometry | None = None,
+    events: Sequence[RV.Event] = (),
+    **drawing: Any,
 ) -> Layout:
-    """The :class:`Layout` of these runs (each a table of contract columns), with the
+    """The :class:`Layout` of these runs (each a table of contract columns; ``drawing``:
+    its ``corridor``, ``rate_hz`` and ``config``, and ``geometry``, ``events``), with the
     ranges of ``panels`` (:data:`SINGLE_PANELS`, or :data:`RV.COMPARE_PANELS` for a
     comparison recording). With ``legends`` the time axes reach past the data's end by
     the room the widest panel legend takes (:func:`RV.legend_room_s`), which is where the
     legends go: beside the data, not over the flat end of a converged signal."""
     full = [derived(c) for c in tables]
-    layout = Layout(
-        corridor=corridor,
-        geometry=geometry or default_geometry(),
-        rate_hz=rate_hz,
-        pitch_scale=RV.pitch_exaggeration(full),
-        flight=RV.flight_path_view(full),
-        config=config,
-        events=list(events),
-    )
+    geometry = geometry or default_geometry()
+    layout = Layout(geometry=geometry, events=list(events), **drawing)
+    layout.pitch_scale = RV.pitch_exaggeration(full)
+    layout.flight = RV.flight_path_view(full)
     ends = [float(np.nanmax(np.asarray(c["time_s"], float))) for c in tables if len(c["time_s"])]
     layout.time_span_s = (0.0, max(ends)) if ends else None
     labels = {p.key: legend_labels(full, p, layout.events) for p in panels}
