@@ -16,6 +16,7 @@ if TYPE_CHECKING:  # pragma: no cover
     from tiltcli.physics.corridor import CorridorMap
 
 Schedule = tuple[list[float], list[float]]
+Style = dict[str, Any]
 #: a flown (airspeed [m/s], tilt [deg]) path
 Path2 = tuple[Any, Any]
 
@@ -160,11 +161,11 @@ def _draw_regions_and_lines(
         ax.plot(speeds[:k], tau[:k], color=c["stall"], lw=lw, ls=style, zorder=4)
     power = power or _power_contours(cor)
     if power.region is not None:
-        region = {"facecolors": [c["power_region"]], "edgecolors": "none", "zorder": 0}
+        region: Style = {"facecolors": [c["power_region"]], "edgecolors": "none", "zorder": 0}
         ax.add_collection(_path_collection(power.region, **region), autolim=False)
     for path, style, lw in ((power.margin, "solid", 1.8), (power.raw, "dashed", 1.1)):
         if path is not None:
-            edge = {"facecolors": "none", "edgecolors": [c["power"]], "linewidths": lw}
+            edge: Style = {"facecolors": "none", "edgecolors": [c["power"]], "linewidths": lw}
             edge |= {"linestyles": style, "antialiaseds": None, "zorder": 4}
             ax.add_collection(_path_collection(path, **edge), autolim=False)
     ax.plot(vmax, tau, color=c["velocity"], lw=1.8, zorder=4)
@@ -400,10 +401,9 @@ def flown_path_plot(run: Any, columns: Any) -> Any:
     or None when the run has no configuration or no airspeed and tilt columns."""
     import tempfile
 
-    import numpy as np
-
     from tiltcli.config import load
     from tiltcli.outputs.plots import png_plot
+    from tiltcli.outputs.rerun_views import start_altitude_m
     from tiltcli.physics.corridor import compute_corridor
 
     cfg_path = Path(run.path) / "config.toml"
@@ -414,8 +414,7 @@ def flown_path_plot(run: Any, columns: Any) -> Any:
         cfg, _ = load(cfg_path, None, [])
     except (ValueError, OSError):
         return None
-    alt = np.asarray(columns.get("altitude_m", [0.0]), float)
-    altitude = float(min(max(alt[0] if alt.size and np.isfinite(alt[0]) else 0.0, 0.0), 20000.0))
+    altitude = start_altitude_m(columns)
     cor = compute_corridor(cfg, altitude, direction="back" if back else "forward")
     with tempfile.TemporaryDirectory() as tmp:  # the report embeds the PNG alone
         png = Path(tmp) / "flown.png"

@@ -14,10 +14,11 @@ The rerun view draws the same band around the estimate error
 
 from __future__ import annotations
 
-from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
+
+from tiltcli.outputs.split import Columns
 
 #: the band's half-width in the filter's 1-sigmas
 BAND_SIGMAS = 3.0
@@ -35,14 +36,14 @@ QUANTITIES = {
 WIND_TRUTH = {"wind_u_m_s": "gust_u_m_s", "wind_w_m_s": "gust_w_m_s"}
 
 
-def truth_of(cols: Mapping[str, np.ndarray], name: str) -> np.ndarray | None:
+def truth_of(cols: Columns, name: str) -> np.ndarray | None:
     """The true series of quantity ``name`` (the wind: the gust columns, calm air without)."""
     if name in WIND_TRUTH:
         return np.asarray(cols.get(WIND_TRUTH[name], np.zeros(len(cols["time_s"]))), float)
     return np.asarray(cols[name], float) if name in cols else None
 
 
-def banded(cols: Mapping[str, np.ndarray]) -> list[str]:
+def banded(cols: Columns) -> list[str]:
     """The quantities of :data:`QUANTITIES` the run records with an estimate and 1-sigma."""
     return [
         n
@@ -51,7 +52,7 @@ def banded(cols: Mapping[str, np.ndarray]) -> list[str]:
     ]
 
 
-def outside_fraction(cols: Mapping[str, np.ndarray], name: str) -> float:
+def outside_fraction(cols: Columns, name: str) -> float:
     """Fraction of the samples (finite band) whose truth lies outside the band."""
     truth = truth_of(cols, name)
     assert truth is not None
@@ -62,7 +63,7 @@ def outside_fraction(cols: Mapping[str, np.ndarray], name: str) -> float:
     return float(np.mean(np.abs(truth[ok] - est[ok]) > BAND_SIGMAS * sd[ok]))
 
 
-def estimate_band_plot(cols: Mapping[str, np.ndarray], label: str = "") -> Any:
+def estimate_band_plot(cols: Columns, label: str = "") -> Any:
     """The figure as a report :class:`tiltcli.outputs.plots.Plot` (PNG: dense, noisy
     series), or None when the run records no estimate with its sigma."""
     import io
@@ -91,7 +92,7 @@ def estimate_band_plot(cols: Mapping[str, np.ndarray], label: str = "") -> Any:
     return png_plot("estimate-band", title, buf.getvalue())
 
 
-def _panel(ax: Any, t: np.ndarray, cols: Mapping[str, np.ndarray], name: str) -> None:
+def _panel(ax: Any, t: np.ndarray, cols: Columns, name: str) -> None:
     truth = truth_of(cols, name)
     est, sd = np.asarray(cols[f"est_{name}"], float), np.asarray(cols[f"est_sigma_{name}"], float)
     ax.fill_between(

@@ -20,6 +20,7 @@ import numpy as np
 
 COLOURS = {"held": "#2e9e4f", "degraded": "#f0a30a", "lost": "#c8102e"}
 POLICY_ORDER = ("continue", "abort", "auto")
+Style = dict[str, Any]
 
 
 def _strips(rows: Sequence[Mapping[str, Any]], unit: str) -> list[str]:
@@ -54,8 +55,8 @@ def plot_decision(
             for t in times:
                 r = cells.get((unit, policy, float(t)))
                 if r is not None:
-                    look = {"facecolor": COLOURS[r["outcome"]], "edgecolor": "white"}
-                    ax.add_patch(Rectangle((t - 0.5 * step, y), step, 0.9, linewidth=0.5, **look))
+                    cell: Style = {"facecolor": COLOURS[r["outcome"]], "edgecolor": "white"}
+                    ax.add_patch(Rectangle((t - 0.5 * step, y), step, 0.9, lw=0.5, **cell))
             ticks.append((y + 0.45, f"{unit}: {policy}"))
             y += 1.0
         _decision_tick(ax, summary["units"][unit], times, y - len(strips), y)
@@ -63,7 +64,7 @@ def plot_decision(
     ref = summary.get("reference")
     if ref is not None:  # the unfailed run across the top, its losses written on it
         x0, width = times[0] - 0.5 * step, times[-1] - times[0] + step
-        look = {"facecolor": COLOURS.get(str(ref["outcome"]), "0.6"), "alpha": 0.45}
+        look: Style = {"facecolor": COLOURS.get(str(ref["outcome"]), "0.6"), "alpha": 0.45}
         ax.add_patch(Rectangle((x0, y), width, 0.9, edgecolor="white", **look))
         loss, pitch = ref.get("altitude_loss_m"), ref.get("max_pitch_deviation_deg")
         deviation = ref.get("max_altitude_deviation_m")

@@ -16,6 +16,8 @@ from typing import Any
 
 import numpy as np
 
+from tiltcli.outputs.split import Columns
+
 
 @dataclass(frozen=True)
 class AircraftGeometry:
@@ -374,7 +376,7 @@ def _number(table: Mapping[str, Any], *keys: str) -> float:
 
 
 def geometry_from_config(
-    config: Mapping[str, Any], columns: Mapping[str, np.ndarray] | None = None
+    config: Mapping[str, Any], columns: Columns | None = None
 ) -> AircraftGeometry:
     """Side-view geometry from a resolved config (``config.toml`` parsed, or
     ``Config.model_dump()``), thrust limits from the ``f1_max_n``/``f2_max_n`` series when
@@ -427,9 +429,7 @@ def default_geometry() -> AircraftGeometry:
     return geometry_from_config(tomllib.loads(text))
 
 
-def geometry_for_run(
-    config: Mapping[str, Any], columns: Mapping[str, np.ndarray] | None = None
-) -> AircraftGeometry:
+def geometry_for_run(config: Mapping[str, Any], columns: Columns | None = None) -> AircraftGeometry:
     """:func:`geometry_from_config`, or the shipped aircraft's when the config of a run
     directory lacks the keys (a hand-made or foreign directory)."""
     try:

@@ -81,7 +81,8 @@ def figure(
     import matplotlib
 
     Figure, FigureCanvasAgg = agg()
-    with matplotlib.rc_context({"svg.hashsalt": salt, "font.size": 9, **(rc or {})}):
+    params: dict[str, Any] = {"svg.hashsalt": salt, "font.size": 9, **(rc or {})}
+    with matplotlib.rc_context(params):  # type: ignore[arg-type]
         fig = Figure(**kwargs)
         FigureCanvasAgg(fig)
         yield fig

@@ -24,6 +24,9 @@ import numpy as np
 
 from tiltcli.sim.columns import ALL_BY_NAME
 
+Spans = Sequence[tuple[float, float, str]]
+"""Flight-mode bands: (start [s], end [s], mode) each (:func:`mode_spans`)."""
+
 MAX_SVG_POINTS = 2000
 """Most points drawn per line in an SVG figure."""
 
@@ -291,7 +294,7 @@ def render(fig: Any, key: str, title: str, fmt: Literal["svg", "png"], note: str
     return Plot(key=key, title=title, fmt=fmt, content=content, note=note)
 
 
-def _draw_mode_bands(ax: Any, spans: Sequence[tuple[float, float, str]], label: bool) -> None:
+def _draw_mode_bands(ax: Any, spans: Spans, label: bool) -> None:
     from matplotlib.transforms import blended_transform_factory
 
     if not spans:
@@ -354,7 +357,7 @@ def _time_figure(
     title: str,
     traces: Sequence[Trace],
     panels: Sequence[tuple[str, Sequence[_Line], float]],
-    spans: Sequence[tuple[float, float, str]],
+    spans: Spans,
     fmt: Literal["svg", "png"] | None = None,
     note: str = "",
 ) -> Plot | None:
@@ -494,9 +497,7 @@ def standard_figures() -> list[tuple[str, str, list[Panel]]]:
     return out
 
 
-def time_plots(
-    traces: Sequence[Trace], spans: Sequence[tuple[float, float, str]], span_note: str = ""
-) -> list[Plot]:
+def time_plots(traces: Sequence[Trace], spans: Spans, span_note: str = "") -> list[Plot]:
     """The standard time plots: altitude, pitch, speed, tilt, thrust, gust, estimates.
 
     Parameters
@@ -522,9 +523,7 @@ def time_plots(
     return [p for p in plots if p is not None]
 
 
-def _gust_figure(
-    traces: Sequence[Trace], spans: Sequence[tuple[float, float, str]], note: str
-) -> Plot | None:
+def _gust_figure(traces: Sequence[Trace], spans: Spans, note: str) -> Plot | None:
     """The wind components, when a run met a gust (calm air records zeros)."""
     cols = sorted(
         {c for tr in traces for c in tr.columns if c.startswith("gust_") and _nonzero(tr, c)}
@@ -535,9 +534,7 @@ def _gust_figure(
     return _time_figure("gust", "Gust velocity", traces, panels, spans, fmt="png", note=note)
 
 
-def _estimate_figure(
-    traces: Sequence[Trace], spans: Sequence[tuple[float, float, str]], note: str
-) -> Plot | None:
+def _estimate_figure(traces: Sequence[Trace], spans: Spans, note: str) -> Plot | None:
     """Estimate minus truth for up to six estimated quantities."""
     est_cols = [
         c

@@ -27,7 +27,7 @@ rerun is imported lazily inside the functions.
 from __future__ import annotations
 
 import re
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -42,6 +42,7 @@ from tiltcli.outputs.geometry import (
     side_view_at,
     wing_lift_n,
 )
+from tiltcli.outputs.split import Columns
 from tiltcli.sim import columns as columns_table
 
 MODE_CODES: dict[str, int] = {"helicopter": 0, "transition": 1, "aeroplane": 2}
@@ -119,9 +120,7 @@ def series_label(column: str) -> str:
     return column
 
 
-def panel_columns(
-    runs: Sequence[tuple[str, Mapping[str, np.ndarray]]], column_names: Sequence[str]
-) -> list[str]:
+def panel_columns(runs: Sequence[tuple[str, Columns]], column_names: Sequence[str]) -> list[str]:
     """The columns the layout should make panels for: a gust column only if some run met
     a gust (tables always carry them, zero in calm air)."""
     return [
@@ -132,7 +131,7 @@ def panel_columns(
     ]
 
 
-def derived(cols: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
+def derived(cols: Columns) -> dict[str, np.ndarray]:
     """A run's columns with its deviation and estimate-error series added."""
     return {**cols, **RV.deviation_series(cols), **RV.estimate_series(cols)}
 
@@ -174,7 +173,7 @@ SINGLE_PANELS = (*RV.PANELS, *RV.ESTIMATE_PANELS)
 
 
 def layout_for(
-    tables: Sequence[Mapping[str, np.ndarray]],
+    tables: Sequence[Columns],
     *,
     panels: Sequence[RV.Panel] = SINGLE_PANELS,
     legends: bool = True,
@@ -215,7 +214,7 @@ MODE_MARK_NAME = "mode change"
 
 
 def legend_labels(
-    runs: Sequence[Mapping[str, np.ndarray]], panel: RV.Panel, events: Sequence[RV.Event] = ()
+    runs: Sequence[Columns], panel: RV.Panel, events: Sequence[RV.Event] = ()
 ) -> list[str]:
     """The names a panel's legend lists for a recording of one run: its series the runs
     have, the mode-change marks, one per kind of marked event."""
@@ -444,8 +443,8 @@ def _log_axes(rec: Any, path: str, lines: list[np.ndarray], ticks: np.ndarray, l
     import rerun as rr
 
     rec.log(path, rr.LineStrips2D(lines, colors=[(0, 0, 0)], radii=[-1.0]), static=True)
-    ticks = rr.Points2D(ticks, labels=labels, show_labels=True, colors=[(0, 0, 0)], radii=[-3.0])
-    rec.log(f"{path}/ticks", ticks, static=True)
+    points = rr.Points2D(ticks, labels=labels, show_labels=True, colors=[(0, 0, 0)], radii=[-3.0])
+    rec.log(f"{path}/ticks", points, static=True)
 
 
 def _series_style(name: str, style: RunStyle) -> dict[str, Any]:
@@ -476,9 +475,7 @@ def _send(rec: Any, path: str, times: Any, columns: Any, style: Any = None) -> N
         rec.log(path, style, static=True)
 
 
-def log_one_run(
-    rec: Any, cols: Mapping[str, np.ndarray], layout: Layout, style: RunStyle | None = None
-) -> None:
+def log_one_run(rec: Any, cols: Columns, layout: Layout, style: RunStyle | None = None) -> None:
     """Send one run's columns (with its deviation and estimate-error series), its mode
     changes and events, its side view, flight path and corridor point to an open stream."""
     import rerun as rr
@@ -583,7 +580,7 @@ def _frame_strips(outlines: list[np.ndarray]) -> np.ndarray:
 def _log_side_view(
     rec: Any,
     t: np.ndarray,
-    cols: Mapping[str, np.ndarray],
+    cols: Columns,
     idx: np.ndarray,
     layout: Layout,
     prefix: str,
@@ -610,8 +607,8 @@ def _log_side_view(
         origins=arrows.origins_m[:, :2].reshape(-1, 2),
     )
     faint = [RV.lighter(c, 0.7) for c in _ARROW_COLORS[:2]]
-    style = rr.Arrows2D.from_fields(colors=faint, radii=[0.2])
-    _send(rec, f"{root}/thrust_limit", t, limits.partition([2] * n), style)
+    limit_style = rr.Arrows2D.from_fields(colors=faint, radii=[0.2])
+    _send(rec, f"{root}/thrust_limit", t, limits.partition([2] * n), limit_style)
     k = 3 if lift is not None else 2
     scale = ("limit", "limit", "W")
     labels = [
@@ -624,14 +621,14 @@ def _log_side_view(
         origins=arrows.origins_m[:, :k].reshape(-1, 2),
         labels=labels,
     )
-    style = rr.Arrows2D.from_fields(colors=list(_ARROW_COLORS[:k]), radii=[0.14])
-    _send(rec, f"{root}/thrust", t, thrust.partition([k] * n), style)
+    arrow_style = rr.Arrows2D.from_fields(colors=list(_ARROW_COLORS[:k]), radii=[0.14])
+    _send(rec, f"{root}/thrust", t, thrust.partition([k] * n), arrow_style)
 
 
 def _log_flight_path(
     rec: Any,
     t: np.ndarray,
-    cols: Mapping[str, np.ndarray],
+    cols: Columns,
     idx: np.ndarray,
     layout: Layout,
     style: RunStyle,
@@ -653,7 +650,7 @@ def _log_flight_path(
 
 
 def _log_corridor_run(
-    rec: Any, t: np.ndarray, cols: Mapping[str, np.ndarray], idx: np.ndarray, style: RunStyle
+    rec: Any, t: np.ndarray, cols: Columns, idx: np.ndarray, style: RunStyle
 ) -> None:
     """The run's flown (airspeed, tilt) path (static) and its point moving on the corridor
     (decimated to the layout's rate); their labels drawn for a recording of one run, shown

@@ -43,8 +43,9 @@ from tiltcli.outputs import rerun_entities as RE
 from tiltcli.outputs import rerun_views as RV
 from tiltcli.outputs.formats import gc_paused
 from tiltcli.outputs.geometry import AircraftGeometry, geometry_for_run
-from tiltcli.outputs.split import split_runs
+from tiltcli.outputs.split import Columns, split_runs
 
+Options = dict[str, Any]
 SinkMode = Literal["spawn", "save", "connect", "serve"]
 """Where the recording goes: a spawned viewer, an .rrd file, a running viewer, or a server."""
 
@@ -276,7 +277,7 @@ def _save_paths(n_runs: int, save_path: Path | None, run_dir: Path | None) -> li
 
 
 def log_run(
-    columns: Mapping[str, np.ndarray],
+    columns: Columns,
     *,
     labels: Sequence[str] | Mapping[int, str] | None = None,
     name: str | None = None,
@@ -330,7 +331,7 @@ def log_run(
 
 
 def log_tables(
-    tables: Sequence[Mapping[str, np.ndarray]],
+    tables: Sequence[Columns],
     labels: Sequence[str] | None = None,
     *,
     mode: SinkMode,
@@ -402,8 +403,9 @@ def log_tables(
     ValueError
         On malformed columns or an unusable save path.
     """
-    drawing = {"corridor": corridor, "geometry": geometry, "config": config, "events": events}
-    sink = {"mode": mode, "url": url, "save_path": save_path, "run_dir": run_dir}
+    drawing: Options = {"corridor": corridor, "geometry": geometry, "config": config}
+    drawing["events"] = events
+    sink: Options = {"mode": mode, "url": url, "save_path": save_path, "run_dir": run_dir}
     sink |= {"name": title, "flush_timeout_s": flush_timeout_s}
     return _record(
         tables, labels, None, {**drawing, "rate_hz": aircraft_rate_hz}, sink, serve_block
@@ -411,7 +413,7 @@ def log_tables(
 
 
 def _record(
-    tables: Sequence[Mapping[str, np.ndarray]],
+    tables: Sequence[Columns],
     labels: Sequence[str] | None,
     compare: tuple[Any, int, str] | None,
     drawing: dict[str, Any],
@@ -438,8 +440,8 @@ def _record(
                 RE.RunStyle(f"/runs/{slug}", palette[k % len(palette)], label)
                 for k, (slug, (label, _)) in enumerate(zip(slugs, runs, strict=True))
             ]
-            comparing = {"panels": RV.COMPARE_PANELS, "legends": False}
-            layout = RE.layout_for([c for _, c in runs], **drawing, **comparing)
+            tables = [c for _, c in runs]
+            layout = RE.layout_for(tables, panels=RV.COMPARE_PANELS, legends=False, **drawing)
             blueprint = RE.comparison_blueprint(styles, layout, names, side)
             sent = [(label, cols, style) for (label, cols), style in zip(runs, styles, strict=True)]
             sent.insert(0, sent.pop(side))  # the run the side view shows loads first in a viewer
@@ -497,7 +499,7 @@ def _quiet_rerun() -> None:
 
 
 def _labelled(
-    tables: Sequence[Mapping[str, np.ndarray]], labels: Sequence[str] | None
+    tables: Sequence[Columns], labels: Sequence[str] | None
 ) -> list[tuple[str, dict[str, np.ndarray]]]:
     """(label, columns) per table, ``run`` dropped, lengths and ``time_s`` validated."""
     runs = []
@@ -510,7 +512,7 @@ def _labelled(
 
 
 def log_comparison(
-    tables: Sequence[Mapping[str, np.ndarray]],
+    tables: Sequence[Columns],
     labels: Sequence[str],
     *,
     mode: SinkMode,
@@ -546,12 +548,12 @@ def log_comparison(
     RerunResult
         One recording id.
     """
-    drawing = {
-        k: options.pop(k) for k in ("corridor", "geometry", "config", "events") if k in options
-    }
+    keys = ("corridor", "geometry", "config", "events")
+    drawing: Options = {k: options.pop(k) for k in keys if k in options}
     drawing["rate_hz"] = options.pop("aircraft_rate_hz", 10.0)
     serve_block = options.pop("serve_block", True)
-    sink = {"mode": mode, "save_path": save_path, "name": title, "url": None, "run_dir": None}
+    sink: Options = {"mode": mode, "save_path": save_path, "name": title, "url": None}
+    sink["run_dir"] = None
     sink = {**sink, "flush_timeout_s": 10.0, **options}
     return _record(tables, labels, (colors, side, note), drawing, sink, serve_block)
 
@@ -608,7 +610,7 @@ def _open_stream(
 
 
 def _send_runs(
-    runs: Sequence[tuple[str, Mapping[str, np.ndarray], RE.RunStyle]],
+    runs: Sequence[tuple[str, Columns, RE.RunStyle]],
     layout: RE.Layout,
     blueprint: Any,
     *,

@@ -19,6 +19,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from tiltcli.outputs.split import Columns
+
 if TYPE_CHECKING:
     from tiltcli.physics.corridor import CorridorMap
 
@@ -93,7 +95,7 @@ DEVIATION_LABELS: dict[str, str] = {
 }
 
 
-def deviation_series(cols: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
+def deviation_series(cols: Columns) -> dict[str, np.ndarray]:
     """``signal - reference`` for each of :data:`DEVIATIONS` whose columns the run has."""
     out: dict[str, np.ndarray] = {}
     for name, (signal, ref) in DEVIATIONS.items():
@@ -103,7 +105,7 @@ def deviation_series(cols: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
 
 
 def panel_range(
-    runs: Sequence[Mapping[str, np.ndarray]], panel: Panel, margin: float = 0.08
+    runs: Sequence[Columns], panel: Panel, margin: float = 0.08
 ) -> tuple[float, float] | None:
     """The y range of ``panel`` over every run's finite values of its columns, widened by
     ``margin`` of the span each side and to at least :data:`MIN_SPAN`; None when no run
@@ -150,7 +152,7 @@ LABEL_PAD = 0.06
 
 
 def legend_corner(
-    runs: Sequence[Mapping[str, np.ndarray]],
+    runs: Sequence[Columns],
     panel: Panel,
     y_range: tuple[float, float],
     t_end: float | None = None,
@@ -359,7 +361,7 @@ the bounds are the same functions, sampled coarser than ``tiltcli corridor`` sam
 so that ``--rerun`` stays cheap."""
 
 
-def run_direction(table: Mapping[str, np.ndarray]) -> str:
+def run_direction(table: Columns) -> str:
     """``back`` when the run ends slower than it started by more than 1 m/s, else
     ``forward``."""
     speed = np.asarray(table.get("airspeed_m_s", ()), float)
@@ -367,7 +369,7 @@ def run_direction(table: Mapping[str, np.ndarray]) -> str:
     return "back" if speed.size > 1 and speed[-1] < speed[0] - 1.0 else "forward"
 
 
-def corridor_for_run(config: Any, table: Mapping[str, np.ndarray]) -> CorridorView | None:
+def corridor_for_run(config: Any, table: Columns) -> CorridorView | None:
     """The corridor of the run's direction at its starting altitude, with that direction's
     tilt schedule (``config``: a :class:`tiltcli.config.schema.Config`); None when the run
     has no airspeed and tilt columns."""
@@ -376,22 +378,23 @@ def corridor_for_run(config: Any, table: Mapping[str, np.ndarray]) -> CorridorVi
     if "airspeed_m_s" not in table or "tilt_deg" not in table:
         return None
     direction = run_direction(table)
-    grid = config.corridor.model_copy(
-        update={
-            "speed_points": min(config.corridor.speed_points, VIEW_SPEED_POINTS),
-            "tilt_points": min(config.corridor.tilt_points, VIEW_TILT_POINTS),
-        }
-    )
-    coarse = config.model_copy(update={"corridor": grid})
-    alt = np.asarray(table.get("altitude_m", [0.0]), float)
-    altitude_m = float(np.clip(alt[0] if alt.size and np.isfinite(alt[0]) else 0.0, 0.0, 20000.0))
-    cor = compute_corridor(
-        coarse, altitude_m, direction="back" if direction == "back" else "forward"
-    )
+    grid = {
+        "speed_points": min(config.corridor.speed_points, VIEW_SPEED_POINTS),
+        "tilt_points": min(config.corridor.tilt_points, VIEW_TILT_POINTS),
+    }
+    coarse = config.model_copy(update={"corridor": config.corridor.model_copy(update=grid)})
+    back = direction == "back"
+    cor = compute_corridor(coarse, start_altitude_m(table), direction="back" if back else "forward")
     sched = config.schedule
-    if direction == "back":
+    if back:
         return corridor_view(cor, sched.back_speed_m_s, sched.back_tilt_deg, "back")
     return corridor_view(cor, sched.speed_m_s, sched.tilt_deg, "forward")
+
+
+def start_altitude_m(table: Columns) -> float:
+    """The run's first altitude [m] within the atmosphere's 0-20 km (0 when unknown)."""
+    alt = np.asarray(table.get("altitude_m", [0.0]), float)
+    return float(np.clip(alt[0] if alt.size and np.isfinite(alt[0]) else 0.0, 0.0, 20000.0))
 
 
 # --- the side view and the flight path -------------------------------------------------------
@@ -404,7 +407,7 @@ PITCH_DRAWN_MAX_DEG = 10.0
 this [deg]."""
 
 
-def pitch_exaggeration(runs: Sequence[Mapping[str, np.ndarray]]) -> int:
+def pitch_exaggeration(runs: Sequence[Columns]) -> int:
     """The factor the side view draws the pitch with: 1 when the peak |pitch| of the runs
     reaches :data:`PITCH_VISIBLE_DEG` (or is 0 or unknown), else the largest of
     :data:`PITCH_FACTORS` that keeps the drawn peak within :data:`PITCH_DRAWN_MAX_DEG`
@@ -481,7 +484,7 @@ class FlightPathView:
         )
 
 
-def flight_path_view(runs: Sequence[Mapping[str, np.ndarray]]) -> FlightPathView | None:
+def flight_path_view(runs: Sequence[Columns]) -> FlightPathView | None:
     """The flight-path panel of these runs (every run's distance, the altitude-error
     panel's range); None without ``x_m`` or an altitude deviation."""
     devs = [{**c, **deviation_series(c)} for c in runs]
@@ -595,7 +598,7 @@ ESTIMATE_PANELS: tuple[Panel, ...] = (
 """The estimator panels (with the +-sigma band lines, drawn when a run records sigma)."""
 
 
-def estimate_series(cols: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
+def estimate_series(cols: Columns) -> dict[str, np.ndarray]:
     """Estimate - truth for each of :data:`ESTIMATE_ERRORS` the run has, and the +-sigma
     band lines (``<error>_plus_sigma`` / ``_minus_sigma``) where a sigma column exists."""
     out: dict[str, np.ndarray] = {}

@@ -11,6 +11,9 @@ from collections.abc import Mapping
 
 import numpy as np
 
+Columns = Mapping[str, np.ndarray]
+"""A run's table: column name -> 1-D array."""
+
 
 def split_runs(
     columns: Mapping[str, np.ndarray],
