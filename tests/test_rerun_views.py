@@ -38,7 +38,7 @@ def test_panel_range_covers_the_data_with_margin_a_minimum_span_and_two_labels()
     t = np.linspace(0.0, 10.0, 101)
     flat = {"time_s": t, "altitude_error_m": np.zeros_like(t)}
     lo, hi = _range([flat], RV.PANELS[1])
-    assert hi - lo >= RV.MIN_SPAN["altitude_error"] * 1.16
+    assert hi - lo >= RV.PANELS[1].min_span * 1.16
     assert len(_decade_labels(lo, hi)) >= 2  # the flat line does not leave one label
     wave = {"time_s": t, "altitude_error_m": 0.1 * np.sin(t)}
     lo, hi = _range([flat, wave], RV.PANELS[1])

@@ -55,15 +55,8 @@ def _mark_unstable(ax: Any, poles: Sequence[Sequence[float]]) -> None:
     rhp = [p for p in poles if p[0] > 0]
     if rhp:
         ax.plot(*zip(*rhp, strict=True), "o", ms=13, mfc="none", mec="#b03a2e", mew=1.4)
-        ax.annotate(
-            "unstable",
-            (rhp[0][0], rhp[0][1]),
-            textcoords="offset points",
-            xytext=(-8, 10),
-            ha="right",
-            color="#b03a2e",
-            fontsize=8,
-        )
+        at = {"textcoords": "offset points", "xytext": (-8, 10), "ha": "right"}
+        ax.annotate("unstable", (rhp[0][0], rhp[0][1]), color="#b03a2e", fontsize=8, **at)
 
 
 def _closed_loop_verdict(e: dict[str, Any]) -> str:
@@ -94,16 +87,14 @@ def plot_poles(entries: Sequence[dict[str, Any]], title: str, png: Path, svg: Pa
         for e in ideal:
             colour = COLOURS[sets.index(e["design_point"]["name"]) % len(COLOURS)]
             re, im = zip(*e["poles"], strict=True) if e["poles"] else ((), ())
-            ax1.plot(
-                re,
-                im,
-                LOOP_MARKERS.get(e["loop"], "o"),
-                color=colour,
-                mfc="none" if not e["stable"] else colour,
-                ms=6,
-                alpha=0.85,
-                label=f"{e['design_point']['name']}: {e['loop']}",
-            )
+            label = f"{e['design_point']['name']}: {e['loop']}"
+            look = {
+                "color": colour,
+                "mfc": colour if e["stable"] else "none",
+                "ms": 6,
+                "alpha": 0.85,
+            }
+            ax1.plot(re, im, LOOP_MARKERS.get(e["loop"], "o"), label=label, **look)
         ax1.set_xlim(-radius, _right_edge([e["poles"] for e in ideal], 0.15 * radius))
         ax1.set_ylim(-0.8 * radius, 0.8 * radius)
         _mark_unstable(ax1, [p for e in ideal for p in e["poles"]])
@@ -111,9 +102,8 @@ def plot_poles(entries: Sequence[dict[str, Any]], title: str, png: Path, svg: Pa
         ax1.set_xlabel("Re s [1/s]")
         ax1.set_ylabel("Im s [rad/s]")
         if ideal:  # under the figure, where constrained layout keeps it clear of the axes
-            fig.legend(
-                *ax1.get_legend_handles_labels(), fontsize=7, loc="outside lower left", ncol=3
-            )
+            below = {"fontsize": 7, "loc": "outside lower left", "ncol": 3}
+            fig.legend(*ax1.get_legend_handles_labels(), **below)
         ax1.grid(alpha=0.25)
 
         _damping_rays(ax2, 2.0 * SLOW_RADIUS, 0.65 * SLOW_RADIUS)
@@ -133,14 +123,10 @@ def plot_poles(entries: Sequence[dict[str, Any]], title: str, png: Path, svg: Pa
             marker = "+" if dp.get("direction") == "back" else "x"
             ax2.plot(re, im, marker, color=colour, ms=8, mew=1.6, label=label)
         ax2.set_xlim(-SLOW_RADIUS, _right_edge([e["poles"] for e in closed], 0.15 * SLOW_RADIUS))
-        _mark_unstable(
-            ax2, [p for e in closed for p in e["poles"] if math.hypot(*p) <= SLOW_RADIUS]
-        )
+        slow_poles = [p for e in closed for p in e["poles"] if math.hypot(*p) <= SLOW_RADIUS]
+        _mark_unstable(ax2, slow_poles)
         ax2.set_ylim(-0.65 * SLOW_RADIUS, 0.65 * SLOW_RADIUS)
-        ax2.set_title(
-            "linearised closed loop about trim, slow modes",
-            fontsize=9,
-        )
+        ax2.set_title("linearised closed loop about trim, slow modes", fontsize=9)
         ax2.set_xlabel("Re s [1/s]")
         if closed:
             fig.legend(*ax2.get_legend_handles_labels(), fontsize=7, loc="outside lower right")

@@ -27,42 +27,27 @@ if TYPE_CHECKING:
 TILT_SCALE = 1.0
 """Screen units per degree of tilt in the corridor view (one per m/s across)."""
 
-MIN_SPAN: dict[str, float] = {
-    "altitude": 1.0,
-    "altitude_error": 0.1,
-    "pitch": 0.2,
-    "pitch_error": 0.02,
-    "speed": 1.0,
-    "tilt": 2.0,
-    "thrust": 1000.0,
-    "airspeed": 1.0,
-    "f1": 1000.0,
-    "f2": 1000.0,
-    "gust": 0.5,
-    "est_altitude": 0.05,
-    "est_pitch": 0.02,
-    "est_speed": 0.05,
-}
-"""Smallest y span of each panel [its unit]: a flat signal still shows its resolution."""
-
 
 @dataclass(frozen=True)
 class Panel:
-    """One time-series panel: its key, title (with unit) and the columns it draws."""
+    """One time-series panel: its key, title (with unit), the columns it draws and its
+    smallest y span."""
 
     key: str
     title: str
     columns: tuple[str, ...]
+    min_span: float = 0.0
+    """Smallest y span [the panel's unit]: a flat signal still shows its resolution."""
 
 
 PANELS: tuple[Panel, ...] = (
-    Panel("altitude", "Altitude [m]", ("altitude_m", "altitude_ref_m", "est_altitude_m")),
-    Panel("altitude_error", "Altitude error h - h_ref [m]", ("altitude_error_m",)),
-    Panel("pitch", "Pitch [deg]", ("pitch_deg", "pitch_ref_deg", "est_pitch_deg")),
-    Panel("pitch_error", "Pitch error theta - theta_ref [deg]", ("pitch_error_deg",)),
-    Panel("speed", "Speed [m/s]", ("airspeed_m_s", "speed_ref_m_s", "u_m_s", "est_u_m_s")),
-    Panel("tilt", "Tilt [deg]", ("tilt_deg", "tilt_cmd_deg", "tilt_desired_deg")),
-    Panel("thrust", "Thrust [N]", ("f1_n", "f1_max_n", "f2_n", "f2_max_n")),
+    Panel("altitude", "Altitude [m]", ("altitude_m", "altitude_ref_m", "est_altitude_m"), 1.0),
+    Panel("altitude_error", "Altitude error h - h_ref [m]", ("altitude_error_m",), 0.1),
+    Panel("pitch", "Pitch [deg]", ("pitch_deg", "pitch_ref_deg", "est_pitch_deg"), 0.2),
+    Panel("pitch_error", "Pitch error theta - theta_ref [deg]", ("pitch_error_deg",), 0.02),
+    Panel("speed", "Speed [m/s]", ("airspeed_m_s", "speed_ref_m_s", "u_m_s", "est_u_m_s"), 1.0),
+    Panel("tilt", "Tilt [deg]", ("tilt_deg", "tilt_cmd_deg", "tilt_desired_deg"), 2.0),
+    Panel("thrust", "Thrust [N]", ("f1_n", "f1_max_n", "f2_n", "f2_max_n"), 1000.0),
     Panel(
         "power",
         "Shaft power required and available [W]",
@@ -72,13 +57,13 @@ PANELS: tuple[Panel, ...] = (
 """The time-series panels of the default layout, top to bottom."""
 
 COMPARE_PANELS: tuple[Panel, ...] = (
-    Panel("altitude_error", "Altitude error h - h_ref [m]", ("altitude_error_m",)),
-    Panel("pitch_error", "Pitch error theta - theta_ref [deg]", ("pitch_error_deg",)),
-    Panel("airspeed", "Airspeed [m/s]", ("airspeed_m_s",)),
-    Panel("tilt", "Tilt [deg]", ("tilt_deg",)),
-    Panel("f1", "F1 wing group thrust [N] (limit lighter)", ("f1_n", "f1_max_n")),
-    Panel("f2", "F2 tail group thrust [N] (limit lighter)", ("f2_n", "f2_max_n")),
-    Panel("gust", "Gust, wind forward and down [m/s]", ("gust_u_m_s", "gust_w_m_s")),
+    Panel("altitude_error", "Altitude error h - h_ref [m]", ("altitude_error_m",), 0.1),
+    Panel("pitch_error", "Pitch error theta - theta_ref [deg]", ("pitch_error_deg",), 0.02),
+    Panel("airspeed", "Airspeed [m/s]", ("airspeed_m_s",), 1.0),
+    Panel("tilt", "Tilt [deg]", ("tilt_deg",), 2.0),
+    Panel("f1", "F1 wing group thrust [N] (limit lighter)", ("f1_n", "f1_max_n"), 1000.0),
+    Panel("f2", "F2 tail group thrust [N] (limit lighter)", ("f2_n", "f2_max_n"), 1000.0),
+    Panel("gust", "Gust, wind forward and down [m/s]", ("gust_u_m_s", "gust_w_m_s"), 0.5),
 )
 """The panels of a recording of several runs: each overlays every run in its colour (the
 gust panel only when a run met a gust)."""
@@ -108,7 +93,7 @@ def panel_range(
     runs: Sequence[Columns], panel: Panel, margin: float = 0.08
 ) -> tuple[float, float] | None:
     """The y range of ``panel`` over every run's finite values of its columns, widened by
-    ``margin`` of the span each side and to at least :data:`MIN_SPAN`; None when no run
+    ``margin`` of the span each side and to at least :attr:`Panel.min_span`; None when no run
     has a value for it."""
     lo, hi = np.inf, -np.inf
     for cols in runs:
@@ -120,7 +105,7 @@ def panel_range(
                     lo, hi = min(lo, float(finite.min())), max(hi, float(finite.max()))
     if not np.isfinite(lo):
         return None
-    span = max(hi - lo, MIN_SPAN.get(panel.key, 0.0))
+    span = max(hi - lo, panel.min_span)
     mid = 0.5 * (lo + hi)
     half = 0.5 * span * (1.0 + 2.0 * margin)
     return two_labels(mid - half, mid + half)
@@ -587,12 +572,15 @@ def _with_band(*names: str) -> tuple[str, ...]:
 
 
 ESTIMATE_PANELS: tuple[Panel, ...] = (
-    Panel("est_altitude", "Estimate - truth, altitude [m]", _with_band("est_error_altitude_m")),
-    Panel("est_pitch", "Estimate - truth, pitch [deg]", _with_band("est_error_pitch_deg")),
+    Panel(
+        "est_altitude", "Estimate - truth, altitude [m]", _with_band("est_error_altitude_m"), 5e-2
+    ),
+    Panel("est_pitch", "Estimate - truth, pitch [deg]", _with_band("est_error_pitch_deg"), 0.02),
     Panel(
         "est_speed",
         "Estimate - truth, speed [m/s]",
         _with_band("est_error_u_m_s", "est_error_airspeed_m_s"),
+        0.05,
     ),
 )
 """The estimator panels (with the +-sigma band lines, drawn when a run records sigma)."""

@@ -43,28 +43,15 @@ def split_runs(
     arrays = {k: np.asarray(v) for k, v in columns.items()}
     batch = [a for a in arrays.values() if a.ndim == 2]
     if batch:
-        n_runs, n_samples = batch[0].shape
-        out: list[tuple[int, dict[str, np.ndarray]]] = []
-        for r in range(n_runs):
-            run_cols: dict[str, np.ndarray] = {}
-            for name, a in arrays.items():
-                if name == "run":
-                    continue
-                if a.ndim == 2:
-                    if a.shape != (n_runs, n_samples):
-                        raise ValueError(
-                            f"column {name} has shape {a.shape}, expected {(n_runs, n_samples)}"
-                        )
-                    run_cols[name] = a[r]
-                elif a.ndim == 1 and a.shape[0] == n_samples:
-                    run_cols[name] = a
-                else:
-                    raise ValueError(
-                        f"column {name} has shape {a.shape}, "
-                        f"expected ({n_samples},) or {(n_runs, n_samples)}"
-                    )
-            out.append((r, run_cols))
-        return out
+        shape = batch[0].shape
+        for name, a in arrays.items():
+            if name != "run" and a.shape not in (shape, shape[1:]):
+                expected = shape if a.ndim == 2 else f"({shape[1]},) or {shape}"
+                raise ValueError(f"column {name} has shape {a.shape}, expected {expected}")
+        return [
+            (r, {k: a[r] if a.ndim == 2 else a for k, a in arrays.items() if k != "run"})
+            for r in range(shape[0])
+        ]
     n = arrays["time_s"].shape[0]
     for name, a in arrays.items():
         if a.ndim != 1 or a.shape[0] != n:
