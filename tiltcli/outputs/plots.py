@@ -229,22 +229,18 @@ RIGHT_IN = 1.9
 
 
 def _new_figure(
-    panel_height_in: float,
-    rows: int = 1,
-    sharex: bool = True,
-    top_in: float = 0.3,
-    bottom_in: float = 0.5,
+    panel_height_in: float, rows: int = 1, top_in: float = 0.3
 ) -> tuple[Any, list[Any]]:
     """A figure with fixed margins (not constrained layout): axes line up across figures."""
     from tiltcli.outputs.mpl import agg
 
     Figure, FigureCanvasAgg = agg()
 
-    gap_in = 0.25
+    gap_in, bottom_in = 0.25, 0.5
     height_in = top_in + bottom_in + rows * panel_height_in + (rows - 1) * gap_in
     fig = Figure(figsize=(FIG_WIDTH_IN, height_in))
     FigureCanvasAgg(fig)
-    axes = fig.subplots(rows, 1, sharex=sharex, squeeze=False)[:, 0]
+    axes = fig.subplots(rows, 1, sharex=True, squeeze=False)[:, 0]
     fig.subplots_adjust(
         left=LEFT_IN / FIG_WIDTH_IN,
         right=1.0 - RIGHT_IN / FIG_WIDTH_IN,
@@ -305,17 +301,8 @@ def _draw_mode_bands(ax: Any, spans: Spans, label: bool) -> None:
     for start, end, mode in spans:
         ax.axvspan(start, end, color=MODE_COLORS.get(mode, "#eeeeee"), alpha=0.8, lw=0, zorder=0)
         if label and (end - start) / width > 0.07:
-            ax.text(
-                (start + end) / 2.0,
-                1.01,
-                mode,
-                transform=trans,
-                ha="center",
-                va="bottom",
-                fontsize=7.5,
-                color="#666666",
-                clip_on=False,
-            )
+            look = {"ha": "center", "va": "bottom", "fontsize": 7.5, "color": "#666666"}
+            ax.text((start + end) / 2.0, 1.01, mode, transform=trans, clip_on=False, **look)
 
 
 @dataclass(frozen=True)
