@@ -195,13 +195,8 @@ def side_view(
     origins = np.empty((n, 2, 2))
     vectors = np.empty((n, 2, 2))
     for k, (name, pivot) in enumerate(_pivots(geometry).items()):
-        corners = [
-            pivot + (-half_len) * d + (-half_w) * perp,
-            pivot + half_len * d + (-half_w) * perp,
-            pivot + half_len * d + half_w * perp,
-            pivot + (-half_len) * d + half_w * perp,
-            pivot + (-half_len) * d + (-half_w) * perp,
-        ]
+        box = ((-1, -1), (1, -1), (1, 1), (-1, 1), (-1, -1))
+        corners = [pivot + a * half_len * d + b * half_w * perp for a, b in box]
         nacelle = np.stack(corners, axis=1)  # (n, 5, 2)
         hub = pivot + (half_len + 0.15) * d
         rotor = np.stack([hub - radius * perp, hub + radius * perp], axis=1)  # (n, 2, 2)

@@ -22,6 +22,7 @@ from typing import Any, Literal
 
 import numpy as np
 
+from tiltcli.outputs.split import every_kth
 from tiltcli.sim.columns import ALL_BY_NAME
 
 Spans = Sequence[tuple[float, float, str]]
@@ -175,13 +176,7 @@ def decimate_indices(n: int, max_points: int = MAX_SVG_POINTS) -> np.ndarray:
     numpy.ndarray
         Increasing int64 indices, ending at ``n - 1`` when ``n > 0``.
     """
-    if n <= max_points:
-        return np.arange(n, dtype=np.int64)
-    step = math.ceil((n - 1) / (max_points - 1))
-    idx = np.arange(0, n, step, dtype=np.int64)
-    if idx[-1] != n - 1:
-        idx = np.append(idx, n - 1)
-    return idx
+    return every_kth(n, 1 if n <= max_points else math.ceil((n - 1) / (max_points - 1)))
 
 
 def mode_spans(time_s: np.ndarray, mode: np.ndarray) -> list[tuple[float, float, str]]:

@@ -42,7 +42,7 @@ from tiltcli.outputs.geometry import (
     side_view_at,
     wing_lift_n,
 )
-from tiltcli.outputs.split import Columns
+from tiltcli.outputs.split import Columns, every_kth
 from tiltcli.sim import columns as columns_table
 
 MODE_CODES: dict[str, int] = {"helicopter": 0, "transition": 1, "aeroplane": 2}
@@ -405,17 +405,8 @@ def color_key(styles: Sequence[RunStyle], note: str = "") -> str:
 def decimation_indices(time_s: np.ndarray, rate_hz: float) -> np.ndarray:
     """Indices of samples on a ``rate_hz`` grid, always including the last sample."""
     n = time_s.shape[0]
-    if n == 0:
-        return np.zeros(0, dtype=np.int64)
-    if n > 1:
-        dt_s = float(np.median(np.diff(time_s)))
-        step = max(1, round(1.0 / (rate_hz * dt_s))) if dt_s > 0 else 1
-    else:
-        step = 1
-    idx = np.arange(0, n, step, dtype=np.int64)
-    if idx[-1] != n - 1:
-        idx = np.append(idx, n - 1)
-    return idx
+    dt_s = float(np.median(np.diff(time_s))) if n > 1 else 0.0
+    return every_kth(n, max(1, round(1.0 / (rate_hz * dt_s))) if dt_s > 0 else 1)
 
 
 def log_shared(rec: Any, layout: Layout) -> None:

@@ -62,3 +62,10 @@ def split_runs(
     _, first = np.unique(run, return_index=True)
     order = run[np.sort(first)]
     return [(int(r), {k: a[run == r] for k, a in arrays.items() if k != "run"}) for r in order]
+
+
+def every_kth(n: int, step: int) -> np.ndarray:
+    """Indices 0, ``step``, 2 ``step``, ... of ``n`` samples, the last sample always kept
+    (int64; empty for no sample)."""
+    idx = np.arange(0, n, step, dtype=np.int64)
+    return np.append(idx, n - 1) if n and idx[-1] != n - 1 else idx
