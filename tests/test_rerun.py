@@ -211,11 +211,11 @@ def test_run_dir_geometry_follows_its_config(tmp_path: Path) -> None:
 
 
 def test_side_view_geometry() -> None:
-    from tiltcli.outputs.geometry import default_geometry
+    from tiltcli.outputs.geometry import default_geometry, side_view
 
     geometry = default_geometry()
     f1_max, f2_max = geometry.f1_max_n, geometry.f2_max_n
-    view = sink.side_view(
+    view = side_view(
         {
             "pitch_deg": np.array([0.0, 0.0, 10.0]),
             "tilt_deg": np.array([90.0, 0.0, 90.0]),

@@ -141,7 +141,7 @@ def test_blueprint_names_every_view() -> None:
     config = load()[0]
     view = RV.corridor_for_run(config, cols)
     layout = RE.layout_for([cols], corridor=view)
-    bp = sink.default_blueprint(list(cols), layout)
+    bp = RE.default_blueprint(list(cols), layout)
     names: list[str] = []
 
     def walk(node) -> None:  # containers hold contents, views have a name
