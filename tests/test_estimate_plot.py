@@ -12,7 +12,7 @@ import base64
 
 import numpy as np
 
-from tiltcli.outputs import estimate_plot as EP
+from tiltcli.outputs import plots as EP
 from tiltcli.outputs import rerun_views as RV
 
 

@@ -260,9 +260,7 @@ def _plots(
         times = _snapshot_times(single.columns)
         figures.append(plots.aircraft_snapshots_plot(single, times, geometry))
     if single is not None:  # estimate against truth, 3-sigma band (issue 30)
-        from tiltcli.outputs.estimate_plot import estimate_band_plot
-
-        figures.append(estimate_band_plot(single.columns, single.label))
+        figures.append(plots.estimate_band_plot(single.columns, single.label))
     out += [p for p in figures if p is not None] + _figure_files(runs)
     modes = list(dict.fromkeys(m for _, _, m in spans))
     return out, modes, note
