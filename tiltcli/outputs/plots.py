@@ -48,18 +48,16 @@ MODE_COLORS: dict[str, str] = {
 }
 """Background colour of each flight-mode band (also used by the report legend)."""
 
-RUN_COLORS = (
-    "#1f77b4",
-    "#d62728",
-    "#2ca02c",
-    "#9467bd",
-    "#ff7f0e",
-    "#8c564b",
-    "#e377c2",
-    "#17becf",
-    "#7f7f7f",
-    "#bcbd22",
-)
+RUN_COLOR_HEX: dict[str, str] = {
+    "red": "#d62728", "orange": "#ff7f0e", "purple": "#9467bd", "brown": "#8c564b",
+    "pink": "#e377c2", "olive": "#bcbd22", "cyan": "#17becf", "blue": "#1f77b4",
+    "green": "#2ca02c", "grey": "#7f7f7f",
+}  # fmt: skip
+"""matplotlib's tab10 colours by name (in its order from red): the runs of a report and of a
+comparison recording (:mod:`tiltcli.outputs.rerun_entities`)."""
+_REPORT_ORDER = ("blue", "red", "green", "purple", "orange", "brown", "pink", "cyan", "grey")
+RUN_COLORS = tuple(RUN_COLOR_HEX[name] for name in (*_REPORT_ORDER, "olive"))
+"""The colours of a report's runs, in turn."""
 
 FIG_WIDTH_IN = 9.0
 

@@ -42,6 +42,7 @@ from tiltcli.outputs.geometry import (
     side_view_at,
     wing_lift_n,
 )
+from tiltcli.outputs.plots import RUN_COLOR_HEX
 from tiltcli.outputs.split import Columns, every_kth
 from tiltcli.sim import columns as columns_table
 
@@ -86,13 +87,6 @@ _SERIES_COLORS: dict[str, tuple[int, int, int]] = {
 }
 """Line colours of the series in the viewer (labels and units come from the table)."""
 
-RUN_COLOR_HEX: dict[str, str] = {
-    "red": "#d62728", "orange": "#ff7f0e", "purple": "#9467bd", "brown": "#8c564b",
-    "pink": "#e377c2", "olive": "#bcbd22", "cyan": "#17becf", "blue": "#1f77b4",
-    "green": "#2ca02c", "grey": "#7f7f7f",
-}  # fmt: skip
-"""Colours of the runs of a comparison recording by name (matplotlib's tab10 order from
-red); the reference run is drawn in :data:`REFERENCE_COLOR`."""
 RUN_COLORS: tuple[tuple[int, int, int], ...] = tuple(
     (int(h[1:3], 16), int(h[3:5], 16), int(h[5:7], 16)) for h in RUN_COLOR_HEX.values()
 )
