@@ -446,12 +446,8 @@ vertical  pitch_rate_deg_s  pitch_rate_deg_s  main     pitch_rate
 """figure, panel (the column naming its y axis), line column, role, legend name (``_`` for
 a space): one row per drawn series. Labels and units come from the table of columns."""
 
-PANEL_UNITS = {
-    "f1_n": ("kN", 1e-3),
-    "f2_n": ("kN", 1e-3),
-    "f1_power_w": ("kW", 1e-3),
-    "f2_power_w": ("kW", 1e-3),
-}
+PANEL_UNITS = dict.fromkeys(("f1_n", "f2_n"), ("kN", 1e-3))
+PANEL_UNITS |= dict.fromkeys(("f1_power_w", "f2_power_w"), ("kW", 1e-3))
 """Panels drawn in another unit than the column's: (unit, scale)."""
 
 PANEL_LABELS = {"climb_m_s": "climb rate -w [m/s]"}

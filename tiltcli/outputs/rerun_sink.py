@@ -315,11 +315,10 @@ def log_run(
     runs = split_runs(columns)
 
     def label_of(position: int, run_index: int) -> str:
-        if labels is None:
-            return f"run {run_index}"
+        default = f"run {run_index}"
         if isinstance(labels, Mapping):
-            return str(labels.get(run_index, f"run {run_index}"))
-        return str(labels[position]) if position < len(labels) else f"run {run_index}"
+            return str(labels.get(run_index, default))
+        return str(labels[position]) if labels and position < len(labels) else default
 
     return log_tables(
         [cols for _, cols in runs],
