@@ -16,6 +16,8 @@ from typing import Any
 
 import numpy as np
 
+from tiltcli.outputs.split import Columns
+
 
 @dataclass(frozen=True)
 class AircraftGeometry:
@@ -112,28 +114,14 @@ def _body_outlines(geometry: AircraftGeometry) -> dict[str, list[np.ndarray]]:
             [half_l, 0.1],
         ]
     )
-    # Sections at the aerodynamic centres (quarter chord), at the height of the pivots.
+    # Sections at the aerodynamic centres (quarter chord), at the height of the pivots:
+    # x in chords from the centre, z in metres from the pivot height.
     wx, wz, chord = geometry.wing_ac_x_m, geometry.wing_pivot_z_m, geometry.wing_chord_m
-    wing = np.array(
-        [
-            [wx + 0.25 * chord, wz],
-            [wx + 0.10 * chord, wz - 0.25],
-            [wx - 0.40 * chord, wz - 0.22],
-            [wx - 0.75 * chord, wz],
-            [wx - 0.40 * chord, wz + 0.12],
-            [wx + 0.10 * chord, wz + 0.12],
-            [wx + 0.25 * chord, wz],
-        ]
-    )
+    wing_x = np.array([0.25, 0.10, -0.40, -0.75, -0.40, 0.10, 0.25])
+    wing = np.stack([wx + wing_x * chord, wz + np.array([0, -0.25, -0.22, 0, 0.12, 0.12, 0])], -1)
     tx, tz, tchord = geometry.tail_ac_x_m, geometry.tail_pivot_z_m, geometry.tail_chord_m
-    tailplane = np.array(
-        [
-            [tx + 0.25 * tchord, tz],
-            [tx - 0.75 * tchord, tz - 0.12],
-            [tx - 0.75 * tchord, tz + 0.12],
-            [tx + 0.25 * tchord, tz],
-        ]
-    )
+    tail_x, tail_z = np.array([0.25, -0.75, -0.75, 0.25]), np.array([0, -0.12, 0.12, 0])
+    tailplane = np.stack([tx + tail_x * tchord, tz + tail_z], -1)
     fin = np.array(
         [
             [-half_l + 2.2, -half_h],
@@ -207,13 +195,8 @@ def side_view(
     origins = np.empty((n, 2, 2))
     vectors = np.empty((n, 2, 2))
     for k, (name, pivot) in enumerate(_pivots(geometry).items()):
-        corners = [
-            pivot + (-half_len) * d + (-half_w) * perp,
-            pivot + half_len * d + (-half_w) * perp,
-            pivot + half_len * d + half_w * perp,
-            pivot + (-half_len) * d + half_w * perp,
-            pivot + (-half_len) * d + (-half_w) * perp,
-        ]
+        box = ((-1, -1), (1, -1), (1, 1), (-1, 1), (-1, -1))
+        corners = [pivot + a * half_len * d + b * half_w * perp for a, b in box]
         nacelle = np.stack(corners, axis=1)  # (n, 5, 2)
         hub = pivot + (half_len + 0.15) * d
         rotor = np.stack([hub - radius * perp, hub + radius * perp], axis=1)  # (n, 2, 2)
@@ -388,7 +371,7 @@ def _number(table: Mapping[str, Any], *keys: str) -> float:
 
 
 def geometry_from_config(
-    config: Mapping[str, Any], columns: Mapping[str, np.ndarray] | None = None
+    config: Mapping[str, Any], columns: Columns | None = None
 ) -> AircraftGeometry:
     """Side-view geometry from a resolved config (``config.toml`` parsed, or
     ``Config.model_dump()``), thrust limits from the ``f1_max_n``/``f2_max_n`` series when
@@ -400,11 +383,14 @@ def geometry_from_config(
         When the config lacks a key the drawing needs (named in the message).
     """
     ac = config.get("aircraft", {})
-    prop = ("aircraft", "propulsion")
-    wing_engines = _number(config, *prop, "wing_engines")
-    engines = wing_engines + _number(config, *prop, "tail_engines")
+
+    def prop(key: str) -> float:
+        return _number(config, "aircraft", "propulsion", key)
+
+    wing_engines = prop("wing_engines")
+    engines = wing_engines + prop("tail_engines")
     weight = _number(config, "aircraft", "mass_kg") * _number(config, "aircraft", "gravity_m_s2")
-    thrust = _number(config, *prop, "thrust_safety_factor") * weight
+    thrust = prop("thrust_safety_factor") * weight
     limits = {"f1_max_n": thrust * wing_engines / engines}
     limits["f2_max_n"] = thrust - limits["f1_max_n"]
     for key in limits:
@@ -412,16 +398,14 @@ def geometry_from_config(
         if np.isfinite(arr).any() and np.nanmax(arr) > 0:
             limits[key] = float(np.nanmax(arr))
     wing, tail = ac.get("wing", {}), ac.get("tail", {})
+    pivots = ("wing_pivot_x_m", "wing_pivot_z_m", "tail_pivot_x_m", "tail_pivot_z_m")
     return AircraftGeometry(
-        wing_pivot_x_m=_number(config, *prop, "wing_pivot_x_m"),
-        wing_pivot_z_m=_number(config, *prop, "wing_pivot_z_m"),
-        tail_pivot_x_m=_number(config, *prop, "tail_pivot_x_m"),
-        tail_pivot_z_m=_number(config, *prop, "tail_pivot_z_m"),
+        **{key: prop(key) for key in pivots},
         wing_ac_x_m=_number(wing, "arm_m"),
         wing_chord_m=_number(wing, "span_m") / _number(wing, "aspect_ratio"),
         tail_ac_x_m=-_number(tail, "arm_m"),
         tail_chord_m=math.sqrt(_number(tail, "area_m2") / _number(tail, "aspect_ratio")),
-        rotor_diameter_m=_number(config, *prop, "rotor_diameter_m"),
+        rotor_diameter_m=prop("rotor_diameter_m"),
         weight_n=weight,
         **limits,
     )
@@ -440,9 +424,7 @@ def default_geometry() -> AircraftGeometry:
     return geometry_from_config(tomllib.loads(text))
 
 
-def geometry_for_run(
-    config: Mapping[str, Any], columns: Mapping[str, np.ndarray] | None = None
-) -> AircraftGeometry:
+def geometry_for_run(config: Mapping[str, Any], columns: Columns | None = None) -> AircraftGeometry:
     """:func:`geometry_from_config`, or the shipped aircraft's when the config of a run
     directory lacks the keys (a hand-made or foreign directory)."""
     try:

@@ -18,54 +18,30 @@ def pareto_figure(points: Sequence[Any], direction: str) -> Any:
     the altitude band; converged points filled, the others as red crosses at the top of
     the axis (no bound). The tilt-rate panel carries the servo's full-rate ramp from
     89.5 to 0.5 deg (89 deg / rate) for scale."""
-    import matplotlib
+    from tiltcli.outputs.mpl import figure
 
-    from tiltcli.outputs.mpl import agg
-
-    Figure, FigureCanvasAgg = agg()
-    with matplotlib.rc_context({"svg.hashsalt": "tiltcli", "font.size": 9}):
-        fig = Figure(figsize=(10.0, 3.6), layout="constrained")
-        FigureCanvasAgg(fig)
+    with figure(figsize=(10.0, 3.6), layout="constrained") as fig:
         axes = fig.subplots(1, 3)
         for ax, (sweep, label) in zip(axes, SWEEPS, strict=True):
             pts = [p for p in points if p.sweep == sweep]
             ok = [p for p in pts if p.converged and p.bound_s is not None]
             bad = [p for p in pts if not (p.converged and p.bound_s is not None)]
+            xs, vals = [p.value for p in ok], [p.bound_s for p in ok]
             if ok:
-                ax.plot(
-                    [p.value for p in ok],
-                    [p.bound_s for p in ok],
-                    "o-",
-                    color="#1f5fa8",
-                    ms=5,
-                    label="minimum time (converged)",
-                )
-                for p in ok:
-                    ax.annotate(
-                        f"{p.bound_s:.4g}",
-                        (p.value, p.bound_s),
-                        fontsize=7,
-                        textcoords="offset points",
-                        xytext=(3, 4),
-                    )
+                ax.plot(xs, vals, "o-", color="#1f5fa8", ms=5, label="minimum time (converged)")
+                for x, y in zip(xs, vals, strict=True):
+                    at = {"textcoords": "offset points", "xytext": (3, 4)}
+                    ax.annotate(f"{y:.4g}", (x, y), fontsize=7, **at)
             if bad:
-                top = max((p.bound_s for p in ok), default=1.0) * 1.05
-                ax.plot(
-                    [p.value for p in bad],
-                    [top] * len(bad),
-                    "x",
-                    color="#b03a2e",
-                    ms=8,
-                    ls="none",
-                    label="not converged",
-                )
+                top = max(vals, default=1.0) * 1.05
+                crosses = {"color": "#b03a2e", "ms": 8, "ls": "none", "label": "not converged"}
+                ax.plot([p.value for p in bad], [top] * len(bad), "x", **crosses)
             if sweep == "tilt_rate_deg_s" and direction == "forward" and pts:
                 import numpy as np
 
                 r = np.linspace(min(p.value for p in pts), max(p.value for p in pts), 50)
                 ax.plot(r, 89.0 / r, ":", color="0.4", lw=1, label="89 deg / rate")
             ax.ticklabel_format(axis="y", useOffset=False)
-            vals = [p.bound_s for p in ok]
             if vals and max(vals) - min(vals) < 0.05 * max(vals):  # flat: show it flat
                 mid = 0.5 * (max(vals) + min(vals))
                 ax.set_ylim(0.95 * mid, 1.05 * mid)
@@ -85,16 +61,12 @@ def conversion_figure(table: Mapping[str, Any], title: str) -> Any:
     """The re-flown optimal conversion: tilt and command, airspeed, pitch, altitude
     change and each group's thrust over what it can give (the smaller of its limit and
     what its engines' power gives) against time."""
-    import matplotlib
     import numpy as np
 
-    from tiltcli.outputs.mpl import agg
+    from tiltcli.outputs.mpl import figure
 
-    Figure, FigureCanvasAgg = agg()
     t = np.asarray(table["time_s"], float)
-    with matplotlib.rc_context({"svg.hashsalt": "tiltcli", "font.size": 9}):
-        fig = Figure(figsize=(8.0, 8.0), layout="constrained")
-        FigureCanvasAgg(fig)
+    with figure(figsize=(8.0, 8.0), layout="constrained") as fig:
         ax = fig.subplots(4, 1, sharex=True)
         ax[0].plot(t, table["tilt_deg"], label="tilt")
         ax[0].plot(t, table["tilt_cmd_deg"], "--", label="command")
@@ -125,15 +97,11 @@ def refinement_figure(solutions: Sequence[tuple[int, Any]], title: str) -> Any:
     (piecewise constant, as solved) and pitch against time on each mesh, overlaid."""
     import math
 
-    import matplotlib
     import numpy as np
 
-    from tiltcli.outputs.mpl import agg
+    from tiltcli.outputs.mpl import figure
 
-    Figure, FigureCanvasAgg = agg()
-    with matplotlib.rc_context({"svg.hashsalt": "tiltcli", "font.size": 9}):
-        fig = Figure(figsize=(9.0, 8.0), layout="constrained")
-        FigureCanvasAgg(fig)
+    with figure(figsize=(9.0, 8.0), layout="constrained") as fig:
         grid = fig.add_gridspec(4, 1, height_ratios=(1.2, 1, 1, 1))
         top = fig.add_subplot(grid[0])
         ns = [n for n, _ in solutions]

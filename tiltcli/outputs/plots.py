@@ -22,7 +22,11 @@ from typing import Any, Literal
 
 import numpy as np
 
+from tiltcli.outputs.split import Columns, every_kth
 from tiltcli.sim.columns import ALL_BY_NAME
+
+Spans = Sequence[tuple[float, float, str]]
+"""Flight-mode bands: (start [s], end [s], mode) each (:func:`mode_spans`)."""
 
 MAX_SVG_POINTS = 2000
 """Most points drawn per line in an SVG figure."""
@@ -44,18 +48,16 @@ MODE_COLORS: dict[str, str] = {
 }
 """Background colour of each flight-mode band (also used by the report legend)."""
 
-RUN_COLORS = (
-    "#1f77b4",
-    "#d62728",
-    "#2ca02c",
-    "#9467bd",
-    "#ff7f0e",
-    "#8c564b",
-    "#e377c2",
-    "#17becf",
-    "#7f7f7f",
-    "#bcbd22",
-)
+RUN_COLOR_HEX: dict[str, str] = {
+    "red": "#d62728", "orange": "#ff7f0e", "purple": "#9467bd", "brown": "#8c564b",
+    "pink": "#e377c2", "olive": "#bcbd22", "cyan": "#17becf", "blue": "#1f77b4",
+    "green": "#2ca02c", "grey": "#7f7f7f",
+}  # fmt: skip
+"""matplotlib's tab10 colours by name (in its order from red): the runs of a report and of a
+comparison recording (:mod:`tiltcli.outputs.rerun_entities`)."""
+_REPORT_ORDER = ("blue", "red", "green", "purple", "orange", "brown", "pink", "cyan", "grey")
+RUN_COLORS = tuple(RUN_COLOR_HEX[name] for name in (*_REPORT_ORDER, "olive"))
+"""The colours of a report's runs, in turn."""
 
 FIG_WIDTH_IN = 9.0
 
@@ -142,6 +144,12 @@ class Plot:
 # --------------------------------------------------------------------------------------
 
 
+def png_plot(key: str, title: str, png: bytes, note: str = "") -> Plot:
+    """PNG bytes as a :class:`Plot` to inline (base64)."""
+    content = base64.b64encode(png).decode("ascii")
+    return Plot(key=key, title=title, fmt="png", content=content, note=note)
+
+
 def legend_beside(owner: Any, handles: list | None = None, anchor=(1.01, 1.0)) -> None:
     """A frameless legend whose upper-left corner sits at ``anchor`` (axes or figure
     fraction of ``owner``): beside the data, never over it."""
@@ -166,13 +174,7 @@ def decimate_indices(n: int, max_points: int = MAX_SVG_POINTS) -> np.ndarray:
     numpy.ndarray
         Increasing int64 indices, ending at ``n - 1`` when ``n > 0``.
     """
-    if n <= max_points:
-        return np.arange(n, dtype=np.int64)
-    step = math.ceil((n - 1) / (max_points - 1))
-    idx = np.arange(0, n, step, dtype=np.int64)
-    if idx[-1] != n - 1:
-        idx = np.append(idx, n - 1)
-    return idx
+    return every_kth(n, 1 if n <= max_points else math.ceil((n - 1) / (max_points - 1)))
 
 
 def mode_spans(time_s: np.ndarray, mode: np.ndarray) -> list[tuple[float, float, str]]:
@@ -220,22 +222,18 @@ RIGHT_IN = 1.9
 
 
 def _new_figure(
-    panel_height_in: float,
-    rows: int = 1,
-    sharex: bool = True,
-    top_in: float = 0.3,
-    bottom_in: float = 0.5,
+    panel_height_in: float, rows: int = 1, top_in: float = 0.3
 ) -> tuple[Any, list[Any]]:
     """A figure with fixed margins (not constrained layout): axes line up across figures."""
     from tiltcli.outputs.mpl import agg
 
     Figure, FigureCanvasAgg = agg()
 
-    gap_in = 0.25
+    gap_in, bottom_in = 0.25, 0.5
     height_in = top_in + bottom_in + rows * panel_height_in + (rows - 1) * gap_in
     fig = Figure(figsize=(FIG_WIDTH_IN, height_in))
     FigureCanvasAgg(fig)
-    axes = fig.subplots(rows, 1, sharex=sharex, squeeze=False)[:, 0]
+    axes = fig.subplots(rows, 1, sharex=True, squeeze=False)[:, 0]
     fig.subplots_adjust(
         left=LEFT_IN / FIG_WIDTH_IN,
         right=1.0 - RIGHT_IN / FIG_WIDTH_IN,
@@ -279,18 +277,13 @@ def render(fig: Any, key: str, title: str, fmt: Literal["svg", "png"], note: str
             text = buf.getvalue().decode("utf-8")
             content = text[text.index("<svg") :].strip()
         else:
-            fig.savefig(
-                buf,
-                format="png",
-                dpi=PNG_DPI,
-                metadata={"Software": None},
-                pil_kwargs=dict(PNG_PIL_KWARGS),
-            )
-            content = base64.b64encode(buf.getvalue()).decode("ascii")
+            pil = dict(PNG_PIL_KWARGS)
+            fig.savefig(buf, format="png", dpi=PNG_DPI, metadata={"Software": None}, pil_kwargs=pil)
+            return png_plot(key, title, buf.getvalue(), note)
     return Plot(key=key, title=title, fmt=fmt, content=content, note=note)
 
 
-def _draw_mode_bands(ax: Any, spans: Sequence[tuple[float, float, str]], label: bool) -> None:
+def _draw_mode_bands(ax: Any, spans: Spans, label: bool) -> None:
     from matplotlib.transforms import blended_transform_factory
 
     if not spans:
@@ -301,17 +294,8 @@ def _draw_mode_bands(ax: Any, spans: Sequence[tuple[float, float, str]], label: 
     for start, end, mode in spans:
         ax.axvspan(start, end, color=MODE_COLORS.get(mode, "#eeeeee"), alpha=0.8, lw=0, zorder=0)
         if label and (end - start) / width > 0.07:
-            ax.text(
-                (start + end) / 2.0,
-                1.01,
-                mode,
-                transform=trans,
-                ha="center",
-                va="bottom",
-                fontsize=7.5,
-                color="#666666",
-                clip_on=False,
-            )
+            look = {"ha": "center", "va": "bottom", "fontsize": 7.5, "color": "#666666"}
+            ax.text((start + end) / 2.0, 1.01, mode, transform=trans, clip_on=False, **look)
 
 
 @dataclass(frozen=True)
@@ -321,22 +305,15 @@ class _Line:
     name: str
 
 
-_ROLE_STYLE: dict[str, dict[str, Any]] = {
-    "main": {"linestyle": "-"},
-    "ref": {"linestyle": (0, (5, 3)), "linewidth_scale": 0.8},
-    "cmd": {"linestyle": (0, (1.5, 1.5)), "linewidth_scale": 0.9},
-    "desired": {"linestyle": (0, (6, 2, 1.5, 2)), "linewidth_scale": 0.9},
-    "limit": {"linestyle": (0, (4, 2.5)), "linewidth_scale": 1.1},
-    "estimate": {"linestyle": (0, (3, 2)), "linewidth_scale": 0.9},
+_ROLE_STYLE: dict[str, tuple[Any, float, str]] = {
+    "main": ("-", 1.0, "#1f77b4"),
+    "ref": ((0, (5, 3)), 0.8, "#222222"),
+    "cmd": ((0, (1.5, 1.5)), 0.9, "#ff7f0e"),
+    "desired": ((0, (6, 2, 1.5, 2)), 0.9, "#2ca02c"),
+    "limit": ((0, (4, 2.5)), 1.1, "#555555"),
+    "estimate": ((0, (3, 2)), 0.9, "#d62728"),
 }
-_SINGLE_COLORS = {
-    "main": "#1f77b4",
-    "ref": "#222222",
-    "cmd": "#ff7f0e",
-    "desired": "#2ca02c",
-    "limit": "#555555",
-    "estimate": "#d62728",
-}
+"""Line style, width factor and colour (of a single run's figure) of each role."""
 
 
 def _start_offsets(traces: Sequence[Trace], column: str) -> list[float] | None:
@@ -360,7 +337,7 @@ def _time_figure(
     title: str,
     traces: Sequence[Trace],
     panels: Sequence[tuple[str, Sequence[_Line], float]],
-    spans: Sequence[tuple[float, float, str]],
+    spans: Spans,
     fmt: Literal["svg", "png"] | None = None,
     note: str = "",
 ) -> Plot | None:
@@ -388,60 +365,26 @@ def _time_figure(
                     continue
                 idx = decimate_indices(t.shape[0])
                 t_min, t_max = min(t_min, float(t[0])), max(t_max, float(t[-1]))
-                for ln in lines:
-                    if not tr.has(ln.column):
-                        continue
+                for ln in (ln for ln in lines if tr.has(ln.column)):
                     y = np.asarray(tr.columns[ln.column], dtype=np.float64)[idx]
                     y = (y - (0.0 if offsets is None else offsets[k_trace])) * scale
-                    st = _ROLE_STYLE[ln.role]
-                    color = _SINGLE_COLORS[ln.role] if single else tr.color
-                    ax.plot(
-                        t[idx],
-                        y,
-                        color=color,
-                        linestyle=st["linestyle"],
-                        linewidth=tr.linewidth * st.get("linewidth_scale", 1.0),
-                        alpha=tr.alpha,
-                        zorder=3 if ln.role == "main" else 2,
-                    )
+                    style, width, color = _ROLE_STYLE[ln.role]
+                    kw = {"linestyle": style, "linewidth": tr.linewidth * width, "alpha": tr.alpha}
+                    color = color if single else tr.color
+                    ax.plot(t[idx], y, color=color, zorder=3 if ln.role == "main" else 2, **kw)
                     points += idx.shape[0]
                     roles_used.setdefault(ln.role, ln.name)
             ax.set_ylabel(ylabel)
-            handles: list[Any] = []
-            if single:
-                for ln in lines:
-                    if ln.role in roles_used and roles_used[ln.role] == ln.name:
-                        st = _ROLE_STYLE[ln.role]
-                        handles.append(
-                            Line2D(
-                                [],
-                                [],
-                                color=_SINGLE_COLORS[ln.role],
-                                linestyle=st["linestyle"],
-                                label=ln.name,
-                            )
-                        )
-            else:
-                handles.extend(
-                    Line2D([], [], color=tr.color, label=_legend_text(tr.label))
-                    for tr in traces
-                    if tr.in_legend
-                )
-                for ln in lines:
-                    if (
-                        ln.role in roles_used
-                        and ln.role != "main"
-                        and roles_used[ln.role] == ln.name
-                    ):
-                        handles.append(
-                            Line2D(
-                                [],
-                                [],
-                                color="#444444",
-                                linestyle=_ROLE_STYLE[ln.role]["linestyle"],
-                                label=ln.name,
-                            )
-                        )
+            handles = [
+                Line2D([], [], color=tr.color, label=_legend_text(tr.label))
+                for tr in traces
+                if tr.in_legend and not single
+            ]
+            for ln in lines:
+                if roles_used.get(ln.role) == ln.name and (single or ln.role != "main"):
+                    style, _, color = _ROLE_STYLE[ln.role]
+                    color = color if single else "#444444"
+                    handles.append(Line2D([], [], color=color, linestyle=style, label=ln.name))
             if handles:
                 legend_beside(ax, handles)
         if math.isfinite(t_min) and t_max > t_min:
@@ -503,12 +446,8 @@ vertical  pitch_rate_deg_s  pitch_rate_deg_s  main     pitch_rate
 """figure, panel (the column naming its y axis), line column, role, legend name (``_`` for
 a space): one row per drawn series. Labels and units come from the table of columns."""
 
-PANEL_UNITS = {
-    "f1_n": ("kN", 1e-3),
-    "f2_n": ("kN", 1e-3),
-    "f1_power_w": ("kW", 1e-3),
-    "f2_power_w": ("kW", 1e-3),
-}
+PANEL_UNITS = dict.fromkeys(("f1_n", "f2_n"), ("kN", 1e-3))
+PANEL_UNITS |= dict.fromkeys(("f1_power_w", "f2_power_w"), ("kW", 1e-3))
 """Panels drawn in another unit than the column's: (unit, scale)."""
 
 PANEL_LABELS = {"climb_m_s": "climb rate -w [m/s]"}
@@ -534,9 +473,7 @@ def standard_figures() -> list[tuple[str, str, list[Panel]]]:
     return out
 
 
-def time_plots(
-    traces: Sequence[Trace], spans: Sequence[tuple[float, float, str]], span_note: str = ""
-) -> list[Plot]:
+def time_plots(traces: Sequence[Trace], spans: Spans, span_note: str = "") -> list[Plot]:
     """The standard time plots: altitude, pitch, speed, tilt, thrust, gust, estimates.
 
     Parameters
@@ -562,9 +499,7 @@ def time_plots(
     return [p for p in plots if p is not None]
 
 
-def _gust_figure(
-    traces: Sequence[Trace], spans: Sequence[tuple[float, float, str]], note: str
-) -> Plot | None:
+def _gust_figure(traces: Sequence[Trace], spans: Spans, note: str) -> Plot | None:
     """The wind components, when a run met a gust (calm air records zeros)."""
     cols = sorted(
         {c for tr in traces for c in tr.columns if c.startswith("gust_") and _nonzero(tr, c)}
@@ -575,9 +510,7 @@ def _gust_figure(
     return _time_figure("gust", "Gust velocity", traces, panels, spans, fmt="png", note=note)
 
 
-def _estimate_figure(
-    traces: Sequence[Trace], spans: Sequence[tuple[float, float, str]], note: str
-) -> Plot | None:
+def _estimate_figure(traces: Sequence[Trace], spans: Spans, note: str) -> Plot | None:
     """Estimate minus truth for up to six estimated quantities."""
     est_cols = [
         c
@@ -653,58 +586,31 @@ def corridor_plot(corridor: Mapping[str, Any], traces: Sequence[Trace]) -> Plot 
     with _style(key):
         fig, (ax,) = _new_figure(3.6, rows=1, top_in=0.15)
         if feasible.any():
-            ax.fill_between(
-                v,
-                lo,
-                hi,
-                where=feasible,
-                color="#cfe3c8",
-                alpha=0.9,
-                lw=0,
-                label="safe corridor",
-                zorder=1,
-                interpolate=False,
-            )
+            band = {"where": feasible, "color": "#cfe3c8", "alpha": 0.9, "lw": 0, "zorder": 1}
+            ax.fill_between(v, lo, hi, label="safe corridor", interpolate=False, **band)
             ax.plot(v[feasible], lo[feasible], color="#6a9a5b", lw=0.8, zorder=2)
             ax.plot(v[feasible], hi[feasible], color="#6a9a5b", lw=0.8, zorder=2)
         trim = corridor.get("trim_tilt_deg")
         if isinstance(trim, list) and len(trim) == len(v):
-            ax.plot(
-                v,
-                _nan_array(trim, len(v)),
-                color="#555555",
-                lw=1.0,
-                linestyle=(0, (4, 2)),
-                label="trim tilt",
-                zorder=3,
-            )
+            dashed = {"color": "#555555", "lw": 1.0, "linestyle": (0, (4, 2))}
+            ax.plot(v, _nan_array(trim, len(v)), label="trim tilt", zorder=3, **dashed)
         schedule = corridor.get("schedule")
         if isinstance(schedule, list) and schedule:
             sv = [p.get("speed_m_s") for p in schedule if isinstance(p, dict)]
             st = [p.get("tilt_deg") for p in schedule if isinstance(p, dict)]
-            ax.plot(
-                _nan_array(sv, len(sv)),
-                _nan_array(st, len(st)),
-                color="#ff7f0e",
-                marker="o",
-                ms=3.5,
-                lw=1.2,
-                label="tilt schedule",
-                zorder=4,
-            )
+            line = {"color": "#ff7f0e", "marker": "o", "ms": 3.5, "lw": 1.2, "zorder": 4}
+            ax.plot(_nan_array(sv, len(sv)), _nan_array(st, len(st)), label="tilt schedule", **line)
         _draw_flown_paths(ax, traces)
         ax.set_xlabel("airspeed [m/s]")
         ax.set_ylabel("tilt [deg]")
         ax.set_ylim(-3.0, 95.0)
         ax.set_xlim(float(np.nanmin(v)), float(np.nanmax(v)))
         legend_beside(ax)
-        return render(
-            fig,
-            key,
+        title, note = (
             "Conversion corridor and the flown path",
-            "svg",
-            note="Circle: start of the run; square: end.",
+            "Circle: start of the run; square: end.",
         )
+        return render(fig, key, title, "svg", note=note)
 
 
 def _draw_flown_paths(ax: Any, traces: Sequence[Trace]) -> None:
@@ -752,13 +658,8 @@ def aircraft_snapshots_plot(
     idx = np.array([int(np.argmin(np.abs(t - ts))) for ts in times_s])
     col = trace.columns
     view = side_view_at(col, idx, geometry)
-    colors = {
-        "fuselage": "#333333",
-        "wing": "#333333",
-        "tail": "#333333",
-        "nacelle_wing": "#1f77b4",
-        "nacelle_tail": "#d62728",
-    }
+    colors = dict.fromkeys(("fuselage", "wing", "tail"), "#333333")
+    colors |= {"nacelle_wing": "#1f77b4", "nacelle_tail": "#d62728"}
     key = "aircraft"
     with _style(key):
         from tiltcli.outputs.mpl import agg
@@ -774,41 +675,129 @@ def aircraft_snapshots_plot(
                 for outline in outlines:
                     ax.plot(outline[k, :, 0], -outline[k, :, 1], color=colors[name], lw=1.1)
             for g, arrow_color in enumerate(("#1f77b4", "#d62728")):
-                ox, oz = view.arrow_origins_m[k, g]
-                vx, vz = view.arrow_vectors_m[k, g]
+                (ox, oz), (vx, vz) = view.arrow_origins_m[k, g], view.arrow_vectors_m[k, g]
                 if math.hypot(vx, vz) > 1e-6:
-                    ax.annotate(
-                        "",
-                        xy=(ox + vx, -(oz + vz)),
-                        xytext=(ox, -oz),
-                        arrowprops={
-                            "arrowstyle": "-|>",
-                            "color": arrow_color,
-                            "lw": 1.6,
-                            "shrinkA": 0,
-                            "shrinkB": 0,
-                        },
-                    )
-            ax.set_xlim(-11.0, 11.0)
-            ax.set_ylim(-4.0, 10.0)
-            ax.set_aspect("equal")
+                    props = {"arrowstyle": "-|>", "color": arrow_color, "lw": 1.6}
+                    props |= {"shrinkA": 0, "shrinkB": 0}
+                    ax.annotate("", xy=(ox + vx, -(oz + vz)), xytext=(ox, -oz), arrowprops=props)
+            ax.set(xlim=(-11.0, 11.0), ylim=(-4.0, 10.0), aspect="equal", xticks=[], yticks=[])
             ax.grid(False)
-            ax.set_xticks([])
-            ax.set_yticks([])
             for side in ("left", "bottom"):
                 ax.spines[side].set_visible(False)
             i = idx[k]
             speed = (
                 f", {float(col['airspeed_m_s'][i]):.0f} m/s" if trace.has("airspeed_m_s") else ""
             )
-            ax.set_title(
-                f"t = {t[i]:.1f} s\ntilt {float(col['tilt_deg'][i]):.0f}°{speed}", fontsize=8
-            )
-        return render(
-            fig,
-            key,
-            "The aircraft at a few instants (side view)",
-            fmt,
-            note="Blue: wing group F1; red: tail group F2. Arrow length is "
-            "proportional to thrust (same scale for both groups).",
+            tilt = f"tilt {float(col['tilt_deg'][i]):.0f}°"
+            ax.set_title(f"t = {t[i]:.1f} s\n{tilt}{speed}", fontsize=8)
+        note = (
+            "Blue: wing group F1; red: tail group F2. Arrow length is "
+            "proportional to thrust (same scale for both groups)."
         )
+        return render(fig, key, "The aircraft at a few instants (side view)", fmt, note=note)
+
+
+# --------------------------------------------------------------------------------------
+# Estimate against truth (issue 30)
+# --------------------------------------------------------------------------------------
+
+#: the band's half-width in the filter's 1-sigmas
+BAND_SIGMAS = 3.0
+#: quantity (column name) -> panel label, in panel order; the wind's truth column
+QUANTITIES = {
+    "altitude_m": "altitude [m]",
+    "u_m_s": "ground speed u [m/s]",
+    "w_m_s": "vertical speed w (down) [m/s]",
+    "pitch_deg": "pitch [deg]",
+    "pitch_rate_deg_s": "pitch rate [deg/s]",
+    "airspeed_m_s": "airspeed [m/s]",
+    "wind_u_m_s": "wind, forward [m/s]",
+    "wind_w_m_s": "wind, down [m/s]",
+}
+WIND_TRUTH = {"wind_u_m_s": "gust_u_m_s", "wind_w_m_s": "gust_w_m_s"}
+
+
+def truth_of(cols: Columns, name: str) -> np.ndarray | None:
+    """The true series of quantity ``name`` (the wind: the gust columns, calm air without)."""
+    if name in WIND_TRUTH:
+        return np.asarray(cols.get(WIND_TRUTH[name], np.zeros(len(cols["time_s"]))), float)
+    return np.asarray(cols[name], float) if name in cols else None
+
+
+def banded(cols: Columns) -> list[str]:
+    """The quantities of :data:`QUANTITIES` the run records with an estimate and 1-sigma."""
+    return [
+        n
+        for n in QUANTITIES
+        if f"est_{n}" in cols and f"est_sigma_{n}" in cols and truth_of(cols, n) is not None
+    ]
+
+
+def outside_fraction(cols: Columns, name: str) -> float:
+    """Fraction of the samples (finite band) whose truth lies outside the band."""
+    truth = truth_of(cols, name)
+    assert truth is not None
+    est, sd = np.asarray(cols[f"est_{name}"], float), np.asarray(cols[f"est_sigma_{name}"], float)
+    ok = np.isfinite(est) & np.isfinite(sd) & np.isfinite(truth)
+    if not ok.any():
+        return float("nan")
+    return float(np.mean(np.abs(truth[ok] - est[ok]) > BAND_SIGMAS * sd[ok]))
+
+
+def estimate_band_plot(cols: Columns, label: str = "") -> Any:
+    """The estimate against truth with the filter's 3-sigma band (issue 30) as a report
+    :class:`Plot` (PNG: dense, noisy series), or None when the run records no estimate with
+    its sigma.
+
+    One panel per estimated quantity that the run records with its 1-sigma
+    (``est_<name>`` and ``est_sigma_<name>``, :data:`tiltcli.sim.estimated.SIGMAS`): the truth
+    (black), the estimate (orange) and the band estimate +- 3 sigma (shaded). A consistent
+    filter keeps the truth inside the band for all but about 0.3 % of the time (a Gaussian's
+    two-sided 3-sigma tail); each panel's title says the fraction of samples outside it, so an
+    overconfident filter shows at a glance. The wind panels read the truth from the recorded
+    gust columns (``gust_u_m_s``, ``gust_w_m_s``) when the run has them, else calm air.
+
+    The rerun view draws the same band around the estimate error
+    (:func:`tiltcli.outputs.rerun_views.estimate_series`).
+    """
+    from tiltcli.outputs.mpl import agg
+
+    names = banded(cols)
+    if not names:
+        return None
+    Figure, _ = agg()
+    t = np.asarray(cols["time_s"], float)
+    rows = (len(names) + 1) // 2
+    fig = Figure(figsize=(11.0, 2.3 * rows + 0.6), layout="constrained")
+    axes = fig.subplots(rows, 2, sharex=True, squeeze=False).ravel()
+    for ax, name in zip(axes, names, strict=False):
+        _band_panel(ax, t, cols, name)
+    for ax in axes[len(names) :]:
+        ax.set_visible(False)
+    for ax in axes[-2:]:
+        ax.set_xlabel("time [s]")
+    title = f"Estimate against truth, with the filter's ±{BAND_SIGMAS:g}σ band"
+    fig.suptitle(title + (f" ({label})" if label else ""), fontsize=11)
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=90, metadata={"Software": None})
+    return png_plot("estimate-band", title, buf.getvalue())
+
+
+def _band_panel(ax: Any, t: np.ndarray, cols: Columns, name: str) -> None:
+    truth = truth_of(cols, name)
+    est, sd = np.asarray(cols[f"est_{name}"], float), np.asarray(cols[f"est_sigma_{name}"], float)
+    ax.fill_between(
+        t,
+        est - BAND_SIGMAS * sd,
+        est + BAND_SIGMAS * sd,
+        color="#f28e2b",
+        alpha=0.25,
+        linewidth=0,
+        label=f"±{BAND_SIGMAS:g}σ",
+    )
+    ax.plot(t, truth, color="black", linewidth=1.0, label="truth")
+    ax.plot(t, est, color="#e15759", linewidth=0.8, label="estimate")
+    out = outside_fraction(cols, name)
+    ax.set_title(f"{QUANTITIES[name]}: truth outside the band {100 * out:.2f} %", fontsize=9)
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=7, loc="best")

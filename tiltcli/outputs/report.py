@@ -33,20 +33,14 @@ from typing import Any
 import numpy as np
 
 from tiltcli._version import __version__
+from tiltcli.outputs.formats import unit_for
 from tiltcli.outputs.geometry import geometry_for_run
-from tiltcli.outputs.rundir import RunDirectory, RunDirError, read_run_dir, read_timeseries
+from tiltcli.outputs.rundir import RunDirectory, RunDirError, read_run_dir
 
 MAX_TRACES_IN_LEGEND = 10
 
 ReportError = RunDirError
 """A run directory is missing or malformed, or the report cannot go where asked (one line)."""
-
-# the readers of a run directory, under their former names
-load_run_dir = read_run_dir
-read_timeseries_csv = read_timeseries
-
-__all__ = ["ReportError", "RunDirectory", "build_report", "read_run_dir", "render_html"]
-
 
 # --------------------------------------------------------------------------------------
 # Formatting and claims
@@ -86,15 +80,14 @@ def flatten_metrics(metrics: Mapping[str, Any], prefix: str = "") -> dict[str, A
     return out
 
 
-def _number(metrics: Mapping[str, Any] | None, dotted: str) -> float | None:
-    node: Any = metrics
+def _lookup(metrics: Mapping[str, Any] | None, dotted: str) -> tuple[bool, Any]:
+    """Whether ``metrics`` holds the dotted key at all, and its value (None if not)."""
+    node: Any = metrics or {}
     for part in dotted.split("."):
         if not isinstance(node, Mapping) or part not in node:
-            return None
+            return False, None
         node = node[part]
-    if isinstance(node, bool) or not isinstance(node, int | float):
-        return None
-    return float(node)
+    return True, node
 
 
 @dataclass(frozen=True)
@@ -105,9 +98,6 @@ class ClaimCell:
     status: str  # pass | fail | n/a
 
 
-_UNITS = (("_pct", " %"), ("_m_s", " m/s"), ("_s", " s"), ("_m", " m"), ("_deg", " deg"))
-
-
 def _presented(claim: Any) -> tuple[str, str, str, str]:
     """(text, source, target, unit) of a claim of :mod:`tiltcli.sim.claims` as the report
     words it (the claim's own source line, split at its colon)."""
@@ -116,22 +106,13 @@ def _presented(claim: Any) -> tuple[str, str, str, str]:
         where, text = "—", claim.source
     source = where.replace("paper ", "paper §") if where.startswith("paper") else where
     source = "stretch" if where == "past the paper" else source  # the note's word
-    unit = next((u for suffix, u in _UNITS if claim.metric.endswith(suffix)), "")
+    unit = unit_for(claim.metric)
+    unit = f" {unit}" if unit not in ("", "-") else ""
     if claim.op == "exists":
         target, unit = "has a value", ""
     else:
         target = f"{claim.op.replace('<=', '≤').replace('>=', '≥')} {claim.target:g}" + unit
     return text[:1].upper() + text[1:], source, target, unit
-
-
-def _holds_key(metrics: Mapping[str, Any] | None, key: str) -> bool:
-    """Whether ``metrics`` has the (dotted) key at all, whatever its value."""
-    node: Any = metrics or {}
-    for part in key.split("."):
-        if not isinstance(node, Mapping) or part not in node:
-            return False
-        node = node[part]
-    return True
 
 
 def _status_cell(metrics: Mapping[str, Any] | None) -> ClaimCell:
@@ -166,9 +147,10 @@ def claim_rows(run: RunDirectory) -> list[tuple[str, str, str, ClaimCell]]:
     verdicts = CL.judge(m or {}, run.kind, direction)
     for claim, verdict in zip(CL.claims_of(m or {}, run.kind, direction), verdicts, strict=True):
         text, source, target, unit = _presented(claim)
-        v = _number(m, claim.metric)
+        held, v = _lookup(m, claim.metric)
+        v = None if isinstance(v, bool) or not isinstance(v, int | float) else float(v)
         status = "pass" if verdict["pass"] else "fail"
-        if CL.metric_value(m or {}, claim.metric) is None and not _holds_key(m, claim.metric):
+        if CL.metric_value(m or {}, claim.metric) is None and not held:
             cell = ClaimCell("—", "n/a")  # a run directory that does not hold the metric
         else:
             cell = ClaimCell("—" if v is None else f"{fmt_value(v)}{unit}", status)
@@ -223,35 +205,22 @@ def _traces(runs: Sequence[RunDirectory], names: Sequence[str] | None = None) ->
     for k, run in enumerate(runs):
         batch = run.batch_runs()
         for _, label, cols in batch:
-            name = (
-                label
-                if len(runs) == 1
-                else (names[k] if len(batch) == 1 else f"{names[k]}: {label}")
-            )
-            pairs.append((name, cols, k))
+            alone = names[k] if len(batch) == 1 else f"{names[k]}: {label}"
+            pairs.append((label if len(runs) == 1 else alone, cols, k))
     many = len(pairs) > MAX_TRACES_IN_LEGEND
     group_sizes = [sum(1 for _, _, g in pairs if g == k) for k in range(len(runs))]
     traces = []
     for i, (name, cols, k) in enumerate(pairs):
-        if many:
-            # A Monte Carlo batch: one legend entry per run directory.
+        if many:  # a Monte Carlo batch: one legend entry and one colour per run directory
             group = names[k] if len(runs) > 1 else "all runs"
             name = f"{group} ({group_sizes[k]} runs)" if group_sizes[k] > 1 else names[k]
         cols = dict(cols)
         if "w_m_s" in cols and cols["w_m_s"].dtype.kind == "f":
             cols["climb_m_s"] = -cols["w_m_s"]
-        # Few traces: one colour each. A Monte Carlo batch: one colour per run directory.
-        color_index = k if many else i
-        traces.append(
-            Trace(
-                label=name,
-                color=RUN_COLORS[color_index % len(RUN_COLORS)],
-                columns=cols,
-                linewidth=0.7 if many else 1.4,
-                alpha=0.35 if many else 1.0,
-                in_legend=not many or i == 0 or pairs[i - 1][2] != k,
-            )
-        )
+        look = {"linewidth": 0.7, "alpha": 0.35} if many else {"linewidth": 1.4, "alpha": 1.0}
+        color = RUN_COLORS[(k if many else i) % len(RUN_COLORS)]
+        in_legend = not many or i == 0 or pairs[i - 1][2] != k
+        traces.append(Trace(label=name, color=color, columns=cols, in_legend=in_legend, **look))
     return traces
 
 
@@ -280,29 +249,19 @@ def _plots(
                 note = "The runs fly different mode sequences: no mode bands are shaded."
         out.extend(plots.time_plots(traces, spans))
     corridor = next((r.corridor for r in runs if r.corridor is not None), None)
-    if corridor is not None:
-        p = plots.corridor_plot(corridor, traces)
-        if p is not None:
-            out.append(p)
-    if len(runs) == 1 and traces and runs[0].kind == "transition" and corridor is None:
+    figures = [plots.corridor_plot(corridor, traces) if corridor is not None else None]
+    single = traces[0] if len(runs) == 1 and traces else None
+    if single is not None and runs[0].kind == "transition":
         from tiltcli.outputs.corridor_plot import flown_path_plot  # the flown path (issue 15)
 
-        p = flown_path_plot(runs[0], traces[0].columns)
-        if p is not None:
-            out.append(p)
-    if len(runs) == 1 and traces and runs[0].kind == "transition":
-        first = traces[0]
-        t = np.asarray(first.columns["time_s"], dtype=np.float64)
-        times = _snapshot_times(first.columns, t)
-        geometry = geometry_for_run(runs[0].config(), first.columns)
-        p = plots.aircraft_snapshots_plot(first, times, geometry)
-        if p is not None:
-            out.append(p)
-    if len(runs) == 1 and traces:  # estimate against truth, 3-sigma band (issue 30)
-        from tiltcli.outputs.estimate_plot import estimate_band_plot
-
-        out.extend(p for p in [estimate_band_plot(traces[0].columns, traces[0].label)] if p)
-    out.extend(_figure_files(runs))
+        if corridor is None:
+            figures.append(flown_path_plot(runs[0], single.columns))
+        geometry = geometry_for_run(runs[0].config(), single.columns)
+        times = _snapshot_times(single.columns)
+        figures.append(plots.aircraft_snapshots_plot(single, times, geometry))
+    if single is not None:  # estimate against truth, 3-sigma band (issue 30)
+        figures.append(plots.estimate_band_plot(single.columns, single.label))
+    out += [p for p in figures if p is not None] + _figure_files(runs)
     modes = list(dict.fromkeys(m for _, _, m in spans))
     return out, modes, note
 
@@ -319,25 +278,19 @@ FIGURE_FILES = (
 def _figure_files(runs: Sequence[RunDirectory]) -> list[Any]:
     """Figures a command left in its run directory, inlined as PNG (a single run only:
     they do not overlay)."""
-    import base64
-
-    from tiltcli.outputs.plots import Plot
+    from tiltcli.outputs.plots import png_plot
 
     if len(runs) != 1:
         return []
-    out = []
-    for name, title in FIGURE_FILES:
-        path = runs[0].path / name
-        if path.is_file():
-            data = base64.b64encode(path.read_bytes()).decode("ascii")
-            out.append(
-                Plot(key=name.split(".")[0] + "-figure", title=title, fmt="png", content=data)
-            )
-    return out
+    files = [(runs[0].path / name, title) for name, title in FIGURE_FILES]
+    return [
+        png_plot(f"{p.stem}-figure", title, p.read_bytes()) for p, title in files if p.is_file()
+    ]
 
 
-def _snapshot_times(cols: Mapping[str, np.ndarray], t: np.ndarray) -> list[float]:
+def _snapshot_times(cols: Mapping[str, np.ndarray]) -> list[float]:
     """Five instants: start, three during the transition (or the run) and the end."""
+    t = np.asarray(cols["time_s"], dtype=np.float64)
     t0, t1 = float(t[0]), float(t[-1])
     mode = cols.get("mode")
     if mode is not None:
@@ -351,8 +304,6 @@ def _snapshot_times(cols: Mapping[str, np.ndarray], t: np.ndarray) -> list[float
 def _metrics_table(runs: Sequence[RunDirectory]) -> list[tuple[str, str, list[str]]]:
     """(metric, unit, value per run); a campaign's per-metric statistics are left to its
     own table (:func:`campaign_stats`)."""
-    from tiltcli.outputs.formats import unit_for
-
     flat = [flatten_metrics(r.metrics) if r.metrics else {} for r in runs]
     for f, r in zip(flat, runs, strict=True):
         if campaign_stats(r) is not None:  # shown in the campaign's tables
@@ -392,10 +343,8 @@ def _claims_table(runs: Sequence[RunDirectory]) -> list[dict[str, Any]]:
             order.setdefault(text, (source, target))
     table = []
     for text, (source, target) in order.items():
-        cells = []
-        for rows in per_run:
-            match = [c for t, _, _, c in rows if t == text]
-            cells.append(match[0] if match else ClaimCell("", "none"))
+        none = ClaimCell("", "none")
+        cells = [next((c for t, _, _, c in rows if t == text), none) for rows in per_run]
         table.append({"text": text, "source": source, "target": target, "cells": cells})
     return table
 
@@ -496,8 +445,6 @@ def campaign_stats(run: RunDirectory) -> dict[str, Any] | None:
     summary = _read_extra(run, "summary.json")
     if not isinstance(summary, dict) or not isinstance(summary.get("metrics"), dict):
         return None
-    from tiltcli.outputs.formats import unit_for
-
     rows = []
     for key, d in summary["metrics"].items():
         if isinstance(d, Mapping):
@@ -588,14 +535,8 @@ def render_html(runs: Sequence[RunDirectory], labels: Sequence[str] | None = Non
     names = display_names(runs, labels)
     figures, band_modes, band_note = _plots(runs, names)
     plots = [
-        {
-            "key": p.key,
-            "title": p.title,
-            "fmt": p.fmt,
-            "note": p.note,
-            "svg": Markup(p.content) if p.fmt == "svg" else None,
-            "png": p.content if p.fmt == "png" else None,
-        }
+        {**vars(p), "svg": Markup(p.content) if p.fmt == "svg" else None}
+        | {"png": p.content if p.fmt == "png" else None}
         for p in figures
     ]
     claims = _claims_table(runs)

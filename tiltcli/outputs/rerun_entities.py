@@ -27,7 +27,7 @@ rerun is imported lazily inside the functions.
 from __future__ import annotations
 
 import re
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -42,6 +42,8 @@ from tiltcli.outputs.geometry import (
     side_view_at,
     wing_lift_n,
 )
+from tiltcli.outputs.plots import RUN_COLOR_HEX
+from tiltcli.outputs.split import Columns, every_kth
 from tiltcli.sim import columns as columns_table
 
 MODE_CODES: dict[str, int] = {"helicopter": 0, "transition": 1, "aeroplane": 2}
@@ -85,13 +87,6 @@ _SERIES_COLORS: dict[str, tuple[int, int, int]] = {
 }
 """Line colours of the series in the viewer (labels and units come from the table)."""
 
-RUN_COLOR_HEX: dict[str, str] = {
-    "red": "#d62728", "orange": "#ff7f0e", "purple": "#9467bd", "brown": "#8c564b",
-    "pink": "#e377c2", "olive": "#bcbd22", "cyan": "#17becf", "blue": "#1f77b4",
-    "green": "#2ca02c", "grey": "#7f7f7f",
-}  # fmt: skip
-"""Colours of the runs of a comparison recording by name (matplotlib's tab10 order from
-red); the reference run is drawn in :data:`REFERENCE_COLOR`."""
 RUN_COLORS: tuple[tuple[int, int, int], ...] = tuple(
     (int(h[1:3], 16), int(h[3:5], 16), int(h[5:7], 16)) for h in RUN_COLOR_HEX.values()
 )
@@ -119,9 +114,7 @@ def series_label(column: str) -> str:
     return column
 
 
-def panel_columns(
-    runs: Sequence[tuple[str, Mapping[str, np.ndarray]]], column_names: Sequence[str]
-) -> list[str]:
+def panel_columns(runs: Sequence[tuple[str, Columns]], column_names: Sequence[str]) -> list[str]:
     """The columns the layout should make panels for: a gust column only if some run met
     a gust (tables always carry them, zero in calm air)."""
     return [
@@ -132,7 +125,7 @@ def panel_columns(
     ]
 
 
-def derived(cols: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
+def derived(cols: Columns) -> dict[str, np.ndarray]:
     """A run's columns with its deviation and estimate-error series added."""
     return {**cols, **RV.deviation_series(cols), **RV.estimate_series(cols)}
 
@@ -174,31 +167,25 @@ SINGLE_PANELS = (*RV.PANELS, *RV.ESTIMATE_PANELS)
 
 
 def layout_for(
-    tables: Sequence[Mapping[str, np.ndarray]],
+    tables: Sequence[Columns],
     *,
-    corridor: RV.CorridorView | None = None,
-    geometry: AircraftGeometry | None = None,
-    rate_hz: float = 10.0,
-    config: Any = None,
-    events: Sequence[RV.Event] = (),
     panels: Sequence[RV.Panel] = SINGLE_PANELS,
     legends: bool = True,
+    geometry: AircraftGeometry | None = None,
+    events: Sequence[RV.Event] = (),
+    **drawing: Any,
 ) -> Layout:
-    """The :class:`Layout` of these runs (each a table of contract columns), with the
+    """The :class:`Layout` of these runs (each a table of contract columns; ``drawing``:
+    its ``corridor``, ``rate_hz`` and ``config``, and ``geometry``, ``events``), with the
     ranges of ``panels`` (:data:`SINGLE_PANELS`, or :data:`RV.COMPARE_PANELS` for a
     comparison recording). With ``legends`` the time axes reach past the data's end by
     the room the widest panel legend takes (:func:`RV.legend_room_s`), which is where the
     legends go: beside the data, not over the flat end of a converged signal."""
     full = [derived(c) for c in tables]
-    layout = Layout(
-        corridor=corridor,
-        geometry=geometry or default_geometry(),
-        rate_hz=rate_hz,
-        pitch_scale=RV.pitch_exaggeration(full),
-        flight=RV.flight_path_view(full),
-        config=config,
-        events=list(events),
-    )
+    geometry = geometry or default_geometry()
+    layout = Layout(geometry=geometry, events=list(events), **drawing)
+    layout.pitch_scale = RV.pitch_exaggeration(full)
+    layout.flight = RV.flight_path_view(full)
     ends = [float(np.nanmax(np.asarray(c["time_s"], float))) for c in tables if len(c["time_s"])]
     layout.time_span_s = (0.0, max(ends)) if ends else None
     labels = {p.key: legend_labels(full, p, layout.events) for p in panels}
@@ -221,7 +208,7 @@ MODE_MARK_NAME = "mode change"
 
 
 def legend_labels(
-    runs: Sequence[Mapping[str, np.ndarray]], panel: RV.Panel, events: Sequence[RV.Event] = ()
+    runs: Sequence[Columns], panel: RV.Panel, events: Sequence[RV.Event] = ()
 ) -> list[str]:
     """The names a panel's legend lists for a recording of one run: its series the runs
     have, the mode-change marks, one per kind of marked event."""
@@ -290,42 +277,35 @@ def _spatial_views(layout: Layout, styles: Sequence[RunStyle], side_prefix: str)
     the last; the side view of the run at ``side_prefix``)."""
     import rerun.blueprint as rrb
 
+    def view(name: str, origin: str, contents: list[str], x: list[float], y: list[float]) -> Any:
+        bounds = rrb.VisualBounds2D(x_range=x, y_range=y)
+        return rrb.Spatial2DView(name=name, origin=origin, contents=contents, visual_bounds=bounds)
+
     views: list[Any] = []
     cor = layout.corridor
     if cor is not None:
-        v_max, t_max = cor.speed_max_m_s, cor.tilt_max_deg
-        views.append(
-            rrb.Spatial2DView(
-                name=f"Corridor ({cor.direction}): airspeed [m/s] across, tilt [deg] up",
-                origin="/",
-                contents=["/corridor/**", *(f"{s.prefix}/corridor/**" for s in styles if s.prefix)],
-                visual_bounds=rrb.VisualBounds2D(
-                    x_range=[-12.0, v_max + 6.0], y_range=[-RV.TILT_SCALE * t_max - 12.0, 8.0]
-                ),
-            )
-        )
+        name = f"Corridor ({cor.direction}): airspeed [m/s] across, tilt [deg] up"
+        paths = ["/corridor/**", *(f"{s.prefix}/corridor/**" for s in styles if s.prefix)]
+        y = [-RV.TILT_SCALE * cor.tilt_max_deg - 12.0, 8.0]
+        views.append(view(name, "/", paths, [-12.0, cor.speed_max_m_s + 6.0], y))
     x_range, y_range = RV.side_view_bounds(layout.geometry)
-    views.append(
-        rrb.Spatial2DView(
-            name=RV.side_view_title(layout.pitch_scale),
-            origin=f"{side_prefix}/aircraft",
-            contents=[f"{side_prefix}/aircraft/**"],
-            visual_bounds=rrb.VisualBounds2D(x_range=x_range, y_range=y_range),
-        )
-    )
+    name, root = RV.side_view_title(layout.pitch_scale), f"{side_prefix}/aircraft"
+    views.append(view(name, root, [f"{root}/**"], x_range, y_range))
     if layout.flight is not None:
-        views.append(
-            rrb.Spatial2DView(
-                name=layout.flight.title,
-                origin="/",
-                contents=["/flight_path/axes/**", *(f"{s.prefix}/flight_path/**" for s in styles)],
-                visual_bounds=rrb.VisualBounds2D(
-                    x_range=[-14.0, RV.FLIGHT_PATH_WIDTH + 6.0],
-                    y_range=[-RV.FLIGHT_PATH_HEIGHT - 4.0, 6.0],
-                ),
-            )
-        )
+        paths = ["/flight_path/axes/**", *(f"{s.prefix}/flight_path/**" for s in styles)]
+        x, y = [-14.0, RV.FLIGHT_PATH_WIDTH + 6.0], [-RV.FLIGHT_PATH_HEIGHT - 4.0, 6.0]
+        views.append(view(layout.flight.title, "/", paths, x, y))
     return views
+
+
+def _two_columns(left: Any, right: list[Any], shares: list[float]) -> Any:
+    """The blueprint: the time series (``left``) and the ``right`` views in two columns."""
+    import rerun.blueprint as rrb
+
+    right_column = rrb.Vertical(*right, row_shares=shares)
+    return rrb.Blueprint(
+        rrb.Horizontal(left, right_column, column_shares=[3, 2]), collapse_panels=True
+    )
 
 
 def _shares(layout: Layout) -> list[float]:
@@ -362,15 +342,7 @@ def default_blueprint(columns: Sequence[str] = (), layout: Layout | None = None)
         heights.append(RV.row_share(2))
     side = _spatial_views(layout, [RunStyle()], "")
     side.append(rrb.TextLogView(name="Mode and events", origin="/mode"))
-    shares = _shares(layout)
-    return rrb.Blueprint(
-        rrb.Horizontal(
-            rrb.Vertical(*series, row_shares=heights),
-            rrb.Vertical(*side, row_shares=shares),
-            column_shares=[3, 2],
-        ),
-        collapse_panels=True,
-    )
+    return _two_columns(rrb.Vertical(*series, row_shares=heights), side, _shares(layout))
 
 
 def comparison_blueprint(
@@ -403,12 +375,7 @@ def comparison_blueprint(
     )
     shares = _shares(layout)
     shares.insert(-1, 1.6)
-    return rrb.Blueprint(
-        rrb.Horizontal(
-            rrb.Vertical(*series), rrb.Vertical(*right, row_shares=shares), column_shares=[3, 2]
-        ),
-        collapse_panels=True,
-    )
+    return _two_columns(rrb.Vertical(*series), right, shares)
 
 
 COLOR_NAMES: dict[tuple[int, int, int], str] = {
@@ -432,17 +399,8 @@ def color_key(styles: Sequence[RunStyle], note: str = "") -> str:
 def decimation_indices(time_s: np.ndarray, rate_hz: float) -> np.ndarray:
     """Indices of samples on a ``rate_hz`` grid, always including the last sample."""
     n = time_s.shape[0]
-    if n == 0:
-        return np.zeros(0, dtype=np.int64)
-    if n > 1:
-        dt_s = float(np.median(np.diff(time_s)))
-        step = max(1, round(1.0 / (rate_hz * dt_s))) if dt_s > 0 else 1
-    else:
-        step = 1
-    idx = np.arange(0, n, step, dtype=np.int64)
-    if idx[-1] != n - 1:
-        idx = np.append(idx, n - 1)
-    return idx
+    dt_s = float(np.median(np.diff(time_s))) if n > 1 else 0.0
+    return every_kth(n, max(1, round(1.0 / (rate_hz * dt_s))) if dt_s > 0 else 1)
 
 
 def log_shared(rec: Any, layout: Layout) -> None:
@@ -455,17 +413,12 @@ def log_shared(rec: Any, layout: Layout) -> None:
     cor = layout.corridor
     if cor is not None:
         for name, line in cor.lines.items():
-            rec.log(
-                f"/corridor/{name}",
-                rr.LineStrips2D(
-                    RV.strips(line),
-                    colors=[RV.LINE_COLORS[name]],
-                    radii=[-2.5 if name == "schedule" else -1.5],
-                    labels=[RV.LINE_LABELS[name]],
-                    show_labels=False,
-                ),
-                static=True,
+            color, label = RV.CORRIDOR_LINES[name]
+            radius = -2.5 if name == "schedule" else -1.5
+            strips = rr.LineStrips2D(
+                RV.strips(line), colors=[color], radii=[radius], labels=[label], show_labels=False
             )
+            rec.log(f"/corridor/{name}", strips, static=True)
         _log_axes(rec, "/corridor/axes", *RV.axes(cor))
     if layout.flight is not None:
         _log_axes(rec, "/flight_path/axes", *RV.flight_path_axes(layout.flight))
@@ -475,11 +428,8 @@ def _log_axes(rec: Any, path: str, lines: list[np.ndarray], ticks: np.ndarray, l
     import rerun as rr
 
     rec.log(path, rr.LineStrips2D(lines, colors=[(0, 0, 0)], radii=[-1.0]), static=True)
-    rec.log(
-        f"{path}/ticks",
-        rr.Points2D(ticks, labels=labels, show_labels=True, colors=[(0, 0, 0)], radii=[-3.0]),
-        static=True,
-    )
+    points = rr.Points2D(ticks, labels=labels, show_labels=True, colors=[(0, 0, 0)], radii=[-3.0])
+    rec.log(f"{path}/ticks", points, static=True)
 
 
 def _series_style(name: str, style: RunStyle) -> dict[str, Any]:
@@ -501,9 +451,16 @@ def _series_style(name: str, style: RunStyle) -> dict[str, Any]:
     return out
 
 
-def log_one_run(
-    rec: Any, cols: Mapping[str, np.ndarray], layout: Layout, style: RunStyle | None = None
-) -> None:
+def _send(rec: Any, path: str, times: Any, columns: Any, style: Any = None) -> None:
+    """``columns`` at ``path`` on the sim_time axis at ``times``, and its static ``style``."""
+    import rerun as rr
+
+    rec.send_columns(path, indexes=[rr.TimeColumn("sim_time", duration=times)], columns=columns)
+    if style is not None:
+        rec.log(path, style, static=True)
+
+
+def log_one_run(rec: Any, cols: Columns, layout: Layout, style: RunStyle | None = None) -> None:
     """Send one run's columns (with its deviation and estimate-error series), its mode
     changes and events, its side view, flight path and corridor point to an open stream."""
     import rerun as rr
@@ -511,32 +468,26 @@ def log_one_run(
     style = style or RunStyle()
     cols = derived(cols)
     t = np.asarray(cols["time_s"], dtype=np.float64)
-    time_col = rr.TimeColumn("sim_time", duration=t)
     for name, values in cols.items():
         path = entity_path(name)
         arr = np.asarray(values)
         if path is None or arr.dtype.kind not in "fiub":
             continue
-        path = style.prefix + path
-        rec.send_columns(
-            path, indexes=[time_col], columns=rr.Scalars.columns(scalars=arr.astype(np.float64))
-        )
-        rec.log(path, rr.SeriesLines(**_series_style(name, style)), static=True)
-
+        scalars = rr.Scalars.columns(scalars=arr.astype(np.float64))
+        _send(rec, style.prefix + path, t, scalars, rr.SeriesLines(**_series_style(name, style)))
     if "mode" in cols:
         modes = np.asarray(cols["mode"]).astype(str)
         _log_modes(rec, t, modes, style.prefix)
-        times, _ = RV.mode_change_times(t, modes)
         where = style.prefix + "/mode_marks/{key}"
-        _log_marks(rec, where, times, layout, 0.04)
+        _log_marks(rec, where, RV.mode_change_times(t, modes)[0], layout, 0.04)
         _style_marks(rec, where, MODE_MARK_NAME, (90, 90, 90), "down", layout)
     _log_events(rec, layout, style.prefix)
+    idx = decimation_indices(t, layout.rate_hz)
     if all(k in cols for k in ("x_m", "altitude_m", "pitch_deg", "tilt_deg")):
-        idx = decimation_indices(t, layout.rate_hz)
-        _log_side_view(rec, t, cols, idx, layout, style.prefix)
-        _log_flight_path(rec, t, cols, idx, layout, style)
+        _log_side_view(rec, t[idx], cols, idx, layout, style.prefix)
+        _log_flight_path(rec, t[idx], cols, idx, layout, style)
     if layout.corridor is not None and "airspeed_m_s" in cols and "tilt_deg" in cols:
-        _log_corridor_run(rec, t, cols, layout, style)
+        _log_corridor_run(rec, t[idx], cols, idx, style)
 
 
 def _log_marks(rec: Any, where: str, times: np.ndarray, layout: Layout, height: float) -> None:
@@ -544,14 +495,9 @@ def _log_marks(rec: Any, where: str, times: np.ndarray, layout: Layout, height: 
     at ``where.format(key=<panel key>)``."""
     import rerun as rr
 
-    if times.size == 0:
-        return
-    for key, (lo, hi) in layout.ranges.items():
-        rec.send_columns(
-            where.format(key=key),
-            indexes=[rr.TimeColumn("sim_time", duration=times)],
-            columns=rr.Scalars.columns(scalars=np.full(times.shape, lo + height * (hi - lo))),
-        )
+    for key, (lo, hi) in layout.ranges.items() if times.size else ():
+        level = np.full(times.shape, lo + height * (hi - lo))
+        _send(rec, where.format(key=key), times, rr.Scalars.columns(scalars=level))
 
 
 def _style_marks(
@@ -559,17 +505,9 @@ def _style_marks(
 ) -> None:
     import rerun as rr
 
+    points = rr.SeriesPoints(names=name, colors=[color], markers=[marker], marker_sizes=[6.0])  # type: ignore[list-item]
     for key in layout.ranges:
-        rec.log(
-            where.format(key=key),
-            rr.SeriesPoints(
-                names=name,
-                colors=[color],
-                markers=[marker],  # type: ignore[list-item]
-                marker_sizes=[6.0],
-            ),
-            static=True,
-        )
+        rec.log(where.format(key=key), points, static=True)
 
 
 def _log_events(rec: Any, layout: Layout, prefix: str) -> None:
@@ -579,20 +517,14 @@ def _log_events(rec: Any, layout: Layout, prefix: str) -> None:
 
     for kind, (color, marker) in RV.EVENT_STYLE.items():
         events = [e for e in layout.events if e.kind == kind]
-        if not events:
-            continue
-        times = np.array([e.time_s for e in events])
-        where = prefix + "/events/{key}/" + kind
-        _log_marks(rec, where, times, layout, 0.94)
-        _style_marks(rec, where, "; ".join(e.text for e in events), color, marker, layout)
+        if events:
+            where = prefix + "/events/{key}/" + kind
+            _log_marks(rec, where, np.array([e.time_s for e in events]), layout, 0.94)
+            _style_marks(rec, where, "; ".join(e.text for e in events), color, marker, layout)
     if layout.events:
-        rec.send_columns(
-            f"{prefix}/mode",
-            indexes=[rr.TimeColumn("sim_time", duration=[e.time_s for e in layout.events])],
-            columns=rr.TextLog.columns(
-                text=[e.text for e in layout.events], level=["WARN"] * len(layout.events)
-            ),
-        )
+        texts = [e.text for e in layout.events]
+        log = rr.TextLog.columns(text=texts, level=["WARN"] * len(texts))
+        _send(rec, f"{prefix}/mode", [e.time_s for e in layout.events], log)
 
 
 def _log_modes(rec: Any, t: np.ndarray, modes: np.ndarray, prefix: str) -> None:
@@ -600,30 +532,21 @@ def _log_modes(rec: Any, t: np.ndarray, modes: np.ndarray, prefix: str) -> None:
     import rerun as rr
 
     change = np.flatnonzero(np.r_[True, modes[1:] != modes[:-1]])
-    rec.send_columns(
+    texts = [f"mode: {m}" for m in modes[change]]
+    _send(
+        rec,
         f"{prefix}/mode",
-        indexes=[rr.TimeColumn("sim_time", duration=t[change])],
-        columns=rr.TextLog.columns(
-            text=[f"mode: {m}" for m in modes[change]], level=["INFO"] * change.shape[0]
-        ),
+        t[change],
+        rr.TextLog.columns(text=texts, level=["INFO"] * len(texts)),
     )
     codes = np.array([MODE_CODES.get(m, -1) for m in modes], dtype=np.float64)
-    rec.send_columns(
-        f"{prefix}/mode/code",
-        indexes=[rr.TimeColumn("sim_time", duration=t)],
-        columns=rr.Scalars.columns(scalars=codes),
-    )
-    rec.log(
-        f"{prefix}/mode/code",
-        rr.SeriesLines(names="mode (0 heli, 1 transition, 2 aeroplane)", colors=[(90, 90, 90)]),
-        static=True,
-    )
+    name = "mode (0 heli, 1 transition, 2 aeroplane)"
+    line = rr.SeriesLines(names=name, colors=[(90, 90, 90)])
+    _send(rec, f"{prefix}/mode/code", t, rr.Scalars.columns(scalars=codes), line)
 
 
 _PART_COLORS = {
-    "fuselage": (40, 40, 40),
-    "wing": (40, 40, 40),
-    "tail": (40, 40, 40),
+    **dict.fromkeys(("fuselage", "wing", "tail"), (40, 40, 40)),
     "nacelle_wing": (31, 119, 180),
     "nacelle_tail": (214, 39, 40),
 }
@@ -642,55 +565,35 @@ def _frame_strips(outlines: list[np.ndarray]) -> np.ndarray:
 def _log_side_view(
     rec: Any,
     t: np.ndarray,
-    cols: Mapping[str, np.ndarray],
+    cols: Columns,
     idx: np.ndarray,
     layout: Layout,
     prefix: str,
 ) -> None:
-    """The moving aircraft at samples ``idx``: its outline at the drawn pitch and the
-    nacelles at the tilt, the thrust arrows to their limits, the lift arrow."""
+    """The moving aircraft at samples ``idx`` (times ``t``): its outline at the drawn pitch
+    and the nacelles at the tilt, the thrust arrows to their limits, the lift arrow."""
     import rerun as rr
 
-    x_m = np.asarray(cols["x_m"], dtype=np.float64)
-    z_m = -np.asarray(cols["altitude_m"], dtype=np.float64)
+    x_m = np.asarray(cols["x_m"], dtype=np.float64)[idx]
+    z_m = -np.asarray(cols["altitude_m"], dtype=np.float64)[idx]
     view = side_view_at(cols, idx, layout.geometry, layout.pitch_scale)
-    frames = [rr.TimeColumn("sim_time", duration=t[idx])]
     n = idx.shape[0]
     root = f"{prefix}/aircraft"
-    translation = np.stack([x_m[idx], z_m[idx], np.zeros(n)], axis=-1)
-    rec.send_columns(
-        root, indexes=frames, columns=rr.Transform3D.columns(translation=np.nan_to_num(translation))
-    )
+    translation = np.nan_to_num(np.stack([x_m, z_m, np.zeros(n)], axis=-1))
+    _send(rec, root, t, rr.Transform3D.columns(translation=translation))
     for name, outlines in view.strips.items():
-        rec.send_columns(
-            f"{root}/{name}",
-            indexes=frames,
-            columns=rr.LineStrips2D.columns(strips=_frame_strips(outlines)).partition(
-                [len(outlines)] * n
-            ),
-        )
-        rec.log(
-            f"{root}/{name}",
-            rr.LineStrips2D.from_fields(colors=[_PART_COLORS[name]], radii=[-1.5]),
-            static=True,
-        )
+        strips = rr.LineStrips2D.columns(strips=_frame_strips(outlines))
+        style = rr.LineStrips2D.from_fields(colors=[_PART_COLORS[name]], radii=[-1.5])
+        _send(rec, f"{root}/{name}", t, strips.partition([len(outlines)] * n), style)
     lift = wing_lift_n(layout.config, cols, idx)
     arrows = force_arrows(cols, idx, layout.geometry, lift, layout.pitch_scale)
-    rec.send_columns(
-        f"{root}/thrust_limit",
-        indexes=frames,
-        columns=rr.Arrows2D.columns(
-            vectors=arrows.limit_vectors_m.reshape(-1, 2),
-            origins=arrows.origins_m[:, :2].reshape(-1, 2),
-        ).partition([2] * n),
+    limits = rr.Arrows2D.columns(
+        vectors=arrows.limit_vectors_m.reshape(-1, 2),
+        origins=arrows.origins_m[:, :2].reshape(-1, 2),
     )
-    rec.log(
-        f"{root}/thrust_limit",
-        rr.Arrows2D.from_fields(
-            colors=[RV.lighter(c, 0.7) for c in _ARROW_COLORS[:2]], radii=[0.2]
-        ),
-        static=True,
-    )
+    faint = [RV.lighter(c, 0.7) for c in _ARROW_COLORS[:2]]
+    limit_style = rr.Arrows2D.from_fields(colors=faint, radii=[0.2])
+    _send(rec, f"{root}/thrust_limit", t, limits.partition([2] * n), limit_style)
     k = 3 if lift is not None else 2
     scale = ("limit", "limit", "W")
     labels = [
@@ -698,26 +601,19 @@ def _log_side_view(
         for i in range(n)
         for j in range(k)
     ]
-    rec.send_columns(
-        f"{root}/thrust",
-        indexes=frames,
-        columns=rr.Arrows2D.columns(
-            vectors=arrows.vectors_m[:, :k].reshape(-1, 2),
-            origins=arrows.origins_m[:, :k].reshape(-1, 2),
-            labels=labels,
-        ).partition([k] * n),
+    thrust = rr.Arrows2D.columns(
+        vectors=arrows.vectors_m[:, :k].reshape(-1, 2),
+        origins=arrows.origins_m[:, :k].reshape(-1, 2),
+        labels=labels,
     )
-    rec.log(
-        f"{root}/thrust",
-        rr.Arrows2D.from_fields(colors=list(_ARROW_COLORS[:k]), radii=[0.14]),
-        static=True,
-    )
+    arrow_style = rr.Arrows2D.from_fields(colors=list(_ARROW_COLORS[:k]), radii=[0.14])
+    _send(rec, f"{root}/thrust", t, thrust.partition([k] * n), arrow_style)
 
 
 def _log_flight_path(
     rec: Any,
     t: np.ndarray,
-    cols: Mapping[str, np.ndarray],
+    cols: Columns,
     idx: np.ndarray,
     layout: Layout,
     style: RunStyle,
@@ -729,26 +625,17 @@ def _log_flight_path(
     if view is None or view.deviation not in cols:
         return
     pts = view.to_screen(np.asarray(cols["x_m"], float), np.asarray(cols[view.deviation], float))
-    color = style.color or (31, 119, 180)
-    rec.log(
-        f"{style.prefix}/flight_path/path",
-        rr.LineStrips2D(RV.finite_runs(pts), colors=[color], radii=[-1.5]),
-        static=True,
+    path = rr.LineStrips2D(
+        RV.finite_runs(pts), colors=[style.color or (31, 119, 180)], radii=[-1.5]
     )
-    rec.send_columns(
-        f"{style.prefix}/flight_path/aircraft",
-        indexes=[rr.TimeColumn("sim_time", duration=t[idx])],
-        columns=rr.Points2D.columns(positions=np.nan_to_num(pts[idx])),
-    )
-    rec.log(
-        f"{style.prefix}/flight_path/aircraft",
-        rr.Points2D.from_fields(colors=[style.color or (214, 39, 40)], radii=[-6.0]),
-        static=True,
-    )
+    rec.log(f"{style.prefix}/flight_path/path", path, static=True)
+    point = rr.Points2D.from_fields(colors=[style.color or (214, 39, 40)], radii=[-6.0])
+    positions = rr.Points2D.columns(positions=np.nan_to_num(pts[idx]))
+    _send(rec, f"{style.prefix}/flight_path/aircraft", t, positions, point)
 
 
 def _log_corridor_run(
-    rec: Any, t: np.ndarray, cols: Mapping[str, np.ndarray], layout: Layout, style: RunStyle
+    rec: Any, t: np.ndarray, cols: Columns, idx: np.ndarray, style: RunStyle
 ) -> None:
     """The run's flown (airspeed, tilt) path (static) and its point moving on the corridor
     (decimated to the layout's rate); their labels drawn for a recording of one run, shown
@@ -757,33 +644,20 @@ def _log_corridor_run(
 
     speed = np.asarray(cols["airspeed_m_s"], float)
     tilt = np.asarray(cols["tilt_deg"], float)
-    flown = np.stack([speed, tilt], -1)
-    label = style.label or "flown"
     shown = not style.prefix  # the runs of a comparison sit on one another: named on hover
-    rec.log(
-        f"{style.prefix}/corridor/flown",
-        rr.LineStrips2D(
-            RV.strips(flown),
-            colors=[style.color or (60, 60, 60)],
-            radii=[-1.0],
-            labels=[label],
-            show_labels=shown,
-        ),
-        static=True,
+    flown = rr.LineStrips2D(
+        RV.strips(np.stack([speed, tilt], -1)),
+        colors=[style.color or (60, 60, 60)],
+        radii=[-1.0],
+        labels=[style.label or "flown"],
+        show_labels=shown,
     )
-    idx = decimation_indices(t, layout.rate_hz)
-    rec.send_columns(
-        f"{style.prefix}/corridor/aircraft",
-        indexes=[rr.TimeColumn("sim_time", duration=t[idx])],
-        columns=rr.Points2D.columns(positions=np.nan_to_num(RV.to_screen(speed[idx], tilt[idx]))),
+    rec.log(f"{style.prefix}/corridor/flown", flown, static=True)
+    point = rr.Points2D.from_fields(
+        colors=[style.color or (214, 39, 40)],
+        radii=[-7.0],
+        labels=[style.label or "aircraft"],
+        show_labels=shown,
     )
-    rec.log(
-        f"{style.prefix}/corridor/aircraft",
-        rr.Points2D.from_fields(
-            colors=[style.color or (214, 39, 40)],
-            radii=[-7.0],
-            labels=[style.label or "aircraft"],
-            show_labels=shown,
-        ),
-        static=True,
-    )
+    positions = rr.Points2D.columns(positions=np.nan_to_num(RV.to_screen(speed[idx], tilt[idx])))
+    _send(rec, f"{style.prefix}/corridor/aircraft", t, positions, point)

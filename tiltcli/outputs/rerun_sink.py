@@ -41,25 +41,11 @@ import numpy as np
 from tiltcli._runtime.state import FLAGS
 from tiltcli.outputs import rerun_entities as RE
 from tiltcli.outputs import rerun_views as RV
-from tiltcli.outputs.geometry import AircraftGeometry, SideView, geometry_for_run, side_view
-from tiltcli.outputs.rerun_entities import MODE_CODES, default_blueprint, entity_path
-from tiltcli.outputs.split import split_runs
+from tiltcli.outputs.formats import gc_paused
+from tiltcli.outputs.geometry import AircraftGeometry, geometry_for_run
+from tiltcli.outputs.split import Columns, split_runs
 
-__all__ = [
-    "MODE_CODES",
-    "AircraftGeometry",
-    "RerunResult",
-    "RerunUnavailable",
-    "SideView",
-    "default_blueprint",
-    "entity_path",
-    "log_run",
-    "log_run_dir",
-    "log_tables",
-    "side_view",
-    "split_runs",
-]
-
+Options = dict[str, Any]
 SinkMode = Literal["spawn", "save", "connect", "serve"]
 """Where the recording goes: a spawned viewer, an .rrd file, a running viewer, or a server."""
 
@@ -140,26 +126,45 @@ def viewer_answers(host: str, port: int, timeout_s: float = HANDSHAKE_TIMEOUT_S)
     return None
 
 
+def _in_thread(work: Any, timeout_s: float, name: str) -> dict[str, Any] | None:
+    """``work()`` in a daemon thread: its outcome (``result`` or ``error``), or None when it
+    has not ended within ``timeout_s``. A stream is then stalled: rerun's flush at exit
+    (which would wait on it for ever) is unregistered, and the process must end with
+    ``os._exit`` (``cli.main`` does)."""
+    import threading
+
+    outcome: dict[str, Any] = {}
+
+    def run() -> None:
+        try:
+            outcome["result"] = work()
+        except BaseException as exc:  # handed to the caller's thread
+            outcome["error"] = exc
+
+    worker = threading.Thread(target=run, name=name, daemon=True)
+    worker.start()
+    worker.join(timeout_s)
+    if not worker.is_alive():
+        return outcome
+    import rerun as rr
+
+    FLAGS.rerun_stalled = True
+    rr.unregister_shutdown()
+    return None
+
+
 def _disconnect_all(streams: Sequence[Any], timeout_s: float) -> str | None:
     """Close every stream (this is when rerun sends what is still buffered), giving up
     after ``timeout_s``: a viewer that stops reading would keep ``disconnect`` (and
     rerun's own exit handler) waiting for ever. Returns None, or why it gave up."""
-    import threading
 
     def close() -> None:
         for rec in streams:
             with contextlib.suppress(Exception):
                 rec.disconnect()
 
-    worker = threading.Thread(target=close, name="rerun-disconnect", daemon=True)
-    worker.start()
-    worker.join(timeout_s)
-    if not worker.is_alive():
+    if _in_thread(close, timeout_s, "rerun-disconnect") is not None:
         return None
-    import rerun as rr
-
-    rr.unregister_shutdown()  # its flush at exit would wait on the same stalled stream
-    FLAGS.rerun_stalled = True
     return f"the viewer did not take the recording within {timeout_s:g} s"
 
 
@@ -216,6 +221,7 @@ def _check_sink(
     mode: SinkMode, url: str | None, timeout_s: float = HANDSHAKE_TIMEOUT_S
 ) -> tuple[str | None, str | None]:
     """Fail fast, before any data is buffered. Returns (url, executable)."""
+    target = url or DEFAULT_URL
     if mode == "spawn":
         if not (
             os.environ.get("DISPLAY")
@@ -232,9 +238,8 @@ def _check_sink(
                 "rerun: cannot spawn a viewer: no 'rerun' executable found "
                 "next to the Python interpreter or on PATH"
             )
-        return url or DEFAULT_URL, exe
+        return target, exe
     if mode == "connect":
-        target = url or DEFAULT_URL
         host, port = _host_port(target)
         if not port_open(host, port):
             raise RerunUnavailable(
@@ -247,8 +252,7 @@ def _check_sink(
                 raise RerunUnavailable(f"rerun: the viewer at {target} {why}; nothing was sent")
         return target, None
     if mode == "serve":
-        target = url or DEFAULT_URL
-        host, port = _host_port(target)
+        port = _host_port(target)[1]
         if port_open("127.0.0.1", port, timeout_s=0.3):
             raise RerunUnavailable(f"rerun: cannot serve on port {port}: it is already in use")
         return target, None
@@ -273,7 +277,7 @@ def _save_paths(n_runs: int, save_path: Path | None, run_dir: Path | None) -> li
 
 
 def log_run(
-    columns: Mapping[str, np.ndarray],
+    columns: Columns,
     *,
     labels: Sequence[str] | Mapping[int, str] | None = None,
     name: str | None = None,
@@ -311,11 +315,10 @@ def log_run(
     runs = split_runs(columns)
 
     def label_of(position: int, run_index: int) -> str:
-        if labels is None:
-            return f"run {run_index}"
+        default = f"run {run_index}"
         if isinstance(labels, Mapping):
-            return str(labels.get(run_index, f"run {run_index}"))
-        return str(labels[position]) if position < len(labels) else f"run {run_index}"
+            return str(labels.get(run_index, default))
+        return str(labels[position]) if labels and position < len(labels) else default
 
     return log_tables(
         [cols for _, cols in runs],
@@ -327,7 +330,7 @@ def log_run(
 
 
 def log_tables(
-    tables: Sequence[Mapping[str, np.ndarray]],
+    tables: Sequence[Columns],
     labels: Sequence[str] | None = None,
     *,
     mode: SinkMode,
@@ -399,23 +402,50 @@ def log_tables(
     ValueError
         On malformed columns or an unusable save path.
     """
+    drawing: Options = {"corridor": corridor, "geometry": geometry, "config": config}
+    drawing["events"] = events
+    sink: Options = {"mode": mode, "url": url, "save_path": save_path, "run_dir": run_dir}
+    sink |= {"name": title, "flush_timeout_s": flush_timeout_s}
+    return _record(
+        tables, labels, None, {**drawing, "rate_hz": aircraft_rate_hz}, sink, serve_block
+    )
+
+
+def _record(
+    tables: Sequence[Columns],
+    labels: Sequence[str] | None,
+    compare: tuple[Any, int, str] | None,
+    drawing: dict[str, Any],
+    sink: dict[str, Any],
+    serve_block: bool,
+) -> RerunResult:
+    """The recording of :func:`log_tables` (``compare`` None: one per run) or of
+    :func:`log_comparison` (``compare``: colours, side run and note; one for all)."""
     _quiet_rerun()
     with gc_paused(), pandas_deferred():
         runs = _labelled(tables, labels)
-        names = list(dict.fromkeys(c for table in tables for c in table))
-        layout = RE.layout_for(
-            [c for _, c in runs],
-            corridor=corridor,
-            geometry=geometry,
-            rate_hz=aircraft_rate_hz,
-            config=config,
-            events=events,
-        )
-        blueprint = default_blueprint(RE.panel_columns(runs, names), layout)
-        sent = [(label, cols, RE.RunStyle()) for label, cols in runs]
-        where = {"mode": mode, "url": url, "save_path": save_path, "run_dir": run_dir}
-        how = {"name": title, "flush_timeout_s": flush_timeout_s}
-        result = _log_runs(sent, layout, blueprint, **where, **how)
+        names = RE.panel_columns(runs, list(dict.fromkeys(c for table in tables for c in table)))
+        if compare is None:
+            layout = RE.layout_for([c for _, c in runs], **drawing)
+            blueprint = RE.default_blueprint(names, layout)
+            sent = [(label, cols, RE.RunStyle()) for label, cols in runs]
+        else:
+            colors, side, note = compare
+            slugs = [RE.slug(label) for label, _ in runs]
+            if len(set(slugs)) != len(slugs):
+                raise ValueError(f"run labels must be distinct as entity paths (got {slugs})")
+            palette = list(colors or RE.RUN_COLORS)
+            styles = [
+                RE.RunStyle(f"/runs/{slug}", palette[k % len(palette)], label)
+                for k, (slug, (label, _)) in enumerate(zip(slugs, runs, strict=True))
+            ]
+            tables = [c for _, c in runs]
+            layout = RE.layout_for(tables, panels=RV.COMPARE_PANELS, legends=False, **drawing)
+            blueprint = RE.comparison_blueprint(styles, layout, names, side)
+            sent = [(label, cols, style) for (label, cols), style in zip(runs, styles, strict=True)]
+            sent.insert(0, sent.pop(side))  # the run the side view shows loads first in a viewer
+            layout.key = RE.color_key(styles, note)
+        result = _log_runs(sent, layout, blueprint, together=compare is not None, **sink)
     return _serve_if(result, serve_block)
 
 
@@ -452,23 +482,6 @@ def pandas_deferred() -> Iterator[None]:
         shim.__init__()  # untried again: its next use imports pandas
 
 
-@contextlib.contextmanager
-def gc_paused() -> Iterator[None]:
-    """Python's cyclic garbage collector paused for the block, and put back as it was
-    after: rerun's import and a recording allocate some 35 000 tracked objects, hardly any
-    of them garbage, which set off about 90 collections (one of them full) that cost a
-    conversion's recording 0.05 to 0.09 s."""
-    import gc
-
-    enabled = gc.isenabled()
-    gc.disable()
-    try:
-        yield
-    finally:
-        if enabled:
-            gc.enable()
-
-
 class _NoPandas:
     """A meta path finder refusing ``pandas`` and its submodules (:func:`pandas_deferred`)."""
 
@@ -485,7 +498,7 @@ def _quiet_rerun() -> None:
 
 
 def _labelled(
-    tables: Sequence[Mapping[str, np.ndarray]], labels: Sequence[str] | None
+    tables: Sequence[Columns], labels: Sequence[str] | None
 ) -> list[tuple[str, dict[str, np.ndarray]]]:
     """(label, columns) per table, ``run`` dropped, lengths and ``time_s`` validated."""
     runs = []
@@ -498,7 +511,7 @@ def _labelled(
 
 
 def log_comparison(
-    tables: Sequence[Mapping[str, np.ndarray]],
+    tables: Sequence[Columns],
     labels: Sequence[str],
     *,
     mode: SinkMode,
@@ -534,42 +547,14 @@ def log_comparison(
     RerunResult
         One recording id.
     """
-    _quiet_rerun()
-    with gc_paused(), pandas_deferred():
-        runs = _labelled(tables, labels)
-        slugs = [RE.slug(label) for label, _ in runs]
-        if len(set(slugs)) != len(slugs):
-            raise ValueError(f"run labels must be distinct as entity paths (got {slugs})")
-        palette = list(colors or RE.RUN_COLORS)
-        styles = [
-            RE.RunStyle(f"/runs/{slug}", palette[k % len(palette)], label)
-            for k, (slug, (label, _)) in enumerate(zip(slugs, runs, strict=True))
-        ]
-        layout = RE.layout_for(
-            [c for _, c in runs],
-            corridor=options.pop("corridor", None),
-            geometry=options.pop("geometry", None),
-            rate_hz=options.pop("aircraft_rate_hz", 10.0),
-            config=options.pop("config", None),
-            events=options.pop("events", ()),
-            panels=RV.COMPARE_PANELS,
-            legends=False,
-        )
-        names = list(dict.fromkeys(c for table in tables for c in table))
-        blueprint = RE.comparison_blueprint(styles, layout, RE.panel_columns(runs, names), side)
-        sent = [(label, cols, style) for (label, cols), style in zip(runs, styles, strict=True)]
-        sent.insert(0, sent.pop(side))  # the run the side view shows loads first in a viewer
-        layout.key = RE.color_key(styles, note)
-        where = {"mode": mode, "save_path": save_path, "url": options.pop("url", None)}
-        where["run_dir"] = options.pop("run_dir", None)
-        how = {
-            "name": title,
-            "together": True,
-            "flush_timeout_s": options.pop("flush_timeout_s", 10.0),
-        }
-        serve_block = options.pop("serve_block", True)
-        result = _log_runs(sent, layout, blueprint, **where, **how, **options)
-    return _serve_if(result, serve_block)
+    keys = ("corridor", "geometry", "config", "events")
+    drawing: Options = {k: options.pop(k) for k in keys if k in options}
+    drawing["rate_hz"] = options.pop("aircraft_rate_hz", 10.0)
+    serve_block = options.pop("serve_block", True)
+    sink: Options = {"mode": mode, "save_path": save_path, "name": title, "url": None}
+    sink["run_dir"] = None
+    sink = {**sink, "flush_timeout_s": 10.0, **options}
+    return _record(tables, labels, (colors, side, note), drawing, sink, serve_block)
 
 
 WATCHDOG_EXTRA_S = 30.0
@@ -582,26 +567,9 @@ def _log_runs(*args: Any, **kwargs: Any) -> RerunResult:
     :data:`WATCHDOG_EXTRA_S`, never a hang."""
     if kwargs.get("mode") != "connect":
         return _send_runs(*args, **kwargs)
-    import threading
-
-    outcome: dict[str, Any] = {}
-
-    def work() -> None:
-        try:
-            outcome["result"] = _send_runs(*args, **kwargs)
-        except BaseException as exc:  # handed to the caller's thread
-            outcome["error"] = exc
-
-    worker = threading.Thread(target=work, name="rerun-connect", daemon=True)
-    worker.start()
     budget_s = float(kwargs.get("flush_timeout_s", 10.0)) + WATCHDOG_EXTRA_S
-    worker.join(budget_s)
-    if worker.is_alive():
-        FLAGS.rerun_stalled = True  # the process must end with os._exit (cli.main does):
-        # rerun's clean-up at interpreter exit would wait on the stalled stream for ever
-        import rerun as rr
-
-        rr.unregister_shutdown()
+    outcome = _in_thread(lambda: _send_runs(*args, **kwargs), budget_s, "rerun-connect")
+    if outcome is None:
         raise RerunUnavailable(
             f"rerun: the viewer did not take the recording within {budget_s:g} s"
         )
@@ -641,7 +609,7 @@ def _open_stream(
 
 
 def _send_runs(
-    runs: Sequence[tuple[str, Mapping[str, np.ndarray], RE.RunStyle]],
+    runs: Sequence[tuple[str, Columns, RE.RunStyle]],
     layout: RE.Layout,
     blueprint: Any,
     *,
@@ -767,12 +735,7 @@ def log_run_dir(
     run = read_run_dir(Path(run_dir))
     if run.timeseries is None:
         raise RunDirError(f"{run_dir}: no timeseries.csv to log")
-    labels = {
-        int(r.get("run", k)): str(r.get("label", f"run {k}"))
-        for k, r in enumerate(run.meta.get("runs") or [])
-        if isinstance(r, dict)
-    }
-    kwargs.setdefault("labels", labels or None)
+    kwargs.setdefault("labels", run.batch_labels() or None)
     kwargs.setdefault("name", Path(run_dir).resolve().name)
     config = run.config()
     kwargs.setdefault("geometry", geometry_for_run(config, run.timeseries))
@@ -785,11 +748,3 @@ def log_run_dir(
     return log_run(
         run.timeseries, mode=mode, url=url, save_path=save_path, run_dir=run_dir, **kwargs
     )
-
-
-def iter_entity_rows(path: Path) -> Iterator[tuple[str, bool, int]]:
-    """Yield (entity path, is_static, rows) for each chunk of an .rrd file (for checks)."""
-    from rerun.chunk import RrdReader
-
-    for chunk in RrdReader(path).stream():
-        yield str(chunk.entity_path), bool(chunk.is_static), int(chunk.num_rows)

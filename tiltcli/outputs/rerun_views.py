@@ -19,48 +19,35 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from tiltcli.outputs.split import Columns
+
 if TYPE_CHECKING:
     from tiltcli.physics.corridor import CorridorMap
 
 TILT_SCALE = 1.0
 """Screen units per degree of tilt in the corridor view (one per m/s across)."""
 
-MIN_SPAN: dict[str, float] = {
-    "altitude": 1.0,
-    "altitude_error": 0.1,
-    "pitch": 0.2,
-    "pitch_error": 0.02,
-    "speed": 1.0,
-    "tilt": 2.0,
-    "thrust": 1000.0,
-    "airspeed": 1.0,
-    "f1": 1000.0,
-    "f2": 1000.0,
-    "gust": 0.5,
-    "est_altitude": 0.05,
-    "est_pitch": 0.02,
-    "est_speed": 0.05,
-}
-"""Smallest y span of each panel [its unit]: a flat signal still shows its resolution."""
-
 
 @dataclass(frozen=True)
 class Panel:
-    """One time-series panel: its key, title (with unit) and the columns it draws."""
+    """One time-series panel: its key, title (with unit), the columns it draws and its
+    smallest y span."""
 
     key: str
     title: str
     columns: tuple[str, ...]
+    min_span: float = 0.0
+    """Smallest y span [the panel's unit]: a flat signal still shows its resolution."""
 
 
 PANELS: tuple[Panel, ...] = (
-    Panel("altitude", "Altitude [m]", ("altitude_m", "altitude_ref_m", "est_altitude_m")),
-    Panel("altitude_error", "Altitude error h - h_ref [m]", ("altitude_error_m",)),
-    Panel("pitch", "Pitch [deg]", ("pitch_deg", "pitch_ref_deg", "est_pitch_deg")),
-    Panel("pitch_error", "Pitch error theta - theta_ref [deg]", ("pitch_error_deg",)),
-    Panel("speed", "Speed [m/s]", ("airspeed_m_s", "speed_ref_m_s", "u_m_s", "est_u_m_s")),
-    Panel("tilt", "Tilt [deg]", ("tilt_deg", "tilt_cmd_deg", "tilt_desired_deg")),
-    Panel("thrust", "Thrust [N]", ("f1_n", "f1_max_n", "f2_n", "f2_max_n")),
+    Panel("altitude", "Altitude [m]", ("altitude_m", "altitude_ref_m", "est_altitude_m"), 1.0),
+    Panel("altitude_error", "Altitude error h - h_ref [m]", ("altitude_error_m",), 0.1),
+    Panel("pitch", "Pitch [deg]", ("pitch_deg", "pitch_ref_deg", "est_pitch_deg"), 0.2),
+    Panel("pitch_error", "Pitch error theta - theta_ref [deg]", ("pitch_error_deg",), 0.02),
+    Panel("speed", "Speed [m/s]", ("airspeed_m_s", "speed_ref_m_s", "u_m_s", "est_u_m_s"), 1.0),
+    Panel("tilt", "Tilt [deg]", ("tilt_deg", "tilt_cmd_deg", "tilt_desired_deg"), 2.0),
+    Panel("thrust", "Thrust [N]", ("f1_n", "f1_max_n", "f2_n", "f2_max_n"), 1000.0),
     Panel(
         "power",
         "Shaft power required and available [W]",
@@ -70,13 +57,13 @@ PANELS: tuple[Panel, ...] = (
 """The time-series panels of the default layout, top to bottom."""
 
 COMPARE_PANELS: tuple[Panel, ...] = (
-    Panel("altitude_error", "Altitude error h - h_ref [m]", ("altitude_error_m",)),
-    Panel("pitch_error", "Pitch error theta - theta_ref [deg]", ("pitch_error_deg",)),
-    Panel("airspeed", "Airspeed [m/s]", ("airspeed_m_s",)),
-    Panel("tilt", "Tilt [deg]", ("tilt_deg",)),
-    Panel("f1", "F1 wing group thrust [N] (limit lighter)", ("f1_n", "f1_max_n")),
-    Panel("f2", "F2 tail group thrust [N] (limit lighter)", ("f2_n", "f2_max_n")),
-    Panel("gust", "Gust, wind forward and down [m/s]", ("gust_u_m_s", "gust_w_m_s")),
+    Panel("altitude_error", "Altitude error h - h_ref [m]", ("altitude_error_m",), 0.1),
+    Panel("pitch_error", "Pitch error theta - theta_ref [deg]", ("pitch_error_deg",), 0.02),
+    Panel("airspeed", "Airspeed [m/s]", ("airspeed_m_s",), 1.0),
+    Panel("tilt", "Tilt [deg]", ("tilt_deg",), 2.0),
+    Panel("f1", "F1 wing group thrust [N] (limit lighter)", ("f1_n", "f1_max_n"), 1000.0),
+    Panel("f2", "F2 tail group thrust [N] (limit lighter)", ("f2_n", "f2_max_n"), 1000.0),
+    Panel("gust", "Gust, wind forward and down [m/s]", ("gust_u_m_s", "gust_w_m_s"), 0.5),
 )
 """The panels of a recording of several runs: each overlays every run in its colour (the
 gust panel only when a run met a gust)."""
@@ -93,7 +80,7 @@ DEVIATION_LABELS: dict[str, str] = {
 }
 
 
-def deviation_series(cols: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
+def deviation_series(cols: Columns) -> dict[str, np.ndarray]:
     """``signal - reference`` for each of :data:`DEVIATIONS` whose columns the run has."""
     out: dict[str, np.ndarray] = {}
     for name, (signal, ref) in DEVIATIONS.items():
@@ -103,10 +90,10 @@ def deviation_series(cols: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
 
 
 def panel_range(
-    runs: Sequence[Mapping[str, np.ndarray]], panel: Panel, margin: float = 0.08
+    runs: Sequence[Columns], panel: Panel, margin: float = 0.08
 ) -> tuple[float, float] | None:
     """The y range of ``panel`` over every run's finite values of its columns, widened by
-    ``margin`` of the span each side and to at least :data:`MIN_SPAN`; None when no run
+    ``margin`` of the span each side and to at least :attr:`Panel.min_span`; None when no run
     has a value for it."""
     lo, hi = np.inf, -np.inf
     for cols in runs:
@@ -118,7 +105,7 @@ def panel_range(
                     lo, hi = min(lo, float(finite.min())), max(hi, float(finite.max()))
     if not np.isfinite(lo):
         return None
-    span = max(hi - lo, MIN_SPAN.get(panel.key, 0.0))
+    span = max(hi - lo, panel.min_span)
     mid = 0.5 * (lo + hi)
     half = 0.5 * span * (1.0 + 2.0 * margin)
     return two_labels(mid - half, mid + half)
@@ -150,7 +137,7 @@ LABEL_PAD = 0.06
 
 
 def legend_corner(
-    runs: Sequence[Mapping[str, np.ndarray]],
+    runs: Sequence[Columns],
     panel: Panel,
     y_range: tuple[float, float],
     t_end: float | None = None,
@@ -261,26 +248,16 @@ class CorridorView:
     tilt_max_deg: float = 90.0
 
 
-LINE_COLORS: dict[str, tuple[int, int, int]] = {
-    "safe_min": (44, 160, 44),
-    "safe_max": (44, 160, 44),
-    "stall": (214, 39, 40),
-    "power": (255, 127, 14),
-    "velocity": (148, 103, 189),
-    "trim": (120, 120, 120),
-    "schedule": (31, 119, 180),
+CORRIDOR_LINES: dict[str, tuple[tuple[int, int, int], str]] = {
+    "safe_min": ((44, 160, 44), "safe tilt, lowest"),
+    "safe_max": ((44, 160, 44), "safe tilt, highest"),
+    "stall": ((214, 39, 40), "stall (with margin)"),
+    "power": ((255, 127, 14), "maximum power (with margin)"),
+    "velocity": ((148, 103, 189), "velocity constraint"),
+    "trim": ((120, 120, 120), "level-flight trim"),
+    "schedule": ((31, 119, 180), "tilt schedule"),
 }
-"""Colours of the corridor's lines (safe edges green, stall red, power orange, ...)."""
-
-LINE_LABELS: dict[str, str] = {
-    "safe_min": "safe tilt, lowest",
-    "safe_max": "safe tilt, highest",
-    "stall": "stall (with margin)",
-    "power": "maximum power (with margin)",
-    "velocity": "velocity constraint",
-    "trim": "level-flight trim",
-    "schedule": "tilt schedule",
-}
+"""Colour and label of each of the corridor's lines (safe edges green, stall red, ...)."""
 
 
 def corridor_view(
@@ -369,7 +346,7 @@ the bounds are the same functions, sampled coarser than ``tiltcli corridor`` sam
 so that ``--rerun`` stays cheap."""
 
 
-def run_direction(table: Mapping[str, np.ndarray]) -> str:
+def run_direction(table: Columns) -> str:
     """``back`` when the run ends slower than it started by more than 1 m/s, else
     ``forward``."""
     speed = np.asarray(table.get("airspeed_m_s", ()), float)
@@ -377,7 +354,7 @@ def run_direction(table: Mapping[str, np.ndarray]) -> str:
     return "back" if speed.size > 1 and speed[-1] < speed[0] - 1.0 else "forward"
 
 
-def corridor_for_run(config: Any, table: Mapping[str, np.ndarray]) -> CorridorView | None:
+def corridor_for_run(config: Any, table: Columns) -> CorridorView | None:
     """The corridor of the run's direction at its starting altitude, with that direction's
     tilt schedule (``config``: a :class:`tiltcli.config.schema.Config`); None when the run
     has no airspeed and tilt columns."""
@@ -386,22 +363,23 @@ def corridor_for_run(config: Any, table: Mapping[str, np.ndarray]) -> CorridorVi
     if "airspeed_m_s" not in table or "tilt_deg" not in table:
         return None
     direction = run_direction(table)
-    grid = config.corridor.model_copy(
-        update={
-            "speed_points": min(config.corridor.speed_points, VIEW_SPEED_POINTS),
-            "tilt_points": min(config.corridor.tilt_points, VIEW_TILT_POINTS),
-        }
-    )
-    coarse = config.model_copy(update={"corridor": grid})
-    alt = np.asarray(table.get("altitude_m", [0.0]), float)
-    altitude_m = float(np.clip(alt[0] if alt.size and np.isfinite(alt[0]) else 0.0, 0.0, 20000.0))
-    cor = compute_corridor(
-        coarse, altitude_m, direction="back" if direction == "back" else "forward"
-    )
+    grid = {
+        "speed_points": min(config.corridor.speed_points, VIEW_SPEED_POINTS),
+        "tilt_points": min(config.corridor.tilt_points, VIEW_TILT_POINTS),
+    }
+    coarse = config.model_copy(update={"corridor": config.corridor.model_copy(update=grid)})
+    back = direction == "back"
+    cor = compute_corridor(coarse, start_altitude_m(table), direction="back" if back else "forward")
     sched = config.schedule
-    if direction == "back":
+    if back:
         return corridor_view(cor, sched.back_speed_m_s, sched.back_tilt_deg, "back")
     return corridor_view(cor, sched.speed_m_s, sched.tilt_deg, "forward")
+
+
+def start_altitude_m(table: Columns) -> float:
+    """The run's first altitude [m] within the atmosphere's 0-20 km (0 when unknown)."""
+    alt = np.asarray(table.get("altitude_m", [0.0]), float)
+    return float(np.clip(alt[0] if alt.size and np.isfinite(alt[0]) else 0.0, 0.0, 20000.0))
 
 
 # --- the side view and the flight path -------------------------------------------------------
@@ -414,7 +392,7 @@ PITCH_DRAWN_MAX_DEG = 10.0
 this [deg]."""
 
 
-def pitch_exaggeration(runs: Sequence[Mapping[str, np.ndarray]]) -> int:
+def pitch_exaggeration(runs: Sequence[Columns]) -> int:
     """The factor the side view draws the pitch with: 1 when the peak |pitch| of the runs
     reaches :data:`PITCH_VISIBLE_DEG` (or is 0 or unknown), else the largest of
     :data:`PITCH_FACTORS` that keeps the drawn peak within :data:`PITCH_DRAWN_MAX_DEG`
@@ -491,7 +469,7 @@ class FlightPathView:
         )
 
 
-def flight_path_view(runs: Sequence[Mapping[str, np.ndarray]]) -> FlightPathView | None:
+def flight_path_view(runs: Sequence[Columns]) -> FlightPathView | None:
     """The flight-path panel of these runs (every run's distance, the altitude-error
     panel's range); None without ``x_m`` or an altitude deviation."""
     devs = [{**c, **deviation_series(c)} for c in runs]
@@ -594,18 +572,21 @@ def _with_band(*names: str) -> tuple[str, ...]:
 
 
 ESTIMATE_PANELS: tuple[Panel, ...] = (
-    Panel("est_altitude", "Estimate - truth, altitude [m]", _with_band("est_error_altitude_m")),
-    Panel("est_pitch", "Estimate - truth, pitch [deg]", _with_band("est_error_pitch_deg")),
+    Panel(
+        "est_altitude", "Estimate - truth, altitude [m]", _with_band("est_error_altitude_m"), 5e-2
+    ),
+    Panel("est_pitch", "Estimate - truth, pitch [deg]", _with_band("est_error_pitch_deg"), 0.02),
     Panel(
         "est_speed",
         "Estimate - truth, speed [m/s]",
         _with_band("est_error_u_m_s", "est_error_airspeed_m_s"),
+        0.05,
     ),
 )
 """The estimator panels (with the +-sigma band lines, drawn when a run records sigma)."""
 
 
-def estimate_series(cols: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
+def estimate_series(cols: Columns) -> dict[str, np.ndarray]:
     """Estimate - truth for each of :data:`ESTIMATE_ERRORS` the run has, and the +-sigma
     band lines (``<error>_plus_sigma`` / ``_minus_sigma``) where a sigma column exists."""
     out: dict[str, np.ndarray] = {}

@@ -36,7 +36,6 @@ from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
-from types import TracebackType
 from typing import Any
 
 import numpy as np
@@ -51,51 +50,14 @@ MARKER_VALUE = 1
 NAME_MAX = 255
 """Longest file name in bytes (ext4, xfs, btrfs, APFS, NTFS)."""
 
+_FIGURES = ("corridor", "sweep", "campaign", "poles", "decision", "decision_turbulence")
 TILTCLI_FILES = frozenset(
-    {
-        "run.json",
-        "config.toml",
-        "timeseries.csv",
-        "timeseries.parquet",
-        "timeseries.mat",
-        "metrics.json",
-        "corridor.json",
-        "corridor.png",
-        "corridor.svg",
-        "sweep.csv",
-        "sweep.parquet",
-        "sweep.mat",
-        "sweep.json",
-        "sweep.png",
-        "sweep.svg",
-        "runs.csv",
-        "runs.parquet",
-        "runs.mat",
-        "summary.json",
-        "campaign.png",
-        "campaign.svg",
-        "max_gust.json",
-        "tune-check.json",
-        "poles.png",
-        "poles.svg",
-        "report.html",
-        "run.rrd",
-        # fault, linearise and optimize runs
-        "faults.csv",
-        "probabilities.csv",
-        "decision.png",
-        "decision.svg",
-        "decision_turbulence.png",
-        "decision_turbulence.svg",
-        "linear-model.json",
-        "linear-model.mat",
-        "optimize.json",
-        "optimize.png",
-        "pareto.json",
-        "pareto.csv",
-        "pareto.png",
-        "pareto.svg",
-    }
+    [f"{t}.{ext}" for t in ("timeseries", "sweep", "runs") for ext in ("csv", "parquet", "mat")]
+    + [f"{f}.{ext}" for f in (*_FIGURES, "pareto") for ext in ("png", "svg")]
+    + ["run.json", "config.toml", "metrics.json", "corridor.json", "sweep.json", "summary.json"]
+    + ["max_gust.json", "tune-check.json", "report.html", "run.rrd", "faults.csv"]
+    + ["probabilities.csv", "linear-model.json", "linear-model.mat", "optimize.json"]
+    + ["optimize.png", "pareto.json", "pareto.csv"]
 )
 """Files a tiltcli command writes at the top of a run directory (``--overwrite`` replaces
 these and nothing else)."""
@@ -269,12 +231,7 @@ class RunDir:
     def __enter__(self) -> RunDir:
         return self
 
-    def __exit__(
-        self,
-        exc_type: type[BaseException] | None,
-        exc: BaseException | None,
-        tb: TracebackType | None,
-    ) -> None:
+    def __exit__(self, exc_type: type[BaseException] | None, *_: object) -> None:
         if exc_type is None:
             self.commit()
         else:
@@ -555,7 +512,9 @@ def _read_object(path: Path) -> dict[str, Any]:
     return data
 
 
-def _read_rows(path: Path) -> tuple[list[str], list[list[str]]]:
+def read_rows(path: Path, needs: str | None = "time_s") -> tuple[list[str], list[list[str]]]:
+    """The header and the rows of a CSV table tiltcli wrote (``needs``: a column the header
+    must hold), refused with one line when unreadable, ragged, truncated or without it."""
     import io
 
     try:
@@ -570,19 +529,17 @@ def _read_rows(path: Path) -> tuple[list[str], list[list[str]]]:
     header = [h.strip() for h in rows[0]]
     if len(set(header)) != len(header):
         raise RunDirError(f"{path}: duplicate column names in the header")
-    if "time_s" not in header:
-        raise RunDirError(f"{path}: no time_s column in the header")
+    if needs is not None and needs not in header:
+        raise RunDirError(f"{path}: no {needs} column in the header")
     body = [r for r in rows[1:] if r]
-    ended = not text or text.endswith("\n")
+    truncated = f"{path}: truncated (the last line has no end; tiltcli ends every line)"
     for lineno, r in enumerate(body, start=2):
-        if len(r) != len(header) and not ended and lineno == len(body) + 1:
-            raise RunDirError(
-                f"{path}: truncated (the last line has no end; tiltcli ends every line)"
-            )
+        if len(r) != len(header) and text and not text.endswith("\n") and lineno == len(body) + 1:
+            raise RunDirError(truncated)
         if len(r) != len(header):
             raise RunDirError(f"{path}: line {lineno} has {len(r)} fields, expected {len(header)}")
     if text and not text.endswith("\n"):
-        raise RunDirError(f"{path}: truncated (the last line has no end; tiltcli ends every line)")
+        raise RunDirError(truncated)
     return header, body
 
 
@@ -601,7 +558,7 @@ def read_timeseries(path: Path) -> dict[str, np.ndarray]:
         Missing file, no header, ragged rows, no ``time_s`` column or a bad ``run``.
     """
     path = Path(path)
-    header, body = _read_rows(path)
+    header, body = read_rows(path)
     columns = list(zip(*body, strict=True)) if body else [() for _ in header]
     out: dict[str, np.ndarray] = {}
     for name, values in zip(header, columns, strict=True):
