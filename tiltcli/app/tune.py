@@ -6,6 +6,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
+from tiltcli.app.common import run_identity, write_identity
 from tiltcli.app.config import as_config
 from tiltcli.app.corridor import check_altitude
 
@@ -28,6 +29,18 @@ class TuneCheck:
         from tiltcli.sim.tunecheck import margin_rows
 
         return margin_rows(self.entries)
+
+    def write(self, rd: Any, config: Any) -> None:
+        """run.json, config.toml, tune-check.json, metrics.json and poles.png/.svg into
+        the open run directory ``rd``."""
+        from tiltcli.config import to_toml
+        from tiltcli.outputs.poles_plot import plot_poles
+
+        write_identity(rd, run_identity("tune-check", config, runs=[]), to_toml(config, None))
+        rd.write_json("tune-check.json", self.entries)
+        rd.write_json("metrics.json", self.summary)
+        title = f"{config.aircraft.name}: tune-check poles"
+        plot_poles(self.entries, title, rd.file("poles.png"), rd.file("poles.svg"))
 
 
 def tune_check(

@@ -2,14 +2,21 @@
 
 from __future__ import annotations
 
-import math
-from pathlib import Path
 from typing import Annotated, Any
 
 import typer
 
 from tiltcli.cli import common
-from tiltcli.cli.common import TableFormat, print_json, run_identity, user_errors
+from tiltcli.cli.common import (
+    RunOptions,
+    TableFormat,
+    UsageError,
+    print_json,
+    run_identity,
+    user_errors,
+    write_identity,
+)
+from tiltcli.cli.tables import fmt as _fmt
 
 
 def linearise(
@@ -39,21 +46,25 @@ def linearise(
     linear-model.json and linear-model.mat (scipy.io.savemat) to a run directory.
 
     Exit codes: 0 every flown loop is stable, 1 one is not, 2 bad input or no trim."""
-    from tiltcli.config import load
+    from tiltcli.app.linearise import linearise as linearised
+    from tiltcli.config import load, to_toml
     from tiltcli.physics.trim import TrimError
-    from tiltcli.sim import linear_model as LM
 
     with user_errors():
         cfg, _ = load(config, None, list(set_ or []))
-    try:
-        LM.check_condition(speed_m_s, tilt_deg, altitude_m, cfg.aircraft.tilt.max_deg)
-        lm = LM.linearise(cfg, speed_m_s, tilt_deg, altitude_m)
-    except (ValueError, TrimError) as exc:
-        typer.echo(f"error: {exc}", err=True)
-        raise typer.Exit(2) from None
-    ok = all(m.closed_loop_stable for m in lm.margins().values() if m.active)
-    with user_errors():
-        path = _write_run_dir(lm, cfg, out, overwrite) if out is not None else None
+        try:
+            lm = linearised(cfg, speed_m_s=speed_m_s, tilt_deg=tilt_deg, altitude_m=altitude_m)
+        except (ValueError, TrimError) as exc:
+            raise UsageError(str(exc)) from None
+        ok = all(m.closed_loop_stable for m in lm.margins().values() if m.active)
+        path = None
+        if out is not None:
+            with common.open_run_dir(RunOptions(None, [], out, overwrite), "linearise") as rd:
+                write_identity(rd, run_identity("linearise", cfg, runs=[]), to_toml(cfg, None))
+                lm.save_json(rd.file("linear-model.json"))
+                lm.save_mat(rd.file("linear-model.mat"))
+                rd.write_json("metrics.json", {k: m.to_dict() for k, m in lm.margins().items()})
+            path = rd.path
     if format_ is TableFormat.json:
         where = {} if path is None else {"run_directory": str(path)}
         print_json({**where, **lm.to_dict()})
@@ -65,25 +76,6 @@ def linearise(
         if path is not None:
             typer.echo(f"run directory: {path}")
     raise typer.Exit(0 if ok else 1)
-
-
-def _write_run_dir(lm: Any, cfg: Any, out: Path, overwrite: bool) -> Path:
-    from tiltcli.config import to_toml
-    from tiltcli.outputs.rundir import RunDir
-
-    with RunDir(out, overwrite=overwrite, command="linearise") as rd:
-        rd.write_json("run.json", run_identity("linearise", cfg, runs=[]))
-        rd.write_text("config.toml", to_toml(cfg, None))
-        lm.save_json(rd.file("linear-model.json"))
-        lm.save_mat(rd.file("linear-model.mat"))
-        rd.write_json("metrics.json", {k: m.to_dict() for k, m in lm.margins().items()})
-    return Path(rd.path)
-
-
-def _fmt(v: float | None, digits: int = 4) -> str:
-    if v is None:
-        return "-"
-    return "inf" if math.isinf(v) else f"{v:.{digits}g}"
 
 
 def _print(lm: Any, aircraft: str) -> None:

@@ -220,7 +220,6 @@ own ``--help`` says the rest)."""
 
 def _register() -> None:
     from tiltcli.cli import config_cmd, report, simulate, sweep
-    from tiltcli.cli.common import guarded
     from tiltcli.cli.corridor import corridor
     from tiltcli.cli.gust import gust
     from tiltcli.cli.tune import tune_check
@@ -231,8 +230,7 @@ def _register() -> None:
     app.add_typer(config_cmd.app, name="config", short_help=short["config"])
     app.command("report", short_help=short["report"])(report.report)
     app.command("corridor", short_help=short["corridor"])(corridor)
-    # a refused --out: one line, exit 2
-    app.command("tune-check", short_help=short["tune-check"])(guarded(tune_check))
+    app.command("tune-check", short_help=short["tune-check"])(tune_check)
     app.command("gust", short_help=short["gust"])(gust)
     for name, module in (
         ("fault", "fault"),

@@ -20,12 +20,13 @@ from tiltcli.cli.common import (
     OutOpt,
     OverwriteOpt,
     QuietOpt,
+    RunOptions,
     SetOpt,
     TableFormat,
     TableFormatOpt,
-    run_identity,
-    user_errors,
+    UsageError,
 )
+from tiltcli.cli.tables import fmt as _fmt
 
 MAX_POLY_DEGREE = 50
 """Largest --poly degree: the exact Routh table takes about 3 s at degree 50 and grows
@@ -40,25 +41,19 @@ def _parse_poly(text: str) -> list[float]:
     try:
         coeffs = [float(tok) for tok in tokens]
     except ValueError:
-        typer.echo(
-            "error: --poly: expected numbers separated by commas or spaces, highest power "
-            f"first (got {shown!r})",
-            err=True,
-        )
-        raise typer.Exit(2) from None
+        raise UsageError(
+            "--poly: expected numbers separated by commas or spaces, highest power "
+            f"first (got {shown!r})"
+        ) from None
     if not coeffs:
-        typer.echo("error: --poly: no coefficients given", err=True)
-        raise typer.Exit(2)
+        raise UsageError("--poly: no coefficients given")
     if not all(math.isfinite(c) for c in coeffs):
-        typer.echo(f"error: --poly: coefficients must be finite (got {shown!r})", err=True)
-        raise typer.Exit(2)
+        raise UsageError(f"--poly: coefficients must be finite (got {shown!r})")
     if len(coeffs) - 1 > MAX_POLY_DEGREE:
-        typer.echo(
-            f"error: --poly: degree {len(coeffs) - 1} is above the limit of "
-            f"{MAX_POLY_DEGREE} (the exact Routh table grows too fast beyond it)",
-            err=True,
+        raise UsageError(
+            f"--poly: degree {len(coeffs) - 1} is above the limit of "
+            f"{MAX_POLY_DEGREE} (the exact Routh table grows too fast beyond it)"
         )
-        raise typer.Exit(2)
     return coeffs
 
 
@@ -66,44 +61,29 @@ def _gains_overrides(path: Path) -> list[str]:
     """--gains FILE: a TOML with [control.gains.helicopter], [control.gains.aeroplane] and/or
     [[control.design_points]] (or the same tables without the 'control.' prefix)."""
     if not path.is_file():
-        typer.echo(f"error: --gains {path}: file not found", err=True)
-        raise typer.Exit(2)
+        raise UsageError(f"--gains {path}: file not found")
     try:
         data = tomllib.loads(path.read_text(encoding="utf-8"))
     except tomllib.TOMLDecodeError as exc:
-        typer.echo(f"error: --gains {path}: malformed TOML: {exc}", err=True)
-        raise typer.Exit(2) from None
+        raise UsageError(f"--gains {path}: malformed TOML: {exc}") from None
     data = data.get("control", data)
     unknown = set(data) - {"gains", "design_points"}
     if unknown:
-        typer.echo(
-            f"error: --gains {path}: unknown tables {sorted(unknown)} "
-            "(expected gains, design_points)",
-            err=True,
+        raise UsageError(
+            f"--gains {path}: unknown tables {sorted(unknown)} (expected gains, design_points)"
         )
-        raise typer.Exit(2)
-    out = []
-    for mode, table in data.get("gains", {}).items():
-        for key, value in table.items():
-            out.append(f"control.gains.{mode}.{key}={json.dumps(value)}")
-    if "design_points" in data:
-        out.append("control.design_points=" + _toml_array_of_tables(data["design_points"]))
-    return out
-
-
-def _toml_array_of_tables(items: list[dict[str, Any]]) -> str:
-    parts = [
-        "{" + ", ".join(f"{k} = {json.dumps(v)}" for k, v in item.items()) + "}" for item in items
+    out = [
+        f"control.gains.{mode}.{key}={json.dumps(value)}"
+        for mode, table in data.get("gains", {}).items()
+        for key, value in table.items()
     ]
-    return "[" + ", ".join(parts) + "]"
-
-
-def _fmt(v: Any, digits: int = 4) -> str:
-    if v is None:
-        return "-"
-    if isinstance(v, float):
-        return "inf" if math.isinf(v) else f"{v:.{digits}g}"
-    return str(v)
+    if "design_points" in data:
+        items = [
+            "{" + ", ".join(f"{k} = {json.dumps(v)}" for k, v in item.items()) + "}"
+            for item in data["design_points"]
+        ]
+        out.append("control.design_points=[" + ", ".join(items) + "]")
+    return out
 
 
 def _check_poly(poly: str, format_: TableFormat, quiet: bool = False) -> None:
@@ -114,17 +94,14 @@ def _check_poly(poly: str, format_: TableFormat, quiet: bool = False) -> None:
     coeffs = _parse_poly(poly)
     scaled = [c / coeffs[0] for c in coeffs] if coeffs[0] != 0.0 else coeffs
     if not all(math.isfinite(c) for c in scaled):
-        typer.echo(
-            "error: --poly: the coefficients span too many decades (divided by the leading "
-            "one they overflow): rescale them",
-            err=True,
+        raise UsageError(
+            "--poly: the coefficients span too many decades (divided by the leading "
+            "one they overflow): rescale them"
         )
-        raise typer.Exit(2)
     try:
         entry, text = T.poly_entry(coeffs)
     except RouthError as exc:
-        typer.echo(f"error: --poly: {exc}", err=True)
-        raise typer.Exit(2) from None
+        raise UsageError(f"--poly: {exc}") from None
     if format_ is TableFormat.json:
         common.print_json([entry])  # strict JSON: an infinite time constant is null
     else:
@@ -138,41 +115,41 @@ def _check_poly(poly: str, format_: TableFormat, quiet: bool = False) -> None:
     raise typer.Exit(0 if entry["stable"] else 1)
 
 
+@common.guarded
 def tune_check(
     config: ConfigOpt = None,
     set_: SetOpt = None,
     gains: Annotated[
         Path | None,
-        typer.Option(
+        common.opt(
             "--gains",
-            metavar="FILE",
-            help="TOML with gain sets to check instead of the "
-            "shipped ones: [control.gains.helicopter], [control.gains.aeroplane], "
-            "[[control.design_points]].",
+            "FILE",
+            "TOML with gain sets to check instead of the shipped ones: "
+            "[control.gains.helicopter], [control.gains.aeroplane], [[control.design_points]].",
             dir_okay=False,
         ),
     ] = None,
     poly: Annotated[
         str | None,
-        typer.Option(
+        common.opt(
             "--poly",
-            metavar="COEFFS",
-            help="Check one polynomial, coefficients highest power "
-            'first, e.g. "1,2,3,4"; prints its Routh array.',
+            "COEFFS",
+            'Check one polynomial, coefficients highest power first, e.g. "1,2,3,4"; prints '
+            "its Routh array.",
         ),
     ] = None,
     format_: TableFormatOpt = TableFormat.table,
     altitude_m: AltitudeOpt = ALTITUDE_M,
     ideal_only: Annotated[
-        bool, typer.Option("--ideal-only", help="Skip the linearised closed loop.")
+        bool, common.named("--ideal-only", "Skip the linearised closed loop.")
     ] = False,
     out: OutOpt = None,
     overwrite: OverwriteOpt = False,
     report: Annotated[
         bool,
-        typer.Option(
+        common.named(
             "--report",
-            help="Also write a run directory (tune-check.json, metrics.json, poles.png/.svg) "
+            "Also write a run directory (tune-check.json, metrics.json, poles.png/.svg) "
             "and build report.html in it.",
         ),
     ] = False,
@@ -186,80 +163,42 @@ def tune_check(
     verdict line of --poly, or the run directory of --out / --report.
 
     Exit codes: 0 everything is stable, 1 something is not, 2 bad input."""
-    from tiltcli.sim import tunecheck as T
+    from tiltcli.app.corridor import check_altitude
+    from tiltcli.app.tune import tune_check as check
+    from tiltcli.config import load
+    from tiltcli.physics.trim import TrimError
 
     if poly is not None and (out is not None or report):
-        typer.echo("error: --out/--report apply to the gain schedule, not to --poly", err=True)
-        raise typer.Exit(2)
+        raise UsageError("--out/--report apply to the gain schedule, not to --poly")
     if poly is not None:
         _check_poly(poly, format_, quiet)
-
-    if not (0.0 <= altitude_m <= 20000.0) or not math.isfinite(altitude_m):
-        typer.echo(f"error: --altitude-m must be within 0-20000 m (got {altitude_m})", err=True)
-        raise typer.Exit(2)
-    overrides = list(set_ or [])
-    if gains is not None:
-        overrides += _gains_overrides(gains)
-    from tiltcli.config import load
-
-    with user_errors():
-        cfg, _ = load(config, None, overrides)
-    entries = T.ideal_entries(cfg)
-    if not ideal_only:
-        from tiltcli.physics.trim import TrimError
-
-        try:
-            entries += T.closed_loop_entries(cfg, altitude_m)
-        except TrimError as exc:
-            typer.echo(f"error: cannot linearise: {exc}", err=True)
-            raise typer.Exit(2) from None
-    ok = T.all_stable(entries)
-    with user_errors():
-        wanted = out is not None or report
-        path = _write_run_dir(entries, cfg, out, overwrite, report) if wanted else None
+    check_altitude(altitude_m)
+    overrides = list(set_ or []) + (_gains_overrides(gains) if gains is not None else [])
+    cfg, _ = load(config, None, overrides)
+    try:
+        res = check(cfg, altitude_m, ideal_only=ideal_only)
+    except TrimError as exc:
+        raise UsageError(f"cannot linearise: {exc}") from None
+    path = None
+    if out is not None or report:
+        with common.open_run_dir(RunOptions(None, [], out, overwrite), "tune-check") as rd:
+            res.write(rd, cfg)
+        path = rd.path
+        common.finish(path, report, False)
+    entries = res.entries
     if format_ is TableFormat.json:
         # the entries; with a run directory written, {"run_directory": ..., "entries": ...}
         common.print_json(
             entries if path is None else {"run_directory": str(path), "entries": entries}
         )
-        raise typer.Exit(0 if ok else 1)
-    if quiet:
+    elif quiet:
         if path is not None:
             typer.echo(str(path))
-        raise typer.Exit(0 if ok else 1)
-    _print_tables(entries, cfg.aircraft.name, verbose)
-    if path is not None:
-        typer.echo(f"run directory: {path}")
-    raise typer.Exit(0 if ok else 1)
-
-
-def summary(entries: list[dict[str, Any]]) -> dict[str, Any]:
-    """metrics.json of a tune-check run (:func:`tiltcli.sim.tunecheck.summary`)."""
-    from tiltcli.sim.tunecheck import summary as _summary
-
-    return _summary(entries)
-
-
-def _write_run_dir(
-    entries: list[dict[str, Any]], cfg: Any, out: Path | None, overwrite: bool, report: bool
-) -> Path:
-    from tiltcli.config import to_toml
-    from tiltcli.outputs.poles_plot import plot_poles
-    from tiltcli.outputs.rundir import RunDir
-
-    with RunDir(out, overwrite=overwrite, command="tune-check") as rd:
-        rd.write_json("run.json", run_identity("tune-check", cfg, runs=[]))
-        rd.write_text("config.toml", to_toml(cfg, None))
-        rd.write_json("tune-check.json", entries)
-        rd.write_json("metrics.json", summary(entries))
-        title = f"{cfg.aircraft.name}: tune-check poles"
-        plot_poles(entries, title, rd.file("poles.png"), rd.file("poles.svg"))
-    path = Path(rd.path)
-    if report:
-        from tiltcli.outputs.report import build_report
-
-        build_report([path])
-    return path
+    else:
+        _print_tables(entries, cfg.aircraft.name, verbose)
+        if path is not None:
+            typer.echo(f"run directory: {path}")
+    raise typer.Exit(res.exit_code)
 
 
 def _short_condition(e: dict[str, Any]) -> str:
