@@ -9,12 +9,8 @@ from typing import Annotated, Any
 import typer
 
 from tiltcli.cli import common
-from tiltcli.cli.common import Direction, TableFormat
+from tiltcli.cli.common import Direction, TableFormat, UsageError, named, opt
 from tiltcli.cli.simulate import ModelChoice, ModelOpt
-
-
-def _o(*names: str, help: str, metavar: str | None = None) -> Any:
-    return typer.Option(*names, help=help, metavar=metavar)
 
 
 def optimize(
@@ -24,124 +20,104 @@ def optimize(
     model: ModelOpt = ModelChoice.exact,
     tilt_rate_deg_s: Annotated[
         float | None,
-        _o(
+        opt(
             "--tilt-rate-deg-s",
-            help="Tilt-command rate limit [deg/s] (default: aircraft.tilt.rate_max_deg_s).",
-            metavar="DEG_S",
+            "DEG_S",
+            "Tilt-command rate limit [deg/s] (default: aircraft.tilt.rate_max_deg_s).",
         ),
     ] = None,
-    no_tilt_rate: Annotated[bool, _o("--no-tilt-rate", help="No tilt-rate limit.")] = False,
+    no_tilt_rate: Annotated[bool, named("--no-tilt-rate", "No tilt-rate limit.")] = False,
     no_tilt_range: Annotated[
-        bool, _o("--no-tilt-range", help="No tilt range (aircraft.tilt.min_deg .. max_deg).")
+        bool, named("--no-tilt-range", "No tilt range (aircraft.tilt.min_deg .. max_deg).")
     ] = False,
     altitude_band_m: Annotated[
         float | None,
-        _o(
+        opt(
             "--altitude-band-m",
-            help="Largest altitude change [m] (default: the claims' 2 m forward, 5 m back).",
-            metavar="M",
+            "M",
+            "Largest altitude change [m] (default: the claims' 2 m forward, 5 m back).",
         ),
     ] = None,
-    no_altitude_band: Annotated[bool, _o("--no-altitude-band", help="No altitude band.")] = False,
+    no_altitude_band: Annotated[bool, named("--no-altitude-band", "No altitude band.")] = False,
     pitch_min_deg: Annotated[
         float | None,
-        _o(
-            "--pitch-min-deg",
-            help="Lowest pitch [deg] (default: -0.1 forward, -5 back).",
-            metavar="DEG",
-        ),
+        opt("--pitch-min-deg", "DEG", "Lowest pitch [deg] (default: -0.1 forward, -5 back)."),
     ] = None,
     pitch_max_deg: Annotated[
         float | None,
-        _o(
-            "--pitch-max-deg",
-            help="Highest pitch [deg] (default: +0.1 forward, +12 back).",
-            metavar="DEG",
-        ),
+        opt("--pitch-max-deg", "DEG", "Highest pitch [deg] (default: +0.1 forward, +12 back)."),
     ] = None,
-    no_pitch_band: Annotated[bool, _o("--no-pitch-band", help="No pitch band.")] = False,
+    no_pitch_band: Annotated[bool, named("--no-pitch-band", "No pitch band.")] = False,
     thrust_ratio: Annotated[
         float | None,
-        _o(
-            "--thrust-ratio",
-            help="Each group within this fraction of its limit (default 1).",
-            metavar="RATIO",
-        ),
+        opt("--thrust-ratio", "RATIO", "Each group within this fraction of its limit (default 1)."),
     ] = None,
     no_thrust_limit: Annotated[
-        bool, _o("--no-thrust-limit", help="No upper thrust limit (thrust stays >= 0).")
+        bool, named("--no-thrust-limit", "No upper thrust limit (thrust stays >= 0).")
     ] = False,
-    no_stall: Annotated[bool, _o("--no-stall", help="Wing and tail may stall.")] = False,
-    no_ground: Annotated[bool, _o("--no-ground", help="No ground-contact limit.")] = False,
+    no_stall: Annotated[bool, named("--no-stall", "Wing and tail may stall.")] = False,
+    no_ground: Annotated[bool, named("--no-ground", "No ground-contact limit.")] = False,
     corridor: Annotated[
         bool,
-        typer.Option(
+        named(
             "--corridor/--no-corridor",
-            help="Airspeed within the envelope's velocity table V_max(tilt) (whirl flutter).",
+            "Airspeed within the envelope's velocity table V_max(tilt) (whirl flutter).",
         ),
     ] = True,
     power: Annotated[
         bool | None,
-        typer.Option(
+        named(
             "--power/--no-power",
-            help="Each group's thrust within what its engines' power gives at the state "
+            "Each group's thrust within what its engines' power gives at the state "
             "(default: model.power_limit).",
         ),
     ] = None,
     thrust_rate_per_s: Annotated[
         float | None,
-        _o(
+        opt(
             "--thrust-rate-per-s",
-            help="Each group's thrust changes by at most this fraction of its limit per "
+            "PER_S",
+            "Each group's thrust changes by at most this fraction of its limit per "
             "second (off by default; 1 is the claims' no-thrust-discontinuity step).",
-            metavar="PER_S",
         ),
     ] = None,
     ride: Annotated[
         bool,
-        _o("--ride", help="Ride limits: pitch rate 5 deg/s, vertical load 0.3 g (or as given)."),
+        named("--ride", "Ride limits: pitch rate 5 deg/s, vertical load 0.3 g (or as given)."),
     ] = False,
     pitch_rate_deg_s: Annotated[
-        float | None,
-        _o("--pitch-rate-deg-s", help="Ride limit on |pitch rate| [deg/s].", metavar="DEG_S"),
+        float | None, opt("--pitch-rate-deg-s", "DEG_S", "Ride limit on |pitch rate| [deg/s].")
     ] = None,
     load_factor_g: Annotated[
         float | None,
-        _o(
-            "--load-factor-g",
-            help="Ride limit on |n - 1| of the vertical load factor [g].",
-            metavar="G",
-        ),
+        opt("--load-factor-g", "G", "Ride limit on |n - 1| of the vertical load factor [g]."),
     ] = None,
     intervals: Annotated[
         int | None,
-        _o(
-            "--intervals",
-            help="Mesh intervals in the counted time (default 60 forward, 160 back).",
-            metavar="N",
+        opt(
+            "--intervals", "N", "Mesh intervals in the counted time (default 60 forward, 160 back)."
         ),
     ] = None,
-    degree: Annotated[int, _o("--degree", help="Radau collocation degree.", metavar="D")] = 3,
+    degree: Annotated[int, opt("--degree", "D", "Radau collocation degree.")] = 3,
     hold_s: Annotated[
-        float,
-        _o("--hold-s", help="The end condition is held this long, ending steady [s].", metavar="S"),
+        float, opt("--hold-s", "S", "The end condition is held this long, ending steady [s].")
     ] = 3.0,
     refine: Annotated[
         bool,
-        typer.Option(
+        named(
             "--refine/--no-refine",
-            help="Solve again on a 1.5x finer mesh; the bound must change by < 0.1 %.",
+            "Solve again on a 1.5x finer mesh; the bound must change by < 0.1 %.",
         ),
     ] = True,
     open_loop: Annotated[
-        bool, _o("--open-loop", help="Re-fly without the tracking feedback.")
+        bool, named("--open-loop", "Re-fly without the tracking feedback.")
     ] = False,
-    max_iter: Annotated[int, _o("--max-iter", help="IPOPT iteration limit.", metavar="N")] = 3000,
+    max_iter: Annotated[int, opt("--max-iter", "N", "IPOPT iteration limit.")] = 3000,
     pareto: Annotated[
         bool,
-        _o(
+        named(
             "--pareto",
-            help="The front: minimum time against the tilt-rate limit (4-12 deg/s), "
+            "The front: minimum time against the tilt-rate limit (4-12 deg/s), "
             "the thrust ratio and the altitude band.",
         ),
     ] = False,
@@ -162,126 +138,107 @@ def optimize(
     import dataclasses
     import sys
 
+    result: Any
     from tiltcli.app import optimize as AO
-    from tiltcli.config.loader import ConfigError, load
+    from tiltcli.config.loader import load
     from tiltcli.optimal import problem as OP
-    from tiltcli.outputs.rundir import RunDirError
     from tiltcli.sim.flight import PAPER_MODEL
-
-    def bad(message: str) -> None:
-        typer.echo(f"error: {message}", err=True)
-        raise typer.Exit(2)
 
     overrides = list(set_ or [])
     if model is ModelChoice.paper:
         overrides += [f'{k}="{v}"' for k, v in PAPER_MODEL]
-    try:
+    with common.user_errors():
         cfg, _ = load(config, None, overrides)
-    except ConfigError as exc:
-        for line in exc.lines:
-            typer.echo(f"error: {line}", err=True)
-        raise typer.Exit(2) from None
-    d = direction.value
-    lim = OP.Limits.defaults(cfg, d)
-    lo, hi = lim.pitch_band_deg or (0.0, 0.0)
-    lim = dataclasses.replace(
-        lim,
-        tilt_rate_deg_s=None if no_tilt_rate else (tilt_rate_deg_s or lim.tilt_rate_deg_s),
-        tilt_range_deg=None if no_tilt_range else lim.tilt_range_deg,
-        altitude_band_m=None if no_altitude_band else (altitude_band_m or lim.altitude_band_m),
-        pitch_band_deg=None
-        if no_pitch_band
-        else (
-            lo if pitch_min_deg is None else pitch_min_deg,
-            hi if pitch_max_deg is None else pitch_max_deg,
-        ),
-        thrust_ratio=None if no_thrust_limit else (thrust_ratio or 1.0),
-        stall=not no_stall,
-        min_altitude_m=None if no_ground else lim.min_altitude_m,
-        corridor=corridor,
-        power=lim.power if power is None else power,
-        thrust_rate_per_s=thrust_rate_per_s,
-    )
-    for name, value in (
-        ("--tilt-rate-deg-s", tilt_rate_deg_s),
-        ("--altitude-band-m", altitude_band_m),
-        ("--thrust-ratio", thrust_ratio),
-    ):
-        if value is not None and not value > 0:
-            bad(f"{name} must be a positive number (got {value})")
-    if ride or pitch_rate_deg_s is not None or load_factor_g is not None:
+        d = direction.value
+        lim = OP.Limits.defaults(cfg, d)
+        lo, hi = lim.pitch_band_deg or (0.0, 0.0)
         lim = dataclasses.replace(
             lim,
-            pitch_rate_deg_s=pitch_rate_deg_s
-            if pitch_rate_deg_s is not None
-            else (5.0 if ride else None),
-            load_factor_g=load_factor_g if load_factor_g is not None else (0.3 if ride else None),
+            tilt_rate_deg_s=None if no_tilt_rate else (tilt_rate_deg_s or lim.tilt_rate_deg_s),
+            tilt_range_deg=None if no_tilt_range else lim.tilt_range_deg,
+            altitude_band_m=None if no_altitude_band else (altitude_band_m or lim.altitude_band_m),
+            pitch_band_deg=None
+            if no_pitch_band
+            else (
+                lo if pitch_min_deg is None else pitch_min_deg,
+                hi if pitch_max_deg is None else pitch_max_deg,
+            ),
+            thrust_ratio=None if no_thrust_limit else (thrust_ratio or 1.0),
+            stall=not no_stall,
+            min_altitude_m=None if no_ground else lim.min_altitude_m,
+            corridor=corridor,
+            power=lim.power if power is None else power,
+            thrust_rate_per_s=thrust_rate_per_s,
         )
-    if not 1 <= max_iter <= 100000:
-        bad(f"--max-iter must be 1 .. 100000 (got {max_iter})")
-    if intervals is None:
-        intervals = OP.Mesh.default(d).intervals
-    if not 8 <= intervals <= 2000:
-        bad(f"--intervals must be 8 .. 2000 (got {intervals})")
-    mesh = OP.Mesh(intervals=intervals, degree=degree)
-    try:
-        AO.check_inputs(d, lim, mesh, hold_s)
-    except ValueError as exc:
-        bad(str(exc))
-    command = "tiltcli " + " ".join(sys.argv[1:])
+        for name, value in (
+            ("--tilt-rate-deg-s", tilt_rate_deg_s),
+            ("--altitude-band-m", altitude_band_m),
+            ("--thrust-ratio", thrust_ratio),
+        ):
+            if value is not None and not value > 0:
+                raise UsageError(f"{name} must be a positive number (got {value})")
+        if ride or pitch_rate_deg_s is not None or load_factor_g is not None:
+            default = (5.0, 0.3) if ride else (None, None)
+            lim = dataclasses.replace(
+                lim,
+                pitch_rate_deg_s=default[0] if pitch_rate_deg_s is None else pitch_rate_deg_s,
+                load_factor_g=default[1] if load_factor_g is None else load_factor_g,
+            )
+        if not 1 <= max_iter <= 100000:
+            raise UsageError(f"--max-iter must be 1 .. 100000 (got {max_iter})")
+        n_default = OP.Mesh.default(d).intervals
+        mesh = OP.Mesh(intervals=n_default if intervals is None else intervals, degree=degree)
+        try:
+            AO.check_inputs(d, lim, mesh, hold_s)
+        except ValueError as exc:
+            raise UsageError(str(exc)) from None
+        command = "tiltcli " + " ".join(sys.argv[1:])
 
-    def progress(p: Any, what: str = "") -> None:
-        if quiet or p is None or p.iteration % 25:
-            return
-        typer.echo(
-            f"{what}iteration {p.iteration:5d}  objective {p.objective:10.5f} s  "
-            f"infeasibility {p.infeasibility:.2e}",
-            err=True,
-        )
+        def progress(p: Any, what: str = "") -> None:
+            if quiet or p is None or p.iteration % 25:
+                return
+            typer.echo(
+                f"{what}iteration {p.iteration:5d}  objective {p.objective:10.5f} s  "
+                f"infeasibility {p.infeasibility:.2e}",
+                err=True,
+            )
 
-    try:
         if pareto:
             front = AO.pareto(
                 cfg, d, lim, mesh, hold_s, progress=lambda what, p: progress(p, f"[{what}] ")
             )
             path = front.write(out, overwrite, command)
-            if format_ is TableFormat.json:
-                typer.echo(json.dumps({**front.to_dict(), "run_directory": str(path)}))
-            elif quiet:
-                typer.echo(str(path))
-            else:
-                _print_pareto(front, False)
-                typer.echo(f"run directory: {path}")
-            bad_points = [p for p in front.points if not p.converged]
-            for p in bad_points:
-                typer.echo(f"not converged: {p.sweep} = {p.value:g} (IPOPT: {p.status})", err=True)
-            raise typer.Exit(front.exit_code)
-        result = AO.optimize(
-            cfg,
-            d,
-            lim,
-            mesh,
-            hold_s,
-            refine=refine,
-            feedback=not open_loop,
-            progress=progress,
-            max_iter=max_iter,
-        )
-        path = result.write(out, overwrite, command)
-    except RunDirError as exc:
-        bad(str(exc))
+            data, result = {**front.to_dict(), "run_directory": str(path)}, front
+        else:  # one result object or the other: both print, write and exit alike
+            result = AO.optimize(
+                cfg,
+                d,
+                lim,
+                mesh,
+                hold_s,
+                refine=refine,
+                feedback=not open_loop,
+                progress=progress,
+                max_iter=max_iter,
+            )
+            path = result.write(out, overwrite, command)
+            data = {**result.to_dict(), "run_directory": str(path)}
     if format_ is TableFormat.json:
-        typer.echo(json.dumps({**result.to_dict(), "run_directory": str(path)}, default=str))
+        typer.echo(json.dumps(data, default=None if pareto else str))
     elif quiet:
         typer.echo(str(path))
     else:
-        _print_result(result)
+        (_print_pareto if pareto else _print_result)(result)
         typer.echo(f"run directory: {path}")
-    problems = result.problems()
-    for line in problems:
-        typer.echo(f"FAIL: {line}", err=True)
-    if problems:
-        typer.echo(f"binding: {result.binding_text() or 'none'}", err=True)
+    if pareto:
+        for p in (p for p in result.points if not p.converged):
+            typer.echo(f"not converged: {p.sweep} = {p.value:g} (IPOPT: {p.status})", err=True)
+    else:
+        problems = result.problems()
+        for line in problems:
+            typer.echo(f"FAIL: {line}", err=True)
+        if problems:
+            typer.echo(f"binding: {result.binding_text() or 'none'}", err=True)
     raise typer.Exit(result.exit_code)
 
 
@@ -328,10 +285,7 @@ def _print_result(result: Any) -> None:
             )
 
 
-def _print_pareto(front: Any, as_json: bool) -> None:
-    if as_json:
-        typer.echo(json.dumps(front.to_dict(), indent=2))
-        return
+def _print_pareto(front: Any) -> None:
     typer.echo(f"{'sweep':<18}{'value':>8}{'bound [s]':>12}  converged  binding")
     for p in front.points:
         b = "-" if p.bound_s is None else f"{p.bound_s:.4f}"
