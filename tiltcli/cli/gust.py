@@ -206,63 +206,19 @@ def gust(
     whose deviation is from the stepped reference - both thrust groups within their
     limits and never held there), 1 done and a run outside them, 2 bad input, 3 a single
     run (--runs 1 or --run-index) diverged."""
+    o = dict(locals())  # the options by name; a config.toml's [gust] table fills some
     given = set(common.given_options())
-    values: dict[str, Any] = {
-        "scenario": scenario,
-        "turbulence": turbulence,
-        "w20": w20,
-        "amplitude": amplitude,
-        "gradient": gradient,
-        "onset": onset,
-        "direction": direction,
-        "runs": runs,
-        "seed": seed,
-        "amplitudes": amplitudes,
-        "gradients": gradients,
-        "onsets": onsets,
-        "max_gust": max_gust,
-        "run_index": run_index,
-        "estimator": estimator,
-        "estimator_backend": estimator_backend,
-    }
-    extra: dict[str, Any] = {"design_gust": design_gust, "workers": workers}
-    extra |= {"scheduler": scheduler}
-    extra |= {"chunk_size": chunk_size, "quiet": quiet, "report": report}
-    extra |= {"rerun": rerun, "rerun_url": rerun_url, "resume": resume, "no_plot": no_plot}
-    extra |= {"parquet": parquet, "format": format, "label": label}
-    _execute(run, values, given, **extra)
-
-
-def _execute(
-    run: RunOptions,
-    values: dict[str, Any],
-    given: set[str],
-    *,
-    design_gust: bool,
-    workers: int | None,
-    scheduler: str | None,
-    chunk_size: int,
-    quiet: bool,
-    report: bool,
-    rerun: Any,
-    rerun_url: str | None,
-    resume: Path | None,
-    no_plot: bool,
-    parquet: bool,
-    format: common.TableFormat,
-    label: str | None,
-) -> None:
-    """The gust command with its options resolved (``values``: those a config.toml's
-    [gust] table may give)."""
     from tiltcli.config import load
     from tiltcli.config.loader import ConfigError
+    from tiltcli.sim import campaign as C
+    from tiltcli.sim.requests import GustRequest, parse_numbers
 
     partial = None
     if resume is not None:
         partial = _resumable(resume, given)
         run = RunOptions(resume / "config.toml", [], resume, True)
         try:  # its own config, or one line: not the many of a file that is not one
-            load(run.config, values["scenario"], [])
+            load(run.config, scenario, [])
         except ConfigError as exc:
             raise UsageError(
                 f"{run.config} is not the config the campaign was flown with (edited "
@@ -271,127 +227,92 @@ def _execute(
     common.check_out(run)
     check_parquet(parquet)
     run_name = common.run_label(label, run.sets)
-    if parquet and values["max_gust"]:
+    if parquet and max_gust:
         raise UsageError("--parquet has no effect with --max-gust (it writes no run table)")
-    if report and values["max_gust"]:
+    if report and max_gust:
         raise UsageError(
             "--report has nothing to show for --max-gust (it writes max_gust.json, no runs)"
         )
-    from_table = common.command_settings(run.config, "gust", _TABLE_OPTIONS, values, given)
-    request = common.table_checked(
-        from_table,
-        run.config,
-        _request,
-        runs=values["runs"],
-        seed=values["seed"],
-        amplitude_m_s=values["amplitude"],
-        gradient_m=values["gradient"],
-        onset_s=values["onset"],
-        w20_m_s=values["w20"],
-        turbulence=values["turbulence"].value if values["turbulence"] else None,
-        amplitudes_m_s=values["amplitudes"],
-        gradients_m=values["gradients"],
-        onsets_s=values["onsets"],
-        max_gust=values["max_gust"],
-        estimator=None
-        if values["estimator"] is EstimatorChoice.none
-        else values["estimator"].value,
-        rerun=rerun is not None,
-        chunk_size=chunk_size,
-        workers=workers,
-        run_index=values["run_index"],
-        given=frozenset(given | from_table),
-    )
-    cfg, scn = load(run.config, values["scenario"], run.sets)
-    assert scn is not None
-    _checked(request.check_scenario, scn.duration_s)
-    dist = _disturbance(request, values["direction"], design_gust, scn)
-    spec = _spec(request, cfg, scn, dist, values["estimator_backend"].value)
-    if request.estimator is not None and not request.dryden and spec.total_runs > 1:
-        from tiltcli.estimation.sensors import SensorSuite
+    from_table = common.command_settings(run.config, "gust", _TABLE_OPTIONS, o, given)
 
-        if not SensorSuite.from_mapping(cfg.estimation.sensors).noise_std.any():
-            raise UsageError(
-                f"--estimator {request.estimator} with every sensor's noise_std 0 flies all "
-                f"{spec.total_runs} runs alike (nothing in them is random): give the sensors "
-                "noise, or --turbulence, or fly one run"
+    def request() -> GustRequest:
+        try:
+            return GustRequest(
+                runs=o["runs"],
+                seed=o["seed"],
+                amplitude_m_s=o["amplitude"],
+                gradient_m=o["gradient"],
+                onset_s=o["onset"],
+                w20_m_s=o["w20"],
+                turbulence=o["turbulence"].value if o["turbulence"] else None,
+                amplitudes_m_s=parse_numbers(o["amplitudes"], "--amplitudes"),
+                gradients_m=parse_numbers(o["gradients"], "--gradients"),
+                onsets_s=parse_numbers(o["onsets"], "--onsets"),
+                max_gust=o["max_gust"],
+                estimator=None if o["estimator"] is EstimatorChoice.none else o["estimator"].value,
+                rerun=rerun is not None,
+                chunk_size=chunk_size,
+                workers=workers,
+                run_index=o["run_index"],
+                given=frozenset(given | from_table),
             )
-    _checked(request.check_run_index, spec.total_runs, spec.is_grid)
+        except ValueError as exc:
+            raise UsageError(str(exc)) from None
+
+    req = common.table_checked(from_table, run.config, request)
+    cfg, scn = load(run.config, o["scenario"], run.sets)
+    assert scn is not None
+    try:
+        req.check_scenario(scn.duration_s)
+        amp = req.amplitude_m_s
+        if design_gust:  # the CS-25.341(a) amplitude
+            from tiltcli.physics import gusts as G
+
+            velocity = G.design_gust_velocity_m_s(req.gradient_m, scn.altitude_m, 1.0)
+            amp = float(G.eas_to_tas(velocity, scn.altitude_m))
+        dist = C.Disturbance(
+            kind="dryden" if req.dryden else "discrete",
+            direction=o["direction"].value,
+            amplitude_m_s=amp,
+            gradient_m=req.gradient_m,
+            onset_s=req.onset_s,
+            severity=req.turbulence,
+            w20_m_s=req.w20_m_s,
+        )
+        backend = o["estimator_backend"].value
+        spec = C.make_spec(cfg, scn, dist, estimator_backend=backend, **req.campaign_options())
+        if req.estimator is not None and not req.dryden and spec.total_runs > 1:
+            from tiltcli.estimation.sensors import SensorSuite
+
+            if not SensorSuite.from_mapping(cfg.estimation.sensors).noise_std.any():
+                raise UsageError(
+                    f"--estimator {req.estimator} with every sensor's noise_std 0 flies all "
+                    f"{spec.total_runs} runs alike (nothing in them is random): give the "
+                    "sensors noise, or --turbulence, or fly one run"
+                )
+        req.check_run_index(spec.total_runs, spec.is_grid)
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
     ident = common.run_identity("gust", cfg, scn, disturbance=spec.disturbance, seed=spec.seed)
     if run_name is not None:
         ident["label"] = run_name
     sink = (rerun.value, rerun_url) if rerun is not None else None
     as_json = format is common.TableFormat.json
     output = _Output(run, quiet or as_json, report, sink, parquet, as_json, plot=not no_plot)
-    run_index = request.run_index
-    if request.estimator is not None and "chunk_size" not in given:
+    run_index = req.run_index
+    if req.estimator is not None and "chunk_size" not in given:
         # a filtered run takes ~0.1-1 s: small chunks let the progress move per run or two
         chunk_size = 2 * (workers or os.cpu_count() or 1)
     if partial is not None and resume is not None:
         check_resumed(partial, ident, spec, resume)
-    if scheduler and not (request.max_gust or spec.total_runs == 1 or run_index is not None):
+    if scheduler and not (req.max_gust or spec.total_runs == 1 or run_index is not None):
         check_scheduler(scheduler)
-    if request.max_gust:
+    if req.max_gust:
         _max_gust(cfg, scn, dist, ident, output)
     elif spec.total_runs == 1 or run_index is not None:
         _single(spec, run_index or 0, cfg, scn, ident, output)
     else:
-        campaign = _CampaignRun(spec, cfg, scn, ident, output, partial)
-        campaign.fly(workers, scheduler, chunk_size)
-
-
-def _checked(check: Any, *args: Any) -> None:
-    """Run a request check; its ValueError is a usage error (one line, exit 2)."""
-    try:
-        check(*args)
-    except ValueError as exc:
-        raise UsageError(str(exc)) from None
-
-
-def _request(**options: Any) -> Any:
-    """The validated request (grid lists parsed from their comma-separated text)."""
-    from tiltcli.sim.requests import GustRequest, parse_numbers
-
-    def build() -> Any:
-        for key, flag in (
-            ("amplitudes_m_s", "--amplitudes"),
-            ("gradients_m", "--gradients"),
-            ("onsets_s", "--onsets"),
-        ):
-            options[key] = parse_numbers(options[key], flag)
-        return GustRequest(**options)
-
-    try:
-        return build()
-    except ValueError as exc:
-        raise UsageError(str(exc)) from None
-
-
-def _disturbance(request: Any, direction: Direction, design_gust: bool, scn: Any) -> Any:
-    """The disturbance template; ``--design-gust`` takes the CS-25.341(a) amplitude."""
-    from tiltcli.sim import campaign as C
-
-    amp = request.amplitude_m_s
-    if design_gust:
-        from tiltcli.physics import gusts as G
-
-        velocity = G.design_gust_velocity_m_s(request.gradient_m, scn.altitude_m, 1.0)
-        amp = float(G.eas_to_tas(velocity, scn.altitude_m))
-    return C.Disturbance(
-        kind="dryden" if request.dryden else "discrete",
-        direction="vertical" if direction is Direction.vertical else "horizontal",
-        amplitude_m_s=amp,
-        gradient_m=request.gradient_m,
-        onset_s=request.onset_s,
-        severity=request.turbulence,
-        w20_m_s=request.w20_m_s,
-    )
-
-
-def _spec(request: Any, cfg: Any, scn: Any, dist: Any, backend: str = "compiled") -> Any:
-    from tiltcli.sim import campaign as C
-
-    return C.make_spec(cfg, scn, dist, estimator_backend=backend, **request.campaign_options())
+        _CampaignRun(spec, cfg, scn, ident, output, partial).fly(workers, scheduler, chunk_size)
 
 
 def _single(spec: Any, index: int, cfg: Any, scn: Any, ident: dict[str, Any], o: _Output) -> None:
@@ -403,7 +324,8 @@ def _single(spec: Any, index: int, cfg: Any, scn: Any, ident: dict[str, Any], o:
     result, _, _ = C.fly_indices(camp, [index])
     extra: dict[str, Any] = {}
     if spec.estimator is not None:
-        result, extra = _with_estimator(camp, index, cfg, spec.estimator)
+        seed = C.sensor_seed(camp, index)
+        result, extra = C.fly_with_estimator(camp, index, spec.estimator, sensor_seed=seed)
     table = result.table(0)
     table.update(extra.get("columns") or {})
     row = C.run_metrics(camp, result, 0, index)
@@ -442,12 +364,6 @@ def _verdict(rows: list[dict[str, Any]], kind: str) -> None:
     if code:
         typer.echo(f"verdict: {line}", err=True)
         raise typer.Exit(code)
-
-
-def _with_estimator(spec: Any, index: int, cfg: Any, kind: str) -> tuple[Any, dict[str, Any]]:
-    from tiltcli.sim import campaign as C
-
-    return C.fly_with_estimator(spec, index, kind, sensor_seed=C.sensor_seed(spec, index))
 
 
 def _print_row(row: dict[str, Any], aircraft: str, path: Path) -> None:
@@ -699,20 +615,14 @@ def _max_gust(cfg: Any, scn: Any, dist: Any, ident: dict[str, Any], o: _Output) 
     failed = result["max_amplitude_m_s"] is None
     if o.json:
         common.print_json({"run_directory": str(rd.path), "max_gust": result})
-        if failed:
-            raise typer.Exit(1)
-        return
-    if o.quiet:
+    elif o.quiet:
         typer.echo(str(rd.path))
-        if failed:
-            raise typer.Exit(1)
-        return
-    if failed:
-        typer.echo(result["note"])
     else:
-        lim = result["limiting_case"]
+        lim = result.get("limiting_case") or {}
         typer.echo(
-            f"largest 1-cosine {dist.direction} gust survived "
+            result["note"]
+            if failed
+            else f"largest 1-cosine {dist.direction} gust survived "
             f"(H = {dist.gradient_m:g} m, every onset "
             f"{onsets[0]:g}-{onsets[-1]:g} s, both signs): {result['max_amplitude_m_s']:.2f} m/s; "
             f"at {result['first_failing_amplitude_m_s']:.2f} m/s "
@@ -721,6 +631,6 @@ def _max_gust(cfg: Any, scn: Any, dist: Any, ident: dict[str, Any], o: _Output) 
             f"altitude deviation {lim['max_altitude_deviation_m']:.2f} m, peak thrust "
             f"{max(lim['peak_f1_ratio'], lim['peak_f2_ratio']):.3f})"
         )
-    typer.echo(f"run directory: {rd.path}")
+        typer.echo(f"run directory: {rd.path}")
     if failed:
         raise typer.Exit(1)
