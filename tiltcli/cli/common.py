@@ -145,7 +145,6 @@ SensorSeedOpt = Annotated[
         help="Seed of the sensor noise of an --estimator run.",
     ),
 ]
-RERUN_MODES = ("spawn", "save", "connect", "serve")
 
 EXIT_CODES_HELP = (
     "Exit codes: 0 done and every claim holds, 1 done and a claim fails, 2 bad input, 3 diverged."
@@ -326,15 +325,6 @@ _CTX_PARAMETER = inspect.Parameter(
 )
 
 
-def _with_context(signature: inspect.Signature) -> inspect.Signature:
-    """``signature`` with a typer.Context parameter (typer fills it; no option)."""
-    params = list(signature.parameters.values())
-    kinds = {p.kind for p in params}
-    if inspect.Parameter.VAR_POSITIONAL in kinds or inspect.Parameter.VAR_KEYWORD in kinds:
-        return signature
-    return signature.replace(parameters=[*params, _CTX_PARAMETER])
-
-
 def library_checked(*names: str) -> Callable[[Callable[..., Any]], Callable[..., Any]]:
     """Mark options whose values the library request checks itself (with its own message,
     the one the library raises), so :func:`check_numbers` leaves them alone."""
@@ -396,24 +386,49 @@ def check_unused(kwargs: dict[str, Any], config: Path | None = None) -> None:
         )
 
 
-def guarded(command: Callable[..., Any]) -> Callable[..., Any]:
-    """``command`` inside :func:`user_errors`, its numbers checked by
-    :func:`check_numbers` (typer reads the wrapped signature)."""
+def _wrapped(command: Callable[..., Any], takes_run: bool) -> Callable[..., Any]:
+    """``command`` inside :func:`user_errors`, its numbers checked by :func:`check_numbers`
+    (but the options it checks itself, :func:`library_checked`), the running typer
+    context kept for :func:`option_flag`; with ``takes_run`` typer sees ``--config``,
+    ``--set``, ``--out`` and ``--overwrite`` first and the command gets them as ``run:
+    RunOptions``, its options checked by :func:`check_unused` too."""
+    signature = inspect.signature(command, eval_str=True)
+    own = [p for p in signature.parameters.values() if p.name != "run"]
+    skip: frozenset[str] = getattr(command, "library_checked", frozenset())
 
     @functools.wraps(command)
-    def wrapper(*args: Any, **kwargs: Any) -> Any:
+    def wrapper(**kwargs: Any) -> Any:
         token = _CONTEXT.set(kwargs.pop("typer_ctx_", None))
         try:
             with user_errors():
-                check_numbers(kwargs)
-                return command(*args, **kwargs)
+                if not takes_run:
+                    check_numbers(kwargs, skip)
+                    return command(**kwargs)
+                run = RunOptions(
+                    kwargs.pop("config"),
+                    list(kwargs.pop("set_") or []),
+                    kwargs.pop("out"),
+                    kwargs.pop("overwrite"),
+                )
+                check_numbers(kwargs, skip)
+                check_unused(kwargs, run.config)
+                return command(run=run, **kwargs)
         finally:
             _CONTEXT.reset(token)
 
-    signature = _with_context(inspect.signature(command, eval_str=True))
-    wrapper.__signature__ = signature  # type: ignore[attr-defined]
-    wrapper.__annotations__ = {p.name: p.annotation for p in signature.parameters.values()}
+    params = [
+        *(_RUN_PARAMETERS if takes_run else []),
+        *(p.replace(kind=inspect.Parameter.KEYWORD_ONLY) for p in own),
+        _CTX_PARAMETER,
+    ]
+    wrapper.__signature__ = signature.replace(parameters=params)  # type: ignore[attr-defined]
+    wrapper.__annotations__ = {p.name: p.annotation for p in params}
     return wrapper
+
+
+def guarded(command: Callable[..., Any]) -> Callable[..., Any]:
+    """A command without a run directory's options (see :func:`_wrapped`)."""
+    return _wrapped(command, takes_run=False)
 
 
 def keyword_parameters(*specs: tuple[str, Any, Any]) -> list[inspect.Parameter]:
@@ -431,43 +446,8 @@ _RUN_PARAMETERS = keyword_parameters(
 
 
 def run_command(command: Callable[..., Any]) -> Callable[..., Any]:
-    """A command that writes a run directory: typer sees ``--config``, ``--set``, ``--out``
-    and ``--overwrite`` first, then the command's own options; the command gets them as
-    ``run: RunOptions``, with :func:`user_errors` around it."""
-    signature = inspect.signature(command, eval_str=True)
-    own = [p for p in signature.parameters.values() if p.name != "run"]
-    skip: frozenset[str] = getattr(command, "library_checked", frozenset())
-
-    @functools.wraps(command)
-    def wrapper(**kwargs: Any) -> Any:
-        run = RunOptions(
-            kwargs.pop("config"),
-            list(kwargs.pop("set_") or []),
-            kwargs.pop("out"),
-            kwargs.pop("overwrite"),
-        )
-        token = _CONTEXT.set(kwargs.pop("typer_ctx_", None))
-        try:
-            with user_errors():
-                check_numbers(kwargs, skip)
-                check_unused(kwargs, run.config)
-                return command(run=run, **kwargs)
-        finally:
-            _CONTEXT.reset(token)
-
-    params = [
-        *_RUN_PARAMETERS,
-        *(p.replace(kind=inspect.Parameter.KEYWORD_ONLY) for p in own),
-        _CTX_PARAMETER,
-    ]
-    wrapper.__signature__ = signature.replace(parameters=params)  # type: ignore[attr-defined]
-    wrapper.__annotations__ = {p.name: p.annotation for p in params}
-    return wrapper
-
-
-def check_rerun_mode(mode: str | None) -> None:
-    if mode is not None and mode not in RERUN_MODES:
-        raise UsageError(f"--rerun must be spawn, save, connect or serve (got {mode!r})")
+    """A command that writes a run directory (see :func:`_wrapped`)."""
+    return _wrapped(command, takes_run=True)
 
 
 def finish(path: Path, report: bool, quiet: bool) -> None:
@@ -497,7 +477,6 @@ def stream_to_rerun(
     from tiltcli.outputs.geometry import geometry_for_run
     from tiltcli.outputs.rerun_views import corridor_for_run, fault_events
 
-    check_rerun_mode(mode)
     try:
         rerun_sink.log_tables(
             tables,
@@ -578,11 +557,6 @@ def progress(total: int, quiet: bool, done: int = 0, what: str = "runs") -> Iter
     with bar:
         task = bar.add_task(what, total=total, completed=done)  # no rate sample
         yield lambda n: bar.advance(task, n)
-
-
-def run(fn: Callable[..., Any], *args: Any, **kwargs: Any) -> Any:
-    with user_errors():
-        return fn(*args, **kwargs)
 
 
 COMMAND_TABLES = {
