@@ -450,13 +450,16 @@ def run_command(command: Callable[..., Any]) -> Callable[..., Any]:
     return _wrapped(command, takes_run=True)
 
 
-def finish(path: Path, report: bool, quiet: bool) -> None:
-    """After publishing: build the report if asked; with ``--quiet`` print the path."""
+def finish(path: Path, report: bool, quiet: bool, as_json: Any = None) -> None:
+    """After publishing: build the report if asked; then ``as_json`` (a dict: it and the
+    run directory as JSON on stdout) or, with ``--quiet``, the path alone."""
     if report:
         from tiltcli.outputs.report import build_report
 
         build_report([path])
-    if quiet:
+    if as_json:
+        print_json({"run_directory": str(path), **as_json})
+    elif quiet:
         typer.echo(str(path))
 
 

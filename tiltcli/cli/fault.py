@@ -7,12 +7,7 @@ from typing import Annotated, Any
 
 import typer
 
-from tiltcli.app.fault import (  # noqa: F401  (COLUMNS, faults_csv re-exported)
-    COLUMNS,
-    faults_csv,
-    jsonable,
-    probabilities_csv,
-)
+from tiltcli.app import fault as AF
 from tiltcli.cli import common
 from tiltcli.cli.common import QuietOpt, ReportOpt, RunOptions, UsageError
 
@@ -187,15 +182,35 @@ def fault(
         if map_ and est is not None and turbulence is not None:
             raise UsageError("--estimator maps calm air: leave out --turbulence")
         if map_:
-            names = _units(units, unit, est is not None)
+            names = AF.map_units(units, unit, est is not None)
             turb = (turbulence.value, runs, seed) if turbulence is not None else None
-            view = (quiet, report, as_json)
-            _map(cfg, scn, template, names, (every, after), run, view, turb, est)
-            return
-        case = _single_case(cfg, scn, template, unit, at, policy, decision_speed)
+            fmap = AF.fault_map(cfg, scn, template, names, every, after, turb, est, worst=report)
+        else:
+            case = AF.single_case(cfg, scn, template, unit, at, policy, decision_speed)
     except F.FaultError as exc:
         raise UsageError(str(exc)) from None
-    _single(cfg, scn, case, run, (quiet, report, as_json), rerun.value if rerun else None, est)
+    if not map_:
+        flown = AF.fly_case(cfg, scn, case, est)
+        with common.open_run_dir(run, "fault") as rd:
+            flown.write(rd)
+        if rerun is not None:  # the failure and its detection marked on the time axes
+            tables, labels = [flown.table], [case.label]
+            common.stream_to_rerun(
+                tables, labels, rerun.value, None, rd.path / "run.rrd", cfg, [case.fault]
+            )
+        row = AF.jsonable(flown.row)
+        common.finish(rd.path, report, quiet, as_json and {"metrics": row})
+        if not (quiet or as_json):
+            _print_case(case.label, row, rd.path)
+        raise typer.Exit(flown.exit_code)
+    with common.open_run_dir(run, "fault-map") as rd:
+        fmap.write(rd)
+    common.finish(rd.path, report, quiet, as_json and {"summary": fmap.summary})
+    if not (quiet or as_json):
+        _print_map(fmap.summary, rd.path)
+    if fmap.exit_code and not quiet and not as_json:
+        typer.echo("verdict: the auto rule does not hold every cell of the map", err=True)
+    raise typer.Exit(fmap.exit_code)
 
 
 def _threads(workers: int | None) -> None:
@@ -206,106 +221,6 @@ def _threads(workers: int | None) -> None:
     if workers < 1:
         raise UsageError(f"--workers must be at least 1 (got {workers})")
     numba.set_num_threads(min(workers, int(numba.config.NUMBA_NUM_THREADS)))  # type: ignore[attr-defined]
-
-
-def _units(units: str | None, unit: str | None, estimated: bool = False) -> list[str]:
-    """The units to map: all (the sensor units only with an estimator) unless given."""
-    from tiltcli.sim import faults as F
-
-    if units is None:
-        every = [u for u in F.UNITS if estimated or u not in F.SENSOR_UNITS]
-        return [unit] if unit else every
-    names = [u.strip() for u in units.split(",") if u.strip()]
-    if not names:
-        raise UsageError("--units: give at least one unit")
-    for u in names:
-        if u not in F.UNITS:
-            raise UsageError(f"--units: unknown unit {u!r} (expected one of {', '.join(F.UNITS)})")
-    return names
-
-
-def _single_case(
-    cfg: Any,
-    scn: Any,
-    template: Any,
-    unit: str | None,
-    at: float | None,
-    policy: str,
-    decision_speed: float | None,
-) -> Any:
-    """The case flown alone: from the options, or the scenario's [[scenario.faults]]."""
-    from dataclasses import replace
-
-    from tiltcli.sim import faults as F
-
-    if unit is None and at is None:
-        if not scn.faults:
-            raise F.FaultError(
-                "give --unit and --at, --map, or a scenario with a [[scenario.faults]] entry"
-            )
-        case = F.case_from_scenario(scn.faults[0])
-        assert case.fault is not None
-        case.fault.check(scn.duration_s)
-        return case
-    if unit is None or at is None:
-        raise F.FaultError("a single failure needs both --unit and --at")
-    if policy not in F.POLICIES:
-        raise F.FaultError(f"--policy must be one of {', '.join(F.POLICIES)} (got {policy!r})")
-    fault = replace(template, unit=unit, time_s=at)
-    fault.check(scn.duration_s)
-    if policy == "auto" and decision_speed is None:
-        _, summary = F.run_map(cfg, scn, fault, [unit])
-        v = summary["units"][unit]["decision_speed_m_s"]
-        decision_speed = 1e9 if v is None else v
-    return F.Case(fault, policy, decision_speed if policy == "auto" else None)
-
-
-def _single(
-    cfg: Any,
-    scn: Any,
-    case: Any,
-    run: RunOptions,
-    show: tuple[bool, bool, bool],
-    rerun: str | None = None,
-    estimator: tuple[str, str, int] | None = None,
-) -> None:
-    """Fly one failure; ``show`` is (quiet, report, as_json); ``estimator`` (kind,
-    backend, sensor seed) or None (the law fed the true state)."""
-    from tiltcli.config import to_toml
-    from tiltcli.outputs.formats import timeseries_csv
-    from tiltcli.sim import faults as F
-
-    quiet, report, as_json = show
-    flown = F.fly_cases(cfg, scn, [case], record_every=1, estimator=estimator)
-    row = flown.rows[0]
-    extra: dict[str, Any] = {}
-    if estimator is not None:
-        kind, backend, seed = estimator
-        extra = {"estimator": kind, "estimator_backend": backend, "sensor_seed": seed}
-    ident = common.run_identity(
-        "fault", cfg, scn, fault=case.fault.__dict__, policy=case.policy, runs=[], **extra
-    )
-    table = flown.result.table(0)
-    if flown.estimates:
-        table = flown.estimates[0].merged(table)
-    with common.open_run_dir(run, "fault") as rd:
-        ident["runs"] = [{"run": 0, "label": case.label}]
-        common.write_identity(rd, ident, to_toml(cfg, scn))
-        extra_columns = [c for c in table if c.startswith("est_")]
-        rd.write_text("timeseries.csv", timeseries_csv([table], extra=extra_columns))
-        rd.write_json("metrics.json", jsonable(row))
-    if rerun is not None:  # the failure and its detection marked on the time axes
-        faults = [case.fault]
-        common.stream_to_rerun([table], [case.label], rerun, None, rd.path / "run.rrd", cfg, faults)
-    common.finish(rd.path, report, quiet and not as_json)
-    if as_json:
-        common.print_json({"run_directory": str(rd.path), "metrics": jsonable(row)})
-    elif not quiet:
-        _print_case(case.label, row, rd.path)
-    if row["outcome"] == "lost":
-        raise typer.Exit(3)
-    if row["outcome"] == "degraded":
-        raise typer.Exit(1)
 
 
 def _print_case(label: str, row: dict[str, Any], path: Any) -> None:
@@ -323,123 +238,6 @@ def _print_case(label: str, row: dict[str, Any], path: Any) -> None:
     console = Console()
     console.print(keep_whole(table))
     console.print(f"run directory: {path}")
-
-
-def _map(
-    cfg: Any,
-    scn: Any,
-    template: Any,
-    units: list[str],
-    grid: tuple[float, float],
-    run: RunOptions,
-    view: tuple[bool, bool, bool],
-    turbulence: tuple[str, int, int] | None = None,
-    estimator: tuple[str, str, int] | None = None,
-) -> None:
-    """The map; ``view`` is (quiet, report, as_json); ``estimator`` (kind, backend,
-    sensor seed) or None."""
-    from tiltcli.config import to_toml
-    from tiltcli.outputs.fault_plot import plot_decision, plot_probability
-    from tiltcli.outputs.formats import timeseries_csv
-    from tiltcli.sim import faults as F
-
-    every, after = grid
-    quiet, report, as_json = view
-    if not (every > 0 and math.isfinite(every)) or not (after >= 0 and math.isfinite(after)):
-        raise UsageError("--every must be > 0 s and --after >= 0 s")
-    replicates = turbulence[1] if turbulence is not None else 0
-    rows, summary = F.run_map(
-        cfg,
-        scn,
-        template,
-        units,
-        every_s=every,
-        after_s=after,
-        replicates=replicates,
-        estimator=estimator,
-    )
-    probs = None
-    if turbulence is not None:
-        severity, n_runs, seed = turbulence
-        times = summary["failure_times_s"]
-        thresholds = F.auto_thresholds(summary)  # auto flown from the calm decision points
-        probs = F.turbulence_map(
-            cfg, scn, template, units, times, severity, n_runs, seed, thresholds
-        )
-        summary["turbulence"] = F.turbulence_summary(probs, summary, severity, n_runs, seed)
-    summary["trim"] = F.trim_table(cfg, scn.altitude_m, template.lateral, template.cross_shaft)
-    summary = jsonable(summary)
-    extra: dict[str, Any] = {}
-    if estimator is not None:
-        kind, backend, sensor_seed = estimator
-        extra = {"estimator": kind, "estimator_backend": backend, "sensor_seed": sensor_seed}
-    ident = common.run_identity("fault", cfg, scn, fault=summary["fault"], runs=[], **extra)
-    worst = _worst_cases(cfg, scn, rows, summary, estimator) if report else None
-    with common.open_run_dir(run, "fault-map") as rd:
-        if worst is not None:
-            ident["runs"] = [{"run": k, "label": lab} for k, lab in enumerate(worst[1])]
-            rd.write_text("timeseries.csv", timeseries_csv(worst[0]))
-        common.write_identity(rd, ident, to_toml(cfg, scn))
-        rd.write_text("faults.csv", faults_csv(rows))
-        rd.write_json("summary.json", summary)
-        rd.write_json("metrics.json", {k: v for k, v in summary.items() if k != "conversion"})
-        lat = "cross-shafted" if template.cross_shaft else template.lateral
-        title = (
-            f"{cfg.aircraft.name}: single failures in the conversion ({lat}, detection "
-            f"{template.detection_delay_s:g} s, decay {template.decay_time_s:g} s)"
-            + (f", flown on the {estimator[0].upper()}'s estimate" if estimator else "")
-        )
-        plot_decision(rows, summary, title, rd.file("decision.png"), rd.file("decision.svg"))
-        if probs is not None:
-            rd.write_text("probabilities.csv", probabilities_csv(probs))
-            cells = [p for p in probs if p["unit"] != "none"]
-            sev, n = summary["turbulence"]["severity"], summary["turbulence"]["runs"]
-            plot_probability(
-                cells,
-                summary["failure_times_s"],
-                f"{cfg.aircraft.name}: P(held) per cell, {sev} Dryden turbulence, {n} runs",
-                rd.file("decision_turbulence.png"),
-            )
-    common.finish(rd.path, report, quiet and not as_json)
-    if as_json:
-        common.print_json({"run_directory": str(rd.path), "summary": summary})
-    elif not quiet:
-        _print_map(summary, rd.path)
-    auto = [r for r in rows if r["policy"] == "auto"]
-    if any(r["outcome"] != "held" for r in auto):
-        if not quiet and not as_json:
-            typer.echo("verdict: the auto rule does not hold every cell of the map", err=True)
-        raise typer.Exit(1)
-
-
-def _worst_cases(
-    cfg: Any,
-    scn: Any,
-    rows: list[dict[str, Any]],
-    summary: dict[str, Any],
-    estimator: tuple[str, str, int] | None = None,
-) -> tuple[list[Any], list[str]]:
-    """The worst case of each unit under the auto rule (largest altitude deviation),
-    re-flown with every sample recorded, for the report's time series."""
-    from dataclasses import replace
-
-    from tiltcli.sim import faults as F
-
-    cases = []
-    fault = F.Fault(**{"unit": "wing-engine", "time_s": 1.0, **summary["fault"]})
-    for unit, u in summary["units"].items():
-        auto = [r for r in rows if r["unit"] == unit and r["policy"] == "auto"]
-        if not auto:
-            continue
-        w = max(auto, key=lambda r: r["max_altitude_deviation_m"])
-        speed = u["decision_speed_m_s"]
-        decision = 1e9 if speed is None else speed
-        cases.append(
-            F.Case(replace(fault, unit=unit, time_s=w["failure_time_s"]), "auto", decision)
-        )
-    flown = F.fly_cases(cfg, scn, cases, record_every=1, estimator=estimator)
-    tables = [flown.result.table(k) for k in range(len(cases))]
-    return tables, [f"worst {c.label}" for c in cases]
 
 
 def _print_map(summary: dict[str, Any], path: Any) -> None:

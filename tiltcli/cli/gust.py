@@ -344,10 +344,8 @@ def _single(spec: Any, index: int, cfg: Any, scn: Any, ident: dict[str, Any], o:
         rd.write_json("metrics.json", row)
     if o.sink is not None:
         common.stream_to_rerun([table], [label], o.sink[0], o.sink[1], rd.path / "run.rrd", cfg)
-    common.finish(rd.path, o.report, o.quiet and not o.json)
-    if o.json:
-        common.print_json({"run_directory": str(rd.path), "metrics": row})
-    elif not o.quiet:
+    common.finish(rd.path, o.report, o.quiet, o.json and {"metrics": row})
+    if not o.quiet:
         _print_row(row, cfg.aircraft.name, rd.path)
     if row["status"] != "ok":
         typer.echo(f"diverged: {row['diverged_reason']}", err=True)

@@ -98,16 +98,10 @@ def tilt_rate(
     if rerun not in (None, "save") and result.result is not None:  # after publishing
         _rates_to_rerun(result, rerun, rerun_url, None, cfg)
     as_json = format is common.TableFormat.json
-    common.finish(rd.path, report, quiet and not as_json)
-    if as_json:
-        common.print_json(
-            {
-                "run_directory": str(rd.path),
-                "rows": result.rows,
-                "fastest_within_limits": result.fastest_within_limits,
-            }
-        )
-    elif not quiet:
+    best = result.fastest_within_limits
+    data = {"rows": result.rows, "fastest_within_limits": best}
+    common.finish(rd.path, report, quiet, as_json and data)
+    if not (quiet or as_json):
         _print_table(result, cfg.aircraft.name, rd.path)
     if result.fastest_within_limits is None:
         typer.echo("verdict: no tilt rate converts within the limits", err=True)
