@@ -77,8 +77,6 @@ def campaign(
     from tiltcli.sim import campaign as C
     from tiltcli.sim.requests import GustRequest
 
-    dryden = turbulence is not None or w20_m_s is not None
-    grid = (tuple(amplitudes_m_s), tuple(gradients_m), tuple(onsets_s))
     try:  # the checks and messages of tiltcli gust
         request = GustRequest(
             runs=runs,
@@ -88,9 +86,9 @@ def campaign(
             onset_s=onset_s,
             w20_m_s=w20_m_s,
             turbulence=turbulence,
-            amplitudes_m_s=grid[0],
-            gradients_m=grid[1],
-            onsets_s=grid[2],
+            amplitudes_m_s=tuple(amplitudes_m_s),
+            gradients_m=tuple(gradients_m),
+            onsets_s=tuple(onsets_s),
             chunk_size=chunk_size,
             workers=workers,
         )
@@ -98,31 +96,45 @@ def campaign(
         raise UsageError(str(exc)) from None
     check_choice("direction", direction, ("vertical", "horizontal"))
     cfg, scn = config_and_scenario(config, scenario)
-    try:
-        request.check_scenario(scn.duration_s)
-    except ValueError as exc:
-        raise UsageError(str(exc)) from None
-    dist = C.Disturbance(
-        kind="dryden" if dryden else "discrete",
-        direction=direction,  # type: ignore[arg-type]
-        amplitude_m_s=amplitude_m_s,
-        gradient_m=gradient_m,
-        onset_s=onset_s,
-        severity=turbulence,
-        w20_m_s=w20_m_s,
-    )
-    spec = C.make_spec(
-        cfg,
-        scn,
-        dist,
-        seed=seed,
-        n_runs=runs,
-        amplitudes_m_s=grid[0],
-        gradients_m=grid[1],
-        onsets_s=grid[2],
-    )
+    _, spec = gust_spec(cfg, scn, request, direction)
     rows = C.run_local(spec, chunk_size, workers)
     return CampaignResult(rows, C.summarise(rows, spec), spec)
+
+
+def gust_spec(
+    cfg: Any,
+    scn: Any,
+    request: Any,
+    direction: str,
+    design_gust: bool = False,
+    estimator_backend: str = "compiled",
+) -> tuple[Any, Any]:
+    """The disturbance template and the campaign of a validated
+    :class:`tiltcli.sim.requests.GustRequest` on ``scn`` (``design_gust``: the
+    CS-25.341(a) amplitude for its gradient at the scenario altitude, F_g = 1)."""
+    from tiltcli.sim import campaign as C
+
+    try:
+        request.check_scenario(scn.duration_s)
+        amp = request.amplitude_m_s
+        if design_gust:
+            from tiltcli.physics import gusts as G
+
+            velocity = G.design_gust_velocity_m_s(request.gradient_m, scn.altitude_m, 1.0)
+            amp = float(G.eas_to_tas(velocity, scn.altitude_m))
+        dist = C.Disturbance(
+            kind="dryden" if request.dryden else "discrete",
+            direction=direction,  # type: ignore[arg-type]
+            amplitude_m_s=amp,
+            gradient_m=request.gradient_m,
+            onset_s=request.onset_s,
+            severity=request.turbulence,
+            w20_m_s=request.w20_m_s,
+        )
+        options = request.campaign_options()
+        return dist, C.make_spec(cfg, scn, dist, estimator_backend=estimator_backend, **options)
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
 
 
 @dataclass(frozen=True)

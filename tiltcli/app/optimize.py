@@ -198,31 +198,18 @@ class OptimizeResult:
 
     def write(self, run_dir: Path | None, overwrite: bool = False, command: str = "") -> Path:
         """Write the run directory (the one writer, :class:`tiltcli.outputs.rundir.RunDir`)."""
-        from tiltcli._version import __version__
-        from tiltcli.config.loader import config_hash, load, to_toml
+        from tiltcli.app.common import run_identity
+        from tiltcli.config.loader import load, to_toml
         from tiltcli.outputs.formats import timeseries_csv
         from tiltcli.outputs.rundir import RunDir
 
         name = "transition" if self.direction == "forward" else "back-transition"
         scenario = load(None, scenario=name)[1]
         label = f"optimal {self.direction} ({self.bound_s:.4g} s)"
+        runs = [{"run": 0, "label": label}]
+        ident = run_identity("transition", self.config, scenario, optimize=True, runs=runs)
         with RunDir(run_dir, overwrite=overwrite, command=f"optimize-{self.direction}") as rd:
-            rd.write_json(
-                "run.json",
-                {
-                    "command": command,
-                    "kind": "transition",
-                    "mode": scenario.mode,
-                    "direction": self.direction,
-                    "config_hash": config_hash(self.config, scenario),
-                    "tiltcli_version": __version__,
-                    "created_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
-                    "aircraft_name": self.config.aircraft.name,
-                    "optimize": True,
-                    "runs": [{"run": 0, "label": label}],
-                    "label": label,
-                },
-            )
+            rd.write_json("run.json", {**ident, "command": command, "label": label})
             rd.write_text("config.toml", to_toml(self.config, scenario))
             if self.reflight is not None:
                 rd.write_text("timeseries.csv", timeseries_csv([self.reflight.table]))
@@ -444,27 +431,16 @@ class ParetoResult:
         return {"direction": self.direction, "points": [p.to_dict() for p in self.points]}
 
     def write(self, run_dir: Path | None, overwrite: bool = False, command: str = "") -> Path:
-        from tiltcli._version import __version__
-        from tiltcli.config.loader import config_hash, to_toml
+        from tiltcli.app.common import run_identity
+        from tiltcli.config.loader import to_toml
         from tiltcli.outputs.formats import rows_csv
         from tiltcli.outputs.optimize_plot import pareto_figure
         from tiltcli.outputs.rundir import RunDir
 
+        ident = run_identity("optimize-pareto", self.config, command=command)
+        ident = {**ident, "direction": self.direction, "runs": []}
         with RunDir(run_dir, overwrite=overwrite, command="optimize-pareto") as rd:
-            rd.write_json(
-                "run.json",
-                {
-                    "command": command,
-                    "kind": "optimize-pareto",
-                    "mode": None,
-                    "direction": self.direction,
-                    "config_hash": config_hash(self.config),
-                    "tiltcli_version": __version__,
-                    "created_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
-                    "aircraft_name": self.config.aircraft.name,
-                    "runs": [],
-                },
-            )
+            rd.write_json("run.json", ident)
             rd.write_text("config.toml", to_toml(self.config, None))
             rd.write_json("pareto.json", self.to_dict())
             rows = [p.to_dict() for p in self.points]

@@ -20,6 +20,7 @@ from tiltcli.app.campaign import (
     check_resumed,
     check_scheduler,
     config_text,
+    gust_spec,
     read_partial,
     remove_stale_partials,
     shipped_name,
@@ -210,7 +211,6 @@ def gust(
     given = set(common.given_options())
     from tiltcli.config import load
     from tiltcli.config.loader import ConfigError
-    from tiltcli.sim import campaign as C
     from tiltcli.sim.requests import GustRequest, parse_numbers
 
     partial = None
@@ -262,34 +262,19 @@ def gust(
     req = common.table_checked(from_table, run.config, request)
     cfg, scn = load(run.config, o["scenario"], run.sets)
     assert scn is not None
+    direction = o["direction"].value
+    backend = o["estimator_backend"].value
+    dist, spec = gust_spec(cfg, scn, req, direction, design_gust, backend)
+    if req.estimator is not None and not req.dryden and spec.total_runs > 1:
+        from tiltcli.estimation.sensors import SensorSuite
+
+        if not SensorSuite.from_mapping(cfg.estimation.sensors).noise_std.any():
+            raise UsageError(
+                f"--estimator {req.estimator} with every sensor's noise_std 0 flies all "
+                f"{spec.total_runs} runs alike (nothing in them is random): give the "
+                "sensors noise, or --turbulence, or fly one run"
+            )
     try:
-        req.check_scenario(scn.duration_s)
-        amp = req.amplitude_m_s
-        if design_gust:  # the CS-25.341(a) amplitude
-            from tiltcli.physics import gusts as G
-
-            velocity = G.design_gust_velocity_m_s(req.gradient_m, scn.altitude_m, 1.0)
-            amp = float(G.eas_to_tas(velocity, scn.altitude_m))
-        dist = C.Disturbance(
-            kind="dryden" if req.dryden else "discrete",
-            direction=o["direction"].value,
-            amplitude_m_s=amp,
-            gradient_m=req.gradient_m,
-            onset_s=req.onset_s,
-            severity=req.turbulence,
-            w20_m_s=req.w20_m_s,
-        )
-        backend = o["estimator_backend"].value
-        spec = C.make_spec(cfg, scn, dist, estimator_backend=backend, **req.campaign_options())
-        if req.estimator is not None and not req.dryden and spec.total_runs > 1:
-            from tiltcli.estimation.sensors import SensorSuite
-
-            if not SensorSuite.from_mapping(cfg.estimation.sensors).noise_std.any():
-                raise UsageError(
-                    f"--estimator {req.estimator} with every sensor's noise_std 0 flies all "
-                    f"{spec.total_runs} runs alike (nothing in them is random): give the "
-                    "sensors noise, or --turbulence, or fly one run"
-                )
         req.check_run_index(spec.total_runs, spec.is_grid)
     except ValueError as exc:
         raise UsageError(str(exc)) from None
