@@ -80,70 +80,50 @@ OverwriteOpt = Annotated[
     ),
 ]
 QuietOpt = Annotated[
-    bool,
-    typer.Option("--quiet", "-q", help="No table, no progress bar: print only the run directory."),
+    bool, named("--quiet", "No table, no progress bar: print only the run directory.", "-q")
 ]
-ReportOpt = Annotated[
-    bool, typer.Option("--report", help="Also build report.html in the run directory.")
-]
+ReportOpt = Annotated[bool, named("--report", "Also build report.html in the run directory.")]
 VerboseOpt = Annotated[
-    bool,
-    typer.Option("--verbose", "-v", help="Also print the internals: what each analysis set aside."),
+    bool, named("--verbose", "Also print the internals: what each analysis set aside.", "-v")
 ]
-RerunUrlOpt = Annotated[
-    str | None,
-    typer.Option("--rerun-url", metavar="URL", help="gRPC address for --rerun connect."),
-]
+RerunUrlOpt = Annotated[str | None, opt("--rerun-url", "URL", "gRPC address for --rerun connect.")]
 ScenarioOpt = Annotated[
     str | None,
-    typer.Option(
+    opt(
         "--scenario",
-        metavar="NAME|FILE",
-        help="A shipped scenario (transition, back-transition, helicopter, fixed-wing) or a "
+        "NAME|FILE",
+        "A shipped scenario (transition, back-transition, helicopter, fixed-wing) or a "
         "scenario TOML file (default: the command's own shipped scenario).",
     ),
 ]
 SeedOpt = Annotated[
     int,
-    typer.Option(
+    opt(
         "--seed",
-        metavar="SEED",
-        help="Campaign seed: run i's turbulence (and sensor noise) seed derives from it and i.",
+        "SEED",
+        "Campaign seed: run i's turbulence (and sensor noise) seed derives from it and i.",
     ),
 ]
 RunsOpt = Annotated[
     int,
-    typer.Option(
+    opt(
         "--runs",
+        "N",
+        "How many runs to fly: a gust or fault --turbulence campaign flies one per seed, a "
+        "sweep one per tilt rate.",
         "-n",
-        metavar="N",
-        help="How many runs to fly: a gust or fault --turbulence campaign flies one per "
-        "seed, a sweep one per tilt rate.",
     ),
 ]
 WorkersOpt = Annotated[
-    int | None,
-    typer.Option(
-        "--workers", metavar="N", help="Threads flying runs at once (default: all cores)."
-    ),
+    int | None, opt("--workers", "N", "Threads flying runs at once (default: all cores).")
 ]
 AltitudeOpt = Annotated[
-    float,
-    typer.Option(
-        "--altitude-m",
-        metavar="M",
-        help="ISA altitude [m], 0-20000 (300 m: the shipped conversion's).",
-    ),
+    float, opt("--altitude-m", "M", "ISA altitude [m], 0-20000 (300 m: the shipped conversion's).")
 ]
 ALTITUDE_M = 300.0
 """The default of ``--altitude-m`` in every command (the shipped conversion's altitude)."""
 SensorSeedOpt = Annotated[
-    int,
-    typer.Option(
-        "--sensor-seed",
-        metavar="SEED",
-        help="Seed of the sensor noise of an --estimator run.",
-    ),
+    int, opt("--sensor-seed", "SEED", "Seed of the sensor noise of an --estimator run.")
 ]
 
 EXIT_CODES_HELP = (
@@ -164,22 +144,22 @@ BackendOpt = Annotated[
 
 TableFormatOpt = Annotated[
     TableFormat,
-    typer.Option(
+    named(
         "--format",
+        "table: the table (default); json: the same numbers as strict JSON on stdout (with "
+        "run_directory when a run directory is written), nothing else there.",
         "-f",
-        help="table: the table (default); json: the same numbers as strict JSON on stdout "
-        "(with run_directory when a run directory is written), nothing else there.",
     ),
 ]
 
 
 LabelOpt = Annotated[
     str | None,
-    typer.Option(
+    opt(
         "--label",
-        metavar="NAME",
-        help="Name of this run in reports and overlays (run.json label; default: the "
-        "--set values given, e.g. 'mass_kg=13000').",
+        "NAME",
+        "Name of this run in reports and overlays (run.json label; default: the --set "
+        "values given, e.g. 'mass_kg=13000').",
     ),
 ]
 
@@ -246,12 +226,6 @@ TurbulenceOpt = Annotated[
         "Dryden turbulence (MIL-F-8785C) of this severity (random: each run its own seed).",
     ),
 ]
-
-
-def fail(message: str, code: int = 2) -> None:
-    """Print one clear line on stderr and exit."""
-    typer.echo(f"error: {message}", err=True)
-    raise typer.Exit(code)
 
 
 @contextmanager
