@@ -10,8 +10,7 @@ from typing import Annotated
 import typer
 
 from tiltcli.app.common import check_parquet, parquet_beside  # noqa: F401  (re-exported)
-from tiltcli.cli import common
-from tiltcli.cli.common import UsageError, guarded
+from tiltcli.cli.common import UsageError, guarded, named
 
 Target = enum.StrEnum("Target", {"parquet": "parquet", "csv_per_run": "csv-per-run", "mat": "mat"})
 """What ``--to`` writes."""
@@ -27,7 +26,7 @@ RunDirArg = Annotated[
 ]
 ToOpt = Annotated[
     Target,
-    common.named(
+    named(
         "--to",
         "parquet: timeseries.parquet / runs.parquet (typed columns, units in the "
         "schema); csv-per-run: timeseries-000.csv ... one per run, for PlotJuggler; mat: "
@@ -35,7 +34,7 @@ ToOpt = Annotated[
         "(scipy.io.savemat).",
     ),
 ]
-QuietOpt = Annotated[bool, typer.Option("--quiet", "-q", help="Print nothing on success.")]
+QuietOpt = Annotated[bool, named("--quiet", "Print nothing on success.", "-q")]
 
 
 @guarded
@@ -58,7 +57,7 @@ def export(run_dir: RunDirArg, to: ToOpt, quiet: QuietOpt = False) -> None:
 
 ParquetOpt = Annotated[
     bool,
-    common.named(
+    named(
         "--parquet",
         "Also write the tables as Parquet (timeseries.parquet; runs.parquet for a "
         "campaign, sweep.parquet for a sweep): typed columns, units in the schema, the "

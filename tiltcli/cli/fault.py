@@ -9,11 +9,11 @@ import typer
 
 from tiltcli.app import fault as AF
 from tiltcli.cli import common
-from tiltcli.cli.common import QuietOpt, ReportOpt, RunOptions, UsageError
+from tiltcli.cli.common import QuietOpt, ReportOpt, RunOptions, UsageError, named, opt
 
 UnitOpt = Annotated[
     str | None,
-    common.opt(
+    opt(
         "--unit",
         "UNIT",
         "wing-engine, tail-engine, tilt-actuator (jammed or slowed), pitot (frozen), "
@@ -21,16 +21,12 @@ UnitOpt = Annotated[
         "pitch-gyro (+2 deg/s bias).",
     ),
 ]
-AtOpt = Annotated[float | None, common.opt("--at", "S", "Failure time [s].")]
-DelayOpt = Annotated[
-    float, common.opt("--delay", "S", "Detection delay [s]: the controller learns then.")
-]
-DecayOpt = Annotated[
-    float, common.opt("--decay", "S", "Time constant of the failed engine's thrust [s].")
-]
+AtOpt = Annotated[float | None, opt("--at", "S", "Failure time [s].")]
+DelayOpt = Annotated[float, opt("--delay", "S", "Detection delay [s]: the controller learns then.")]
+DecayOpt = Annotated[float, opt("--decay", "S", "Time constant of the failed engine's thrust [s].")]
 LateralOpt = Annotated[
     str,
-    common.opt(
+    opt(
         "--lateral",
         "MODE",
         "asymmetric: the group keeps n-1 engines (roll trimmed outside the 3-DOF "
@@ -39,7 +35,7 @@ LateralOpt = Annotated[
 ]
 CrossShaftOpt = Annotated[
     bool,
-    common.named(
+    named(
         "--cross-shaft",
         "Cross-shafted rotors: the remaining power drives every rotor, each keeping "
         "((N-1)/N)^(2/3) of its thrust (momentum theory).",
@@ -47,7 +43,7 @@ CrossShaftOpt = Annotated[
 ]
 TiltRateOpt = Annotated[
     float,
-    common.opt(
+    opt(
         "--tilt-rate-fraction",
         "FRACTION",
         "tilt-actuator: fraction of the tilt rate left (0: jammed).",
@@ -58,11 +54,11 @@ TiltRateOpt = Annotated[
 MAX_ALTIMETER_STEP_M = 1e4
 AltStepOpt = Annotated[
     float,
-    common.opt("--altimeter-step", "M", "altimeter: error [m], within +-10000 m."),
+    opt("--altimeter-step", "M", "altimeter: error [m], within +-10000 m."),
 ]
 PolicyOpt = Annotated[
     str,
-    common.opt(
+    opt(
         "--policy",
         "POLICY",
         "Reaction after detection: continue, abort (back to hover), auto (abort below "
@@ -70,26 +66,26 @@ PolicyOpt = Annotated[
     ),
 ]
 DecisionOpt = Annotated[
-    float | None, common.opt("--decision-speed", "M_S", "auto: abort below this airspeed [m/s].")
+    float | None, opt("--decision-speed", "M_S", "auto: abort below this airspeed [m/s].")
 ]
 MapOpt = Annotated[
     bool,
-    common.named(
+    named(
         "--map",
         "Every unit x failure time x policy as one batched campaign: faults.csv, "
         "summary.json, decision chart.",
     ),
 ]
 UnitsOpt = Annotated[
-    str | None, common.opt("--units", "LIST", "--map: comma-separated units (default: all).")
+    str | None, opt("--units", "LIST", "--map: comma-separated units (default: all).")
 ]
-EveryOpt = Annotated[float, common.opt("--every", "S", "--map: failure-time step [s].")]
+EveryOpt = Annotated[float, opt("--every", "S", "--map: failure-time step [s].")]
 AfterOpt = Annotated[
-    float, common.opt("--after", "S", "--map: failures up to this long after the conversion [s].")
+    float, opt("--after", "S", "--map: failures up to this long after the conversion [s].")
 ]
 DurationOpt = Annotated[
     float,
-    common.opt("--duration", "S", "Run length [s] (long enough for an abort to reach hover)."),
+    opt("--duration", "S", "Run length [s] (long enough for an abort to reach hover)."),
 ]
 
 

@@ -32,6 +32,8 @@ from tiltcli.cli.common import (
     RerunUrlOpt,
     RunOptions,
     UsageError,
+    named,
+    opt,
 )
 from tiltcli.cli.export import ParquetOpt, check_parquet, parquet_beside
 
@@ -41,40 +43,38 @@ Direction = enum.StrEnum("Direction", ["vertical", "horizontal"])
 
 W20Opt = Annotated[
     float | None,
-    common.opt("--w20", "M_S", "Dryden: wind speed at 20 ft [m/s] instead of a severity."),
+    opt("--w20", "M_S", "Dryden: wind speed at 20 ft [m/s] instead of a severity."),
 ]
-AmplitudeOpt = Annotated[
-    float, common.opt("--amplitude", "M_S", "1-cosine gust amplitude [m/s, TAS].")
-]
+AmplitudeOpt = Annotated[float, opt("--amplitude", "M_S", "1-cosine gust amplitude [m/s, TAS].")]
 GradientOpt = Annotated[
-    float, common.opt("--gradient", "M", "1-cosine gradient distance H [m] (CS-25.341: 9-107 m).")
+    float, opt("--gradient", "M", "1-cosine gradient distance H [m] (CS-25.341: 9-107 m).")
 ]
-OnsetOpt = Annotated[float, common.opt("--onset", "S", "Time the aircraft meets the gust [s].")]
+OnsetOpt = Annotated[float, opt("--onset", "S", "Time the aircraft meets the gust [s].")]
 DirectionOpt = Annotated[
     Direction,
-    common.named(
+    named(
         "--gust-direction",
         "vertical (up) or horizontal (head-on); a negative amplitude reverses it.",
     ),
 ]
 DesignGustOpt = Annotated[
     bool,
-    common.named(
+    named(
         "--design-gust",
         "Use the CS-25.341(a) design gust "
         "velocity for --gradient at the scenario altitude (F_g = 1) as the amplitude.",
     ),
 ]
 AmplitudesOpt = Annotated[
-    str | None, common.opt("--amplitudes", "LIST", 'Grid campaign: amplitudes [m/s], e.g. "2,4,6".')
+    str | None, opt("--amplitudes", "LIST", 'Grid campaign: amplitudes [m/s], e.g. "2,4,6".')
 ]
 GradientsOpt = Annotated[
-    str | None, common.opt("--gradients", "LIST", "Grid campaign: gradient distances [m].")
+    str | None, opt("--gradients", "LIST", "Grid campaign: gradient distances [m].")
 ]
-OnsetsOpt = Annotated[str | None, common.opt("--onsets", "LIST", "Grid campaign: onset times [s].")]
+OnsetsOpt = Annotated[str | None, opt("--onsets", "LIST", "Grid campaign: onset times [s].")]
 MaxGustOpt = Annotated[
     bool,
-    common.named(
+    named(
         "--max-gust",
         "Search (bisection) the largest 1-cosine gust "
         "the conversion survives within its limits, over onsets across the conversion.",
@@ -82,11 +82,11 @@ MaxGustOpt = Annotated[
 ]
 RunIndexOpt = Annotated[
     int | None,
-    common.opt("--run-index", "K", "Fly run K of the campaign alone, with its full time series."),
+    opt("--run-index", "K", "Fly run K of the campaign alone, with its full time series."),
 ]
 SchedulerOpt = Annotated[
     str | None,
-    common.opt(
+    opt(
         "--scheduler",
         "URL",
         "Dask scheduler address (tcp://host:8786): run the campaign on that cluster.",
@@ -94,7 +94,7 @@ SchedulerOpt = Annotated[
 ]
 ChunkSizeOpt = Annotated[
     int,
-    common.opt(
+    opt(
         "--chunk-size",
         "N",
         "Runs per engine call / cluster task (default 100; with --estimator, twice the "
@@ -113,34 +113,26 @@ ResumeOpt = Annotated[
         file_okay=False,
     ),
 ]
-NoPlotOpt = Annotated[
-    bool, typer.Option("--no-plot", help="Campaigns: no campaign.png/.svg (faster).")
-]
+NoPlotOpt = Annotated[bool, named("--no-plot", "Campaigns: no campaign.png/.svg (faster).")]
 
-CAMPAIGN_DEFINING = (
-    "config",
-    "set_",
-    "out",
-    "overwrite",
-    "scenario",
-    "turbulence",
-    "w20",
-    "amplitude",
-    "gradient",
-    "onset",
-    "direction",
-    "design_gust",
-    "runs",
-    "seed",
-    "amplitudes",
-    "gradients",
-    "onsets",
-    "max_gust",
-    "run_index",
-    "estimator",
-    "estimator_backend",
+RESUME_KEEPS = frozenset(
+    [
+        "workers",
+        "scheduler",
+        "chunk_size",
+        "quiet",
+        "report",
+        "no_plot",
+        "rerun",
+        "rerun_url",
+        "parquet",
+        "format",
+        "label",
+        "resume",
+    ]
 )
-"""Options --resume refuses: the campaign comes from the run directory's config.toml."""
+"""Options --resume takes: the others define the campaign, which comes from the run
+directory's config.toml."""
 
 
 @dataclass(frozen=True)
@@ -494,7 +486,7 @@ class _CampaignRun:
 def _resumable(path: Path, given: set[str]) -> Partial:
     """The partial campaign in ``path`` (refused, exit 2, if it is not one, or if an
     option that defines the campaign is given alongside --resume)."""
-    clash = sorted(n for n in given if n in CAMPAIGN_DEFINING)
+    clash = sorted(given - RESUME_KEEPS)
     if clash:
         flag = common.option_flag(clash[0])
         raise UsageError(

@@ -11,6 +11,7 @@ from tiltcli.cli.common import (
     RunOptions,
     TableFormat,
     UsageError,
+    opt,
     print_json,
     run_identity,
     user_errors,
@@ -22,13 +23,11 @@ from tiltcli.cli.tables import fmt as _fmt
 def linearise(
     speed_m_s: Annotated[
         float,
-        common.opt("--speed-m-s", "M_S", "Forward speed of the trim [m/s] (0: hover)."),
+        opt("--speed-m-s", "M_S", "Forward speed of the trim [m/s] (0: hover)."),
     ],
     tilt_deg: Annotated[
         float,
-        common.opt(
-            "--tilt-deg", "DEG", "Nacelle tilt of the trim [deg], 0 to aircraft.tilt.max_deg."
-        ),
+        opt("--tilt-deg", "DEG", "Nacelle tilt of the trim [deg], 0 to aircraft.tilt.max_deg."),
     ],
     altitude_m: common.AltitudeOpt = common.ALTITUDE_M,
     config: common.ConfigOpt = None,

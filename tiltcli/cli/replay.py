@@ -26,7 +26,7 @@ from typing import Annotated, Any
 import typer
 
 from tiltcli.cli import common
-from tiltcli.cli.common import UsageError
+from tiltcli.cli.common import UsageError, named
 
 RESULT_FILES = (
     "config.toml",
@@ -60,7 +60,7 @@ KeepOpt = Annotated[
         help="Keep the re-flown run directory here (default: a temporary folder, removed).",
     ),
 ]
-ReplayQuietOpt = Annotated[bool, typer.Option("--quiet", "-q", help="Print only the verdict line.")]
+ReplayQuietOpt = Annotated[bool, named("--quiet", "Print only the verdict line.", "-q")]
 
 
 def flying_command(meta: dict[str, Any], config_text: str) -> list[str]:

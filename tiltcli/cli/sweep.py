@@ -9,18 +9,14 @@ from typing import Annotated, Any
 import typer
 
 from tiltcli.cli import common
-from tiltcli.cli.common import QuietOpt, ReportOpt, RerunUrlOpt, RunOptions, UsageError
+from tiltcli.cli.common import QuietOpt, ReportOpt, RerunUrlOpt, RunOptions, UsageError, named, opt
 from tiltcli.cli.export import ParquetOpt, check_parquet, parquet_beside
 
 app = typer.Typer(help="Parameter studies flown as one batched engine call.", no_args_is_help=True)
 
 
-RateMinOpt = Annotated[
-    float, typer.Option("--min", metavar="DEG_S", help="Smallest tilt-rate limit [deg/s].")
-]
-RateMaxOpt = Annotated[
-    float, typer.Option("--max", metavar="DEG_S", help="Largest tilt-rate limit [deg/s].")
-]
+RateMinOpt = Annotated[float, opt("--min", "DEG_S", "Smallest tilt-rate limit [deg/s].")]
+RateMaxOpt = Annotated[float, opt("--max", "DEG_S", "Largest tilt-rate limit [deg/s].")]
 TABLE = "sweep"
 """config.toml table of a sweep's own settings (so --config RUN/config.toml flies it again)."""
 _TABLE_OPTIONS: dict[str, tuple[str, Any]] = {
@@ -177,15 +173,13 @@ def altitude(
     set_: common.SetOpt = None,
     claims: Annotated[
         ClaimsChoice,
-        typer.Option("--claims", help="all: every conversion claim; paper: the paper's only."),
+        named("--claims", "all: every conversion claim; paper: the paper's only."),
     ] = ClaimsChoice.all,
     step_m: Annotated[
         float,
-        typer.Option("--step", metavar="M", help="Altitude grid step [m].", min=10.0, max=20000.0),
+        opt("--step", "M", "Altitude grid step [m].", min=10.0, max=20000.0),
     ] = 500.0,
-    top_m: Annotated[
-        float, typer.Option("--top", metavar="M", help="Highest altitude flown [m] (ISA).")
-    ] = 12000.0,
+    top_m: Annotated[float, opt("--top", "M", "Highest altitude flown [m] (ISA).")] = 12000.0,
     tolerance_m: Annotated[
         float,
         typer.Option(

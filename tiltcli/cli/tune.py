@@ -25,6 +25,8 @@ from tiltcli.cli.common import (
     TableFormat,
     TableFormatOpt,
     UsageError,
+    named,
+    opt,
 )
 from tiltcli.cli.tables import fmt as _fmt
 
@@ -121,7 +123,7 @@ def tune_check(
     set_: SetOpt = None,
     gains: Annotated[
         Path | None,
-        common.opt(
+        opt(
             "--gains",
             "FILE",
             "TOML with gain sets to check instead of the shipped ones: "
@@ -131,7 +133,7 @@ def tune_check(
     ] = None,
     poly: Annotated[
         str | None,
-        common.opt(
+        opt(
             "--poly",
             "COEFFS",
             'Check one polynomial, coefficients highest power first, e.g. "1,2,3,4"; prints '
@@ -140,14 +142,12 @@ def tune_check(
     ] = None,
     format_: TableFormatOpt = TableFormat.table,
     altitude_m: AltitudeOpt = ALTITUDE_M,
-    ideal_only: Annotated[
-        bool, common.named("--ideal-only", "Skip the linearised closed loop.")
-    ] = False,
+    ideal_only: Annotated[bool, named("--ideal-only", "Skip the linearised closed loop.")] = False,
     out: OutOpt = None,
     overwrite: OverwriteOpt = False,
     report: Annotated[
         bool,
-        common.named(
+        named(
             "--report",
             "Also write a run directory (tune-check.json, metrics.json, poles.png/.svg) "
             "and build report.html in it.",
