@@ -6,7 +6,7 @@ import hashlib
 import os
 import shlex
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -500,6 +500,87 @@ class CampaignPublisher:
             )
         except rerun_sink.RerunUnavailable as exc:
             self.warn(f"warning: {exc}; the run directory is complete without it")
+
+
+@dataclass
+class CampaignRun:
+    """A campaign flown (or the missing runs of an interrupted one, ``partial``) and
+    published by ``publisher``: whole, or the runs flown before an interruption or an
+    error (:meth:`stopped`), which ``--resume`` finishes. ``finish`` is called with the
+    run directory once a complete campaign is published."""
+
+    publisher: CampaignPublisher
+    partial: Partial | None = None
+    finish: Callable[[Path], None] = lambda path: None
+    journal: Journal | None = None
+    collected: list[dict[str, Any]] = field(default_factory=list)
+
+    def rows(self) -> list[dict[str, Any]]:
+        """The rows of every run flown, the interrupted campaign's and this one's, by run."""
+        done = list(self.partial.rows) if self.partial is not None else []
+        return sorted(done + self.collected, key=lambda r: r["run"])
+
+    def fly(
+        self,
+        workers: int | None,
+        scheduler: str | None,
+        chunk_size: int,
+        advance: Callable[[int], None],
+    ) -> list[dict[str, Any]]:
+        """Fly the runs not flown yet (on the Dask cluster at ``scheduler``, else on
+        ``workers`` threads), each chunk made durable as it lands (:class:`Journal`: the
+        first one publishes the run directory); returns :meth:`rows`."""
+        from tiltcli.sim import campaign as C
+
+        spec, run = self.publisher.spec, self.publisher.run
+        flown = {r["run"] for r in self.rows()}
+        missing = [i for i in range(spec.total_runs) if i not in flown]
+        journal = Journal(self._publish_flown, run.out if self.partial is not None else None)
+        self.journal = journal
+
+        def landed(rows: list[dict[str, Any]]) -> None:
+            if len(flown) + len(self.collected) < spec.total_runs:  # the last: published after
+                journal.chunk(rows)
+
+        if run.out is not None:
+            remove_stale_partials(run.out)
+        kw: dict[str, Any] = {"only": missing, "collect": self.collected, "on_chunk": landed}
+        if scheduler:
+            C.run_dask(spec, chunk_size, scheduler, advance, **kw)
+        else:
+            C.run_local(spec, chunk_size, workers or (os.cpu_count() or 1), advance, **kw)
+        return self.rows()
+
+    def _publish_flown(self) -> Path:
+        """Publish the rows flown so far; later publishes replace that run directory (the
+        rows it holds are all among theirs)."""
+        path = self.publisher.publish(self.rows())
+        self.publisher.run = replace(self.publisher.run, out=path, overwrite=True)
+        return path
+
+    def publish(self, rows: list[dict[str, Any]], chunk_size: int = 100) -> Path:
+        """Write the run directory of ``rows`` and drop the journal they are in."""
+        path = self.publisher.publish(rows, chunk_size)
+        if self.journal is not None:
+            self.journal.clear()
+        if self.publisher.summary(rows)["complete"]:
+            self.finish(path)
+        return path
+
+    def stopped(self, why: str) -> tuple[str, Path | None]:
+        """Publish the rows flown before ``why`` stopped the campaign: the line saying so
+        and the run directory written (None: nothing new to write)."""
+        rows = self.rows()
+        if not rows:
+            return f"{why}: no run was flown; nothing written", None
+        if self.partial is not None and len(rows) == len(self.partial.rows):
+            return f"{why}: no further run was flown; {self.publisher.run.out} unchanged", None
+        path = self.publish(rows)
+        return (
+            f"{why}: {len(rows)} of {self.publisher.spec.total_runs} runs written to {path} "
+            f'(summary.json "complete": false); finish with: tiltcli gust --resume '
+            f"{shlex.quote(str(path))}"
+        ), path
 
 
 def check_scheduler(address: str, timeout_s: float = 5.0) -> None:

@@ -2,11 +2,9 @@
 
 from __future__ import annotations
 
-import dataclasses
 import enum
 import functools
 import os
-import shlex
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Annotated, Any
@@ -15,14 +13,13 @@ import typer
 
 from tiltcli.app.campaign import (
     CampaignPublisher,
-    Journal,
+    CampaignRun,
     Partial,
     check_resumed,
     check_scheduler,
     config_text,
     gust_spec,
     read_partial,
-    remove_stale_partials,
     shipped_name,
 )
 from tiltcli.cli import common
@@ -289,7 +286,7 @@ def gust(
     elif spec.total_runs == 1 or run_index is not None:
         _single(spec, run_index or 0, cfg, scn, ident, output)
     else:
-        _CampaignRun(spec, cfg, scn, ident, output, partial).fly(workers, scheduler, chunk_size)
+        _campaign(spec, cfg, scn, ident, output, partial, workers, scheduler, chunk_size)
 
 
 def _single(spec: Any, index: int, cfg: Any, scn: Any, ident: dict[str, Any], o: _Output) -> None:
@@ -357,130 +354,56 @@ def _print_row(row: dict[str, Any], aircraft: str, path: Path) -> None:
     console.print(f"run directory: {path}")
 
 
-@dataclass
-class _CampaignRun:
-    """A campaign flown (or the missing runs of an interrupted one) and published: whole,
-    or on Ctrl-C, SIGTERM or an error as a partial result that ``--resume`` finishes."""
+def _campaign(
+    spec: Any,
+    cfg: Any,
+    scn: Any,
+    ident: dict[str, Any],
+    o: _Output,
+    partial: Partial | None,
+    workers: int | None,
+    scheduler: str | None,
+    chunk_size: int,
+) -> None:
+    """Fly the campaign (or the missing runs of an interrupted one), publish, print and
+    exit with its verdict; on Ctrl-C, SIGTERM or an error publish the runs flown so far
+    (a partial result that ``--resume`` finishes) and say so."""
+    from tiltcli.sim.campaign import CampaignError
 
-    spec: Any
-    cfg: Any
-    scn: Any
-    ident: dict[str, Any]
-    out: _Output
-    partial: Partial | None = None
-    journal: Journal | None = None
+    warn = functools.partial(typer.echo, err=True)
+    publisher = CampaignPublisher(spec, cfg, scn, ident, o.run, o.parquet, o.plot, o.sink, warn)
+    done = partial.rows if partial is not None else []
+    campaign = CampaignRun(
+        publisher, partial, lambda path: common.finish(path, o.report, o.quiet and not o.json)
+    )
 
-    @property
-    def publisher(self) -> CampaignPublisher:
-        o = self.out
-        warn = functools.partial(typer.echo, err=True)
-        return CampaignPublisher(
-            self.spec, self.cfg, self.scn, self.ident, o.run, o.parquet, o.plot, o.sink, warn
-        )
-
-    def fly(self, workers: int | None, scheduler: str | None, chunk_size: int) -> None:
-        """Fly the runs not flown yet, publish, print and exit with the verdict."""
-        from tiltcli.sim import campaign as C
-
-        done = list(self.partial.rows) if self.partial is not None else []
-        flown = {r["run"] for r in done}
-        missing = [i for i in range(self.spec.total_runs) if i not in flown]
-        collected: list[dict[str, Any]] = []
-
-        def publish_flown() -> Path:
-            rows = sorted(done + collected, key=lambda r: r["run"])
-            return self._published(self.publisher.publish(rows))
-
-        journal = Journal(publish_flown, self.out.run.out if self.partial is not None else None)
-        self.journal = journal
-
-        def landed(rows: list[dict[str, Any]]) -> None:
-            if len(done) + len(collected) < self.spec.total_runs:  # the last: published below
-                journal.chunk(rows)
-
-        if self.out.run.out is not None:
-            remove_stale_partials(self.out.run.out)
-        try:
-            with (
-                common.interrupts_as_keyboard(),
-                common.progress(self.spec.total_runs, self.out.quiet, done=len(done)) as advance,
-            ):
-                if scheduler:
-                    C.run_dask(
-                        self.spec,
-                        chunk_size,
-                        scheduler,
-                        advance,
-                        only=missing,
-                        collect=collected,
-                        on_chunk=landed,
-                    )
-                else:
-                    threads = workers or (os.cpu_count() or 1)
-                    C.run_local(
-                        self.spec,
-                        chunk_size,
-                        threads,
-                        advance,
-                        only=missing,
-                        collect=collected,
-                        on_chunk=landed,
-                    )
-        except KeyboardInterrupt as exc:
-            code = 143 if isinstance(exc, common.Terminated) else 130
-            self._stopped(
-                done + collected, f"interrupted ({exc.args[0] if exc.args else 'Ctrl-C'})"
-            )
-            raise typer.Exit(code) from None
-        except C.CampaignError as exc:
-            self._stopped(done + collected, f"error: {exc}")
-            raise typer.Exit(1) from None
-        except Exception as exc:
-            self._stopped(done + collected, f"error: {exc.__class__.__name__}: {exc}")
-            raise
-        rows = sorted(done + collected, key=lambda r: r["run"])
-        path = self.publish(rows, chunk_size)
-        if self.out.json:
-            common.print_json({"run_directory": str(path), "summary": self.summary(rows)})
-        elif not self.out.quiet:
-            _print_summary(self.summary(rows), self.cfg.aircraft.name, path)
-        _verdict(rows, self.scn.kind)
-
-    def summary(self, rows: list[dict[str, Any]]) -> dict[str, Any]:
-        return self.publisher.summary(rows)
-
-    def _published(self, path: Path) -> Path:
-        """The run directory exists now (published by the journal): later publishes
-        replace it (the rows it holds are all among theirs)."""
-        run = dataclasses.replace(self.out.run, out=path, overwrite=True)
-        self.out = dataclasses.replace(self.out, run=run)
-        return path
-
-    def publish(self, rows: list[dict[str, Any]], chunk_size: int = 100) -> Path:
-        path = self.publisher.publish(rows, chunk_size)
-        if self.journal is not None:
-            self.journal.clear()
-        if self.summary(rows)["complete"]:
-            common.finish(path, self.out.report, self.out.quiet and not self.out.json)
-        return path
-
-    def _stopped(self, rows: list[dict[str, Any]], why: str) -> None:
-        """Publish the rows flown before ``why`` stopped the campaign, and say so."""
-        total = self.spec.total_runs
-        if not rows:
-            typer.echo(f"{why}: no run was flown; nothing written", err=True)
-            return
-        if self.partial is not None and len(rows) == len(self.partial.rows):
-            typer.echo(f"{why}: no further run was flown; {self.out.run.out} unchanged", err=True)
-            return
-        path = self.publish(sorted(rows, key=lambda r: r["run"]))
-        typer.echo(
-            f"{why}: {len(rows)} of {total} runs written to {path} (summary.json "
-            f'"complete": false); finish with: tiltcli gust --resume {shlex.quote(str(path))}',
-            err=True,
-        )
-        if self.out.quiet:
+    def stopped(why: str) -> None:
+        line, path = campaign.stopped(why)
+        typer.echo(line, err=True)
+        if o.quiet and path is not None:
             typer.echo(str(path))
+
+    try:
+        with (
+            common.interrupts_as_keyboard(),
+            common.progress(spec.total_runs, o.quiet, done=len(done)) as advance,
+        ):
+            rows = campaign.fly(workers, scheduler, chunk_size, advance)
+    except KeyboardInterrupt as exc:
+        stopped(f"interrupted ({exc.args[0] if exc.args else 'Ctrl-C'})")
+        raise typer.Exit(143 if isinstance(exc, common.Terminated) else 130) from None
+    except CampaignError as exc:
+        stopped(f"error: {exc}")
+        raise typer.Exit(1) from None
+    except Exception as exc:
+        stopped(f"error: {exc.__class__.__name__}: {exc}")
+        raise
+    path = campaign.publish(rows, chunk_size)
+    if o.json:
+        common.print_json({"run_directory": str(path), "summary": publisher.summary(rows)})
+    elif not o.quiet:
+        _print_summary(publisher.summary(rows), cfg.aircraft.name, path)
+    _verdict(rows, scn.kind)
 
 
 def _resumable(path: Path, given: set[str]) -> Partial:
