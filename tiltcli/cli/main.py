@@ -140,6 +140,7 @@ def spin_while_compiling(cache: Any, jit: bool = False, estimator: bool = False)
     import time
 
     from tiltcli._runtime.cache import engine_cached
+    from tiltcli.cli.waiting import Timed
 
     frames = "|/-\\"
     err, start, stop = sys.stderr, time.monotonic(), threading.Event()
@@ -160,21 +161,11 @@ def spin_while_compiling(cache: Any, jit: bool = False, estimator: bool = False)
 
     thread = threading.Thread(target=spin, name="tiltcli-compile-spinner", daemon=True)
 
-    class Stops:
-        """A stream that stops the spinner before its first write."""
+    def stop_spinner() -> None:  # before the command's first write
+        stop.set()
+        thread.join()
 
-        def __init__(self, stream: Any) -> None:
-            self._stream = stream
-
-        def write(self, text: str) -> int:
-            stop.set()
-            thread.join()
-            return int(self._stream.write(text))
-
-        def __getattr__(self, name: str) -> Any:
-            return getattr(self._stream, name)
-
-    sys.stdout, sys.stderr = Stops(sys.stdout), Stops(sys.stderr)
+    sys.stdout, sys.stderr = Timed(sys.stdout, stop_spinner), Timed(sys.stderr, stop_spinner)
     thread.start()
 
 

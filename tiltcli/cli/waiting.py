@@ -16,6 +16,7 @@ import shutil
 import sys
 import threading
 import time
+from collections.abc import Callable
 from pathlib import Path
 from types import FrameType
 from typing import Any, TextIO
@@ -136,14 +137,15 @@ class Watchdog:
 
 
 class Timed:
-    """A stream whose writes first tell the watchdog (everything else passes through)."""
+    """A stream whose writes first call ``before`` (the watchdog's :meth:`Watchdog.wrote`,
+    or what stops the compile spinner); everything else passes through."""
 
-    def __init__(self, stream: Any, watchdog: Watchdog) -> None:
+    def __init__(self, stream: Any, before: Callable[[], None]) -> None:
         self._stream = stream
-        self._watchdog = watchdog
+        self._before = before
 
     def write(self, text: str) -> int:
-        self._watchdog.wrote()
+        self._before()
         return int(self._stream.write(text))
 
     def __getattr__(self, name: str) -> Any:
@@ -156,6 +158,6 @@ def start(argv: list[str]) -> Watchdog | None:
     if not sys.stderr.isatty() or {"--quiet", "-q", "--help", "-h"} & set(argv):
         return None
     watchdog = Watchdog(sys.stderr, threading.get_ident())
-    sys.stdout, sys.stderr = Timed(sys.stdout, watchdog), Timed(sys.stderr, watchdog)
+    sys.stdout, sys.stderr = Timed(sys.stdout, watchdog.wrote), Timed(sys.stderr, watchdog.wrote)
     threading.Thread(target=watchdog.run, name="tiltcli-status", daemon=True).start()
     return watchdog
