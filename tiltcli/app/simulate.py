@@ -9,7 +9,7 @@ loaded config and scenario (the CLI's path); both return a :class:`Run`, whose
 from __future__ import annotations
 
 import json
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -167,18 +167,12 @@ def tables_to_pandas(tables: Sequence[dict[str, Any]], labels: Sequence[str]) ->
     return df
 
 
-def fly_run(
-    kind: str,
-    config: Config,
-    scenario: Scenario,
-    estimator: str = "none",
-    sensor_seed: int = 0,
-    estimator_backend: str = "compiled",
-    progress: Callable[[int], None] | None = None,
-) -> Run:
-    """Fly a loaded ``scenario`` of the command ``kind`` (``step`` or ``transition``):
-    a scenario of another kind, a trim that does not exist or a bad scenario value is a
-    :class:`~tiltcli.app.errors.UsageError`. Diverged runs are returned (``ok`` False)."""
+def fly_run(kind: str, config: Config, scenario: Scenario, **options: Any) -> Run:
+    """Fly a loaded ``scenario`` of the command ``kind`` (``step`` or ``transition``) with
+    :func:`tiltcli.sim.flight.fly` and its ``options`` (``estimator``, ``sensor_seed``,
+    ``estimator_backend``, ``progress``): a scenario of another kind, a trim that does not
+    exist or a bad scenario value is a :class:`~tiltcli.app.errors.UsageError`. Diverged
+    runs are returned (``ok`` False)."""
     from tiltcli.outputs.formats import dumps_json
     from tiltcli.physics.trim import TrimError
     from tiltcli.sim.flight import fly
@@ -186,14 +180,7 @@ def fly_run(
     if scenario.kind != kind:
         raise UsageError(f"scenario.kind is {scenario.kind!r} but this command flies {kind!r}")
     try:
-        flight = fly(
-            config,
-            scenario,
-            estimator,
-            sensor_seed,
-            estimator_backend=estimator_backend,
-            progress=progress,
-        )
+        flight = fly(config, scenario, **options)
     except (TrimError, ValueError) as exc:
         raise UsageError(str(exc)) from None
     metrics = json.loads(dumps_json(flight.metrics))
@@ -205,9 +192,9 @@ def fly_run(
         flight.labels,
         metrics,
         flight.ok,
-        estimator,
-        sensor_seed,
-        estimator_backend,
+        options.get("estimator", "none"),
+        options.get("sensor_seed", 0),
+        options.get("estimator_backend", "compiled"),
         raw_metrics=flight.metrics,
     )
 
@@ -286,6 +273,13 @@ def simulate(
         scn = load_config(scenario=scenario_name(kind, direction)).scenario
     if model == "paper":
         cfg = with_updates(cfg, dict(PAPER_MODEL))
-    run = fly_run(KINDS[kind], cfg, scn, estimator or "none", seed, estimator_backend)
+    run = fly_run(
+        KINDS[kind],
+        cfg,
+        scn,
+        estimator=estimator or "none",
+        sensor_seed=seed,
+        estimator_backend=estimator_backend,
+    )
     run.kind = kind
     return run

@@ -92,7 +92,15 @@ def _execute(kind: str, scenario_name: str, o: dict[str, Any]) -> None:
     slow = estimator != "none" and backend == "filterpy"
     samples = control_samples(config, scenario) if slow else 0
     with common.progress(samples, o["quiet"], what="samples") as advance:
-        flown = fly_run(kind, config, scenario, estimator, o["sensor_seed"], backend, advance)
+        flown = fly_run(
+            kind,
+            config,
+            scenario,
+            estimator=estimator,
+            sensor_seed=o["sensor_seed"],
+            estimator_backend=backend,
+            progress=advance,
+        )
     metrics, claims = flown.raw_metrics, flown.claims
     with common.open_run_dir(run, f"simulate-{scenario_name}") as rd:
         flown.write(rd, label=label, parquet=o["parquet"])
