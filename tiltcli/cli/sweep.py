@@ -73,6 +73,7 @@ def tilt_rate(
     rates = np.linspace(rate_min, rate_max, runs)
     with common.progress(runs, quiet) as advance:  # Ctrl-C / SIGTERM between two parts
         result = fly_sweep(cfg, scenario, rates, advance, keep_result=rerun is not None)
+    data = {"rows": result.rows, "fastest_within_limits": result.fastest_within_limits}
     settings = {"rate_min_deg_s": rate_min, "rate_max_deg_s": rate_max, "runs": runs}
     with common.open_run_dir(run, "sweep-tilt-rate") as rd:
         ident = {
@@ -83,10 +84,7 @@ def tilt_rate(
         common.write_identity(rd, ident, text)
         rd.write_text("sweep.csv", rows_csv(result.rows, SWEEP_COLUMNS))
         parquet_beside(parquet, rd)
-        rd.write_json(
-            "sweep.json",
-            {"rows": result.rows, "fastest_within_limits": result.fastest_within_limits},
-        )
+        rd.write_json("sweep.json", data)
         title = f"{cfg.aircraft.name}: tilt-rate study"
         plot_tilt_rate_sweep(result.rows, title, rd.file("sweep.png"), rd.file("sweep.svg"))
         if rerun == "save" and result.result is not None:
@@ -94,8 +92,6 @@ def tilt_rate(
     if rerun not in (None, "save") and result.result is not None:  # after publishing
         _rates_to_rerun(result, rerun, rerun_url, None, cfg)
     as_json = format is common.TableFormat.json
-    best = result.fastest_within_limits
-    data = {"rows": result.rows, "fastest_within_limits": best}
     common.finish(rd.path, report, quiet, as_json and data)
     if not (quiet or as_json):
         _print_table(result, cfg.aircraft.name, rd.path)
