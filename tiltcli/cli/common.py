@@ -5,6 +5,7 @@ from __future__ import annotations
 import enum
 import functools
 import inspect
+import math
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from contextvars import ContextVar
@@ -255,6 +256,16 @@ def user_errors() -> Iterator[None]:
 
 
 INT64_MAX = 2**63 - 1
+
+
+def fmt(value: Any, digits: int = 4) -> str:
+    """A table cell: ``-`` for None, floats to ``digits`` significant digits (``inf`` for
+    an infinite one), anything else as ``str``."""
+    if value is None:
+        return "-"
+    if isinstance(value, float):
+        return "inf" if math.isinf(value) else f"{value:.{digits}g}"
+    return str(value)
 
 
 def shorten(value: object, limit: int = 60) -> str:

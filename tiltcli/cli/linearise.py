@@ -17,7 +17,7 @@ from tiltcli.cli.common import (
     user_errors,
     write_identity,
 )
-from tiltcli.cli.tables import fmt as _fmt
+from tiltcli.cli.common import fmt as _fmt
 
 
 def linearise(

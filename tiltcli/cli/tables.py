@@ -11,7 +11,6 @@ value is never cut. :func:`flat_rows` turns nested metrics (a dict of dicts) int
 
 from __future__ import annotations
 
-import math
 import re
 from collections.abc import Iterator
 from typing import Any
@@ -84,16 +83,6 @@ def keep_whole(table: Table, width: int | None = None) -> Table:
         column.width = w
         column.overflow = "fold"
     return table
-
-
-def fmt(value: Any, digits: int = 4) -> str:
-    """A table cell: ``-`` for None, floats to ``digits`` significant digits (``inf`` for
-    an infinite one), anything else as ``str``."""
-    if value is None:
-        return "-"
-    if isinstance(value, float):
-        return "inf" if math.isinf(value) else f"{value:.{digits}g}"
-    return str(value)
 
 
 def flat_rows(metrics: dict[str, Any], prefix: str = "") -> Iterator[tuple[str, Any]]:

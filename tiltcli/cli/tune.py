@@ -28,7 +28,7 @@ from tiltcli.cli.common import (
     named,
     opt,
 )
-from tiltcli.cli.tables import fmt as _fmt
+from tiltcli.cli.common import fmt as _fmt
 
 MAX_POLY_DEGREE = 50
 """Largest --poly degree: the exact Routh table takes about 3 s at degree 50 and grows
