@@ -17,8 +17,10 @@ import typer
 from tiltcli.app.common import (  # noqa: F401  (the commands' shared names, re-exported)
     RunOptions,
     check_out,
+    check_parquet,
     command_line,
     open_run_dir,
+    parquet_beside,
     run_identity,
     settings_toml,
     utc_now,
@@ -163,6 +165,18 @@ LabelOpt = Annotated[
         "values given, e.g. 'mass_kg=13000').",
     ),
 ]
+
+
+ParquetOpt = Annotated[
+    bool,
+    named(
+        "--parquet",
+        "Also write the tables as Parquet (timeseries.parquet; runs.parquet for a "
+        "campaign, sweep.parquet for a sweep): typed columns, units in the schema, the "
+        "CSV's numbers to the bit.",
+    ),
+]
+"""``--parquet`` of the commands that write run tables (simulate, gust, sweep)."""
 
 
 def run_label(label: str | None, sets: list[str]) -> str | None:

@@ -165,14 +165,6 @@ def _flat(path: Path) -> dict[str, Any]:
     if path.is_file():  # a run's own settings ([simulate], [gust], [sweep]) as written
         raw, _ = read_config_file(path)
         data.update({t: raw[t] for t in COMMAND_TABLES if isinstance(raw.get(t), dict)})
-    out: dict[str, Any] = {}
+    from tiltcli.cli.tables import flat_rows
 
-    def walk(node: Any, prefix: str) -> None:
-        if isinstance(node, dict):
-            for k, v in node.items():
-                walk(v, f"{prefix}{k}.")
-        else:
-            out[prefix.rstrip(".")] = node
-
-    walk(data, "")
-    return out
+    return dict(flat_rows(data))

@@ -9,7 +9,6 @@ from typing import Annotated
 
 import typer
 
-from tiltcli.app.common import check_parquet, parquet_beside  # noqa: F401  (re-exported)
 from tiltcli.cli.common import UsageError, guarded, named
 
 Target = enum.StrEnum("Target", {"parquet": "parquet", "csv_per_run": "csv-per-run", "mat": "mat"})
@@ -53,15 +52,3 @@ def export(run_dir: RunDirArg, to: ToOpt, quiet: QuietOpt = False) -> None:
     if not quiet:
         for path in written:
             typer.echo(str(path))
-
-
-ParquetOpt = Annotated[
-    bool,
-    named(
-        "--parquet",
-        "Also write the tables as Parquet (timeseries.parquet; runs.parquet for a "
-        "campaign, sweep.parquet for a sweep): typed columns, units in the schema, the "
-        "CSV's numbers to the bit.",
-    ),
-]
-"""``--parquet`` of the commands that write run tables (simulate, gust, sweep)."""

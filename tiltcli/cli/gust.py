@@ -32,7 +32,6 @@ from tiltcli.cli.common import (
     named,
     opt,
 )
-from tiltcli.cli.export import ParquetOpt, check_parquet, parquet_beside
 
 Severity = common.Severity
 Direction = enum.StrEnum("Direction", ["vertical", "horizontal"])
@@ -175,7 +174,7 @@ def gust(
     report: ReportOpt = False,
     rerun: common.RerunOpt = None,
     rerun_url: RerunUrlOpt = None,
-    parquet: ParquetOpt = False,
+    parquet: common.ParquetOpt = False,
     format: common.TableFormatOpt = common.TableFormat.table,
     label: common.LabelOpt = None,
     resume: ResumeOpt = None,
@@ -214,7 +213,7 @@ def gust(
                 f"since?): {exc.lines[0]}{' ...' if len(exc.lines) > 1 else ''}; not resumed"
             ) from None
     common.check_out(run)
-    check_parquet(parquet)
+    common.check_parquet(parquet)
     run_name = common.run_label(label, run.sets)
     if parquet and max_gust:
         raise UsageError("--parquet has no effect with --max-gust (it writes no run table)")
@@ -314,7 +313,7 @@ def _single(spec: Any, index: int, cfg: Any, scn: Any, ident: dict[str, Any], o:
         common.write_identity(rd, meta, config_text(cfg, scn, spec, **at))
         columns = extra.get("columns") or {}
         rd.write_text("timeseries.csv", timeseries_csv([table], extra=columns))
-        parquet_beside(o.parquet, rd, [label])
+        common.parquet_beside(o.parquet, rd, [label])
         rd.write_json("metrics.json", row)
     if o.sink is not None:
         common.stream_to_rerun([table], [label], o.sink[0], o.sink[1], rd.path / "run.rrd", cfg)

@@ -94,30 +94,20 @@ def flying_command(meta: dict[str, Any], config_text: str) -> list[str]:
     )
 
 
-def _flatten(data: Any, prefix: str = "") -> dict[str, Any]:
-    """Nested JSON as dotted key -> value, without :data:`IGNORED_KEYS`."""
-    if isinstance(data, dict):
-        out: dict[str, Any] = {}
-        for k, v in data.items():
-            if k not in IGNORED_KEYS:
-                out.update(_flatten(v, f"{prefix}{k}."))
-        return out
-    if isinstance(data, list):
-        out = {}
-        for i, v in enumerate(data):
-            out.update(_flatten(v, f"{prefix}{i}."))
-        return out
-    return {prefix.rstrip("."): data}
-
-
 def compare_file(name: str, a: Path, b: Path) -> str | None:
     """None when ``a`` and ``b`` (the file ``name`` of two run directories) hold the same
     results, else the first difference in words."""
     if not b.is_file():
         return "missing from the re-flown run"
     if name.endswith(".json"):
-        fa = _flatten(json.loads(a.read_text(encoding="utf-8")))
-        fb = _flatten(json.loads(b.read_text(encoding="utf-8")))
+        from tiltcli.cli.tables import flat_rows
+
+        fa, fb = (
+            dict(
+                flat_rows(json.loads(p.read_text(encoding="utf-8")), skip=IGNORED_KEYS, lists=True)
+            )
+            for p in (a, b)
+        )
         keys = [k for k in dict.fromkeys([*fa, *fb]) if fa.get(k, ...) != fb.get(k, ...)]
         if not keys:
             return None

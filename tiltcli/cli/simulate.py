@@ -10,7 +10,7 @@ from typing import Annotated, Any
 
 import typer
 
-from tiltcli.app.simulate import TABLE, settings_text  # noqa: F401  (re-exported)
+from tiltcli.app.simulate import TABLE
 from tiltcli.cli import common
 from tiltcli.cli.common import (
     EXIT_CODES_HELP,
@@ -21,7 +21,6 @@ from tiltcli.cli.common import (
     RunOptions,
     UsageError,
 )
-from tiltcli.cli.export import ParquetOpt, check_parquet
 
 app = typer.Typer(
     help="Fly the paper's simulations from one config-driven model: the helicopter and "
@@ -53,7 +52,7 @@ FLIGHT_OPTIONS = (
     ("estimator", common.EstimatorOpt, EstimatorChoice.none),
     ("estimator_backend", common.BackendOpt, common.BackendChoice.compiled),
     ("sensor_seed", common.SensorSeedOpt, 0),
-    ("parquet", ParquetOpt, False),
+    ("parquet", common.ParquetOpt, False),
     ("format", common.TableFormatOpt, common.TableFormat.table),
     ("label", common.LabelOpt, None),
 )
@@ -69,7 +68,7 @@ def _execute(kind: str, scenario_name: str, o: dict[str, Any]) -> None:
 
     run: RunOptions = o["run"]
     common.check_out(run)
-    check_parquet(o["parquet"])
+    common.check_parquet(o["parquet"])
     label = common.run_label(o["label"], run.sets)
     given = set(common.given_options())
     common.command_settings(run.config, TABLE, _TABLE_OPTIONS, o, given)

@@ -10,7 +10,6 @@ import typer
 
 from tiltcli.cli import common
 from tiltcli.cli.common import QuietOpt, ReportOpt, RerunUrlOpt, RunOptions, UsageError, named, opt
-from tiltcli.cli.export import ParquetOpt, check_parquet, parquet_beside
 
 app = typer.Typer(help="Parameter studies flown as one batched engine call.", no_args_is_help=True)
 
@@ -40,7 +39,7 @@ def tilt_rate(
     rerun_url: RerunUrlOpt = None,
     report: ReportOpt = False,
     format: common.TableFormatOpt = common.TableFormat.table,
-    parquet: ParquetOpt = False,
+    parquet: common.ParquetOpt = False,
 ) -> None:
     """Fly the conversion at --runs tilt-rate limits evenly spaced between --min and --max
     (paper 8.3) and name the fastest conversion that keeps both thrust groups within their
@@ -61,7 +60,7 @@ def tilt_rate(
 
     rerun = getattr(rerun, "value", rerun)
     common.check_out(run)
-    check_parquet(parquet)
+    common.check_parquet(parquet)
     values: dict[str, Any] = {"rate_min": rate_min, "rate_max": rate_max, "runs": runs}
     given = set(common.given_options())
     from_table = common.command_settings(run.config, TABLE, _TABLE_OPTIONS, values, given)
@@ -83,7 +82,7 @@ def tilt_rate(
         text = to_toml(cfg, scenario) + "\n" + common.settings_toml(TABLE, settings)
         common.write_identity(rd, ident, text)
         rd.write_text("sweep.csv", rows_csv(result.rows, SWEEP_COLUMNS))
-        parquet_beside(parquet, rd)
+        common.parquet_beside(parquet, rd)
         rd.write_json("sweep.json", data)
         title = f"{cfg.aircraft.name}: tilt-rate study"
         plot_tilt_rate_sweep(result.rows, title, rd.file("sweep.png"), rd.file("sweep.svg"))

@@ -85,11 +85,17 @@ def keep_whole(table: Table, width: int | None = None) -> Table:
     return table
 
 
-def flat_rows(metrics: dict[str, Any], prefix: str = "") -> Iterator[tuple[str, Any]]:
-    """(name, value) of every leaf of nested ``metrics``, names joined with dots."""
-    for key, value in metrics.items():
-        name = f"{prefix}{key}"
-        if isinstance(value, dict):
-            yield from flat_rows(value, f"{name}.")
-        else:
-            yield name, value
+def flat_rows(
+    data: Any, prefix: str = "", skip: frozenset[str] = frozenset(), lists: bool = False
+) -> Iterator[tuple[str, Any]]:
+    """(name, value) of every leaf of nested ``data`` (dicts; with ``lists`` lists too, by
+    index), names joined with dots; keys in ``skip`` left out."""
+    if isinstance(data, dict):
+        items: list[tuple[Any, Any]] = [(k, v) for k, v in data.items() if k not in skip]
+    elif lists and isinstance(data, list):
+        items = list(enumerate(data))
+    else:
+        yield prefix.rstrip("."), data
+        return
+    for key, value in items:
+        yield from flat_rows(value, f"{prefix}{key}.", skip, lists)
