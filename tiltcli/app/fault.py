@@ -34,11 +34,15 @@ COLUMNS = (
 
 def faults_csv(rows: list[dict[str, Any]]) -> str:
     """``faults.csv``: one row per case (floats to 6 significant digits)."""
+    return _csv(COLUMNS, rows)
+
+
+def _csv(columns: tuple[str, ...], rows: list[dict[str, Any]]) -> str:
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
-    w.writerow(COLUMNS)
+    w.writerow(columns)
     for r in rows:
-        w.writerow([cell(r.get(c)) for c in COLUMNS])
+        w.writerow([cell(r.get(c)) for c in columns])
     return buf.getvalue()
 
 
@@ -62,13 +66,8 @@ def jsonable(data: Any) -> Any:
 
 def probabilities_csv(probs: list[dict[str, Any]]) -> str:
     """``probabilities.csv``: per unit, failure time and policy, the outcome fractions."""
-    cols = ["unit", "failure_time_s", "policy", "runs", "p_held", "p_degraded", "p_lost", "p_abort"]
-    buf = io.StringIO()
-    w = csv.writer(buf, lineterminator="\n")
-    w.writerow(cols)
-    for p in probs:
-        w.writerow([cell(p[c]) for c in cols])
-    return buf.getvalue()
+    cols = ("unit", "failure_time_s", "policy", "runs", "p_held", "p_degraded", "p_lost", "p_abort")
+    return _csv(cols, probs)
 
 
 def _estimator_keys(estimator: tuple[str, str, int] | None) -> dict[str, Any]:

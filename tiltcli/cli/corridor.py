@@ -20,10 +20,7 @@ if TYPE_CHECKING:  # pragma: no cover
     from tiltcli.physics.corridor import CorridorMap, ScheduleViolation
 
 
-class Format(enum.StrEnum):
-    table = "table"
-    json = "json"
-    toml = "toml"
+Format = enum.StrEnum("Format", ["table", "json", "toml"])
 
 
 FormatOpt = Annotated[
