@@ -5,6 +5,7 @@ from __future__ import annotations
 import enum
 import functools
 import inspect
+import math
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from contextvars import ContextVar
@@ -16,8 +17,10 @@ import typer
 from tiltcli.app.common import (  # noqa: F401  (the commands' shared names, re-exported)
     RunOptions,
     check_out,
+    check_parquet,
     command_line,
     open_run_dir,
+    parquet_beside,
     run_identity,
     settings_toml,
     utc_now,
@@ -80,72 +83,51 @@ OverwriteOpt = Annotated[
     ),
 ]
 QuietOpt = Annotated[
-    bool,
-    typer.Option("--quiet", "-q", help="No table, no progress bar: print only the run directory."),
+    bool, named("--quiet", "No table, no progress bar: print only the run directory.", "-q")
 ]
-ReportOpt = Annotated[
-    bool, typer.Option("--report", help="Also build report.html in the run directory.")
-]
+ReportOpt = Annotated[bool, named("--report", "Also build report.html in the run directory.")]
 VerboseOpt = Annotated[
-    bool,
-    typer.Option("--verbose", "-v", help="Also print the internals: what each analysis set aside."),
+    bool, named("--verbose", "Also print the internals: what each analysis set aside.", "-v")
 ]
-RerunUrlOpt = Annotated[
-    str | None,
-    typer.Option("--rerun-url", metavar="URL", help="gRPC address for --rerun connect."),
-]
+RerunUrlOpt = Annotated[str | None, opt("--rerun-url", "URL", "gRPC address for --rerun connect.")]
 ScenarioOpt = Annotated[
     str | None,
-    typer.Option(
+    opt(
         "--scenario",
-        metavar="NAME|FILE",
-        help="A shipped scenario (transition, back-transition, helicopter, fixed-wing) or a "
+        "NAME|FILE",
+        "A shipped scenario (transition, back-transition, helicopter, fixed-wing) or a "
         "scenario TOML file (default: the command's own shipped scenario).",
     ),
 ]
 SeedOpt = Annotated[
     int,
-    typer.Option(
+    opt(
         "--seed",
-        metavar="SEED",
-        help="Campaign seed: run i's turbulence (and sensor noise) seed derives from it and i.",
+        "SEED",
+        "Campaign seed: run i's turbulence (and sensor noise) seed derives from it and i.",
     ),
 ]
 RunsOpt = Annotated[
     int,
-    typer.Option(
+    opt(
         "--runs",
+        "N",
+        "How many runs to fly: a gust or fault --turbulence campaign flies one per seed, a "
+        "sweep one per tilt rate.",
         "-n",
-        metavar="N",
-        help="How many runs to fly: a gust or fault --turbulence campaign flies one per "
-        "seed, a sweep one per tilt rate.",
     ),
 ]
 WorkersOpt = Annotated[
-    int | None,
-    typer.Option(
-        "--workers", metavar="N", help="Threads flying runs at once (default: all cores)."
-    ),
+    int | None, opt("--workers", "N", "Threads flying runs at once (default: all cores).")
 ]
 AltitudeOpt = Annotated[
-    float,
-    typer.Option(
-        "--altitude-m",
-        metavar="M",
-        help="ISA altitude [m], 0-20000 (300 m: the shipped conversion's).",
-    ),
+    float, opt("--altitude-m", "M", "ISA altitude [m], 0-20000 (300 m: the shipped conversion's).")
 ]
 ALTITUDE_M = 300.0
 """The default of ``--altitude-m`` in every command (the shipped conversion's altitude)."""
 SensorSeedOpt = Annotated[
-    int,
-    typer.Option(
-        "--sensor-seed",
-        metavar="SEED",
-        help="Seed of the sensor noise of an --estimator run.",
-    ),
+    int, opt("--sensor-seed", "SEED", "Seed of the sensor noise of an --estimator run.")
 ]
-RERUN_MODES = ("spawn", "save", "connect", "serve")
 
 EXIT_CODES_HELP = (
     "Exit codes: 0 done and every claim holds, 1 done and a claim fails, 2 bad input, 3 diverged."
@@ -165,24 +147,36 @@ BackendOpt = Annotated[
 
 TableFormatOpt = Annotated[
     TableFormat,
-    typer.Option(
+    named(
         "--format",
+        "table: the table (default); json: the same numbers as strict JSON on stdout (with "
+        "run_directory when a run directory is written), nothing else there.",
         "-f",
-        help="table: the table (default); json: the same numbers as strict JSON on stdout "
-        "(with run_directory when a run directory is written), nothing else there.",
     ),
 ]
 
 
 LabelOpt = Annotated[
     str | None,
-    typer.Option(
+    opt(
         "--label",
-        metavar="NAME",
-        help="Name of this run in reports and overlays (run.json label; default: the "
-        "--set values given, e.g. 'mass_kg=13000').",
+        "NAME",
+        "Name of this run in reports and overlays (run.json label; default: the --set "
+        "values given, e.g. 'mass_kg=13000').",
     ),
 ]
+
+
+ParquetOpt = Annotated[
+    bool,
+    named(
+        "--parquet",
+        "Also write the tables as Parquet (timeseries.parquet; runs.parquet for a "
+        "campaign, sweep.parquet for a sweep): typed columns, units in the schema, the "
+        "CSV's numbers to the bit.",
+    ),
+]
+"""``--parquet`` of the commands that write run tables (simulate, gust, sweep)."""
 
 
 def run_label(label: str | None, sets: list[str]) -> str | None:
@@ -249,12 +243,6 @@ TurbulenceOpt = Annotated[
 ]
 
 
-def fail(message: str, code: int = 2) -> None:
-    """Print one clear line on stderr and exit."""
-    typer.echo(f"error: {message}", err=True)
-    raise typer.Exit(code)
-
-
 @contextmanager
 def user_errors() -> Iterator[None]:
     """Turn configuration, usage and run-directory errors into one line each on stderr,
@@ -282,6 +270,16 @@ def user_errors() -> Iterator[None]:
 
 
 INT64_MAX = 2**63 - 1
+
+
+def fmt(value: Any, digits: int = 4) -> str:
+    """A table cell: ``-`` for None, floats to ``digits`` significant digits (``inf`` for
+    an infinite one), anything else as ``str``."""
+    if value is None:
+        return "-"
+    if isinstance(value, float):
+        return "inf" if math.isinf(value) else f"{value:.{digits}g}"
+    return str(value)
 
 
 def shorten(value: object, limit: int = 60) -> str:
@@ -324,15 +322,6 @@ def given_options() -> frozenset[str]:
 _CTX_PARAMETER = inspect.Parameter(
     "typer_ctx_", inspect.Parameter.KEYWORD_ONLY, annotation=typer.Context
 )
-
-
-def _with_context(signature: inspect.Signature) -> inspect.Signature:
-    """``signature`` with a typer.Context parameter (typer fills it; no option)."""
-    params = list(signature.parameters.values())
-    kinds = {p.kind for p in params}
-    if inspect.Parameter.VAR_POSITIONAL in kinds or inspect.Parameter.VAR_KEYWORD in kinds:
-        return signature
-    return signature.replace(parameters=[*params, _CTX_PARAMETER])
 
 
 def library_checked(*names: str) -> Callable[[Callable[..., Any]], Callable[..., Any]]:
@@ -396,24 +385,49 @@ def check_unused(kwargs: dict[str, Any], config: Path | None = None) -> None:
         )
 
 
-def guarded(command: Callable[..., Any]) -> Callable[..., Any]:
-    """``command`` inside :func:`user_errors`, its numbers checked by
-    :func:`check_numbers` (typer reads the wrapped signature)."""
+def _wrapped(command: Callable[..., Any], takes_run: bool) -> Callable[..., Any]:
+    """``command`` inside :func:`user_errors`, its numbers checked by :func:`check_numbers`
+    (but the options it checks itself, :func:`library_checked`), the running typer
+    context kept for :func:`option_flag`; with ``takes_run`` typer sees ``--config``,
+    ``--set``, ``--out`` and ``--overwrite`` first and the command gets them as ``run:
+    RunOptions``, its options checked by :func:`check_unused` too."""
+    signature = inspect.signature(command, eval_str=True)
+    own = [p for p in signature.parameters.values() if p.name != "run"]
+    skip: frozenset[str] = getattr(command, "library_checked", frozenset())
 
     @functools.wraps(command)
-    def wrapper(*args: Any, **kwargs: Any) -> Any:
+    def wrapper(**kwargs: Any) -> Any:
         token = _CONTEXT.set(kwargs.pop("typer_ctx_", None))
         try:
             with user_errors():
-                check_numbers(kwargs)
-                return command(*args, **kwargs)
+                if not takes_run:
+                    check_numbers(kwargs, skip)
+                    return command(**kwargs)
+                run = RunOptions(
+                    kwargs.pop("config"),
+                    list(kwargs.pop("set_") or []),
+                    kwargs.pop("out"),
+                    kwargs.pop("overwrite"),
+                )
+                check_numbers(kwargs, skip)
+                check_unused(kwargs, run.config)
+                return command(run=run, **kwargs)
         finally:
             _CONTEXT.reset(token)
 
-    signature = _with_context(inspect.signature(command, eval_str=True))
-    wrapper.__signature__ = signature  # type: ignore[attr-defined]
-    wrapper.__annotations__ = {p.name: p.annotation for p in signature.parameters.values()}
+    params = [
+        *(_RUN_PARAMETERS if takes_run else []),
+        *(p.replace(kind=inspect.Parameter.KEYWORD_ONLY) for p in own),
+        _CTX_PARAMETER,
+    ]
+    wrapper.__signature__ = signature.replace(parameters=params)  # type: ignore[attr-defined]
+    wrapper.__annotations__ = {p.name: p.annotation for p in params}
     return wrapper
+
+
+def guarded(command: Callable[..., Any]) -> Callable[..., Any]:
+    """A command without a run directory's options (see :func:`_wrapped`)."""
+    return _wrapped(command, takes_run=False)
 
 
 def keyword_parameters(*specs: tuple[str, Any, Any]) -> list[inspect.Parameter]:
@@ -431,52 +445,20 @@ _RUN_PARAMETERS = keyword_parameters(
 
 
 def run_command(command: Callable[..., Any]) -> Callable[..., Any]:
-    """A command that writes a run directory: typer sees ``--config``, ``--set``, ``--out``
-    and ``--overwrite`` first, then the command's own options; the command gets them as
-    ``run: RunOptions``, with :func:`user_errors` around it."""
-    signature = inspect.signature(command, eval_str=True)
-    own = [p for p in signature.parameters.values() if p.name != "run"]
-    skip: frozenset[str] = getattr(command, "library_checked", frozenset())
-
-    @functools.wraps(command)
-    def wrapper(**kwargs: Any) -> Any:
-        run = RunOptions(
-            kwargs.pop("config"),
-            list(kwargs.pop("set_") or []),
-            kwargs.pop("out"),
-            kwargs.pop("overwrite"),
-        )
-        token = _CONTEXT.set(kwargs.pop("typer_ctx_", None))
-        try:
-            with user_errors():
-                check_numbers(kwargs, skip)
-                check_unused(kwargs, run.config)
-                return command(run=run, **kwargs)
-        finally:
-            _CONTEXT.reset(token)
-
-    params = [
-        *_RUN_PARAMETERS,
-        *(p.replace(kind=inspect.Parameter.KEYWORD_ONLY) for p in own),
-        _CTX_PARAMETER,
-    ]
-    wrapper.__signature__ = signature.replace(parameters=params)  # type: ignore[attr-defined]
-    wrapper.__annotations__ = {p.name: p.annotation for p in params}
-    return wrapper
+    """A command that writes a run directory (see :func:`_wrapped`)."""
+    return _wrapped(command, takes_run=True)
 
 
-def check_rerun_mode(mode: str | None) -> None:
-    if mode is not None and mode not in RERUN_MODES:
-        raise UsageError(f"--rerun must be spawn, save, connect or serve (got {mode!r})")
-
-
-def finish(path: Path, report: bool, quiet: bool) -> None:
-    """After publishing: build the report if asked; with ``--quiet`` print the path."""
+def finish(path: Path, report: bool, quiet: bool, as_json: Any = None) -> None:
+    """After publishing: build the report if asked; then ``as_json`` (a dict: it and the
+    run directory as JSON on stdout) or, with ``--quiet``, the path alone."""
     if report:
         from tiltcli.outputs.report import build_report
 
         build_report([path])
-    if quiet:
+    if as_json:
+        print_json({"run_directory": str(path), **as_json})
+    elif quiet:
         typer.echo(str(path))
 
 
@@ -497,7 +479,6 @@ def stream_to_rerun(
     from tiltcli.outputs.geometry import geometry_for_run
     from tiltcli.outputs.rerun_views import corridor_for_run, fault_events
 
-    check_rerun_mode(mode)
     try:
         rerun_sink.log_tables(
             tables,
@@ -578,11 +559,6 @@ def progress(total: int, quiet: bool, done: int = 0, what: str = "runs") -> Iter
     with bar:
         task = bar.add_task(what, total=total, completed=done)  # no rate sample
         yield lambda n: bar.advance(task, n)
-
-
-def run(fn: Callable[..., Any], *args: Any, **kwargs: Any) -> Any:
-    with user_errors():
-        return fn(*args, **kwargs)
 
 
 COMMAND_TABLES = {

@@ -2,11 +2,9 @@
 
 from __future__ import annotations
 
-import dataclasses
 import enum
 import functools
 import os
-import shlex
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Annotated, Any
@@ -15,13 +13,13 @@ import typer
 
 from tiltcli.app.campaign import (
     CampaignPublisher,
-    Journal,
+    CampaignRun,
     Partial,
     check_resumed,
     check_scheduler,
     config_text,
+    gust_spec,
     read_partial,
-    remove_stale_partials,
     shipped_name,
 )
 from tiltcli.cli import common
@@ -31,8 +29,9 @@ from tiltcli.cli.common import (
     RerunUrlOpt,
     RunOptions,
     UsageError,
+    named,
+    opt,
 )
-from tiltcli.cli.export import ParquetOpt, check_parquet, parquet_beside
 
 Severity = common.Severity
 Direction = enum.StrEnum("Direction", ["vertical", "horizontal"])
@@ -40,40 +39,38 @@ Direction = enum.StrEnum("Direction", ["vertical", "horizontal"])
 
 W20Opt = Annotated[
     float | None,
-    common.opt("--w20", "M_S", "Dryden: wind speed at 20 ft [m/s] instead of a severity."),
+    opt("--w20", "M_S", "Dryden: wind speed at 20 ft [m/s] instead of a severity."),
 ]
-AmplitudeOpt = Annotated[
-    float, common.opt("--amplitude", "M_S", "1-cosine gust amplitude [m/s, TAS].")
-]
+AmplitudeOpt = Annotated[float, opt("--amplitude", "M_S", "1-cosine gust amplitude [m/s, TAS].")]
 GradientOpt = Annotated[
-    float, common.opt("--gradient", "M", "1-cosine gradient distance H [m] (CS-25.341: 9-107 m).")
+    float, opt("--gradient", "M", "1-cosine gradient distance H [m] (CS-25.341: 9-107 m).")
 ]
-OnsetOpt = Annotated[float, common.opt("--onset", "S", "Time the aircraft meets the gust [s].")]
+OnsetOpt = Annotated[float, opt("--onset", "S", "Time the aircraft meets the gust [s].")]
 DirectionOpt = Annotated[
     Direction,
-    common.named(
+    named(
         "--gust-direction",
         "vertical (up) or horizontal (head-on); a negative amplitude reverses it.",
     ),
 ]
 DesignGustOpt = Annotated[
     bool,
-    common.named(
+    named(
         "--design-gust",
         "Use the CS-25.341(a) design gust "
         "velocity for --gradient at the scenario altitude (F_g = 1) as the amplitude.",
     ),
 ]
 AmplitudesOpt = Annotated[
-    str | None, common.opt("--amplitudes", "LIST", 'Grid campaign: amplitudes [m/s], e.g. "2,4,6".')
+    str | None, opt("--amplitudes", "LIST", 'Grid campaign: amplitudes [m/s], e.g. "2,4,6".')
 ]
 GradientsOpt = Annotated[
-    str | None, common.opt("--gradients", "LIST", "Grid campaign: gradient distances [m].")
+    str | None, opt("--gradients", "LIST", "Grid campaign: gradient distances [m].")
 ]
-OnsetsOpt = Annotated[str | None, common.opt("--onsets", "LIST", "Grid campaign: onset times [s].")]
+OnsetsOpt = Annotated[str | None, opt("--onsets", "LIST", "Grid campaign: onset times [s].")]
 MaxGustOpt = Annotated[
     bool,
-    common.named(
+    named(
         "--max-gust",
         "Search (bisection) the largest 1-cosine gust "
         "the conversion survives within its limits, over onsets across the conversion.",
@@ -81,11 +78,11 @@ MaxGustOpt = Annotated[
 ]
 RunIndexOpt = Annotated[
     int | None,
-    common.opt("--run-index", "K", "Fly run K of the campaign alone, with its full time series."),
+    opt("--run-index", "K", "Fly run K of the campaign alone, with its full time series."),
 ]
 SchedulerOpt = Annotated[
     str | None,
-    common.opt(
+    opt(
         "--scheduler",
         "URL",
         "Dask scheduler address (tcp://host:8786): run the campaign on that cluster.",
@@ -93,7 +90,7 @@ SchedulerOpt = Annotated[
 ]
 ChunkSizeOpt = Annotated[
     int,
-    common.opt(
+    opt(
         "--chunk-size",
         "N",
         "Runs per engine call / cluster task (default 100; with --estimator, twice the "
@@ -112,34 +109,26 @@ ResumeOpt = Annotated[
         file_okay=False,
     ),
 ]
-NoPlotOpt = Annotated[
-    bool, typer.Option("--no-plot", help="Campaigns: no campaign.png/.svg (faster).")
-]
+NoPlotOpt = Annotated[bool, named("--no-plot", "Campaigns: no campaign.png/.svg (faster).")]
 
-CAMPAIGN_DEFINING = (
-    "config",
-    "set_",
-    "out",
-    "overwrite",
-    "scenario",
-    "turbulence",
-    "w20",
-    "amplitude",
-    "gradient",
-    "onset",
-    "direction",
-    "design_gust",
-    "runs",
-    "seed",
-    "amplitudes",
-    "gradients",
-    "onsets",
-    "max_gust",
-    "run_index",
-    "estimator",
-    "estimator_backend",
+RESUME_KEEPS = frozenset(
+    [
+        "workers",
+        "scheduler",
+        "chunk_size",
+        "quiet",
+        "report",
+        "no_plot",
+        "rerun",
+        "rerun_url",
+        "parquet",
+        "format",
+        "label",
+        "resume",
+    ]
 )
-"""Options --resume refuses: the campaign comes from the run directory's config.toml."""
+"""Options --resume takes: the others define the campaign, which comes from the run
+directory's config.toml."""
 
 
 @dataclass(frozen=True)
@@ -185,7 +174,7 @@ def gust(
     report: ReportOpt = False,
     rerun: common.RerunOpt = None,
     rerun_url: RerunUrlOpt = None,
-    parquet: ParquetOpt = False,
+    parquet: common.ParquetOpt = False,
     format: common.TableFormatOpt = common.TableFormat.table,
     label: common.LabelOpt = None,
     resume: ResumeOpt = None,
@@ -206,192 +195,97 @@ def gust(
     whose deviation is from the stepped reference - both thrust groups within their
     limits and never held there), 1 done and a run outside them, 2 bad input, 3 a single
     run (--runs 1 or --run-index) diverged."""
+    o = dict(locals())  # the options by name; a config.toml's [gust] table fills some
     given = set(common.given_options())
-    values: dict[str, Any] = {
-        "scenario": scenario,
-        "turbulence": turbulence,
-        "w20": w20,
-        "amplitude": amplitude,
-        "gradient": gradient,
-        "onset": onset,
-        "direction": direction,
-        "runs": runs,
-        "seed": seed,
-        "amplitudes": amplitudes,
-        "gradients": gradients,
-        "onsets": onsets,
-        "max_gust": max_gust,
-        "run_index": run_index,
-        "estimator": estimator,
-        "estimator_backend": estimator_backend,
-    }
-    extra: dict[str, Any] = {"design_gust": design_gust, "workers": workers}
-    extra |= {"scheduler": scheduler}
-    extra |= {"chunk_size": chunk_size, "quiet": quiet, "report": report}
-    extra |= {"rerun": rerun, "rerun_url": rerun_url, "resume": resume, "no_plot": no_plot}
-    extra |= {"parquet": parquet, "format": format, "label": label}
-    _execute(run, values, given, **extra)
-
-
-def _execute(
-    run: RunOptions,
-    values: dict[str, Any],
-    given: set[str],
-    *,
-    design_gust: bool,
-    workers: int | None,
-    scheduler: str | None,
-    chunk_size: int,
-    quiet: bool,
-    report: bool,
-    rerun: Any,
-    rerun_url: str | None,
-    resume: Path | None,
-    no_plot: bool,
-    parquet: bool,
-    format: common.TableFormat,
-    label: str | None,
-) -> None:
-    """The gust command with its options resolved (``values``: those a config.toml's
-    [gust] table may give)."""
     from tiltcli.config import load
     from tiltcli.config.loader import ConfigError
+    from tiltcli.sim.requests import GustRequest, parse_numbers
 
     partial = None
     if resume is not None:
         partial = _resumable(resume, given)
         run = RunOptions(resume / "config.toml", [], resume, True)
         try:  # its own config, or one line: not the many of a file that is not one
-            load(run.config, values["scenario"], [])
+            load(run.config, scenario, [])
         except ConfigError as exc:
             raise UsageError(
                 f"{run.config} is not the config the campaign was flown with (edited "
                 f"since?): {exc.lines[0]}{' ...' if len(exc.lines) > 1 else ''}; not resumed"
             ) from None
     common.check_out(run)
-    check_parquet(parquet)
+    common.check_parquet(parquet)
     run_name = common.run_label(label, run.sets)
-    if parquet and values["max_gust"]:
+    if parquet and max_gust:
         raise UsageError("--parquet has no effect with --max-gust (it writes no run table)")
-    if report and values["max_gust"]:
+    if report and max_gust:
         raise UsageError(
             "--report has nothing to show for --max-gust (it writes max_gust.json, no runs)"
         )
-    from_table = common.command_settings(run.config, "gust", _TABLE_OPTIONS, values, given)
-    request = common.table_checked(
-        from_table,
-        run.config,
-        _request,
-        runs=values["runs"],
-        seed=values["seed"],
-        amplitude_m_s=values["amplitude"],
-        gradient_m=values["gradient"],
-        onset_s=values["onset"],
-        w20_m_s=values["w20"],
-        turbulence=values["turbulence"].value if values["turbulence"] else None,
-        amplitudes_m_s=values["amplitudes"],
-        gradients_m=values["gradients"],
-        onsets_s=values["onsets"],
-        max_gust=values["max_gust"],
-        estimator=None
-        if values["estimator"] is EstimatorChoice.none
-        else values["estimator"].value,
-        rerun=rerun is not None,
-        chunk_size=chunk_size,
-        workers=workers,
-        run_index=values["run_index"],
-        given=frozenset(given | from_table),
-    )
-    cfg, scn = load(run.config, values["scenario"], run.sets)
+    from_table = common.command_settings(run.config, "gust", _TABLE_OPTIONS, o, given)
+
+    def request() -> GustRequest:
+        try:
+            return GustRequest(
+                runs=o["runs"],
+                seed=o["seed"],
+                amplitude_m_s=o["amplitude"],
+                gradient_m=o["gradient"],
+                onset_s=o["onset"],
+                w20_m_s=o["w20"],
+                turbulence=o["turbulence"].value if o["turbulence"] else None,
+                amplitudes_m_s=parse_numbers(o["amplitudes"], "--amplitudes"),
+                gradients_m=parse_numbers(o["gradients"], "--gradients"),
+                onsets_s=parse_numbers(o["onsets"], "--onsets"),
+                max_gust=o["max_gust"],
+                estimator=None if o["estimator"] is EstimatorChoice.none else o["estimator"].value,
+                rerun=rerun is not None,
+                chunk_size=chunk_size,
+                workers=workers,
+                run_index=o["run_index"],
+                given=frozenset(given | from_table),
+            )
+        except ValueError as exc:
+            raise UsageError(str(exc)) from None
+
+    req = common.table_checked(from_table, run.config, request)
+    cfg, scn = load(run.config, o["scenario"], run.sets)
     assert scn is not None
-    _checked(request.check_scenario, scn.duration_s)
-    dist = _disturbance(request, values["direction"], design_gust, scn)
-    spec = _spec(request, cfg, scn, dist, values["estimator_backend"].value)
-    if request.estimator is not None and not request.dryden and spec.total_runs > 1:
+    direction = o["direction"].value
+    backend = o["estimator_backend"].value
+    dist, spec = gust_spec(cfg, scn, req, direction, design_gust, backend)
+    if req.estimator is not None and not req.dryden and spec.total_runs > 1:
         from tiltcli.estimation.sensors import SensorSuite
 
         if not SensorSuite.from_mapping(cfg.estimation.sensors).noise_std.any():
             raise UsageError(
-                f"--estimator {request.estimator} with every sensor's noise_std 0 flies all "
-                f"{spec.total_runs} runs alike (nothing in them is random): give the sensors "
-                "noise, or --turbulence, or fly one run"
+                f"--estimator {req.estimator} with every sensor's noise_std 0 flies all "
+                f"{spec.total_runs} runs alike (nothing in them is random): give the "
+                "sensors noise, or --turbulence, or fly one run"
             )
-    _checked(request.check_run_index, spec.total_runs, spec.is_grid)
+    try:
+        req.check_run_index(spec.total_runs, spec.is_grid)
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
     ident = common.run_identity("gust", cfg, scn, disturbance=spec.disturbance, seed=spec.seed)
     if run_name is not None:
         ident["label"] = run_name
     sink = (rerun.value, rerun_url) if rerun is not None else None
     as_json = format is common.TableFormat.json
     output = _Output(run, quiet or as_json, report, sink, parquet, as_json, plot=not no_plot)
-    run_index = request.run_index
-    if request.estimator is not None and "chunk_size" not in given:
+    run_index = req.run_index
+    if req.estimator is not None and "chunk_size" not in given:
         # a filtered run takes ~0.1-1 s: small chunks let the progress move per run or two
         chunk_size = 2 * (workers or os.cpu_count() or 1)
     if partial is not None and resume is not None:
         check_resumed(partial, ident, spec, resume)
-    if scheduler and not (request.max_gust or spec.total_runs == 1 or run_index is not None):
+    if scheduler and not (req.max_gust or spec.total_runs == 1 or run_index is not None):
         check_scheduler(scheduler)
-    if request.max_gust:
+    if req.max_gust:
         _max_gust(cfg, scn, dist, ident, output)
     elif spec.total_runs == 1 or run_index is not None:
         _single(spec, run_index or 0, cfg, scn, ident, output)
     else:
-        campaign = _CampaignRun(spec, cfg, scn, ident, output, partial)
-        campaign.fly(workers, scheduler, chunk_size)
-
-
-def _checked(check: Any, *args: Any) -> None:
-    """Run a request check; its ValueError is a usage error (one line, exit 2)."""
-    try:
-        check(*args)
-    except ValueError as exc:
-        raise UsageError(str(exc)) from None
-
-
-def _request(**options: Any) -> Any:
-    """The validated request (grid lists parsed from their comma-separated text)."""
-    from tiltcli.sim.requests import GustRequest, parse_numbers
-
-    def build() -> Any:
-        for key, flag in (
-            ("amplitudes_m_s", "--amplitudes"),
-            ("gradients_m", "--gradients"),
-            ("onsets_s", "--onsets"),
-        ):
-            options[key] = parse_numbers(options[key], flag)
-        return GustRequest(**options)
-
-    try:
-        return build()
-    except ValueError as exc:
-        raise UsageError(str(exc)) from None
-
-
-def _disturbance(request: Any, direction: Direction, design_gust: bool, scn: Any) -> Any:
-    """The disturbance template; ``--design-gust`` takes the CS-25.341(a) amplitude."""
-    from tiltcli.sim import campaign as C
-
-    amp = request.amplitude_m_s
-    if design_gust:
-        from tiltcli.physics import gusts as G
-
-        velocity = G.design_gust_velocity_m_s(request.gradient_m, scn.altitude_m, 1.0)
-        amp = float(G.eas_to_tas(velocity, scn.altitude_m))
-    return C.Disturbance(
-        kind="dryden" if request.dryden else "discrete",
-        direction="vertical" if direction is Direction.vertical else "horizontal",
-        amplitude_m_s=amp,
-        gradient_m=request.gradient_m,
-        onset_s=request.onset_s,
-        severity=request.turbulence,
-        w20_m_s=request.w20_m_s,
-    )
-
-
-def _spec(request: Any, cfg: Any, scn: Any, dist: Any, backend: str = "compiled") -> Any:
-    from tiltcli.sim import campaign as C
-
-    return C.make_spec(cfg, scn, dist, estimator_backend=backend, **request.campaign_options())
+        _campaign(spec, cfg, scn, ident, output, partial, workers, scheduler, chunk_size)
 
 
 def _single(spec: Any, index: int, cfg: Any, scn: Any, ident: dict[str, Any], o: _Output) -> None:
@@ -403,7 +297,8 @@ def _single(spec: Any, index: int, cfg: Any, scn: Any, ident: dict[str, Any], o:
     result, _, _ = C.fly_indices(camp, [index])
     extra: dict[str, Any] = {}
     if spec.estimator is not None:
-        result, extra = _with_estimator(camp, index, cfg, spec.estimator)
+        seed = C.sensor_seed(camp, index)
+        result, extra = C.fly_with_estimator(camp, index, spec.estimator, sensor_seed=seed)
     table = result.table(0)
     table.update(extra.get("columns") or {})
     row = C.run_metrics(camp, result, 0, index)
@@ -418,14 +313,12 @@ def _single(spec: Any, index: int, cfg: Any, scn: Any, ident: dict[str, Any], o:
         common.write_identity(rd, meta, config_text(cfg, scn, spec, **at))
         columns = extra.get("columns") or {}
         rd.write_text("timeseries.csv", timeseries_csv([table], extra=columns))
-        parquet_beside(o.parquet, rd, [label])
+        common.parquet_beside(o.parquet, rd, [label])
         rd.write_json("metrics.json", row)
     if o.sink is not None:
         common.stream_to_rerun([table], [label], o.sink[0], o.sink[1], rd.path / "run.rrd", cfg)
-    common.finish(rd.path, o.report, o.quiet and not o.json)
-    if o.json:
-        common.print_json({"run_directory": str(rd.path), "metrics": row})
-    elif not o.quiet:
+    common.finish(rd.path, o.report, o.quiet, o.json and {"metrics": row})
+    if not o.quiet:
         _print_row(row, cfg.aircraft.name, rd.path)
     if row["status"] != "ok":
         typer.echo(f"diverged: {row['diverged_reason']}", err=True)
@@ -444,12 +337,6 @@ def _verdict(rows: list[dict[str, Any]], kind: str) -> None:
         raise typer.Exit(code)
 
 
-def _with_estimator(spec: Any, index: int, cfg: Any, kind: str) -> tuple[Any, dict[str, Any]]:
-    from tiltcli.sim import campaign as C
-
-    return C.fly_with_estimator(spec, index, kind, sensor_seed=C.sensor_seed(spec, index))
-
-
 def _print_row(row: dict[str, Any], aircraft: str, path: Path) -> None:
     from rich.console import Console
 
@@ -466,136 +353,62 @@ def _print_row(row: dict[str, Any], aircraft: str, path: Path) -> None:
     console.print(f"run directory: {path}")
 
 
-@dataclass
-class _CampaignRun:
-    """A campaign flown (or the missing runs of an interrupted one) and published: whole,
-    or on Ctrl-C, SIGTERM or an error as a partial result that ``--resume`` finishes."""
+def _campaign(
+    spec: Any,
+    cfg: Any,
+    scn: Any,
+    ident: dict[str, Any],
+    o: _Output,
+    partial: Partial | None,
+    workers: int | None,
+    scheduler: str | None,
+    chunk_size: int,
+) -> None:
+    """Fly the campaign (or the missing runs of an interrupted one), publish, print and
+    exit with its verdict; on Ctrl-C, SIGTERM or an error publish the runs flown so far
+    (a partial result that ``--resume`` finishes) and say so."""
+    from tiltcli.sim.campaign import CampaignError
 
-    spec: Any
-    cfg: Any
-    scn: Any
-    ident: dict[str, Any]
-    out: _Output
-    partial: Partial | None = None
-    journal: Journal | None = None
+    warn = functools.partial(typer.echo, err=True)
+    publisher = CampaignPublisher(spec, cfg, scn, ident, o.run, o.parquet, o.plot, o.sink, warn)
+    done = partial.rows if partial is not None else []
+    campaign = CampaignRun(
+        publisher, partial, lambda path: common.finish(path, o.report, o.quiet and not o.json)
+    )
 
-    @property
-    def publisher(self) -> CampaignPublisher:
-        o = self.out
-        warn = functools.partial(typer.echo, err=True)
-        return CampaignPublisher(
-            self.spec, self.cfg, self.scn, self.ident, o.run, o.parquet, o.plot, o.sink, warn
-        )
-
-    def fly(self, workers: int | None, scheduler: str | None, chunk_size: int) -> None:
-        """Fly the runs not flown yet, publish, print and exit with the verdict."""
-        from tiltcli.sim import campaign as C
-
-        done = list(self.partial.rows) if self.partial is not None else []
-        flown = {r["run"] for r in done}
-        missing = [i for i in range(self.spec.total_runs) if i not in flown]
-        collected: list[dict[str, Any]] = []
-
-        def publish_flown() -> Path:
-            rows = sorted(done + collected, key=lambda r: r["run"])
-            return self._published(self.publisher.publish(rows))
-
-        journal = Journal(publish_flown, self.out.run.out if self.partial is not None else None)
-        self.journal = journal
-
-        def landed(rows: list[dict[str, Any]]) -> None:
-            if len(done) + len(collected) < self.spec.total_runs:  # the last: published below
-                journal.chunk(rows)
-
-        if self.out.run.out is not None:
-            remove_stale_partials(self.out.run.out)
-        try:
-            with (
-                common.interrupts_as_keyboard(),
-                common.progress(self.spec.total_runs, self.out.quiet, done=len(done)) as advance,
-            ):
-                if scheduler:
-                    C.run_dask(
-                        self.spec,
-                        chunk_size,
-                        scheduler,
-                        advance,
-                        only=missing,
-                        collect=collected,
-                        on_chunk=landed,
-                    )
-                else:
-                    threads = workers or (os.cpu_count() or 1)
-                    C.run_local(
-                        self.spec,
-                        chunk_size,
-                        threads,
-                        advance,
-                        only=missing,
-                        collect=collected,
-                        on_chunk=landed,
-                    )
-        except KeyboardInterrupt as exc:
-            code = 143 if isinstance(exc, common.Terminated) else 130
-            self._stopped(
-                done + collected, f"interrupted ({exc.args[0] if exc.args else 'Ctrl-C'})"
-            )
-            raise typer.Exit(code) from None
-        except C.CampaignError as exc:
-            self._stopped(done + collected, f"error: {exc}")
-            raise typer.Exit(1) from None
-        except Exception as exc:
-            self._stopped(done + collected, f"error: {exc.__class__.__name__}: {exc}")
-            raise
-        rows = sorted(done + collected, key=lambda r: r["run"])
-        path = self.publish(rows, chunk_size)
-        if self.out.json:
-            common.print_json({"run_directory": str(path), "summary": self.summary(rows)})
-        elif not self.out.quiet:
-            _print_summary(self.summary(rows), self.cfg.aircraft.name, path)
-        _verdict(rows, self.scn.kind)
-
-    def summary(self, rows: list[dict[str, Any]]) -> dict[str, Any]:
-        return self.publisher.summary(rows)
-
-    def _published(self, path: Path) -> Path:
-        """The run directory exists now (published by the journal): later publishes
-        replace it (the rows it holds are all among theirs)."""
-        run = dataclasses.replace(self.out.run, out=path, overwrite=True)
-        self.out = dataclasses.replace(self.out, run=run)
-        return path
-
-    def publish(self, rows: list[dict[str, Any]], chunk_size: int = 100) -> Path:
-        path = self.publisher.publish(rows, chunk_size)
-        if self.journal is not None:
-            self.journal.clear()
-        if self.summary(rows)["complete"]:
-            common.finish(path, self.out.report, self.out.quiet and not self.out.json)
-        return path
-
-    def _stopped(self, rows: list[dict[str, Any]], why: str) -> None:
-        """Publish the rows flown before ``why`` stopped the campaign, and say so."""
-        total = self.spec.total_runs
-        if not rows:
-            typer.echo(f"{why}: no run was flown; nothing written", err=True)
-            return
-        if self.partial is not None and len(rows) == len(self.partial.rows):
-            typer.echo(f"{why}: no further run was flown; {self.out.run.out} unchanged", err=True)
-            return
-        path = self.publish(sorted(rows, key=lambda r: r["run"]))
-        typer.echo(
-            f"{why}: {len(rows)} of {total} runs written to {path} (summary.json "
-            f'"complete": false); finish with: tiltcli gust --resume {shlex.quote(str(path))}',
-            err=True,
-        )
-        if self.out.quiet:
+    def stopped(why: str) -> None:
+        line, path = campaign.stopped(why)
+        typer.echo(line, err=True)
+        if o.quiet and path is not None:
             typer.echo(str(path))
+
+    try:
+        with (
+            common.interrupts_as_keyboard(),
+            common.progress(spec.total_runs, o.quiet, done=len(done)) as advance,
+        ):
+            rows = campaign.fly(workers, scheduler, chunk_size, advance)
+    except KeyboardInterrupt as exc:
+        stopped(f"interrupted ({exc.args[0] if exc.args else 'Ctrl-C'})")
+        raise typer.Exit(143 if isinstance(exc, common.Terminated) else 130) from None
+    except CampaignError as exc:
+        stopped(f"error: {exc}")
+        raise typer.Exit(1) from None
+    except Exception as exc:
+        stopped(f"error: {exc.__class__.__name__}: {exc}")
+        raise
+    path = campaign.publish(rows, chunk_size)
+    if o.json:
+        common.print_json({"run_directory": str(path), "summary": publisher.summary(rows)})
+    elif not o.quiet:
+        _print_summary(publisher.summary(rows), cfg.aircraft.name, path)
+    _verdict(rows, scn.kind)
 
 
 def _resumable(path: Path, given: set[str]) -> Partial:
     """The partial campaign in ``path`` (refused, exit 2, if it is not one, or if an
     option that defines the campaign is given alongside --resume)."""
-    clash = sorted(n for n in given if n in CAMPAIGN_DEFINING)
+    clash = sorted(given - RESUME_KEEPS)
     if clash:
         flag = common.option_flag(clash[0])
         raise UsageError(
@@ -699,20 +512,14 @@ def _max_gust(cfg: Any, scn: Any, dist: Any, ident: dict[str, Any], o: _Output) 
     failed = result["max_amplitude_m_s"] is None
     if o.json:
         common.print_json({"run_directory": str(rd.path), "max_gust": result})
-        if failed:
-            raise typer.Exit(1)
-        return
-    if o.quiet:
+    elif o.quiet:
         typer.echo(str(rd.path))
-        if failed:
-            raise typer.Exit(1)
-        return
-    if failed:
-        typer.echo(result["note"])
     else:
-        lim = result["limiting_case"]
+        lim = result.get("limiting_case") or {}
         typer.echo(
-            f"largest 1-cosine {dist.direction} gust survived "
+            result["note"]
+            if failed
+            else f"largest 1-cosine {dist.direction} gust survived "
             f"(H = {dist.gradient_m:g} m, every onset "
             f"{onsets[0]:g}-{onsets[-1]:g} s, both signs): {result['max_amplitude_m_s']:.2f} m/s; "
             f"at {result['first_failing_amplitude_m_s']:.2f} m/s "
@@ -721,6 +528,6 @@ def _max_gust(cfg: Any, scn: Any, dist: Any, ident: dict[str, Any], o: _Output) 
             f"altitude deviation {lim['max_altitude_deviation_m']:.2f} m, peak thrust "
             f"{max(lim['peak_f1_ratio'], lim['peak_f2_ratio']):.3f})"
         )
-    typer.echo(f"run directory: {rd.path}")
+        typer.echo(f"run directory: {rd.path}")
     if failed:
         raise typer.Exit(1)

@@ -140,6 +140,7 @@ def spin_while_compiling(cache: Any, jit: bool = False, estimator: bool = False)
     import time
 
     from tiltcli._runtime.cache import engine_cached
+    from tiltcli.cli.waiting import Timed
 
     frames = "|/-\\"
     err, start, stop = sys.stderr, time.monotonic(), threading.Event()
@@ -160,21 +161,11 @@ def spin_while_compiling(cache: Any, jit: bool = False, estimator: bool = False)
 
     thread = threading.Thread(target=spin, name="tiltcli-compile-spinner", daemon=True)
 
-    class Stops:
-        """A stream that stops the spinner before its first write."""
+    def stop_spinner() -> None:  # before the command's first write
+        stop.set()
+        thread.join()
 
-        def __init__(self, stream: Any) -> None:
-            self._stream = stream
-
-        def write(self, text: str) -> int:
-            stop.set()
-            thread.join()
-            return int(self._stream.write(text))
-
-        def __getattr__(self, name: str) -> Any:
-            return getattr(self._stream, name)
-
-    sys.stdout, sys.stderr = Stops(sys.stdout), Stops(sys.stderr)
+    sys.stdout, sys.stderr = Timed(sys.stdout, stop_spinner), Timed(sys.stderr, stop_spinner)
     thread.start()
 
 
@@ -220,7 +211,6 @@ own ``--help`` says the rest)."""
 
 def _register() -> None:
     from tiltcli.cli import config_cmd, report, simulate, sweep
-    from tiltcli.cli.common import guarded
     from tiltcli.cli.corridor import corridor
     from tiltcli.cli.gust import gust
     from tiltcli.cli.tune import tune_check
@@ -231,8 +221,7 @@ def _register() -> None:
     app.add_typer(config_cmd.app, name="config", short_help=short["config"])
     app.command("report", short_help=short["report"])(report.report)
     app.command("corridor", short_help=short["corridor"])(corridor)
-    # a refused --out: one line, exit 2
-    app.command("tune-check", short_help=short["tune-check"])(guarded(tune_check))
+    app.command("tune-check", short_help=short["tune-check"])(tune_check)
     app.command("gust", short_help=short["gust"])(gust)
     for name, module in (
         ("fault", "fault"),

@@ -9,18 +9,13 @@ from typing import Annotated, Any
 import typer
 
 from tiltcli.cli import common
-from tiltcli.cli.common import QuietOpt, ReportOpt, RerunUrlOpt, RunOptions, UsageError
-from tiltcli.cli.export import ParquetOpt, check_parquet, parquet_beside
+from tiltcli.cli.common import QuietOpt, ReportOpt, RerunUrlOpt, RunOptions, UsageError, named, opt
 
 app = typer.Typer(help="Parameter studies flown as one batched engine call.", no_args_is_help=True)
 
 
-RateMinOpt = Annotated[
-    float, typer.Option("--min", metavar="DEG_S", help="Smallest tilt-rate limit [deg/s].")
-]
-RateMaxOpt = Annotated[
-    float, typer.Option("--max", metavar="DEG_S", help="Largest tilt-rate limit [deg/s].")
-]
+RateMinOpt = Annotated[float, opt("--min", "DEG_S", "Smallest tilt-rate limit [deg/s].")]
+RateMaxOpt = Annotated[float, opt("--max", "DEG_S", "Largest tilt-rate limit [deg/s].")]
 TABLE = "sweep"
 """config.toml table of a sweep's own settings (so --config RUN/config.toml flies it again)."""
 _TABLE_OPTIONS: dict[str, tuple[str, Any]] = {
@@ -44,7 +39,7 @@ def tilt_rate(
     rerun_url: RerunUrlOpt = None,
     report: ReportOpt = False,
     format: common.TableFormatOpt = common.TableFormat.table,
-    parquet: ParquetOpt = False,
+    parquet: common.ParquetOpt = False,
 ) -> None:
     """Fly the conversion at --runs tilt-rate limits evenly spaced between --min and --max
     (paper 8.3) and name the fastest conversion that keeps both thrust groups within their
@@ -65,7 +60,7 @@ def tilt_rate(
 
     rerun = getattr(rerun, "value", rerun)
     common.check_out(run)
-    check_parquet(parquet)
+    common.check_parquet(parquet)
     values: dict[str, Any] = {"rate_min": rate_min, "rate_max": rate_max, "runs": runs}
     given = set(common.given_options())
     from_table = common.command_settings(run.config, TABLE, _TABLE_OPTIONS, values, given)
@@ -77,6 +72,7 @@ def tilt_rate(
     rates = np.linspace(rate_min, rate_max, runs)
     with common.progress(runs, quiet) as advance:  # Ctrl-C / SIGTERM between two parts
         result = fly_sweep(cfg, scenario, rates, advance, keep_result=rerun is not None)
+    data = {"rows": result.rows, "fastest_within_limits": result.fastest_within_limits}
     settings = {"rate_min_deg_s": rate_min, "rate_max_deg_s": rate_max, "runs": runs}
     with common.open_run_dir(run, "sweep-tilt-rate") as rd:
         ident = {
@@ -86,11 +82,8 @@ def tilt_rate(
         text = to_toml(cfg, scenario) + "\n" + common.settings_toml(TABLE, settings)
         common.write_identity(rd, ident, text)
         rd.write_text("sweep.csv", rows_csv(result.rows, SWEEP_COLUMNS))
-        parquet_beside(parquet, rd)
-        rd.write_json(
-            "sweep.json",
-            {"rows": result.rows, "fastest_within_limits": result.fastest_within_limits},
-        )
+        common.parquet_beside(parquet, rd)
+        rd.write_json("sweep.json", data)
         title = f"{cfg.aircraft.name}: tilt-rate study"
         plot_tilt_rate_sweep(result.rows, title, rd.file("sweep.png"), rd.file("sweep.svg"))
         if rerun == "save" and result.result is not None:
@@ -98,16 +91,8 @@ def tilt_rate(
     if rerun not in (None, "save") and result.result is not None:  # after publishing
         _rates_to_rerun(result, rerun, rerun_url, None, cfg)
     as_json = format is common.TableFormat.json
-    common.finish(rd.path, report, quiet and not as_json)
-    if as_json:
-        common.print_json(
-            {
-                "run_directory": str(rd.path),
-                "rows": result.rows,
-                "fastest_within_limits": result.fastest_within_limits,
-            }
-        )
-    elif not quiet:
+    common.finish(rd.path, report, quiet, as_json and data)
+    if not (quiet or as_json):
         _print_table(result, cfg.aircraft.name, rd.path)
     if result.fastest_within_limits is None:
         typer.echo("verdict: no tilt rate converts within the limits", err=True)
@@ -183,15 +168,13 @@ def altitude(
     set_: common.SetOpt = None,
     claims: Annotated[
         ClaimsChoice,
-        typer.Option("--claims", help="all: every conversion claim; paper: the paper's only."),
+        named("--claims", "all: every conversion claim; paper: the paper's only."),
     ] = ClaimsChoice.all,
     step_m: Annotated[
         float,
-        typer.Option("--step", metavar="M", help="Altitude grid step [m].", min=10.0, max=20000.0),
+        opt("--step", "M", "Altitude grid step [m].", min=10.0, max=20000.0),
     ] = 500.0,
-    top_m: Annotated[
-        float, typer.Option("--top", metavar="M", help="Highest altitude flown [m] (ISA).")
-    ] = 12000.0,
+    top_m: Annotated[float, opt("--top", "M", "Highest altitude flown [m] (ISA).")] = 12000.0,
     tolerance_m: Annotated[
         float,
         typer.Option(
