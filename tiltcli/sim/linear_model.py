@@ -393,33 +393,18 @@ def linearise(
     tr = trim_at(config, speed_m_s, tilt_deg, altitude_m)
     a, b = plant_matrices(config, tr)
     n = len(STATES)
+    c, d = np.eye(n), np.zeros((n, len(INPUTS)))
+    gains = scheduled_gains(config, tr.tilt_deg)
     model = LinearModel(
-        speed_m_s,
-        tilt_deg,
-        altitude_m,
-        tr,
-        a,
-        b,
-        np.eye(n),
-        np.zeros((n, len(INPUTS))),
-        1.0 / config.control.rate_hz,
-        scheduled_gains(config, tr.tilt_deg),
+        speed_m_s, tilt_deg, altitude_m, tr, a, b, c, d, 1.0 / config.control.rate_hz, gains
     )
     model.notes.extend(condition_notes(config, tr))
     for name in loops:
         if name not in LOOPS:
             raise ValueError(f"unknown loop {name!r} (expected one of {', '.join(LOOPS)})")
         phi, gamma, c, d, names = broken_loop(config, tr, name)
-        model.loops[name] = LoopModel(
-            name,
-            phi,
-            gamma,
-            c,
-            d,
-            model.dt_s,
-            names,
-            loop_margins(name, phi, gamma, c, d, model.dt_s),
-        )
+        margins = loop_margins(name, phi, gamma, c, d, model.dt_s)
+        model.loops[name] = LoopModel(name, phi, gamma, c, d, model.dt_s, names, margins)
     return model
 
 
