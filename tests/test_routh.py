@@ -32,7 +32,7 @@ TABLE_2 = [
     ("helicopter", "altitude", 0.07, 0.003, 0.7),
     ("helicopter", "pitch", 0.29, 0.0018, 0.5),
     ("aeroplane", "altitude", 0.31, 0.052, 0.72),
-    ("aeroplane", "velocity", 1.1, 0.5, 0.7),
+    ("aeroplane", "speed", 1.1, 0.5, 0.7),
     ("aeroplane", "pitch", 0.6, 0.08, 0.6),
 ]
 TABLE_2_IDS = [f"{mode}-{loop}" for mode, loop, *_ in TABLE_2]
@@ -384,8 +384,8 @@ def test_invalid_loop_and_gains() -> None:
     with pytest.raises(RouthError, match="not finite"):
         ideal_loop_polynomial("pitch", float("nan"), 1.0, 1.0)
     with pytest.raises(RouthError, match="degenerate"):
-        ideal_loop_polynomial("velocity", 1.0, 1.0, -1.0)
-    assert closed_form_condition("velocity", 1.0, 1.0, -1.0)[0] is False
+        ideal_loop_polynomial("speed", 1.0, 1.0, -1.0)
+    assert closed_form_condition("speed", 1.0, 1.0, -1.0)[0] is False
     with pytest.raises(RouthError, match="rtol"):
         routh_array([1.0, 1.0], rtol=-1.0)
 
@@ -398,7 +398,7 @@ def test_invalid_loop_and_gains() -> None:
 def test_ideal_loop_polynomials() -> None:
     assert ideal_loop_polynomial("altitude", 0.07, 0.003, 0.7).tolist() == [1.0, 0.7, 0.07, 0.003]
     assert ideal_loop_polynomial("pitch", 0.6, 0.08, 0.6).tolist() == [1.0, 0.6, 0.6, 0.08]
-    assert ideal_loop_polynomial("velocity", 1.1, 0.5, 0.7).tolist() == [1.7, 1.1, 0.5]
+    assert ideal_loop_polynomial("speed", 1.1, 0.5, 0.7).tolist() == [1.7, 1.1, 0.5]
 
 
 @pytest.mark.parametrize(("mode", "loop", "kp", "ki", "kd"), TABLE_2, ids=TABLE_2_IDS)
@@ -418,7 +418,7 @@ def test_closed_form_condition_text_has_the_numbers() -> None:
     verdict, condition = closed_form_condition("altitude", 0.07, 0.003, 0.7)
     assert verdict
     assert "K_D K_P = 0.049 > K_I = 0.003" in condition
-    verdict, condition = closed_form_condition("velocity", 1.1, 0.5, 0.7)
+    verdict, condition = closed_form_condition("speed", 1.1, 0.5, 0.7)
     assert verdict and condition == "1 + K_D = 1.7 > 0, K_P = 1.1 > 0, K_I = 0.5 > 0"
 
 
@@ -434,8 +434,8 @@ def test_integral_gain_above_kd_kp_is_unstable_with_two_rhp_roots() -> None:
 
 @pytest.mark.parametrize(
     ("mode", "loop", "kp", "ki", "kd"),
-    [row for row in TABLE_2 if row[1] != "velocity"],
-    ids=[i for i, row in zip(TABLE_2_IDS, TABLE_2, strict=True) if row[1] != "velocity"],
+    [row for row in TABLE_2 if row[1] != "speed"],
+    ids=[i for i, row in zip(TABLE_2_IDS, TABLE_2, strict=True) if row[1] != "speed"],
 )
 def test_integral_gain_equal_to_kd_kp_is_marginal(
     mode: str, loop: str, kp: float, ki: float, kd: float
@@ -471,10 +471,10 @@ def test_cubic_closed_form_agrees_with_routh_and_numpy(
 
 @PROPERTY
 @given(st.floats(-0.95, 3.0), st.floats(-3.0, 3.0), st.floats(-3.0, 3.0))
-def test_velocity_closed_form_agrees_with_routh_and_numpy(kd: float, kp: float, ki: float) -> None:
+def test_speed_closed_form_agrees_with_routh_and_numpy(kd: float, kp: float, ki: float) -> None:
     assume(abs(kp) > 1e-3 and abs(ki) > 1e-3)
-    coeffs = ideal_loop_polynomial("velocity", kp, ki, kd)
-    verdict, _ = closed_form_condition("velocity", kp, ki, kd)
+    coeffs = ideal_loop_polynomial("speed", kp, ki, kd)
+    verdict, _ = closed_form_condition("speed", kp, ki, kd)
     result = routh_array(coeffs)
     assert verdict == result.stable == bool(np.all(np.roots(coeffs).real < 0.0))
     assert verdict == (kp > 0.0 and ki > 0.0)
@@ -533,9 +533,9 @@ def test_gain_margins_closed_forms() -> None:
     assert margins["ki"] == {"min_factor": 0.0, "max_factor": pytest.approx(kd * kp / ki)}
     assert margins["kp"] == {"min_factor": pytest.approx(ki / (kd * kp)), "max_factor": math.inf}
     assert margins["kd"] == {"min_factor": pytest.approx(ki / (kd * kp)), "max_factor": math.inf}
-    velocity = gain_margins("velocity", 1.1, 0.5, -0.5)
-    assert velocity["kd"] == {"min_factor": 0.0, "max_factor": pytest.approx(2.0)}
-    assert velocity["kp"] == {"min_factor": 0.0, "max_factor": math.inf}
+    speed = gain_margins("speed", 1.1, 0.5, -0.5)
+    assert speed["kd"] == {"min_factor": 0.0, "max_factor": pytest.approx(2.0)}
+    assert speed["kp"] == {"min_factor": 0.0, "max_factor": math.inf}
     no_fix = gain_margins("pitch", -1.0, 1.0, 1.0)
     assert no_fix["kd"] == no_fix["ki"] == {"min_factor": None, "max_factor": None}
     unstable = gain_margins("pitch", 0.1, 1.0, 1.0)  # K_I ten times too large

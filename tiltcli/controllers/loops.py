@@ -23,7 +23,7 @@ from tiltcli.controllers.routh_table import DEFAULT_RTOL, FloatArray, RouthError
 
 __all__ = ["LOOPS", "closed_form_condition", "gain_margins", "ideal_loop_polynomial"]
 
-LOOPS = ("altitude", "velocity", "pitch")
+LOOPS = ("altitude", "speed", "pitch")
 """Loop names accepted by the ideal-loop functions."""
 
 
@@ -40,10 +40,10 @@ def ideal_loop_polynomial(loop: str, kp: float, ki: float, kd: float) -> FloatAr
 
     Parameters
     ----------
-    loop : {"altitude", "velocity", "pitch"}
+    loop : {"altitude", "speed", "pitch"}
         Altitude and pitch use Eq. (10) as printed, ``e''' + K_D e'' + K_P e' + K_I e = 0``
-        after differentiating once: ``s^3 + K_D s^2 + K_P s + K_I``. The velocity error is
-        first order (section 5.8, "an alternative form"): PID on velocity with the
+        after differentiating once: ``s^3 + K_D s^2 + K_P s + K_I``. The speed error is
+        first order (section 5.8, "an alternative form"): PID on the speed with the
         derivative acting on the measured acceleration gives
         ``(1 + K_D) e'' + K_P e' + K_I e = 0``: ``(1 + K_D) s^2 + K_P s + K_I``.
     kp, ki, kd : float
@@ -59,14 +59,14 @@ def ideal_loop_polynomial(loop: str, kp: float, ki: float, kd: float) -> FloatAr
     ValueError
         Unknown ``loop``.
     RouthError
-        Non-finite gain, or ``K_D = -1`` on the velocity loop (the inertia is cancelled
+        Non-finite gain, or ``K_D = -1`` on the speed loop (the inertia is cancelled
         and the loop equation degenerates).
     """
     _check_loop(loop, kp, ki, kd)
-    if loop == "velocity":
+    if loop == "speed":
         if 1.0 + kd == 0.0:
             raise RouthError(
-                "velocity loop with K_D = -1: 1 + K_D = 0, the error equation is degenerate"
+                "speed loop with K_D = -1: 1 + K_D = 0, the error equation is degenerate"
             )
         return np.array([1.0 + kd, kp, ki], dtype=float)
     return np.array([1.0, kd, kp, ki], dtype=float)
@@ -97,7 +97,7 @@ def closed_form_condition(
 
     Parameters
     ----------
-    loop : {"altitude", "velocity", "pitch"}
+    loop : {"altitude", "speed", "pitch"}
         See :func:`ideal_loop_polynomial`.
     kp, ki, kd : float
         Gains.
@@ -122,10 +122,10 @@ def closed_form_condition(
     strict sign; for ``K_D > -1`` that is ``K_P > 0`` and ``K_I > 0``.
     """
     _check_loop(loop, kp, ki, kd)
-    if loop == "velocity":
+    if loop == "speed":
         lead = 1.0 + kd
         if lead == 0.0:
-            return False, "1 + K_D = 0: the velocity error equation is degenerate (not stable)"
+            return False, "1 + K_D = 0: the speed error equation is degenerate (not stable)"
         orientation = 1.0 if lead > 0.0 else -1.0
         parts = [
             f"1 + K_D = {lead:.4g} {_relation(lead)} 0",
@@ -154,7 +154,7 @@ def _stability_constraints(
 
     Each quantity is affine in every single gain, which :func:`gain_margins` relies on.
     """
-    if loop == "velocity":
+    if loop == "speed":
         coefficients = [1 + kd, kp, ki]
         return [coefficients, [-value for value in coefficients]]
     return [[kd, kp, ki, kd * kp - ki]]
@@ -216,7 +216,7 @@ def gain_margins(loop: str, kp: float, ki: float, kd: float) -> dict[str, dict[s
     -----
     For the cubic loops with stable gains (Eq. 10, section 5.10): ``K_I`` may grow by
     ``K_D K_P / K_I`` and shrink arbitrarily; ``K_P`` and ``K_D`` may each shrink to
-    ``K_I / (K_D K_P)`` and grow arbitrarily. For the velocity loop with ``K_P, K_I > 0``
+    ``K_I / (K_D K_P)`` and grow arbitrarily. For the speed loop with ``K_P, K_I > 0``
     every gain is unbounded except a negative ``K_D``, limited to ``1 / |K_D|``.
     """
     _check_loop(loop, kp, ki, kd)

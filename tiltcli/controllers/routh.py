@@ -14,7 +14,7 @@ module gathers, under their historical import path,
   (:mod:`tiltcli.controllers.routh_table`, built on
   :mod:`tiltcli.controllers.routh_epsilon` and :mod:`tiltcli.controllers.routh_sturm`);
 * :func:`ideal_loop_polynomial`, :func:`closed_form_condition`, :func:`gain_margins`,
-  :data:`LOOPS`: the ideal altitude, pitch and velocity loops
+  :data:`LOOPS`: the ideal altitude, pitch and speed loops
   (:mod:`tiltcli.controllers.loops`);
 * :func:`poles_summary`: damping and time-constant figures of a set of poles
   (:mod:`tiltcli.controllers.poles`).

@@ -32,7 +32,7 @@ from tiltcli.sim import linearise as L
 
 LOOP_GAINS = {
     "altitude": ("kp_z", "ki_z", "kd_z"),
-    "velocity": ("kp_xdot", "ki_xdot", "kd_xdot"),
+    "speed": ("kp_xdot", "ki_xdot", "kd_xdot"),  # the paper's x-dot loop (Table 2)
     "pitch": ("kp_theta", "ki_theta", "kd_theta"),
 }
 
