@@ -203,7 +203,7 @@ def tune_check(
 
 def _short_condition(e: dict[str, Any]) -> str:
     g = e["gains"]
-    if e["loop"] == "velocity":
+    if e["loop"] == "speed":
         return f"Kp={_fmt(g['kp'], 3)}, Ki={_fmt(g['ki'], 3)} > 0"
     return f"KdKp={_fmt(g['kd'] * g['kp'], 3)} > Ki={_fmt(g['ki'], 3)}"
 

@@ -26,7 +26,7 @@ COLOURS = (
 )
 """Twelve distinct colours: a series never shares its colour with another of its panel
 (the closed-loop panel has up to ten design points, forward and back)."""
-LOOP_MARKERS = {"altitude": "o", "velocity": "s", "pitch": "^"}
+LOOP_MARKERS = {"altitude": "o", "speed": "s", "pitch": "^"}
 
 
 def _damping_rays(ax: Any, radius: float, y_top: float) -> None:
