@@ -205,7 +205,7 @@ def test_tune_check_equals_the_command():
     tc = tiltcli.tune_check()
     res = invoke("tune-check", "--format", "json")
     assert res.exit_code == tc.exit_code == 0
-    from tiltcli.outputs.writers import dumps_json
+    from tiltcli.outputs.formats import dumps_json
 
     assert dumps_json(tc.entries) == res.stdout
     closed = [e for e in tc.entries if e["kind"] == "closed-loop"]
@@ -219,7 +219,7 @@ def test_sweep_equals_the_command(tmp_path):
     )
     assert out.exit_code == 0, out.stderr
     data = json.loads((tmp_path / "s" / "sweep.json").read_text())
-    from tiltcli.outputs.writers import dumps_json
+    from tiltcli.outputs.formats import dumps_json
 
     rows = json.loads(dumps_json(res.rows))
     assert rows == data["rows"]
@@ -233,7 +233,7 @@ def test_campaign_equals_the_command(tmp_path):
     )
     summary = json.loads((tmp_path / "g" / "summary.json").read_text())
     assert out.exit_code == (1 if summary["p_fails"] else 0), out.stderr
-    from tiltcli.outputs.writers import dumps_json
+    from tiltcli.outputs.formats import dumps_json
 
     ours = json.loads(dumps_json(res.summary))
     assert ours["metrics"] == summary["metrics"]
