@@ -16,13 +16,16 @@ split
     :func:`split_runs`: one mapping of 1-D columns per batch run.
 rundir
     :class:`RunDir` (the one writer: private partial folder, publish or remove) and
-    :func:`read_run_dir` / :func:`read_timeseries` (the one reader).
+    :func:`read_run_dir` / :func:`read_timeseries` / :func:`read_rows` (the one reader).
 geometry
     The aircraft side view, its geometry read from the run's resolved config.
 plots
     Report figures (matplotlib object API) rendered to inline SVG or PNG.
-corridor_plot, sweep_plot, campaign_plot, poles_plot
-    The figures the corridor, sweep, gust-campaign and tune-check commands write.
+mpl
+    The one figure helper (Agg canvas, rc, salt) and the one save.
+corridor_plot, sweep_plot, campaign_plot, poles_plot, fault_plot, optimize_plot
+    The figures the corridor, sweep, gust-campaign, tune-check, fault and optimize
+    commands write.
 report
     :func:`build_report`: the HTML report of one run directory or a comparison.
 rerun_views
@@ -36,8 +39,6 @@ rerun_sink
     :func:`log_comparison` (several runs in one recording) to a rerun sink.
 rerun_runs
     A gust campaign's worst runs against its median run, a sweep's rates, in one recording.
-writers
-    The compatibility name ``dumps_json`` for older callers.
 """
 
 from __future__ import annotations
