@@ -18,15 +18,14 @@ import os
 import shutil
 import signal
 import subprocess
-import sys
 import tempfile
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
-ENV = {**os.environ, "PYTHONPATH": str(ROOT), "COLUMNS": "200"}
+import _spawn as spawn
+
 SHORT = ("--set", "scenario.duration_s=20")  # a short conversion: cheap runs
 BIG_TILTS = ("--set", "corridor.tilt_points=100", "--out", "o")
 
@@ -43,15 +42,7 @@ class Got:
 def cli(args: list[str], folder: Path, timeout: float = 300, stdin: str | None = None) -> Got:
     t0 = time.monotonic()
     try:
-        p = subprocess.run(
-            [sys.executable, "-m", "tiltcli", *args],
-            cwd=folder,
-            capture_output=True,
-            text=True,
-            env=ENV,
-            timeout=timeout,
-            input=stdin,
-        )
+        p = spawn.run(args, folder, timeout, input=stdin)
         return Got(p.returncode, p.stdout, p.stderr, time.monotonic() - t0, folder)
     except subprocess.TimeoutExpired:
         return Got(-999, "", "timeout", time.monotonic() - t0, folder)
@@ -59,27 +50,13 @@ def cli(args: list[str], folder: Path, timeout: float = 300, stdin: str | None =
 
 def py(code: str, folder: Path, timeout: float = 300) -> Got:
     t0 = time.monotonic()
-    p = subprocess.run(
-        [sys.executable, "-c", code],
-        cwd=folder,
-        capture_output=True,
-        text=True,
-        env=ENV,
-        timeout=timeout,
-    )
+    p = spawn.run(cwd=folder, timeout=timeout, code=code)
     return Got(p.returncode, p.stdout, p.stderr, time.monotonic() - t0, folder)
 
 
 def signalled(args: list[str], folder: Path, sig: int, after_s: float) -> Got:
     """Run, send ``sig`` ``after_s`` in, and time the exit from the signal."""
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "tiltcli", *args],
-        cwd=folder,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-        env=ENV,
-    )
+    proc = spawn.start(args, folder)
     time.sleep(after_s)
     t0 = time.monotonic()
     if proc.poll() is None:
@@ -263,13 +240,8 @@ def _partial_campaign(f: Path, runs: int = 200) -> Path:
     """A campaign interrupted by SIGINT once it has published a chunk."""
     out = f / "camp"
     args = ["gust", "--turbulence", "light", "--runs", str(runs), "--chunk-size", "10"]
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "tiltcli", *args, *SHORT, "--out", str(out), "-q", "--no-plot"],
-        cwd=f,
-        env=ENV,
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
-    )
+    quiet = {"stdout": subprocess.DEVNULL, "stderr": subprocess.DEVNULL}
+    proc = spawn.start([*args, *SHORT, "--out", str(out), "-q", "--no-plot"], f, **quiet)
 
     def landed() -> bool:  # a chunk in the journal (not only its folder)
         folder = out / ".chunks"
@@ -351,13 +323,8 @@ def _c8(f: Path) -> str | None:
 @probe("kill -9 twice, then --resume", "identical runs.csv to an uninterrupted run")
 def _c9(f: Path) -> str | None:
     out = _partial_campaign(f, 150)
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "tiltcli", "gust", "--resume", str(out), "-q", "--no-plot"],
-        cwd=f,
-        env=ENV,
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
-    )
+    quiet = {"stdout": subprocess.DEVNULL, "stderr": subprocess.DEVNULL}
+    proc = spawn.start(["gust", "--resume", str(out), "-q", "--no-plot"], f, **quiet)
     time.sleep(3)
     proc.kill()
     proc.wait()

@@ -489,18 +489,9 @@ def test_a_recording_not_written_whole_is_removed(tmp_path: Path, monkeypatch) -
 )
 def test_console_parser_errors_are_one_line(tmp_path: Path, args: list[str], message: str):
     """The console script turns typer's own parser errors into one ``error:`` line too."""
-    import os
-    import subprocess
+    import _spawn
 
-    env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[1])}
-    res = subprocess.run(
-        [sys.executable, "-m", "tiltcli", *args],
-        cwd=tmp_path,
-        env=env,
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
+    res = _spawn.run(args, tmp_path, timeout=120)
     lines = res.stderr.splitlines()
     assert res.returncode == 2 and len(lines) == 1, res.stderr
     assert lines[0].startswith("error: ") and message in lines[0]

@@ -18,8 +18,10 @@ import sys
 import time
 from pathlib import Path
 
+import _spawn as spawn
 import numpy as np
 import pytest
+from _spawn import stop_after
 from typer.testing import CliRunner
 
 from tiltcli.cli.main import app
@@ -236,17 +238,9 @@ def test_journal_chunks_are_read_back_and_edits_refused(tmp_path: Path):
 def test_resume_refuses_a_row_moved_to_another_run(tmp_path: Path, monkeypatch):
     """Found by probe 52: a row renumbered to a run not flown yet was taken as that run's
     (and the run never flown). Each resumed row must carry its run's seeds."""
-    real, calls = C.fly_chunk, []
-
-    def fly(spec, indices):
-        calls.append(1)
-        if len(calls) > 2:
-            raise KeyboardInterrupt
-        return real(spec, indices)
-
     out = tmp_path / "run"
     with monkeypatch.context() as m:
-        m.setattr(C, "fly_chunk", fly)
+        stop_after(m, 2)
         args = ("gust", "--turbulence", "light", "--runs", "60", "--chunk-size", "10", "-q")
         assert invoke(*args, "--no-plot", "--out", str(out)).exit_code == 130
     text = (out / "runs.csv").read_text()
@@ -275,13 +269,7 @@ def test_stale_partial_folders_of_dead_processes_only_are_removed(tmp_path: Path
 
 # -- interrupts ---------------------------------------------------------------------------
 def _latency(args: list[str], sig: int, after_s: float, cwd: Path) -> tuple[int, float, str]:
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "tiltcli", *args],
-        cwd=cwd,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-    )
+    proc = spawn.start(args, cwd, env=None)
     time.sleep(after_s)
     assert proc.poll() is None, proc.communicate()
     t0 = time.monotonic()

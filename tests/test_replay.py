@@ -8,6 +8,7 @@ import json
 from pathlib import Path
 
 import pytest
+from _spawn import stop_after
 from typer.testing import CliRunner
 
 from tiltcli.cli.main import app
@@ -244,17 +245,7 @@ def test_replay_refusals(tmp_path: Path, flown: dict[str, Path]):
 
 
 def test_replay_refuses_an_interrupted_campaign(tmp_path: Path, monkeypatch):
-    from tiltcli.sim import campaign as C
-
-    real, calls = C.fly_chunk, []
-
-    def fly(spec, indices):
-        calls.append(1)
-        if len(calls) > 1:
-            raise KeyboardInterrupt
-        return real(spec, indices)
-
-    monkeypatch.setattr(C, "fly_chunk", fly)
+    stop_after(monkeypatch, 1)
     out = tmp_path / "run"
     args = ("--runs", "100", "--chunk-size", "50", "-q", "--out", str(out))  # two chunks
     assert invoke(*LIGHT, *args).exit_code == 130

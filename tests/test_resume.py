@@ -19,10 +19,10 @@ import time
 from pathlib import Path
 
 import pytest
+from _spawn import stop_after
 from typer.testing import CliRunner
 
 from tiltcli.cli.main import app
-from tiltcli.sim import campaign as C
 
 runner = CliRunner()
 DRYDEN = ("gust", "--turbulence", "moderate", "--seed", "7", "--quiet")
@@ -32,20 +32,6 @@ BYTE_FILES = ("runs.csv", "summary.json", "metrics.json", "config.toml")
 
 def invoke(*args: str):
     return runner.invoke(app, list(args), catch_exceptions=False)
-
-
-def _stop_after(monkeypatch: pytest.MonkeyPatch, chunks: int, error: BaseException) -> None:
-    """fly_chunk raises ``error`` when called for the (chunks+1)-th time."""
-    real = C.fly_chunk
-    calls = {"n": 0}
-
-    def fly(spec, indices):
-        calls["n"] += 1
-        if calls["n"] > chunks:
-            raise error
-        return real(spec, indices)
-
-    monkeypatch.setattr(C, "fly_chunk", fly)
 
 
 def _summary(path: Path) -> dict:
@@ -71,7 +57,7 @@ def test_interrupted_twice_then_resumed_is_byte_identical(
 ):
     out = tmp_path / "run"
     with monkeypatch.context() as m:
-        _stop_after(m, 7, KeyboardInterrupt())
+        stop_after(m, 7, KeyboardInterrupt())
         res = invoke(
             *DRYDEN, "--runs", "2000", "--chunk-size", "50", "--no-plot", "--out", str(out)
         )
@@ -84,7 +70,7 @@ def test_interrupted_twice_then_resumed_is_byte_identical(
     _no_partials(tmp_path)
     # resumed with another chunk size, interrupted again: whole chunks are kept
     with monkeypatch.context() as m:
-        _stop_after(m, 13, KeyboardInterrupt())
+        stop_after(m, 13, KeyboardInterrupt())
         res = invoke("gust", "--resume", str(out), "--chunk-size", "37", "-q", "--no-plot")
     assert res.exit_code == 130
     assert _summary(out)["runs"] == 350 + 13 * 37
@@ -99,7 +85,7 @@ def test_interrupted_twice_then_resumed_is_byte_identical(
 def test_error_mid_campaign_keeps_the_flown_runs(tmp_path: Path, monkeypatch: pytest.MonkeyPatch):
     out = tmp_path / "run"
     with monkeypatch.context() as m:
-        _stop_after(m, 3, RuntimeError("a bug in chunk 4"))
+        stop_after(m, 3, RuntimeError("a bug in chunk 4"))
         with pytest.raises(RuntimeError, match="a bug in chunk 4"):
             invoke(*DRYDEN, "--runs", "400", "--chunk-size", "50", "--no-plot", "--out", str(out))
     s = _summary(out)
@@ -114,7 +100,7 @@ def test_error_mid_campaign_keeps_the_flown_runs(tmp_path: Path, monkeypatch: py
 
 
 def test_interrupt_before_any_run_writes_nothing(tmp_path: Path, monkeypatch: pytest.MonkeyPatch):
-    _stop_after(monkeypatch, 0, KeyboardInterrupt())
+    stop_after(monkeypatch, 0, KeyboardInterrupt())
     res = invoke(*DRYDEN, "--runs", "100", "--out", str(tmp_path / "run"))
     assert res.exit_code == 130
     assert "nothing written" in res.output
@@ -125,7 +111,7 @@ def test_interrupt_before_any_run_writes_nothing(tmp_path: Path, monkeypatch: py
 def partial(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
     out = tmp_path / "run"
     with monkeypatch.context() as m:
-        _stop_after(m, 1, KeyboardInterrupt())
+        stop_after(m, 1, KeyboardInterrupt())
         assert invoke(*DRYDEN, "--runs", "120", "--out", str(out)).exit_code == 130
     return out
 
