@@ -49,6 +49,18 @@ _LAYER_MODULES = {
 #: test module (without ``test_``) -> its layer
 TEST_LAYERS = {m: layer for layer, ms in _LAYER_MODULES.items() for m in ms.split()}
 
+#: tests measured over 10 s in the full suite (2026-12-25 14:38, two workers) that carry
+#: no ``slow`` mark of their own (parametrised cases among them): marked slow here
+MEASURED_SLOW = {
+    "test_figure_bounds.py::test_every_figure_keeps_its_labels_and_legends_in_view[fault-map]",
+    "test_resume.py::test_interrupted_twice_then_resumed_is_byte_identical",
+    "test_resume.py::test_error_mid_campaign_keeps_the_flown_runs",
+    "test_linear_model.py::test_margins_agree_with_an_independent_python_control_model",
+    "test_aot.py::test_a_cached_command_is_the_same_without_numba[command1-files1]",
+    "test_hostile.py::test_a_viewer_that_never_answers_does_not_hang"
+    "[gust-campaign-stalls-after-hello]",
+}
+
 
 def pytest_configure(config: pytest.Config) -> None:
     for layer in _LAYER_MODULES:
@@ -61,3 +73,5 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
         if name not in TEST_LAYERS:
             raise pytest.UsageError(f"tests/{item.path.name}: give it a layer in TEST_LAYERS")
         item.add_marker(TEST_LAYERS[name])
+        if item.nodeid.removeprefix("tests/") in MEASURED_SLOW:
+            item.add_marker(pytest.mark.slow)

@@ -260,6 +260,13 @@ def fault_map(
     ):
         raise UsageError("--every must be > 0 s and --after >= 0 s")
     replicates = turbulence[1] if turbulence is not None else 0
+    if turbulence is not None:  # refused before the calm map is flown (it takes a while)
+        from tiltcli.sim.requests import SEED_MAX
+
+        if replicates < 1:
+            raise UsageError(f"--runs must be at least 1 (got {replicates})")
+        if not 0 <= turbulence[2] <= SEED_MAX:
+            raise UsageError(f"--seed must be within 0-{SEED_MAX} (got {turbulence[2]})")
     rows, summary = F.run_map(
         cfg,
         scn,
