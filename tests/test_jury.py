@@ -69,8 +69,12 @@ def test_roots_outside_match_constructed_roots(case: tuple[np.ndarray, int]) -> 
     coeffs, outside = case
     result = jury_test(coeffs)
     assert_consistent(result)
-    assert result.roots_outside == outside
     assert result.verdict == ("stable" if outside == 0 else "unstable")
+    if result.singular_row is None:
+        assert result.roots_outside == outside
+    else:  # Jury's singular case (here: roots in pairs z, 1/z, as -0.3 and -1/0.3): the
+        # verdict holds, and no count is claimed
+        assert outside > 0 and result.roots_outside is None
 
 
 @PROPERTY
@@ -409,3 +413,13 @@ def test_the_exact_table_decides_where_the_signs_are_not_certain() -> None:
     low = jury_module._jury(coefficients, (64,))
     assert _everything(low) == _everything(jury_module._jury(coefficients, ()))
     assert low.stable
+
+
+def test_a_reciprocal_root_pair_is_unstable_without_a_count() -> None:
+    """Found by the property test above: roots -0.3 and -1/0.3 make the polynomial
+    palindromic, the first Jury row singular. The verdict is still unstable (a root is
+    beyond the unit circle), and the test says it has no root count."""
+    result = jury_test(np.poly([-0.3, -1.0 / 0.3]))
+    assert result.verdict == "unstable" and result.singular_row == 1
+    assert result.roots_outside is None
+    assert sum(abs(r) > 1.0 for r in np.roots(np.poly([-0.3, -1.0 / 0.3]))) == 1
