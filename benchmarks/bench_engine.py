@@ -28,7 +28,7 @@ import numpy as np
 from _timing import median_s
 from numba import njit
 
-import tiltcli.physics.aero as AERO
+import tiltcli.physics.fused as FUSED
 from tiltcli._runtime import jit
 from tiltcli.config import load
 from tiltcli.physics.params import pack
@@ -106,7 +106,7 @@ def _minimal_aero_derivatives(
     downwash and pitch damping, :func:`tiltcli.physics.fused.aero_forces_rho`)."""
     mass, iyy = 12000.0, 156000.0
     rho = 1.225 * math.exp(s[1] / 8500.0)
-    fx, fz, m_aero, _, _ = AERO.aero_forces_rho(s[4], s[5], s[2], s[3], rho, p)
+    fx, fz, m_aero, _, _ = FUSED.aero_forces_rho(s[4], s[5], s[2], s[3], rho, p)
     out[0], out[1] = s[2], s[3]
     out[2] = (fx + thrust * math.cos(s[4])) / mass
     out[3] = (fz - thrust * math.sin(s[4])) / mass + 9.80665

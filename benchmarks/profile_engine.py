@@ -8,7 +8,7 @@ Numba's JIT code has no symbols a sampling profiler can name, but the ahead-of-t
 engine (:mod:`tiltcli.sim.aot`) is an ordinary shared library: every function that is not
 inlined keeps its name in it. This flies that engine for ``--seconds`` under Linux
 ``perf record`` and prints each function's share of the samples, tiltcli's by module
-and name (``dynamics.rk4_step_shared``), the maths library's as ``libm: exp``. A
+and name (``fused.rk4_step_shared``), the maths library's as ``libm: exp``. A
 function inlined into its caller (``hot(inline=True)``) is counted in the caller.
 
 Needs ``perf`` (``apt-get install linux-perf``) and a built ahead-of-time engine (any
@@ -59,7 +59,7 @@ print(f"{runs} runs in {time.perf_counter() - t0:.2f} s: "
 
 
 def _short(symbol: str, dso: str) -> str:
-    """``tiltcli::physics::dynamics::rk4_step_shared[abi:...]`` -> ``dynamics.rk4_step_shared``;
+    """``tiltcli::physics::fused::rk4_step_shared[abi:...]`` -> ``fused.rk4_step_shared``;
     numba's mangled ``_ZN7tiltcli3sim4step7fly_run...`` -> ``step.fly_run``."""
     symbol = symbol.split()[0]  # perf's IPC columns follow the name
     if "tiltcli::" in symbol:
