@@ -168,3 +168,36 @@ def test_api_overrides_as_one_string_is_one_clear_type_error() -> None:
         TypeError, match=r"overrides must be a list .* give \['aircraft.mass_kg=1'\]"
     ):
         tiltcli.load_config(overrides="aircraft.mass_kg=1")
+
+
+@pytest.mark.parametrize(
+    "args",
+    [
+        ["fault", "--map", "--seed", "3"],
+        ["fault", "--map", "--runs", "5"],
+        ["fault", "--unit", "tail-engine", "--at", "9", "--seed", "1"],
+    ],
+)
+def test_fault_refuses_a_seed_or_runs_without_turbulence(tmp_path: Path, args: list[str]):
+    """A calm fault run flies nothing random: a --seed or --runs given without --map
+    --turbulence would be silently ignored. One line, exit 2, nothing written, before
+    anything is flown."""
+    out = tmp_path / "run"
+    res = runner.invoke(app, [*args, "--out", str(out)])
+    lines = res.stderr.strip().splitlines()
+    assert res.exit_code == 2 and len(lines) == 1, res.stderr
+    assert "--turbulence" in lines[0] and "nothing random" in lines[0]
+    assert not out.exists()
+
+
+def test_fault_map_turbulence_refuses_a_bad_seed_before_flying(monkeypatch: pytest.MonkeyPatch):
+    """The replicates' --seed is checked before the calm map is flown (it waited 20 s for
+    the map, then refused): the map is never called."""
+    from tiltcli.sim import faults as F
+
+    def never(*args: object, **kw: object) -> None:
+        raise AssertionError("the calm map was flown before the seed was checked")
+
+    monkeypatch.setattr(F, "run_map", never)
+    res = runner.invoke(app, ["fault", "--map", "--turbulence", "light", "-n", "2", "--seed", "-1"])
+    assert res.exit_code == 2 and "--seed must be within" in res.stderr, res.stderr

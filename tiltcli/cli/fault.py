@@ -170,6 +170,11 @@ def fault(
         F.check_scenario(scn)
         if turbulence is not None and not map_:
             raise UsageError("--turbulence needs --map (the probability of each outcome per cell)")
+        if turbulence is None and common.given_options() & {"seed", "runs"}:
+            raise UsageError(
+                "--seed and --runs shape the turbulent replicates: add --map --turbulence "
+                "light|moderate|severe (a calm fault run has nothing random)"
+            )
         if map_ and rerun is not None:
             raise UsageError("--rerun shows a single failure's run: leave out --map")
         est = None
