@@ -27,10 +27,14 @@ def command(args: Sequence[str], code: str | None = None) -> list[str]:
 
 
 def run(
-    args: Sequence[str] = (), cwd: Path | None = None, timeout: float = 300, **kw: Any
+    args: Sequence[str] = (),
+    cwd: Path | None = None,
+    timeout: float = 300,
+    *,
+    code: str | None = None,
+    **kw: Any,
 ) -> subprocess.CompletedProcess[str]:
-    """Run the CLI (or ``code=``) to its end, output captured as text."""
-    code = kw.pop("code", None)
+    """Run the CLI (or ``python -c code``) to its end, output captured as text."""
     kw.setdefault("env", ENV)
     return subprocess.run(
         command(args, code), cwd=cwd, capture_output=True, text=True, timeout=timeout, **kw
